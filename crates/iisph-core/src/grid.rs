@@ -1,0 +1,275 @@
+//! The uniform neighbour grid: z-order (Morton) cell keys, key-sorted particles and cell
+//! start/end ranges, as in Goswami et al. 2010 and the thesis's GPU version (section 5.2.2).
+//!
+//! The cell size equals the support radius, so every neighbour of a particle lies in the
+//! 27 cells around its own. The grid covers exactly the scene's bounding box (domain plus
+//! walls), never more.
+//!
+//! Keys are a *compact* Morton code: the bits of the three cell coordinates are
+//! interleaved round-robin, and an axis drops out of the interleaving once its bits are
+//! used up. For a cubic grid this is the ordinary Morton code; for an elongated one
+//! (a 128 x 8 x 8 channel, say) the key space stays the product of the per-axis
+//! power-of-two sizes (8 192 keys) instead of the 2^19 an ordinary code would need. Each
+//! axis's contribution is a lookup table (`spread`), so `key = sx[cx] | sy[cy] | sz[cz]`,
+//! the same three loads on the CPU and in WGSL.
+//!
+//! Cell ranges are two arrays over the key space: particles `start[k]..end[k]` of the
+//! sorted order lie in cell `k` (empty cells have `start == end == 0`).
+
+use crate::Error;
+use glam::Vec3;
+
+/// Key of a particle that is outside the grid: it sorts after every real key.
+pub const INVALID_KEY: u32 = u32::MAX;
+
+/// Most cells along one axis (10 key bits per axis).
+pub const MAX_CELLS_PER_AXIS: u32 = 1 << 10;
+
+/// Most keys in a grid (2^27 keys, 1 GiB of start/end ranges).
+pub const MAX_KEYS: usize = 1 << 27;
+
+/// The grid's placement and its key tables; shared by the fluid and the boundary ranges.
+#[derive(Clone, Debug)]
+pub struct GridGeometry {
+    /// Lower corner of cell (0, 0, 0), metres.
+    pub origin: Vec3,
+    /// Cell edge length (= support radius), metres.
+    pub cell_size: f32,
+    inv_cell: f32,
+    /// Cells along x, y, z.
+    pub dims: [u32; 3],
+    /// Per-axis key contributions: `spread[a][c]` is coordinate `c` of axis `a` spread to
+    /// its key bits.
+    pub spread: [Vec<u32>; 3],
+    /// Number of distinct keys (the length of the cell range arrays).
+    pub key_count: usize,
+}
+
+impl GridGeometry {
+    /// A grid of cells of edge `cell_size` covering the box `[min, max]`.
+    pub fn new(min: Vec3, max: Vec3, cell_size: f32) -> Result<Self, Error> {
+        let extent = (max - min) / cell_size;
+        let dims = [extent.x, extent.y, extent.z].map(|e| (e.ceil() as u32).max(1));
+        if let Some(d) = dims.iter().find(|&&d| d > MAX_CELLS_PER_AXIS) {
+            return Err(Error::Scene(format!(
+                "the neighbour grid would need {d} cells along one axis (at most {MAX_CELLS_PER_AXIS}): \
+                 the domain is too large for the support radius {cell_size} m"
+            )));
+        }
+        let bits = dims.map(|d| 32 - (d - 1).leading_zeros());
+        let mut spread: [Vec<u32>; 3] = dims.map(|d| vec![0u32; d as usize]);
+        let mut out_bit = 0u32;
+        let mut positions: [Vec<u32>; 3] = Default::default();
+        for round in 0..bits.iter().copied().max().unwrap_or(0) {
+            for axis in 0..3 {
+                if round < bits[axis] {
+                    positions[axis].push(out_bit);
+                    out_bit += 1;
+                }
+            }
+        }
+        for axis in 0..3 {
+            for (c, slot) in spread[axis].iter_mut().enumerate() {
+                *slot = positions[axis]
+                    .iter()
+                    .enumerate()
+                    .filter(|(bit, _)| c >> bit & 1 == 1)
+                    .fold(0, |acc, (_, &pos)| acc | 1 << pos);
+            }
+        }
+        let key_count = 1usize << out_bit;
+        if key_count > MAX_KEYS {
+            return Err(Error::Scene(format!(
+                "the neighbour grid would need {key_count} cell keys (at most {MAX_KEYS}): \
+                 the domain is too large for the support radius {cell_size} m"
+            )));
+        }
+        Ok(Self { origin: min, cell_size, inv_cell: 1.0 / cell_size, dims, spread, key_count })
+    }
+
+    /// Integer cell coordinates of `p` (possibly outside the grid).
+    #[inline]
+    pub fn cell_coords(&self, p: Vec3) -> [i32; 3] {
+        let c = ((p - self.origin) * self.inv_cell).floor();
+        [c.x as i32, c.y as i32, c.z as i32]
+    }
+
+    /// Key of cell `c`, which must be inside the grid.
+    #[inline]
+    pub fn key(&self, c: [u32; 3]) -> u32 {
+        self.spread[0][c[0] as usize] | self.spread[1][c[1] as usize] | self.spread[2][c[2] as usize]
+    }
+
+    /// Key of the cell holding `p`, or [`INVALID_KEY`] if `p` is outside the grid (or NaN).
+    #[inline]
+    pub fn key_of(&self, p: Vec3) -> u32 {
+        if !p.is_finite() {
+            return INVALID_KEY;
+        }
+        let c = self.cell_coords(p);
+        if (0..3).all(|a| c[a] >= 0 && (c[a] as u32) < self.dims[a]) {
+            self.key([c[0] as u32, c[1] as u32, c[2] as u32])
+        } else {
+            INVALID_KEY
+        }
+    }
+
+    /// Whether `p` lies inside the grid.
+    #[inline]
+    pub fn contains(&self, p: Vec3) -> bool {
+        self.key_of(p) != INVALID_KEY
+    }
+
+    /// Calls `f(j, x_i - x_j)` for every particle `j` of a key-sorted set with
+    /// `|x_i - x_j|^2 < h2`, walking the 27 cells around `p = x_i` in z, y, x order.
+    /// The order is fixed, so every path that walks the same set sums in the same order.
+    #[inline(always)]
+    pub fn for_each_neighbour(
+        &self,
+        ranges: &CellRanges,
+        xs: &[Vec3],
+        p: Vec3,
+        h2: f32,
+        mut f: impl FnMut(usize, Vec3),
+    ) {
+        let c = self.cell_coords(p);
+        let lo = c.map(|v| (v - 1).max(0));
+        let hi = [0, 1, 2].map(|a| (c[a] + 1).min(self.dims[a] as i32 - 1));
+        for z in lo[2]..=hi[2] {
+            let kz = self.spread[2][z as usize];
+            for y in lo[1]..=hi[1] {
+                let kyz = kz | self.spread[1][y as usize];
+                for x in lo[0]..=hi[0] {
+                    let k = (kyz | self.spread[0][x as usize]) as usize;
+                    for j in ranges.start[k] as usize..ranges.end[k] as usize {
+                        let r = p - xs[j];
+                        if r.length_squared() < h2 {
+                            f(j, r);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Cell start/end ranges of one key-sorted particle set.
+#[derive(Clone, Debug, Default)]
+pub struct CellRanges {
+    /// First sorted index in each cell.
+    pub start: Vec<u32>,
+    /// One past the last sorted index in each cell.
+    pub end: Vec<u32>,
+}
+
+impl CellRanges {
+    /// Empty ranges for `key_count` keys.
+    pub fn new(key_count: usize) -> Self {
+        Self { start: vec![0; key_count], end: vec![0; key_count] }
+    }
+
+    /// Rebuilds the ranges from keys in ascending order; [`INVALID_KEY`]s (which sort
+    /// last) end the scan.
+    pub fn build(&mut self, sorted_keys: impl Iterator<Item = u32>) {
+        self.start.fill(0);
+        self.end.fill(0);
+        let mut prev = INVALID_KEY;
+        for (i, key) in sorted_keys.enumerate() {
+            if key == INVALID_KEY {
+                break;
+            }
+            if key != prev {
+                self.start[key as usize] = i as u32;
+                prev = key;
+            }
+            self.end[key as usize] = i as u32 + 1;
+        }
+    }
+
+    /// Bytes held.
+    pub fn memory_bytes(&self) -> usize {
+        (self.start.capacity() + self.end.capacity()) * 4
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_a_bijection_onto_the_key_space_of_a_cube() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::splat(8.0), 1.0).unwrap();
+        assert_eq!(g.key_count, 512);
+        let mut seen = vec![false; g.key_count];
+        for z in 0..8 {
+            for y in 0..8 {
+                for x in 0..8 {
+                    let k = g.key([x, y, z]) as usize;
+                    assert!(!seen[k]);
+                    seen[k] = true;
+                }
+            }
+        }
+        // Ordinary Morton order on a cube: x is the lowest bit.
+        assert_eq!(g.key([1, 0, 0]), 1);
+        assert_eq!(g.key([0, 1, 0]), 2);
+        assert_eq!(g.key([0, 0, 1]), 4);
+        assert_eq!(g.key([7, 7, 7]), 511);
+    }
+
+    #[test]
+    fn elongated_grid_keeps_a_compact_key_space() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::new(128.0, 8.0, 5.0), 1.0).unwrap();
+        assert_eq!(g.dims, [128, 8, 5]);
+        assert_eq!(g.key_count, 128 * 8 * 8);
+        let mut keys: Vec<u32> = (0..128)
+            .flat_map(|x| (0..8).flat_map(move |y| (0..5).map(move |z| [x, y, z])))
+            .map(|c| g.key(c))
+            .collect();
+        let n = keys.len();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), n, "keys collide");
+        assert!(*keys.last().unwrap() < g.key_count as u32);
+    }
+
+    #[test]
+    fn points_outside_get_the_invalid_key() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::ONE, 0.25).unwrap();
+        assert_eq!(g.key_of(Vec3::splat(-0.01)), INVALID_KEY);
+        assert_eq!(g.key_of(Vec3::new(0.5, 1.01, 0.5)), INVALID_KEY);
+        assert_eq!(g.key_of(Vec3::NAN), INVALID_KEY);
+        assert_ne!(g.key_of(Vec3::splat(0.99)), INVALID_KEY);
+    }
+
+    /// The 27-cell walk finds exactly the particles a brute-force search finds.
+    #[test]
+    fn neighbour_walk_equals_brute_force() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::new(2.0, 1.0, 1.5), 0.2).unwrap();
+        // A deterministic scatter of points (a Weyl sequence).
+        let mut xs: Vec<Vec3> = (0..2000)
+            .map(|i| {
+                let f = |a: f32| (i as f32 * a).fract();
+                Vec3::new(2.0 * f(0.754_877_7), f(0.569_840_3), 1.5 * f(0.367_812_3))
+            })
+            .collect();
+        xs.sort_by_key(|&p| g.key_of(p));
+        let mut ranges = CellRanges::new(g.key_count);
+        ranges.build(xs.iter().map(|&p| g.key_of(p)));
+        let h2 = 0.2f32 * 0.2;
+        for &p in xs.iter().step_by(37) {
+            let mut found = Vec::new();
+            g.for_each_neighbour(&ranges, &xs, p, h2, |j, _| found.push(j));
+            found.sort_unstable();
+            let brute: Vec<usize> =
+                (0..xs.len()).filter(|&j| (p - xs[j]).length_squared() < h2).collect();
+            assert_eq!(found, brute);
+        }
+    }
+
+    #[test]
+    fn oversized_domain_is_an_error() {
+        let e = GridGeometry::new(Vec3::ZERO, Vec3::splat(2000.0), 1.0).unwrap_err();
+        assert!(e.to_string().contains("too large"), "{e}");
+    }
+}

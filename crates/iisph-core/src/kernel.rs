@@ -1,0 +1,150 @@
+//! The SPH smoothing kernel: the 3D cubic spline, with its exact gradient.
+//!
+//! One kernel serves density, the IISPH pressure terms and the viscosity term. IISPH's
+//! discretisation (Ihmsen et al. 2014, eqs. 8-13) differentiates the density sum, so the
+//! gradient in `d_ii`, `a_ii`, the pressure iterations and the pressure force must be the
+//! gradient of the very kernel that gave the density. The thesis (section 4.2) instead
+//! pairs a cubic spline for density with a "spiky" gradient whose printed form (4.2),
+//! `-8*3465/(512 pi R^5) * ((1-d^2)/R^2)^3`, is neither dimensionally consistent nor the
+//! gradient of any kernel it uses; we follow Ihmsen et al. and do not copy it.
+//!
+//! Convention: `h` is the *support radius* (W = 0 for r >= h), `q = r / h`:
+//!
+//! ```text
+//! W(q) = 8/(pi h^3) * (6 q^3 - 6 q^2 + 1)   0 <= q <= 1/2
+//!        8/(pi h^3) * 2 (1 - q)^3           1/2 < q <= 1
+//! ```
+//!
+//! This is Monaghan's M4 spline `1/(pi h_M^3)` with `h_M = h/2`; mixing the two
+//! conventions is a factor-8 error that real codes have shipped, so the tests integrate W
+//! over the ball and sum it over a lattice.
+
+use glam::Vec3;
+
+/// The cubic spline kernel for one support radius, with its constants precomputed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CubicSpline {
+    /// Support radius h in metres.
+    pub h: f32,
+    h2: f32,
+    inv_h: f32,
+    /// 8 / (pi h^3), units 1/m^3.
+    sigma: f32,
+    /// 48 / (pi h^4): gradient factor, units 1/m^4.
+    grad_sigma: f32,
+}
+
+impl CubicSpline {
+    /// A kernel with support radius `h` (metres, > 0).
+    pub fn new(h: f32) -> Self {
+        let pi = std::f32::consts::PI;
+        let sigma = 8.0 / (pi * h * h * h);
+        Self { h, h2: h * h, inv_h: 1.0 / h, sigma, grad_sigma: 6.0 * sigma / h }
+    }
+
+    /// Squared support radius, for the neighbour test `|r|^2 < h^2`.
+    #[inline]
+    pub fn h2(&self) -> f32 {
+        self.h2
+    }
+
+    /// W(r) in 1/m^3.
+    #[inline]
+    pub fn w(&self, r: f32) -> f32 {
+        let q = r * self.inv_h;
+        if q <= 0.5 {
+            self.sigma * (6.0 * q * q * (q - 1.0) + 1.0)
+        } else if q <= 1.0 {
+            let t = 1.0 - q;
+            self.sigma * 2.0 * t * t * t
+        } else {
+            0.0
+        }
+    }
+
+    /// W(0), the self contribution of the density sum.
+    #[inline]
+    pub fn w_zero(&self) -> f32 {
+        self.sigma
+    }
+
+    /// The gradient of W with respect to x_i, for `r = x_i - x_j`, in 1/m^4.
+    /// Antisymmetric: `grad_w(-r) = -grad_w(r)`; zero at r = 0 and for |r| >= h.
+    #[inline]
+    pub fn grad_w(&self, r: Vec3) -> Vec3 {
+        let d2 = r.length_squared();
+        if d2 >= self.h2 || d2 <= 1e-18 * self.h2 {
+            return Vec3::ZERO;
+        }
+        let d = d2.sqrt();
+        let q = d * self.inv_h;
+        let f = if q <= 0.5 {
+            q * (3.0 * q - 2.0)
+        } else {
+            let t = 1.0 - q;
+            -t * t
+        };
+        r * (self.grad_sigma * f / d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The integral of W over the ball of radius h is 1 (radial quadrature in f64).
+    #[test]
+    fn kernel_integrates_to_one() {
+        let k = CubicSpline::new(0.18);
+        let n = 20_000;
+        let dr = k.h as f64 / n as f64;
+        let integral: f64 = (0..n)
+            .map(|i| {
+                let r = (i as f64 + 0.5) * dr;
+                4.0 * std::f64::consts::PI * r * r * k.w(r as f32) as f64 * dr
+            })
+            .sum();
+        assert!((integral - 1.0).abs() < 1e-5, "integral of W = {integral}");
+    }
+
+    /// The gradient is the derivative of W (central differences) and antisymmetric.
+    #[test]
+    fn gradient_is_derivative_and_antisymmetric() {
+        let k = CubicSpline::new(0.18);
+        let dir = Vec3::new(0.3, -0.5, 0.81).normalize();
+        for i in 1..40 {
+            let r = k.h * i as f32 / 40.0;
+            let g = k.grad_w(dir * r);
+            let eps = 1e-4 * k.h;
+            let dw = (k.w(r + eps) - k.w(r - eps)) / (2.0 * eps);
+            assert!((g.dot(dir) - dw).abs() <= 2e-3 * k.grad_sigma, "r = {r}: {} vs {dw}", g.dot(dir));
+            assert!(g.cross(dir).length() <= 1e-3 * g.length() + 1e-6, "gradient not radial");
+            assert_eq!(k.grad_w(-dir * r), -g, "gradient not antisymmetric at r = {r}");
+        }
+        assert_eq!(k.grad_w(Vec3::ZERO), Vec3::ZERO);
+        assert_eq!(k.grad_w(Vec3::X * k.h), Vec3::ZERO);
+        assert_eq!(k.w(k.h * 1.01), 0.0);
+    }
+
+    /// On a cubic lattice of spacing h/2, the sum of V W is 1 to within 1e-4
+    /// (about 0.99997, as the reference notes predict), and the sum of V grad W is zero.
+    #[test]
+    fn lattice_sum_is_one() {
+        let s = 0.09_f32;
+        let k = CubicSpline::new(2.0 * s);
+        let v = s * s * s;
+        let mut sum = 0.0f64;
+        let mut grad = Vec3::ZERO;
+        for x in -3..=3 {
+            for y in -3..=3 {
+                for z in -3..=3 {
+                    let r = Vec3::new(x as f32, y as f32, z as f32) * s;
+                    sum += (v * k.w(r.length())) as f64;
+                    grad += v * k.grad_w(r);
+                }
+            }
+        }
+        assert!((sum - 0.99997).abs() < 1e-4, "lattice sum = {sum}");
+        assert!(grad.length() < 1e-5, "lattice gradient sum = {grad}");
+    }
+}

@@ -1,0 +1,384 @@
+//! The solver passes, one function per pass, named after Ihmsen et al. 2014 and shared by
+//! the sequential and rayon paths (the [`Exec`] argument picks the loop). Each pass reads
+//! the particle arrays of the *key-sorted* order and writes one or two output arrays;
+//! nothing a pass reads is written by it, so every particle's result depends only on its
+//! inputs and the two paths are bitwise equal.
+//!
+//! Notation: `i` a fluid particle, `j` a fluid neighbour, `b` a boundary neighbour,
+//! `r = x_i - x_j`, `gradW = grad_i W(r)`, `m` the fluid particle mass, `psi_b = rho0 V_b`
+//! the Akinci et al. 2012 boundary mass, `dt` the time step. Pressures are in Pa,
+//! densities in kg/m^3, displacement factors `d` in m^4 s^2 / kg... folded so that
+//! `d_ii p_i + sum_j d_ij p_j` is the displacement in metres that pressure causes over `dt`.
+
+use crate::exec::{Exec, Reduce, SumMax};
+use crate::grid::{CellRanges, GridGeometry};
+use crate::kernel::CubicSpline;
+use glam::Vec3;
+
+/// Constants every pass reads.
+#[derive(Clone, Copy, Debug)]
+pub struct Params {
+    pub kernel: CubicSpline,
+    /// Fluid particle mass, kg.
+    pub mass: f32,
+    /// Rest density rho0, kg/m^3.
+    pub rest_density: f32,
+    /// Time step, s.
+    pub dt: f32,
+    pub gravity: Vec3,
+    /// Kinematic viscosity nu, m^2/s.
+    pub viscosity: f32,
+    /// Relaxed Jacobi weight.
+    pub omega: f32,
+    /// WCSPH Tait stiffness B = rho0 c^2 / gamma, Pa.
+    pub tait_stiffness: f32,
+    /// WCSPH Tait exponent gamma.
+    pub tait_exponent: f32,
+}
+
+/// Where the neighbours are: the grid, the fluid's cell ranges, and the static boundary.
+pub struct Neighbourhood<'a> {
+    pub grid: &'a GridGeometry,
+    pub fluid_ranges: &'a CellRanges,
+    pub boundary_ranges: &'a CellRanges,
+    pub boundary_x: &'a [Vec3],
+    /// psi_b = rho0 V_b, kg.
+    pub boundary_psi: &'a [f32],
+    pub h2: f32,
+}
+
+impl Neighbourhood<'_> {
+    /// `f(j, x_i - x_j)` for the fluid neighbours of `xi` (including `i` itself, r = 0).
+    #[inline(always)]
+    pub fn fluid(&self, x: &[Vec3], xi: Vec3, f: impl FnMut(usize, Vec3)) {
+        self.grid.for_each_neighbour(self.fluid_ranges, x, xi, self.h2, f);
+    }
+
+    /// `f(psi_b, x_i - x_b)` for the boundary neighbours of `xi`.
+    #[inline(always)]
+    pub fn boundary(&self, xi: Vec3, mut f: impl FnMut(f32, Vec3)) {
+        let psi = self.boundary_psi;
+        self.grid.for_each_neighbour(self.boundary_ranges, self.boundary_x, xi, self.h2, |b, r| f(psi[b], r));
+    }
+}
+
+/// Per-particle measured compression `max(rho_i / rho0 - 1, 0)`, summed and maximised.
+pub type DensityError = SumMax;
+
+/// `compute_density`: rho_i = m sum_j W_ij + sum_b psi_b W_ib (kg/m^3), the SPH density
+/// sum (thesis Algorithm 1 line 3, with Akinci boundary terms). Returns the measured
+/// density error over the particles.
+pub fn compute_density(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &mut [f32]) -> DensityError {
+    let w = &k.kernel;
+    exec.fill_reduce(rho, |i| {
+        let xi = x[i];
+        let mut fluid = 0.0f32;
+        nb.fluid(x, xi, |_, r| fluid += w.w(r.length()));
+        let mut boundary = 0.0f32;
+        nb.boundary(xi, |psi, r| boundary += psi * w.w(r.length()));
+        let rho_i = k.mass * fluid + boundary;
+        (rho_i, SumMax::of((rho_i / k.rest_density - 1.0).max(0.0)))
+    })
+}
+
+/// Viscous acceleration of `i` (m/s^2): the SPH Laplacian of Monaghan (2005) as used by
+/// SPlisHSPlasH, `a = 2 (d + 2) nu sum_j (m / rho_j) (v_ij . r) / (|r|^2 + 0.01 h^2) gradW`,
+/// d = 3. For a divergence-free field it approximates `nu laplacian(v)` (tested), and it
+/// conserves momentum exactly (pairwise antisymmetric). Fluid-fluid only: walls are slip.
+#[inline(always)]
+fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], rho: &[f32], i: usize) -> Vec3 {
+    if k.viscosity == 0.0 {
+        return Vec3::ZERO;
+    }
+    let (xi, vi) = (x[i], v[i]);
+    let eps = 0.01 * k.kernel.h2();
+    let mut a = Vec3::ZERO;
+    nb.fluid(x, xi, |j, r| {
+        let vij = vi - v[j];
+        a += (k.mass / rho[j]) * vij.dot(r) / (r.length_squared() + eps) * k.kernel.grad_w(r);
+    });
+    10.0 * k.viscosity * a
+}
+
+/// Pressure acceleration of `i` (m/s^2), momentum-conserving between fluid particles
+/// (thesis eq. 4.12): `-m sum_j (p_i / rho_i^2 + p_j / rho_j^2) gradW - sum_b psi_b p_i / rho_i^2 gradW_ib`.
+/// The boundary term mirrors p_b = p_i with weight 1, which is the term that `d_ii`
+/// carries, so the force integrated is the one the linear system solved for.
+#[inline(always)]
+fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
+    let xi = x[i];
+    let pi_rho2 = p[i] / (rho[i] * rho[i]);
+    let mut fluid = Vec3::ZERO;
+    nb.fluid(x, xi, |j, r| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * k.kernel.grad_w(r));
+    let mut boundary = Vec3::ZERO;
+    nb.boundary(xi, |psi, r| boundary += psi * k.kernel.grad_w(r));
+    -(k.mass * fluid + pi_rho2 * boundary)
+}
+
+/// `predict_advection` (Algorithm 1 lines 4-5): the velocity under non-pressure forces,
+/// `v_adv = v + dt (g + a_visc)`, and the displacement factor
+/// `d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2` (m^4 s^2/kg... times
+/// Pa gives metres).
+pub fn predict_advection(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    v: &[Vec3],
+    rho: &[f32],
+    v_adv: &mut [Vec3],
+    d_ii: &mut [Vec3],
+) {
+    exec.fill2(v_adv, d_ii, |i| {
+        let xi = x[i];
+        let va = v[i] + k.dt * (k.gravity + viscous_acceleration(k, nb, x, v, rho, i));
+        let mut fluid = Vec3::ZERO;
+        nb.fluid(x, xi, |_, r| fluid += k.kernel.grad_w(r));
+        let mut boundary = Vec3::ZERO;
+        nb.boundary(xi, |psi, r| boundary += psi * k.kernel.grad_w(r));
+        let d = -k.dt * k.dt / (rho[i] * rho[i]) * (k.mass * fluid + boundary);
+        (va, d)
+    });
+}
+
+/// `compute_aii` (Algorithm 1 lines 7 and 9, eq. 4.5): the advected density
+/// `rho_adv = rho_i + dt (m sum_j (v_adv_i - v_adv_j) . gradW_ij + sum_b psi_b v_adv_i . gradW_ib)`
+/// and the diagonal `a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib`,
+/// with `d_ji = -dt^2 m / rho_i^2 gradW_ji` (the boundary does not move: d_bi = 0).
+pub fn compute_aii(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    v_adv: &[Vec3],
+    rho: &[f32],
+    d_ii: &[Vec3],
+    rho_adv: &mut [f32],
+    a_ii: &mut [f32],
+) {
+    let dt2m = k.dt * k.dt * k.mass;
+    exec.fill2(rho_adv, a_ii, |i| {
+        let (xi, vi, dii) = (x[i], v_adv[i], d_ii[i]);
+        let dji_scale = dt2m / (rho[i] * rho[i]);
+        let (mut div, mut aii) = (0.0f32, 0.0f32);
+        nb.fluid(x, xi, |j, r| {
+            let g = k.kernel.grad_w(r);
+            div += (vi - v_adv[j]).dot(g);
+            // d_ji = -dt^2 m / rho_i^2 gradW_ji = +dt^2 m / rho_i^2 gradW_ij.
+            aii += (dii - dji_scale * g).dot(g);
+        });
+        let (mut bdiv, mut baii) = (0.0f32, 0.0f32);
+        nb.boundary(xi, |psi, r| {
+            let g = k.kernel.grad_w(r);
+            bdiv += psi * vi.dot(g);
+            baii += psi * dii.dot(g);
+        });
+        (rho[i] + k.dt * (k.mass * div + bdiv), k.mass * aii + baii)
+    });
+}
+
+/// `compute_sum_dij_pj` (Algorithm 1 line 14): `s_i = sum_j d_ij p_j =
+/// -dt^2 m sum_j p_j / rho_j^2 gradW_ij` (metres), the displacement of `i` caused by its
+/// neighbours' pressures.
+pub fn compute_sum_dij_pj(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    rho: &[f32],
+    p: &[f32],
+    s: &mut [Vec3],
+) {
+    let dt2m = k.dt * k.dt * k.mass;
+    exec.fill(s, |i| {
+        let mut acc = Vec3::ZERO;
+        nb.fluid(x, x[i], |j, r| acc += p[j] / (rho[j] * rho[j]) * k.kernel.grad_w(r));
+        -dt2m * acc
+    });
+}
+
+/// What one Jacobi sweep reports: the predicted compression `max(rho'_i / rho0 - 1, 0)`.
+pub type Residual = SumMax;
+
+/// `compute_pressure` (Algorithm 1 line 16, eqs. 4.7-4.10): one relaxed Jacobi update
+///
+/// ```text
+/// sigma_i = m sum_j (s_i - d_jj p_j - (s_j - d_ji p_i)) . gradW_ij + sum_b psi_b s_i . gradW_ib
+/// p_i'    = max(0, (1 - omega) p_i + omega (rho0 - rho_adv_i - sigma_i) / a_ii)
+/// ```
+///
+/// and the density this iterate predicts, `rho'_i = rho_adv_i + a_ii p_i + sigma_i`, whose
+/// compression is the solver's error estimate. Particles with a vanishing diagonal
+/// (no neighbours) get p = 0.
+#[allow(clippy::too_many_arguments)]
+pub fn compute_pressure(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    rho: &[f32],
+    rho_adv: &[f32],
+    d_ii: &[Vec3],
+    a_ii: &[f32],
+    s: &[Vec3],
+    p: &[f32],
+    p_next: &mut [f32],
+) -> Residual {
+    let dt2m = k.dt * k.dt * k.mass;
+    exec.fill_reduce(p_next, |i| {
+        let (xi, si, pi) = (x[i], s[i], p[i]);
+        let dji_scale = dt2m / (rho[i] * rho[i]) * pi;
+        let mut sigma = 0.0f32;
+        nb.fluid(x, xi, |j, r| {
+            if j == i {
+                return;
+            }
+            let g = k.kernel.grad_w(r);
+            let dji_pi = dji_scale * g;
+            sigma += (si - d_ii[j] * p[j] - (s[j] - dji_pi)).dot(g);
+        });
+        let mut bsigma = 0.0f32;
+        nb.boundary(xi, |psi, r| bsigma += psi * si.dot(k.kernel.grad_w(r)));
+        let sigma = k.mass * sigma + bsigma;
+        let aii = a_ii[i];
+        let predicted = rho_adv[i] + aii * pi + sigma;
+        let next = if aii < -1e-30 {
+            ((1.0 - k.omega) * pi + k.omega * (k.rest_density - rho_adv[i] - sigma) / aii).max(0.0)
+        } else {
+            0.0
+        };
+        (next, SumMax::of((predicted / k.rest_density - 1.0).max(0.0)))
+    })
+}
+
+/// What integration reports: the fastest particle and the first non-finite one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    /// Largest new speed, m/s, and the (sorted) index of its particle.
+    pub max_speed: f32,
+    pub fastest: u32,
+    /// Lowest sorted index with a non-finite new position or velocity.
+    pub non_finite: Option<(u32, &'static str)>,
+}
+
+impl Default for Motion {
+    fn default() -> Self {
+        Self { max_speed: 0.0, fastest: 0, non_finite: None }
+    }
+}
+
+impl Reduce for Motion {
+    fn merge(self, o: Self) -> Self {
+        let (max_speed, fastest) =
+            if o.max_speed > self.max_speed { (o.max_speed, o.fastest) } else { (self.max_speed, self.fastest) };
+        Self { max_speed, fastest, non_finite: self.non_finite.or(o.non_finite) }
+    }
+}
+
+fn motion(i: usize, x: Vec3, v: Vec3) -> Motion {
+    let non_finite = if !v.is_finite() {
+        Some((i as u32, "velocity"))
+    } else if !x.is_finite() {
+        Some((i as u32, "position"))
+    } else {
+        None
+    };
+    Motion { max_speed: if non_finite.is_none() { v.length() } else { 0.0 }, fastest: i as u32, non_finite }
+}
+
+/// `integrate` (Algorithm 1 lines 21-22): symplectic Euler with the pressure acceleration,
+/// `v' = v_adv + dt a_p`, `x' = x + dt v'`. Writes the new state to separate arrays so the
+/// caller keeps the old one if the step failed.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    v_adv: &[Vec3],
+    rho: &[f32],
+    p: &[f32],
+    x_new: &mut [Vec3],
+    v_new: &mut [Vec3],
+) -> Motion {
+    exec.fill2_reduce(x_new, v_new, |i| {
+        let v = v_adv[i] + k.dt * pressure_acceleration(k, nb, x, rho, p, i);
+        let xn = x[i] + k.dt * v;
+        (xn, v, motion(i, xn, v))
+    })
+}
+
+/// `compute_pressure_tait` (WCSPH, Becker and Teschner 2007):
+/// `p_i = max(0, B ((rho_i / rho0)^gamma - 1))`, clamped at zero against tensile instability.
+pub fn compute_pressure_tait(exec: Exec, k: &Params, rho: &[f32], p: &mut [f32]) {
+    exec.fill(p, |i| (k.tait_stiffness * ((rho[i] / k.rest_density).powf(k.tait_exponent) - 1.0)).max(0.0));
+}
+
+/// `integrate_wcsph`: `v' = v + dt (g + a_visc + a_p)`, `x' = x + dt v'`, with the same
+/// viscosity and pressure-force terms as IISPH.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_wcsph(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    v: &[Vec3],
+    rho: &[f32],
+    p: &[f32],
+    x_new: &mut [Vec3],
+    v_new: &mut [Vec3],
+) -> Motion {
+    exec.fill2_reduce(x_new, v_new, |i| {
+        let a = k.gravity + viscous_acceleration(k, nb, x, v, rho, i) + pressure_acceleration(k, nb, x, rho, p, i);
+        let vn = v[i] + k.dt * a;
+        let xn = x[i] + k.dt * vn;
+        (xn, vn, motion(i, xn, vn))
+    })
+}
+
+/// `compute_boundary_volume`: Akinci et al. 2012 boundary masses, calibrated to the wall.
+///
+/// Akinci's volume `V_b = 1 / sum_k W_bk` (over the boundary neighbours k of b, itself
+/// included) lets overlapping or unevenly sampled boundaries contribute the mass of a
+/// rest-density fluid, which is why we use it. Taken alone it overestimates the volume of
+/// the surface particles of a lattice-sampled wall, which see boundary on one side only:
+/// with h = 2 spacings, fluid on the lattice next to a flat two-layer wall comes out 2.6 %
+/// too dense (a corner 4.7 %), and the first steps kick it off the wall. We therefore
+/// scale by `calibration`, the sum `sum_k W_bk` of a surface particle of an ideal flat wall
+/// with the scene's layer count, times the spacing cubed (see [`wall_calibration`]): a flat
+/// wall then has `V_b = spacing^3` exactly and gives the rest density, while edges,
+/// corners and overlaps keep Akinci's correction. `psi_b = rho0 V_b`.
+#[allow(clippy::too_many_arguments)]
+pub fn compute_boundary_volume(
+    exec: Exec,
+    grid: &GridGeometry,
+    ranges: &CellRanges,
+    kernel: &CubicSpline,
+    rest_density: f32,
+    calibration: f32,
+    x: &[Vec3],
+    psi: &mut [f32],
+) {
+    exec.fill(psi, |b| {
+        let mut sum = 0.0f32;
+        grid.for_each_neighbour(ranges, x, x[b], kernel.h2(), |_, r| sum += kernel.w(r.length()));
+        rest_density * calibration / sum
+    });
+}
+
+/// `sum_k W_bk * spacing^3` for a particle in the surface layer of an infinite flat wall
+/// of `layers` layers on the cubic lattice of `spacing` (dimensionless; 0.85 for two
+/// layers at h = 2 spacings).
+pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32) -> f32 {
+    let reach = (kernel.h / spacing).ceil() as i32;
+    let mut sum = 0.0f64;
+    for k in 0..layers as i32 {
+        for j in -reach..=reach {
+            for i in -reach..=reach {
+                let r = Vec3::new(i as f32, j as f32, k as f32) * spacing;
+                sum += kernel.w(r.length()) as f64;
+            }
+        }
+    }
+    (sum * (spacing as f64).powi(3)) as f32
+}

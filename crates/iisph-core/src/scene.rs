@@ -1,0 +1,685 @@
+//! Scenes: the TOML schema (documented in `scenes/README.md`), loading with overrides,
+//! validation, and the particle set-up a scene describes.
+//!
+//! A scene is data: lengths in metres, times in seconds, densities in kg/m^3. Unknown keys
+//! are refused, so a typo never silently falls back to a default.
+
+use crate::grid::GridGeometry;
+use crate::Error;
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The scenes bundled into the library, by name, with their TOML text.
+pub const BUNDLED: &[(&str, &str)] = &[
+    ("breaking_dam", include_str!("../../../scenes/breaking_dam.toml")),
+    ("simple", include_str!("../../../scenes/simple.toml")),
+    ("two_blocks", include_str!("../../../scenes/two_blocks.toml")),
+    ("gallery", include_str!("../../../scenes/gallery.toml")),
+    ("hydrostatic", include_str!("../../../scenes/hydrostatic.toml")),
+    ("dam_break_mm", include_str!("../../../scenes/dam_break_mm.toml")),
+];
+
+/// The scene `iisph run` uses when none is named.
+pub const DEFAULT_SCENE: &str = "breaking_dam";
+
+/// Support radius in particle spacings (h = 2 * spacing, about 30 neighbours in 3D).
+pub const SUPPORT_PER_SPACING: f32 = 2.0;
+
+/// Most particles a scene may create (fluid plus boundary); more is refused before any
+/// allocation.
+pub const MAX_PARTICLES: u64 = 1 << 28;
+
+/// A whole scene file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Name used in output; defaults to the file stem or bundled name.
+    #[serde(default)]
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    pub simulation: SimulationSettings,
+    #[serde(default)]
+    pub solver: SolverSettings,
+    pub domain: Domain,
+    /// Fluid blocks (`[[fluid]]`).
+    #[serde(default, rename = "fluid")]
+    pub fluids: Vec<FluidBlock>,
+    /// Obstacles made of boundary particles (`[[obstacle]]`).
+    #[serde(default, rename = "obstacle")]
+    pub obstacles: Vec<Obstacle>,
+    #[serde(default)]
+    pub camera: Camera,
+}
+
+/// `[simulation]`: resolution, time and material.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSettings {
+    /// Particle spacing in metres (the support radius is twice this).
+    pub spacing: f32,
+    /// Time step in seconds.
+    pub time_step: f32,
+    /// Frames to simulate.
+    #[serde(default = "default_frames")]
+    pub frames: u32,
+    /// Time steps per frame (statistics and output are per frame).
+    #[serde(default = "one")]
+    pub steps_per_frame: u32,
+    /// Multiplies every length of the geometry (domain, fluid blocks, obstacles, camera),
+    /// not the spacing: particle counts grow as `scale^3`. This is the thesis's knob for
+    /// sweeping a scene from 4 000 to 200 000 particles.
+    #[serde(default = "one_f")]
+    pub scale: f32,
+    /// Gravity in m/s^2.
+    #[serde(default = "default_gravity")]
+    pub gravity: [f32; 3],
+    /// Rest density in kg/m^3.
+    #[serde(default = "default_rest_density")]
+    pub rest_density: f32,
+    /// Kinematic viscosity in m^2/s of the fluid-fluid viscosity term (0 disables it).
+    #[serde(default = "default_viscosity")]
+    pub viscosity: f32,
+}
+
+/// Which pressure solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Implicit incompressible SPH (Ihmsen et al. 2014).
+    #[default]
+    Iisph,
+    /// Weakly compressible SPH with the Tait equation (Becker and Teschner 2007).
+    Wcsph,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Iisph => "iisph",
+            Method::Wcsph => "wcsph",
+        }
+    }
+}
+
+/// `[solver]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSettings {
+    /// `"iisph"` or `"wcsph"`.
+    #[serde(default)]
+    pub method: Method,
+    /// IISPH: the average density error to reach, as a fraction (0.001 = 0.1 %).
+    #[serde(default = "default_eta")]
+    pub eta: f32,
+    /// IISPH: fewest pressure iterations per step.
+    #[serde(default = "default_min_iterations")]
+    pub min_iterations: u32,
+    /// IISPH: most pressure iterations per step.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: u32,
+    /// IISPH: relaxed Jacobi weight omega.
+    #[serde(default = "default_omega")]
+    pub omega: f32,
+    /// WCSPH: speed of sound in m/s. Default: 10 * sqrt(2 g H), H the domain height, so the
+    /// Mach number stays near 0.1 and compression near 1 %.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_of_sound: Option<f32>,
+    /// WCSPH: Tait exponent gamma.
+    #[serde(default = "default_tait_exponent")]
+    pub tait_exponent: f32,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self {
+            method: Method::Iisph,
+            eta: default_eta(),
+            min_iterations: default_min_iterations(),
+            max_iterations: default_max_iterations(),
+            omega: default_omega(),
+            speed_of_sound: None,
+            tait_exponent: default_tait_exponent(),
+        }
+    }
+}
+
+/// `[domain]`: a box of static boundary particles, open at the top.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Domain {
+    /// Inner lower corner (the fluid side of the floor and walls).
+    pub min: [f32; 3],
+    /// Inner upper corner; the walls end at `max[1]`. Particles leaving the box count as
+    /// escaped.
+    pub max: [f32; 3],
+    /// Layers of boundary particles in each wall (1 to 4).
+    #[serde(default = "default_wall_layers")]
+    pub wall_layers: u32,
+}
+
+/// `[[fluid]]`: a box of fluid particles on a cubic lattice.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+    /// Initial velocity in m/s.
+    #[serde(default)]
+    pub velocity: [f32; 3],
+}
+
+/// `[[obstacle]]`: a box whose surface is lined with `wall_layers` of boundary particles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Obstacle {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+}
+
+/// `[camera]`, for rendering.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    pub eye: [f32; 3],
+    pub target: [f32; 3],
+    #[serde(default = "default_up")]
+    pub up: [f32; 3],
+    /// Vertical field of view in degrees.
+    #[serde(default = "default_fov")]
+    pub fov_deg: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self { eye: [2.0, 2.5, 7.0], target: [2.0, 0.8, 1.0], up: default_up(), fov_deg: default_fov() }
+    }
+}
+
+fn default_frames() -> u32 {
+    300
+}
+fn one() -> u32 {
+    1
+}
+fn one_f() -> f32 {
+    1.0
+}
+fn default_gravity() -> [f32; 3] {
+    [0.0, -9.81, 0.0]
+}
+fn default_rest_density() -> f32 {
+    1000.0
+}
+fn default_viscosity() -> f32 {
+    0.001
+}
+fn default_eta() -> f32 {
+    0.001
+}
+fn default_min_iterations() -> u32 {
+    2
+}
+fn default_max_iterations() -> u32 {
+    100
+}
+fn default_omega() -> f32 {
+    0.5
+}
+fn default_tait_exponent() -> f32 {
+    7.0
+}
+fn default_wall_layers() -> u32 {
+    2
+}
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f32 {
+    45.0
+}
+
+/// One line, `file:line:col: message`, from a TOML error.
+fn toml_error(origin: &str, text: &str, e: &toml::de::Error) -> Error {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |p| p + 1) + 1;
+            Error::Scene(format!("{origin}:{line}:{col}: {msg}"))
+        }
+        None => Error::Scene(format!("{origin}: {msg}")),
+    }
+}
+
+/// Sets `path = value` (dotted; numbers index arrays of tables) in a TOML table.
+fn apply_override(table: &mut toml::Table, path: &str, value: &str) -> Result<(), String> {
+    let parsed: toml::Value = match format!("v = {value}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("the key just written"),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let parts: Vec<&str> = path.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err("the key is empty or has an empty part".into());
+    }
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let result = set_path(&mut root, &parts, parsed, "");
+    let toml::Value::Table(t) = root else { unreachable!("the root stays a table") };
+    *table = t;
+    result
+}
+
+/// Walks `parts` below `node` (reached by the dotted path `seen`) and sets the value.
+fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value, seen: &str) -> Result<(), String> {
+    let (head, rest) = parts.split_first().expect("at least one part");
+    let here = if seen.is_empty() { head.to_string() } else { format!("{seen}.{head}") };
+    let child = match node {
+        toml::Value::Table(t) => {
+            if rest.is_empty() {
+                t.insert(head.to_string(), value);
+                return Ok(());
+            }
+            t.entry(head.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        }
+        toml::Value::Array(items) => {
+            let index: usize =
+                head.parse().map_err(|_| format!("`{seen}` is a list: index it with a number, as in {seen}.0"))?;
+            let len = items.len();
+            let item = items.get_mut(index).ok_or_else(|| format!("`{seen}` has {len} entries, no index {index}"))?;
+            if rest.is_empty() {
+                *item = value;
+                return Ok(());
+            }
+            item
+        }
+        _ => return Err(format!("`{seen}` is a value, not a table")),
+    };
+    set_path(child, rest, value, &here)
+}
+
+/// Splits `KEY=VALUE`.
+pub fn parse_override(arg: &str) -> Result<(String, String), Error> {
+    match arg.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.trim().to_string())),
+        _ => Err(Error::Scene(format!("--set {arg}: expected KEY=VALUE, as in simulation.time_step=0.002"))),
+    }
+}
+
+impl Scene {
+    /// Parses scene TOML; `origin` names it in errors. Overrides are applied before the
+    /// scene is checked, so they are held to the same schema.
+    pub fn from_toml(origin: &str, text: &str, overrides: &[(String, String)]) -> Result<Self, Error> {
+        let mut scene: Scene = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
+        if !overrides.is_empty() {
+            let mut table: toml::Table = text.parse().map_err(|e| toml_error(origin, text, &e))?;
+            for (k, v) in overrides {
+                apply_override(&mut table, k, v).map_err(|e| Error::Scene(format!("--set {k}={v}: {e}")))?;
+            }
+            let keys = overrides.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ");
+            scene = table
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::Scene(format!("--set {keys}: {}", e.message().trim())))?;
+        }
+        if scene.name.is_empty() {
+            scene.name = origin.to_string();
+        }
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Loads a scene from a path, or else by bundled name.
+    pub fn load(scene: &str, overrides: &[(String, String)]) -> Result<Self, Error> {
+        let path = Path::new(scene);
+        if path.is_file() {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or(scene).to_string();
+            let mut s = Self::from_toml(&path.display().to_string(), &text, overrides)?;
+            if s.name == path.display().to_string() {
+                s.name = stem;
+            }
+            return Ok(s);
+        }
+        if let Some((name, text)) = BUNDLED.iter().find(|(n, _)| *n == scene) {
+            return Self::from_toml(name, text, overrides);
+        }
+        let names: Vec<&str> = BUNDLED.iter().map(|(n, _)| *n).collect();
+        Err(Error::Scene(format!(
+            "scene `{scene}` is neither a file nor a bundled scene ({})",
+            names.join(", ")
+        )))
+    }
+
+    /// Support radius h in metres.
+    pub fn support_radius(&self) -> f32 {
+        SUPPORT_PER_SPACING * self.simulation.spacing
+    }
+
+    /// Mass of one fluid particle, rest density times spacing cubed (kg).
+    pub fn particle_mass(&self) -> f32 {
+        let s = self.simulation.spacing;
+        self.simulation.rest_density * s * s * s
+    }
+
+    /// WCSPH speed of sound, given or derived (see [`SolverSettings::speed_of_sound`]).
+    pub fn speed_of_sound(&self) -> f32 {
+        self.solver.speed_of_sound.unwrap_or_else(|| {
+            let g = Vec3::from(self.simulation.gravity).length().max(1e-3);
+            let height = (self.domain.max[1] - self.domain.min[1]) * self.simulation.scale;
+            10.0 * (2.0 * g * height).sqrt()
+        })
+    }
+
+    fn scaled(&self, v: [f32; 3]) -> Vec3 {
+        Vec3::from(v) * self.simulation.scale
+    }
+
+    /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
+    fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
+        let s = self.simulation.spacing;
+        let min = self.scaled(self.domain.min);
+        let extent = self.scaled(self.domain.max) - min;
+        let n = [extent.x, extent.y, extent.z].map(|e| (e / s - 1e-3).ceil().max(0.0) as u32);
+        (min, min + Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * s, n)
+    }
+
+    /// Lattice counts of a fluid block (particles along each axis).
+    fn block_counts(&self, min: Vec3, max: Vec3) -> [u32; 3] {
+        let e = (max - min) / self.simulation.spacing;
+        [e.x, e.y, e.z].map(|v| (v + 1e-3).floor().max(0.0) as u32)
+    }
+
+    /// Checks every value and the geometry; names the first problem found.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::Scene(format!("scene `{}`: {m}", self.name)));
+        let sim = &self.simulation;
+        let positive = [
+            ("simulation.spacing", sim.spacing),
+            ("simulation.time_step", sim.time_step),
+            ("simulation.scale", sim.scale),
+            ("simulation.rest_density", sim.rest_density),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{key} must be a positive number, got {v}"));
+            }
+        }
+        if !(sim.viscosity.is_finite() && sim.viscosity >= 0.0) {
+            return bad(format!("simulation.viscosity must be zero or positive, got {}", sim.viscosity));
+        }
+        if sim.frames == 0 || sim.steps_per_frame == 0 {
+            return bad("simulation.frames and simulation.steps_per_frame must be at least 1".into());
+        }
+        if sim.gravity.iter().any(|g| !g.is_finite()) {
+            return bad(format!("simulation.gravity must be finite, got {:?}", sim.gravity));
+        }
+        let sol = &self.solver;
+        if !(sol.eta > 0.0 && sol.eta < 1.0) {
+            return bad(format!("solver.eta is a fraction in (0, 1) (0.001 = 0.1 %), got {}", sol.eta));
+        }
+        if sol.min_iterations == 0 || sol.max_iterations < sol.min_iterations {
+            return bad(format!(
+                "solver.min_iterations ({}) must be at least 1 and at most solver.max_iterations ({})",
+                sol.min_iterations, sol.max_iterations
+            ));
+        }
+        if !(sol.omega > 0.0 && sol.omega <= 1.0) {
+            return bad(format!("solver.omega must be in (0, 1], got {}", sol.omega));
+        }
+        if let Some(c) = sol.speed_of_sound {
+            if !(c.is_finite() && c > 0.0) {
+                return bad(format!("solver.speed_of_sound must be a positive number, got {c}"));
+            }
+        }
+        if !(sol.tait_exponent.is_finite() && sol.tait_exponent >= 1.0) {
+            return bad(format!("solver.tait_exponent must be at least 1, got {}", sol.tait_exponent));
+        }
+        let all_finite = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
+        let d = &self.domain;
+        if !(all_finite(&d.min) && all_finite(&d.max)) || (0..3).any(|a| d.max[a] <= d.min[a]) {
+            return bad(format!("domain.max {:?} must exceed domain.min {:?} on every axis", d.max, d.min));
+        }
+        if !(1..=4).contains(&d.wall_layers) {
+            return bad(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
+        }
+        let (dmin, dmax, dn) = self.snapped_domain();
+        if dn.iter().any(|&n| n < 2) {
+            return bad(format!(
+                "simulation.spacing {} m is too coarse for the domain (extent {:?} m at scale {}): \
+                 it needs at least 2 spacings along every axis",
+                sim.spacing,
+                (self.scaled(d.max) - self.scaled(d.min)).to_array(),
+                sim.scale
+            ));
+        }
+        if self.fluids.is_empty() {
+            return bad("no fluid: add at least one [[fluid]] block".into());
+        }
+        let tol = 1e-3 * sim.spacing;
+        let inside = |min: Vec3, max: Vec3| min.cmpge(dmin - tol).all() && max.cmple(dmax + tol).all();
+        let mut total: u64 = 0;
+        for (i, f) in self.fluids.iter().enumerate() {
+            let (min, max) = (self.scaled(f.min), self.scaled(f.max));
+            if !(all_finite(&f.min) && all_finite(&f.max) && all_finite(&f.velocity)) {
+                return bad(format!("fluid block {i} has a non-finite coordinate or velocity"));
+            }
+            if (0..3).any(|a| max[a] <= min[a]) {
+                return bad(format!("fluid block {i}: max {:?} must exceed min {:?} on every axis", f.max, f.min));
+            }
+            if !inside(min, max) {
+                return bad(format!(
+                    "fluid block {i} [{:?}, {:?}] lies outside the domain [{:?}, {:?}]",
+                    f.min, f.max, d.min, d.max
+                ));
+            }
+            let n = self.block_counts(min, max);
+            if n.iter().any(|&c| c == 0) {
+                return bad(format!(
+                    "fluid block {i} is thinner than one spacing ({} m) along some axis",
+                    sim.spacing
+                ));
+            }
+            total += n.iter().map(|&c| c as u64).product::<u64>();
+            for (k, g) in self.fluids.iter().enumerate().take(i) {
+                if boxes_overlap(min, max, self.scaled(g.min), self.scaled(g.max)) {
+                    return bad(format!("fluid blocks {k} and {i} overlap"));
+                }
+            }
+            for (k, o) in self.obstacles.iter().enumerate() {
+                if boxes_overlap(min, max, self.scaled(o.min), self.scaled(o.max)) {
+                    return bad(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside obstacles"));
+                }
+            }
+        }
+        for (k, o) in self.obstacles.iter().enumerate() {
+            let (min, max) = (self.scaled(o.min), self.scaled(o.max));
+            if !(all_finite(&o.min) && all_finite(&o.max)) || (0..3).any(|a| max[a] <= min[a]) {
+                return bad(format!("obstacle {k}: max {:?} must exceed min {:?} on every axis", o.max, o.min));
+            }
+            if !inside(min, max) {
+                return bad(format!("obstacle {k} [{:?}, {:?}] lies outside the domain", o.min, o.max));
+            }
+            if ((max - min) / sim.spacing).min_element() < 1.0 - 1e-3 {
+                return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
+            }
+        }
+        let l = d.wall_layers as u64;
+        let walls = (dn[0] as u64 + 2 * l) * (dn[2] as u64 + 2 * l) * (dn[1] as u64 + l)
+            - dn.iter().map(|&n| n as u64).product::<u64>();
+        if total + walls > MAX_PARTICLES {
+            return bad(format!(
+                "{} fluid and about {walls} wall particles exceed the limit of {MAX_PARTICLES}: \
+                 raise simulation.spacing or lower simulation.scale",
+                total
+            ));
+        }
+        let c = &self.camera;
+        if !(all_finite(&c.eye) && all_finite(&c.target) && all_finite(&c.up))
+            || Vec3::from(c.eye) == Vec3::from(c.target)
+            || !(c.fov_deg > 1.0 && c.fov_deg < 179.0)
+        {
+            return bad("camera: eye and target must differ and fov_deg must be in (1, 179)".into());
+        }
+        // The grid must be buildable.
+        self.grid_geometry()?;
+        Ok(())
+    }
+
+    /// The neighbour grid over domain and walls (the open top ends at the walls' top).
+    pub fn grid_geometry(&self) -> Result<GridGeometry, Error> {
+        let (dmin, dmax, _) = self.snapped_domain();
+        let wall = self.domain.wall_layers as f32 * self.simulation.spacing;
+        let lo = dmin - Vec3::splat(wall);
+        let hi = dmax + Vec3::new(wall, 0.0, wall);
+        GridGeometry::new(lo, hi, self.support_radius())
+    }
+
+    /// Builds the particles: fluid in scene order (block by block, x fastest), then the
+    /// boundary (walls and obstacle shells).
+    pub fn build(&self) -> Setup {
+        let s = self.simulation.spacing;
+        let mut fluid_x = Vec::new();
+        let mut fluid_v = Vec::new();
+        for f in &self.fluids {
+            let min = self.scaled(f.min);
+            let n = self.block_counts(min, self.scaled(f.max));
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        fluid_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        fluid_v.push(Vec3::from(f.velocity));
+                    }
+                }
+            }
+        }
+        let (dmin, dmax, dn) = self.snapped_domain();
+        let l = self.domain.wall_layers as i64;
+        let dn = dn.map(|n| n as i64);
+        let mut boundary_x = Vec::new();
+        for k in -l..dn[2] + l {
+            for j in -l..dn[1] {
+                for i in -l..dn[0] + l {
+                    let inside = (0..dn[0]).contains(&i) && j >= 0 && (0..dn[2]).contains(&k);
+                    if !inside {
+                        boundary_x.push(dmin + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                    }
+                }
+            }
+        }
+        for o in &self.obstacles {
+            let min = self.scaled(o.min);
+            let e = (self.scaled(o.max) - min) / s;
+            let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
+            let shell = |c: i64, n: i64| c < l || c >= n - l;
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        if shell(i, n[0]) || shell(j, n[1]) || shell(k, n[2]) {
+                            boundary_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        }
+                    }
+                }
+            }
+        }
+        Setup { fluid_x, fluid_v, boundary_x, domain_min: dmin, domain_max: dmax }
+    }
+}
+
+fn boxes_overlap(amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3) -> bool {
+    amin.cmplt(bmax).all() && bmin.cmplt(amax).all()
+}
+
+/// The particles a scene starts with.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub fluid_x: Vec<Vec3>,
+    pub fluid_v: Vec<Vec3>,
+    pub boundary_x: Vec<Vec3>,
+    /// The domain after snapping to whole spacings.
+    pub domain_min: Vec3,
+    pub domain_max: Vec3,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_bundled_scene_parses_and_validates() {
+        for (name, _) in BUNDLED {
+            let s = Scene::load(name, &[]).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(s.name, *name);
+            let setup = s.build();
+            assert!(!setup.fluid_x.is_empty() && !setup.boundary_x.is_empty());
+            let g = s.grid_geometry().unwrap();
+            for &p in setup.fluid_x.iter().chain(&setup.boundary_x) {
+                assert!(g.contains(p), "{name}: particle {p} outside the grid");
+            }
+        }
+    }
+
+    #[test]
+    fn overrides_reach_nested_keys_and_lists() {
+        let o = |k: &str, v: &str| (k.to_string(), v.to_string());
+        let s = Scene::load(
+            "breaking_dam",
+            &[o("simulation.time_step", "0.002"), o("solver.method", "wcsph"), o("fluid.0.velocity", "[1, 0, 0]")],
+        )
+        .unwrap();
+        assert_eq!(s.simulation.time_step, 0.002);
+        assert_eq!(s.solver.method, Method::Wcsph);
+        assert_eq!(s.fluids[0].velocity, [1.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn bad_input_names_the_problem() {
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        let err = |ov: Vec<(String, String)>| Scene::load("breaking_dam", &ov).unwrap_err().to_string();
+        assert!(err(o("simulation.viscosty", "0.1")).contains("unknown field `viscosty`"));
+        assert!(err(o("simulation.spacing", "-1")).contains("simulation.spacing must be a positive"));
+        assert!(err(o("simulation.time_step", "\"fast\"")).contains("time_step"));
+        assert!(err(o("fluid.7.velocity", "[0,0,0]")).contains("no index 7"));
+        assert!(err(o("solver.method", "pcisph")).contains("unknown variant `pcisph`"));
+        assert!(err(o("simulation.spacing", "3")).contains("too coarse"));
+        let e = Scene::load("no_such_scene", &[]).unwrap_err().to_string();
+        assert!(e.contains("neither a file nor a bundled scene"), "{e}");
+        for msg in [err(o("simulation.viscosty", "0.1")), e] {
+            assert!(!msg.contains('\n'), "not one line: {msg}");
+        }
+    }
+
+    #[test]
+    fn malformed_toml_reports_line_and_column() {
+        let e = Scene::from_toml("bad.toml", "[simulation]\nspacing = 0.1\ntime_step = = 2\n", &[]).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.starts_with("bad.toml:3:"), "{msg}");
+        assert!(!msg.contains('\n'));
+    }
+
+    #[test]
+    fn geometry_errors() {
+        let base = Scene::load("breaking_dam", &[]).unwrap();
+        let mut s = base.clone();
+        s.fluids.clear();
+        assert!(s.validate().unwrap_err().to_string().contains("no fluid"));
+        let mut s = base.clone();
+        s.fluids[0].max[0] = 1e3;
+        assert!(s.validate().unwrap_err().to_string().contains("outside the domain"));
+        let mut s = base.clone();
+        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max });
+        assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
+        let mut s = base;
+        s.fluids.push(s.fluids[0].clone());
+        assert!(s.validate().unwrap_err().to_string().contains("overlap"));
+    }
+
+    #[test]
+    fn scale_grows_particle_count_as_its_cube() {
+        let o = |v: &str| vec![("simulation.scale".to_string(), v.to_string())];
+        let n1 = Scene::load("breaking_dam", &o("1")).unwrap().build().fluid_x.len() as f64;
+        let n2 = Scene::load("breaking_dam", &o("2")).unwrap().build().fluid_x.len() as f64;
+        assert!((n2 / n1 - 8.0).abs() < 0.8, "{n1} -> {n2}");
+    }
+}

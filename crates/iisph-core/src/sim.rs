@@ -1,0 +1,459 @@
+//! The simulation: particle state in structure-of-arrays form, the step loop, per-step
+//! statistics, memory accounting and the state hash.
+//!
+//! Step order (IISPH; ARCHITECTURE.md shows it with the GPU twin):
+//!
+//! 1. `predict_advection`   v_adv, d_ii          (uses rho from the end of the last step)
+//! 2. `compute_aii`         rho_adv, a_ii; p <- 0.5 p (warm start)
+//! 3. pressure loop         `compute_sum_dij_pj`, `compute_pressure`, until the predicted
+//!                          average compression is under eta (min..max iterations)
+//! 4. `integrate`           v, x (into spare arrays; committed only if finite)
+//! 5. `neighbour_search`    cell keys, sort by key, reorder, cell ranges
+//! 6. `compute_density`     rho at the new positions: the *measured* density error of
+//!                          this step, and the density the next step starts from
+//!
+//! Putting the density pass at the end of a step instead of the start costs nothing (the
+//! next step needs it anyway) and makes the measured error part of the step's own stats.
+//!
+//! WCSPH runs 1 `compute_pressure_tait`, 4 `integrate_wcsph`, 5 and 6.
+
+use crate::exec::{Exec, SumMax};
+use crate::grid::{CellRanges, GridGeometry, INVALID_KEY};
+use crate::kernel::CubicSpline;
+use crate::passes::{self, Motion, Neighbourhood, Params};
+use crate::scene::{Method, Scene};
+use crate::{Error, SimulationFailure};
+use glam::Vec3;
+use std::time::Instant;
+
+/// Statistics of one time step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    /// Steps completed, this one included.
+    pub step: u64,
+    /// Pressure iterations (0 for WCSPH).
+    pub iterations: u32,
+    /// The solver's own estimate of the average compression at its last iteration.
+    pub solver_error: f32,
+    /// Measured: mean over active fluid particles of max(rho / rho0 - 1, 0), at the new
+    /// positions.
+    pub avg_density_error: f32,
+    /// Measured: the largest max(rho / rho0 - 1, 0).
+    pub max_density_error: f32,
+    /// Largest particle speed after the step, m/s.
+    pub max_speed: f32,
+    /// Fluid particles that have left the domain so far.
+    pub escaped: u32,
+    /// The pressure solve stopped at max_iterations without reaching eta.
+    pub hit_max_iterations: bool,
+    /// Wall-clock time of the step, ms.
+    pub physics_ms: f64,
+}
+
+/// Fluid particle arrays, all in the current key-sorted order. Fields a step recomputes
+/// double as scratch space for the reordering, so the solver holds no spare copies.
+#[derive(Debug, Default)]
+struct Fluid {
+    x: Vec<Vec3>,
+    v: Vec<Vec3>,
+    /// Pressure, Pa; kept between steps for the warm start.
+    p: Vec<f32>,
+    /// Index of each particle in the scene's initial order.
+    id: Vec<u32>,
+    rho: Vec<f32>,
+    d_ii: Vec<Vec3>,
+    /// sum_j d_ij p_j; also scratch.
+    s: Vec<Vec3>,
+    a_ii: Vec<f32>,
+    rho_adv: Vec<f32>,
+    /// Velocity under non-pressure forces; kept apart from `v` so a failed step leaves
+    /// the last good state intact.
+    v_adv: Vec<Vec3>,
+    p_next: Vec<f32>,
+    /// (cell key << 32 | index), sorted each step.
+    sort_keys: Vec<u64>,
+}
+
+/// What does not move: the grid and the boundary particles, key-sorted once.
+#[derive(Debug)]
+struct World {
+    grid: GridGeometry,
+    boundary_ranges: CellRanges,
+    boundary_x: Vec<Vec3>,
+    boundary_psi: Vec<f32>,
+    h2: f32,
+}
+
+impl World {
+    fn with<'a>(&'a self, fluid_ranges: &'a CellRanges) -> Neighbourhood<'a> {
+        Neighbourhood {
+            grid: &self.grid,
+            fluid_ranges,
+            boundary_ranges: &self.boundary_ranges,
+            boundary_x: &self.boundary_x,
+            boundary_psi: &self.boundary_psi,
+            h2: self.h2,
+        }
+    }
+}
+
+/// A running simulation of one scene on the CPU.
+pub struct Simulation {
+    scene: Scene,
+    exec: Exec,
+    params: Params,
+    eta: f32,
+    world: World,
+    fluid_ranges: CellRanges,
+    f: Fluid,
+    /// Fluid particles still inside the domain; they occupy indices 0..active.
+    active: usize,
+    step: u64,
+    last: StepStats,
+}
+
+impl Simulation {
+    /// Sets up a scene: builds the particles, the grid and the boundary volumes, sorts the
+    /// fluid and computes its density.
+    pub fn new(scene: Scene, exec: Exec) -> Result<Self, Error> {
+        scene.validate()?;
+        let setup = scene.build();
+        let grid = scene.grid_geometry()?;
+        let kernel = CubicSpline::new(scene.support_radius());
+        let sim = &scene.simulation;
+        let c = scene.speed_of_sound();
+        let params = Params {
+            kernel,
+            mass: scene.particle_mass(),
+            rest_density: sim.rest_density,
+            dt: sim.time_step,
+            gravity: Vec3::from(sim.gravity),
+            viscosity: sim.viscosity,
+            omega: scene.solver.omega,
+            tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
+            tait_exponent: scene.solver.tait_exponent,
+        };
+
+        // The boundary never moves: sort it and compute its volumes once.
+        let mut boundary_x = setup.boundary_x;
+        boundary_x.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut boundary_ranges = CellRanges::new(grid.key_count);
+        boundary_ranges.build(boundary_x.iter().map(|&p| grid.key_of(p)));
+        let mut boundary_psi = vec![0.0; boundary_x.len()];
+        passes::compute_boundary_volume(
+            exec,
+            &grid,
+            &boundary_ranges,
+            &kernel,
+            sim.rest_density,
+            passes::wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers),
+            &boundary_x,
+            &mut boundary_psi,
+        );
+
+        let n = setup.fluid_x.len();
+        let f = Fluid {
+            x: setup.fluid_x,
+            v: setup.fluid_v,
+            p: vec![0.0; n],
+            id: (0..n as u32).collect(),
+            rho: vec![0.0; n],
+            d_ii: vec![Vec3::ZERO; n],
+            s: vec![Vec3::ZERO; n],
+            a_ii: vec![0.0; n],
+            rho_adv: vec![0.0; n],
+            v_adv: vec![Vec3::ZERO; n],
+            p_next: vec![0.0; n],
+            sort_keys: vec![0; n],
+        };
+        let mut s = Self {
+            eta: scene.solver.eta,
+            scene,
+            exec,
+            params,
+            fluid_ranges: CellRanges::new(grid.key_count),
+            world: World { grid, boundary_ranges, boundary_x, boundary_psi, h2: kernel.h2() },
+            f,
+            active: n,
+            step: 0,
+            last: StepStats::default(),
+        };
+        s.neighbour_search();
+        let err = s.compute_density();
+        s.last = StepStats {
+            avg_density_error: s.mean(err),
+            max_density_error: err.max,
+            escaped: s.escaped(),
+            ..Default::default()
+        };
+        Ok(s)
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    pub fn exec(&self) -> Exec {
+        self.exec
+    }
+
+    /// Steps completed.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.params.dt as f64
+    }
+
+    pub fn fluid_count(&self) -> usize {
+        self.f.x.len()
+    }
+
+    pub fn boundary_count(&self) -> usize {
+        self.world.boundary_x.len()
+    }
+
+    /// Statistics of the last step (or of the initial state before any step).
+    pub fn last_stats(&self) -> StepStats {
+        self.last
+    }
+
+    fn escaped(&self) -> u32 {
+        (self.f.x.len() - self.active) as u32
+    }
+
+    fn mean(&self, r: SumMax) -> f32 {
+        if r.count == 0 {
+            0.0
+        } else {
+            (r.sum / r.count as f64) as f32
+        }
+    }
+
+    /// `neighbour_search`: cell keys, sort, reorder of the persistent fields (x, v, p, id)
+    /// through the arrays the next step recomputes, and cell ranges. Particles outside the
+    /// grid get [`INVALID_KEY`], sort last and stay frozen as escaped.
+    fn neighbour_search(&mut self) {
+        let exec = self.exec;
+        let grid = &self.world.grid;
+        let f = &mut self.f;
+        let x = &f.x;
+        exec.fill(&mut f.sort_keys, |i| (grid.key_of(x[i]) as u64) << 32 | i as u64);
+        exec.sort_distinct(&mut f.sort_keys);
+        let keys = &f.sort_keys;
+        let src = |i: usize| (keys[i] & 0xffff_ffff) as usize;
+        let (x, v, p, id) = (&f.x, &f.v, &f.p, &f.id);
+        exec.fill2(&mut f.d_ii, &mut f.s, |i| (x[src(i)], v[src(i)]));
+        exec.fill(&mut f.p_next, |i| p[src(i)]);
+        // The ids go through a_ii's bytes: a u32 fits an f32 slot exactly.
+        exec.fill(&mut f.a_ii, |i| f32::from_bits(id[src(i)]));
+        std::mem::swap(&mut f.x, &mut f.d_ii);
+        std::mem::swap(&mut f.v, &mut f.s);
+        std::mem::swap(&mut f.p, &mut f.p_next);
+        let (a_ii, id) = (&f.a_ii, &mut f.id);
+        exec.fill(id, |i| a_ii[i].to_bits());
+        self.active = f.sort_keys.partition_point(|&k| (k >> 32) as u32 != INVALID_KEY);
+        self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
+    }
+
+    fn compute_density(&mut self) -> SumMax {
+        let n = self.active;
+        let nb = self.world.with(&self.fluid_ranges);
+        passes::compute_density(self.exec, &self.params, &nb, &self.f.x[..n], &mut self.f.rho[..n])
+    }
+
+    /// Advances one time step. On failure the positions and velocities are left as they
+    /// were before the step (the last good state).
+    pub fn step(&mut self) -> Result<StepStats, SimulationFailure> {
+        let start = Instant::now();
+        let (iterations, solver_error, hit_max) = match self.scene.solver.method {
+            Method::Iisph => self.pressure_solve_iisph(),
+            Method::Wcsph => {
+                let n = self.active;
+                passes::compute_pressure_tait(self.exec, &self.params, &self.f.rho[..n], &mut self.f.p[..n]);
+                (0, 0.0, false)
+            }
+        };
+        let motion = self.integrate();
+        self.commit(motion)?;
+        self.step += 1;
+        self.neighbour_search();
+        let err = self.compute_density();
+        if hit_max {
+            log::warn!(
+                "step {}: pressure solve stopped at max_iterations = {} with estimated error {:.4} % > eta = {:.4} %",
+                self.step,
+                self.scene.solver.max_iterations,
+                100.0 * solver_error,
+                100.0 * self.eta
+            );
+        }
+        self.last = StepStats {
+            step: self.step,
+            iterations,
+            solver_error,
+            avg_density_error: self.mean(err),
+            max_density_error: err.max,
+            max_speed: motion.max_speed,
+            escaped: self.escaped(),
+            hit_max_iterations: hit_max,
+            physics_ms: start.elapsed().as_secs_f64() * 1e3,
+        };
+        Ok(self.last)
+    }
+
+    /// Advection prediction and the pressure loop. Returns (iterations, error, hit max).
+    fn pressure_solve_iisph(&mut self) -> (u32, f32, bool) {
+        let n = self.active;
+        let exec = self.exec;
+        let k = self.params;
+        let nb = self.world.with(&self.fluid_ranges);
+        let f = &mut self.f;
+        let (x, rho) = (&f.x[..n], &f.rho[..n]);
+        passes::predict_advection(exec, &k, &nb, x, &f.v[..n], rho, &mut f.v_adv[..n], &mut f.d_ii[..n]);
+        let (v_adv, d_ii) = (&f.v_adv[..n], &f.d_ii[..n]);
+        passes::compute_aii(exec, &k, &nb, x, v_adv, rho, d_ii, &mut f.rho_adv[..n], &mut f.a_ii[..n]);
+        // Warm start p_i = 0.5 p_i(t - dt).
+        let p = &f.p;
+        exec.fill(&mut f.p_next[..n], |i| 0.5 * p[i]);
+        std::mem::swap(&mut f.p, &mut f.p_next);
+
+        let settings = &self.scene.solver;
+        let mut iterations = 0;
+        let mut error;
+        loop {
+            let (x, rho) = (&f.x[..n], &f.rho[..n]);
+            passes::compute_sum_dij_pj(exec, &k, &nb, x, rho, &f.p[..n], &mut f.s[..n]);
+            let residual = passes::compute_pressure(
+                exec,
+                &k,
+                &nb,
+                x,
+                rho,
+                &f.rho_adv[..n],
+                &f.d_ii[..n],
+                &f.a_ii[..n],
+                &f.s[..n],
+                &f.p[..n],
+                &mut f.p_next[..n],
+            );
+            std::mem::swap(&mut f.p, &mut f.p_next);
+            iterations += 1;
+            error = if residual.count == 0 { 0.0 } else { (residual.sum / residual.count as f64) as f32 };
+            if (error <= self.eta && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
+                break;
+            }
+        }
+        (iterations, error, error > self.eta)
+    }
+
+    /// Writes the new positions to `s` and velocities to `d_ii` (both free now).
+    fn integrate(&mut self) -> Motion {
+        let n = self.active;
+        let nb = self.world.with(&self.fluid_ranges);
+        let f = &mut self.f;
+        let (x, rho, p) = (&f.x[..n], &f.rho[..n], &f.p[..n]);
+        let (x_new, v_new) = (&mut f.s[..n], &mut f.d_ii[..n]);
+        match self.scene.solver.method {
+            Method::Iisph => passes::integrate(self.exec, &self.params, &nb, x, &f.v_adv[..n], rho, p, x_new, v_new),
+            Method::Wcsph => passes::integrate_wcsph(self.exec, &self.params, &nb, x, &f.v[..n], rho, p, x_new, v_new),
+        }
+    }
+
+    /// Accepts the integrated state, or refuses it and keeps the old one.
+    fn commit(&mut self, m: Motion) -> Result<(), SimulationFailure> {
+        let step = self.step + 1;
+        if let Some((i, field)) = m.non_finite {
+            return Err(SimulationFailure::NonFinite {
+                step,
+                particle: self.f.id[i as usize],
+                field,
+                max_speed: self.last.max_speed,
+            });
+        }
+        let h = self.params.kernel.h;
+        let distance = m.max_speed * self.params.dt;
+        if distance > h {
+            return Err(SimulationFailure::BlowUp {
+                step,
+                particle: self.f.id[m.fastest as usize],
+                distance,
+                support: h,
+                speed: m.max_speed,
+            });
+        }
+        let n = self.active;
+        let f = &mut self.f;
+        f.x[..n].copy_from_slice(&f.s[..n]);
+        f.v[..n].copy_from_slice(&f.d_ii[..n]);
+        Ok(())
+    }
+
+    /// Fluid positions in scene order (index = particle id).
+    pub fn positions(&self) -> Vec<Vec3> {
+        self.in_scene_order(&self.f.x)
+    }
+
+    /// Fluid velocities in scene order.
+    pub fn velocities(&self) -> Vec<Vec3> {
+        self.in_scene_order(&self.f.v)
+    }
+
+    /// Fluid densities in scene order (escaped particles keep their last value).
+    pub fn densities(&self) -> Vec<f32> {
+        self.in_scene_order(&self.f.rho)
+    }
+
+    /// Fluid pressures in scene order.
+    pub fn pressures(&self) -> Vec<f32> {
+        self.in_scene_order(&self.f.p)
+    }
+
+    /// Boundary particle positions (key order) and their psi = rho0 V_b.
+    pub fn boundary(&self) -> (&[Vec3], &[f32]) {
+        (&self.world.boundary_x, &self.world.boundary_psi)
+    }
+
+    fn in_scene_order<T: Copy + Default>(&self, a: &[T]) -> Vec<T> {
+        let mut out = vec![T::default(); a.len()];
+        for (value, &id) in a.iter().zip(&self.f.id) {
+            out[id as usize] = *value;
+        }
+        out
+    }
+
+    /// FNV-1a 64 hash of positions and velocities in scene order (little-endian f32 bits),
+    /// as 16 hex digits: two runs with equal hashes ended in the same state, bit for bit.
+    pub fn state_hash(&self) -> String {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for (x, v) in self.positions().iter().zip(self.velocities()) {
+            for c in x.to_array().into_iter().chain(v.to_array()) {
+                for b in c.to_le_bytes() {
+                    h ^= b as u64;
+                    h = h.wrapping_mul(0x0100_0000_01b3);
+                }
+            }
+        }
+        format!("{h:016x}")
+    }
+
+    /// Bytes of every allocation the solver owns (particle arrays, boundary, grid tables
+    /// and cell ranges).
+    pub fn memory_bytes(&self) -> usize {
+        let f = &self.f;
+        let v3 = std::mem::size_of::<Vec3>();
+        let fluid = (f.x.capacity() + f.v.capacity() + f.d_ii.capacity() + f.s.capacity() + f.v_adv.capacity()) * v3
+            + (f.p.capacity() + f.id.capacity() + f.rho.capacity() + f.a_ii.capacity())
+                * 4
+            + (f.rho_adv.capacity() + f.p_next.capacity()) * 4
+            + f.sort_keys.capacity() * 8;
+        let w = &self.world;
+        let boundary = w.boundary_x.capacity() * v3 + w.boundary_psi.capacity() * 4;
+        let grid = w.grid.spread.iter().map(|t| t.capacity() * 4).sum::<usize>()
+            + w.boundary_ranges.memory_bytes()
+            + self.fluid_ranges.memory_bytes();
+        fluid + boundary + grid
+    }
+}

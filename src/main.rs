@@ -1,0 +1,60 @@
+//! `iisph`: the command-line front end. `iisph run` simulates a scene and writes
+//! statistics and particles; with no subcommand it runs the bundled default scene.
+
+mod output;
+mod run;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Exit code for bad input (scene, flags, paths).
+pub const EXIT_INPUT: u8 = 2;
+/// Exit code for a failed simulation (NaN or blow-up).
+pub const EXIT_SIMULATION: u8 = 3;
+
+#[derive(Parser)]
+#[command(name = "iisph", version, about = "Implicit Incompressible SPH fluid simulator", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scene and write stats.csv, summary.json and optional PLY files.
+    Run(run::RunArgs),
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    let command = cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default()));
+    let result = match command {
+        Command::Run(args) => run::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// A failure of the CLI: one line for the user and an exit code.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error("{0}")]
+    Core(#[from] iisph_core::Error),
+    #[error("{0}")]
+    Input(String),
+}
+
+impl CliError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Core(iisph_core::Error::Simulation(_)) => EXIT_SIMULATION,
+            _ => EXIT_INPUT,
+        }
+    }
+}

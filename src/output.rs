@@ -1,0 +1,121 @@
+//! What `iisph run` writes: `stats.csv` (one row per frame, flushed as it goes, so an
+//! interrupted run keeps every finished frame), `summary.json` and PLY files.
+
+use iisph_core::{Error, StepStats};
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The per-frame statistics file.
+pub struct StatsCsv {
+    path: PathBuf,
+    w: BufWriter<File>,
+}
+
+/// One frame: the sums and worst values over its steps.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameStats {
+    pub frame: u32,
+    pub sim_time_s: f64,
+    pub fluid_particles: usize,
+    pub iterations: u32,
+    pub solver_error: f32,
+    pub avg_density_error: f32,
+    pub max_density_error: f32,
+    pub max_speed: f32,
+    pub escaped: u32,
+    pub physics_ms: f64,
+}
+
+impl FrameStats {
+    /// Folds one step into the frame: iterations and time add up, errors take the worst.
+    pub fn add(&mut self, s: &StepStats) {
+        self.iterations += s.iterations;
+        self.solver_error = self.solver_error.max(s.solver_error);
+        self.avg_density_error = self.avg_density_error.max(s.avg_density_error);
+        self.max_density_error = self.max_density_error.max(s.max_density_error);
+        self.max_speed = self.max_speed.max(s.max_speed);
+        self.escaped = s.escaped;
+        self.physics_ms += s.physics_ms;
+    }
+}
+
+const HEADER: &str = "frame,sim_time_s,fluid_particles,iterations,solver_error,avg_density_error,\
+max_density_error,max_speed,escaped,physics_ms";
+
+impl StatsCsv {
+    pub fn create(path: &Path) -> Result<Self, Error> {
+        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        let mut s = Self { path: path.to_path_buf(), w: BufWriter::new(file) };
+        writeln!(s.w, "{HEADER}").map_err(|e| Error::io(path, e))?;
+        Ok(s)
+    }
+
+    /// Appends a row and flushes it.
+    pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
+        writeln!(
+            self.w,
+            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3}",
+            f.frame,
+            f.sim_time_s,
+            f.fluid_particles,
+            f.iterations,
+            f.solver_error,
+            f.avg_density_error,
+            f.max_density_error,
+            f.max_speed,
+            f.escaped,
+            f.physics_ms
+        )
+        .and_then(|_| self.w.flush())
+        .map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// "ok" or "failed".
+    pub status: String,
+    /// The failure, when status is "failed".
+    pub failure: Option<String>,
+    pub backend: String,
+    /// GPU adapter name; null on the CPU backends.
+    pub adapter: Option<String>,
+    pub threads: usize,
+    pub scene: String,
+    pub solver: String,
+    pub eta: f32,
+    pub time_step: f32,
+    pub spacing: f32,
+    pub fluid_particles: usize,
+    pub boundary_particles: usize,
+    pub frames: u32,
+    pub steps: u64,
+    pub sim_time_s: f64,
+    /// Mean physics time per frame, ms.
+    pub mean_physics_ms: f64,
+    /// Mean physics time per step, ms.
+    pub mean_step_ms: f64,
+    pub mean_iterations: f64,
+    /// Steps whose pressure solve stopped at max_iterations.
+    pub max_iteration_hits: u64,
+    /// Worst per-step measured average compression.
+    pub worst_avg_density_error: f32,
+    pub worst_max_density_error: f32,
+    pub escaped_particles: u32,
+    pub memory_bytes: usize,
+    /// memory_bytes / fluid_particles.
+    pub bytes_per_particle: f64,
+    /// Hash of final positions and velocities in scene order.
+    pub state_hash: String,
+    pub wall_time_s: f64,
+}
+
+impl Summary {
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        let text = serde_json::to_string_pretty(self).expect("a summary serialises");
+        std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
+    }
+}

@@ -1,0 +1,214 @@
+//! `iisph run`.
+
+use crate::output::{FrameStats, StatsCsv, Summary};
+use crate::CliError;
+use clap::{Args, ValueEnum};
+use iisph_core::io::write_ply;
+use iisph_core::scene::{parse_override, DEFAULT_SCENE};
+use iisph_core::{Error, Exec, Scene, Simulation};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which solver implementation runs the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// The fastest available: rayon (the GPU backend is not built yet).
+    #[default]
+    Auto,
+    /// One thread.
+    Seq,
+    /// All cores through rayon (bitwise equal to seq).
+    Rayon,
+}
+
+#[derive(Args, Debug, Default)]
+pub struct RunArgs {
+    /// A scene file, or the name of a bundled scene (simple, breaking_dam, two_blocks,
+    /// gallery, hydrostatic, dam_break_mm).
+    #[arg(default_value = DEFAULT_SCENE)]
+    pub scene: String,
+    #[arg(long, value_enum, default_value_t)]
+    pub backend: Backend,
+    /// Frames to simulate (overrides simulation.frames).
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// Override a scene value, e.g. --set simulation.time_step=0.002 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Output folder [default: out/<scene name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write frame_NNNNN.ply every K frames (0: never).
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub ply_every: u32,
+    /// Rayon threads (default: one per core).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+pub fn run(args: RunArgs) -> Result<(), CliError> {
+    let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
+    if let Some(frames) = args.frames {
+        overrides.push(("simulation.frames".into(), frames.to_string()));
+    }
+    let scene = Scene::load(&args.scene, &overrides)?;
+    if let Some(t) = args.threads {
+        if t == 0 {
+            return Err(CliError::Input("--threads must be at least 1".into()));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
+    }
+    let (exec, backend) = match args.backend {
+        Backend::Seq => (Exec::Seq, "seq"),
+        Backend::Rayon => (Exec::Rayon, "rayon"),
+        Backend::Auto => {
+            log::info!("--backend auto: no GPU backend in this build, using rayon");
+            (Exec::Rayon, "rayon")
+        }
+    };
+    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&scene.name));
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    let frames = scene.simulation.frames;
+    let steps_per_frame = scene.simulation.steps_per_frame;
+    let mut sim = Simulation::new(scene, exec)?;
+    let mut csv = StatsCsv::create(&out.join("stats.csv"))?;
+    let threads = if exec == Exec::Seq { 1 } else { rayon::current_num_threads() };
+    eprintln!(
+        "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({threads} threads) -> {}",
+        sim.scene().name,
+        sim.scene().solver.method.name(),
+        sim.scene().description,
+        sim.fluid_count(),
+        sim.boundary_count(),
+        frames,
+        out.display()
+    );
+
+    let bar = ProgressBar::new(frames as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}")
+            .expect("a valid template"),
+    );
+    let started = Instant::now();
+    let mut summary = Summary::new(&sim, backend, threads);
+    let mut failure = None;
+    'frames: for frame in 1..=frames {
+        let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
+        for _ in 0..steps_per_frame {
+            match sim.step() {
+                Ok(s) => {
+                    summary.add_step(&s);
+                    fs.add(&s);
+                }
+                Err(e) => {
+                    failure = Some(e);
+                    break 'frames;
+                }
+            }
+        }
+        fs.sim_time_s = sim.time();
+        csv.row(&fs)?;
+        summary.add_frame(&fs);
+        if args.ply_every > 0 && frame % args.ply_every == 0 {
+            write_ply(&sim, &out.join(format!("frame_{frame:05}.ply")))?;
+        }
+        bar.set_message(format!(
+            "density error {:.3} % (max {:.1} %), {} it",
+            100.0 * fs.avg_density_error,
+            100.0 * fs.max_density_error,
+            fs.iterations
+        ));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    summary.finish(&sim, started.elapsed().as_secs_f64());
+    if let Some(e) = failure {
+        // The solver left the state of the last good step in place: keep it.
+        let last = out.join("last_good.ply");
+        write_ply(&sim, &last)?;
+        summary.status = "failed".into();
+        summary.failure = Some(e.to_string());
+        summary.write(&out.join("summary.json"))?;
+        eprintln!("iisph: last good state (step {}) written to {}", sim.steps(), last.display());
+        return Err(Error::Simulation(e).into());
+    }
+    summary.write(&out.join("summary.json"))?;
+    eprintln!(
+        "iisph: {} frames in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} escaped, state {}",
+        summary.frames,
+        summary.wall_time_s,
+        summary.mean_physics_ms,
+        summary.mean_iterations,
+        100.0 * summary.worst_avg_density_error,
+        100.0 * summary.worst_max_density_error,
+        summary.escaped_particles,
+        summary.state_hash
+    );
+    Ok(())
+}
+
+impl Summary {
+    fn new(sim: &Simulation, backend: &str, threads: usize) -> Self {
+        let s = sim.scene();
+        Summary {
+            status: "ok".into(),
+            failure: None,
+            backend: backend.into(),
+            adapter: None,
+            threads,
+            scene: s.name.clone(),
+            solver: s.solver.method.name().into(),
+            eta: s.solver.eta,
+            time_step: s.simulation.time_step,
+            spacing: s.simulation.spacing,
+            fluid_particles: sim.fluid_count(),
+            boundary_particles: sim.boundary_count(),
+            frames: 0,
+            steps: 0,
+            sim_time_s: 0.0,
+            mean_physics_ms: 0.0,
+            mean_step_ms: 0.0,
+            mean_iterations: 0.0,
+            max_iteration_hits: 0,
+            worst_avg_density_error: 0.0,
+            worst_max_density_error: 0.0,
+            escaped_particles: 0,
+            memory_bytes: 0,
+            bytes_per_particle: 0.0,
+            state_hash: String::new(),
+            wall_time_s: 0.0,
+        }
+    }
+
+    /// Accumulates (sums now, means in `finish`).
+    fn add_step(&mut self, s: &iisph_core::StepStats) {
+        self.steps += 1;
+        self.mean_iterations += s.iterations as f64;
+        self.mean_step_ms += s.physics_ms;
+        self.max_iteration_hits += s.hit_max_iterations as u64;
+        self.worst_avg_density_error = self.worst_avg_density_error.max(s.avg_density_error);
+        self.worst_max_density_error = self.worst_max_density_error.max(s.max_density_error);
+    }
+
+    fn add_frame(&mut self, f: &FrameStats) {
+        self.frames += 1;
+        self.mean_physics_ms += f.physics_ms;
+    }
+
+    fn finish(&mut self, sim: &Simulation, wall: f64) {
+        let steps = self.steps.max(1) as f64;
+        self.mean_iterations /= steps;
+        self.mean_step_ms /= steps;
+        self.mean_physics_ms /= self.frames.max(1) as f64;
+        self.sim_time_s = sim.time();
+        self.escaped_particles = sim.last_stats().escaped;
+        self.memory_bytes = sim.memory_bytes();
+        self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
+        self.state_hash = sim.state_hash();
+        self.wall_time_s = wall;
+    }
+}
