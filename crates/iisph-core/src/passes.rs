@@ -82,9 +82,11 @@ pub fn compute_density(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], r
 }
 
 /// Viscous acceleration of `i` (m/s^2): the SPH Laplacian of Monaghan (2005) as used by
-/// SPlisHSPlasH, `a = 2 (d + 2) nu sum_j (m / rho_j) (v_ij . r) / (|r|^2 + 0.01 h^2) gradW`,
-/// d = 3. For a divergence-free field it approximates `nu laplacian(v)` (tested), and it
-/// conserves momentum exactly (pairwise antisymmetric). Fluid-fluid only: walls are slip.
+/// SPlisHSPlasH, `a = 2 (d + 2) nu sum_j (m / rho_ij) (v_ij . r) / (|r|^2 + 0.01 h^2) gradW`,
+/// d = 3, with the pair density `rho_ij = (rho_i + rho_j) / 2` (SPlisHSPlasH uses rho_j,
+/// which breaks momentum conservation where densities differ). For a divergence-free field
+/// it approximates `nu laplacian(v)` (tested), and it conserves momentum exactly.
+/// Fluid-fluid only: walls are slip.
 #[inline(always)]
 fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], rho: &[f32], i: usize) -> Vec3 {
     if k.viscosity == 0.0 {
@@ -95,7 +97,8 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     let mut a = Vec3::ZERO;
     nb.fluid(x, xi, |j, r| {
         let vij = vi - v[j];
-        a += (k.mass / rho[j]) * vij.dot(r) / (r.length_squared() + eps) * k.kernel.grad_w(r);
+        let rho_ij = 0.5 * (rho[i] + rho[j]);
+        a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * k.kernel.grad_w(r);
     });
     10.0 * k.viscosity * a
 }
@@ -105,7 +108,7 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 /// The boundary term mirrors p_b = p_i with weight 1, which is the term that `d_ii`
 /// carries, so the force integrated is the one the linear system solved for.
 #[inline(always)]
-fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
+pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
     let xi = x[i];
     let pi_rho2 = p[i] / (rho[i] * rho[i]);
     let mut fluid = Vec3::ZERO;
@@ -381,4 +384,127 @@ pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32) -> f32 
         }
     }
     (sum * (spacing as f64).powi(3)) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A cubic lattice with no boundary, key-sorted, and its cell ranges.
+    fn lattice(n: i32, s: f32, h: f32) -> (GridGeometry, CellRanges, Vec<Vec3>) {
+        let grid = GridGeometry::new(Vec3::ZERO, Vec3::splat(n as f32 * s), h).unwrap();
+        let mut x: Vec<Vec3> = (0..n * n * n)
+            .map(|i| Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32) * s + 0.5 * s)
+            .collect();
+        x.sort_by_key(|&p| grid.key_of(p));
+        let mut ranges = CellRanges::new(grid.key_count);
+        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        (grid, ranges, x)
+    }
+
+    fn params(s: f32, h: f32, viscosity: f32) -> Params {
+        Params {
+            kernel: CubicSpline::new(h),
+            mass: 1000.0 * s * s * s,
+            rest_density: 1000.0,
+            dt: 1e-3,
+            gravity: Vec3::ZERO,
+            viscosity,
+            omega: 0.5,
+            tait_stiffness: 0.0,
+            tait_exponent: 7.0,
+        }
+    }
+
+    /// How many times `nu laplacian(v)` the viscosity term gives for the shear wave
+    /// v = (sin(k y), 0, 0) (expected acceleration -nu k^2 sin(k y) along x) on a lattice
+    /// of spacing `s` with support `h`, over the interior particles; and the largest
+    /// spurious cross-flow component relative to the expected amplitude.
+    fn shear_gain(h_per_s: f32) -> (f64, f32) {
+        let (s, nu) = (0.05f32, 0.01f32);
+        let h = h_per_s * s;
+        let n = 40;
+        let (grid, ranges, x) = lattice(n, s, h);
+        let k = 2.0 * std::f32::consts::PI / (20.0 * s);
+        let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((k * p.y).sin(), 0.0, 0.0)).collect();
+        let rho = vec![1000.0f32; x.len()];
+        let empty = CellRanges::new(grid.key_count);
+        let nb = Neighbourhood {
+            grid: &grid,
+            fluid_ranges: &ranges,
+            boundary_ranges: &empty,
+            boundary_x: &[],
+            boundary_psi: &[],
+            h2: h * h,
+        };
+        let p = params(s, h, nu);
+        let (mut num, mut den, mut cross) = (0.0f64, 0.0f64, 0.0f32);
+        for (i, xi) in x.iter().enumerate() {
+            if xi.min_element() < h + s || xi.max_element() > n as f32 * s - h - s {
+                continue;
+            }
+            let a = viscous_acceleration(&p, &nb, &x, &v, &rho, i);
+            let expected = -nu * k * k * (k * xi.y).sin();
+            num += (a.x * expected) as f64;
+            den += (expected * expected) as f64;
+            cross = cross.max(a.y.abs().max(a.z.abs()));
+        }
+        (num / den, cross / (nu * k * k))
+    }
+
+    /// The viscosity term is the Laplacian. The lattice sum of the term for a long shear
+    /// wave, evaluated independently in closed form, is 0.956 nu laplacian(v) at h = 4
+    /// spacings (the rest is the 0.01 h^2 softening) and 0.698 at the solver's h = 2
+    /// spacings (the kernel's fourth moment is poorly sampled by 2 spacings, so the
+    /// effective shear viscosity there is 0.70 nu). Both are pinned within 0.03 (the
+    /// finite wavelength, 5 h at h = 4 spacings, takes about 0.02): a wrong sign, factor
+    /// or kernel fails here.
+    #[test]
+    fn viscosity_is_the_laplacian_of_a_shear_wave() {
+        let (gain4, cross4) = shear_gain(4.0);
+        assert!((gain4 - 0.956).abs() < 0.03, "h = 4s: viscous acceleration is {gain4} x nu laplacian(v)");
+        let (gain2, cross2) = shear_gain(2.0);
+        assert!((gain2 - 0.698).abs() < 0.03, "h = 2s: viscous acceleration is {gain2} x nu laplacian(v)");
+        assert!(cross2.max(cross4) < 1e-3, "spurious cross-flow acceleration");
+    }
+
+    /// Viscosity and pressure forces between fluid particles conserve momentum: on a
+    /// jittered set with uneven velocities, densities and pressures the sum of the
+    /// accelerations (equal masses) vanishes to rounding.
+    #[test]
+    fn pair_forces_conserve_momentum() {
+        let s = 0.05f32;
+        let h = 2.0 * s;
+        let (grid, _, mut x) = lattice(8, s, h);
+        for (i, p) in x.iter_mut().enumerate() {
+            let f = |a: f32| ((i as f32 * a).fract() - 0.5) * 0.3 * s;
+            *p += Vec3::new(f(0.618_034), f(0.414_214), f(0.732_051));
+        }
+        x.sort_by_key(|&p| grid.key_of(p));
+        let mut ranges = CellRanges::new(grid.key_count);
+        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let v: Vec<Vec3> = (0..x.len()).map(|i| Vec3::new((i % 7) as f32, (i % 5) as f32, -((i % 3) as f32))).collect();
+        let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
+        let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
+        let empty = CellRanges::new(grid.key_count);
+        let nb = Neighbourhood {
+            grid: &grid,
+            fluid_ranges: &ranges,
+            boundary_ranges: &empty,
+            boundary_x: &[],
+            boundary_psi: &[],
+            h2: h * h,
+        };
+        let p = params(s, h, 0.01);
+        let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);
+        for i in 0..x.len() {
+            let av = viscous_acceleration(&p, &nb, &x, &v, &rho, i).as_dvec3();
+            let ap = pressure_acceleration(&p, &nb, &x, &rho, &pr, i).as_dvec3();
+            visc += av;
+            pres += ap;
+            scale += av.length() + ap.length();
+        }
+        assert!(visc.length() < 1e-5 * scale, "viscous momentum {visc} (scale {scale})");
+        assert!(pres.length() < 1e-5 * scale, "pressure momentum {pres} (scale {scale})");
+    }
 }

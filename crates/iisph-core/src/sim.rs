@@ -26,6 +26,13 @@ use crate::{Error, SimulationFailure};
 use glam::Vec3;
 use std::time::Instant;
 
+/// The pressure loop stops when the solver's *estimated* average compression is under
+/// `ETA_SAFETY * eta`. The estimate is a linearisation; the compression measured at the new
+/// positions came out up to 10 % higher than the estimate on `breaking_dam` at the
+/// thesis's time step (estimate 0.98e-3, measured 1.08e-3 with eta = 1e-3), so the
+/// criterion is tightened by 15 % to make the *measured* mean hold eta.
+pub const ETA_SAFETY: f32 = 0.85;
+
 /// Statistics of one time step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepStats {
@@ -167,7 +174,7 @@ impl Simulation {
             sort_keys: vec![0; n],
         };
         let mut s = Self {
-            eta: scene.solver.eta,
+            eta: ETA_SAFETY * scene.solver.eta,
             scene,
             exec,
             params,
@@ -287,7 +294,7 @@ impl Simulation {
                 self.step,
                 self.scene.solver.max_iterations,
                 100.0 * solver_error,
-                100.0 * self.eta
+                100.0 * self.scene.solver.eta
             );
         }
         self.last = StepStats {
@@ -346,7 +353,7 @@ impl Simulation {
                 break;
             }
         }
-        (iterations, error, error > self.eta)
+        (iterations, error, error > self.eta && iterations >= settings.max_iterations)
     }
 
     /// Writes the new positions to `s` and velocities to `d_ii` (both free now).
