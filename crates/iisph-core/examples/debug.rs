@@ -9,7 +9,7 @@ fn main() {
     let t = std::time::Instant::now();
     for s in 0..steps {
         let st = sim.step().unwrap();
-        if s % (steps / 10).max(1) == 0 || s + 1 == steps {
+        if st.avg_density_error > 0.00095 || s % (steps / 10).max(1) == 0 || s + 1 == steps {
             let v = sim.velocities(); let xx = sim.positions();
             let (im, _) = v.iter().enumerate().fold((0, 0.0f32), |a, (i, v)| if v.length() > a.1 { (i, v.length()) } else { a });
             println!("   fastest {} at {:?} v {:?} rho {} p {}", im, xx[im], v[im], sim.densities()[im], sim.pressures()[im]);

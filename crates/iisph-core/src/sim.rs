@@ -26,12 +26,16 @@ use crate::{Error, SimulationFailure};
 use glam::Vec3;
 use std::time::Instant;
 
-/// The pressure loop stops when the solver's *estimated* average compression is under
-/// `ETA_SAFETY * eta`. The estimate is a linearisation; the compression measured at the new
-/// positions came out up to 10 % higher than the estimate on `breaking_dam` at the
-/// thesis's time step (estimate 0.98e-3, measured 1.08e-3 with eta = 1e-3), so the
-/// criterion is tightened by 15 % to make the *measured* mean hold eta.
-pub const ETA_SAFETY: f32 = 0.85;
+/// The pressure loop stops when the solver's *estimated* average compression is under a
+/// target below eta. The estimate is a linearisation of the density sum, and the
+/// compression measured at the new positions runs higher: by up to 10 % on `breaking_dam`
+/// at the thesis's time step and 20 % in the hydrostatic tank. So the target follows the
+/// last step's measured-to-estimated ratio, `target = ETA_SAFETY * eta / max(1, ratio)`,
+/// which keeps the *measured* mean under eta (the tests check the measured value).
+pub const ETA_SAFETY: f32 = 0.9;
+
+/// Bounds of the measured-to-estimated ratio the target follows.
+const RATIO_RANGE: (f32, f32) = (1.0, 2.0);
 
 /// Statistics of one time step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -41,6 +45,7 @@ pub struct StepStats {
     /// Pressure iterations (0 for WCSPH).
     pub iterations: u32,
     /// The solver's own estimate of the average compression at its last iteration.
+    /// It stops below a target under eta, see [`ETA_SAFETY`].
     pub solver_error: f32,
     /// Measured: mean over active fluid particles of max(rho / rho0 - 1, 0), at the new
     /// positions.
@@ -79,6 +84,10 @@ struct Fluid {
     p_next: Vec<f32>,
     /// (cell key << 32 | index), sorted each step.
     sort_keys: Vec<u64>,
+}
+
+fn method_is_iisph(scene: &Scene) -> bool {
+    scene.solver.method == Method::Iisph
 }
 
 /// What does not move: the grid and the boundary particles, key-sorted once.
@@ -288,6 +297,11 @@ impl Simulation {
         self.step += 1;
         self.neighbour_search();
         let err = self.compute_density();
+        let measured = self.mean(err);
+        if method_is_iisph(&self.scene) && solver_error > 0.0 {
+            let ratio = (measured / solver_error).clamp(RATIO_RANGE.0, RATIO_RANGE.1);
+            self.eta = ETA_SAFETY * self.scene.solver.eta / ratio;
+        }
         if hit_max {
             log::warn!(
                 "step {}: pressure solve stopped at max_iterations = {} with estimated error {:.4} % > eta = {:.4} %",
@@ -301,7 +315,7 @@ impl Simulation {
             step: self.step,
             iterations,
             solver_error,
-            avg_density_error: self.mean(err),
+            avg_density_error: measured,
             max_density_error: err.max,
             max_speed: motion.max_speed,
             escaped: self.escaped(),
@@ -309,6 +323,11 @@ impl Simulation {
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
         };
         Ok(self.last)
+    }
+
+    /// The current stopping target of the pressure loop (see [`ETA_SAFETY`]).
+    pub fn solver_target(&self) -> f32 {
+        self.eta
     }
 
     /// Advection prediction and the pressure loop. Returns (iterations, error, hit max).

@@ -1,0 +1,140 @@
+//! The `iisph` command line: outputs, exit codes and one-line errors.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn iisph(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_iisph")).args(args).output().expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The one line that starts with `error:`.
+fn error_line(o: &Output) -> String {
+    let e = stderr(o);
+    let lines: Vec<&str> = e.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(lines.len(), 1, "expected one error line, got: {e}");
+    lines[0].to_string()
+}
+
+const SMALL: [&str; 4] = ["--set", "simulation.scale=0.55", "--set", "simulation.viscosity=0.001"];
+
+#[test]
+fn run_writes_stats_summary_and_ply() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = iisph(&[&["run", "breaking_dam", "--frames", "6", "--ply-every", "3", "--out", out.to_str().unwrap()], &SMALL[..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for col in ["frame", "sim_time_s", "fluid_particles", "iterations", "solver_error", "avg_density_error", "max_density_error", "physics_ms"] {
+        assert!(header.contains(&col), "stats.csv lacks {col}");
+    }
+    assert_eq!(lines.count(), 6);
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "backend", "adapter", "scene", "fluid_particles", "boundary_particles", "frames", "mean_physics_ms",
+        "mean_iterations", "worst_avg_density_error", "worst_max_density_error", "escaped_particles",
+        "memory_bytes", "bytes_per_particle", "state_hash",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["adapter"], serde_json::Value::Null);
+    assert_eq!(summary["frames"], 6);
+    assert_eq!(summary["escaped_particles"], 0);
+    let n = summary["fluid_particles"].as_u64().unwrap() as usize;
+    for frame in ["frame_00003.ply", "frame_00006.ply"] {
+        check_ply(&out.join(frame), n, 500.0..1100.0);
+    }
+    assert!(!out.join("frame_00004.ply").exists());
+}
+
+/// A binary little-endian PLY with the documented properties and `n` records whose ids
+/// are 0..n in order, with densities in `density_range`.
+fn check_ply(path: &Path, n: usize, density_range: std::ops::Range<f32>) {
+    let bytes = std::fs::read(path).unwrap();
+    let end = bytes.windows(11).position(|w| w == b"end_header\n").expect("a PLY header") + 11;
+    let header = std::str::from_utf8(&bytes[..end]).unwrap();
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
+    assert!(header.contains(&format!("element vertex {n}\n")));
+    let props: Vec<&str> = header.lines().filter_map(|l| l.strip_prefix("property ")).collect();
+    assert_eq!(
+        props,
+        ["uint id", "float x", "float y", "float z", "float vx", "float vy", "float vz", "float density", "float pressure"]
+    );
+    let body = &bytes[end..];
+    assert_eq!(body.len(), n * 36);
+    for (i, rec) in body.chunks(36).enumerate().step_by(97) {
+        assert_eq!(u32::from_le_bytes(rec[..4].try_into().unwrap()) as usize, i);
+        let density = f32::from_le_bytes(rec[28..32].try_into().unwrap());
+        assert!(density_range.contains(&density), "density {density}");
+    }
+}
+
+#[test]
+fn seq_and_rayon_give_the_same_state_hash() {
+    let dir = tempfile::tempdir().unwrap();
+    let hash = |backend: &str| {
+        let out = dir.path().join(backend);
+        let o = iisph(&[&["run", "two_blocks", "--frames", "20", "--backend", backend, "--out", out.to_str().unwrap()], &SMALL[..]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        s["state_hash"].as_str().unwrap().to_string()
+    };
+    assert_eq!(hash("seq"), hash("rayon"));
+}
+
+/// Each bad input gives exit code 2 and one error line naming the problem.
+#[test]
+fn bad_scenes_exit_2_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/breaking_dam.toml")).unwrap();
+    let cases: Vec<(&str, String, &str)> = vec![
+        ("unknown_key", good.replace("viscosity = 0.001", "viscosty = 0.001"), "unknown field `viscosty`"),
+        ("negative_spacing", good.replace("spacing = 0.09", "spacing = -0.09"), "simulation.spacing must be a positive"),
+        ("fluid_outside", good.replace("max = [2.25, 2.7, 3.0]", "max = [2.25, 2.7, 9.0]"), "outside the domain"),
+        ("no_fluid", good.replace("[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [2.25, 2.7, 3.0]\n", ""), "no fluid"),
+        ("malformed", good.replace("time_step = 0.0035", "time_step = = 0.0035"), "malformed.toml:"),
+    ];
+    for (name, text, expected) in cases {
+        assert_ne!(text, good, "{name}: the replacement did not apply");
+        let path = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let o = iisph(&["run", path.to_str().unwrap(), "--out", dir.path().join("o").to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        let line = error_line(&o);
+        assert!(line.contains(expected), "{name}: {line}");
+    }
+    for (args, expected) in [
+        (vec!["run", "no_such_scene"], "neither a file nor a bundled scene"),
+        (vec!["run", "--set", "simulation.time_step"], "expected KEY=VALUE"),
+        (vec!["run", "--set", "solver.method=pcisph"], "unknown variant `pcisph`"),
+        (vec!["run", "--set", "simulation.spacing=0"], "simulation.spacing must be a positive"),
+    ] {
+        let o = iisph(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(error_line(&o).contains(expected), "{args:?}: {}", stderr(&o));
+    }
+    let o = iisph(&["run", "--backend", "cuda"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// A simulation that blows up exits with code 3, names the step and particle, and
+/// writes the last good state and a summary that says it failed.
+#[test]
+fn blow_up_exits_3_and_keeps_the_last_good_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("wcsph");
+    let o = iisph(&[&["run", "breaking_dam", "--frames", "300", "--set", "solver.method=wcsph", "--out", out.to_str().unwrap()], &SMALL[..]].concat());
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let line = error_line(&o);
+    assert!(line.contains("step") && line.contains("particle"), "{line}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    let n = summary["fluid_particles"].as_u64().unwrap() as usize;
+    // A blowing-up WCSPH state is compressed, but its values are finite and positive.
+    check_ply(&out.join("last_good.ply"), n, 1.0..1e5);
+}

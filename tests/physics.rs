@@ -1,0 +1,143 @@
+//! Physics the CPU solvers must get right, on small versions of the bundled scenes.
+
+use iisph_core::scene::BUNDLED;
+use iisph_core::{Exec, Scene, Simulation};
+
+fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    Scene::load(name, &o).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The bundled hydrostatic tank (20 layers of water, 1 m deep, 8 000 particles) settles: the measured average
+/// compression stays under eta, the interior pressure (more than one support radius
+/// from the side walls, between two spacings below the surface and two above the floor)
+/// is rho0 g depth within 5 %, and the fluid stays in place.
+#[test]
+fn hydrostatic_tank_settles_to_rho_g_h() {
+    let scene = load("hydrostatic", &[]);
+    let (rho0, g, s, h) = (1000.0f32, 9.81f32, scene.simulation.spacing, scene.support_radius());
+    let eta = scene.solver.eta;
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let top0 = sim.positions().iter().map(|p| p.y).fold(0.0, f32::max);
+    // A cubic lattice at rest is not the equilibrium: the pressure builds up from zero in
+    // the first steps, and there single steps overshoot eta (by 9 % at most, measured).
+    // The settled tank is judged from step 50 (0.15 s) on.
+    let (mut worst, mut transient) = (0.0f32, 0.0f32);
+    for step in 1..=500 {
+        let st = sim.step().unwrap();
+        if step > 50 {
+            worst = worst.max(st.avg_density_error);
+        } else {
+            transient = transient.max(st.avg_density_error);
+        }
+        assert_eq!(st.escaped, 0);
+    }
+    eprintln!("hydrostatic: worst measured compression {transient:.5} (steps 1-50), {worst:.5} (51-500)");
+    assert!(worst <= eta, "settled tank: measured average compression reached {worst} > eta {eta}");
+    let (x, p, v) = (sim.positions(), sim.pressures(), sim.velocities());
+    // The free surface of an incompressible tank is where its volume puts it (the
+    // highest particle would be fooled by a single splash).
+    let surface = x.len() as f32 * s * s * s / (1.0 * 1.0);
+    let mut heights: Vec<f32> = x.iter().map(|p| p.y).collect();
+    heights.sort_by(f32::total_cmp);
+    let top = heights[heights.len() - 1 - heights.len() / 200] + 0.5 * s;
+    assert!((top - (top0 + 0.5 * s)).abs() < s, "surface moved from {} to {top}", top0 + 0.5 * s);
+    let (mut num, mut den, mut worst_rel) = (0.0f64, 0.0f64, 0.0f32);
+    for (xi, pi) in x.iter().zip(&p) {
+        let interior = xi.x > h && xi.z > h && xi.x < 1.0 - h && xi.z < 1.0 - h;
+        let depth = surface - xi.y;
+        if interior && depth > 2.0 * s && xi.y > 2.0 * s {
+            let expected = rho0 * g * depth;
+            num += (*pi * expected) as f64;
+            den += (expected * expected) as f64;
+            worst_rel = worst_rel.max((pi - expected).abs() / expected);
+        }
+    }
+    let gain = num / den;
+    eprintln!("hydrostatic: p = {gain:.4} rho g h (fit), worst particle {worst_rel:.3}, worst compression {worst:.5}");
+    assert!((gain - 1.0).abs() < 0.05, "interior pressure is {gain} x rho0 g depth");
+    let rms = (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
+    let scale = (g * surface).sqrt() as f64;
+    eprintln!("hydrostatic: rms speed {rms:.4} m/s = {:.4} sqrt(g H)", rms / scale);
+    assert!(rms < 0.05 * scale, "the tank at rest moves: rms speed {rms} m/s");
+}
+
+/// The sequential and rayon solvers are bitwise equal after every one of 100 steps of
+/// breaking_dam (about 4 000 particles).
+#[test]
+fn seq_and_rayon_are_bitwise_equal() {
+    let scene = load("breaking_dam", &[("simulation.scale", "0.55")]);
+    let mut a = Simulation::new(scene.clone(), Exec::Seq).unwrap();
+    let mut b = Simulation::new(scene, Exec::Rayon).unwrap();
+    for step in 1..=100 {
+        let (sa, sb) = (a.step().unwrap(), b.step().unwrap());
+        assert_eq!(sa.iterations, sb.iterations, "step {step}");
+        assert_eq!(sa.avg_density_error.to_bits(), sb.avg_density_error.to_bits(), "step {step}");
+        assert_eq!(a.state_hash(), b.state_hash(), "states differ after step {step}");
+    }
+    assert_eq!(a.pressures(), b.pressures());
+    assert_eq!(a.densities(), b.densities());
+}
+
+/// IISPH holds eta on breaking_dam at the thesis's time step (3.5 ms): the measured mean
+/// compression of every one of 200 steps is at most eta = 0.1 %.
+#[test]
+fn iisph_holds_eta_on_breaking_dam() {
+    let scene = load("breaking_dam", &[("simulation.scale", "0.55")]);
+    assert_eq!(scene.simulation.time_step, 0.0035);
+    let eta = scene.solver.eta;
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let mut worst = 0.0f32;
+    let mut iterations = 0;
+    for _ in 0..200 {
+        let st = sim.step().unwrap();
+        assert!(!st.hit_max_iterations);
+        worst = worst.max(st.avg_density_error);
+        iterations += st.iterations;
+    }
+    eprintln!("breaking_dam: worst measured compression {worst:.5}, {:.1} iterations/step", iterations as f32 / 200.0);
+    assert!(worst <= eta, "measured average compression {worst} > eta {eta}");
+}
+
+/// Every bundled scene runs 50 frames with no escaped particle and no failure.
+#[test]
+fn every_bundled_scene_runs_50_frames() {
+    for (name, _) in BUNDLED {
+        let small: &[(&str, &str)] = match *name {
+            "hydrostatic" => &[("simulation.spacing", "0.1")],
+            "dam_break_mm" => &[("simulation.spacing", "0.04"), ("simulation.time_step", "0.002"), ("simulation.steps_per_frame", "5")],
+            _ => &[("simulation.scale", "0.55")],
+        };
+        let scene = load(name, small);
+        let steps = 50 * scene.simulation.steps_per_frame;
+        let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+        for _ in 0..steps {
+            let st = sim.step().unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(st.escaped, 0, "{name}: particles escaped by step {}", st.step);
+        }
+    }
+}
+
+/// WCSPH on the same kernels: at a step well under its acoustic limit breaking_dam runs
+/// with bounded compression; at the thesis's IISPH step it blows up and says so.
+#[test]
+fn wcsph_is_stable_only_at_small_steps() {
+    let mut stable = Simulation::new(
+        load("breaking_dam", &[("simulation.scale", "0.55"), ("solver.method", "wcsph"), ("simulation.time_step", "0.0002")]),
+        Exec::Rayon,
+    )
+    .unwrap();
+    for _ in 0..300 {
+        let st = stable.step().unwrap();
+        assert!(st.avg_density_error < 0.02, "WCSPH compression {}", st.avg_density_error);
+    }
+    let mut unstable = Simulation::new(
+        load("breaking_dam", &[("simulation.scale", "0.55"), ("solver.method", "wcsph")]),
+        Exec::Rayon,
+    )
+    .unwrap();
+    let failure = (0..300).find_map(|_| unstable.step().err());
+    let failure = failure.expect("WCSPH at dt = 3.5 ms should blow up");
+    let msg = failure.to_string();
+    assert!(msg.contains("step") && msg.contains("particle"), "{msg}");
+}
