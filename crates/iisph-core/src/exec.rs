@@ -131,6 +131,17 @@ impl Exec {
         partial.into_iter().fold(R::default(), R::merge)
     }
 
+    /// `f` over consecutive index ranges of [`REDUCE_CHUNK`] covering `0..n`, results in
+    /// range order.
+    pub fn map_chunks<T: Send>(self, n: usize, f: impl Fn(std::ops::Range<usize>) -> T + Sync) -> Vec<T> {
+        let chunks = n.div_ceil(REDUCE_CHUNK);
+        let range = |c: usize| c * REDUCE_CHUNK..((c + 1) * REDUCE_CHUNK).min(n);
+        match self {
+            Exec::Seq => (0..chunks).map(|c| f(range(c))).collect(),
+            Exec::Rayon => (0..chunks).into_par_iter().map(|c| f(range(c))).collect(),
+        }
+    }
+
     /// Sorts distinct keys ascending (unstable, which is safe because they are distinct).
     pub fn sort_distinct(self, keys: &mut [u64]) {
         match self {

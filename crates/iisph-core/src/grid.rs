@@ -16,6 +16,7 @@
 //! Cell ranges are two arrays over the key space: particles `start[k]..end[k]` of the
 //! sorted order lie in cell `k` (empty cells have `start == end == 0`).
 
+use crate::exec::Exec;
 use crate::Error;
 use glam::Vec3;
 
@@ -189,6 +190,65 @@ impl CellRanges {
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
         (self.start.capacity() + self.end.capacity()) * 4
+    }
+}
+
+/// Neighbour lists in compressed rows: the neighbours of query particle `i` are
+/// `index[start[i]..start[i + 1]]`, in the order of the 27-cell walk. Built once per step
+/// (positions do not change between the density pass and integration), they replace
+/// the ~13 cell walks of a step with list scans: the walk tests about 7 candidates per
+/// neighbour (27 cells of h^3 against a ball of 4.2 h^3), the lists none.
+#[derive(Clone, Debug, Default)]
+pub struct NeighbourList {
+    pub start: Vec<u32>,
+    pub index: Vec<u32>,
+}
+
+impl NeighbourList {
+    /// Rebuilds the lists of the `query` points among the key-sorted `set` (with its
+    /// `ranges`), for `|x_q - x_s|^2 < h2`.
+    pub fn build(
+        &mut self,
+        exec: Exec,
+        grid: &GridGeometry,
+        ranges: &CellRanges,
+        set: &[Vec3],
+        query: &[Vec3],
+        h2: f32,
+    ) {
+        let chunks = exec.map_chunks(query.len(), |range| {
+            let mut counts = Vec::with_capacity(range.len());
+            let mut index = Vec::with_capacity(range.len() * 40);
+            for &p in &query[range] {
+                let before = index.len();
+                grid.for_each_neighbour(ranges, set, p, h2, |j, _| index.push(j as u32));
+                counts.push((index.len() - before) as u32);
+            }
+            (counts, index)
+        });
+        self.start.clear();
+        self.start.reserve(query.len() + 1);
+        self.start.push(0);
+        self.index.clear();
+        let mut total = 0u32;
+        for (counts, index) in &chunks {
+            for &c in counts {
+                total += c;
+                self.start.push(total);
+            }
+            self.index.extend_from_slice(index);
+        }
+    }
+
+    /// The neighbours of query particle `i`.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.index[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+
+    /// Bytes held.
+    pub fn memory_bytes(&self) -> usize {
+        (self.start.capacity() + self.index.capacity()) * 4
     }
 }
 

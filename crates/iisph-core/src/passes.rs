@@ -11,7 +11,7 @@
 //! `d_ii p_i + sum_j d_ij p_j` is the displacement in metres that pressure causes over `dt`.
 
 use crate::exec::{Exec, Reduce, SumMax};
-use crate::grid::{CellRanges, GridGeometry};
+use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::kernel::CubicSpline;
 use glam::Vec3;
 
@@ -36,29 +36,33 @@ pub struct Params {
     pub tait_exponent: f32,
 }
 
-/// Where the neighbours are: the grid, the fluid's cell ranges, and the static boundary.
+/// Where the neighbours are: the per-step neighbour lists of the fluid particles among
+/// the fluid and among the static boundary.
 pub struct Neighbourhood<'a> {
-    pub grid: &'a GridGeometry,
-    pub fluid_ranges: &'a CellRanges,
-    pub boundary_ranges: &'a CellRanges,
+    pub fluid: &'a NeighbourList,
+    pub boundary: &'a NeighbourList,
     pub boundary_x: &'a [Vec3],
     /// psi_b = rho0 V_b, kg.
     pub boundary_psi: &'a [f32],
-    pub h2: f32,
 }
 
 impl Neighbourhood<'_> {
-    /// `f(j, x_i - x_j)` for the fluid neighbours of `xi` (including `i` itself, r = 0).
+    /// `f(j, x_i - x_j)` for the fluid neighbours of `i` (including `i` itself, r = 0).
     #[inline(always)]
-    pub fn fluid(&self, x: &[Vec3], xi: Vec3, f: impl FnMut(usize, Vec3)) {
-        self.grid.for_each_neighbour(self.fluid_ranges, x, xi, self.h2, f);
+    pub fn fluid(&self, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3)) {
+        let xi = x[i];
+        for &j in self.fluid.of(i) {
+            f(j as usize, xi - x[j as usize]);
+        }
     }
 
-    /// `f(psi_b, x_i - x_b)` for the boundary neighbours of `xi`.
+    /// `f(psi_b, x_i - x_b)` for the boundary neighbours of `i`.
     #[inline(always)]
-    pub fn boundary(&self, xi: Vec3, mut f: impl FnMut(f32, Vec3)) {
-        let psi = self.boundary_psi;
-        self.grid.for_each_neighbour(self.boundary_ranges, self.boundary_x, xi, self.h2, |b, r| f(psi[b], r));
+    pub fn boundary(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
+        let xi = x[i];
+        for &b in self.boundary.of(i) {
+            f(self.boundary_psi[b as usize], xi - self.boundary_x[b as usize]);
+        }
     }
 }
 
@@ -71,11 +75,10 @@ pub type DensityError = SumMax;
 pub fn compute_density(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &mut [f32]) -> DensityError {
     let w = &k.kernel;
     exec.fill_reduce(rho, |i| {
-        let xi = x[i];
         let mut fluid = 0.0f32;
-        nb.fluid(x, xi, |_, r| fluid += w.w(r.length()));
+        nb.fluid(x, i, |_, r| fluid += w.w(r.length()));
         let mut boundary = 0.0f32;
-        nb.boundary(xi, |psi, r| boundary += psi * w.w(r.length()));
+        nb.boundary(x, i, |psi, r| boundary += psi * w.w(r.length()));
         let rho_i = k.mass * fluid + boundary;
         (rho_i, SumMax::of((rho_i / k.rest_density - 1.0).max(0.0)))
     })
@@ -92,10 +95,10 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     if k.viscosity == 0.0 {
         return Vec3::ZERO;
     }
-    let (xi, vi) = (x[i], v[i]);
+    let vi = v[i];
     let eps = 0.01 * k.kernel.h2();
     let mut a = Vec3::ZERO;
-    nb.fluid(x, xi, |j, r| {
+    nb.fluid(x, i, |j, r| {
         let vij = vi - v[j];
         let rho_ij = 0.5 * (rho[i] + rho[j]);
         a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * k.kernel.grad_w(r);
@@ -109,12 +112,11 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 /// carries, so the force integrated is the one the linear system solved for.
 #[inline(always)]
 pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
-    let xi = x[i];
     let pi_rho2 = p[i] / (rho[i] * rho[i]);
     let mut fluid = Vec3::ZERO;
-    nb.fluid(x, xi, |j, r| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * k.kernel.grad_w(r));
+    nb.fluid(x, i, |j, r| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * k.kernel.grad_w(r));
     let mut boundary = Vec3::ZERO;
-    nb.boundary(xi, |psi, r| boundary += psi * k.kernel.grad_w(r));
+    nb.boundary(x, i, |psi, r| boundary += psi * k.kernel.grad_w(r));
     -(k.mass * fluid + pi_rho2 * boundary)
 }
 
@@ -133,12 +135,11 @@ pub fn predict_advection(
     d_ii: &mut [Vec3],
 ) {
     exec.fill2(v_adv, d_ii, |i| {
-        let xi = x[i];
         let va = v[i] + k.dt * (k.gravity + viscous_acceleration(k, nb, x, v, rho, i));
         let mut fluid = Vec3::ZERO;
-        nb.fluid(x, xi, |_, r| fluid += k.kernel.grad_w(r));
+        nb.fluid(x, i, |_, r| fluid += k.kernel.grad_w(r));
         let mut boundary = Vec3::ZERO;
-        nb.boundary(xi, |psi, r| boundary += psi * k.kernel.grad_w(r));
+        nb.boundary(x, i, |psi, r| boundary += psi * k.kernel.grad_w(r));
         let d = -k.dt * k.dt / (rho[i] * rho[i]) * (k.mass * fluid + boundary);
         (va, d)
     });
@@ -161,17 +162,17 @@ pub fn compute_aii(
 ) {
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill2(rho_adv, a_ii, |i| {
-        let (xi, vi, dii) = (x[i], v_adv[i], d_ii[i]);
+        let (vi, dii) = (v_adv[i], d_ii[i]);
         let dji_scale = dt2m / (rho[i] * rho[i]);
         let (mut div, mut aii) = (0.0f32, 0.0f32);
-        nb.fluid(x, xi, |j, r| {
+        nb.fluid(x, i, |j, r| {
             let g = k.kernel.grad_w(r);
             div += (vi - v_adv[j]).dot(g);
             // d_ji = -dt^2 m / rho_i^2 gradW_ji = +dt^2 m / rho_i^2 gradW_ij.
             aii += (dii - dji_scale * g).dot(g);
         });
         let (mut bdiv, mut baii) = (0.0f32, 0.0f32);
-        nb.boundary(xi, |psi, r| {
+        nb.boundary(x, i, |psi, r| {
             let g = k.kernel.grad_w(r);
             bdiv += psi * vi.dot(g);
             baii += psi * dii.dot(g);
@@ -195,7 +196,7 @@ pub fn compute_sum_dij_pj(
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill(s, |i| {
         let mut acc = Vec3::ZERO;
-        nb.fluid(x, x[i], |j, r| acc += p[j] / (rho[j] * rho[j]) * k.kernel.grad_w(r));
+        nb.fluid(x, i, |j, r| acc += p[j] / (rho[j] * rho[j]) * k.kernel.grad_w(r));
         -dt2m * acc
     });
 }
@@ -229,10 +230,10 @@ pub fn compute_pressure(
 ) -> Residual {
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill_reduce(p_next, |i| {
-        let (xi, si, pi) = (x[i], s[i], p[i]);
+        let (si, pi) = (s[i], p[i]);
         let dji_scale = dt2m / (rho[i] * rho[i]) * pi;
         let mut sigma = 0.0f32;
-        nb.fluid(x, xi, |j, r| {
+        nb.fluid(x, i, |j, r| {
             if j == i {
                 return;
             }
@@ -241,7 +242,7 @@ pub fn compute_pressure(
             sigma += (si - d_ii[j] * p[j] - (s[j] - dji_pi)).dot(g);
         });
         let mut bsigma = 0.0f32;
-        nb.boundary(xi, |psi, r| bsigma += psi * si.dot(k.kernel.grad_w(r)));
+        nb.boundary(x, i, |psi, r| bsigma += psi * si.dot(k.kernel.grad_w(r)));
         let sigma = k.mass * sigma + bsigma;
         let aii = a_ii[i];
         let predicted = rho_adv[i] + aii * pi + sigma;
@@ -428,15 +429,10 @@ mod tests {
         let k = 2.0 * std::f32::consts::PI / (20.0 * s);
         let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((k * p.y).sin(), 0.0, 0.0)).collect();
         let rho = vec![1000.0f32; x.len()];
-        let empty = CellRanges::new(grid.key_count);
-        let nb = Neighbourhood {
-            grid: &grid,
-            fluid_ranges: &ranges,
-            boundary_ranges: &empty,
-            boundary_x: &[],
-            boundary_psi: &[],
-            h2: h * h,
-        };
+        let mut fluid = NeighbourList::default();
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h);
+        let boundary = NeighbourList { start: vec![0; x.len() + 1], index: vec![] };
+        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, nu);
         let (mut num, mut den, mut cross) = (0.0f64, 0.0f64, 0.0f32);
         for (i, xi) in x.iter().enumerate() {
@@ -486,15 +482,10 @@ mod tests {
         let v: Vec<Vec3> = (0..x.len()).map(|i| Vec3::new((i % 7) as f32, (i % 5) as f32, -((i % 3) as f32))).collect();
         let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
-        let empty = CellRanges::new(grid.key_count);
-        let nb = Neighbourhood {
-            grid: &grid,
-            fluid_ranges: &ranges,
-            boundary_ranges: &empty,
-            boundary_x: &[],
-            boundary_psi: &[],
-            h2: h * h,
-        };
+        let mut fluid = NeighbourList::default();
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h);
+        let boundary = NeighbourList { start: vec![0; x.len() + 1], index: vec![] };
+        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, 0.01);
         let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);
         for i in 0..x.len() {

@@ -18,7 +18,7 @@
 //! WCSPH runs 1 `compute_pressure_tait`, 4 `integrate_wcsph`, 5 and 6.
 
 use crate::exec::{Exec, SumMax};
-use crate::grid::{CellRanges, GridGeometry, INVALID_KEY};
+use crate::grid::{CellRanges, GridGeometry, NeighbourList, INVALID_KEY};
 use crate::kernel::CubicSpline;
 use crate::passes::{self, Motion, Neighbourhood, Params};
 use crate::scene::{Method, Scene};
@@ -100,15 +100,20 @@ struct World {
     h2: f32,
 }
 
+/// The neighbour lists of the current step.
+#[derive(Debug, Default)]
+struct Lists {
+    fluid: NeighbourList,
+    boundary: NeighbourList,
+}
+
 impl World {
-    fn with<'a>(&'a self, fluid_ranges: &'a CellRanges) -> Neighbourhood<'a> {
+    fn with<'a>(&'a self, lists: &'a Lists) -> Neighbourhood<'a> {
         Neighbourhood {
-            grid: &self.grid,
-            fluid_ranges,
-            boundary_ranges: &self.boundary_ranges,
+            fluid: &lists.fluid,
+            boundary: &lists.boundary,
             boundary_x: &self.boundary_x,
             boundary_psi: &self.boundary_psi,
-            h2: self.h2,
         }
     }
 }
@@ -121,6 +126,7 @@ pub struct Simulation {
     eta: f32,
     world: World,
     fluid_ranges: CellRanges,
+    lists: Lists,
     f: Fluid,
     /// Fluid particles still inside the domain; they occupy indices 0..active.
     active: usize,
@@ -188,6 +194,7 @@ impl Simulation {
             exec,
             params,
             fluid_ranges: CellRanges::new(grid.key_count),
+            lists: Lists::default(),
             world: World { grid, boundary_ranges, boundary_x, boundary_psi, h2: kernel.h2() },
             f,
             active: n,
@@ -272,11 +279,14 @@ impl Simulation {
         exec.fill(id, |i| a_ii[i].to_bits());
         self.active = f.sort_keys.partition_point(|&k| (k >> 32) as u32 != INVALID_KEY);
         self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
+        let (w, x) = (&self.world, &self.f.x[..self.active]);
+        self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2);
+        self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2);
     }
 
     fn compute_density(&mut self) -> SumMax {
         let n = self.active;
-        let nb = self.world.with(&self.fluid_ranges);
+        let nb = self.world.with(&self.lists);
         passes::compute_density(self.exec, &self.params, &nb, &self.f.x[..n], &mut self.f.rho[..n])
     }
 
@@ -335,7 +345,7 @@ impl Simulation {
         let n = self.active;
         let exec = self.exec;
         let k = self.params;
-        let nb = self.world.with(&self.fluid_ranges);
+        let nb = self.world.with(&self.lists);
         let f = &mut self.f;
         let (x, rho) = (&f.x[..n], &f.rho[..n]);
         passes::predict_advection(exec, &k, &nb, x, &f.v[..n], rho, &mut f.v_adv[..n], &mut f.d_ii[..n]);
@@ -378,7 +388,7 @@ impl Simulation {
     /// Writes the new positions to `s` and velocities to `d_ii` (both free now).
     fn integrate(&mut self) -> Motion {
         let n = self.active;
-        let nb = self.world.with(&self.fluid_ranges);
+        let nb = self.world.with(&self.lists);
         let f = &mut self.f;
         let (x, rho, p) = (&f.x[..n], &f.rho[..n], &f.p[..n]);
         let (x_new, v_new) = (&mut f.s[..n], &mut f.d_ii[..n]);
@@ -479,7 +489,9 @@ impl Simulation {
         let boundary = w.boundary_x.capacity() * v3 + w.boundary_psi.capacity() * 4;
         let grid = w.grid.spread.iter().map(|t| t.capacity() * 4).sum::<usize>()
             + w.boundary_ranges.memory_bytes()
-            + self.fluid_ranges.memory_bytes();
+            + self.fluid_ranges.memory_bytes()
+            + self.lists.fluid.memory_bytes()
+            + self.lists.boundary.memory_bytes();
         fluid + boundary + grid
     }
 }
