@@ -1,0 +1,44 @@
+//! # iisph-gpu
+//!
+//! The GPU side of iisph, on wgpu: device set-up ([`GpuContext`]), and so far the
+//! neighbour-search building blocks that every pass needs, a GPU LSD radix sort of
+//! (key, value) pairs ([`RadixSort`]) and the cell start/end ranges ([`CellRangesGpu`]),
+//! each equal to its `iisph-core` twin on the same input (tested on lavapipe). The WGSL
+//! lives in `shaders/` at the workspace root, one file per stage.
+//!
+//! Not yet here (see the GPU issue): the IISPH and WCSPH passes, the GPU-resident pressure
+//! loop, timestamps and the billboard renderer.
+
+mod context;
+mod sort;
+
+pub use context::GpuContext;
+pub use sort::{CellRangesGpu, RadixSort};
+
+/// The GPU crate's errors; each displays as one line.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// No adapter (no Vulkan, Metal or DX12 device, not even a software one).
+    #[error("no GPU adapter found ({0}); install a Vulkan driver (lavapipe: apt-get install mesa-vulkan-drivers)")]
+    NoAdapter(String),
+    /// The adapter refused the device (limits or features).
+    #[error("the GPU adapter {adapter} refused a device: {reason}")]
+    Device { adapter: String, reason: String },
+    /// A problem size the device cannot hold.
+    #[error("{0}")]
+    TooLarge(String),
+    /// Reading results back failed (device lost, mapping error).
+    #[error("reading back from the GPU failed: {0}")]
+    Readback(String),
+}
+
+/// The WGSL sources, by file name, compiled into the crate.
+pub const SHADERS: &[(&str, &str)] = &[
+    ("radix_sort.wgsl", include_str!("../../../shaders/radix_sort.wgsl")),
+    ("prefix_scan.wgsl", include_str!("../../../shaders/prefix_scan.wgsl")),
+    ("cell_ranges.wgsl", include_str!("../../../shaders/cell_ranges.wgsl")),
+];
+
+pub(crate) fn shader(name: &str) -> &'static str {
+    SHADERS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).expect("a bundled shader")
+}

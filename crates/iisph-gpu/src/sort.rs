@@ -1,0 +1,304 @@
+//! GPU radix sort of (key, value) pairs and cell start/end ranges.
+//!
+//! `RadixSort` is an LSD radix sort with 8-bit digits: per pass a per-block digit
+//! histogram (`histogram`), an exclusive scan of the counts in digit-major order
+//! (`scan_blocks` / `add_sums`, recursively), and a stable scatter (`scatter`). Four
+//! passes sort full 32-bit keys, so the result equals a stable sort by key: with the
+//! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
+//! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
+
+use crate::{shader, Error, GpuContext};
+use wgpu::util::DeviceExt;
+
+const BLOCK: u32 = 256;
+
+/// Workgroups (x, y) for `blocks` workgroups under a per-axis limit.
+fn grid_2d(blocks: u32, max_x: u32) -> (u32, u32) {
+    let x = blocks.clamp(1, max_x);
+    (x, blocks.div_ceil(x).max(1))
+}
+
+fn uniform(ctx: &GpuContext, label: &str, words: &[u32]) -> wgpu::Buffer {
+    ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: bytemuck::cast_slice(words),
+        usage: wgpu::BufferUsages::UNIFORM,
+    })
+}
+
+fn pipeline(ctx: &GpuContext, module: &wgpu::ShaderModule, entry: &str) -> wgpu::ComputePipeline {
+    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
+fn module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
+    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(shader(name).into()),
+    })
+}
+
+fn bind(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+        .collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &p.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
+/// One level of the recursive exclusive scan.
+struct ScanLevel {
+    groups: (u32, u32),
+    scan: wgpu::BindGroup,
+    add: wgpu::BindGroup,
+}
+
+/// A sorter for `n` pairs held in its own buffers.
+pub struct RadixSort {
+    n: u32,
+    groups: (u32, u32),
+    pub keys: wgpu::Buffer,
+    pub values: wgpu::Buffer,
+    /// Ping-pong buffers (an even number of passes leaves the result in `keys`/`values`).
+    _keys_tmp: wgpu::Buffer,
+    _values_tmp: wgpu::Buffer,
+    histogram: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+    scan_blocks: wgpu::ComputePipeline,
+    add_sums: wgpu::ComputePipeline,
+    /// Per pass: (bind group for the histogram and scatter).
+    passes: Vec<wgpu::BindGroup>,
+    levels: Vec<ScanLevel>,
+    _buffers: Vec<wgpu::Buffer>,
+}
+
+impl RadixSort {
+    /// A sorter for `n` pairs. `max_groups_x` is the per-axis dispatch limit to lay the
+    /// dispatches out under (the device's, or smaller to exercise the 2D layout in tests).
+    pub fn new(ctx: &GpuContext, n: u32, max_groups_x: u32) -> Result<Self, Error> {
+        let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
+        let n = n.max(1);
+        let blocks = n.div_ceil(BLOCK);
+        let groups = grid_2d(blocks, max_x);
+        let bytes = n as u64 * 4;
+        if bytes > ctx.limits.max_storage_buffer_binding_size as u64 {
+            return Err(Error::TooLarge(format!(
+                "sorting {n} keys needs {bytes} bytes per buffer, more than the adapter's {} byte storage binding limit",
+                ctx.limits.max_storage_buffer_binding_size
+            )));
+        }
+        let storage = |label: &str, len: u64| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: len.max(1) * 4,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        };
+        let keys = storage("sort keys", n as u64);
+        let values = storage("sort values", n as u64);
+        let keys_tmp = storage("sort keys (ping-pong)", n as u64);
+        let values_tmp = storage("sort values (ping-pong)", n as u64);
+        let counts_len = 256 * blocks as u64;
+        let counts = storage("sort digit counts", counts_len);
+
+        let sort_module = module(ctx, "radix_sort.wgsl");
+        let scan_module = module(ctx, "prefix_scan.wgsl");
+        let histogram = pipeline(ctx, &sort_module, "histogram");
+        let scatter = pipeline(ctx, &sort_module, "scatter");
+        let scan_blocks = pipeline(ctx, &scan_module, "scan_blocks");
+        let add_sums = pipeline(ctx, &scan_module, "add_sums");
+
+        let mut buffers = Vec::new();
+        let mut passes = Vec::new();
+        for pass in 0..4u32 {
+            let params = uniform(ctx, "sort params", &[n, 8 * pass, blocks, groups.0]);
+            let (src_k, src_v, dst_k, dst_v) = if pass % 2 == 0 {
+                (&keys, &values, &keys_tmp, &values_tmp)
+            } else {
+                (&keys_tmp, &values_tmp, &keys, &values)
+            };
+            // The layouts are derived from each entry point, and histogram reads only
+            // bindings 0, 1 and 5, so each entry point gets its own bind group.
+            passes.push(bind(ctx, "sort scatter", &scatter, &[&params, src_k, src_v, dst_k, dst_v, &counts]));
+            let hist_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sort histogram"),
+                layout: &histogram.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: src_k.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 5, resource: counts.as_entire_binding() },
+                ],
+            });
+            passes.push(hist_group);
+            buffers.push(params);
+        }
+
+        // The scan levels: counts, then the block sums of each level.
+        let mut levels = Vec::new();
+        let mut len = counts_len as u32;
+        let mut data = counts;
+        loop {
+            let level_blocks = len.div_ceil(BLOCK);
+            let g = grid_2d(level_blocks, max_x);
+            let sums = storage("scan sums", level_blocks as u64);
+            let params = uniform(ctx, "scan params", &[len, g.0]);
+            levels.push(ScanLevel {
+                groups: g,
+                scan: bind(ctx, "scan", &scan_blocks, &[&params, &data, &sums]),
+                add: bind(ctx, "scan add", &add_sums, &[&params, &data, &sums]),
+            });
+            buffers.push(params);
+            buffers.push(data);
+            if level_blocks <= 1 {
+                buffers.push(sums);
+                break;
+            }
+            len = level_blocks;
+            data = sums;
+        }
+        Ok(Self {
+            n,
+            groups,
+            keys,
+            values,
+            _keys_tmp: keys_tmp,
+            _values_tmp: values_tmp,
+            histogram,
+            scatter,
+            scan_blocks,
+            add_sums,
+            passes,
+            levels,
+            _buffers: buffers,
+        })
+    }
+
+    /// Records the sort of `keys`/`values` (in place, stable by key).
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
+        encoder.push_debug_group("radix_sort");
+        for pass in 0..4 {
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("radix_sort"), timestamp_writes: None });
+            cp.set_pipeline(&self.histogram);
+            cp.set_bind_group(0, &self.passes[2 * pass + 1], &[]);
+            cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+            for level in &self.levels {
+                cp.set_pipeline(&self.scan_blocks);
+                cp.set_bind_group(0, &level.scan, &[]);
+                cp.dispatch_workgroups(level.groups.0, level.groups.1, 1);
+            }
+            for level in self.levels.iter().rev().skip(1) {
+                cp.set_pipeline(&self.add_sums);
+                cp.set_bind_group(0, &level.add, &[]);
+                cp.dispatch_workgroups(level.groups.0, level.groups.1, 1);
+            }
+            cp.set_pipeline(&self.scatter);
+            cp.set_bind_group(0, &self.passes[2 * pass], &[]);
+            cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+        }
+        encoder.pop_debug_group();
+    }
+
+    /// Uploads `keys` and `values`, sorts them on the GPU and reads them back.
+    pub fn sort(&self, ctx: &GpuContext, keys: &[u32], values: &[u32]) -> Result<(Vec<u32>, Vec<u32>), Error> {
+        assert!(keys.len() == values.len() && keys.len() as u32 <= self.n);
+        ctx.queue.write_buffer(&self.keys, 0, bytemuck::cast_slice(keys));
+        ctx.queue.write_buffer(&self.values, 0, bytemuck::cast_slice(values));
+        // Pad to n with the largest key, which sorts last (stable: after every real key).
+        let pad = self.n as usize - keys.len();
+        if pad > 0 {
+            ctx.queue.write_buffer(&self.keys, keys.len() as u64 * 4, bytemuck::cast_slice(&vec![u32::MAX; pad]));
+            ctx.queue.write_buffer(&self.values, values.len() as u64 * 4, bytemuck::cast_slice(&vec![u32::MAX; pad]));
+        }
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sort") });
+        self.encode(&mut encoder);
+        ctx.queue.submit([encoder.finish()]);
+        let bytes = keys.len() as u64 * 4;
+        let k = ctx.read_buffer(&self.keys, bytes.max(4))?;
+        let v = ctx.read_buffer(&self.values, bytes.max(4))?;
+        let k: Vec<u32> = bytemuck::cast_slice(&k).to_vec();
+        let v: Vec<u32> = bytemuck::cast_slice(&v).to_vec();
+        Ok((k[..keys.len()].to_vec(), v[..keys.len()].to_vec()))
+    }
+}
+
+/// Cell start/end ranges over a key space, from key-sorted keys.
+pub struct CellRangesGpu {
+    pub start: wgpu::Buffer,
+    pub end: wgpu::Buffer,
+    key_count: u32,
+    clear: (wgpu::ComputePipeline, wgpu::BindGroup, (u32, u32)),
+    find: (wgpu::ComputePipeline, wgpu::BindGroup, (u32, u32)),
+    _params: wgpu::Buffer,
+}
+
+impl CellRangesGpu {
+    /// Ranges for `key_count` keys over the `n` sorted keys in `sorted_keys`.
+    pub fn new(ctx: &GpuContext, sorted_keys: &wgpu::Buffer, n: u32, key_count: u32, max_groups_x: u32) -> Self {
+        let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
+        let storage = |label: &str| {
+            ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: key_count.max(1) as u64 * 4,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        };
+        let start = storage("cell start");
+        let end = storage("cell end");
+        let params = uniform(ctx, "range params", &[n, key_count, 0, 0]);
+        let m = module(ctx, "cell_ranges.wgsl");
+        let clear = pipeline(ctx, &m, "clear_ranges");
+        let find = pipeline(ctx, &m, "find_ranges");
+        // clear_ranges does not read the keys, so its derived layout has no binding 1.
+        let clear_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("clear ranges"),
+            layout: &clear.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: start.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 3, resource: end.as_entire_binding() },
+            ],
+        });
+        let find_group = bind(ctx, "find ranges", &find, &[&params, sorted_keys, &start, &end]);
+        let clear_groups = grid_2d(key_count.div_ceil(BLOCK), max_x);
+        let find_groups = grid_2d(n.div_ceil(BLOCK), max_x);
+        Self {
+            start,
+            end,
+            key_count,
+            clear: (clear, clear_group, clear_groups),
+            find: (find, find_group, find_groups),
+            _params: params,
+        }
+    }
+
+    /// Records clearing and rebuilding the ranges.
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
+        let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cell_ranges"), timestamp_writes: None });
+        for (p, g, groups) in [&self.clear, &self.find] {
+            cp.set_pipeline(p);
+            cp.set_bind_group(0, g, &[]);
+            cp.dispatch_workgroups(groups.0, groups.1, 1);
+        }
+    }
+
+    /// Reads (start, end) back.
+    pub fn read(&self, ctx: &GpuContext) -> Result<(Vec<u32>, Vec<u32>), Error> {
+        let bytes = self.key_count.max(1) as u64 * 4;
+        let s = ctx.read_buffer(&self.start, bytes)?;
+        let e = ctx.read_buffer(&self.end, bytes)?;
+        Ok((bytemuck::cast_slice(&s).to_vec(), bytemuck::cast_slice(&e).to_vec()))
+    }
+}

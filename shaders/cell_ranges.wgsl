@@ -1,0 +1,44 @@
+// Cell start/end ranges from key-sorted cell keys, equal to iisph-core's CellRanges:
+// particles start[k]..end[k] of the sorted order lie in cell k; empty cells have
+// start == end == 0, and INVALID_KEY (outside the grid) ends the ranges.
+
+struct RangeParams {
+    n: u32,
+    key_count: u32,
+    groups_x: u32,
+    _pad: u32,
+}
+
+const INVALID_KEY: u32 = 0xffffffffu;
+
+@group(0) @binding(0) var<uniform> params: RangeParams;
+@group(0) @binding(1) var<storage, read> sorted_keys: array<u32>;
+@group(0) @binding(2) var<storage, read_write> cell_start: array<u32>;
+@group(0) @binding(3) var<storage, read_write> cell_end: array<u32>;
+
+@compute @workgroup_size(256)
+fn clear_ranges(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let k = gid.x + gid.y * groups.x * 256u;
+    if (k < params.key_count) {
+        cell_start[k] = 0u;
+        cell_end[k] = 0u;
+    }
+}
+
+@compute @workgroup_size(256)
+fn find_ranges(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = gid.x + gid.y * groups.x * 256u;
+    if (i >= params.n) {
+        return;
+    }
+    let key = sorted_keys[i];
+    if (key == INVALID_KEY) {
+        return;
+    }
+    if (i == 0u || sorted_keys[i - 1u] != key) {
+        cell_start[key] = i;
+    }
+    if (i + 1u == params.n || sorted_keys[i + 1u] != key) {
+        cell_end[key] = i + 1u;
+    }
+}
