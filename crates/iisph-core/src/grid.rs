@@ -230,6 +230,11 @@ impl NeighbourList {
         self.start.reserve(query.len() + 1);
         self.start.push(0);
         self.index.clear();
+        let needed: usize = chunks.iter().map(|(_, index)| index.len()).sum();
+        if needed > self.index.capacity() {
+            // Grow to what this step needs plus 10 %, not to the next power of two.
+            self.index.reserve_exact(needed + needed / 10);
+        }
         let mut total = 0u32;
         for (counts, index) in &chunks {
             for &c in counts {
