@@ -1,8 +1,9 @@
 //! One `breaking_dam` time step at about 50 000 fluid particles, sequential and rayon.
-//! The scene is settled for 20 steps first (the first steps of a dam at rest need only
-//! the minimum pressure iterations and would flatter the numbers).
+//! The dam is run for 60 steps (0.21 s, the collapse under way) and every sample steps a
+//! clone of that same state, so both backends time the same work (their states are
+//! bitwise equal) and the scene does not drift during the measurement.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use iisph_core::{Exec, Scene, Simulation};
 
 fn bench_step(c: &mut Criterion) {
@@ -11,11 +12,19 @@ fn bench_step(c: &mut Criterion) {
     group.sample_size(10);
     for (name, exec) in [("seq", Exec::Seq), ("rayon", Exec::Rayon)] {
         let mut sim = Simulation::new(scene.clone(), exec).expect("scene sets up");
-        for _ in 0..20 {
+        for _ in 0..60 {
             sim.step().expect("settling steps");
         }
-        eprintln!("{name}: {} fluid particles, {} boundary", sim.fluid_count(), sim.boundary_count());
-        group.bench_function(name, |b| b.iter(|| sim.step().expect("step")));
+        let probe = sim.clone().step().expect("step");
+        eprintln!(
+            "{name}: {} fluid particles, {} boundary, {} iterations in the timed step",
+            sim.fluid_count(),
+            sim.boundary_count(),
+            probe.iterations
+        );
+        group.bench_function(name, |b| {
+            b.iter_batched(|| sim.clone(), |mut s| s.step().expect("step"), BatchSize::LargeInput)
+        });
     }
     group.finish();
 }

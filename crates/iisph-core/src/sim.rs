@@ -64,7 +64,7 @@ pub struct StepStats {
 
 /// Fluid particle arrays, all in the current key-sorted order. Fields a step recomputes
 /// double as scratch space for the reordering, so the solver holds no spare copies.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct Fluid {
     x: Vec<Vec3>,
     v: Vec<Vec3>,
@@ -91,7 +91,7 @@ fn method_is_iisph(scene: &Scene) -> bool {
 }
 
 /// What does not move: the grid and the boundary particles, key-sorted once.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 struct World {
     grid: GridGeometry,
     boundary_ranges: CellRanges,
@@ -101,7 +101,7 @@ struct World {
 }
 
 /// The neighbour lists of the current step.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 struct Lists {
     fluid: NeighbourList,
     boundary: NeighbourList,
@@ -118,7 +118,9 @@ impl World {
     }
 }
 
-/// A running simulation of one scene on the CPU.
+/// A running simulation of one scene on the CPU. Cloning copies the whole state (the
+/// benches step clones of one settled state).
+#[derive(Clone)]
 pub struct Simulation {
     scene: Scene,
     exec: Exec,
