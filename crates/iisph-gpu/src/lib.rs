@@ -6,13 +6,19 @@
 //! each equal to its `iisph-core` twin on the same input (tested on lavapipe). The WGSL
 //! lives in `shaders/` at the workspace root, one file per stage.
 //!
-//! Not yet here (see the GPU issue): the IISPH and WCSPH passes, the GPU-resident pressure
-//! loop, timestamps and the billboard renderer.
+//! The first solver pass, `compute_density`, is ported (shaders/compute_density.wgsl on
+//! the shared shaders/common.wgsl) and matches the CPU pass. Not yet here (see the GPU
+//! issue): the other IISPH and WCSPH passes, the GPU-resident pressure loop, timestamps
+//! and the billboard renderer.
 
 mod context;
+mod density;
+mod params;
 mod sort;
 
 pub use context::GpuContext;
+pub use density::{DensityBuffers, DensityPass};
+pub use params::{spread_table, GpuParams};
 pub use sort::{CellRangesGpu, RadixSort};
 
 /// The GPU crate's errors; each displays as one line.
@@ -37,7 +43,29 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("radix_sort.wgsl", include_str!("../../../shaders/radix_sort.wgsl")),
     ("prefix_scan.wgsl", include_str!("../../../shaders/prefix_scan.wgsl")),
     ("cell_ranges.wgsl", include_str!("../../../shaders/cell_ranges.wgsl")),
+    ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
+    ("compute_density.wgsl", include_str!("../../../shaders/compute_density.wgsl")),
 ];
+
+/// First line of a pass that needs shaders/common.wgsl prepended.
+pub const REQUIRES_COMMON: &str = "// requires: common.wgsl";
+
+/// The full source of a shader: common.wgsl first where the file asks for it.
+pub fn shader_source(name: &str) -> String {
+    let text = shader(name);
+    if text.starts_with(REQUIRES_COMMON) {
+        format!("{}\n{}", shader("common.wgsl"), text)
+    } else {
+        text.to_string()
+    }
+}
+
+pub(crate) fn pass_module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
+    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
+    })
+}
 
 pub(crate) fn shader(name: &str) -> &'static str {
     SHADERS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).expect("a bundled shader")

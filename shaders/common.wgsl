@@ -1,0 +1,71 @@
+// Shared by every solver pass (prepended to each pass's source by iisph-gpu, since WGSL
+// has no include): the parameters, the cubic spline kernel and the z-order cell keys,
+// each the twin of its iisph-core function (kernel.rs, grid.rs).
+
+// Rust twin: iisph_gpu::GpuParams (a test checks every offset against naga's layout).
+struct Params {
+    // Grid origin (lower corner of cell 0) and 1 / cell size.
+    origin: vec3<f32>,
+    inv_cell: f32,
+    // Cells along x, y, z, and the fluid particle count.
+    dims: vec3<u32>,
+    n_fluid: u32,
+    // Support radius h, h^2, 8 / (pi h^3), 48 / (pi h^4).
+    h: f32,
+    h2: f32,
+    sigma: f32,
+    grad_sigma: f32,
+    // Fluid particle mass (kg), rest density (kg/m^3), time step (s), boundary count.
+    mass: f32,
+    rest_density: f32,
+    dt: f32,
+    n_boundary: u32,
+    // Workgroups along x of 2D dispatches.
+    groups_x: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+const INVALID_KEY: u32 = 0xffffffffu;
+
+// W(r), cubic spline with support h (kernel.rs `CubicSpline::w`).
+fn kernel_w(r: f32) -> f32 {
+    let q = r / params.h;
+    if (q <= 0.5) {
+        return params.sigma * (6.0 * q * q * (q - 1.0) + 1.0);
+    }
+    if (q <= 1.0) {
+        let t = 1.0 - q;
+        return params.sigma * 2.0 * t * t * t;
+    }
+    return 0.0;
+}
+
+// grad_i W for r = x_i - x_j (kernel.rs `CubicSpline::grad_w`).
+fn kernel_grad_w(r: vec3<f32>) -> vec3<f32> {
+    let d2 = dot(r, r);
+    if (d2 >= params.h2 || d2 <= 1e-18 * params.h2) {
+        return vec3<f32>(0.0);
+    }
+    let d = sqrt(d2);
+    let q = d / params.h;
+    var f: f32;
+    if (q <= 0.5) {
+        f = q * (3.0 * q - 2.0);
+    } else {
+        let t = 1.0 - q;
+        f = -t * t;
+    }
+    return r * (params.grad_sigma * f / d);
+}
+
+// Integer cell of p (grid.rs `cell_coords`).
+fn cell_coords(p: vec3<f32>) -> vec3<i32> {
+    return vec3<i32>(floor((p - params.origin) * params.inv_cell));
+}
+
+// Linear invocation index of a 2D dispatch of 256-wide workgroups.
+fn invocation(gid: vec3<u32>) -> u32 {
+    return gid.x + gid.y * params.groups_x * 256u;
+}
