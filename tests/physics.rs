@@ -141,3 +141,17 @@ fn wcsph_is_stable_only_at_small_steps() {
     let msg = failure.to_string();
     assert!(msg.contains("step") && msg.contains("particle"), "{msg}");
 }
+
+/// Pressures set in scene order come back in scene order after the internal sort, and
+/// bad input is refused.
+#[test]
+fn set_pressures_round_trips_in_scene_order() {
+    let mut sim = Simulation::new(load("two_blocks", &[("simulation.scale", "0.55")]), Exec::Seq).unwrap();
+    let p: Vec<f32> = (0..sim.fluid_count()).map(|i| i as f32).collect();
+    sim.set_pressures(&p).unwrap();
+    assert_eq!(sim.pressures(), p);
+    assert!(sim.set_pressures(&p[1..]).unwrap_err().to_string().contains("expected"));
+    let mut bad = p.clone();
+    bad[3] = -1.0;
+    assert!(sim.set_pressures(&bad).unwrap_err().to_string().contains("non-negative"));
+}

@@ -449,6 +449,21 @@ impl Simulation {
         self.in_scene_order(&self.f.p)
     }
 
+    /// Sets the fluid pressures (scene order, Pa): the warm start of the next step's
+    /// pressure solve. Fails on a length mismatch or a negative or non-finite value.
+    pub fn set_pressures(&mut self, p: &[f32]) -> Result<(), Error> {
+        if p.len() != self.f.p.len() {
+            return Err(Error::Scene(format!("expected {} pressures, got {}", self.f.p.len(), p.len())));
+        }
+        if let Some(bad) = p.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            return Err(Error::Scene(format!("pressures must be finite and non-negative, got {bad}")));
+        }
+        for (slot, &id) in self.f.p.iter_mut().zip(&self.f.id) {
+            *slot = p[id as usize];
+        }
+        Ok(())
+    }
+
     /// Boundary particle positions (key order) and their psi = rho0 V_b.
     pub fn boundary(&self) -> (&[Vec3], &[f32]) {
         (&self.world.boundary_x, &self.world.boundary_psi)
