@@ -12,12 +12,12 @@
 //! and the billboard renderer.
 
 mod context;
-mod density;
 mod params;
+mod pass;
 mod sort;
 
 pub use context::GpuContext;
-pub use density::{DensityBuffers, DensityPass};
+pub use pass::Pass;
 pub use params::{spread_table, GpuParams};
 pub use sort::{CellRangesGpu, RadixSort};
 

@@ -8,7 +8,7 @@ use iisph_core::grid::{CellRanges, NeighbourList, INVALID_KEY};
 use iisph_core::kernel::CubicSpline;
 use iisph_core::passes::{self, Neighbourhood, Params};
 use iisph_core::Scene;
-use iisph_gpu::{spread_table, CellRangesGpu, DensityBuffers, DensityPass, GpuContext, GpuParams, RadixSort};
+use iisph_gpu::{spread_table, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort};
 
 fn context() -> Option<GpuContext> {
     match GpuContext::new() {
@@ -243,21 +243,7 @@ fn compute_density_matches_cpu() {
     let bb = u(bytemuck::cast_slice(&b4));
     let (bs, be) = (u(bytemuck::cast_slice(&boundary_ranges.start)), u(bytemuck::cast_slice(&boundary_ranges.end)));
     let rho = u(&vec![0u8; x.len() * 4]);
-    let pass = DensityPass::new(
-        &ctx,
-        &params,
-        &DensityBuffers {
-            params: &params_buf,
-            spread: &spread,
-            x: &xb,
-            fluid_start: &fs,
-            fluid_end: &fe,
-            boundary: &bb,
-            boundary_start: &bs,
-            boundary_end: &be,
-            rho: &rho,
-        },
-    );
+    let pass = Pass::new(&ctx, "compute_density", &params, &[&params_buf, &spread, &xb, &fs, &fe, &bb, &bs, &be, &rho]);
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     pass.encode(&mut encoder);
     ctx.queue.submit([encoder.finish()]);
