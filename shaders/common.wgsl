@@ -20,12 +20,27 @@ struct Params {
     rest_density: f32,
     dt: f32,
     n_boundary: u32,
-    // Workgroups along x of 2D dispatches.
+    // Workgroups along x of 2D dispatches; relaxed Jacobi weight; kinematic viscosity.
     groups_x: u32,
+    omega: f32,
+    viscosity: f32,
     _pad0: u32,
+    gravity: vec3<f32>,
     _pad1: u32,
-    _pad2: u32,
 }
+
+// The bindings every pass shares (iisph_gpu::Pass binds them first, in this order).
+@group(0) @binding(0) var<uniform> params: Params;
+// The per-axis key tables of grid.rs, concatenated: x (dims.x), then y, then z.
+@group(0) @binding(1) var<storage, read> spread: array<u32>;
+// Fluid positions (w unused) in key-sorted order, and their cell ranges.
+@group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> fluid_start: array<u32>;
+@group(0) @binding(4) var<storage, read> fluid_end: array<u32>;
+// Boundary positions with psi_b = rho0 V_b in w, key-sorted, and their cell ranges.
+@group(0) @binding(5) var<storage, read> boundary: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> boundary_start: array<u32>;
+@group(0) @binding(7) var<storage, read> boundary_end: array<u32>;
 
 const INVALID_KEY: u32 = 0xffffffffu;
 
@@ -63,6 +78,17 @@ fn kernel_grad_w(r: vec3<f32>) -> vec3<f32> {
 // Integer cell of p (grid.rs `cell_coords`).
 fn cell_coords(p: vec3<f32>) -> vec3<i32> {
     return vec3<i32>(floor((p - params.origin) * params.inv_cell));
+}
+
+// Key of neighbour cell `c` (0..27, z slowest, x fastest, as grid.rs walks them) of the
+// cell `c0`, or INVALID_KEY outside the grid.
+fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
+    let cell = c0 + vec3<i32>(i32(c % 3u) - 1, i32(c / 3u % 3u) - 1, i32(c / 9u) - 1);
+    let dims = vec3<i32>(params.dims);
+    if (any(cell < vec3<i32>(0)) || any(cell >= dims)) {
+        return INVALID_KEY;
+    }
+    return spread[u32(cell.x)] | spread[u32(dims.x + cell.y)] | spread[u32(dims.x + dims.y + cell.z)];
 }
 
 // Linear invocation index of a 2D dispatch of 256-wide workgroups.

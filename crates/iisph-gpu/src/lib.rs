@@ -6,10 +6,12 @@
 //! each equal to its `iisph-core` twin on the same input (tested on lavapipe). The WGSL
 //! lives in `shaders/` at the workspace root, one file per stage.
 //!
-//! The first solver pass, `compute_density`, is ported (shaders/compute_density.wgsl on
-//! the shared shaders/common.wgsl) and matches the CPU pass. Not yet here (see the GPU
-//! issue): the other IISPH and WCSPH passes, the GPU-resident pressure loop, timestamps
-//! and the billboard renderer.
+//! The IISPH passes `compute_density`, `predict_advection`, `compute_aii`,
+//! `compute_sum_dij_pj`, `compute_pressure` and `integrate` are ported (one WGSL file
+//! each, on the shared shaders/common.wgsl, run through [`Pass`]) and each matches its
+//! CPU twin on the same input (tests/gpu.rs). Not yet here (see the GPU issue): the
+//! reorder and residual-reduction passes and the GPU-resident step loop that ties them
+//! together, WCSPH, timestamps and the billboard renderer.
 
 mod context;
 mod params;
@@ -17,7 +19,7 @@ mod pass;
 mod sort;
 
 pub use context::GpuContext;
-pub use pass::Pass;
+pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
 pub use sort::{CellRangesGpu, RadixSort};
 
@@ -45,6 +47,11 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("cell_ranges.wgsl", include_str!("../../../shaders/cell_ranges.wgsl")),
     ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
     ("compute_density.wgsl", include_str!("../../../shaders/compute_density.wgsl")),
+    ("predict_advection.wgsl", include_str!("../../../shaders/predict_advection.wgsl")),
+    ("compute_aii.wgsl", include_str!("../../../shaders/compute_aii.wgsl")),
+    ("compute_sum_dij_pj.wgsl", include_str!("../../../shaders/compute_sum_dij_pj.wgsl")),
+    ("compute_pressure.wgsl", include_str!("../../../shaders/compute_pressure.wgsl")),
+    ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
 ];
 
 /// First line of a pass that needs shaders/common.wgsl prepended.

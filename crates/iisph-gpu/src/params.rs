@@ -23,13 +23,16 @@ pub struct GpuParams {
     pub dt: f32,
     pub n_boundary: u32,
     pub groups_x: u32,
+    pub omega: f32,
+    pub viscosity: f32,
     pub _pad0: u32,
+    pub gravity: [f32; 3],
     pub _pad1: u32,
-    pub _pad2: u32,
 }
 
 impl GpuParams {
-    /// The parameters of a grid, kernel and particle set.
+    /// The parameters of a grid, kernel and particle set (counts, dispatch width, omega,
+    /// viscosity and gravity are set by the caller).
     pub fn new(grid: &GridGeometry, kernel: &CubicSpline, mass: f32, rest_density: f32, dt: f32) -> Self {
         let pi = std::f32::consts::PI;
         let h = kernel.h;

@@ -3,6 +3,14 @@
 
 use crate::{pass_module, GpuContext, GpuParams};
 
+/// How a pass uses a binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Access {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
 /// A compute pass over `n_fluid` particles, 256 per workgroup, laid out in 2D under
 /// `params.groups_x`.
 pub struct Pass {
@@ -14,25 +22,52 @@ pub struct Pass {
 
 impl Pass {
     /// The entry point named like the file (`compute_density` in compute_density.wgsl),
-    /// with `buffers` bound at 0, 1, 2, ... in order.
-    pub fn new(ctx: &GpuContext, name: &'static str, params: &GpuParams, buffers: &[&wgpu::Buffer]) -> Self {
+    /// with `bindings` bound at 0, 1, 2, ... in order. The layout is explicit, so a pass
+    /// may leave a shared binding (shaders/common.wgsl) unused.
+    pub fn new(ctx: &GpuContext, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
         let module = pass_module(ctx, &format!("{name}.wgsl"));
+        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, (_, access))| wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match access {
+                        Access::Uniform => wgpu::BufferBindingType::Uniform,
+                        Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let group_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(name), entries: &layout_entries });
+        let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(name),
+            bind_group_layouts: &[Some(&group_layout)],
+            immediate_size: 0,
+        });
         let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(name),
-            layout: None,
+            layout: Some(&layout),
             module: &module,
             entry_point: Some(name),
             compilation_options: Default::default(),
             cache: None,
         });
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
+        let entries: Vec<wgpu::BindGroupEntry> = bindings
             .iter()
             .enumerate()
-            .map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
+            .map(|(i, (buf, _))| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
             .collect();
         let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(name),
-            layout: &pipeline.get_bind_group_layout(0),
+            layout: &group_layout,
             entries: &entries,
         });
         let blocks = params.n_fluid.div_ceil(256).max(1);

@@ -8,7 +8,7 @@ use iisph_core::grid::{CellRanges, NeighbourList, INVALID_KEY};
 use iisph_core::kernel::CubicSpline;
 use iisph_core::passes::{self, Neighbourhood, Params};
 use iisph_core::Scene;
-use iisph_gpu::{spread_table, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort};
+use iisph_gpu::{spread_table, Access, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort};
 
 fn context() -> Option<GpuContext> {
     match GpuContext::new() {
@@ -35,10 +35,7 @@ fn every_wgsl_file_validates() {
             continue;
         }
         let mut text = std::fs::read_to_string(&path).unwrap();
-        if path.file_name().and_then(|n| n.to_str()) == Some("common.wgsl") {
-            // Each pass declares the `params` binding the shared functions read.
-            text += "\n@group(0) @binding(0) var<uniform> params: Params;\n";
-        } else if text.starts_with(iisph_gpu::REQUIRES_COMMON) {
+        if text.starts_with(iisph_gpu::REQUIRES_COMMON) {
             text = std::fs::read_to_string(format!("{dir}/common.wgsl")).unwrap() + "\n" + &text;
         }
         let module = naga::front::wgsl::parse_str(&text)
@@ -136,9 +133,7 @@ fn cell_ranges_equal_cpu() {
 /// shaders/common.wgsl.
 #[test]
 fn gpu_params_match_the_wgsl_layout() {
-    let common = iisph_gpu::shader_source("common.wgsl");
-    // A use of `params` makes the struct part of a complete module.
-    let text = format!("{common}\n@group(0) @binding(0) var<uniform> params: Params;\n");
+    let text = iisph_gpu::shader_source("common.wgsl");
     let module = naga::front::wgsl::parse_str(&text).unwrap();
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
@@ -160,9 +155,11 @@ fn gpu_params_match_the_wgsl_layout() {
         ("dt", std::mem::offset_of!(GpuParams, dt)),
         ("n_boundary", std::mem::offset_of!(GpuParams, n_boundary)),
         ("groups_x", std::mem::offset_of!(GpuParams, groups_x)),
+        ("omega", std::mem::offset_of!(GpuParams, omega)),
+        ("viscosity", std::mem::offset_of!(GpuParams, viscosity)),
         ("_pad0", std::mem::offset_of!(GpuParams, _pad0)),
+        ("gravity", std::mem::offset_of!(GpuParams, gravity)),
         ("_pad1", std::mem::offset_of!(GpuParams, _pad1)),
-        ("_pad2", std::mem::offset_of!(GpuParams, _pad2)),
     ];
     assert_eq!(members.len(), rust.len(), "field count");
     for (m, (name, offset)) in members.iter().zip(rust) {
@@ -171,84 +168,251 @@ fn gpu_params_match_the_wgsl_layout() {
     }
 }
 
-/// `compute_density` on the GPU equals the CPU pass on the same sorted, jittered
-/// breaking_dam state with its boundary: relative difference under 1e-5 per particle.
-/// Both sum the same neighbours in the same order in f32; what remains is the GPU
-/// compiler's freedom to fuse multiply-adds and its sqrt, a few ulp per term.
-#[test]
-fn compute_density_matches_cpu() {
-    let Some(ctx) = context() else { return };
-    let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
-    let grid = scene.grid_geometry().unwrap();
-    let kernel = CubicSpline::new(scene.support_radius());
-    let setup = scene.build();
-    let s = scene.simulation.spacing;
-    // Jitter the lattice so that distances are not all alike.
-    let mut x: Vec<Vec3> = setup
-        .fluid_x
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let f = |a: f32| ((i as f32 * a).fract() - 0.5) * 0.4 * s;
-            *p + Vec3::new(f(0.618_034), f(0.414_214), f(0.732_051))
-        })
-        .collect();
-    x.sort_by_cached_key(|&p| grid.key_of(p));
-    let mut bx = setup.boundary_x;
-    bx.sort_by_cached_key(|&p| grid.key_of(p));
-    let mut fluid_ranges = CellRanges::new(grid.key_count);
-    fluid_ranges.build(x.iter().map(|&p| grid.key_of(p)));
-    let mut boundary_ranges = CellRanges::new(grid.key_count);
-    boundary_ranges.build(bx.iter().map(|&p| grid.key_of(p)));
-    let rho0 = scene.simulation.rest_density;
-    let mut psi = vec![0.0f32; bx.len()];
-    let cal = passes::wall_calibration(&kernel, s, scene.domain.wall_layers);
-    passes::compute_boundary_volume(Exec::Seq, &grid, &boundary_ranges, &kernel, rho0, cal, &bx, &mut psi);
-    let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
-    fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2());
-    bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2());
-    let nb = Neighbourhood { fluid: &fl, boundary: &bl, boundary_x: &bx, boundary_psi: &psi };
-    let k = Params {
-        kernel,
-        mass: scene.particle_mass(),
-        rest_density: rho0,
-        dt: scene.simulation.time_step,
-        gravity: Vec3::ZERO,
-        viscosity: 0.0,
-        omega: 0.5,
-        tait_stiffness: 0.0,
-        tait_exponent: 7.0,
-    };
-    let mut cpu = vec![0.0f32; x.len()];
-    passes::compute_density(Exec::Seq, &k, &nb, &x, &mut cpu);
+/// A jittered, moving `breaking_dam` state with its boundary, its CPU neighbourhood and
+/// the GPU buffers of the shared bindings (shaders/common.wgsl).
+struct Case {
+    ctx: GpuContext,
+    params: GpuParams,
+    k: Params,
+    x: Vec<Vec3>,
+    bx: Vec<Vec3>,
+    psi: Vec<f32>,
+    fl: NeighbourList,
+    bl: NeighbourList,
+    shared: Vec<wgpu::Buffer>,
+}
 
-    let mut params = GpuParams::new(&grid, &kernel, k.mass, rho0, k.dt);
-    params.n_fluid = x.len() as u32;
-    params.n_boundary = bx.len() as u32;
-    params.groups_x = 7; // a 2D dispatch
-    let u = |words: &[u8]| ctx.storage_buffer("test", words, wgpu::BufferUsages::empty());
-    let params_buf = {
-        use wgpu::util::DeviceExt;
-        ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
-        })
+impl Case {
+    fn new(ctx: GpuContext) -> Self {
+        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+        let grid = scene.grid_geometry().unwrap();
+        let kernel = CubicSpline::new(scene.support_radius());
+        let setup = scene.build();
+        let s = scene.simulation.spacing;
+        let mut x: Vec<Vec3> = setup
+            .fluid_x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let f = |a: f32| ((i as f32 * a).fract() - 0.5) * 0.4 * s;
+                *p + Vec3::new(f(0.618_034), f(0.414_214), f(0.732_051))
+            })
+            .collect();
+        x.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut bx = setup.boundary_x;
+        bx.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut fluid_ranges = CellRanges::new(grid.key_count);
+        fluid_ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let mut boundary_ranges = CellRanges::new(grid.key_count);
+        boundary_ranges.build(bx.iter().map(|&p| grid.key_of(p)));
+        let rho0 = scene.simulation.rest_density;
+        let mut psi = vec![0.0f32; bx.len()];
+        let cal = passes::wall_calibration(&kernel, s, scene.domain.wall_layers);
+        passes::compute_boundary_volume(Exec::Seq, &grid, &boundary_ranges, &kernel, rho0, cal, &bx, &mut psi);
+        let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
+        fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2());
+        bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2());
+        let k = Params {
+            kernel,
+            mass: scene.particle_mass(),
+            rest_density: rho0,
+            dt: scene.simulation.time_step,
+            gravity: Vec3::from(scene.simulation.gravity),
+            viscosity: 0.01,
+            omega: 0.5,
+            tait_stiffness: 0.0,
+            tait_exponent: 7.0,
+        };
+        let mut params = GpuParams::new(&grid, &kernel, k.mass, rho0, k.dt);
+        params.n_fluid = x.len() as u32;
+        params.n_boundary = bx.len() as u32;
+        params.groups_x = 7; // a 2D dispatch
+        params.omega = k.omega;
+        params.viscosity = k.viscosity;
+        params.gravity = k.gravity.to_array();
+        let params_buf = {
+            use wgpu::util::DeviceExt;
+            ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("params"),
+                contents: bytemuck::bytes_of(&params),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+        };
+        let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+        let shared = vec![
+            params_buf,
+            buffer(&ctx, bytemuck::cast_slice(&spread_table(&grid))),
+            buffer(&ctx, bytemuck::cast_slice(&vec4(&x))),
+            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.start)),
+            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.end)),
+            buffer(&ctx, bytemuck::cast_slice(&b4)),
+            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.start)),
+            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.end)),
+        ];
+        Case { ctx, params, k, x, bx, psi, fl, bl, shared }
+    }
+
+    fn nb(&self) -> Neighbourhood<'_> {
+        Neighbourhood { fluid: &self.fl, boundary: &self.bl, boundary_x: &self.bx, boundary_psi: &self.psi }
+    }
+
+    /// Runs pass `name` with the shared bindings plus `own`, and reads back `outputs`
+    /// (indices into `own`) as f32 arrays.
+    fn run(&self, name: &'static str, own: &[(&wgpu::Buffer, Access)], outputs: &[usize]) -> Vec<Vec<f32>> {
+        let mut bindings: Vec<(&wgpu::Buffer, Access)> = vec![(&self.shared[0], Access::Uniform)];
+        bindings.extend(self.shared[1..].iter().map(|b| (b, Access::Read)));
+        bindings.extend_from_slice(own);
+        let pass = Pass::new(&self.ctx, name, &self.params, &bindings);
+        let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+        pass.encode(&mut encoder);
+        self.ctx.queue.submit([encoder.finish()]);
+        outputs
+            .iter()
+            .map(|&o| {
+                let b = own[o].0;
+                bytemuck::cast_slice(&self.ctx.read_buffer(b, b.size()).unwrap()).to_vec()
+            })
+            .collect()
+    }
+}
+
+fn vec4(v: &[Vec3]) -> Vec<[f32; 4]> {
+    v.iter().map(|p| [p.x, p.y, p.z, 0.0]).collect()
+}
+
+fn buffer(ctx: &GpuContext, bytes: &[u8]) -> wgpu::Buffer {
+    ctx.storage_buffer("test", bytes, wgpu::BufferUsages::empty())
+}
+
+fn zeros(ctx: &GpuContext, floats: usize) -> wgpu::Buffer {
+    buffer(ctx, &vec![0u8; floats * 4])
+}
+
+/// Largest |gpu - cpu| over the largest |cpu|: the difference relative to the array's
+/// scale (per-element relative errors blow up where values cross zero).
+fn scaled_difference(gpu: &[f32], cpu: &[f32]) -> f32 {
+    assert_eq!(gpu.len(), cpu.len());
+    let scale = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(f32::MIN_POSITIVE);
+    gpu.iter().zip(cpu).fold(0.0f32, |m, (g, c)| m.max((g - c).abs())) / scale
+}
+
+fn flat(v: &[Vec3]) -> Vec<f32> {
+    vec4(v).into_iter().flatten().collect()
+}
+
+/// Tolerance on each pass's output, relative to the output's scale: both paths sum the
+/// same neighbours in the same order in f32, so what remains is the GPU compiler's
+/// freedom to fuse multiply-adds and its sqrt and division (a few ulp per term) over
+/// about 60 terms with cancellation. 1e-5 is about 100 ulp of the largest value.
+const PASS_TOLERANCE: f32 = 1e-5;
+
+/// Every ported IISPH pass equals its CPU twin on the same input, each run in isolation
+/// from the CPU's inputs.
+#[test]
+fn every_pass_matches_cpu() {
+    let Some(ctx) = context() else { return };
+    let c = Case::new(ctx);
+    let (k, nb, x, n) = (&c.k, c.nb(), &c.x, c.x.len());
+    let ctx = &c.ctx;
+    let check = |name: &str, gpu: &[f32], cpu: &[f32]| {
+        let d = scaled_difference(gpu, cpu);
+        eprintln!("{name}: {n} particles, GPU-CPU difference {d:e} of the scale");
+        assert!(d < PASS_TOLERANCE, "{name}: GPU differs from the CPU by {d} of the scale");
     };
-    let x4: Vec<[f32; 4]> = x.iter().map(|p| [p.x, p.y, p.z, 0.0]).collect();
-    let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
-    let spread = u(bytemuck::cast_slice(&spread_table(&grid)));
-    let xb = u(bytemuck::cast_slice(&x4));
-    let (fs, fe) = (u(bytemuck::cast_slice(&fluid_ranges.start)), u(bytemuck::cast_slice(&fluid_ranges.end)));
-    let bb = u(bytemuck::cast_slice(&b4));
-    let (bs, be) = (u(bytemuck::cast_slice(&boundary_ranges.start)), u(bytemuck::cast_slice(&boundary_ranges.end)));
-    let rho = u(&vec![0u8; x.len() * 4]);
-    let pass = Pass::new(&ctx, "compute_density", &params, &[&params_buf, &spread, &xb, &fs, &fe, &bb, &bs, &be, &rho]);
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    pass.encode(&mut encoder);
-    ctx.queue.submit([encoder.finish()]);
-    let gpu: Vec<f32> = bytemuck::cast_slice(&ctx.read_buffer(&rho, x.len() as u64 * 4).unwrap()).to_vec();
-    let worst = cpu.iter().zip(&gpu).map(|(c, g)| ((c - g) / c).abs()).fold(0.0f32, f32::max);
-    eprintln!("compute_density: {} particles, worst relative GPU-CPU difference {worst:e}", x.len());
-    assert!(worst < 1e-5, "GPU density differs from the CPU's by {worst} (relative)");
+
+    // compute_density
+    let mut rho = vec![0.0f32; n];
+    passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
+    let out = c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite)], &[0]);
+    check("compute_density", &out[0], &rho);
+
+    // predict_advection, with a swirling velocity field.
+    let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((3.0 * p.y).sin(), (2.0 * p.z).cos(), (4.0 * p.x).sin()) * 0.8).collect();
+    let (mut v_adv, mut d_ii) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+    passes::predict_advection(Exec::Seq, k, &nb, x, &v, &rho, &mut v_adv, &mut d_ii);
+    let (vb, rb) = (buffer(ctx, bytemuck::cast_slice(&vec4(&v))), buffer(ctx, bytemuck::cast_slice(&rho)));
+    let out = c.run(
+        "predict_advection",
+        &[(&vb, Access::Read), (&rb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&zeros(ctx, 4 * n), Access::ReadWrite)],
+        &[2, 3],
+    );
+    check("predict_advection v_adv", &out[0], &flat(&v_adv));
+    check("predict_advection d_ii", &out[1], &flat(&d_ii));
+
+    // compute_aii, with the warm start of a positive pressure field.
+    let p: Vec<f32> = x.iter().map(|q| 1000.0 * 9.81 * (3.0 - q.y).max(0.0) + 50.0 * (7.0 * q.x).sin().abs()).collect();
+    let (mut rho_adv, mut a_ii) = (vec![0.0f32; n], vec![0.0f32; n]);
+    passes::compute_aii(Exec::Seq, k, &nb, x, &v_adv, &rho, &d_ii, &mut rho_adv, &mut a_ii);
+    let (vab, dib) = (buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), buffer(ctx, bytemuck::cast_slice(&vec4(&d_ii))));
+    let pb = buffer(ctx, bytemuck::cast_slice(&p));
+    let out = c.run(
+        "compute_aii",
+        &[
+            (&vab, Access::Read),
+            (&rb, Access::Read),
+            (&dib, Access::Read),
+            (&zeros(ctx, n), Access::ReadWrite),
+            (&zeros(ctx, n), Access::ReadWrite),
+            (&pb, Access::ReadWrite),
+        ],
+        &[3, 4, 5],
+    );
+    check("compute_aii rho_adv", &out[0], &rho_adv);
+    check("compute_aii a_ii", &out[1], &a_ii);
+    let warm: Vec<f32> = p.iter().map(|v| 0.5 * v).collect();
+    check("compute_aii warm start", &out[2], &warm);
+
+    // compute_sum_dij_pj
+    let mut s = vec![Vec3::ZERO; n];
+    passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &rho, &warm, &mut s);
+    let wb = buffer(ctx, bytemuck::cast_slice(&warm));
+    let out = c.run("compute_sum_dij_pj", &[(&rb, Access::Read), (&wb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite)], &[2]);
+    check("compute_sum_dij_pj", &out[0], &flat(&s));
+
+    // compute_pressure: the new pressures and the residual's sum.
+    let mut p_next = vec![0.0f32; n];
+    let residual = passes::compute_pressure(Exec::Seq, k, &nb, x, &rho, &rho_adv, &d_ii, &a_ii, &s, &warm, &mut p_next);
+    let (rab, aib, sb) = (
+        buffer(ctx, bytemuck::cast_slice(&rho_adv)),
+        buffer(ctx, bytemuck::cast_slice(&a_ii)),
+        buffer(ctx, bytemuck::cast_slice(&vec4(&s))),
+    );
+    let out = c.run(
+        "compute_pressure",
+        &[
+            (&rb, Access::Read),
+            (&rab, Access::Read),
+            (&dib, Access::Read),
+            (&aib, Access::Read),
+            (&sb, Access::Read),
+            (&wb, Access::Read),
+            (&zeros(ctx, n), Access::ReadWrite),
+            (&zeros(ctx, n), Access::ReadWrite),
+        ],
+        &[6, 7],
+    );
+    check("compute_pressure p", &out[0], &p_next);
+    let gpu_residual: f64 = out[1].iter().map(|&r| r as f64).sum();
+    let rel = ((gpu_residual - residual.sum) / residual.sum.max(1e-30)).abs();
+    eprintln!("compute_pressure residual: CPU {:e}, GPU {gpu_residual:e}", residual.sum);
+    assert!(residual.sum > 0.0 && rel < 1e-4, "residual sums differ by {rel} (relative)");
+
+    // integrate
+    let (mut x_new, mut v_new) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+    passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &rho, &p_next, &mut x_new, &mut v_new);
+    let pnb = buffer(ctx, bytemuck::cast_slice(&p_next));
+    let out = c.run(
+        "integrate",
+        &[
+            (&vab, Access::Read),
+            (&rb, Access::Read),
+            (&pnb, Access::Read),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+        ],
+        &[3, 4],
+    );
+    check("integrate v", &out[1], &flat(&v_new));
+    let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
+    check("integrate x - x0", &moved(&out[0]), &moved(&flat(&x_new)));
 }
