@@ -91,6 +91,11 @@ fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
     return spread[u32(cell.x)] | spread[u32(dims.x + cell.y)] | spread[u32(dims.x + dims.y + cell.z)];
 }
 
+// Escaped particles (x.w = 1, set by `reorder`) are frozen and skipped by every pass.
+fn escaped(i: u32) -> bool {
+    return x[i].w != 0.0;
+}
+
 // Linear invocation index of a 2D dispatch of 256-wide workgroups.
 fn invocation(gid: vec3<u32>) -> u32 {
     return gid.x + gid.y * params.groups_x * 256u;

@@ -16,6 +16,9 @@ fn compute_aii(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        return;
+    }
     let xi = x[i].xyz;
     let vi = v_adv[i].xyz;
     let dii = d_ii[i].xyz;

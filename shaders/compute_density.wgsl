@@ -10,6 +10,10 @@ fn compute_density(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        rho[i] = 0.0;
+        return;
+    }
     let xi = x[i].xyz;
     let c0 = cell_coords(xi);
     var fluid = 0.0;

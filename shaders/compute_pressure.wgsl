@@ -17,6 +17,11 @@ fn compute_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        p_next[i] = p[i];
+        residual[i] = 0.0;
+        return;
+    }
     let xi = x[i].xyz;
     let si = s[i].xyz;
     let pi = p[i];

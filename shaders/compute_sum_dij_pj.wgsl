@@ -11,6 +11,9 @@ fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        return;
+    }
     let xi = x[i].xyz;
     let c0 = cell_coords(xi);
     var acc = vec3<f32>(0.0);

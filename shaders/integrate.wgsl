@@ -14,6 +14,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        x_new[i] = x[i];
+        v_new[i] = v_adv[i];
+        return;
+    }
     let xi = x[i].xyz;
     let pi_rho2 = p[i] / (rho[i] * rho[i]);
     let c0 = cell_coords(xi);

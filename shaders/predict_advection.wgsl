@@ -13,6 +13,10 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    if (escaped(i)) {
+        v_adv[i] = v[i];
+        return;
+    }
     let xi = x[i].xyz;
     let vi = v[i].xyz;
     let c0 = cell_coords(xi);

@@ -16,11 +16,13 @@
 mod context;
 mod params;
 mod pass;
+mod sim;
 mod sort;
 
 pub use context::GpuContext;
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
+pub use sim::{GpuSimulation, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};
 
 /// The GPU crate's errors; each displays as one line.
@@ -52,6 +54,8 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("compute_sum_dij_pj.wgsl", include_str!("../../../shaders/compute_sum_dij_pj.wgsl")),
     ("compute_pressure.wgsl", include_str!("../../../shaders/compute_pressure.wgsl")),
     ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
+    ("neighbour_search.wgsl", include_str!("../../../shaders/neighbour_search.wgsl")),
+    ("solve.wgsl", include_str!("../../../shaders/solve.wgsl")),
 ];
 
 /// First line of a pass that needs shaders/common.wgsl prepended.

@@ -25,7 +25,18 @@ impl Pass {
     /// with `bindings` bound at 0, 1, 2, ... in order. The layout is explicit, so a pass
     /// may leave a shared binding (shaders/common.wgsl) unused.
     pub fn new(ctx: &GpuContext, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
-        let module = pass_module(ctx, &format!("{name}.wgsl"));
+        Self::entry(ctx, name, name, params, bindings)
+    }
+
+    /// Entry point `name` of shaders/`file`.wgsl.
+    pub fn entry(
+        ctx: &GpuContext,
+        file: &str,
+        name: &'static str,
+        params: &GpuParams,
+        bindings: &[(&wgpu::Buffer, Access)],
+    ) -> Self {
+        let module = pass_module(ctx, &format!("{file}.wgsl"));
         let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
             .iter()
             .enumerate()
@@ -75,14 +86,32 @@ impl Pass {
         Self { name, pipeline, group, groups: (x.min(blocks), blocks.div_ceil(x)) }
     }
 
+    /// Dispatches one workgroup (for the single-workgroup reductions).
+    pub fn single(mut self) -> Self {
+        self.groups = (1, 1);
+        self
+    }
+
+    /// Records the pass into an open compute pass.
+    pub fn dispatch(&self, cp: &mut wgpu::ComputePass<'_>) {
+        cp.set_pipeline(&self.pipeline);
+        cp.set_bind_group(0, &self.group, &[]);
+        cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+    }
+
+    /// Records the pass with its workgroup counts read from `args` (x, y, z) on the GPU.
+    pub fn dispatch_indirect(&self, cp: &mut wgpu::ComputePass<'_>, args: &wgpu::Buffer) {
+        cp.set_pipeline(&self.pipeline);
+        cp.set_bind_group(0, &self.group, &[]);
+        cp.dispatch_workgroups_indirect(args, 0);
+    }
+
     /// Records the pass, in a debug group and compute pass named after it.
     pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
         encoder.push_debug_group(self.name);
         {
             let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(self.name), timestamp_writes: None });
-            cp.set_pipeline(&self.pipeline);
-            cp.set_bind_group(0, &self.group, &[]);
-            cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
+            self.dispatch(&mut cp);
         }
         encoder.pop_debug_group();
     }

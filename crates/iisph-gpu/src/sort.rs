@@ -185,6 +185,12 @@ impl RadixSort {
         })
     }
 
+    /// Bytes of GPU memory held (keys, values, their ping-pong copies, counts and scan levels).
+    pub fn memory_bytes(&self) -> u64 {
+        [&self.keys, &self.values, &self._keys_tmp, &self._values_tmp].iter().map(|b| b.size()).sum::<u64>()
+            + self._buffers.iter().filter(|b| b.usage().contains(wgpu::BufferUsages::STORAGE)).map(|b| b.size()).sum::<u64>()
+    }
+
     /// Records the sort of `keys`/`values` (in place, stable by key).
     pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
         encoder.push_debug_group("radix_sort");
@@ -292,6 +298,11 @@ impl CellRangesGpu {
             cp.set_bind_group(0, g, &[]);
             cp.dispatch_workgroups(groups.0, groups.1, 1);
         }
+    }
+
+    /// Bytes of GPU memory held.
+    pub fn memory_bytes(&self) -> u64 {
+        self.start.size() + self.end.size()
     }
 
     /// Reads (start, end) back.

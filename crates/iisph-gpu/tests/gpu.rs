@@ -416,3 +416,38 @@ fn every_pass_matches_cpu() {
     let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
     check("integrate x - x0", &moved(&out[0]), &moved(&flat(&x_new)));
 }
+
+/// A whole `breaking_dam` run (about 3 700 particles, 100 steps at the thesis's 3.5 ms)
+/// on the GPU stays close to the CPU run and holds eta. The GPU's reductions sum in f32
+/// and it walks cells instead of lists, so the two runs differ by rounding from the first
+/// step on, and a collapsing dam amplifies rounding; the bounds below are on that
+/// divergence (mean and worst particle distance, in spacings) and on the iterations.
+#[test]
+fn breaking_dam_gpu_run_tracks_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+    let (eta, s) = (scene.solver.eta, scene.simulation.spacing);
+    let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
+    let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();
+    let (mut it_gpu, mut it_cpu, mut worst) = (0u32, 0u32, 0.0f32);
+    for step in 1..=100 {
+        let g = gpu.step().unwrap();
+        let c = cpu.step().unwrap();
+        assert_eq!(g.escaped, 0, "step {step}");
+        worst = worst.max(g.avg_density_error);
+        it_gpu += g.iterations;
+        it_cpu += c.iterations;
+    }
+    let (xg, _) = gpu.state().unwrap();
+    let xc = cpu.positions();
+    let d: Vec<f32> = xg.iter().zip(&xc).map(|(a, b)| (*a - *b).length() / s).collect();
+    let mean = d.iter().sum::<f32>() / d.len() as f32;
+    let max = d.iter().cloned().fold(0.0, f32::max);
+    eprintln!(
+        "GPU vs CPU after 100 steps: mean distance {mean:.2e} spacings, worst {max:.2e}; iterations {it_gpu} vs {it_cpu}; worst GPU compression {worst:.5}"
+    );
+    assert!(worst <= eta, "the GPU run's measured compression reached {worst} > eta");
+    assert!(mean < 0.01 && max < 0.2, "GPU and CPU runs diverge: mean {mean}, worst {max} spacings");
+    let ratio = it_gpu as f32 / it_cpu as f32;
+    assert!((ratio - 1.0).abs() < 0.1, "iterations: GPU {it_gpu}, CPU {it_cpu}");
+}

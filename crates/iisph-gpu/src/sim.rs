@@ -1,0 +1,389 @@
+//! `GpuSimulation`: the IISPH step of iisph-core's `Simulation`, pass for pass, on the GPU.
+//!
+//! The step is recorded into one command buffer and submitted once; the only read-back
+//! is the step's statistics (48 bytes). The pressure loop is GPU-resident: all
+//! `max_iterations` iterations are pre-recorded with indirect dispatches, and the
+//! residual reduction empties the dispatch arguments once the CPU's stopping rule holds
+//! (shaders/solve.wgsl), so no iteration waits for the CPU.
+//!
+//! Kept from the CPU: the scene set-up, the boundary (sorted and its Akinci volumes
+//! computed once on the CPU, then uploaded), the particle order rule (stable sort by
+//! cell key) and every formula. Different: the GPU walks the 27 cells in each pass
+//! instead of neighbour lists (same neighbours, same order), and its reductions sum in
+//! f32 in a fixed tree instead of f64 chunks, so iteration counts can differ by one where
+//! an error sits on the threshold.
+
+use crate::{Access, CellRangesGpu, Error, GpuContext, GpuParams, Pass, RadixSort};
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+use iisph_core::exec::Exec;
+use iisph_core::grid::CellRanges;
+use iisph_core::kernel::CubicSpline;
+use iisph_core::scene::Method;
+use iisph_core::sim::ETA_SAFETY;
+use iisph_core::{passes, Scene, StepStats};
+use std::time::Instant;
+use wgpu::util::DeviceExt;
+
+/// The Rust twin of `SolveStats` in shaders/solve.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SolveStats {
+    pub iterations: u32,
+    pub done: u32,
+    pub n_active: u32,
+    pub min_iterations: u32,
+    pub max_iterations: u32,
+    pub eta: f32,
+    pub eta_safety: f32,
+    pub stop_error: f32,
+    pub solver_error: f32,
+    pub avg_density_error: f32,
+    pub max_density_error: f32,
+    pub max_speed: f32,
+}
+
+/// An IISPH simulation of one scene on the GPU.
+pub struct GpuSimulation {
+    ctx: GpuContext,
+    scene: Scene,
+    n: u32,
+    step: u64,
+    max_iterations: u32,
+    buffers: Buffers,
+    sorter: RadixSort,
+    ranges: CellRangesGpu,
+    passes: Passes,
+    last: StepStats,
+}
+
+struct Buffers {
+    x: wgpu::Buffer,
+    v: wgpu::Buffer,
+    p: wgpu::Buffer,
+    id: wgpu::Buffer,
+    x_new: wgpu::Buffer,
+    v_new: wgpu::Buffer,
+    p_next: wgpu::Buffer,
+    id_tmp: wgpu::Buffer,
+    stats: wgpu::Buffer,
+    args: wgpu::Buffer,
+    all: Vec<wgpu::Buffer>,
+}
+
+struct Passes {
+    predict_advection: Pass,
+    compute_aii: Pass,
+    begin_solve: Pass,
+    compute_sum_dij_pj: Pass,
+    compute_pressure: Pass,
+    accept_pressure: Pass,
+    reduce_residual: Pass,
+    integrate: Pass,
+    compute_keys: Pass,
+    reorder: Pass,
+    compute_density: Pass,
+    reduce_density: Pass,
+}
+
+/// The shared bindings of shaders/common.wgsl followed by a pass's own.
+fn with_shared<'a>(base: &[(&'a wgpu::Buffer, Access)], extra: &[(&'a wgpu::Buffer, Access)]) -> Vec<(&'a wgpu::Buffer, Access)> {
+    base.iter().chain(extra).copied().collect()
+}
+
+fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
+    v.iter().map(|p| [p.x, p.y, p.z, w]).collect()
+}
+
+impl GpuSimulation {
+    /// Sets a scene up on the GPU (IISPH only, for now).
+    pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
+        scene.validate().map_err(|e| Error::TooLarge(e.to_string()))?;
+        if scene.solver.method != Method::Iisph {
+            return Err(Error::TooLarge("the GPU backend runs IISPH only so far".into()));
+        }
+        let setup = scene.build();
+        let grid = scene.grid_geometry().map_err(|e| Error::TooLarge(e.to_string()))?;
+        let kernel = CubicSpline::new(scene.support_radius());
+        let sim = &scene.simulation;
+        let n = setup.fluid_x.len() as u32;
+        let dev = &ctx.device;
+
+        // The static boundary, as on the CPU.
+        let mut bx = setup.boundary_x;
+        bx.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut branges = CellRanges::new(grid.key_count);
+        branges.build(bx.iter().map(|&p| grid.key_of(p)));
+        let mut psi = vec![0.0f32; bx.len()];
+        let cal = passes::wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers);
+        passes::compute_boundary_volume(Exec::Rayon, &grid, &branges, &kernel, sim.rest_density, cal, &bx, &mut psi);
+        let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+
+        let mut params = GpuParams::new(&grid, &kernel, scene.particle_mass(), sim.rest_density, sim.time_step);
+        params.n_fluid = n;
+        params.n_boundary = bx.len() as u32;
+        params.groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
+        params.omega = scene.solver.omega;
+        params.viscosity = sim.viscosity;
+        params.gravity = sim.gravity;
+
+        let storage = |label: &str, bytes: &[u8], extra: wgpu::BufferUsages| ctx.storage_buffer(label, bytes, extra);
+        let zeros = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::empty());
+        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::bytes_of(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let spread = storage("spread", bytemuck::cast_slice(&crate::spread_table(&grid)), wgpu::BufferUsages::empty());
+        let boundary = storage("boundary", bytemuck::cast_slice(&b4), wgpu::BufferUsages::empty());
+        let bstart = storage("boundary start", bytemuck::cast_slice(&branges.start), wgpu::BufferUsages::empty());
+        let bend = storage("boundary end", bytemuck::cast_slice(&branges.end), wgpu::BufferUsages::empty());
+        let nn = n as usize;
+        let x_new = storage("x_new", bytemuck::cast_slice(&vec4(&setup.fluid_x, 0.0)), wgpu::BufferUsages::empty());
+        let v_new = storage("v_new", bytemuck::cast_slice(&vec4(&setup.fluid_v, 0.0)), wgpu::BufferUsages::empty());
+        let ids: Vec<u32> = (0..n).collect();
+        let id_tmp = storage("id_tmp", bytemuck::cast_slice(&ids), wgpu::BufferUsages::empty());
+        let (x, v, p, id, p_next) =
+            (zeros("x", 4 * nn), zeros("v", 4 * nn), zeros("p", nn), zeros("id", nn), zeros("p_next", nn));
+        let (rho, v_adv, d_ii, rho_adv, a_ii, s, residual) = (
+            zeros("rho", nn),
+            zeros("v_adv", 4 * nn),
+            zeros("d_ii", 4 * nn),
+            zeros("rho_adv", nn),
+            zeros("a_ii", nn),
+            zeros("s", 4 * nn),
+            zeros("residual", nn),
+        );
+        let init = SolveStats {
+            min_iterations: scene.solver.min_iterations,
+            max_iterations: scene.solver.max_iterations,
+            eta: scene.solver.eta,
+            eta_safety: ETA_SAFETY,
+            stop_error: ETA_SAFETY * scene.solver.eta,
+            ..Default::default()
+        };
+        let stats = storage("solve stats", bytemuck::bytes_of(&init), wgpu::BufferUsages::empty());
+        let args = storage("pressure loop dispatch", &[0u8; 12], wgpu::BufferUsages::INDIRECT);
+        let placeholder = zeros("unused stats slot", 12);
+        let placeholder2 = zeros("unused args slot", 3);
+
+        let sorter = RadixSort::new(&ctx, n, params.groups_x)?;
+        let ranges = CellRangesGpu::new(&ctx, &sorter.keys, n, grid.key_count as u32, params.groups_x);
+
+        use Access::{Read as R, ReadWrite as W};
+        let base: Vec<(&wgpu::Buffer, Access)> = vec![
+            (&params_buf, Access::Uniform),
+            (&spread, R),
+            (&x, R),
+            (&ranges.start, R),
+            (&ranges.end, R),
+            (&boundary, R),
+            (&bstart, R),
+            (&bend, R),
+        ];
+        // The neighbour search writes x: it takes the integrated positions (which it reads
+        // anyway) in the shared position slot.
+        let mut search_base = base.clone();
+        search_base[2] = (&x_new, R);
+        let solve = |entry: &'static str| {
+            Pass::entry(
+                &ctx,
+                "solve",
+                entry,
+                &params,
+                &with_shared(&base, &[(&stats, W), (&args, W), (&residual, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
+            )
+        };
+        let search = |entry: &'static str, keys_access: Access| {
+            Pass::entry(
+                &ctx,
+                "neighbour_search",
+                entry,
+                &params,
+                &with_shared(&search_base, &[
+                    (&sorter.keys, keys_access),
+                    (&sorter.values, keys_access),
+                    (&x_new, R),
+                    (&v_new, R),
+                    (&p_next, R),
+                    (&id_tmp, R),
+                    (&x, W),
+                    (&v, W),
+                    (&p, W),
+                    (&id, W),
+                ]),
+            )
+        };
+        let passes = Passes {
+            predict_advection: Pass::new(&ctx, "predict_advection", &params, &with_shared(&base, &[(&v, R), (&rho, R), (&v_adv, W), (&d_ii, W)])),
+            compute_aii: Pass::new(
+                &ctx,
+                "compute_aii",
+                &params,
+                &with_shared(&base, &[(&v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
+            ),
+            begin_solve: solve("begin_solve").single(),
+            compute_sum_dij_pj: Pass::new(&ctx, "compute_sum_dij_pj", &params, &with_shared(&base, &[(&rho, R), (&p, R), (&s, W)])),
+            compute_pressure: Pass::new(
+                &ctx,
+                "compute_pressure",
+                &params,
+                &with_shared(&base, &[(&rho, R), (&rho_adv, R), (&d_ii, R), (&a_ii, R), (&s, R), (&p, R), (&p_next, W), (&residual, W)]),
+            ),
+            // Dispatched indirectly from `args`, so it must not also bind `args` (or the
+            // stats) as storage: placeholders take those two slots.
+            accept_pressure: Pass::entry(
+                &ctx,
+                "solve",
+                "accept_pressure",
+                &params,
+                &with_shared(&base, &[(&placeholder, W), (&placeholder2, W), (&residual, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
+            ),
+            reduce_residual: solve("reduce_residual").single(),
+            integrate: Pass::new(
+                &ctx,
+                "integrate",
+                &params,
+                &with_shared(&base, &[(&v_adv, R), (&rho, R), (&p, R), (&x_new, W), (&v_new, W)]),
+            ),
+            // The sorter's buffers are written by compute_keys and read by reorder.
+            compute_keys: search("compute_keys", W),
+            reorder: search("reorder", W),
+            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W)])),
+            reduce_density: solve("reduce_density").single(),
+        };
+        let all =
+            vec![params_buf, spread, boundary, bstart, bend, rho, v_adv, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2];
+        let buffers = Buffers { x, v, p, id, x_new, v_new, p_next, id_tmp, stats, args, all };
+        let mut sim = Self {
+            ctx,
+            max_iterations: scene.solver.max_iterations,
+            scene,
+            n,
+            step: 0,
+            buffers,
+            sorter,
+            ranges,
+            passes,
+            last: StepStats::default(),
+        };
+        // The initial neighbour search and density, as Simulation::new does.
+        let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
+        sim.encode_search_and_density(&mut encoder, true);
+        sim.ctx.queue.submit([encoder.finish()]);
+        let st = sim.read_stats()?;
+        sim.last = StepStats {
+            avg_density_error: st.avg_density_error,
+            max_density_error: st.max_density_error,
+            escaped: n - st.n_active,
+            ..Default::default()
+        };
+        Ok(sim)
+    }
+
+    /// The adapter's name and backend.
+    pub fn adapter_name(&self) -> String {
+        self.ctx.adapter_name()
+    }
+
+    pub fn fluid_count(&self) -> usize {
+        self.n as usize
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// Steps completed.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Integration result (x_new, v_new) -> sort -> reorder into (x, v, p, id) -> ranges
+    /// -> density -> measured error.
+    /// Before the first search the initial state was uploaded into x_new, v_new and
+    /// id_tmp (p is zero), so the copies of p and id are skipped (`initial`).
+    fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
+        let b = &self.buffers;
+        if !initial {
+            let words = self.n as u64 * 4;
+            encoder.copy_buffer_to_buffer(&b.p, 0, &b.p_next, 0, words);
+            encoder.copy_buffer_to_buffer(&b.id, 0, &b.id_tmp, 0, words);
+        }
+        self.passes.compute_keys.encode(encoder);
+        self.sorter.encode(encoder);
+        self.passes.reorder.encode(encoder);
+        self.ranges.encode(encoder);
+        self.passes.compute_density.encode(encoder);
+        self.passes.reduce_density.encode(encoder);
+    }
+
+    fn read_stats(&self) -> Result<SolveStats, Error> {
+        let bytes = self.ctx.read_buffer(&self.buffers.stats, std::mem::size_of::<SolveStats>() as u64)?;
+        Ok(*bytemuck::from_bytes(&bytes))
+    }
+
+    /// Advances one time step and returns its statistics.
+    pub fn step(&mut self) -> Result<StepStats, Error> {
+        let start = Instant::now();
+        let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        let ps = &self.passes;
+        ps.predict_advection.encode(&mut encoder);
+        ps.compute_aii.encode(&mut encoder);
+        {
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes: None });
+            ps.begin_solve.dispatch(&mut cp);
+            for _ in 0..self.max_iterations {
+                ps.compute_sum_dij_pj.dispatch_indirect(&mut cp, &self.buffers.args);
+                ps.compute_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
+                ps.accept_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
+                ps.reduce_residual.dispatch(&mut cp);
+            }
+        }
+        ps.integrate.encode(&mut encoder);
+        self.step += 1;
+        self.encode_search_and_density(&mut encoder, false);
+        self.ctx.queue.submit([encoder.finish()]);
+        let st = self.read_stats()?;
+        self.last = StepStats {
+            step: self.step,
+            iterations: st.iterations,
+            solver_error: st.solver_error,
+            avg_density_error: st.avg_density_error,
+            max_density_error: st.max_density_error,
+            max_speed: st.max_speed,
+            escaped: self.n - st.n_active,
+            hit_max_iterations: st.iterations >= self.max_iterations && st.solver_error > st.stop_error,
+            physics_ms: start.elapsed().as_secs_f64() * 1e3,
+        };
+        Ok(self.last)
+    }
+
+    /// Positions and velocities in scene order.
+    pub fn state(&self) -> Result<(Vec<Vec3>, Vec<Vec3>), Error> {
+        let n = self.n as usize;
+        let read4 = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>, Error> {
+            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, n as u64 * 16)?).to_vec())
+        };
+        let (x, v) = (read4(&self.buffers.x)?, read4(&self.buffers.v)?);
+        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_buffer(&self.buffers.id, n as u64 * 4)?).to_vec();
+        let (mut xs, mut vs) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+        for k in 0..n {
+            xs[id[k] as usize] = Vec3::new(x[k][0], x[k][1], x[k][2]);
+            vs[id[k] as usize] = Vec3::new(v[k][0], v[k][1], v[k][2]);
+        }
+        Ok((xs, vs))
+    }
+
+    /// Bytes of GPU memory the simulation allocated.
+    pub fn memory_bytes(&self) -> u64 {
+        let b = &self.buffers;
+        [&b.x, &b.v, &b.p, &b.id, &b.x_new, &b.v_new, &b.p_next, &b.id_tmp, &b.stats, &b.args]
+            .iter()
+            .map(|x| x.size())
+            .chain(b.all.iter().map(|x| x.size()))
+            .sum::<u64>()
+            + self.sorter.memory_bytes()
+            + self.ranges.memory_bytes()
+    }
+}

@@ -1,0 +1,138 @@
+// requires: common.wgsl
+// The GPU-resident pressure loop (crates/iisph-gpu/src/sim.rs). No CPU round trip per
+// iteration: every iteration's passes are dispatched indirectly from `args`, and
+// `reduce_residual` empties `args` once the loop's stopping rule holds, so the remaining
+// pre-recorded iterations cost empty dispatches. The rule is the CPU solver's: stop when
+// the mean predicted compression is at most `stop_error` and at least min_iterations ran, or
+// at max_iterations. `reduce_density` measures the compression after the step and sets
+// the next step's stop_error as the CPU does (sim.rs ETA_SAFETY feedback). Reductions run in
+// one workgroup in a fixed order.
+
+struct SolveStats {
+    iterations: u32,
+    done: u32,
+    n_active: u32,
+    min_iterations: u32,
+    max_iterations: u32,
+    eta: f32,
+    eta_safety: f32,
+    stop_error: f32,
+    solver_error: f32,
+    avg_density_error: f32,
+    max_density_error: f32,
+    max_speed: f32,
+}
+
+@group(0) @binding(8) var<storage, read_write> stats: SolveStats;
+@group(0) @binding(9) var<storage, read_write> args: array<u32>;
+@group(0) @binding(10) var<storage, read> residual: array<f32>;
+@group(0) @binding(11) var<storage, read> rho: array<f32>;
+@group(0) @binding(12) var<storage, read> p_next: array<f32>;
+@group(0) @binding(13) var<storage, read_write> p: array<f32>;
+@group(0) @binding(14) var<storage, read> v: array<vec4<f32>>;
+
+var<workgroup> partial_sum: array<f32, 256>;
+var<workgroup> partial_max: array<f32, 256>;
+var<workgroup> partial_count: array<u32, 256>;
+
+@compute @workgroup_size(1)
+fn begin_solve() {
+    stats.iterations = 0u;
+    stats.done = 0u;
+    let blocks = (params.n_fluid + 255u) / 256u;
+    args[0] = params.groups_x;
+    args[1] = (blocks + params.groups_x - 1u) / params.groups_x;
+    args[2] = 1u;
+}
+
+// p <- p_next, dispatched like the iteration it belongs to.
+@compute @workgroup_size(256)
+fn accept_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = invocation(gid);
+    if (i < params.n_fluid) {
+        p[i] = p_next[i];
+    }
+}
+
+// Tree-reduces the per-thread partials in workgroup memory.
+fn reduce_partials(t: u32) {
+    for (var offset = 128u; offset > 0u; offset = offset / 2u) {
+        workgroupBarrier();
+        if (t < offset) {
+            partial_sum[t] = partial_sum[t] + partial_sum[t + offset];
+            partial_max[t] = max(partial_max[t], partial_max[t + offset]);
+            partial_count[t] = partial_count[t] + partial_count[t + offset];
+        }
+    }
+    workgroupBarrier();
+}
+
+@compute @workgroup_size(256)
+fn reduce_residual(@builtin(local_invocation_index) t: u32) {
+    if (stats.done != 0u) {
+        return;
+    }
+    var sum = 0.0;
+    for (var i = t; i < params.n_fluid; i = i + 256u) {
+        sum = sum + residual[i];
+    }
+    partial_sum[t] = sum;
+    partial_max[t] = 0.0;
+    partial_count[t] = 0u;
+    reduce_partials(t);
+    if (t == 0u) {
+        let iterations = stats.iterations + 1u;
+        stats.iterations = iterations;
+        let error = partial_sum[0] / f32(max(stats.n_active, 1u));
+        stats.solver_error = error;
+        if ((error <= stats.stop_error && iterations >= stats.min_iterations) || iterations >= stats.max_iterations) {
+            stats.done = 1u;
+            args[0] = 0u;
+            args[1] = 0u;
+            args[2] = 0u;
+        }
+    }
+}
+
+@compute @workgroup_size(256)
+fn reduce_density(@builtin(local_invocation_index) t: u32) {
+    var sum = 0.0;
+    var worst = 0.0;
+    var count = 0u;
+    var speed = 0.0;
+    for (var i = t; i < params.n_fluid; i = i + 256u) {
+        if (!escaped(i)) {
+            let e = max(rho[i] / params.rest_density - 1.0, 0.0);
+            sum = sum + e;
+            worst = max(worst, e);
+            count = count + 1u;
+            speed = max(speed, length(v[i].xyz));
+        }
+    }
+    partial_sum[t] = sum;
+    partial_max[t] = worst;
+    partial_count[t] = count;
+    reduce_partials(t);
+    // The speeds reuse partial_max after the first reduction.
+    let worst_all = partial_max[0];
+    workgroupBarrier();
+    partial_max[t] = speed;
+    for (var offset = 128u; offset > 0u; offset = offset / 2u) {
+        workgroupBarrier();
+        if (t < offset) {
+            partial_max[t] = max(partial_max[t], partial_max[t + offset]);
+        }
+    }
+    workgroupBarrier();
+    if (t == 0u) {
+        stats.n_active = partial_count[0];
+        let measured = partial_sum[0] / f32(max(partial_count[0], 1u));
+        stats.avg_density_error = measured;
+        stats.max_density_error = worst_all;
+        stats.max_speed = partial_max[0];
+        if (stats.solver_error > 0.0) {
+            let ratio = clamp(measured / stats.solver_error, 1.0, 2.0);
+            stats.stop_error = stats.eta_safety * stats.eta / ratio;
+        }
+    }
+}
