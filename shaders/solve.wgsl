@@ -39,8 +39,9 @@ var<workgroup> partial_count: array<u32, 256>;
 fn begin_solve() {
     stats.iterations = 0u;
     stats.done = 0u;
-    let blocks = (params.n_fluid + 255u) / 256u;
-    args[0] = params.groups_x;
+    let blocks = max((params.n_fluid + 255u) / 256u, 1u);
+    // The same 2D layout as iisph_gpu::Pass: x as wide as needed, up to groups_x.
+    args[0] = min(params.groups_x, blocks);
     args[1] = (blocks + params.groups_x - 1u) / params.groups_x;
     args[2] = 1u;
 }

@@ -1,10 +1,12 @@
 //! `GpuSimulation`: the IISPH step of iisph-core's `Simulation`, pass for pass, on the GPU.
 //!
-//! The step is recorded into one command buffer and submitted once; the only read-back
-//! is the step's statistics (48 bytes). The pressure loop is GPU-resident: all
-//! `max_iterations` iterations are pre-recorded with indirect dispatches, and the
-//! residual reduction empties the dispatch arguments once the CPU's stopping rule holds
-//! (shaders/solve.wgsl), so no iteration waits for the CPU.
+//! The pressure loop is GPU-resident: iterations are recorded in chunks with indirect
+//! dispatches, and the residual reduction empties the dispatch arguments once the CPU's
+//! stopping rule holds (shaders/solve.wgsl), so no iteration waits for the CPU; the CPU
+//! reads 48 bytes of statistics between chunks and at the end of the step (see
+//! [`GpuSimulation::step`]). A first version recorded all `max_iterations` iterations
+//! every step: correct, but 100 steps of a 3 700-particle dam took 383 s on lavapipe,
+//! nearly all in empty dispatches.
 //!
 //! Kept from the CPU: the scene set-up, the boundary (sorted and its Akinci volumes
 //! computed once on the CPU, then uploaded), the particle order rule (stable sort by
@@ -324,21 +326,48 @@ impl GpuSimulation {
     }
 
     /// Advances one time step and returns its statistics.
+    ///
+    /// The pressure loop is recorded in chunks of iterations whose dispatches are indirect:
+    /// once the residual reduction finds the stopping rule met it empties the dispatch
+    /// arguments, and the rest of the chunk costs empty dispatches. The CPU looks at the
+    /// loop only between chunks (one 48-byte read); a chunk is twice the last step's
+    /// iterations (at least 4), so a step usually needs one look, and never one per
+    /// iteration. The stopping rule is evaluated on the GPU after every iteration, so the
+    /// loop stops at exactly the iteration the CPU solver would.
     pub fn step(&mut self) -> Result<StepStats, Error> {
         let start = Instant::now();
-        let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let ps = &self.passes;
+        let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         ps.predict_advection.encode(&mut encoder);
         ps.compute_aii.encode(&mut encoder);
-        {
-            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes: None });
-            ps.begin_solve.dispatch(&mut cp);
-            for _ in 0..self.max_iterations {
-                ps.compute_sum_dij_pj.dispatch_indirect(&mut cp, &self.buffers.args);
-                ps.compute_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
-                ps.accept_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
-                ps.reduce_residual.dispatch(&mut cp);
+        let mut recorded = 0u32;
+        let mut chunk = (2 * self.last.iterations).max(4);
+        let mut first = true;
+        loop {
+            let k = chunk.min(self.max_iterations - recorded);
+            {
+                let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes: None });
+                if first {
+                    ps.begin_solve.dispatch(&mut cp);
+                    first = false;
+                }
+                for _ in 0..k {
+                    ps.compute_sum_dij_pj.dispatch_indirect(&mut cp, &self.buffers.args);
+                    ps.compute_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
+                    ps.accept_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
+                    ps.reduce_residual.dispatch(&mut cp);
+                }
             }
+            recorded += k;
+            if recorded >= self.max_iterations {
+                break;
+            }
+            self.ctx.queue.submit([encoder.finish()]);
+            encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+            if self.read_stats()?.done != 0 {
+                break;
+            }
+            chunk *= 2;
         }
         ps.integrate.encode(&mut encoder);
         self.step += 1;

@@ -1,0 +1,43 @@
+//! Times GpuSimulation steps on a bundled scene: `step_bench [SCENE] [STEPS] [KEY=VALUE...]`.
+//! Prints CSV: adapter, scene, fluid_particles, steps, mean_step_ms, mean_iterations, worst_avg_density_error, gpu_memory_bytes.
+use iisph_core::Scene;
+use iisph_gpu::{GpuContext, GpuSimulation};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let name = args.get(1).cloned().unwrap_or_else(|| "breaking_dam".into());
+    let steps: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let overrides: Vec<(String, String)> =
+        args.iter().skip(3).map(|a| iisph_core::scene::parse_override(a).expect("KEY=VALUE")).collect();
+    let scene = Scene::load(&name, &overrides).unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        std::process::exit(2)
+    });
+    let ctx = GpuContext::new().unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        std::process::exit(4)
+    });
+    let mut sim = GpuSimulation::new(ctx, scene).expect("set-up");
+    let (mut ms, mut it, mut worst) = (0.0, 0u32, 0.0f32);
+    for k in 0..steps {
+        let s = sim.step().expect("step");
+        if k > 0 {
+            ms += s.physics_ms;
+        }
+        it += s.iterations;
+        worst = worst.max(s.avg_density_error);
+        if k < 3 {
+            eprintln!("step {k}: {:.2} ms, {} iterations", s.physics_ms, s.iterations);
+        }
+    }
+    println!("adapter,scene,fluid_particles,steps,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes");
+    println!(
+        "{},{name},{},{steps},{:.3},{:.2},{:.5},{}",
+        sim.adapter_name(),
+        sim.fluid_count(),
+        ms / (steps.max(2) - 1) as f64,
+        it as f64 / steps as f64,
+        worst,
+        sim.memory_bytes()
+    );
+}
