@@ -3,6 +3,7 @@
 
 mod output;
 mod run;
+mod solver;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -11,6 +12,8 @@ use std::process::ExitCode;
 pub const EXIT_INPUT: u8 = 2;
 /// Exit code for a failed simulation (NaN or blow-up).
 pub const EXIT_SIMULATION: u8 = 3;
+/// Exit code for `--backend gpu` without a usable GPU.
+pub const EXIT_NO_GPU: u8 = 4;
 
 #[derive(Parser)]
 #[command(name = "iisph", version, about = "Implicit Incompressible SPH fluid simulator", long_about = None)]
@@ -48,12 +51,22 @@ pub enum CliError {
     Core(#[from] iisph_core::Error),
     #[error("{0}")]
     Input(String),
+    /// The GPU backend was demanded and there is none.
+    #[error("{0}")]
+    NoGpu(iisph_gpu::Error),
+    #[error("{0}")]
+    Gpu(iisph_gpu::Error),
+    #[error("{0}")]
+    GpuFailure(String),
 }
 
 impl CliError {
     fn exit_code(&self) -> u8 {
         match self {
-            CliError::Core(iisph_core::Error::Simulation(_)) => EXIT_SIMULATION,
+            CliError::Core(iisph_core::Error::Simulation(_)) | CliError::GpuFailure(_) => EXIT_SIMULATION,
+            CliError::NoGpu(_) => EXIT_NO_GPU,
+            CliError::Gpu(iisph_gpu::Error::TooLarge(_)) => EXIT_INPUT,
+            CliError::Gpu(_) => EXIT_SIMULATION,
             _ => EXIT_INPUT,
         }
     }

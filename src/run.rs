@@ -1,11 +1,12 @@
 //! `iisph run`.
 
 use crate::output::{FrameStats, StatsCsv, Summary};
+use crate::solver::Solver;
 use crate::CliError;
 use clap::{Args, ValueEnum};
-use iisph_core::io::write_ply;
-use iisph_core::scene::{parse_override, DEFAULT_SCENE};
+use iisph_core::scene::{parse_override, Method, DEFAULT_SCENE};
 use iisph_core::{Error, Exec, Scene, Simulation};
+use iisph_gpu::{GpuContext, GpuSimulation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -13,13 +14,16 @@ use std::time::Instant;
 /// Which solver implementation runs the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// The fastest available: rayon (the GPU backend is not built yet).
+    /// A hardware GPU if there is one (IISPH scenes), otherwise rayon, saying so.
     #[default]
     Auto,
     /// One thread.
     Seq,
     /// All cores through rayon (bitwise equal to seq).
     Rayon,
+    /// The GPU through wgpu (exit code 4 if there is none; IISPH only so far). A software
+    /// adapter such as lavapipe counts.
+    Gpu,
 }
 
 #[derive(Args, Debug, Default)]
@@ -62,21 +66,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
-    let (exec, backend) = match args.backend {
-        Backend::Seq => (Exec::Seq, "seq"),
-        Backend::Rayon => (Exec::Rayon, "rayon"),
-        Backend::Auto => {
-            log::info!("--backend auto: no GPU backend in this build, using rayon");
-            (Exec::Rayon, "rayon")
-        }
-    };
-    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&scene.name));
+    let (mut sim, backend) = make_solver(args.backend, scene)?;
+    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    let frames = scene.simulation.frames;
-    let steps_per_frame = scene.simulation.steps_per_frame;
-    let mut sim = Simulation::new(scene, exec)?;
+    let frames = sim.scene().simulation.frames;
+    let steps_per_frame = sim.scene().simulation.steps_per_frame;
     let mut csv = StatsCsv::create(&out.join("stats.csv"))?;
-    let threads = if exec == Exec::Seq { 1 } else { rayon::current_num_threads() };
+    let threads = if backend == "rayon" { rayon::current_num_threads() } else { 1 };
     eprintln!(
         "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({threads} threads) -> {}",
         sim.scene().name,
@@ -102,6 +98,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             match sim.step() {
                 Ok(s) => {
                     summary.add_step(&s);
+                    summary.escaped_particles = s.escaped;
                     fs.add(&s);
                 }
                 Err(e) => {
@@ -114,7 +111,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         csv.row(&fs)?;
         summary.add_frame(&fs);
         if args.ply_every > 0 && frame % args.ply_every == 0 {
-            write_ply(&sim, &out.join(format!("frame_{frame:05}.ply")))?;
+            sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
         }
         bar.set_message(format!(
             "density error {:.3} % (max {:.1} %), {} it",
@@ -125,16 +122,18 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    summary.finish(&sim, started.elapsed().as_secs_f64());
+    summary.finish(&sim, started.elapsed().as_secs_f64())?;
     if let Some(e) = failure {
-        // The solver left the state of the last good step in place: keep it.
-        let last = out.join("last_good.ply");
-        write_ply(&sim, &last)?;
         summary.status = "failed".into();
         summary.failure = Some(e.to_string());
+        if let Solver::Cpu(_) = sim {
+            // The CPU solver left the state of the last good step in place: keep it.
+            let last = out.join("last_good.ply");
+            sim.write_ply(&last)?;
+            eprintln!("iisph: last good state (step {}) written to {}", sim.steps(), last.display());
+        }
         summary.write(&out.join("summary.json"))?;
-        eprintln!("iisph: last good state (step {}) written to {}", sim.steps(), last.display());
-        return Err(Error::Simulation(e).into());
+        return Err(e);
     }
     summary.write(&out.join("summary.json"))?;
     eprintln!(
@@ -151,14 +150,52 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The solver for a backend. `auto` takes a hardware GPU for IISPH scenes and otherwise
+/// rayon, and says which; `gpu` insists (exit code 4 without one).
+fn make_solver(backend: Backend, scene: Scene) -> Result<(Solver, &'static str), CliError> {
+    let cpu = |scene, exec| -> Result<Solver, CliError> { Ok(Solver::Cpu(Box::new(Simulation::new(scene, exec)?))) };
+    match backend {
+        Backend::Seq => Ok((cpu(scene, Exec::Seq)?, "seq")),
+        Backend::Rayon => Ok((cpu(scene, Exec::Rayon)?, "rayon")),
+        Backend::Gpu => {
+            if scene.solver.method != Method::Iisph {
+                return Err(CliError::Input(
+                    "--backend gpu runs IISPH only so far: use --backend rayon for WCSPH".into(),
+                ));
+            }
+            let ctx = GpuContext::new().map_err(CliError::NoGpu)?;
+            Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(CliError::Gpu)?)), "gpu"))
+        }
+        Backend::Auto => {
+            if scene.solver.method != Method::Iisph {
+                eprintln!("iisph: --backend auto: the GPU backend runs IISPH only so far, using rayon");
+                return Ok((cpu(scene, Exec::Rayon)?, "rayon"));
+            }
+            match GpuContext::new() {
+                Ok(ctx) if !ctx.is_software() => {
+                    Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(CliError::Gpu)?)), "gpu"))
+                }
+                Ok(ctx) => {
+                    eprintln!("iisph: --backend auto: only a software GPU ({}), using rayon", ctx.adapter_name());
+                    Ok((cpu(scene, Exec::Rayon)?, "rayon"))
+                }
+                Err(e) => {
+                    eprintln!("iisph: --backend auto: {e}; using rayon");
+                    Ok((cpu(scene, Exec::Rayon)?, "rayon"))
+                }
+            }
+        }
+    }
+}
+
 impl Summary {
-    fn new(sim: &Simulation, backend: &str, threads: usize) -> Self {
+    fn new(sim: &Solver, backend: &str, threads: usize) -> Self {
         let s = sim.scene();
         Summary {
             status: "ok".into(),
             failure: None,
             backend: backend.into(),
-            adapter: None,
+            adapter: sim.adapter(),
             threads,
             scene: s.name.clone(),
             solver: s.solver.method.name().into(),
@@ -199,16 +236,17 @@ impl Summary {
         self.mean_physics_ms += f.physics_ms;
     }
 
-    fn finish(&mut self, sim: &Simulation, wall: f64) {
+    fn finish(&mut self, sim: &Solver, wall: f64) -> Result<(), CliError> {
         let steps = self.steps.max(1) as f64;
         self.mean_iterations /= steps;
         self.mean_step_ms /= steps;
         self.mean_physics_ms /= self.frames.max(1) as f64;
         self.sim_time_s = sim.time();
-        self.escaped_particles = sim.last_stats().escaped;
+
         self.memory_bytes = sim.memory_bytes();
         self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
-        self.state_hash = sim.state_hash();
+        self.state_hash = sim.state_hash()?;
         self.wall_time_s = wall;
+        Ok(())
     }
 }

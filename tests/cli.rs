@@ -138,3 +138,37 @@ fn blow_up_exits_3_and_keeps_the_last_good_state() {
     // A blowing-up WCSPH state is compressed, but its values are finite and positive.
     check_ply(&out.join("last_good.ply"), n, 1.0..1e5);
 }
+
+/// `--backend gpu` runs on the GPU adapter (lavapipe in CI), names it in summary.json and
+/// ends near the CPU's state (the PLY densities are physical); without any adapter it
+/// exits with code 4 and one line.
+#[test]
+fn gpu_backend_runs_or_exits_4() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("gpu");
+    let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
+        .args([&["run", "breaking_dam", "--backend", "gpu", "--frames", "10", "--ply-every", "10", "--out", out.to_str().unwrap()], &SMALL[..]].concat())
+        .output()
+        .unwrap();
+    if o.status.code() == Some(4) && std::env::var_os("IISPH_REQUIRE_GPU").is_none() {
+        eprintln!("no GPU adapter here: {}", stderr(&o));
+    } else {
+        assert!(o.status.success(), "{}", stderr(&o));
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["backend"], "gpu");
+        assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()));
+        assert_eq!(summary["escaped_particles"], 0);
+        assert!(summary["worst_avg_density_error"].as_f64().unwrap() <= 0.001);
+        let n = summary["fluid_particles"].as_u64().unwrap() as usize;
+        check_ply(&out.join("frame_00010.ply"), n, 500.0..1100.0);
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
+        .args(["run", "--backend", "gpu", "--frames", "1", "--out", dir.path().join("none").to_str().unwrap()])
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+        .env("VK_DRIVER_FILES", "/nonexistent.json")
+        .env("WGPU_BACKEND", "vulkan")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    assert!(error_line(&o).contains("no GPU adapter"), "{}", stderr(&o));
+}

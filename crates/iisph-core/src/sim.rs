@@ -477,19 +477,9 @@ impl Simulation {
         out
     }
 
-    /// FNV-1a 64 hash of positions and velocities in scene order (little-endian f32 bits),
-    /// as 16 hex digits: two runs with equal hashes ended in the same state, bit for bit.
+    /// The state hash of [`crate::io::state_hash`].
     pub fn state_hash(&self) -> String {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for (x, v) in self.positions().iter().zip(self.velocities()) {
-            for c in x.to_array().into_iter().chain(v.to_array()) {
-                for b in c.to_le_bytes() {
-                    h ^= b as u64;
-                    h = h.wrapping_mul(0x0100_0000_01b3);
-                }
-            }
-        }
-        format!("{h:016x}")
+        crate::io::state_hash(&self.positions(), &self.velocities())
     }
 
     /// Bytes of every allocation the solver owns (particle arrays, boundary, grid tables

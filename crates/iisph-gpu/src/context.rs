@@ -38,6 +38,11 @@ impl GpuContext {
         Ok(Self { device, queue, info, limits })
     }
 
+    /// Whether the adapter is a CPU emulation (lavapipe, WARP, SwiftShader).
+    pub fn is_software(&self) -> bool {
+        self.info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// "name (backend)", for summaries.
     pub fn adapter_name(&self) -> String {
         format!("{} ({:?})", self.info.name, self.info.backend)

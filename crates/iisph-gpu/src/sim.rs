@@ -50,6 +50,7 @@ pub struct GpuSimulation {
     ctx: GpuContext,
     scene: Scene,
     n: u32,
+    n_boundary: u32,
     step: u64,
     max_iterations: u32,
     buffers: Buffers,
@@ -262,6 +263,7 @@ impl GpuSimulation {
             max_iterations: scene.solver.max_iterations,
             scene,
             n,
+            n_boundary: params.n_boundary,
             step: 0,
             buffers,
             sorter,
@@ -390,18 +392,39 @@ impl GpuSimulation {
 
     /// Positions and velocities in scene order.
     pub fn state(&self) -> Result<(Vec<Vec3>, Vec<Vec3>), Error> {
+        let f = self.fields()?;
+        Ok((f.0, f.1))
+    }
+
+    /// Positions, velocities, densities and pressures in scene order.
+    pub fn fields(&self) -> Result<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>), Error> {
         let n = self.n as usize;
-        let read4 = |b: &wgpu::Buffer| -> Result<Vec<[f32; 4]>, Error> {
-            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, n as u64 * 16)?).to_vec())
+        let read = |b: &wgpu::Buffer, words: usize| -> Result<Vec<u32>, Error> {
+            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, (n * words) as u64 * 4)?).to_vec())
         };
-        let (x, v) = (read4(&self.buffers.x)?, read4(&self.buffers.v)?);
-        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_buffer(&self.buffers.id, n as u64 * 4)?).to_vec();
-        let (mut xs, mut vs) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+        let b = &self.buffers;
+        let (x, v, id) = (read(&b.x, 4)?, read(&b.v, 4)?, read(&b.id, 1)?);
+        let (rho, p) = (read(&b.all[5], 1)?, read(&b.p, 1)?);
+        let v3 = |a: &[u32], k: usize| Vec3::new(f32::from_bits(a[4 * k]), f32::from_bits(a[4 * k + 1]), f32::from_bits(a[4 * k + 2]));
+        let (mut xs, mut vs, mut rs, mut pss) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..n {
-            xs[id[k] as usize] = Vec3::new(x[k][0], x[k][1], x[k][2]);
-            vs[id[k] as usize] = Vec3::new(v[k][0], v[k][1], v[k][2]);
+            let i = id[k] as usize;
+            xs[i] = v3(&x, k);
+            vs[i] = v3(&v, k);
+            rs[i] = f32::from_bits(rho[k]);
+            pss[i] = f32::from_bits(p[k]);
         }
-        Ok((xs, vs))
+        Ok((xs, vs, rs, pss))
+    }
+
+    /// Boundary particles.
+    pub fn boundary_count(&self) -> usize {
+        self.n_boundary as usize
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.scene.simulation.time_step as f64
     }
 
     /// Bytes of GPU memory the simulation allocated.
