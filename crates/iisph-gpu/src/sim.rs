@@ -275,13 +275,7 @@ impl GpuSimulation {
         let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
         sim.encode_search_and_density(&mut encoder, true);
         sim.ctx.queue.submit([encoder.finish()]);
-        let st = sim.read_stats()?;
-        sim.last = StepStats {
-            avg_density_error: st.avg_density_error,
-            max_density_error: st.max_density_error,
-            escaped: n - st.n_active,
-            ..Default::default()
-        };
+        sim.last = sim.step_stats(&sim.read_stats()?, 0.0);
         Ok(sim)
     }
 
@@ -325,6 +319,22 @@ impl GpuSimulation {
     fn read_stats(&self) -> Result<SolveStats, Error> {
         let bytes = self.ctx.read_buffer(&self.buffers.stats, std::mem::size_of::<SolveStats>() as u64)?;
         Ok(*bytemuck::from_bytes(&bytes))
+    }
+
+    /// The step's statistics from the GPU's (before the first step: those of the
+    /// initial state, as `Simulation::new` reports them).
+    fn step_stats(&self, st: &SolveStats, physics_ms: f64) -> StepStats {
+        StepStats {
+            step: self.step,
+            iterations: st.iterations,
+            solver_error: st.solver_error,
+            avg_density_error: st.avg_density_error,
+            max_density_error: st.max_density_error,
+            max_speed: st.max_speed,
+            escaped: self.n - st.n_active,
+            hit_max_iterations: st.iterations >= self.max_iterations && st.solver_error > st.stop_error,
+            physics_ms,
+        }
     }
 
     /// Advances one time step and returns its statistics.
@@ -375,18 +385,7 @@ impl GpuSimulation {
         self.step += 1;
         self.encode_search_and_density(&mut encoder, false);
         self.ctx.queue.submit([encoder.finish()]);
-        let st = self.read_stats()?;
-        self.last = StepStats {
-            step: self.step,
-            iterations: st.iterations,
-            solver_error: st.solver_error,
-            avg_density_error: st.avg_density_error,
-            max_density_error: st.max_density_error,
-            max_speed: st.max_speed,
-            escaped: self.n - st.n_active,
-            hit_max_iterations: st.iterations >= self.max_iterations && st.solver_error > st.stop_error,
-            physics_ms: start.elapsed().as_secs_f64() * 1e3,
-        };
+        self.last = self.step_stats(&self.read_stats()?, start.elapsed().as_secs_f64() * 1e3);
         Ok(self.last)
     }
 

@@ -44,11 +44,18 @@ fn module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
     })
 }
 
+/// A bind group for `buffers` at bindings 0, 1, 2, ...
 fn bind(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    let numbered: Vec<(u32, &wgpu::Buffer)> = buffers.iter().enumerate().map(|(i, b)| (i as u32, *b)).collect();
+    bind_at(ctx, label, p, &numbered)
+}
+
+/// A bind group for (binding, buffer) pairs: for entry points whose derived layout has
+/// only some of the module's bindings.
+fn bind_at(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
     let entries: Vec<wgpu::BindGroupEntry> = buffers
         .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+        .map(|(i, b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() })
         .collect();
     ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some(label),
@@ -132,16 +139,7 @@ impl RadixSort {
             // The layouts are derived from each entry point, and histogram reads only
             // bindings 0, 1 and 5, so each entry point gets its own bind group.
             passes.push(bind(ctx, "sort scatter", &scatter, &[&params, src_k, src_v, dst_k, dst_v, &counts]));
-            let hist_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("sort histogram"),
-                layout: &histogram.get_bind_group_layout(0),
-                entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: src_k.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 5, resource: counts.as_entire_binding() },
-                ],
-            });
-            passes.push(hist_group);
+            passes.push(bind_at(ctx, "sort histogram", &histogram, &[(0, &params), (1, src_k), (5, &counts)]));
             buffers.push(params);
         }
 
@@ -268,15 +266,7 @@ impl CellRangesGpu {
         let clear = pipeline(ctx, &m, "clear_ranges");
         let find = pipeline(ctx, &m, "find_ranges");
         // clear_ranges does not read the keys, so its derived layout has no binding 1.
-        let clear_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("clear ranges"),
-            layout: &clear.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: start.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: end.as_entire_binding() },
-            ],
-        });
+        let clear_group = bind_at(ctx, "clear ranges", &clear, &[(0, &params), (2, &start), (3, &end)]);
         let find_group = bind(ctx, "find ranges", &find, &[&params, sorted_keys, &start, &end]);
         let clear_groups = grid_2d(key_count.div_ceil(BLOCK), max_x);
         let find_groups = grid_2d(n.div_ceil(BLOCK), max_x);
