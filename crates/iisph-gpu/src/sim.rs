@@ -110,6 +110,18 @@ impl GpuSimulation {
         let kernel = CubicSpline::new(scene.support_radius());
         let sim = &scene.simulation;
         let n = setup.fluid_x.len() as u32;
+        // The largest bindings: the vec4 particle arrays and the cell-range tables.
+        let largest = [16 * n as u64, 16 * setup.boundary_x.len() as u64, 4 * grid.key_count as u64, 4 * 256 * n.div_ceil(256) as u64];
+        let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
+        if let Some(&bytes) = largest.iter().find(|&&b| b > limit) {
+            return Err(Error::TooLarge(format!(
+                "scene `{}` needs a {bytes}-byte GPU buffer ({n} fluid, {} boundary particles, {} cell keys), \
+                 more than the adapter's {limit}-byte binding limit: raise simulation.spacing or lower simulation.scale",
+                scene.name,
+                setup.boundary_x.len(),
+                grid.key_count
+            )));
+        }
         let dev = &ctx.device;
 
         // The static boundary, as on the CPU.
