@@ -74,13 +74,14 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let mut csv = StatsCsv::create(&out.join("stats.csv"))?;
     let threads = if backend == "rayon" { rayon::current_num_threads() } else { 1 };
     eprintln!(
-        "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({threads} threads) -> {}",
+        "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({}) -> {}",
         sim.scene().name,
         sim.scene().solver.method.name(),
         sim.scene().description,
         sim.fluid_count(),
         sim.boundary_count(),
         frames,
+        sim.adapter().unwrap_or_else(|| format!("{threads} threads")),
         out.display()
     );
 
