@@ -110,6 +110,9 @@ pub struct Summary {
     pub bytes_per_particle: f64,
     /// Hash of final positions and velocities in scene order.
     pub state_hash: String,
+    /// GPU backend with timestamp queries: mean GPU time per step of each pass, ms
+    /// (`pressure_solve` is the whole pressure loop; null on the CPU backends).
+    pub pass_ms: Option<std::collections::BTreeMap<String, f64>>,
     pub wall_time_s: f64,
 }
 

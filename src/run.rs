@@ -100,6 +100,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 Ok(s) => {
                     summary.add_step(&s);
                     summary.escaped_particles = s.escaped;
+                    for (name, ms) in sim.pass_ms() {
+                        *summary.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
+                    }
                     fs.add(&s);
                 }
                 Err(e) => {
@@ -218,6 +221,7 @@ impl Summary {
             memory_bytes: 0,
             bytes_per_particle: 0.0,
             state_hash: String::new(),
+            pass_ms: None,
             wall_time_s: 0.0,
         }
     }
@@ -242,6 +246,9 @@ impl Summary {
         self.mean_iterations /= steps;
         self.mean_step_ms /= steps;
         self.mean_physics_ms /= self.frames.max(1) as f64;
+        if let Some(passes) = &mut self.pass_ms {
+            passes.values_mut().for_each(|ms| *ms /= steps);
+        }
         self.sim_time_s = sim.time();
 
         self.memory_bytes = sim.memory_bytes();

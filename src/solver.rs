@@ -72,6 +72,14 @@ impl Solver {
         }
     }
 
+    /// GPU time per pass of the last step (empty on the CPU or without timestamps).
+    pub fn pass_ms(&self) -> Vec<(&'static str, f64)> {
+        match self {
+            Solver::Cpu(_) => Vec::new(),
+            Solver::Gpu(s) => s.pass_ms().to_vec(),
+        }
+    }
+
     /// The GPU adapter, or None on the CPU.
     pub fn adapter(&self) -> Option<String> {
         match self {

@@ -159,6 +159,9 @@ fn gpu_backend_runs_or_exits_4() {
         assert!(summary["adapter"].as_str().is_some_and(|a| !a.is_empty()));
         assert_eq!(summary["escaped_particles"], 0);
         assert!(summary["worst_avg_density_error"].as_f64().unwrap() <= 0.001);
+        if let Some(passes) = summary["pass_ms"].as_object() {
+            assert!(passes.get("pressure_solve").and_then(|v| v.as_f64()).is_some_and(|ms| ms > 0.0), "{passes:?}");
+        }
         let n = summary["fluid_particles"].as_u64().unwrap() as usize;
         check_ply(&out.join("frame_00010.ply"), n, 500.0..1100.0);
     }

@@ -52,8 +52,8 @@ fn main() {
             }
             best
         };
-        let sort_ms = time(&|e| sorter.encode(e));
-        let ranges_ms = time(&|e| ranges.encode(e));
+        let sort_ms = time(&|e| sorter.encode(e, None));
+        let ranges_ms = time(&|e| ranges.encode(e, None));
         println!("{},{n},{},{sort_ms:.3},{ranges_ms:.3},{equal}", ctx.adapter_name(), n.div_ceil(256));
     }
 }

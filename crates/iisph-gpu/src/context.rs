@@ -8,6 +8,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// The device writes timestamps around compute passes (TIMESTAMP_QUERY).
+    pub timestamps: bool,
 }
 
 impl GpuContext {
@@ -27,15 +29,16 @@ impl GpuContext {
         .map_err(|e| Error::NoAdapter(e.to_string()))?;
         let info = adapter.get_info();
         let limits = adapter.limits();
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("iisph"),
-            required_features: wgpu::Features::empty(),
+            required_features: if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
             required_limits: limits.clone(),
             ..Default::default()
         }))
         .map_err(|e| Error::Device { adapter: info.name.clone(), reason: e.to_string() })?;
         log::info!("GPU adapter: {} ({:?}, {:?})", info.name, info.backend, info.device_type);
-        Ok(Self { device, queue, info, limits })
+        Ok(Self { device, queue, info, limits, timestamps })
     }
 
     /// Whether the adapter is a CPU emulation (lavapipe, WARP, SwiftShader).

@@ -18,12 +18,14 @@ mod params;
 mod pass;
 mod sim;
 mod sort;
+mod timer;
 
 pub use context::GpuContext;
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
 pub use sim::{GpuSimulation, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};
+pub use timer::Timer;
 
 /// The GPU crate's errors; each displays as one line.
 #[derive(Debug, thiserror::Error)]

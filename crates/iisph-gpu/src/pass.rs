@@ -1,7 +1,7 @@
 //! One solver pass on the GPU: a WGSL entry point (on shaders/common.wgsl) bound to the
 //! caller's buffers, dispatched over the fluid particles.
 
-use crate::{pass_module, GpuContext, GpuParams};
+use crate::{pass_module, GpuContext, GpuParams, Timer};
 
 /// How a pass uses a binding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,11 +106,13 @@ impl Pass {
         cp.dispatch_workgroups_indirect(args, 0);
     }
 
-    /// Records the pass, in a debug group and compute pass named after it.
-    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
+    /// Records the pass, in a debug group and compute pass named after it (timed when a
+    /// timer is given).
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder, timer: Option<&Timer>) {
         encoder.push_debug_group(self.name);
         {
-            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(self.name), timestamp_writes: None });
+            let timestamp_writes = timer.and_then(|t| t.writes(self.name));
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(self.name), timestamp_writes });
             self.dispatch(&mut cp);
         }
         encoder.pop_debug_group();

@@ -15,7 +15,7 @@
 //! f32 in a fixed tree instead of f64 chunks, so iteration counts can differ by one where
 //! an error sits on the threshold.
 
-use crate::{Access, CellRangesGpu, Error, GpuContext, GpuParams, Pass, RadixSort};
+use crate::{Access, CellRangesGpu, Error, GpuContext, GpuParams, Pass, RadixSort, Timer};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use iisph_core::exec::Exec;
@@ -58,6 +58,8 @@ pub struct GpuSimulation {
     ranges: CellRangesGpu,
     passes: Passes,
     last: StepStats,
+    timer: Option<Timer>,
+    pass_ms: Vec<(&'static str, f64)>,
 }
 
 struct Buffers {
@@ -282,13 +284,28 @@ impl GpuSimulation {
             ranges,
             passes,
             last: StepStats::default(),
+            timer: None,
+            pass_ms: Vec::new(),
         };
         // The initial neighbour search and density, as Simulation::new does.
         let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
         sim.encode_search_and_density(&mut encoder, true);
         sim.ctx.queue.submit([encoder.finish()]);
         sim.last = sim.step_stats(&sim.read_stats()?, 0.0);
+        sim.timer = Timer::new(&sim.ctx);
         Ok(sim)
+    }
+
+    /// GPU time of each pass in the last step, ms, by pass name in step order (empty
+    /// where the adapter has no timestamp queries). The pressure loop is one entry,
+    /// `pressure_solve`, summed over its chunks; `radix_sort` sums its four passes.
+    pub fn pass_ms(&self) -> &[(&'static str, f64)] {
+        &self.pass_ms
+    }
+
+    /// Wall-clock time of the last step, ms.
+    pub fn last_physics_ms(&self) -> f64 {
+        self.last.physics_ms
     }
 
     /// The adapter's name and backend.
@@ -315,17 +332,18 @@ impl GpuSimulation {
     /// id_tmp (p is zero), so the copies of p and id are skipped (`initial`).
     fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
         let b = &self.buffers;
+        let t = self.timer.as_ref();
         if !initial {
             let words = self.n as u64 * 4;
             encoder.copy_buffer_to_buffer(&b.p, 0, &b.p_next, 0, words);
             encoder.copy_buffer_to_buffer(&b.id, 0, &b.id_tmp, 0, words);
         }
-        self.passes.compute_keys.encode(encoder);
-        self.sorter.encode(encoder);
-        self.passes.reorder.encode(encoder);
-        self.ranges.encode(encoder);
-        self.passes.compute_density.encode(encoder);
-        self.passes.reduce_density.encode(encoder);
+        self.passes.compute_keys.encode(encoder, t);
+        self.sorter.encode(encoder, t);
+        self.passes.reorder.encode(encoder, t);
+        self.ranges.encode(encoder, t);
+        self.passes.compute_density.encode(encoder, t);
+        self.passes.reduce_density.encode(encoder, t);
     }
 
     fn read_stats(&self) -> Result<SolveStats, Error> {
@@ -362,15 +380,17 @@ impl GpuSimulation {
         let start = Instant::now();
         let ps = &self.passes;
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
-        ps.predict_advection.encode(&mut encoder);
-        ps.compute_aii.encode(&mut encoder);
+        let t = self.timer.as_ref();
+        ps.predict_advection.encode(&mut encoder, t);
+        ps.compute_aii.encode(&mut encoder, t);
         let mut recorded = 0u32;
         let mut chunk = (2 * self.last.iterations).max(4);
         let mut first = true;
         loop {
             let k = chunk.min(self.max_iterations - recorded);
             {
-                let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes: None });
+                let timestamp_writes = t.and_then(|t| t.writes("pressure_solve"));
+                let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes });
                 if first {
                     ps.begin_solve.dispatch(&mut cp);
                     first = false;
@@ -393,10 +413,16 @@ impl GpuSimulation {
             }
             chunk *= 2;
         }
-        ps.integrate.encode(&mut encoder);
+        ps.integrate.encode(&mut encoder, t);
         self.step += 1;
         self.encode_search_and_density(&mut encoder, false);
+        if let Some(timer) = &self.timer {
+            timer.resolve(&mut encoder);
+        }
         self.ctx.queue.submit([encoder.finish()]);
+        if let Some(timer) = &self.timer {
+            self.pass_ms = timer.read(&self.ctx)?;
+        }
         self.last = self.step_stats(&self.read_stats()?, start.elapsed().as_secs_f64() * 1e3);
         Ok(self.last)
     }

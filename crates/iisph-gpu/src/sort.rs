@@ -7,7 +7,7 @@
 //! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
 //! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
 
-use crate::{shader, Error, GpuContext};
+use crate::{shader, Error, GpuContext, Timer};
 use wgpu::util::DeviceExt;
 
 const BLOCK: u32 = 256;
@@ -190,10 +190,11 @@ impl RadixSort {
     }
 
     /// Records the sort of `keys`/`values` (in place, stable by key).
-    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder, timer: Option<&Timer>) {
         encoder.push_debug_group("radix_sort");
         for pass in 0..4 {
-            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("radix_sort"), timestamp_writes: None });
+            let timestamp_writes = timer.and_then(|t| t.writes("radix_sort"));
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("radix_sort"), timestamp_writes });
             cp.set_pipeline(&self.histogram);
             cp.set_bind_group(0, &self.passes[2 * pass + 1], &[]);
             cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
@@ -226,7 +227,7 @@ impl RadixSort {
             ctx.queue.write_buffer(&self.values, values.len() as u64 * 4, bytemuck::cast_slice(&vec![u32::MAX; pad]));
         }
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sort") });
-        self.encode(&mut encoder);
+        self.encode(&mut encoder, None);
         ctx.queue.submit([encoder.finish()]);
         let bytes = keys.len() as u64 * 4;
         let k = ctx.read_buffer(&self.keys, bytes.max(4))?;
@@ -281,8 +282,9 @@ impl CellRangesGpu {
     }
 
     /// Records clearing and rebuilding the ranges.
-    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder) {
-        let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cell_ranges"), timestamp_writes: None });
+    pub fn encode(&self, encoder: &mut wgpu::CommandEncoder, timer: Option<&Timer>) {
+        let timestamp_writes = timer.and_then(|t| t.writes("cell_ranges"));
+        let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cell_ranges"), timestamp_writes });
         for (p, g, groups) in [&self.clear, &self.find] {
             cp.set_pipeline(p);
             cp.set_bind_group(0, g, &[]);

@@ -118,8 +118,8 @@ fn cell_ranges_equal_cpu() {
     ctx.queue.write_buffer(&sorter.keys, 0, bytemuck::cast_slice(&k));
     ctx.queue.write_buffer(&sorter.values, 0, bytemuck::cast_slice(&v));
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    sorter.encode(&mut encoder);
-    ranges.encode(&mut encoder);
+    sorter.encode(&mut encoder, None);
+    ranges.encode(&mut encoder, None);
     ctx.queue.submit([encoder.finish()]);
     let (start, end) = ranges.read(&ctx).unwrap();
     let (sorted, _) = cpu_sort(&k);
@@ -264,7 +264,7 @@ impl Case {
         bindings.extend_from_slice(own);
         let pass = Pass::new(&self.ctx, name, &self.params, &bindings);
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
-        pass.encode(&mut encoder);
+        pass.encode(&mut encoder, None);
         self.ctx.queue.submit([encoder.finish()]);
         outputs
             .iter()
@@ -437,6 +437,21 @@ fn breaking_dam_gpu_run_tracks_the_cpu_run() {
         worst = worst.max(g.avg_density_error);
         it_gpu += g.iterations;
         it_cpu += c.iterations;
+    }
+    // Per-pass GPU times, where the adapter writes timestamps: every pass of the step is
+    // there, each took time, and together they fit in the step's wall-clock time.
+    let times = gpu.pass_ms();
+    if !times.is_empty() {
+        let names: Vec<&str> = times.iter().map(|(n, _)| *n).collect();
+        for pass in ["predict_advection", "compute_aii", "pressure_solve", "integrate", "radix_sort", "compute_density"] {
+            assert!(names.contains(&pass), "no time for {pass}: {names:?}");
+        }
+        let total: f64 = times.iter().map(|(_, ms)| ms).sum();
+        eprintln!("GPU pass times of the last step (ms): {times:?}, total {total:.3}, wall {:.3}", gpu.last_physics_ms());
+        assert!(times.iter().all(|(_, ms)| *ms > 0.0), "{times:?}");
+        assert!(total <= gpu.last_physics_ms(), "passes {total} ms > the step's wall time");
+    } else {
+        eprintln!("this adapter has no timestamp queries");
     }
     let (xg, _) = gpu.state().unwrap();
     let xc = cpu.positions();
