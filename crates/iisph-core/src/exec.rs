@@ -48,6 +48,15 @@ impl SumMax {
     pub fn of(value: f32) -> Self {
         Self { sum: value as f64, max: value, count: 1 }
     }
+
+    /// The mean over the particles counted (0 for none).
+    pub fn mean(&self) -> f32 {
+        if self.count == 0 {
+            0.0
+        } else {
+            (self.sum / self.count as f64) as f32
+        }
+    }
 }
 
 impl Reduce for SumMax {

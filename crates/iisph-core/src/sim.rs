@@ -86,10 +86,6 @@ struct Fluid {
     sort_keys: Vec<u64>,
 }
 
-fn method_is_iisph(scene: &Scene) -> bool {
-    scene.solver.method == Method::Iisph
-}
-
 /// What does not move: the grid and the boundary particles, key-sorted once.
 #[derive(Clone, Debug)]
 struct World {
@@ -206,7 +202,7 @@ impl Simulation {
         s.neighbour_search();
         let err = s.compute_density();
         s.last = StepStats {
-            avg_density_error: s.mean(err),
+            avg_density_error: err.mean(),
             max_density_error: err.max,
             escaped: s.escaped(),
             ..Default::default()
@@ -247,14 +243,6 @@ impl Simulation {
 
     fn escaped(&self) -> u32 {
         (self.f.x.len() - self.active) as u32
-    }
-
-    fn mean(&self, r: SumMax) -> f32 {
-        if r.count == 0 {
-            0.0
-        } else {
-            (r.sum / r.count as f64) as f32
-        }
     }
 
     /// `neighbour_search`: cell keys, sort, reorder of the persistent fields (x, v, p, id)
@@ -309,8 +297,8 @@ impl Simulation {
         self.step += 1;
         self.neighbour_search();
         let err = self.compute_density();
-        let measured = self.mean(err);
-        if method_is_iisph(&self.scene) && solver_error > 0.0 {
+        let measured = err.mean();
+        if self.scene.solver.method == Method::Iisph && solver_error > 0.0 {
             let ratio = (measured / solver_error).clamp(RATIO_RANGE.0, RATIO_RANGE.1);
             self.eta = ETA_SAFETY * self.scene.solver.eta / ratio;
         }
@@ -379,7 +367,7 @@ impl Simulation {
             );
             std::mem::swap(&mut f.p, &mut f.p_next);
             iterations += 1;
-            error = if residual.count == 0 { 0.0 } else { (residual.sum / residual.count as f64) as f32 };
+            error = residual.mean();
             if (error <= self.eta && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
                 break;
             }

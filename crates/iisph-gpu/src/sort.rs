@@ -7,7 +7,7 @@
 //! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
 //! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
 
-use crate::{shader, Error, GpuContext, Timer};
+use crate::{pass_module as module, Error, GpuContext, Timer};
 use wgpu::util::DeviceExt;
 
 const BLOCK: u32 = 256;
@@ -34,13 +34,6 @@ fn pipeline(ctx: &GpuContext, module: &wgpu::ShaderModule, entry: &str) -> wgpu:
         entry_point: Some(entry),
         compilation_options: Default::default(),
         cache: None,
-    })
-}
-
-fn module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
-    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(shader(name).into()),
     })
 }
 
