@@ -8,33 +8,62 @@ fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
     Scene::load(name, &o).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// The bundled hydrostatic tank (20 layers of water, 1 m deep, 8 000 particles) settles: the measured average
-/// compression stays under eta, the interior pressure (more than one support radius
-/// from the side walls, between two spacings below the surface and two above the floor)
-/// is rho0 g depth within 5 %, and the fluid stays in place.
+/// The bundled hydrostatic tank (20 layers of water, 1 m deep, 8 000 particles) settles:
+/// the measured average compression stays under eta, the interior pressure (more than one
+/// support radius from the side walls, between two spacings below the surface and two
+/// above the floor) is rho0 g depth within 5 %, and the motion dies away.
+///
+/// A cubic lattice at rest density is not the discrete equilibrium, and this is what the
+/// test pins down rather than hides: the column first falls freely until it has
+/// compressed by about eta (the mean-error criterion cannot see a uniform fall, only the
+/// floor layer's compression; mean vy reaches -0.17 m/s by step 7), and the compressed
+/// lattice then rearranges, which peaks at an rms speed of about 0.2 m/s near 0.3 s.
+/// WCSPH on the same tank does the same (rms 0.23 m/s at 0.3 s), and so does a gravity
+/// ramped in over 0.3 s, so it is the lattice and not the start or the solver. The motion
+/// then decays at the rate the viscosity sets: rms 0.093 m/s at 1.5 s, 0.025 at 4.5 s
+/// (measured). The test holds the decay to a factor of 3 over those 3 s and the final
+/// rms speed to 1 % of sqrt(g H).
 #[test]
 fn hydrostatic_tank_settles_to_rho_g_h() {
     let scene = load("hydrostatic", &[]);
     let (rho0, g, s, h) = (1000.0f32, 9.81f32, scene.simulation.spacing, scene.support_radius());
     let eta = scene.solver.eta;
+    let dt = scene.simulation.time_step;
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
     let top0 = sim.positions().iter().map(|p| p.y).fold(0.0, f32::max);
-    // A cubic lattice at rest is not the equilibrium: the pressure builds up from zero in
-    // the first steps, and there single steps overshoot eta (by 9 % at most, measured).
-    // The settled tank is judged from step 50 (0.15 s) on.
-    let (mut worst, mut transient) = (0.0f32, 0.0f32);
-    for step in 1..=500 {
+    let rms = |sim: &Simulation| {
+        let v = sim.velocities();
+        (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt()
+    };
+    // The pressure builds up from zero in the first steps, and there single steps
+    // overshoot eta (by 9 % at most, measured). The settled tank is judged from 0.15 s on.
+    let (settle, early, end) = ((0.15 / dt) as u32, (1.5 / dt).round() as u32, (4.5 / dt).round() as u32);
+    // Each step's solve stops as soon as the mean error is under eta, so one step's
+    // pressures scatter around the equilibrium (their fit to rho0 g depth went from 1.02
+    // at 1.5 s to 0.93 at 4.5 s, measured); the pressure judged is the mean of the last 0.3 s.
+    let average = (0.3 / dt).round() as u32;
+    let mut p_mean = vec![0.0f32; sim.fluid_count()];
+    let (mut worst, mut transient, mut rms_early) = (0.0f32, 0.0f32, 0.0f64);
+    for step in 1..=end {
         let st = sim.step().unwrap();
-        if step > 50 {
+        if step > settle {
             worst = worst.max(st.avg_density_error);
         } else {
             transient = transient.max(st.avg_density_error);
         }
         assert_eq!(st.escaped, 0);
+        if step == early {
+            rms_early = rms(&sim);
+        }
+        if step > end - average {
+            for (a, p) in p_mean.iter_mut().zip(sim.pressures()) {
+                *a += p / average as f32;
+            }
+        }
     }
-    eprintln!("hydrostatic: worst measured compression {transient:.5} (steps 1-50), {worst:.5} (51-500)");
+    eprintln!("hydrostatic: worst measured compression {transient:.5} (to 0.15 s), {worst:.5} (after)");
     assert!(worst <= eta, "settled tank: measured average compression reached {worst} > eta {eta}");
-    let (x, p, v) = (sim.positions(), sim.pressures(), sim.velocities());
+    let (x, p) = (sim.positions(), p_mean);
     // The free surface of an incompressible tank is where its volume puts it (the
     // highest particle would be fooled by a single splash).
     let surface = x.len() as f32 * s * s * s / (1.0 * 1.0);
@@ -56,10 +85,10 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
     let gain = num / den;
     eprintln!("hydrostatic: p = {gain:.4} rho g h (fit), worst particle {worst_rel:.3}, worst compression {worst:.5}");
     assert!((gain - 1.0).abs() < 0.05, "interior pressure is {gain} x rho0 g depth");
-    let rms = (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
-    let scale = (g * surface).sqrt() as f64;
-    eprintln!("hydrostatic: rms speed {rms:.4} m/s = {:.4} sqrt(g H)", rms / scale);
-    assert!(rms < 0.05 * scale, "the tank at rest moves: rms speed {rms} m/s");
+    let (rms_end, scale) = (rms(&sim), (g * surface).sqrt() as f64);
+    eprintln!("hydrostatic: rms speed {rms_early:.4} m/s at 1.5 s, {rms_end:.4} m/s = {:.4} sqrt(g H) at 4.5 s", rms_end / scale);
+    assert!(rms_end < rms_early / 3.0, "the motion does not die away: rms {rms_early} m/s at 1.5 s, {rms_end} at 4.5 s");
+    assert!(rms_end < 0.01 * scale, "the settled tank moves: rms speed {rms_end} m/s at 4.5 s");
 }
 
 /// The sequential and rayon solvers are bitwise equal after every one of 100 steps of
