@@ -3,9 +3,9 @@
 
 mod output;
 mod run;
-mod solver;
 
 use clap::{Parser, Subcommand};
+use iisph_gpu::solver::SolverError;
 use std::process::ExitCode;
 
 /// Exit code for bad input (scene, flags, paths).
@@ -51,23 +51,25 @@ pub enum CliError {
     Core(#[from] iisph_core::Error),
     #[error("{0}")]
     Input(String),
-    /// The GPU backend was demanded and there is none.
     #[error("{0}")]
-    NoGpu(iisph_gpu::Error),
-    #[error("{0}")]
-    Gpu(iisph_gpu::Error),
-    #[error("{0}")]
-    GpuFailure(String),
+    Solver(#[from] SolverError),
+}
+
+fn core_exit_code(e: &iisph_core::Error) -> u8 {
+    match e {
+        iisph_core::Error::Simulation(_) => EXIT_SIMULATION,
+        _ => EXIT_INPUT,
+    }
 }
 
 impl CliError {
     fn exit_code(&self) -> u8 {
         match self {
-            CliError::Core(iisph_core::Error::Simulation(_)) | CliError::GpuFailure(_) => EXIT_SIMULATION,
-            CliError::NoGpu(_) => EXIT_NO_GPU,
-            CliError::Gpu(iisph_gpu::Error::TooLarge(_)) => EXIT_INPUT,
-            CliError::Gpu(_) => EXIT_SIMULATION,
-            _ => EXIT_INPUT,
+            CliError::Core(e) | CliError::Solver(SolverError::Core(e)) => core_exit_code(e),
+            CliError::Input(_) | CliError::Solver(SolverError::Unsupported(_)) => EXIT_INPUT,
+            CliError::Solver(SolverError::NoGpu(_)) => EXIT_NO_GPU,
+            CliError::Solver(SolverError::Gpu(iisph_gpu::Error::TooLarge(_))) => EXIT_INPUT,
+            CliError::Solver(SolverError::Gpu(_) | SolverError::GpuFailure(_)) => EXIT_SIMULATION,
         }
     }
 }

@@ -26,6 +26,8 @@ pub struct FrameStats {
     pub max_speed: f32,
     pub escaped: u32,
     pub physics_ms: f64,
+    /// Render time of the frame's PNG (None: not rendered).
+    pub render_ms: Option<f64>,
 }
 
 impl FrameStats {
@@ -42,7 +44,7 @@ impl FrameStats {
 }
 
 const HEADER: &str = "frame,sim_time_s,fluid_particles,iterations,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,physics_ms";
+max_density_error,max_speed,escaped,physics_ms,render_ms";
 
 impl StatsCsv {
     pub fn create(path: &Path) -> Result<Self, Error> {
@@ -56,7 +58,7 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3}",
+            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3},{}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
@@ -66,7 +68,8 @@ impl StatsCsv {
             f.max_density_error,
             f.max_speed,
             f.escaped,
-            f.physics_ms
+            f.physics_ms,
+            f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default()
         )
         .and_then(|_| self.w.flush())
         .map_err(|e| Error::io(&self.path, e))
@@ -113,6 +116,9 @@ pub struct Summary {
     /// GPU backend with timestamp queries: mean GPU time per step of each pass, ms
     /// (`pressure_solve` is the whole pressure loop; null on the CPU backends).
     pub pass_ms: Option<std::collections::BTreeMap<String, f64>>,
+    /// Frames rendered to PNG, and their mean render time, ms (null when none).
+    pub frames_rendered: u32,
+    pub mean_render_ms: Option<f64>,
     pub wall_time_s: f64,
 }
 

@@ -1,12 +1,12 @@
 //! `iisph run`.
 
 use crate::output::{FrameStats, StatsCsv, Summary};
-use crate::solver::Solver;
 use crate::CliError;
 use clap::{Args, ValueEnum};
-use iisph_core::scene::{parse_override, Method, DEFAULT_SCENE};
-use iisph_core::{Error, Exec, Scene, Simulation};
-use iisph_gpu::{GpuContext, GpuSimulation};
+use iisph_core::scene::{parse_override, DEFAULT_SCENE};
+use iisph_core::{Error, Scene};
+use iisph_gpu::solver::{self, FrameRenderer, Solver};
+use iisph_gpu::{ColorBy, RenderSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -24,6 +24,27 @@ pub enum Backend {
     /// The GPU through wgpu (exit code 4 if there is none; IISPH only so far). A software
     /// adapter such as lavapipe counts.
     Gpu,
+}
+
+impl From<Backend> for solver::Backend {
+    fn from(b: Backend) -> Self {
+        match b {
+            Backend::Auto => solver::Backend::Auto,
+            Backend::Seq => solver::Backend::Seq,
+            Backend::Rayon => solver::Backend::Rayon,
+            Backend::Gpu => solver::Backend::Gpu,
+        }
+    }
+}
+
+/// What the rendered fluid's colour shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum Color {
+    /// |v|, blue (0) to red (sqrt(2 g H), H the domain height).
+    #[default]
+    Speed,
+    /// Pressure, blue (0) to red (rho0 g H).
+    Pressure,
 }
 
 #[derive(Args, Debug, Default)]
@@ -46,9 +67,32 @@ pub struct RunArgs {
     /// Write frame_NNNNN.ply every K frames (0: never).
     #[arg(long, default_value_t = 0, value_name = "K")]
     pub ply_every: u32,
+    /// Render frame_NNNNN.png every K frames (0: never), billboards from the solver's
+    /// buffers (CPU backends upload theirs; a software GPU such as lavapipe will do).
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub png_every: u32,
+    /// Colour of the rendered fluid.
+    #[arg(long, value_enum, default_value_t)]
+    pub color: Color,
+    /// Draw the boundary particles too (hidden by default).
+    #[arg(long)]
+    pub show_boundary: bool,
+    /// Rendered image size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "960x540", value_parser = parse_size)]
+    pub image_size: (u32, u32),
     /// Rayon threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("`{s}` is not WIDTHxHEIGHT with both from 1 to 16384 (e.g. 960x540)");
+    let (w, h) = s.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if !(1..=16384).contains(&w) || !(1..=16384).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
@@ -66,7 +110,26 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
-    let (mut sim, backend) = make_solver(args.backend, scene)?;
+    let (mut sim, note) = Solver::new(args.backend.into(), scene)?;
+    if let Some(note) = note {
+        eprintln!("iisph: --backend auto: {note}");
+    }
+    let backend = sim.backend_name();
+    let mut frames_out = if args.png_every > 0 {
+        let settings = RenderSettings {
+            width: args.image_size.0,
+            height: args.image_size.1,
+            color_by: match args.color {
+                Color::Speed => ColorBy::Speed,
+                Color::Pressure => ColorBy::Pressure,
+            },
+            range: None,
+            show_boundary: args.show_boundary,
+        };
+        Some(FrameRenderer::new(&sim, settings)?)
+    } else {
+        None
+    };
     let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let frames = sim.scene().simulation.frames;
@@ -112,11 +175,14 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             }
         }
         fs.sim_time_s = sim.time();
-        csv.row(&fs)?;
-        summary.add_frame(&fs);
         if args.ply_every > 0 && frame % args.ply_every == 0 {
             sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
         }
+        if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {
+            fs.render_ms = Some(r.save_png(&sim, &out.join(format!("frame_{frame:05}.png")))?);
+        }
+        csv.row(&fs)?;
+        summary.add_frame(&fs);
         bar.set_message(format!(
             "density error {:.3} % (max {:.1} %), {} it",
             100.0 * fs.avg_density_error,
@@ -137,7 +203,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             eprintln!("iisph: last good state (step {}) written to {}", sim.steps(), last.display());
         }
         summary.write(&out.join("summary.json"))?;
-        return Err(e);
+        return Err(e.into());
     }
     summary.write(&out.join("summary.json"))?;
     eprintln!(
@@ -152,44 +218,6 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         summary.state_hash
     );
     Ok(())
-}
-
-/// The solver for a backend. `auto` takes a hardware GPU for IISPH scenes and otherwise
-/// rayon, and says which; `gpu` insists (exit code 4 without one).
-fn make_solver(backend: Backend, scene: Scene) -> Result<(Solver, &'static str), CliError> {
-    let cpu = |scene, exec| -> Result<Solver, CliError> { Ok(Solver::Cpu(Box::new(Simulation::new(scene, exec)?))) };
-    match backend {
-        Backend::Seq => Ok((cpu(scene, Exec::Seq)?, "seq")),
-        Backend::Rayon => Ok((cpu(scene, Exec::Rayon)?, "rayon")),
-        Backend::Gpu => {
-            if scene.solver.method != Method::Iisph {
-                return Err(CliError::Input(
-                    "--backend gpu runs IISPH only so far: use --backend rayon for WCSPH".into(),
-                ));
-            }
-            let ctx = GpuContext::new().map_err(CliError::NoGpu)?;
-            Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(CliError::Gpu)?)), "gpu"))
-        }
-        Backend::Auto => {
-            if scene.solver.method != Method::Iisph {
-                eprintln!("iisph: --backend auto: the GPU backend runs IISPH only so far, using rayon");
-                return Ok((cpu(scene, Exec::Rayon)?, "rayon"));
-            }
-            match GpuContext::new() {
-                Ok(ctx) if !ctx.is_software() => {
-                    Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(CliError::Gpu)?)), "gpu"))
-                }
-                Ok(ctx) => {
-                    eprintln!("iisph: --backend auto: only a software GPU ({}), using rayon", ctx.adapter_name());
-                    Ok((cpu(scene, Exec::Rayon)?, "rayon"))
-                }
-                Err(e) => {
-                    eprintln!("iisph: --backend auto: {e}; using rayon");
-                    Ok((cpu(scene, Exec::Rayon)?, "rayon"))
-                }
-            }
-        }
-    }
 }
 
 impl Summary {
@@ -222,6 +250,8 @@ impl Summary {
             bytes_per_particle: 0.0,
             state_hash: String::new(),
             pass_ms: None,
+            frames_rendered: 0,
+            mean_render_ms: None,
             wall_time_s: 0.0,
         }
     }
@@ -239,6 +269,10 @@ impl Summary {
     fn add_frame(&mut self, f: &FrameStats) {
         self.frames += 1;
         self.mean_physics_ms += f.physics_ms;
+        if let Some(ms) = f.render_ms {
+            self.frames_rendered += 1;
+            *self.mean_render_ms.get_or_insert(0.0) += ms;
+        }
     }
 
     fn finish(&mut self, sim: &Solver, wall: f64) -> Result<(), CliError> {
@@ -246,6 +280,9 @@ impl Summary {
         self.mean_iterations /= steps;
         self.mean_step_ms /= steps;
         self.mean_physics_ms /= self.frames.max(1) as f64;
+        if let Some(ms) = &mut self.mean_render_ms {
+            *ms /= self.frames_rendered as f64;
+        }
         if let Some(passes) = &mut self.pass_ms {
             passes.values_mut().for_each(|ms| *ms /= steps);
         }

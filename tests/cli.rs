@@ -175,3 +175,37 @@ fn gpu_backend_runs_or_exits_4() {
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert!(error_line(&o).contains("no GPU adapter"), "{}", stderr(&o));
 }
+
+/// `--png-every` renders PNGs of the set size with any backend (rayon here, uploaded to
+/// the GPU adapter), fills render_ms on rendered frames only, and refuses a bad size.
+#[test]
+fn png_every_renders_frames_with_a_cpu_backend() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("png");
+    let args = ["run", "breaking_dam", "--backend", "rayon", "--frames", "4", "--png-every", "2", "--image-size", "160x90"];
+    let o = iisph(&[&args[..], &["--out", out.to_str().unwrap()], &SMALL[..]].concat());
+    if o.status.code() == Some(4) && std::env::var_os("IISPH_REQUIRE_GPU").is_none() {
+        eprintln!("no GPU adapter here: {}", stderr(&o));
+        return;
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    for frame in ["frame_00002.png", "frame_00004.png"] {
+        let img = image::open(out.join(frame)).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (160, 90));
+        assert!(img.pixels().any(|p| p.0 != iisph_gpu::BACKGROUND), "{frame} is blank");
+    }
+    assert!(!out.join("frame_00003.png").exists());
+    let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    let col = rows[0].iter().position(|c| *c == "render_ms").expect("a render_ms column");
+    let rendered: Vec<bool> = rows[1..].iter().map(|r| !r[col].is_empty()).collect();
+    assert_eq!(rendered, [false, true, false, true]);
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames_rendered"], 2);
+    assert!(summary["mean_render_ms"].as_f64().is_some_and(|ms| ms > 0.0));
+    for size in ["0x90", "160", "axb", "99999x10"] {
+        let o = iisph(&["run", "--frames", "1", "--png-every", "1", "--image-size", size]);
+        assert_eq!(o.status.code(), Some(2), "{size}: {}", stderr(&o));
+        assert!(error_line(&o).contains("WIDTHxHEIGHT"), "{size}: {}", stderr(&o));
+    }
+}

@@ -367,9 +367,18 @@ impl Scene {
     pub fn speed_of_sound(&self) -> f32 {
         self.solver.speed_of_sound.unwrap_or_else(|| {
             let g = Vec3::from(self.simulation.gravity).length().max(1e-3);
-            let height = (self.domain.max[1] - self.domain.min[1]) * self.simulation.scale;
-            10.0 * (2.0 * g * height).sqrt()
+            10.0 * (2.0 * g * self.domain_height()).sqrt()
         })
+    }
+
+    /// The camera's eye and target, scaled with the geometry.
+    pub fn camera_eye_target(&self) -> (Vec3, Vec3) {
+        (self.scaled(self.camera.eye), self.scaled(self.camera.target))
+    }
+
+    /// Height of the domain (m, scaled): the depth scale for colour ranges and WCSPH.
+    pub fn domain_height(&self) -> f32 {
+        (self.domain.max[1] - self.domain.min[1]) * self.simulation.scale
     }
 
     fn scaled(&self, v: [f32; 3]) -> Vec3 {

@@ -1,7 +1,9 @@
 //! Times GpuSimulation steps on a bundled scene: `step_bench [SCENE] [STEPS] [KEY=VALUE...]`.
-//! Prints CSV: adapter, scene, fluid_particles, steps, mean_step_ms, mean_iterations, worst_avg_density_error, gpu_memory_bytes.
+//! Prints CSV: adapter, scene, fluid_particles, steps, mean_step_ms, mean_iterations,
+//! worst_avg_density_error, gpu_memory_bytes, and mean_render_ms (10 billboard frames of
+//! 1920x1080 drawn from the solver's buffers after the steps).
 use iisph_core::Scene;
-use iisph_gpu::{GpuContext, GpuSimulation};
+use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -30,9 +32,14 @@ fn main() {
             eprintln!("step {k}: {:.2} ms, {} iterations", s.physics_ms, s.iterations);
         }
     }
-    println!("adapter,scene,fluid_particles,steps,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes");
+    let settings = RenderSettings { width: 1920, height: 1080, ..Default::default() };
+    let mut renderer = Renderer::new(sim.context(), settings).expect("renderer");
+    let scene = sim.scene().clone();
+    renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
+    let render_ms: f64 = (0..10).map(|_| renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render")).sum::<f64>() / 10.0;
+    println!("adapter,scene,fluid_particles,steps,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms");
     println!(
-        "{},{name},{},{steps},{:.3},{:.2},{:.5},{}",
+        "{},{name},{},{steps},{:.3},{:.2},{:.5},{},{render_ms:.3}",
         sim.adapter_name(),
         sim.fluid_count(),
         ms / (steps.max(2) - 1) as f64,

@@ -62,6 +62,11 @@ impl GpuContext {
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
         encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
         self.queue.submit([encoder.finish()]);
+        self.map_read(&staging)
+    }
+
+    /// Waits for the queue, maps a MAP_READ buffer and copies it out.
+    pub fn map_read(&self, staging: &wgpu::Buffer) -> Result<Vec<u8>, Error> {
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);

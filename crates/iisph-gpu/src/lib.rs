@@ -6,24 +6,25 @@
 //! each equal to its `iisph-core` twin on the same input (tested on lavapipe). The WGSL
 //! lives in `shaders/` at the workspace root, one file per stage.
 //!
-//! The IISPH passes `compute_density`, `predict_advection`, `compute_aii`,
-//! `compute_sum_dij_pj`, `compute_pressure` and `integrate` are ported (one WGSL file
-//! each, on the shared shaders/common.wgsl, run through [`Pass`]) and each matches its
-//! CPU twin on the same input (tests/gpu.rs). Not yet here (see the GPU issue): the
-//! reorder and residual-reduction passes and the GPU-resident step loop that ties them
-//! together, WCSPH, timestamps and the billboard renderer.
+//! Every IISPH pass is ported (one WGSL file each, on the shared shaders/common.wgsl, run
+//! through [`Pass`]) and matches its CPU twin on the same input (tests/gpu.rs);
+//! [`GpuSimulation`] ties them into a step with a GPU-resident pressure loop, and
+//! [`Renderer`] draws billboards straight from its buffers.
 
 mod context;
 mod params;
 mod pass;
+mod render;
 mod sim;
+pub mod solver;
 mod sort;
 mod timer;
 
 pub use context::GpuContext;
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
-pub use sim::{GpuSimulation, SolveStats};
+pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
+pub use sim::{GpuSimulation, RenderBuffers, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};
 pub use timer::Timer;
 
@@ -58,6 +59,7 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
     ("neighbour_search.wgsl", include_str!("../../../shaders/neighbour_search.wgsl")),
     ("solve.wgsl", include_str!("../../../shaders/solve.wgsl")),
+    ("billboard.wgsl", include_str!("../../../shaders/billboard.wgsl")),
 ];
 
 /// First line of a pass that needs shaders/common.wgsl prepended.

@@ -45,6 +45,17 @@ pub struct SolveStats {
     pub max_speed: f32,
 }
 
+/// The buffers the renderer draws from (crate::render): vec4 positions and velocities,
+/// f32 pressures of `n` fluid particles, and the vec4 boundary (w = psi).
+pub struct RenderBuffers<'a> {
+    pub x: &'a wgpu::Buffer,
+    pub v: &'a wgpu::Buffer,
+    pub p: &'a wgpu::Buffer,
+    pub n: u32,
+    pub boundary: &'a wgpu::Buffer,
+    pub n_boundary: u32,
+}
+
 /// An IISPH simulation of one scene on the GPU.
 pub struct GpuSimulation {
     ctx: GpuContext,
@@ -152,7 +163,7 @@ impl GpuSimulation {
             usage: wgpu::BufferUsages::UNIFORM,
         });
         let spread = storage("spread", bytemuck::cast_slice(&crate::spread_table(&grid)), wgpu::BufferUsages::empty());
-        let boundary = storage("boundary", bytemuck::cast_slice(&b4), wgpu::BufferUsages::empty());
+        let boundary = storage("boundary", bytemuck::cast_slice(&b4), wgpu::BufferUsages::VERTEX);
         let bstart = storage("boundary start", bytemuck::cast_slice(&branges.start), wgpu::BufferUsages::empty());
         let bend = storage("boundary end", bytemuck::cast_slice(&branges.end), wgpu::BufferUsages::empty());
         let nn = n as usize;
@@ -160,8 +171,10 @@ impl GpuSimulation {
         let v_new = storage("v_new", bytemuck::cast_slice(&vec4(&setup.fluid_v, 0.0)), wgpu::BufferUsages::empty());
         let ids: Vec<u32> = (0..n).collect();
         let id_tmp = storage("id_tmp", bytemuck::cast_slice(&ids), wgpu::BufferUsages::empty());
+        // x, v and p are also the renderer's instance vertex buffers (crate::render).
+        let drawn = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::VERTEX);
         let (x, v, p, id, p_next) =
-            (zeros("x", 4 * nn), zeros("v", 4 * nn), zeros("p", nn), zeros("id", nn), zeros("p_next", nn));
+            (drawn("x", 4 * nn), drawn("v", 4 * nn), drawn("p", nn), zeros("id", nn), zeros("p_next", nn));
         let (rho, v_adv, d_ii, rho_adv, a_ii, s, residual) = (
             zeros("rho", nn),
             zeros("v_adv", 4 * nn),
@@ -301,6 +314,11 @@ impl GpuSimulation {
     /// `pressure_solve`, summed over its chunks; `radix_sort` sums its four passes.
     pub fn pass_ms(&self) -> &[(&'static str, f64)] {
         &self.pass_ms
+    }
+
+    /// The statistics of the last step (of the initial state before the first).
+    pub fn last_stats(&self) -> StepStats {
+        self.last
     }
 
     /// Wall-clock time of the last step, ms.
@@ -452,6 +470,17 @@ impl GpuSimulation {
             pss[i] = f32::from_bits(p[k]);
         }
         Ok((xs, vs, rs, pss))
+    }
+
+    /// The device the simulation runs on (the renderer must draw on the same one).
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// The particle buffers, for drawing in place.
+    pub fn render_buffers(&self) -> RenderBuffers<'_> {
+        let b = &self.buffers;
+        RenderBuffers { x: &b.x, v: &b.v, p: &b.p, n: self.n, boundary: &b.all[2], n_boundary: self.n_boundary }
     }
 
     /// Boundary particles.

@@ -10,19 +10,8 @@ use iisph_core::passes::{self, Neighbourhood, Params};
 use iisph_core::Scene;
 use iisph_gpu::{spread_table, Access, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort};
 
-fn context() -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(ctx) => {
-            eprintln!("adapter: {}", ctx.adapter_name());
-            Some(ctx)
-        }
-        Err(e) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
-            eprintln!("skipping GPU test: {e}");
-            None
-        }
-        Err(e) => panic!("IISPH_REQUIRE_GPU is set but {e}"),
-    }
-}
+mod common;
+use common::{check_layout, context};
 
 /// Every WGSL file in shaders/ parses and validates with naga, no GPU needed.
 #[test]
@@ -133,39 +122,48 @@ fn cell_ranges_equal_cpu() {
 /// shaders/common.wgsl.
 #[test]
 fn gpu_params_match_the_wgsl_layout() {
-    let text = iisph_gpu::shader_source("common.wgsl");
-    let module = naga::front::wgsl::parse_str(&text).unwrap();
-    let mut layouter = naga::proc::Layouter::default();
-    layouter.update(module.to_ctx()).unwrap();
-    let (handle, ty) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("Params")).unwrap();
-    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("Params is not a struct") };
-    assert_eq!(*span as usize, std::mem::size_of::<GpuParams>(), "size");
-    assert_eq!(layouter[handle].size as usize, std::mem::size_of::<GpuParams>());
-    let rust: Vec<(&str, usize)> = vec![
-        ("origin", std::mem::offset_of!(GpuParams, origin)),
-        ("inv_cell", std::mem::offset_of!(GpuParams, inv_cell)),
-        ("dims", std::mem::offset_of!(GpuParams, dims)),
-        ("n_fluid", std::mem::offset_of!(GpuParams, n_fluid)),
-        ("h", std::mem::offset_of!(GpuParams, h)),
-        ("h2", std::mem::offset_of!(GpuParams, h2)),
-        ("sigma", std::mem::offset_of!(GpuParams, sigma)),
-        ("grad_sigma", std::mem::offset_of!(GpuParams, grad_sigma)),
-        ("mass", std::mem::offset_of!(GpuParams, mass)),
-        ("rest_density", std::mem::offset_of!(GpuParams, rest_density)),
-        ("dt", std::mem::offset_of!(GpuParams, dt)),
-        ("n_boundary", std::mem::offset_of!(GpuParams, n_boundary)),
-        ("groups_x", std::mem::offset_of!(GpuParams, groups_x)),
-        ("omega", std::mem::offset_of!(GpuParams, omega)),
-        ("viscosity", std::mem::offset_of!(GpuParams, viscosity)),
-        ("_pad0", std::mem::offset_of!(GpuParams, _pad0)),
-        ("gravity", std::mem::offset_of!(GpuParams, gravity)),
-        ("_pad1", std::mem::offset_of!(GpuParams, _pad1)),
-    ];
-    assert_eq!(members.len(), rust.len(), "field count");
-    for (m, (name, offset)) in members.iter().zip(rust) {
-        assert_eq!(m.name.as_deref(), Some(name), "field order");
-        assert_eq!(m.offset as usize, offset, "offset of {name}");
-    }
+    use std::mem::offset_of;
+    check_layout("common.wgsl", "Params", std::mem::size_of::<GpuParams>(), &[
+        ("origin", offset_of!(GpuParams, origin)),
+        ("inv_cell", offset_of!(GpuParams, inv_cell)),
+        ("dims", offset_of!(GpuParams, dims)),
+        ("n_fluid", offset_of!(GpuParams, n_fluid)),
+        ("h", offset_of!(GpuParams, h)),
+        ("h2", offset_of!(GpuParams, h2)),
+        ("sigma", offset_of!(GpuParams, sigma)),
+        ("grad_sigma", offset_of!(GpuParams, grad_sigma)),
+        ("mass", offset_of!(GpuParams, mass)),
+        ("rest_density", offset_of!(GpuParams, rest_density)),
+        ("dt", offset_of!(GpuParams, dt)),
+        ("n_boundary", offset_of!(GpuParams, n_boundary)),
+        ("groups_x", offset_of!(GpuParams, groups_x)),
+        ("omega", offset_of!(GpuParams, omega)),
+        ("viscosity", offset_of!(GpuParams, viscosity)),
+        ("_pad0", offset_of!(GpuParams, _pad0)),
+        ("gravity", offset_of!(GpuParams, gravity)),
+        ("_pad1", offset_of!(GpuParams, _pad1)),
+    ]);
+}
+
+/// The solve statistics the CPU reads between chunks match shaders/solve.wgsl.
+#[test]
+fn solve_stats_match_the_wgsl_layout() {
+    use iisph_gpu::SolveStats as S;
+    use std::mem::offset_of;
+    check_layout("solve.wgsl", "SolveStats", std::mem::size_of::<S>(), &[
+        ("iterations", offset_of!(S, iterations)),
+        ("done", offset_of!(S, done)),
+        ("n_active", offset_of!(S, n_active)),
+        ("min_iterations", offset_of!(S, min_iterations)),
+        ("max_iterations", offset_of!(S, max_iterations)),
+        ("eta", offset_of!(S, eta)),
+        ("eta_safety", offset_of!(S, eta_safety)),
+        ("stop_error", offset_of!(S, stop_error)),
+        ("solver_error", offset_of!(S, solver_error)),
+        ("avg_density_error", offset_of!(S, avg_density_error)),
+        ("max_density_error", offset_of!(S, max_density_error)),
+        ("max_speed", offset_of!(S, max_speed)),
+    ]);
 }
 
 /// A jittered, moving `breaking_dam` state with its boundary, its CPU neighbourhood and

@@ -1,0 +1,386 @@
+//! Offscreen billboard rendering of the particles (shaders/billboard.wgsl).
+//!
+//! The GPU backend is drawn from the solver's own position, velocity and pressure buffers
+//! (bound as instance vertex buffers: no copy, no CPU round trip); the CPU backends upload
+//! their arrays first. Each frame is drawn into an RGBA8 texture with a 32-bit depth
+//! buffer, and [`Renderer::read_image`] copies it back for a PNG.
+
+use crate::{Error, GpuContext, GpuSimulation};
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Vec3};
+use iisph_core::Scene;
+use std::time::Instant;
+
+/// What the fluid's colour shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ColorBy {
+    /// |v|, from 0 to sqrt(2 g H) of the domain height H.
+    #[default]
+    Speed,
+    /// p, from 0 to rho0 g H.
+    Pressure,
+}
+
+impl std::str::FromStr for ColorBy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "speed" => Ok(Self::Speed),
+            "pressure" => Ok(Self::Pressure),
+            _ => Err(format!("unknown colouring `{s}` (expected speed or pressure)")),
+        }
+    }
+}
+
+/// Image size and what is drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub color_by: ColorBy,
+    /// Colour range (speed in m/s or pressure in Pa); None: from the scene (see [`ColorBy`]).
+    pub range: Option<(f32, f32)>,
+    /// Draw the boundary particles too (grey); they are hidden by default.
+    pub show_boundary: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self { width: 960, height: 540, color_by: ColorBy::Speed, range: None, show_boundary: false }
+    }
+}
+
+/// The Rust twin of `Camera` in shaders/billboard.wgsl (160 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct CameraUniform {
+    pub view: [[f32; 4]; 4],
+    pub proj: [[f32; 4]; 4],
+    pub light: [f32; 4],
+    pub radius: f32,
+    pub color_by: u32,
+    pub lo: f32,
+    pub hi: f32,
+}
+
+/// Where the particles to draw are.
+pub enum Particles<'a> {
+    /// The GPU solver's buffers, drawn in place.
+    Gpu(&'a GpuSimulation),
+    /// CPU arrays (any order): fluid positions, velocities, pressures, and the boundary.
+    Cpu { x: &'a [Vec3], v: &'a [Vec3], p: &'a [f32], boundary: &'a [Vec3] },
+}
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The clear colour, also what tests take for "no particle here".
+pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
+
+/// Uploaded CPU arrays, grown as needed.
+struct Uploads {
+    x: wgpu::Buffer,
+    v: wgpu::Buffer,
+    p: wgpu::Buffer,
+    capacity: usize,
+}
+
+/// An offscreen billboard renderer on one device.
+pub struct Renderer {
+    settings: RenderSettings,
+    fluid: wgpu::RenderPipeline,
+    boundary: wgpu::RenderPipeline,
+    camera: wgpu::Buffer,
+    group: wgpu::BindGroup,
+    color: wgpu::Texture,
+    depth_view: wgpu::TextureView,
+    color_view: wgpu::TextureView,
+    uploads: Option<Uploads>,
+    cpu_boundary: Option<(wgpu::Buffer, u32)>,
+}
+
+/// Bytes per row of the readback, padded to wgpu's copy alignment.
+fn padded_row(width: u32) -> u32 {
+    (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+/// The scene camera's view and projection for an image of `aspect` = width / height
+/// (right-handed, depth 0..1 as wgpu uses).
+pub fn view_projection(scene: &Scene, aspect: f32) -> (Mat4, Mat4) {
+    let (eye, target) = scene.camera_eye_target();
+    let view = Mat4::look_at_rh(eye, target, Vec3::from(scene.camera.up));
+    let reach = (target - eye).length() + 4.0 * scene.domain_height().max(1.0);
+    let proj = Mat4::perspective_rh(scene.camera.fov_deg.to_radians(), aspect, 1e-3 * reach, 4.0 * reach);
+    (view, proj)
+}
+
+impl Renderer {
+    /// A renderer of `settings.width` x `settings.height` images on `ctx`'s device.
+    pub fn new(ctx: &GpuContext, settings: RenderSettings) -> Result<Self, Error> {
+        let max = ctx.limits.max_texture_dimension_2d;
+        if settings.width == 0 || settings.height == 0 || settings.width > max || settings.height > max {
+            return Err(Error::TooLarge(format!(
+                "image size {}x{} is outside what the adapter can render (1 to {max} pixels a side)",
+                settings.width, settings.height
+            )));
+        }
+        let dev = &ctx.device;
+        let module = crate::pass_module(ctx, "billboard.wgsl");
+        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("billboard"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("billboard"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let vec4 = |location| wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32x4, offset: 0, shader_location: location };
+        let instance = |stride, attributes| {
+            Some(wgpu::VertexBufferLayout { array_stride: stride, step_mode: wgpu::VertexStepMode::Instance, attributes })
+        };
+        let (a0, a1) = ([vec4(0)], [vec4(1)]);
+        let a2 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 2 }];
+        let fluid_buffers = [instance(16, &a0[..]), instance(16, &a1[..]), instance(4, &a2[..])];
+        let boundary_buffers = [instance(16, &a0[..])];
+        let pipeline = |entry: &str, buffers: &[Option<wgpu::VertexBufferLayout>]| {
+            dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_sphere"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let fluid = pipeline("vs_fluid", &fluid_buffers);
+        let boundary = pipeline("vs_boundary", &boundary_buffers);
+        let camera = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("camera"),
+            size: std::mem::size_of::<CameraUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("billboard"),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
+        });
+        let texture = |label, format, usage| {
+            dev.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d { width: settings.width, height: settings.height, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let color = texture("frame", COLOR_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let depth = texture("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        Ok(Self {
+            settings,
+            fluid,
+            boundary,
+            camera,
+            group,
+            color_view: color.create_view(&Default::default()),
+            depth_view: depth.create_view(&Default::default()),
+            color,
+            uploads: None,
+            cpu_boundary: None,
+        })
+    }
+
+    pub fn settings(&self) -> &RenderSettings {
+        &self.settings
+    }
+
+    /// The uniform for `scene`'s camera and colouring.
+    pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
+        let s = &self.settings;
+        let (view, proj) = view_projection(scene, s.width as f32 / s.height as f32);
+        let g = Vec3::from(scene.simulation.gravity).length();
+        let depth = scene.domain_height();
+        let (lo, hi) = s.range.unwrap_or(match s.color_by {
+            ColorBy::Speed => (0.0, (2.0 * g * depth).sqrt().max(1e-3)),
+            ColorBy::Pressure => (0.0, (scene.simulation.rest_density * g * depth).max(1e-3)),
+        });
+        let light = Vec3::new(0.35, 0.6, 0.72).normalize();
+        CameraUniform {
+            view: view.to_cols_array_2d(),
+            proj: proj.to_cols_array_2d(),
+            light: [light.x, light.y, light.z, 0.0],
+            radius: 0.5 * scene.simulation.spacing,
+            color_by: (s.color_by == ColorBy::Pressure) as u32,
+            lo,
+            hi,
+        }
+    }
+
+    /// Draws one frame and waits until the GPU has finished it. Returns the render time
+    /// in ms (for CPU particles, this includes their upload).
+    pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, particles: Particles) -> Result<f64, Error> {
+        let start = Instant::now();
+        ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
+        if let Particles::Cpu { x, v, p, boundary } = particles {
+            if x.len() != v.len() || x.len() != p.len() {
+                return Err(Error::TooLarge(format!(
+                    "render: {} positions, {} velocities and {} pressures differ in length",
+                    x.len(),
+                    v.len(),
+                    p.len()
+                )));
+            }
+            self.upload(ctx, x, v, p, boundary);
+        }
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("billboards"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: BACKGROUND[0] as f64 / 255.0,
+                            g: BACKGROUND[1] as f64 / 255.0,
+                            b: BACKGROUND[2] as f64 / 255.0,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.group, &[]);
+            let (x, v, p, n, boundary) = match particles {
+                Particles::Gpu(sim) => {
+                    let b = sim.render_buffers();
+                    (b.x, b.v, b.p, b.n, Some((b.boundary, b.n_boundary)))
+                }
+                Particles::Cpu { x, .. } => {
+                    let u = self.uploads.as_ref().expect("uploaded");
+                    (&u.x, &u.v, &u.p, x.len() as u32, self.cpu_boundary.as_ref().map(|(b, n)| (b, *n)))
+                }
+            };
+            if n > 0 {
+                pass.set_pipeline(&self.fluid);
+                pass.set_vertex_buffer(0, x.slice(..16 * n as u64));
+                pass.set_vertex_buffer(1, v.slice(..16 * n as u64));
+                pass.set_vertex_buffer(2, p.slice(..4 * n as u64));
+                pass.draw(0..4, 0..n);
+            }
+            if let (true, Some((b, nb))) = (self.settings.show_boundary, boundary) {
+                if nb > 0 {
+                    pass.set_pipeline(&self.boundary);
+                    pass.set_vertex_buffer(0, b.slice(..16 * nb as u64));
+                    pass.draw(0..4, 0..nb);
+                }
+            }
+        }
+        ctx.queue.submit([encoder.finish()]);
+        ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
+        Ok(start.elapsed().as_secs_f64() * 1e3)
+    }
+
+    fn upload(&mut self, ctx: &GpuContext, x: &[Vec3], v: &[Vec3], p: &[f32], boundary: &[Vec3]) {
+        let n = x.len().max(1);
+        if self.uploads.as_ref().is_none_or(|u| u.capacity < n) {
+            let buffer = |label, bytes| {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            let n64 = n as u64;
+            self.uploads = Some(Uploads { x: buffer("x upload", 16 * n64), v: buffer("v upload", 16 * n64), p: buffer("p upload", 4 * n64), capacity: n });
+        }
+        let u = self.uploads.as_ref().expect("just made");
+        let vec4 = |a: &[Vec3]| a.iter().map(|q| [q.x, q.y, q.z, 0.0]).collect::<Vec<[f32; 4]>>();
+        ctx.queue.write_buffer(&u.x, 0, bytemuck::cast_slice(&vec4(x)));
+        ctx.queue.write_buffer(&u.v, 0, bytemuck::cast_slice(&vec4(v)));
+        ctx.queue.write_buffer(&u.p, 0, bytemuck::cast_slice(p));
+        if self.settings.show_boundary && self.cpu_boundary.is_none() && !boundary.is_empty() {
+            use wgpu::util::DeviceExt;
+            let b = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("boundary upload"),
+                contents: bytemuck::cast_slice(&vec4(boundary)),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+            self.cpu_boundary = Some((b, boundary.len() as u32));
+        }
+    }
+
+    /// The last frame, copied back from the GPU.
+    pub fn read_image(&self, ctx: &GpuContext) -> Result<image::RgbaImage, Error> {
+        let (w, h) = (self.settings.width, self.settings.height);
+        let row = padded_row(w);
+        let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame readback"),
+            size: row as u64 * h as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame readback") });
+        encoder.copy_texture_to_buffer(
+            self.color.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &staging,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+            },
+            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        );
+        ctx.queue.submit([encoder.finish()]);
+        let bytes = ctx.map_read(&staging)?;
+        let mut pixels = Vec::with_capacity((4 * w * h) as usize);
+        for y in 0..h as usize {
+            let start = y * row as usize;
+            pixels.extend_from_slice(&bytes[start..start + 4 * w as usize]);
+        }
+        Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w x h RGBA pixels"))
+    }
+}

@@ -1,0 +1,283 @@
+//! One interface over the CPU and GPU simulations, shared by the `iisph` command line and
+//! the Python package: choose a backend, step, read fields in scene order, render.
+
+use crate::{Error, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
+use glam::Vec3;
+use iisph_core::io::{state_hash, write_ply, Particles as PlyParticles};
+use iisph_core::scene::Method;
+use iisph_core::{Exec, Scene, Simulation, StepStats};
+use std::path::Path;
+
+/// Which solver implementation runs a scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Backend {
+    /// A hardware GPU if there is one (IISPH scenes), otherwise rayon, saying so.
+    #[default]
+    Auto,
+    /// One thread.
+    Seq,
+    /// All cores through rayon (bitwise equal to seq).
+    Rayon,
+    /// The GPU through wgpu (a software adapter such as lavapipe counts).
+    Gpu,
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "seq" => Ok(Self::Seq),
+            "rayon" => Ok(Self::Rayon),
+            "gpu" => Ok(Self::Gpu),
+            _ => Err(format!("unknown backend `{s}` (expected auto, seq, rayon or gpu)")),
+        }
+    }
+}
+
+/// Why a solver could not be made or stepped; each displays as one line.
+#[derive(Debug, thiserror::Error)]
+pub enum SolverError {
+    /// A bad scene or argument.
+    #[error("{0}")]
+    Core(#[from] iisph_core::Error),
+    /// A GPU was demanded and there is none.
+    #[error("{0}")]
+    NoGpu(Error),
+    /// The GPU refused the scene (too large) or failed.
+    #[error("{0}")]
+    Gpu(Error),
+    /// The GPU simulation blew up.
+    #[error("{0}")]
+    GpuFailure(String),
+    /// An argument outside what the backend supports.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// A simulation on one backend.
+pub enum Solver {
+    Cpu(Box<Simulation>),
+    Gpu(Box<GpuSimulation>),
+}
+
+impl Solver {
+    /// The solver for `backend`, and a note for the user when `auto` had to fall back.
+    /// `auto` takes a hardware GPU for IISPH scenes and otherwise rayon; `gpu` insists.
+    pub fn new(backend: Backend, scene: Scene) -> Result<(Self, Option<String>), SolverError> {
+        let cpu = |scene, exec| -> Result<Solver, SolverError> { Ok(Solver::Cpu(Box::new(Simulation::new(scene, exec)?))) };
+        let gpu = |ctx, scene| -> Result<Solver, SolverError> {
+            Ok(Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(SolverError::Gpu)?)))
+        };
+        match backend {
+            Backend::Seq => Ok((cpu(scene, Exec::Seq)?, None)),
+            Backend::Rayon => Ok((cpu(scene, Exec::Rayon)?, None)),
+            Backend::Gpu => {
+                if scene.solver.method != Method::Iisph {
+                    return Err(SolverError::Unsupported(
+                        "the gpu backend runs IISPH only so far: use the rayon backend for WCSPH".into(),
+                    ));
+                }
+                let ctx = GpuContext::new().map_err(SolverError::NoGpu)?;
+                Ok((gpu(ctx, scene)?, None))
+            }
+            Backend::Auto => {
+                if scene.solver.method != Method::Iisph {
+                    return Ok((cpu(scene, Exec::Rayon)?, Some("the GPU backend runs IISPH only so far, using rayon".into())));
+                }
+                match GpuContext::new() {
+                    Ok(ctx) if !ctx.is_software() => Ok((gpu(ctx, scene)?, None)),
+                    Ok(ctx) => Ok((
+                        cpu(scene, Exec::Rayon)?,
+                        Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name())),
+                    )),
+                    Err(e) => Ok((cpu(scene, Exec::Rayon)?, Some(format!("{e}; using rayon")))),
+                }
+            }
+        }
+    }
+
+    /// "seq", "rayon" or "gpu".
+    pub fn backend_name(&self) -> &'static str {
+        match self {
+            Solver::Cpu(s) if s.exec() == Exec::Seq => "seq",
+            Solver::Cpu(_) => "rayon",
+            Solver::Gpu(_) => "gpu",
+        }
+    }
+
+    /// One time step. The CPU solver keeps the last good state on failure; the GPU path
+    /// checks the fastest particle after the step.
+    pub fn step(&mut self) -> Result<StepStats, SolverError> {
+        match self {
+            Solver::Cpu(s) => s.step().map_err(|e| SolverError::Core(iisph_core::Error::Simulation(e))),
+            Solver::Gpu(s) => {
+                let st = s.step().map_err(SolverError::Gpu)?;
+                let h = s.scene().support_radius();
+                let dt = s.scene().simulation.time_step;
+                if !st.max_speed.is_finite() || st.max_speed * dt > h {
+                    return Err(SolverError::GpuFailure(format!(
+                        "step {}: the fastest particle moves {} m/s ({} m per step, support radius {h} m): \
+                         the simulation is blowing up, reduce the time step",
+                        st.step,
+                        st.max_speed,
+                        st.max_speed * dt
+                    )));
+                }
+                Ok(st)
+            }
+        }
+    }
+
+    pub fn scene(&self) -> &Scene {
+        match self {
+            Solver::Cpu(s) => s.scene(),
+            Solver::Gpu(s) => s.scene(),
+        }
+    }
+
+    pub fn fluid_count(&self) -> usize {
+        match self {
+            Solver::Cpu(s) => s.fluid_count(),
+            Solver::Gpu(s) => s.fluid_count(),
+        }
+    }
+
+    pub fn boundary_count(&self) -> usize {
+        match self {
+            Solver::Cpu(s) => s.boundary_count(),
+            Solver::Gpu(s) => s.boundary_count(),
+        }
+    }
+
+    pub fn steps(&self) -> u64 {
+        match self {
+            Solver::Cpu(s) => s.steps(),
+            Solver::Gpu(s) => s.steps(),
+        }
+    }
+
+    pub fn time(&self) -> f64 {
+        match self {
+            Solver::Cpu(s) => s.time(),
+            Solver::Gpu(s) => s.time(),
+        }
+    }
+
+    /// The statistics of the last step (of the initial state before the first).
+    pub fn last_stats(&self) -> StepStats {
+        match self {
+            Solver::Cpu(s) => s.last_stats(),
+            Solver::Gpu(s) => s.last_stats(),
+        }
+    }
+
+    /// GPU time per pass of the last step (empty on the CPU or without timestamps).
+    pub fn pass_ms(&self) -> Vec<(&'static str, f64)> {
+        match self {
+            Solver::Cpu(_) => Vec::new(),
+            Solver::Gpu(s) => s.pass_ms().to_vec(),
+        }
+    }
+
+    /// The GPU adapter, or None on the CPU.
+    pub fn adapter(&self) -> Option<String> {
+        match self {
+            Solver::Cpu(_) => None,
+            Solver::Gpu(s) => Some(s.adapter_name()),
+        }
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        match self {
+            Solver::Cpu(s) => s.memory_bytes(),
+            Solver::Gpu(s) => s.memory_bytes() as usize,
+        }
+    }
+
+    /// Positions, velocities, densities, pressures in scene order.
+    pub fn fields(&self) -> Result<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>), SolverError> {
+        match self {
+            Solver::Cpu(s) => Ok((s.positions(), s.velocities(), s.densities(), s.pressures())),
+            Solver::Gpu(s) => s.fields().map_err(SolverError::Gpu),
+        }
+    }
+
+    pub fn state_hash(&self) -> Result<String, SolverError> {
+        let (x, v, _, _) = self.fields()?;
+        Ok(state_hash(&x, &v))
+    }
+
+    pub fn write_ply(&self, path: &Path) -> Result<(), SolverError> {
+        let (x, v, density, pressure) = self.fields()?;
+        let p = PlyParticles {
+            scene: &self.scene().name,
+            step: self.steps(),
+            time: self.time(),
+            x: &x,
+            v: &v,
+            density: &density,
+            pressure: &pressure,
+        };
+        Ok(write_ply(path, &p)?)
+    }
+}
+
+/// Renders a [`Solver`]'s frames: in place from the GPU solver's buffers on its own
+/// device, or from the CPU arrays uploaded to a GPU adapter of its own (lavapipe will do).
+pub struct FrameRenderer {
+    /// The device for CPU backends (None: the GPU solver's).
+    ctx: Option<GpuContext>,
+    renderer: Renderer,
+}
+
+impl FrameRenderer {
+    pub fn new(sim: &Solver, settings: RenderSettings) -> Result<Self, SolverError> {
+        let ctx = match sim {
+            Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
+                SolverError::NoGpu(Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {e}")))
+            })?),
+            Solver::Gpu(_) => None,
+        };
+        let device = match (&ctx, sim) {
+            (Some(c), _) => c,
+            (None, Solver::Gpu(s)) => s.context(),
+            (None, Solver::Cpu(_)) => unreachable!("CPU backends own a context"),
+        };
+        let renderer = Renderer::new(device, settings).map_err(SolverError::Gpu)?;
+        Ok(Self { ctx, renderer })
+    }
+
+    /// Draws the current state; returns the render time in ms.
+    pub fn render(&mut self, sim: &Solver) -> Result<f64, SolverError> {
+        match (sim, &self.ctx) {
+            (Solver::Gpu(s), _) => self.renderer.render(s.context(), s.scene(), Particles::Gpu(s)),
+            (Solver::Cpu(s), Some(ctx)) => {
+                let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
+                let boundary = s.boundary().0;
+                self.renderer.render(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary })
+            }
+            (Solver::Cpu(_), None) => unreachable!("CPU backends own a context"),
+        }
+        .map_err(SolverError::Gpu)
+    }
+
+    /// The last frame as an image.
+    pub fn image(&self, sim: &Solver) -> Result<image::RgbaImage, SolverError> {
+        let ctx = match (&self.ctx, sim) {
+            (Some(c), _) => c,
+            (None, Solver::Gpu(s)) => s.context(),
+            (None, Solver::Cpu(_)) => unreachable!("CPU backends own a context"),
+        };
+        self.renderer.read_image(ctx).map_err(SolverError::Gpu)
+    }
+
+    /// Renders and saves a PNG; returns the render time in ms (not counting the PNG).
+    pub fn save_png(&mut self, sim: &Solver, path: &Path) -> Result<f64, SolverError> {
+        let ms = self.render(sim)?;
+        self.image(sim)?
+            .save_with_format(path, image::ImageFormat::Png)
+            .map_err(|e| SolverError::Core(iisph_core::Error::io(path, std::io::Error::other(e))))?;
+        Ok(ms)
+    }
+}

@@ -1,0 +1,133 @@
+//! The billboard renderer on whatever adapter is present (lavapipe in CI): particles land
+//! where the scene camera projects them, the depth test (not the draw order) decides
+//! overlaps, the colour follows the speed, and the GPU solver's buffers drawn in place
+//! give the same image as its state uploaded from the CPU.
+
+use glam::{Vec3, Vec4Swizzles};
+use iisph_core::Scene;
+use iisph_gpu::{ColorBy, GpuSimulation, Particles, RenderSettings, Renderer, BACKGROUND};
+
+mod common;
+use common::{check_layout, context};
+
+#[test]
+fn camera_uniform_matches_the_wgsl_layout() {
+    use iisph_gpu::CameraUniform as C;
+    use std::mem::offset_of;
+    check_layout("billboard.wgsl", "Camera", std::mem::size_of::<C>(), &[
+        ("view", offset_of!(C, view)),
+        ("proj", offset_of!(C, proj)),
+        ("light", offset_of!(C, light)),
+        ("radius", offset_of!(C, radius)),
+        ("color_by", offset_of!(C, color_by)),
+        ("lo", offset_of!(C, lo)),
+        ("hi", offset_of!(C, hi)),
+    ]);
+}
+
+fn scene() -> Scene {
+    Scene::load("hydrostatic", &[("simulation.spacing".into(), "0.1".into())]).unwrap()
+}
+
+/// Pixel centre and radius (pixels) of a sphere of radius `r` at `x`.
+fn project(scene: &Scene, s: &RenderSettings, x: Vec3, r: f32) -> (f32, f32, f32) {
+    let (view, proj) = iisph_gpu::view_projection(scene, s.width as f32 / s.height as f32);
+    let c = view * x.extend(1.0);
+    let clip = proj * c;
+    let ndc = clip.xyz() / clip.w;
+    let px = (ndc.x + 1.0) * 0.5 * s.width as f32;
+    let py = (1.0 - ndc.y) * 0.5 * s.height as f32;
+    (px, py, r * proj.col(1).y / -c.z * 0.5 * s.height as f32)
+}
+
+fn pixel(img: &image::RgbaImage, x: f32, y: f32) -> [u8; 4] {
+    img.get_pixel(x as u32, y as u32).0
+}
+
+/// Five spheres at known places: each shows at its projected centre, the image is
+/// background two radii outside each, and the covered area is the projected discs' area.
+#[test]
+fn particles_appear_where_the_camera_projects_them() {
+    let Some(ctx) = context() else { return };
+    let scene = scene();
+    let settings = RenderSettings { width: 320, height: 200, ..Default::default() };
+    let mut r = Renderer::new(&ctx, settings).unwrap();
+    let x = [
+        Vec3::new(0.5, 0.5, 0.5),
+        Vec3::new(0.1, 0.2, 0.1),
+        Vec3::new(0.9, 0.9, 0.2),
+        Vec3::new(0.2, 1.0, 0.8),
+        Vec3::new(0.85, 0.1, 0.9),
+    ];
+    let v = [Vec3::ZERO; 5];
+    let p = [0.0f32; 5];
+    r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
+    let img = r.read_image(&ctx).unwrap();
+    let radius = 0.5 * scene.simulation.spacing;
+    let mut expected_area = 0.0;
+    for q in x {
+        let (px, py, pr) = project(&scene, &settings, q, radius);
+        assert!(pr > 2.0 && px > 3.0 * pr && py > 3.0 * pr, "test geometry: {q} at ({px}, {py}) r {pr}");
+        assert_ne!(pixel(&img, px, py), BACKGROUND, "nothing drawn at the projection ({px}, {py}) of {q}");
+        for (dx, dy) in [(2.0, 0.0), (-2.0, 0.0), (0.0, 2.0), (0.0, -2.0)] {
+            assert_eq!(pixel(&img, px + dx * pr, py + dy * pr), BACKGROUND, "drawn two radii away from {q}");
+        }
+        expected_area += std::f32::consts::PI * pr * pr;
+    }
+    let covered = img.pixels().filter(|p| p.0 != BACKGROUND).count() as f32;
+    eprintln!("covered {covered} pixels, projected discs {expected_area:.0}");
+    assert!((covered / expected_area - 1.0).abs() < 0.15, "covered {covered} pixels, discs {expected_area}");
+}
+
+/// A fast (red) sphere in front of one at rest (blue), on the same line of sight: the
+/// near one shows whichever is drawn first.
+#[test]
+fn the_depth_test_decides_overlaps() {
+    let Some(ctx) = context() else { return };
+    let scene = scene();
+    let settings = RenderSettings { width: 160, height: 100, color_by: ColorBy::Speed, ..Default::default() };
+    let mut r = Renderer::new(&ctx, settings).unwrap();
+    let (eye, target) = scene.camera_eye_target();
+    let dir = (target - eye).normalize();
+    let far = target;
+    let near = target - 0.3 * dir;
+    let (px, py, _) = project(&scene, &settings, target, 0.05);
+    let fast = Vec3::new(100.0, 0.0, 0.0);
+    for (x, v) in [([near, far], [fast, Vec3::ZERO]), ([far, near], [Vec3::ZERO, fast])] {
+        r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &[0.0, 0.0], boundary: &[] }).unwrap();
+        let c = pixel(&r.read_image(&ctx).unwrap(), px, py);
+        assert!(c[0] > 2 * c[2], "the near, fast sphere is red: got {c:?}");
+    }
+    // Alone, the far sphere at rest is blue.
+    r.render(&ctx, &scene, Particles::Cpu { x: &[far], v: &[Vec3::ZERO], p: &[0.0], boundary: &[] }).unwrap();
+    let c = pixel(&r.read_image(&ctx).unwrap(), px, py);
+    assert!(c[2] > 2 * c[0], "a sphere at rest is blue: got {c:?}");
+}
+
+/// The GPU solver drawn from its own buffers equals its state read back and uploaded,
+/// pixel for pixel, with and without the boundary.
+#[test]
+fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+    let mut sim = GpuSimulation::new(ctx, scene.clone()).unwrap();
+    for _ in 0..5 {
+        sim.step().unwrap();
+    }
+    let (x, v, _, p) = sim.fields().unwrap();
+    let boundary = scene.build().boundary_x;
+    for show_boundary in [false, true] {
+        let settings = RenderSettings { width: 200, height: 120, show_boundary, ..Default::default() };
+        let ctx = sim.context();
+        let mut r = Renderer::new(ctx, settings).unwrap();
+        let ms = r.render(ctx, &scene, Particles::Gpu(&sim)).unwrap();
+        let in_place = r.read_image(ctx).unwrap();
+        r.render(ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &boundary }).unwrap();
+        let uploaded = r.read_image(ctx).unwrap();
+        let drawn = in_place.pixels().filter(|p| p.0 != BACKGROUND).count();
+        eprintln!("boundary shown: {show_boundary}: {drawn} pixels drawn, render {ms:.2} ms");
+        assert!(drawn > 1000, "only {drawn} pixels drawn");
+        let differing = in_place.pixels().zip(uploaded.pixels()).filter(|(a, b)| a != b).count();
+        assert_eq!(differing, 0, "{differing} pixels differ between in-place and uploaded draws");
+    }
+}

@@ -1,0 +1,90 @@
+// Billboard sphere impostors drawn straight from the solver's particle buffers.
+//
+// One instance per particle, four vertices per instance (a triangle strip): the vertex
+// stage places a camera-facing square of the particle's radius around its centre in view
+// space; the fragment stage cuts the disc, writes the depth of the sphere's front surface
+// (so overlapping spheres intersect correctly under the depth test) and shades it with one
+// directional light. Fluid particles are coloured by speed or pressure through a blue -
+// cyan - yellow - red ramp over [lo, hi]; boundary particles (drawn only when asked) are grey.
+
+struct Camera {
+    view: mat4x4<f32>,
+    proj: mat4x4<f32>,
+    // View-space direction towards the light (w unused).
+    light: vec4<f32>,
+    radius: f32,
+    // 0: speed |v|, 1: pressure p.
+    color_by: u32,
+    lo: f32,
+    hi: f32,
+};
+
+@group(0) @binding(0) var<uniform> cam: Camera;
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) uv: vec2<f32>,
+    @location(1) centre: vec3<f32>,
+    @location(2) color: vec3<f32>,
+};
+
+fn ramp(t: f32) -> vec3<f32> {
+    let s = clamp(t, 0.0, 1.0);
+    let blue = vec3<f32>(0.10, 0.25, 0.85);
+    let cyan = vec3<f32>(0.15, 0.80, 0.95);
+    let yellow = vec3<f32>(0.98, 0.90, 0.20);
+    let red = vec3<f32>(0.90, 0.15, 0.10);
+    if s < 1.0 / 3.0 {
+        return mix(blue, cyan, 3.0 * s);
+    }
+    if s < 2.0 / 3.0 {
+        return mix(cyan, yellow, 3.0 * s - 1.0);
+    }
+    return mix(yellow, red, 3.0 * s - 2.0);
+}
+
+fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
+    let uv = vec2<f32>(f32(corner & 1u) * 2.0 - 1.0, f32(corner >> 1u) * 2.0 - 1.0);
+    let centre = (cam.view * vec4<f32>(x, 1.0)).xyz;
+    var out: VsOut;
+    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * cam.radius, 0.0), 1.0);
+    out.uv = uv;
+    out.centre = centre;
+    out.color = color;
+    return out;
+}
+
+@vertex
+fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(1) v: vec4<f32>, @location(2) p: f32) -> VsOut {
+    var value = length(v.xyz);
+    if cam.color_by == 1u {
+        value = p;
+    }
+    return billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20)));
+}
+
+@vertex
+fn vs_boundary(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
+    return billboard(corner, x.xyz, vec3<f32>(0.55, 0.55, 0.58));
+}
+
+struct FsOut {
+    @location(0) color: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+@fragment
+fn fs_sphere(in: VsOut) -> FsOut {
+    let r2 = dot(in.uv, in.uv);
+    if r2 > 1.0 {
+        discard;
+    }
+    let normal = vec3<f32>(in.uv, sqrt(1.0 - r2));
+    let surface = in.centre + normal * cam.radius;
+    let clip = cam.proj * vec4<f32>(surface, 1.0);
+    let diffuse = max(dot(normal, normalize(cam.light.xyz)), 0.0);
+    var out: FsOut;
+    out.color = vec4<f32>(in.color * (0.35 + 0.65 * diffuse), 1.0);
+    out.depth = clip.z / clip.w;
+    return out;
+}
