@@ -1,5 +1,5 @@
 //! Times GpuSimulation steps on a bundled scene: `step_bench [SCENE] [STEPS] [KEY=VALUE...]`.
-//! Prints CSV: adapter, scene, fluid_particles, steps, mean_step_ms, mean_iterations,
+//! Prints CSV: adapter, scene, fluid_particles, steps, loop_chunk (env LOOP_CHUNK), mean_step_ms, mean_iterations,
 //! worst_avg_density_error, gpu_memory_bytes, and mean_render_ms (10 billboard frames of
 //! 1920x1080 drawn from the solver's buffers after the steps).
 use iisph_core::Scene;
@@ -20,6 +20,12 @@ fn main() {
         std::process::exit(4)
     });
     let mut sim = GpuSimulation::new(ctx, scene).expect("set-up");
+    // LOOP_CHUNK=k records k pressure iterations per look at the residual (1: the
+    // thesis's read-back every iteration); unset: adaptive.
+    let chunk = std::env::var("LOOP_CHUNK").ok().and_then(|k| k.parse().ok());
+    if let Some(k) = chunk {
+        sim.set_loop_chunk(iisph_gpu::LoopChunk::Fixed(k));
+    }
     let (mut ms, mut it, mut worst) = (0.0, 0u32, 0.0f32);
     for k in 0..steps {
         let s = sim.step().expect("step");
@@ -37,11 +43,12 @@ fn main() {
     let scene = sim.scene().clone();
     renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
     let render_ms: f64 = (0..10).map(|_| renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render")).sum::<f64>() / 10.0;
-    println!("adapter,scene,fluid_particles,steps,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms");
+    println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms");
     println!(
-        "{},{name},{},{steps},{:.3},{:.2},{:.5},{},{render_ms:.3}",
+        "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3}",
         sim.adapter_name(),
         sim.fluid_count(),
+        chunk.map(|k: u32| k.to_string()).unwrap_or_else(|| "adaptive".into()),
         ms / (steps.max(2) - 1) as f64,
         it as f64 / steps as f64,
         worst,

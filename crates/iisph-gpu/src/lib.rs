@@ -24,7 +24,7 @@ pub use context::GpuContext;
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
-pub use sim::{GpuSimulation, RenderBuffers, SolveStats};
+pub use sim::{GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};
 pub use timer::Timer;
 

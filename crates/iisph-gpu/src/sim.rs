@@ -71,6 +71,19 @@ pub struct GpuSimulation {
     last: StepStats,
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64)>,
+    loop_chunk: LoopChunk,
+}
+
+/// How many pressure iterations are recorded between the CPU's looks at the residual.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoopChunk {
+    /// Twice the last step's iterations (at least 4), doubling while not done: usually one
+    /// look per step (the default).
+    #[default]
+    Adaptive,
+    /// A fixed number per look: 1 is the thesis's loop (a read-back every iteration);
+    /// `max_iterations` records the whole loop blind and looks once.
+    Fixed(u32),
 }
 
 struct Buffers {
@@ -299,6 +312,7 @@ impl GpuSimulation {
             last: StepStats::default(),
             timer: None,
             pass_ms: Vec::new(),
+            loop_chunk: LoopChunk::Adaptive,
         };
         // The initial neighbour search and density, as Simulation::new does.
         let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
@@ -319,6 +333,16 @@ impl GpuSimulation {
     /// The statistics of the last step (of the initial state before the first).
     pub fn last_stats(&self) -> StepStats {
         self.last
+    }
+
+    /// Sets the pressure loop's chunking (for measuring the alternatives; the default,
+    /// [`LoopChunk::Adaptive`], measured fastest). Iterations and results do not depend
+    /// on it: the stopping rule is evaluated on the GPU after every iteration.
+    pub fn set_loop_chunk(&mut self, chunk: LoopChunk) {
+        self.loop_chunk = match chunk {
+            LoopChunk::Fixed(0) => LoopChunk::Fixed(1),
+            c => c,
+        };
     }
 
     /// Wall-clock time of the last step, ms.
@@ -402,7 +426,10 @@ impl GpuSimulation {
         ps.predict_advection.encode(&mut encoder, t);
         ps.compute_aii.encode(&mut encoder, t);
         let mut recorded = 0u32;
-        let mut chunk = (2 * self.last.iterations).max(4);
+        let mut chunk = match self.loop_chunk {
+            LoopChunk::Adaptive => (2 * self.last.iterations).max(4),
+            LoopChunk::Fixed(k) => k,
+        };
         let mut first = true;
         loop {
             let k = chunk.min(self.max_iterations - recorded);
@@ -429,7 +456,9 @@ impl GpuSimulation {
             if self.read_stats()?.done != 0 {
                 break;
             }
-            chunk *= 2;
+            if self.loop_chunk == LoopChunk::Adaptive {
+                chunk *= 2;
+            }
         }
         ps.integrate.encode(&mut encoder, t);
         self.step += 1;
