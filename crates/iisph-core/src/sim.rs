@@ -452,6 +452,33 @@ impl Simulation {
         Ok(())
     }
 
+    /// Replaces the fluid positions and velocities (scene order, as [`Self::positions`]
+    /// returns them), then sorts and recomputes the density as a new step would; the
+    /// pressures stay as the warm start. Fails on a length mismatch or a non-finite value.
+    pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
+        let n = self.f.x.len();
+        for (what, a) in [("positions", x), ("velocities", v)] {
+            if a.len() != n {
+                return Err(Error::Scene(format!("expected {n} {what}, got {}", a.len())));
+            }
+            if let Some(i) = a.iter().position(|p| !p.is_finite()) {
+                return Err(Error::Scene(format!("{what}[{i}] is not finite: {}", a[i])));
+            }
+        }
+        let f = &mut self.f;
+        for k in 0..n {
+            let id = f.id[k] as usize;
+            f.x[k] = x[id];
+            f.v[k] = v[id];
+        }
+        self.neighbour_search();
+        let err = self.compute_density();
+        self.last.avg_density_error = err.mean();
+        self.last.max_density_error = err.max;
+        self.last.escaped = self.escaped();
+        Ok(())
+    }
+
     /// Boundary particle positions (key order) and their psi = rho0 V_b.
     pub fn boundary(&self) -> (&[Vec3], &[f32]) {
         (&self.world.boundary_x, &self.world.boundary_psi)

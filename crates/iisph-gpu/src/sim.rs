@@ -370,8 +370,9 @@ impl GpuSimulation {
 
     /// Integration result (x_new, v_new) -> sort -> reorder into (x, v, p, id) -> ranges
     /// -> density -> measured error.
-    /// Before the first search the initial state was uploaded into x_new, v_new and
-    /// id_tmp (p is zero), so the copies of p and id are skipped (`initial`).
+    /// Before the first search (and after `set_state`) the state was uploaded into x_new,
+    /// v_new, p_next and id_tmp in scene order, so the copies of p and id are skipped
+    /// (`initial`).
     fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
         let b = &self.buffers;
         let t = self.timer.as_ref();
@@ -499,6 +500,29 @@ impl GpuSimulation {
             pss[i] = f32::from_bits(p[k]);
         }
         Ok((xs, vs, rs, pss))
+    }
+
+    /// Replaces the fluid positions and velocities (scene order), then sorts and
+    /// recomputes the density on the GPU as [`GpuSimulation::new`] does; the pressures
+    /// stay as the warm start. The caller checks lengths and finiteness
+    /// ([`crate::solver::Solver::set_state`] does).
+    pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
+        let (_, _, _, p) = self.fields()?;
+        let b = &self.buffers;
+        let q = &self.ctx.queue;
+        q.write_buffer(&b.x_new, 0, bytemuck::cast_slice(&vec4(x, 0.0)));
+        q.write_buffer(&b.v_new, 0, bytemuck::cast_slice(&vec4(v, 0.0)));
+        q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(&p));
+        let ids: Vec<u32> = (0..self.n).collect();
+        q.write_buffer(&b.id_tmp, 0, bytemuck::cast_slice(&ids));
+        let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+        self.encode_search_and_density(&mut encoder, true);
+        self.ctx.queue.submit([encoder.finish()]);
+        let st = self.read_stats()?;
+        self.last.avg_density_error = st.avg_density_error;
+        self.last.max_density_error = st.max_density_error;
+        self.last.escaped = self.n - st.n_active;
+        Ok(())
     }
 
     /// The device the simulation runs on (the renderer must draw on the same one).

@@ -203,6 +203,25 @@ impl Solver {
         }
     }
 
+    /// Replaces positions and velocities (scene order; see `Simulation::set_state`).
+    pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), SolverError> {
+        match self {
+            Solver::Cpu(s) => Ok(s.set_state(x, v)?),
+            Solver::Gpu(s) => {
+                let n = s.fluid_count();
+                for (what, a) in [("positions", x), ("velocities", v)] {
+                    if a.len() != n {
+                        return Err(SolverError::Unsupported(format!("expected {n} {what}, got {}", a.len())));
+                    }
+                    if let Some(i) = a.iter().position(|p| !p.is_finite()) {
+                        return Err(SolverError::Unsupported(format!("{what}[{i}] is not finite: {}", a[i])));
+                    }
+                }
+                s.set_state(x, v).map_err(SolverError::Gpu)
+            }
+        }
+    }
+
     pub fn state_hash(&self) -> Result<String, SolverError> {
         let (x, v, _, _) = self.fields()?;
         Ok(state_hash(&x, &v))

@@ -2,7 +2,7 @@
 //! per pass name over one step: the per-pass breakdown of the thesis's Figure 7.5.
 
 use crate::{Error, GpuContext};
-use std::cell::RefCell;
+use std::sync::Mutex;
 
 /// Most timed passes per step; later ones in a step go untimed.
 const PAIRS: u32 = 64;
@@ -11,7 +11,7 @@ pub struct Timer {
     set: wgpu::QuerySet,
     resolve: wgpu::Buffer,
     period_ns: f64,
-    labels: RefCell<Vec<&'static str>>,
+    labels: Mutex<Vec<&'static str>>,
 }
 
 impl Timer {
@@ -31,12 +31,12 @@ impl Timer {
             usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: RefCell::new(Vec::new()) })
+        Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: Mutex::new(Vec::new()) })
     }
 
     /// Timestamp writes for the next compute pass, labelled `name`.
     pub fn writes(&self, name: &'static str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
-        let mut labels = self.labels.borrow_mut();
+        let mut labels = self.labels.lock().expect("timer labels");
         let k = labels.len() as u32;
         if k >= PAIRS {
             return None;
@@ -51,7 +51,7 @@ impl Timer {
 
     /// Records the resolve of this step's timestamps.
     pub fn resolve(&self, encoder: &mut wgpu::CommandEncoder) {
-        let k = self.labels.borrow().len() as u32;
+        let k = self.labels.lock().expect("timer labels").len() as u32;
         if k > 0 {
             encoder.resolve_query_set(&self.set, 0..2 * k, &self.resolve, 0);
         }
@@ -60,7 +60,7 @@ impl Timer {
     /// Reads the step's timings back (ms per pass name, in first-use order) and starts
     /// the next step's.
     pub fn read(&self, ctx: &GpuContext) -> Result<Vec<(&'static str, f64)>, Error> {
-        let labels = std::mem::take(&mut *self.labels.borrow_mut());
+        let labels = std::mem::take(&mut *self.labels.lock().expect("timer labels"));
         if labels.is_empty() {
             return Ok(Vec::new());
         }

@@ -1,0 +1,102 @@
+"""Implicit Incompressible SPH fluid simulation on the CPU and the GPU."""
+
+import os
+from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+OverrideValue = Union[bool, int, float, str, Sequence[Union[bool, int, float, str]]]
+
+class SimulationError(Exception):
+    """The simulation failed: NaN or a blow-up (the message names the step and the
+    particle). The state of the last good step is kept."""
+
+class GpuUnavailableError(Exception):
+    """backend="gpu" or rendering found no usable GPU adapter (lavapipe counts:
+    apt-get install mesa-vulkan-drivers)."""
+
+def scenes() -> List[str]:
+    """The names of the bundled scenes."""
+
+class Simulation:
+    """A running simulation of one scene.
+
+    ``scene`` is a scene file (str or path) or a bundled scene name (see ``scenes()``);
+    ``backend`` is "seq", "rayon", "gpu" or "auto" (a hardware GPU if there is one, else
+    rayon, with a warning); ``overrides`` maps scene keys to values as
+    ``iisph run --set`` does, e.g. ``{"simulation.time_step": 0.002}``.
+
+    Raises FileNotFoundError for a missing scene file, ValueError for a bad scene,
+    override or backend name, GpuUnavailableError when backend="gpu" finds no adapter.
+    Arrays are float32 in scene order (index = the particle's id in the scene's initial
+    order).
+    """
+
+    def __init__(
+        self,
+        scene: Union[str, "os.PathLike[str]"] = "breaking_dam",
+        backend: Literal["auto", "seq", "rayon", "gpu"] = "auto",
+        overrides: Optional[Mapping[str, OverrideValue]] = None,
+    ) -> None: ...
+    def step(self, n: int = 1) -> None:
+        """Advances n time steps with the GIL released; Ctrl-C stops after the step in
+        progress. Raises SimulationError on a blow-up."""
+    @property
+    def positions(self) -> npt.NDArray[np.float32]:
+        """Fluid positions, (N, 3) float32, m. Assign a float32 (N, 3) array to move them."""
+    @positions.setter
+    def positions(self, value: npt.NDArray[np.float32]) -> None: ...
+    @property
+    def velocities(self) -> npt.NDArray[np.float32]:
+        """Fluid velocities, (N, 3) float32, m/s. Assignable like positions."""
+    @velocities.setter
+    def velocities(self, value: npt.NDArray[np.float32]) -> None: ...
+    @property
+    def densities(self) -> npt.NDArray[np.float32]:
+        """Fluid densities, (N,) float32, kg/m^3."""
+    @property
+    def pressures(self) -> npt.NDArray[np.float32]:
+        """Fluid pressures, (N,) float32, Pa."""
+    @property
+    def stats(self) -> Dict[str, Any]:
+        """The last step: step, time, iterations, solver_error (the solver's estimate),
+        avg_density_error and max_density_error (measured), max_speed, escaped,
+        hit_max_iterations, physics_ms."""
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+    @property
+    def steps(self) -> int:
+        """Steps completed."""
+    @property
+    def fluid_count(self) -> int: ...
+    @property
+    def boundary_count(self) -> int: ...
+    @property
+    def backend(self) -> Literal["seq", "rayon", "gpu"]: ...
+    @property
+    def adapter(self) -> Optional[str]:
+        """The GPU adapter's name, or None on the CPU backends."""
+    @property
+    def scene(self) -> str:
+        """The scene's name."""
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes the solver allocated (GPU memory on the GPU backend)."""
+    def state_hash(self) -> str:
+        """Hash of positions and velocities in scene order (summary.json's state_hash)."""
+    def write_ply(self, path: Union[str, "os.PathLike[str]"]) -> None:
+        """Writes the fluid as binary PLY, as iisph run --ply-every does."""
+    def render(
+        self,
+        path: Union[str, "os.PathLike[str]"],
+        color: Literal["speed", "pressure"] = "speed",
+        show_boundary: bool = False,
+        width: int = 960,
+        height: int = 540,
+    ) -> float:
+        """Renders the billboard image of iisph run --png-every to a PNG; returns the
+        render time in ms."""

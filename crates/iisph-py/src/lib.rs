@@ -1,0 +1,304 @@
+//! `import iisph`: the simulator from Python. One class, [`Simulation`], over the seq,
+//! rayon and GPU backends of the `iisph` command line (the same `Solver`), with numpy
+//! arrays in scene order and the command line's one-line error messages as exceptions.
+
+use glam::Vec3;
+use iisph_core::scene::{Scene, BUNDLED};
+use iisph_gpu::solver::{Backend, FrameRenderer, Solver, SolverError};
+use iisph_gpu::{ColorBy, RenderSettings};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyException, PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+pyo3::create_exception!(
+    iisph,
+    SimulationError,
+    PyException,
+    "The simulation failed: NaN or a blow-up (the message names the step and the particle). \
+     The state of the last good step is kept."
+);
+pyo3::create_exception!(
+    iisph,
+    GpuUnavailableError,
+    PyException,
+    "backend=\"gpu\" or rendering found no usable GPU adapter (lavapipe counts: apt-get install mesa-vulkan-drivers)."
+);
+
+fn py_err(e: SolverError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        SolverError::Core(iisph_core::Error::Simulation(_)) | SolverError::GpuFailure(_) => SimulationError::new_err(msg),
+        SolverError::Gpu(iisph_gpu::Error::Readback(_)) => SimulationError::new_err(msg),
+        SolverError::NoGpu(_) | SolverError::Gpu(iisph_gpu::Error::NoAdapter(_) | iisph_gpu::Error::Device { .. }) => {
+            GpuUnavailableError::new_err(msg)
+        }
+        SolverError::Core(iisph_core::Error::Io { .. }) => PyOSError::new_err(msg),
+        _ => PyValueError::new_err(msg),
+    }
+}
+
+/// A scene override value as the TOML text `--set KEY=VALUE` takes.
+fn override_text(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(if v.extract::<bool>()? { "true" } else { "false" }.into());
+    }
+    if v.is_instance_of::<PyInt>() || v.is_instance_of::<PyFloat>() {
+        return Ok(v.str()?.to_string());
+    }
+    if v.is_instance_of::<PyString>() {
+        return v.extract::<String>();
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let items = v.try_iter()?.map(|item| override_text(key, &item?)).collect::<PyResult<Vec<_>>>()?;
+        return Ok(format!("[{}]", items.join(", ")));
+    }
+    Err(PyValueError::new_err(format!(
+        "overrides[{key:?}]: expected a number, bool, string or list, got {}",
+        v.get_type().name()?
+    )))
+}
+
+fn vec3s(a: &PyReadonlyArray2<'_, f32>) -> Vec<Vec3> {
+    let s = a.as_array();
+    s.outer_iter().map(|r| Vec3::new(r[0], r[1], r[2])).collect()
+}
+
+fn array_n3<'py>(py: Python<'py>, v: &[Vec3]) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let flat: Vec<f32> = v.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([v.len(), 3])?)
+}
+
+/// A running simulation of one scene.
+///
+/// ``Simulation(scene="breaking_dam", backend="auto", overrides=None)``: ``scene`` is a
+/// scene file (str or path) or a bundled scene name (see ``iisph.scenes()``); ``backend``
+/// is ``"seq"``, ``"rayon"``, ``"gpu"`` or ``"auto"`` (a hardware GPU if there is one,
+/// else rayon); ``overrides`` maps scene keys to values, as ``iisph run --set`` does,
+/// e.g. ``{"simulation.time_step": 0.002}``. Arrays are in scene order (index = the
+/// particle's id in the scene's initial order), float32.
+#[pyclass(module = "iisph")]
+struct Simulation {
+    solver: Solver,
+    renderer: Option<(RenderSettings, FrameRenderer)>,
+}
+
+#[pymethods]
+impl Simulation {
+    #[new]
+    #[pyo3(signature = (scene = "breaking_dam".into(), backend = "auto", overrides = None))]
+    fn new(py: Python<'_>, scene: std::path::PathBuf, backend: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let backend: Backend = backend.parse().map_err(PyValueError::new_err)?;
+        let name = scene.to_string_lossy().into_owned();
+        let looks_like_path = name.ends_with(".toml") || name.contains(std::path::MAIN_SEPARATOR) || name.contains('/');
+        if looks_like_path && !scene.is_file() {
+            return Err(PyFileNotFoundError::new_err(format!("scene file `{name}` does not exist")));
+        }
+        let mut o = Vec::new();
+        if let Some(d) = overrides {
+            for (k, v) in d.iter() {
+                let key: String =
+                    k.extract().map_err(|_| PyValueError::new_err(format!("overrides: keys must be strings, got {}", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+                o.push((key.clone(), override_text(&key, &v)?));
+            }
+        }
+        let scene = Scene::load(&name, &o).map_err(|e| py_err(e.into()))?;
+        let (solver, note) = py.detach(|| Solver::new(backend, scene)).map_err(py_err)?;
+        if let Some(note) = note {
+            let warnings = py.import("warnings")?;
+            warnings.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
+        }
+        Ok(Self { solver, renderer: None })
+    }
+
+    /// Advances ``n`` time steps with the GIL released. Ctrl-C (KeyboardInterrupt)
+    /// stops after the step in progress, leaving a consistent state. Raises
+    /// ``SimulationError`` on a blow-up, keeping the last good state (CPU backends).
+    #[pyo3(signature = (n = 1))]
+    fn step(&mut self, py: Python<'_>, n: i64) -> PyResult<()> {
+        if n < 0 {
+            return Err(PyValueError::new_err(format!("step(n): n must be at least 0, got {n}")));
+        }
+        for _ in 0..n {
+            let solver = &mut self.solver;
+            py.detach(|| solver.step()).map_err(py_err)?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+
+    /// Fluid positions, (N, 3) float32, m.
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        array_n3(py, &self.fields()?.0)
+    }
+
+    #[setter]
+    fn set_positions(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = self.checked_n3("positions", value)?;
+        let v = self.fields()?.1;
+        self.solver.set_state(&x, &v).map_err(py_err)
+    }
+
+    /// Fluid velocities, (N, 3) float32, m/s.
+    #[getter]
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        array_n3(py, &self.fields()?.1)
+    }
+
+    #[setter]
+    fn set_velocities(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let v = self.checked_n3("velocities", value)?;
+        let x = self.fields()?.0;
+        self.solver.set_state(&x, &v).map_err(py_err)
+    }
+
+    /// Fluid densities, (N,) float32, kg/m^3.
+    #[getter]
+    fn densities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        Ok(PyArray1::from_vec(py, self.fields()?.2))
+    }
+
+    /// Fluid pressures, (N,) float32, Pa.
+    #[getter]
+    fn pressures<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        Ok(PyArray1::from_vec(py, self.fields()?.3))
+    }
+
+    /// The last step's statistics: step, time, iterations, solver_error (the solver's
+    /// estimate), avg_density_error and max_density_error (measured), max_speed,
+    /// escaped, hit_max_iterations, physics_ms.
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.solver.last_stats();
+        let d = PyDict::new(py);
+        d.set_item("step", s.step)?;
+        d.set_item("time", self.solver.time())?;
+        d.set_item("iterations", s.iterations)?;
+        d.set_item("solver_error", s.solver_error)?;
+        d.set_item("avg_density_error", s.avg_density_error)?;
+        d.set_item("max_density_error", s.max_density_error)?;
+        d.set_item("max_speed", s.max_speed)?;
+        d.set_item("escaped", s.escaped)?;
+        d.set_item("hit_max_iterations", s.hit_max_iterations)?;
+        d.set_item("physics_ms", s.physics_ms)?;
+        Ok(d)
+    }
+
+    /// Simulated time, s.
+    #[getter]
+    fn time(&self) -> f64 {
+        self.solver.time()
+    }
+
+    /// Steps completed.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.solver.steps()
+    }
+
+    #[getter]
+    fn fluid_count(&self) -> usize {
+        self.solver.fluid_count()
+    }
+
+    #[getter]
+    fn boundary_count(&self) -> usize {
+        self.solver.boundary_count()
+    }
+
+    /// "seq", "rayon" or "gpu".
+    #[getter]
+    fn backend(&self) -> &'static str {
+        self.solver.backend_name()
+    }
+
+    /// The GPU adapter's name, or None on the CPU backends.
+    #[getter]
+    fn adapter(&self) -> Option<String> {
+        self.solver.adapter()
+    }
+
+    /// The scene's name.
+    #[getter]
+    fn scene(&self) -> String {
+        self.solver.scene().name.clone()
+    }
+
+    /// Bytes of memory the solver allocated (GPU memory on the GPU backend).
+    #[getter]
+    fn memory_bytes(&self) -> usize {
+        self.solver.memory_bytes()
+    }
+
+    /// Hash of the positions and velocities in scene order: the ``state_hash`` of the
+    /// command line's summary.json.
+    fn state_hash(&self) -> PyResult<String> {
+        self.solver.state_hash().map_err(py_err)
+    }
+
+    /// Writes the fluid as binary PLY (as ``iisph run --ply-every``).
+    fn write_ply(&self, path: std::path::PathBuf) -> PyResult<()> {
+        self.solver.write_ply(&path).map_err(py_err)
+    }
+
+    /// Renders the billboard image of the CLI's ``--png-every`` to a PNG file and returns
+    /// the render time in ms. ``color`` is ``"speed"`` or ``"pressure"``.
+    #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540))]
+    fn render(&mut self, py: Python<'_>, path: std::path::PathBuf, color: &str, show_boundary: bool, width: u32, height: u32) -> PyResult<f64> {
+        let color_by: ColorBy = color.parse().map_err(PyValueError::new_err)?;
+        let settings = RenderSettings { width, height, color_by, range: None, show_boundary };
+        if self.renderer.as_ref().is_none_or(|(s, _)| *s != settings) {
+            self.renderer = Some((settings, FrameRenderer::new(&self.solver, settings).map_err(py_err)?));
+        }
+        let (solver, (_, r)) = (&self.solver, self.renderer.as_mut().expect("made above"));
+        py.detach(|| r.save_png(solver, &path)).map_err(py_err)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "iisph.Simulation(scene={:?}, backend={:?}, fluid_count={}, steps={})",
+            self.solver.scene().name,
+            self.solver.backend_name(),
+            self.solver.fluid_count(),
+            self.solver.steps()
+        )
+    }
+}
+
+impl Simulation {
+    fn fields(&self) -> PyResult<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>)> {
+        self.solver.fields().map_err(py_err)
+    }
+
+    /// A float32 (N, 3) array of this simulation's N, or a ValueError naming what is wrong.
+    fn checked_n3(&self, what: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<Vec3>> {
+        let n = self.solver.fluid_count();
+        let a: PyReadonlyArray2<'_, f32> = value.extract().map_err(|_| {
+            let dtype = value.getattr("dtype").and_then(|d| d.str()).map(|s| s.to_string()).unwrap_or_else(|_| "not an array".into());
+            let shape = value.getattr("shape").and_then(|d| d.str()).map(|s| s.to_string()).unwrap_or_default();
+            PyValueError::new_err(format!("{what} must be a float32 numpy array of shape ({n}, 3), got {dtype} {shape}"))
+        })?;
+        if a.shape() != [n, 3] {
+            return Err(PyValueError::new_err(format!("{what} must have shape ({n}, 3), got {:?}", a.shape())));
+        }
+        Ok(vec3s(&a))
+    }
+}
+
+/// The names of the bundled scenes.
+#[pyfunction]
+fn scenes() -> Vec<&'static str> {
+    BUNDLED.iter().map(|(n, _)| *n).collect()
+}
+
+/// Implicit Incompressible SPH fluid simulation on the CPU and the GPU.
+#[pymodule]
+fn iisph(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Simulation>()?;
+    m.add_function(wrap_pyfunction!(scenes, m)?)?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    m.add("GpuUnavailableError", m.py().get_type::<GpuUnavailableError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

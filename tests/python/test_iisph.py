@@ -1,0 +1,223 @@
+"""The Python package against the command line, across backends, and on bad input.
+
+Run from the repository root after `pip install ./crates/iisph-py numpy pytest`:
+`pytest tests/python`. The GPU tests need an adapter (lavapipe will do); without one
+they skip, unless IISPH_REQUIRE_GPU is set (CI sets it), in which case they fail.
+"""
+
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import iisph
+
+ROOT = Path(__file__).resolve().parents[2]
+SMALL = {"simulation.scale": 0.55}
+
+
+def cli(*args):
+    """Runs the iisph binary (built by cargo if needed) from the repository root."""
+    cmd = ["cargo", "run", "--release", "-q", "--bin", "iisph", "--", *args]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    return done
+
+
+def read_ply(path):
+    """(ids, positions) of a PLY the CLI wrote."""
+    data = Path(path).read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    body = data[end:]
+    n = len(body) // 36
+    rec = np.frombuffer(body, dtype=np.dtype([("id", "<u4"), ("x", "<f4", 3), ("v", "<f4", 3), ("rho", "<f4"), ("p", "<f4")]), count=n)
+    return rec["id"], rec["x"]
+
+
+def gpu_or_skip():
+    try:
+        return iisph.Simulation("breaking_dam", backend="gpu", overrides=SMALL)
+    except iisph.GpuUnavailableError as e:
+        if os.environ.get("IISPH_REQUIRE_GPU"):
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+
+
+def test_bundled_scenes_are_listed():
+    assert set(iisph.scenes()) >= {"breaking_dam", "simple", "two_blocks", "gallery", "hydrostatic", "dam_break_mm"}
+
+
+def test_arrays_match_what_the_cli_writes(tmp_path):
+    out = tmp_path / "run"
+    cli("run", "two_blocks", "--backend", "seq", "--frames", "20", "--ply-every", "20",
+        "--set", "simulation.scale=0.55", "--out", str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    sim = iisph.Simulation("two_blocks", backend="seq", overrides=SMALL)
+    sim.step(20 * 1)  # two_blocks has one step per frame
+    assert sim.steps == summary["steps"] == 20
+    assert sim.state_hash() == summary["state_hash"]
+    ids, x = read_ply(out / "frame_00020.ply")
+    assert np.array_equal(ids, np.arange(sim.fluid_count))
+    assert np.array_equal(x, sim.positions)
+    assert sim.fluid_count == summary["fluid_particles"]
+
+
+def test_seq_and_rayon_give_identical_arrays():
+    a = iisph.Simulation("breaking_dam", backend="seq", overrides=SMALL)
+    b = iisph.Simulation(ROOT / "scenes" / "breaking_dam.toml", backend="rayon", overrides=SMALL)
+    a.step(30)
+    b.step(30)
+    for name in ["positions", "velocities", "densities", "pressures"]:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.positions.dtype == np.float32 and a.positions.shape == (a.fluid_count, 3)
+    assert a.densities.shape == (a.fluid_count,)
+    assert a.stats["iterations"] == b.stats["iterations"] >= 2
+
+
+def test_gpu_backend_agrees_with_the_cpu():
+    """Within the GPU issue's bound (crates/iisph-gpu/tests/gpu.rs): after 50 steps the
+    mean position difference is under 0.01 spacings and the worst under 0.2."""
+    gpu = gpu_or_skip()
+    cpu = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    gpu.step(50)
+    cpu.step(50)
+    assert gpu.backend == "gpu" and gpu.adapter
+    spacing = 0.09
+    d = np.linalg.norm(gpu.positions - cpu.positions, axis=1) / spacing
+    print(f"GPU - CPU after 50 steps: mean {d.mean():.2e}, worst {d.max():.2e} spacings")
+    assert d.mean() < 0.01 and d.max() < 0.2
+    assert gpu.stats["avg_density_error"] <= 0.001
+    assert gpu.stats["escaped"] == 0
+
+
+def test_render_writes_a_png(tmp_path):
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    try:
+        ms = sim.render(tmp_path / "frame.png", width=64, height=48)
+    except iisph.GpuUnavailableError as e:
+        if os.environ.get("IISPH_REQUIRE_GPU"):
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    data = (tmp_path / "frame.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    assert struct.unpack(">II", data[16:24]) == (64, 48)
+    assert ms > 0
+    with pytest.raises(ValueError, match="unknown colouring"):
+        sim.render(tmp_path / "x.png", color="vorticity")
+
+
+def test_positions_and_velocities_can_be_set():
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    x = sim.positions
+    x[:, 1] += 0.01
+    sim.positions = x
+    assert np.array_equal(sim.positions, x)
+    v = np.zeros_like(x)
+    v[:, 0] = 0.5
+    sim.velocities = v
+    assert np.array_equal(sim.velocities, v)
+    sim.step(2)
+    assert sim.stats["escaped"] == 0
+    n = sim.fluid_count
+    with pytest.raises(ValueError, match=rf"float32 numpy array of shape \({n}, 3\), got float64"):
+        sim.positions = x.astype(np.float64)
+    with pytest.raises(ValueError, match=rf"shape \({n}, 3\)"):
+        sim.positions = x[:10]
+    with pytest.raises(ValueError, match="not finite"):
+        bad = x.copy()
+        bad[3, 0] = np.nan
+        sim.positions = bad
+    with pytest.raises(ValueError, match="not an array"):
+        sim.velocities = [[0.0, 0.0, 0.0]]
+
+
+def test_bad_input_raises_the_right_exception(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        iisph.Simulation(tmp_path / "missing.toml")
+    with pytest.raises(ValueError, match="neither a file nor a bundled scene"):
+        iisph.Simulation("no_such_scene")
+    with pytest.raises(ValueError, match="unknown backend `cuda`"):
+        iisph.Simulation("simple", backend="cuda")
+    with pytest.raises(ValueError, match="simulation.spacing must be a positive"):
+        iisph.Simulation("simple", overrides={"simulation.spacing": -1.0})
+    with pytest.raises(ValueError, match="unknown field `viscosty`"):
+        iisph.Simulation("simple", overrides={"simulation.viscosty": 0.1})
+    with pytest.raises(ValueError, match="expected a number, bool, string or list"):
+        iisph.Simulation("simple", overrides={"simulation.time_step": None})
+    scene = (ROOT / "scenes" / "breaking_dam.toml").read_text().replace("viscosity = 0.001", "viscosty = 0.001")
+    (tmp_path / "typo.toml").write_text(scene)
+    with pytest.raises(ValueError, match="unknown field `viscosty`"):
+        iisph.Simulation(tmp_path / "typo.toml")
+    sim = iisph.Simulation("simple", overrides=SMALL)
+    with pytest.raises(ValueError, match="at least 0"):
+        sim.step(-1)
+
+
+def test_a_blow_up_raises_simulation_error_and_keeps_the_last_good_state():
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides={**SMALL, "solver.method": "wcsph"})
+    with pytest.raises(iisph.SimulationError, match="step"):
+        sim.step(300)
+    assert np.isfinite(sim.positions).all()
+
+
+def test_gpu_unavailable_raises_gpu_unavailable_error():
+    code = (
+        "import iisph\n"
+        "try:\n"
+        "    iisph.Simulation('simple', backend='gpu')\n"
+        "except iisph.GpuUnavailableError as e:\n"
+        "    print('GpuUnavailableError:', e)\n"
+    )
+    env = dict(os.environ, VK_ICD_FILENAMES="/nonexistent.json", VK_DRIVER_FILES="/nonexistent.json", WGPU_BACKEND="vulkan")
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "GpuUnavailableError: no GPU adapter found" in done.stdout
+
+
+def test_step_releases_the_gil():
+    sim = iisph.Simulation("breaking_dam", backend="seq", overrides=SMALL)
+    count = [0]
+    running = threading.Event()
+    stop = threading.Event()
+
+    def spin():
+        running.set()
+        while not stop.is_set():
+            count[0] += 1
+
+    worker = threading.Thread(target=spin)
+    worker.start()
+    running.wait()
+    time.sleep(0.05)
+    before = count[0]
+    start = time.perf_counter()
+    sim.step(40)
+    elapsed = time.perf_counter() - start
+    during = count[0] - before
+    stop.set()
+    worker.join()
+    print(f"step(40) took {elapsed:.2f} s; the other thread counted {during} meanwhile")
+    # Holding the GIL for the whole call would leave the counter where it was.
+    assert during > 10_000
+
+
+def test_ctrl_c_interrupts_step_cleanly():
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    start = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        sim.step(1_000_000)
+    assert time.perf_counter() - start < 5.0
+    assert 0 < sim.steps < 1_000_000
+    steps = sim.steps
+    sim.step(1)
+    assert sim.steps == steps + 1
