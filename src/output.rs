@@ -54,6 +54,22 @@ impl StatsCsv {
         Ok(s)
     }
 
+    /// Continues the stats file of a resumed run: keeps its rows up to `last_frame` (the
+    /// checkpoint's; rows after it were simulated past the checkpoint and will be again)
+    /// and appends from there.
+    pub fn resume(path: &Path, last_frame: u32) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let kept: Vec<&str> = text
+            .lines()
+            .enumerate()
+            .filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|f| f.parse::<u32>().ok()).is_some_and(|f| f <= last_frame))
+            .map(|(_, l)| l)
+            .collect();
+        std::fs::write(path, kept.join("\n") + "\n").map_err(|e| Error::io(path, e))?;
+        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+        Ok(Self { path: path.to_path_buf(), w: BufWriter::new(file) })
+    }
+
     /// Appends a row and flushes it.
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(

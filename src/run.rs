@@ -4,6 +4,7 @@ use crate::output::{FrameStats, StatsCsv, Summary};
 use crate::CliError;
 use clap::{Args, ValueEnum};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
+use iisph_core::checkpoint::Checkpoint;
 use iisph_core::{Error, Scene};
 use iisph_gpu::solver::{self, FrameRenderer, Solver};
 use iisph_gpu::{ColorBy, RenderSettings};
@@ -50,9 +51,8 @@ pub enum Color {
 #[derive(Args, Debug, Default)]
 pub struct RunArgs {
     /// A scene file, or the name of a bundled scene (simple, breaking_dam, two_blocks,
-    /// gallery, hydrostatic, dam_break_mm).
-    #[arg(default_value = DEFAULT_SCENE)]
-    pub scene: String,
+    /// gallery, hydrostatic, dam_break_mm) [default: breaking_dam].
+    pub scene: Option<String>,
     #[arg(long, value_enum, default_value_t)]
     pub backend: Backend,
     /// Frames to simulate (overrides simulation.frames).
@@ -80,6 +80,13 @@ pub struct RunArgs {
     /// Rendered image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "960x540", value_parser = parse_size)]
     pub image_size: (u32, u32),
+    /// Write the whole state to DIR/checkpoint.iisph every K frames (0: never), atomically.
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub checkpoint_every: u32,
+    /// Continue the run saved in a checkpoint file (its scene and settings; --frames stays
+    /// the total length of the run).
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
     /// Rayon threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -96,11 +103,6 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
-    let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
-    if let Some(frames) = args.frames {
-        overrides.push(("simulation.frames".into(), frames.to_string()));
-    }
-    let scene = Scene::load(&args.scene, &overrides)?;
     if let Some(t) = args.threads {
         if t == 0 {
             return Err(CliError::Input("--threads must be at least 1".into()));
@@ -110,7 +112,38 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             .build_global()
             .map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
-    let (mut sim, note) = Solver::new(args.backend.into(), scene)?;
+    let (mut sim, note) = match &args.resume {
+        None => {
+            let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
+            if let Some(frames) = args.frames {
+                overrides.push(("simulation.frames".into(), frames.to_string()));
+            }
+            Solver::new(args.backend.into(), Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?
+        }
+        Some(file) => {
+            if args.scene.is_some() || !args.overrides.is_empty() {
+                return Err(CliError::Input(
+                    "--resume takes the scene and its settings from the checkpoint: drop the SCENE argument and --set".into(),
+                ));
+            }
+            let mut ck = Checkpoint::read(file)?;
+            if let Some(frames) = args.frames {
+                ck.scene.simulation.frames = frames;
+            }
+            let spf = ck.scene.simulation.steps_per_frame as u64;
+            if ck.step % spf != 0 {
+                return Err(CliError::Input(format!("{}: step {} is not at a frame boundary", file.display(), ck.step)));
+            }
+            if ck.step / spf > ck.scene.simulation.frames as u64 {
+                return Err(CliError::Input(format!(
+                    "the checkpoint is at frame {}, past the run's {} frames: give a larger --frames",
+                    ck.step / spf,
+                    ck.scene.simulation.frames
+                )));
+            }
+            Solver::from_checkpoint(args.backend.into(), ck)?
+        }
+    };
     if let Some(note) = note {
         eprintln!("iisph: --backend auto: {note}");
     }
@@ -134,7 +167,10 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let frames = sim.scene().simulation.frames;
     let steps_per_frame = sim.scene().simulation.steps_per_frame;
-    let mut csv = StatsCsv::create(&out.join("stats.csv"))?;
+    let first_frame = (sim.steps() / steps_per_frame as u64) as u32 + 1;
+    // A resumed run appends to the stats of the run it continues.
+    let csv_path = out.join("stats.csv");
+    let mut csv = if args.resume.is_some() && csv_path.exists() { StatsCsv::resume(&csv_path, first_frame - 1)? } else { StatsCsv::create(&csv_path)? };
     let threads = if backend == "rayon" { rayon::current_num_threads() } else { 1 };
     eprintln!(
         "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({}) -> {}",
@@ -149,6 +185,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     );
 
     let bar = ProgressBar::new(frames as u64);
+    bar.set_position(first_frame as u64 - 1);
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}")
             .expect("a valid template"),
@@ -156,11 +193,21 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
     let mut failure = None;
-    'frames: for frame in 1..=frames {
+    'frames: for frame in first_frame..=frames {
         let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
         for _ in 0..steps_per_frame {
             match sim.step() {
                 Ok(s) => {
+                    if s.escaped > summary.escaped_particles {
+                        bar.println(format!(
+                            "iisph: warning: step {}: {} fluid particle(s) left the domain ({} in all); likely cause: \
+                             a time step too large for the speeds seen ({:.2} m/s), or fluid leaking through a thin wall",
+                            s.step,
+                            s.escaped - summary.escaped_particles,
+                            s.escaped,
+                            s.max_speed
+                        ));
+                    }
                     summary.add_step(&s);
                     summary.escaped_particles = s.escaped;
                     for (name, ms) in sim.pass_ms() {
@@ -177,6 +224,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         fs.sim_time_s = sim.time();
         if args.ply_every > 0 && frame % args.ply_every == 0 {
             sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
+        }
+        if args.checkpoint_every > 0 && frame % args.checkpoint_every == 0 {
+            sim.checkpoint()?.write(&out.join("checkpoint.iisph"))?;
         }
         if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {
             fs.render_ms = Some(r.save_png(&sim, &out.join(format!("frame_{frame:05}.png")))?);
@@ -200,7 +250,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             // The CPU solver left the state of the last good step in place: keep it.
             let last = out.join("last_good.ply");
             sim.write_ply(&last)?;
-            eprintln!("iisph: last good state (step {}) written to {}", sim.steps(), last.display());
+            sim.checkpoint()?.write(&out.join("last_good.iisph"))?;
+            eprintln!(
+                "iisph: last good state (step {}) written to {} and last_good.iisph (a checkpoint)",
+                sim.steps(),
+                last.display()
+            );
         }
         summary.write(&out.join("summary.json"))?;
         return Err(e.into());

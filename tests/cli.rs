@@ -209,3 +209,42 @@ fn png_every_renders_frames_with_a_cpu_backend() {
         assert!(error_line(&o).contains("WIDTHxHEIGHT"), "{size}: {}", stderr(&o));
     }
 }
+
+/// `--checkpoint-every` then `--resume` (with `--frames` the whole run's length) ends in
+/// the uninterrupted run's state (seq and rayon mixed), and stats.csv holds every frame
+/// once; bad resumes exit 2 with one line.
+#[test]
+fn resume_continues_to_the_uninterrupted_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let hash = |out: &str| {
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(out).join("summary.json")).unwrap()).unwrap();
+        s["state_hash"].as_str().unwrap().to_string()
+    };
+    let whole = path("whole");
+    let o = iisph(&[&["run", "breaking_dam", "--backend", "seq", "--frames", "30", "--out", &whole], &SMALL[..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let part = path("part");
+    let o = iisph(&[&["run", "breaking_dam", "--backend", "rayon", "--frames", "17", "--checkpoint-every", "5", "--out", &part], &SMALL[..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ck = Path::new(&part).join("checkpoint.iisph");
+    let o = iisph(&["run", "--resume", ck.to_str().unwrap(), "--frames", "30", "--backend", "seq", "--out", &part]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(hash(&part), hash(&whole));
+    let csv = std::fs::read_to_string(Path::new(&part).join("stats.csv")).unwrap();
+    let frames: Vec<u32> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert_eq!(frames, (1..=30).collect::<Vec<_>>());
+
+    let garbage = path("garbage.iisph");
+    std::fs::write(&garbage, b"not a checkpoint at all").unwrap();
+    for (args, expected) in [
+        (vec!["run", "--resume", garbage.as_str()], "not a usable iisph checkpoint"),
+        (vec!["run", "breaking_dam", "--resume", ck.to_str().unwrap()], "drop the SCENE argument"),
+        (vec!["run", "--resume", ck.to_str().unwrap(), "--frames", "10"], "past the run's 10 frames"),
+        (vec!["run", "--resume", "/nonexistent/x.iisph"], "/nonexistent/x.iisph"),
+    ] {
+        let o = iisph(&[&args[..], &["--out", &path("bad")]].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(error_line(&o).contains(expected), "{args:?}: {}", stderr(&o));
+    }
+}

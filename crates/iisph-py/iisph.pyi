@@ -41,6 +41,15 @@ class Simulation:
         backend: Literal["auto", "seq", "rayon", "gpu"] = "auto",
         overrides: Optional[Mapping[str, OverrideValue]] = None,
     ) -> None: ...
+    @staticmethod
+    def from_checkpoint(
+        path: Union[str, "os.PathLike[str]"], backend: Literal["auto", "seq", "rayon", "gpu"] = "auto"
+    ) -> "Simulation":
+        """Continues a run from a checkpoint file (iisph run --checkpoint-every or
+        save_checkpoint). Seq/rayon resumes are bitwise the uninterrupted run. Raises
+        FileNotFoundError, or ValueError for a corrupt, truncated or foreign file."""
+    def save_checkpoint(self, path: Union[str, "os.PathLike[str]"]) -> None:
+        """Writes the whole state to a checkpoint file, atomically."""
     def step(self, n: int = 1) -> None:
         """Advances n time steps with the GIL released; Ctrl-C stops after the step in
         progress. Raises SimulationError on a blow-up."""

@@ -221,3 +221,21 @@ def test_ctrl_c_interrupts_step_cleanly():
     steps = sim.steps
     sim.step(1)
     assert sim.steps == steps + 1
+
+
+def test_checkpoints_resume_bitwise_and_bad_files_are_refused(tmp_path):
+    whole = iisph.Simulation("breaking_dam", backend="seq", overrides=SMALL)
+    whole.step(30)
+    part = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    part.step(12)
+    part.save_checkpoint(tmp_path / "c.iisph")
+    resumed = iisph.Simulation.from_checkpoint(tmp_path / "c.iisph", backend="seq")
+    assert resumed.steps == 12
+    resumed.step(18)
+    assert resumed.state_hash() == whole.state_hash()
+    assert np.array_equal(resumed.pressures, whole.pressures)
+    (tmp_path / "bad.iisph").write_bytes(b"IISPHCKP\x01\x00\x00\x00")
+    with pytest.raises(ValueError, match="not a usable iisph checkpoint: truncated"):
+        iisph.Simulation.from_checkpoint(tmp_path / "bad.iisph")
+    with pytest.raises(FileNotFoundError):
+        iisph.Simulation.from_checkpoint(tmp_path / "none.iisph")

@@ -3,9 +3,10 @@
 //! The CPU side of iisph: scenes ([`scene`]), the cubic spline kernel ([`kernel`]), the
 //! z-order neighbour grid ([`grid`]), the IISPH and WCSPH passes ([`passes`]) and the
 //! simulation loop ([`Simulation`]), run sequentially or on rayon ([`Exec`]) with bitwise
-//! equal results, plus particle output ([`io`]). No GPU code lives here; `iisph-gpu`
+//! equal results, plus particle output ([`io`]) and checkpoints ([`checkpoint`]). No GPU code lives here; `iisph-gpu`
 //! ports the same passes and checks itself against this crate.
 
+pub mod checkpoint;
 pub mod error;
 pub mod exec;
 pub mod grid;

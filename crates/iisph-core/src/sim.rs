@@ -392,6 +392,14 @@ impl Simulation {
     fn commit(&mut self, m: Motion) -> Result<(), SimulationFailure> {
         let step = self.step + 1;
         if let Some((i, field)) = m.non_finite {
+            // Name the particle the NaN came from when it was already in the state (one
+            // step spreads it through a neighbourhood), else the first one it reached.
+            let f = &self.f;
+            let source = (0..self.active).find(|&k| !(f.x[k].is_finite() && f.v[k].is_finite()));
+            let (i, field) = match source {
+                Some(k) => (k as u32, if f.x[k].is_finite() { "velocity" } else { "position" }),
+                None => (i, field),
+            };
             return Err(SimulationFailure::NonFinite {
                 step,
                 particle: self.f.id[i as usize],
@@ -452,6 +460,48 @@ impl Simulation {
         Ok(())
     }
 
+    /// The whole state, for [`crate::checkpoint`].
+    pub fn checkpoint(&self) -> crate::checkpoint::Checkpoint {
+        crate::checkpoint::Checkpoint {
+            scene: self.scene.clone(),
+            step: self.step,
+            solver_target: self.eta,
+            id: self.f.id.clone(),
+            x: self.f.x.clone(),
+            v: self.f.v.clone(),
+            p: self.f.p.clone(),
+        }
+    }
+
+    /// Continues a run from a checkpoint: bitwise the state the checkpointed run had (the
+    /// particles keep their internal order, so every later step sums in the same order).
+    pub fn from_checkpoint(ck: crate::checkpoint::Checkpoint, exec: Exec) -> Result<Self, Error> {
+        let mut s = Self::new(ck.scene, exec)?;
+        let n = s.f.x.len();
+        if ck.id.len() != n {
+            return Err(Error::Scene(format!(
+                "the checkpoint holds {} particles but its scene makes {n}",
+                ck.id.len()
+            )));
+        }
+        s.f.id = ck.id;
+        s.f.x = ck.x;
+        s.f.v = ck.v;
+        s.f.p = ck.p;
+        s.step = ck.step;
+        s.eta = ck.solver_target;
+        s.neighbour_search();
+        let err = s.compute_density();
+        s.last = StepStats {
+            step: s.step,
+            avg_density_error: err.mean(),
+            max_density_error: err.max,
+            escaped: s.escaped(),
+            ..Default::default()
+        };
+        Ok(s)
+    }
+
     /// Replaces the fluid positions and velocities (scene order, as [`Self::positions`]
     /// returns them), then sorts and recomputes the density as a new step would; the
     /// pressures stay as the warm start. Fails on a length mismatch or a non-finite value.
@@ -477,6 +527,15 @@ impl Simulation {
         self.last.max_density_error = err.max;
         self.last.escaped = self.escaped();
         Ok(())
+    }
+
+    /// Fault injection, for testing that failures are caught: sets the velocity of the
+    /// particle with scene-order index `id` to NaN (no-op for an unknown id).
+    #[doc(hidden)]
+    pub fn inject_nan_velocity(&mut self, id: u32) {
+        if let Some(k) = self.f.id.iter().position(|&i| i == id) {
+            self.f.v[k] = Vec3::NAN;
+        }
     }
 
     /// Boundary particle positions (key order) and their psi = rho0 V_b.

@@ -508,11 +508,47 @@ impl GpuSimulation {
     /// ([`crate::solver::Solver::set_state`] does).
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let (_, _, _, p) = self.fields()?;
+        self.upload_state(x, v, &p)
+    }
+
+    /// The state for a checkpoint (scene order: the GPU's internal order is not kept, so a
+    /// resumed GPU run matches the uninterrupted one within the GPU-CPU tolerance, not
+    /// bitwise).
+    pub fn checkpoint(&self) -> Result<iisph_core::checkpoint::Checkpoint, Error> {
+        let (x, v, _, p) = self.fields()?;
+        Ok(iisph_core::checkpoint::Checkpoint {
+            scene: self.scene.clone(),
+            step: self.step,
+            solver_target: self.read_stats()?.stop_error,
+            id: (0..self.n).collect(),
+            x,
+            v,
+            p,
+        })
+    }
+
+    /// Continues a run from a checkpoint.
+    pub fn from_checkpoint(ctx: GpuContext, ck: iisph_core::checkpoint::Checkpoint) -> Result<Self, Error> {
+        let (x, v, p) = ck.in_scene_order();
+        let mut sim = Self::new(ctx, ck.scene)?;
+        if x.len() != sim.n as usize {
+            return Err(Error::TooLarge(format!("the checkpoint holds {} particles but its scene makes {}", x.len(), sim.n)));
+        }
+        let mut st = sim.read_stats()?;
+        st.stop_error = ck.solver_target;
+        sim.ctx.queue.write_buffer(&sim.buffers.stats, 0, bytemuck::bytes_of(&st));
+        sim.step = ck.step;
+        sim.upload_state(&x, &v, &p)?;
+        sim.last.step = sim.step;
+        Ok(sim)
+    }
+
+    fn upload_state(&mut self, x: &[Vec3], v: &[Vec3], p: &[f32]) -> Result<(), Error> {
         let b = &self.buffers;
         let q = &self.ctx.queue;
         q.write_buffer(&b.x_new, 0, bytemuck::cast_slice(&vec4(x, 0.0)));
         q.write_buffer(&b.v_new, 0, bytemuck::cast_slice(&vec4(v, 0.0)));
-        q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(&p));
+        q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(p));
         let ids: Vec<u32> = (0..self.n).collect();
         q.write_buffer(&b.id_tmp, 0, bytemuck::cast_slice(&ids));
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());

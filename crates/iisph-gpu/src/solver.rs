@@ -3,6 +3,7 @@
 
 use crate::{Error, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 use glam::Vec3;
+use iisph_core::checkpoint::Checkpoint;
 use iisph_core::io::{state_hash, write_ply, Particles as PlyParticles};
 use iisph_core::scene::Method;
 use iisph_core::{Exec, Scene, Simulation, StepStats};
@@ -55,6 +56,11 @@ pub enum SolverError {
     Unsupported(String),
 }
 
+enum Choice {
+    Cpu(Exec, Option<String>),
+    Gpu(GpuContext),
+}
+
 /// A simulation on one backend.
 pub enum Solver {
     Cpu(Box<Simulation>),
@@ -65,35 +71,55 @@ impl Solver {
     /// The solver for `backend`, and a note for the user when `auto` had to fall back.
     /// `auto` takes a hardware GPU for IISPH scenes and otherwise rayon; `gpu` insists.
     pub fn new(backend: Backend, scene: Scene) -> Result<(Self, Option<String>), SolverError> {
-        let cpu = |scene, exec| -> Result<Solver, SolverError> { Ok(Solver::Cpu(Box::new(Simulation::new(scene, exec)?))) };
-        let gpu = |ctx, scene| -> Result<Solver, SolverError> {
-            Ok(Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(SolverError::Gpu)?)))
-        };
+        match Self::choose(backend, &scene)? {
+            Choice::Cpu(exec, note) => Ok((Solver::Cpu(Box::new(Simulation::new(scene, exec)?)), note)),
+            Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(SolverError::Gpu)?)), None)),
+        }
+    }
+
+    /// Where a scene runs on `backend`.
+    fn choose(backend: Backend, scene: &Scene) -> Result<Choice, SolverError> {
         match backend {
-            Backend::Seq => Ok((cpu(scene, Exec::Seq)?, None)),
-            Backend::Rayon => Ok((cpu(scene, Exec::Rayon)?, None)),
+            Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None)),
+            Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None)),
             Backend::Gpu => {
                 if scene.solver.method != Method::Iisph {
                     return Err(SolverError::Unsupported(
                         "the gpu backend runs IISPH only so far: use the rayon backend for WCSPH".into(),
                     ));
                 }
-                let ctx = GpuContext::new().map_err(SolverError::NoGpu)?;
-                Ok((gpu(ctx, scene)?, None))
+                Ok(Choice::Gpu(GpuContext::new().map_err(SolverError::NoGpu)?))
             }
             Backend::Auto => {
                 if scene.solver.method != Method::Iisph {
-                    return Ok((cpu(scene, Exec::Rayon)?, Some("the GPU backend runs IISPH only so far, using rayon".into())));
+                    return Ok(Choice::Cpu(Exec::Rayon, Some("the GPU backend runs IISPH only so far, using rayon".into())));
                 }
-                match GpuContext::new() {
-                    Ok(ctx) if !ctx.is_software() => Ok((gpu(ctx, scene)?, None)),
-                    Ok(ctx) => Ok((
-                        cpu(scene, Exec::Rayon)?,
-                        Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name())),
-                    )),
-                    Err(e) => Ok((cpu(scene, Exec::Rayon)?, Some(format!("{e}; using rayon")))),
-                }
+                Ok(match GpuContext::new() {
+                    Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
+                    Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name()))),
+                    Err(e) => Choice::Cpu(Exec::Rayon, Some(format!("{e}; using rayon"))),
+                })
             }
+        }
+    }
+
+    /// Resumes a checkpoint on `backend` (its scene decides `auto` as `new` would).
+    pub fn from_checkpoint(backend: Backend, ck: Checkpoint) -> Result<(Self, Option<String>), SolverError> {
+        let cpu = |ck, exec| -> Result<Solver, SolverError> { Ok(Solver::Cpu(Box::new(Simulation::from_checkpoint(ck, exec)?))) };
+        let gpu = |ctx, ck| -> Result<Solver, SolverError> {
+            Ok(Solver::Gpu(Box::new(GpuSimulation::from_checkpoint(ctx, ck).map_err(SolverError::Gpu)?)))
+        };
+        match Self::choose(backend, &ck.scene)? {
+            Choice::Cpu(exec, note) => Ok((cpu(ck, exec)?, note)),
+            Choice::Gpu(ctx) => Ok((gpu(ctx, ck)?, None)),
+        }
+    }
+
+    /// The state for a checkpoint.
+    pub fn checkpoint(&self) -> Result<Checkpoint, SolverError> {
+        match self {
+            Solver::Cpu(s) => Ok(s.checkpoint()),
+            Solver::Gpu(s) => s.checkpoint().map_err(SolverError::Gpu),
         }
     }
 

@@ -3,6 +3,7 @@
 //! arrays in scene order and the command line's one-line error messages as exceptions.
 
 use glam::Vec3;
+use iisph_core::checkpoint::Checkpoint;
 use iisph_core::scene::{Scene, BUNDLED};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver, SolverError};
 use iisph_gpu::{ColorBy, RenderSettings};
@@ -105,10 +106,33 @@ impl Simulation {
         let scene = Scene::load(&name, &o).map_err(|e| py_err(e.into()))?;
         let (solver, note) = py.detach(|| Solver::new(backend, scene)).map_err(py_err)?;
         if let Some(note) = note {
-            let warnings = py.import("warnings")?;
-            warnings.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
+            py.import("warnings")?.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
         }
         Ok(Self { solver, renderer: None })
+    }
+
+    /// Continues a run from a checkpoint file (``iisph run --checkpoint-every`` writes
+    /// them, and so does ``save_checkpoint``). A seq or rayon run resumed from a seq or
+    /// rayon checkpoint is bitwise the uninterrupted run.
+    #[staticmethod]
+    #[pyo3(signature = (path, backend = "auto"))]
+    fn from_checkpoint(py: Python<'_>, path: std::path::PathBuf, backend: &str) -> PyResult<Self> {
+        let backend: Backend = backend.parse().map_err(PyValueError::new_err)?;
+        if !path.is_file() {
+            return Err(PyFileNotFoundError::new_err(format!("checkpoint `{}` does not exist", path.display())));
+        }
+        let ck = Checkpoint::read(&path).map_err(|e| py_err(e.into()))?;
+        let (solver, note) = py.detach(|| Solver::from_checkpoint(backend, ck)).map_err(py_err)?;
+        if let Some(note) = note {
+            py.import("warnings")?.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
+        }
+        Ok(Self { solver, renderer: None })
+    }
+
+    /// Writes the whole state to a checkpoint file, atomically (the CLI's format).
+    fn save_checkpoint(&self, path: std::path::PathBuf) -> PyResult<()> {
+        let ck = self.solver.checkpoint().map_err(py_err)?;
+        ck.write(&path).map_err(|e| py_err(e.into()))
     }
 
     /// Advances ``n`` time steps with the GIL released. Ctrl-C (KeyboardInterrupt)

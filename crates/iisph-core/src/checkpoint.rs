@@ -1,0 +1,191 @@
+//! Checkpoints: the whole state of a run in one versioned binary file, written atomically.
+//!
+//! Layout (little-endian):
+//!
+//! | bytes | field |
+//! |-------|-------|
+//! | 8     | magic `IISPHCKP` |
+//! | 4     | format version ([`VERSION`]) |
+//! | 8     | payload length |
+//! | ...   | payload |
+//! | 8     | FNV-1a 64 of the payload |
+//!
+//! The payload holds the scene (TOML, with every override already applied), the step
+//! counter, the solver's current stopping target, and the particles in the solver's
+//! *internal* order (ids, positions, velocities, pressures): the order decides how ties
+//! between particles in one cell sort, and so the order of every neighbour sum, so keeping
+//! it is what makes a resumed seq or rayon run bitwise equal to an uninterrupted one. The
+//! pressures are the warm start of the next solve.
+//!
+//! Writing goes to `<file>.tmp` in the same folder, is flushed to disk, and is renamed over
+//! `<file>`: a crash leaves the previous checkpoint or the new one, never a torn file.
+
+use crate::{Error, Scene};
+use glam::Vec3;
+use std::io::Write;
+use std::path::Path;
+
+pub const MAGIC: &[u8; 8] = b"IISPHCKP";
+pub const VERSION: u32 = 1;
+
+/// A run's state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    pub scene: Scene,
+    pub step: u64,
+    /// The pressure loop's stopping target at the time of the checkpoint.
+    pub solver_target: f32,
+    /// Particle ids (scene order index) in the solver's internal order; x, v, p follow it.
+    pub id: Vec<u32>,
+    pub x: Vec<Vec3>,
+    pub v: Vec<Vec3>,
+    pub p: Vec<f32>,
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+}
+
+/// Reads little-endian values off a byte slice; every read is bounds-checked.
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| format!("truncated in {what}"))?;
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().expect("4 bytes")))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().expect("8 bytes")))
+    }
+    fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
+        let bytes = self.take(n.checked_mul(4).ok_or_else(|| format!("{what}: size overflows"))?, what)?;
+        Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+    }
+}
+
+fn vec3s(f: Vec<f32>) -> Vec<Vec3> {
+    f.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+}
+
+impl Checkpoint {
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let scene = toml::to_string(&self.scene).expect("a scene serialises");
+        let n = self.id.len();
+        let mut p = Vec::with_capacity(scene.len() + 40 + 32 * n);
+        p.extend((scene.len() as u32).to_le_bytes());
+        p.extend(scene.as_bytes());
+        p.extend(self.step.to_le_bytes());
+        p.extend(self.solver_target.to_le_bytes());
+        p.extend((n as u32).to_le_bytes());
+        self.id.iter().for_each(|i| p.extend(i.to_le_bytes()));
+        for a in [&self.x, &self.v] {
+            a.iter().flat_map(|q| q.to_array()).for_each(|c| p.extend(c.to_le_bytes()));
+        }
+        self.p.iter().for_each(|c| p.extend(c.to_le_bytes()));
+        let mut out = Vec::with_capacity(p.len() + 28);
+        out.extend(MAGIC);
+        out.extend(VERSION.to_le_bytes());
+        out.extend((p.len() as u64).to_le_bytes());
+        out.extend(&p);
+        out.extend(fnv(&p).to_le_bytes());
+        out
+    }
+
+    /// Parses a checkpoint; `origin` names it in errors. Refuses foreign, truncated,
+    /// corrupt (checksum) and inconsistent files with one line saying which.
+    pub fn from_bytes(origin: &str, bytes: &[u8]) -> Result<Self, Error> {
+        Self::parse(bytes).map_err(|e| Error::Scene(format!("{origin}: not a usable iisph checkpoint: {e}")))
+    }
+
+    fn parse(bytes: &[u8]) -> Result<Self, String> {
+        if bytes.len() < 8 || &bytes[..8] != MAGIC {
+            return Err("it does not start with IISPHCKP (not a checkpoint)".into());
+        }
+        let mut r = Reader { bytes, at: 8 };
+        let version = r.u32("the header")?;
+        if version != VERSION {
+            return Err(format!("format version {version}, this build reads version {VERSION}"));
+        }
+        let len = r.u64("the header")?;
+        let len = usize::try_from(len).map_err(|_| "payload length overflows".to_string())?;
+        let payload = r.take(len, "the payload")?;
+        let sum = r.u64("the checksum")?;
+        if r.at != bytes.len() {
+            return Err(format!("{} bytes after the checksum", bytes.len() - r.at));
+        }
+        if fnv(payload) != sum {
+            return Err("checksum mismatch (the file is corrupt)".into());
+        }
+        let mut r = Reader { bytes: payload, at: 0 };
+        let scene_len = r.u32("the scene")? as usize;
+        let text = std::str::from_utf8(r.take(scene_len, "the scene")?).map_err(|_| "the scene is not UTF-8".to_string())?;
+        let mut scene: Scene = toml::from_str(text).map_err(|e| format!("its scene does not parse: {}", e.message()))?;
+        scene.validate().map_err(|e| format!("its scene is invalid: {e}"))?;
+        if scene.name.is_empty() {
+            scene.name = "checkpoint".into();
+        }
+        let step = r.u64("the step")?;
+        let solver_target = f32::from_bits(r.u32("the solver target")?);
+        let n = r.u32("the particle count")? as usize;
+        if n.checked_mul(32).is_none_or(|b| b > payload.len()) {
+            return Err(format!("it claims {n} particles, more than its {} bytes hold", payload.len()));
+        }
+        let id: Vec<u32> = (0..n).map(|_| r.u32("the ids")).collect::<Result<_, _>>()?;
+        let x = vec3s(r.f32s(3 * n, "the positions")?);
+        let v = vec3s(r.f32s(3 * n, "the velocities")?);
+        let p = r.f32s(n, "the pressures")?;
+        if r.at != payload.len() {
+            return Err(format!("{} unexplained bytes in the payload", payload.len() - r.at));
+        }
+        let mut seen = vec![false; n];
+        for &i in &id {
+            if (i as usize) >= n || std::mem::replace(&mut seen[i as usize], true) {
+                return Err(format!("particle id {i} is out of range or repeated"));
+            }
+        }
+        if !(x.iter().chain(&v).all(|q| q.is_finite()) && p.iter().all(|q| q.is_finite() && *q >= 0.0)) {
+            return Err("it holds non-finite positions, velocities or pressures".into());
+        }
+        if !(solver_target.is_finite() && solver_target > 0.0) {
+            return Err(format!("solver target {solver_target} is not a positive number"));
+        }
+        Ok(Self { scene, step, solver_target, id, x, v, p })
+    }
+
+    /// Writes atomically: `<path>.tmp`, synced, then renamed over `path`.
+    pub fn write(&self, path: &Path) -> Result<(), Error> {
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        let tmp = std::path::PathBuf::from(tmp);
+        let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        f.write_all(&self.to_bytes()).and_then(|_| f.sync_all()).map_err(|e| Error::io(&tmp, e))?;
+        drop(f);
+        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    }
+
+    pub fn read(path: &Path) -> Result<Self, Error> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        Self::from_bytes(&path.display().to_string(), &bytes)
+    }
+
+    /// Positions, velocities and pressures in scene order.
+    pub fn in_scene_order(&self) -> (Vec<Vec3>, Vec<Vec3>, Vec<f32>) {
+        let n = self.id.len();
+        let (mut x, mut v, mut p) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n]);
+        for (k, &i) in self.id.iter().enumerate() {
+            x[i as usize] = self.x[k];
+            v[i as usize] = self.v[k];
+            p[i as usize] = self.p[k];
+        }
+        (x, v, p)
+    }
+}
