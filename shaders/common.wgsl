@@ -24,9 +24,9 @@ struct Params {
     groups_x: u32,
     omega: f32,
     viscosity: f32,
-    _pad0: u32,
+    tait_exponent: f32,
     gravity: vec3<f32>,
-    _pad1: u32,
+    tait_stiffness: f32,
 }
 
 // The bindings every pass shares (iisph_gpu::Pass binds them first, in this order).

@@ -15,14 +15,14 @@ use std::time::Instant;
 /// Which solver implementation runs the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// A hardware GPU if there is one (IISPH scenes), otherwise rayon, saying so.
+    /// A hardware GPU if there is one, otherwise rayon, saying so.
     #[default]
     Auto,
     /// One thread.
     Seq,
     /// All cores through rayon (bitwise equal to seq).
     Rayon,
-    /// The GPU through wgpu (exit code 4 if there is none; IISPH only so far). A software
+    /// The GPU through wgpu (exit code 4 if there is none). A software
     /// adapter such as lavapipe counts.
     Gpu,
 }

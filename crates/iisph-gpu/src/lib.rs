@@ -59,6 +59,7 @@ pub const SHADERS: &[(&str, &str)] = &[
     ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
     ("neighbour_search.wgsl", include_str!("../../../shaders/neighbour_search.wgsl")),
     ("solve.wgsl", include_str!("../../../shaders/solve.wgsl")),
+    ("compute_pressure_tait.wgsl", include_str!("../../../shaders/compute_pressure_tait.wgsl")),
     ("billboard.wgsl", include_str!("../../../shaders/billboard.wgsl")),
 ];
 

@@ -25,14 +25,14 @@ pub struct GpuParams {
     pub groups_x: u32,
     pub omega: f32,
     pub viscosity: f32,
-    pub _pad0: u32,
+    pub tait_exponent: f32,
     pub gravity: [f32; 3],
-    pub _pad1: u32,
+    pub tait_stiffness: f32,
 }
 
 impl GpuParams {
     /// The parameters of a grid, kernel and particle set (counts, dispatch width, omega,
-    /// viscosity and gravity are set by the caller).
+    /// viscosity, gravity and the Tait constants are set by the caller).
     pub fn new(grid: &GridGeometry, kernel: &CubicSpline, mass: f32, rest_density: f32, dt: f32) -> Self {
         let pi = std::f32::consts::PI;
         let h = kernel.h;

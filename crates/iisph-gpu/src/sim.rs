@@ -113,6 +113,7 @@ struct Passes {
     reorder: Pass,
     compute_density: Pass,
     reduce_density: Pass,
+    compute_pressure_tait: Pass,
 }
 
 /// The shared bindings of shaders/common.wgsl followed by a pass's own.
@@ -125,12 +126,9 @@ fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
 }
 
 impl GpuSimulation {
-    /// Sets a scene up on the GPU (IISPH only, for now).
+    /// Sets a scene up on the GPU (IISPH or WCSPH).
     pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
         scene.validate().map_err(|e| Error::TooLarge(e.to_string()))?;
-        if scene.solver.method != Method::Iisph {
-            return Err(Error::TooLarge("the GPU backend runs IISPH only so far".into()));
-        }
         let setup = scene.build();
         let grid = scene.grid_geometry().map_err(|e| Error::TooLarge(e.to_string()))?;
         let kernel = CubicSpline::new(scene.support_radius());
@@ -167,6 +165,9 @@ impl GpuSimulation {
         params.omega = scene.solver.omega;
         params.viscosity = sim.viscosity;
         params.gravity = sim.gravity;
+        let c = scene.speed_of_sound();
+        params.tait_exponent = scene.solver.tait_exponent;
+        params.tait_stiffness = sim.rest_density * c * c / scene.solver.tait_exponent;
 
         let storage = |label: &str, bytes: &[u8], extra: wgpu::BufferUsages| ctx.storage_buffer(label, bytes, extra);
         let zeros = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::empty());
@@ -294,6 +295,7 @@ impl GpuSimulation {
             reorder: search("reorder", W),
             compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W)])),
             reduce_density: solve("reduce_density").single(),
+            compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
         };
         let all =
             vec![params_buf, spread, boundary, bstart, bend, rho, v_adv, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2];
@@ -425,6 +427,14 @@ impl GpuSimulation {
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let t = self.timer.as_ref();
         ps.predict_advection.encode(&mut encoder, t);
+        if self.scene.solver.method == Method::Wcsph {
+            // WCSPH: integrate_wcsph is predict_advection's v_adv = v + dt (g + a_visc)
+            // followed by integrate's v' = v_adv + dt a_p (the CPU adds the three
+            // accelerations first: the same terms, rounded in another order).
+            ps.compute_pressure_tait.encode(&mut encoder, t);
+            ps.integrate.encode(&mut encoder, t);
+            return self.finish_step(encoder, start);
+        }
         ps.compute_aii.encode(&mut encoder, t);
         let mut recorded = 0u32;
         let mut chunk = match self.loop_chunk {
@@ -462,6 +472,11 @@ impl GpuSimulation {
             }
         }
         ps.integrate.encode(&mut encoder, t);
+        self.finish_step(encoder, start)
+    }
+
+    /// Neighbour search and density after the integration, timestamps, statistics.
+    fn finish_step(&mut self, mut encoder: wgpu::CommandEncoder, start: Instant) -> Result<StepStats, Error> {
         self.step += 1;
         self.encode_search_and_density(&mut encoder, false);
         if let Some(timer) = &self.timer {

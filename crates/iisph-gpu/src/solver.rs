@@ -5,14 +5,13 @@ use crate::{Error, GpuContext, GpuSimulation, Particles, RenderSettings, Rendere
 use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::io::{state_hash, write_ply, Particles as PlyParticles};
-use iisph_core::scene::Method;
 use iisph_core::{Exec, Scene, Simulation, StepStats};
 use std::path::Path;
 
 /// Which solver implementation runs a scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Backend {
-    /// A hardware GPU if there is one (IISPH scenes), otherwise rayon, saying so.
+    /// A hardware GPU if there is one, otherwise rayon, saying so.
     #[default]
     Auto,
     /// One thread.
@@ -69,31 +68,21 @@ pub enum Solver {
 
 impl Solver {
     /// The solver for `backend`, and a note for the user when `auto` had to fall back.
-    /// `auto` takes a hardware GPU for IISPH scenes and otherwise rayon; `gpu` insists.
+    /// `auto` takes a hardware GPU and otherwise rayon; `gpu` insists.
     pub fn new(backend: Backend, scene: Scene) -> Result<(Self, Option<String>), SolverError> {
-        match Self::choose(backend, &scene)? {
+        match Self::choose(backend)? {
             Choice::Cpu(exec, note) => Ok((Solver::Cpu(Box::new(Simulation::new(scene, exec)?)), note)),
             Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(SolverError::Gpu)?)), None)),
         }
     }
 
     /// Where a scene runs on `backend`.
-    fn choose(backend: Backend, scene: &Scene) -> Result<Choice, SolverError> {
+    fn choose(backend: Backend) -> Result<Choice, SolverError> {
         match backend {
             Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None)),
             Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None)),
-            Backend::Gpu => {
-                if scene.solver.method != Method::Iisph {
-                    return Err(SolverError::Unsupported(
-                        "the gpu backend runs IISPH only so far: use the rayon backend for WCSPH".into(),
-                    ));
-                }
-                Ok(Choice::Gpu(GpuContext::new().map_err(SolverError::NoGpu)?))
-            }
+            Backend::Gpu => Ok(Choice::Gpu(GpuContext::new().map_err(SolverError::NoGpu)?)),
             Backend::Auto => {
-                if scene.solver.method != Method::Iisph {
-                    return Ok(Choice::Cpu(Exec::Rayon, Some("the GPU backend runs IISPH only so far, using rayon".into())));
-                }
                 Ok(match GpuContext::new() {
                     Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
                     Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name()))),
@@ -109,7 +98,7 @@ impl Solver {
         let gpu = |ctx, ck| -> Result<Solver, SolverError> {
             Ok(Solver::Gpu(Box::new(GpuSimulation::from_checkpoint(ctx, ck).map_err(SolverError::Gpu)?)))
         };
-        match Self::choose(backend, &ck.scene)? {
+        match Self::choose(backend)? {
             Choice::Cpu(exec, note) => Ok((cpu(ck, exec)?, note)),
             Choice::Gpu(ctx) => Ok((gpu(ctx, ck)?, None)),
         }

@@ -139,9 +139,9 @@ fn gpu_params_match_the_wgsl_layout() {
         ("groups_x", offset_of!(GpuParams, groups_x)),
         ("omega", offset_of!(GpuParams, omega)),
         ("viscosity", offset_of!(GpuParams, viscosity)),
-        ("_pad0", offset_of!(GpuParams, _pad0)),
+        ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
         ("gravity", offset_of!(GpuParams, gravity)),
-        ("_pad1", offset_of!(GpuParams, _pad1)),
+        ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
     ]);
 }
 
@@ -218,7 +218,7 @@ impl Case {
             gravity: Vec3::from(scene.simulation.gravity),
             viscosity: 0.01,
             omega: 0.5,
-            tait_stiffness: 0.0,
+            tait_stiffness: rho0 * scene.speed_of_sound().powi(2) / 7.0,
             tait_exponent: 7.0,
         };
         let mut params = GpuParams::new(&grid, &kernel, k.mass, rho0, k.dt);
@@ -228,6 +228,8 @@ impl Case {
         params.omega = k.omega;
         params.viscosity = k.viscosity;
         params.gravity = k.gravity.to_array();
+        params.tait_exponent = k.tait_exponent;
+        params.tait_stiffness = k.tait_stiffness;
         let params_buf = {
             use wgpu::util::DeviceExt;
             ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -413,6 +415,32 @@ fn every_pass_matches_cpu() {
     check("integrate v", &out[1], &flat(&v_new));
     let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
     check("integrate x - x0", &moved(&out[0]), &moved(&flat(&x_new)));
+
+    // WCSPH: compute_pressure_tait on a compressed density, then the GPU's
+    // integrate_wcsph (predict_advection's v_adv, then integrate) against the CPU's.
+    let rho_c: Vec<f32> = rho.iter().zip(x).map(|(r, q)| r * (1.0 + 0.004 * (5.0 * q.x).sin().abs())).collect();
+    let mut p_tait = vec![0.0f32; n];
+    passes::compute_pressure_tait(Exec::Seq, k, &rho_c, &mut p_tait);
+    let rcb = buffer(ctx, bytemuck::cast_slice(&rho_c));
+    let out = c.run("compute_pressure_tait", &[(&rcb, Access::Read), (&zeros(ctx, n), Access::ReadWrite)], &[1]);
+    assert!(p_tait.iter().filter(|&&q| q > 0.0).count() > n / 2, "the test state is compressed");
+    check("compute_pressure_tait", &out[0], &p_tait);
+    let (mut x_w, mut v_w) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+    passes::integrate_wcsph(Exec::Seq, k, &nb, x, &v, &rho, &p_tait, &mut x_w, &mut v_w);
+    let ptb = buffer(ctx, bytemuck::cast_slice(&p_tait));
+    let out = c.run(
+        "integrate",
+        &[
+            (&vab, Access::Read),
+            (&rb, Access::Read),
+            (&ptb, Access::Read),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+        ],
+        &[3, 4],
+    );
+    check("integrate_wcsph v", &out[1], &flat(&v_w));
+    check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&flat(&x_w)));
 }
 
 /// A whole `breaking_dam` run (about 3 700 particles, 100 steps at the thesis's 3.5 ms)
@@ -463,4 +491,31 @@ fn breaking_dam_gpu_run_tracks_the_cpu_run() {
     assert!(mean < 0.01 && max < 0.2, "GPU and CPU runs diverge: mean {mean}, worst {max} spacings");
     let ratio = it_gpu as f32 / it_cpu as f32;
     assert!((ratio - 1.0).abs() < 0.1, "iterations: GPU {it_gpu}, CPU {it_cpu}");
+}
+
+/// WCSPH on the GPU (dt = 0.2 ms, where it is stable) follows the CPU run for 300 steps
+/// (0.06 s) within the same bound as the IISPH run, and compresses as much.
+#[test]
+fn wcsph_gpu_run_tracks_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let o = |k: &str, v: &str| (k.to_string(), v.to_string());
+    let scene = Scene::load(
+        "breaking_dam",
+        &[o("simulation.scale", "0.55"), o("solver.method", "wcsph"), o("simulation.time_step", "0.0002")],
+    )
+    .unwrap();
+    let s = scene.simulation.spacing;
+    let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
+    let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();
+    for step in 1..=300 {
+        let (g, c) = (gpu.step().unwrap(), cpu.step().unwrap());
+        assert_eq!((g.escaped, g.iterations), (0, 0), "step {step}");
+        assert!((g.avg_density_error - c.avg_density_error).abs() < 1e-4 + 0.05 * c.avg_density_error, "step {step}: compression GPU {} CPU {}", g.avg_density_error, c.avg_density_error);
+    }
+    let (xg, _) = gpu.state().unwrap();
+    let xc = cpu.positions();
+    let d: Vec<f32> = xg.iter().zip(&xc).map(|(a, b)| (*a - *b).length() / s).collect();
+    let (mean, max) = (d.iter().sum::<f32>() / d.len() as f32, d.iter().cloned().fold(0.0, f32::max));
+    eprintln!("WCSPH GPU vs CPU after 300 steps: mean {mean:e}, worst {max:e} spacings");
+    assert!(mean < 0.01 && max < 0.2, "GPU and CPU WCSPH runs diverge: mean {mean}, worst {max} spacings");
 }
