@@ -67,6 +67,10 @@ pub struct RunArgs {
     /// Write frame_NNNNN.ply every K frames (0: never).
     #[arg(long, default_value_t = 0, value_name = "K")]
     pub ply_every: u32,
+    /// Write frame_NNNNN.vtu (VTK XML, ParaView) every K frames (0: never), listed with
+    /// their times in series.pvd so the run opens as one animation.
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub vtk_every: u32,
     /// Render frame_NNNNN.png every K frames (0: never), billboards from the solver's
     /// buffers (CPU backends upload theirs; a software GPU such as lavapipe will do).
     #[arg(long, default_value_t = 0, value_name = "K")]
@@ -193,6 +197,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
     let mut failure = None;
+    let mut vtk_series: Vec<(f64, String)> = Vec::new();
     'frames: for frame in first_frame..=frames {
         let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
         for _ in 0..steps_per_frame {
@@ -224,6 +229,12 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         fs.sim_time_s = sim.time();
         if args.ply_every > 0 && frame % args.ply_every == 0 {
             sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
+        }
+        if args.vtk_every > 0 && frame % args.vtk_every == 0 {
+            let name = format!("frame_{frame:05}.vtu");
+            sim.write_vtu(&out.join(&name))?;
+            vtk_series.push((sim.time(), name));
+            iisph_core::io::write_pvd(&out.join("series.pvd"), &vtk_series)?;
         }
         if args.checkpoint_every > 0 && frame % args.checkpoint_every == 0 {
             sim.checkpoint()?.write(&out.join("checkpoint.iisph"))?;

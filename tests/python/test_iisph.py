@@ -239,3 +239,20 @@ def test_checkpoints_resume_bitwise_and_bad_files_are_refused(tmp_path):
         iisph.Simulation.from_checkpoint(tmp_path / "bad.iisph")
     with pytest.raises(FileNotFoundError):
         iisph.Simulation.from_checkpoint(tmp_path / "none.iisph")
+
+
+def test_vtk_output_opens_in_a_vtk_reader(tmp_path):
+    """`--vtk-every` writes .vtu files that an independent reader (meshio) opens, holding
+    the state the PLY of the same frame holds, and a .pvd series listing them."""
+    meshio = pytest.importorskip("meshio")
+    out = tmp_path / "vtk"
+    cli("run", "breaking_dam", "--backend", "seq", "--frames", "6", "--vtk-every", "3", "--ply-every", "6",
+        "--set", "simulation.scale=0.55", "--out", str(out))
+    mesh = meshio.read(out / "frame_00006.vtu")
+    ids, x = read_ply(out / "frame_00006.ply")
+    assert np.array_equal(mesh.points, x)
+    assert np.array_equal(mesh.point_data["id"].ravel(), ids)
+    assert mesh.cells[0].type == "vertex" and len(mesh.cells[0].data) == len(ids)
+    assert set(mesh.point_data) == {"id", "velocity", "density", "pressure"}
+    series = (out / "series.pvd").read_text()
+    assert 'file="frame_00003.vtu"' in series and 'file="frame_00006.vtu"' in series

@@ -46,6 +46,70 @@ pub fn write_ply(path: &Path, p: &Particles) -> Result<(), Error> {
     w.flush().map_err(io)
 }
 
+/// Writes the particles as a VTK XML unstructured grid (`.vtu`, ParaView): one vertex
+/// cell per particle, point data `id` (uint32), `velocity` (3 x float32), `density` and
+/// `pressure` (float32), all in one raw appended block (little-endian, UInt64 sizes).
+pub fn write_vtu(path: &Path, p: &Particles) -> Result<(), Error> {
+    let io = |e| Error::io(path, e);
+    let n = p.x.len();
+    let mut blocks: Vec<(&str, &str, u32, Vec<u8>)> = Vec::new();
+    let f32s = |it: &mut dyn Iterator<Item = f32>| it.flat_map(|c| c.to_le_bytes()).collect::<Vec<u8>>();
+    blocks.push(("Points", "Float32", 3, f32s(&mut p.x.iter().flat_map(|q| q.to_array()))));
+    blocks.push(("connectivity", "Int64", 1, (0..n as i64).flat_map(|i| i.to_le_bytes()).collect()));
+    blocks.push(("offsets", "Int64", 1, (1..=n as i64).flat_map(|i| i.to_le_bytes()).collect()));
+    blocks.push(("types", "UInt8", 1, vec![1u8; n]));
+    blocks.push(("id", "UInt32", 1, (0..n as u32).flat_map(|i| i.to_le_bytes()).collect()));
+    blocks.push(("velocity", "Float32", 3, f32s(&mut p.v.iter().flat_map(|q| q.to_array()))));
+    blocks.push(("density", "Float32", 1, f32s(&mut p.density.iter().copied())));
+    blocks.push(("pressure", "Float32", 1, f32s(&mut p.pressure.iter().copied())));
+    let mut offset = 0usize;
+    let mut arrays = Vec::new();
+    for (name, ty, comps, data) in &blocks {
+        arrays.push(format!(
+            r#"<DataArray type="{ty}" Name="{name}" NumberOfComponents="{comps}" format="appended" offset="{offset}"/>"#
+        ));
+        offset += 8 + data.len();
+    }
+    let header = format!(
+        r#"<?xml version="1.0"?>
+<!-- iisph scene {} step {} time {:.6} -->
+<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">
+<UnstructuredGrid>
+<Piece NumberOfPoints="{n}" NumberOfCells="{n}">
+<Points>{}</Points>
+<Cells>{}{}{}</Cells>
+<PointData Scalars="density" Vectors="velocity">{}{}{}{}</PointData>
+</Piece>
+</UnstructuredGrid>
+<AppendedData encoding="raw">
+_"#,
+        p.scene, p.step, p.time, arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7]
+    );
+    let mut w = BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    w.write_all(header.as_bytes()).map_err(io)?;
+    for (_, _, _, data) in &blocks {
+        w.write_all(&(data.len() as u64).to_le_bytes()).map_err(io)?;
+        w.write_all(data).map_err(io)?;
+    }
+    w.write_all(b"\n</AppendedData>\n</VTKFile>\n").map_err(io)?;
+    w.flush().map_err(io)
+}
+
+/// Writes a ParaView `.pvd` collection of (time, file) pairs, so a run's `.vtu` files
+/// open as one animation. Written to a temporary file and renamed, so an interrupted run
+/// leaves a valid series of the frames it finished.
+pub fn write_pvd(path: &Path, frames: &[(f64, String)]) -> Result<(), Error> {
+    let mut text = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\">\n<Collection>\n");
+    for (t, file) in frames {
+        text += &format!("<DataSet timestep=\"{t:.6}\" part=\"0\" file=\"{file}\"/>\n");
+    }
+    text += "</Collection>\n</VTKFile>\n";
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
 /// FNV-1a 64 hash of positions and velocities in scene order (little-endian f32 bits),
 /// as 16 hex digits: two runs with equal hashes ended in the same state, bit for bit.
 pub fn state_hash(x: &[Vec3], v: &[Vec3]) -> String {

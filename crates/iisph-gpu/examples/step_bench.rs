@@ -1,7 +1,8 @@
 //! Times GpuSimulation steps on a bundled scene: `step_bench [SCENE] [STEPS] [KEY=VALUE...]`.
 //! Prints CSV: adapter, scene, fluid_particles, steps, loop_chunk (env LOOP_CHUNK), mean_step_ms, mean_iterations,
 //! worst_avg_density_error, gpu_memory_bytes, and mean_render_ms (10 billboard frames of
-//! 1920x1080 drawn from the solver's buffers after the steps).
+//! 1920x1080 drawn from the solver's buffers after the steps), and the GPU time of each
+//! pass in the last step (timestamp queries).
 use iisph_core::Scene;
 use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 
@@ -43,15 +44,17 @@ fn main() {
     let scene = sim.scene().clone();
     renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
     let render_ms: f64 = (0..10).map(|_| renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render")).sum::<f64>() / 10.0;
-    println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms");
+    let passes: Vec<String> = sim.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.4}")).collect();
+    println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms,last_step_pass_ms");
     println!(
-        "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3}",
+        "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3},{}",
         sim.adapter_name(),
         sim.fluid_count(),
         chunk.map(|k: u32| k.to_string()).unwrap_or_else(|| "adaptive".into()),
         ms / (steps.max(2) - 1) as f64,
         it as f64 / steps as f64,
         worst,
-        sim.memory_bytes()
+        sim.memory_bytes(),
+        passes.join(" ")
     );
 }

@@ -243,6 +243,15 @@ impl Solver {
     }
 
     pub fn write_ply(&self, path: &Path) -> Result<(), SolverError> {
+        self.write_with(path, write_ply)
+    }
+
+    /// Writes the fluid as VTK XML (`.vtu`, see `iisph_core::io::write_vtu`).
+    pub fn write_vtu(&self, path: &Path) -> Result<(), SolverError> {
+        self.write_with(path, iisph_core::io::write_vtu)
+    }
+
+    fn write_with(&self, path: &Path, write: fn(&Path, &PlyParticles) -> Result<(), iisph_core::Error>) -> Result<(), SolverError> {
         let (x, v, density, pressure) = self.fields()?;
         let p = PlyParticles {
             scene: &self.scene().name,
@@ -253,7 +262,7 @@ impl Solver {
             density: &density,
             pressure: &pressure,
         };
-        Ok(write_ply(path, &p)?)
+        Ok(write(path, &p)?)
     }
 }
 
