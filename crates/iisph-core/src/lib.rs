@@ -15,6 +15,7 @@ pub mod kernel;
 pub mod passes;
 pub mod scene;
 pub mod sim;
+pub mod validation;
 
 pub use error::{Error, SimulationFailure};
 pub use exec::Exec;

@@ -490,7 +490,7 @@ impl Scene {
                     sim.spacing
                 ));
             }
-            total += n.iter().map(|&c| c as u64).product::<u64>();
+            total = total.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)));
             for (k, g) in self.fluids.iter().enumerate().take(i) {
                 if boxes_overlap(min, max, self.scaled(g.min), self.scaled(g.max)) {
                     return bad(format!("fluid blocks {k} and {i} overlap"));
@@ -514,10 +514,8 @@ impl Scene {
                 return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
             }
         }
-        let l = d.wall_layers as u64;
-        let walls = (dn[0] as u64 + 2 * l) * (dn[2] as u64 + 2 * l) * (dn[1] as u64 + l)
-            - dn.iter().map(|&n| n as u64).product::<u64>();
-        if total + walls > MAX_PARTICLES {
+        let walls = self.wall_particle_count();
+        if total.saturating_add(walls) > MAX_PARTICLES {
             return bad(format!(
                 "{} fluid and about {walls} wall particles exceed the limit of {MAX_PARTICLES}: \
                  raise simulation.spacing or lower simulation.scale",
@@ -534,6 +532,24 @@ impl Scene {
         // The grid must be buildable.
         self.grid_geometry()?;
         Ok(())
+    }
+
+    /// Wall particles of the domain (saturating: a count past u64 is past any limit).
+    fn wall_particle_count(&self) -> u64 {
+        let (_, _, dn) = self.snapped_domain();
+        let l = self.domain.wall_layers as u64;
+        let outer = (dn[0] as u64 + 2 * l).saturating_mul(dn[2] as u64 + 2 * l).saturating_mul(dn[1] as u64 + l);
+        outer.saturating_sub(dn.iter().fold(1u64, |a, &n| a.saturating_mul(n as u64)))
+    }
+
+    /// The fluid and wall particles the scene makes, without building them (saturating;
+    /// obstacle shells not counted).
+    pub fn particle_estimate(&self) -> u64 {
+        let fluid = self.fluids.iter().fold(0u64, |t, f| {
+            let n = self.block_counts(self.scaled(f.min), self.scaled(f.max));
+            t.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)))
+        });
+        fluid.saturating_add(self.wall_particle_count())
     }
 
     /// The neighbour grid over domain and walls (the open top ends at the walls' top).

@@ -1,0 +1,124 @@
+//! Measurements for validation against experiment: the Martin & Moyce 1952 dam-break
+//! data (compiled in from `validation/`), the surge front and residual column height of a
+//! particle state, and the error of a simulated curve against measured points.
+
+use glam::Vec3;
+
+/// Martin & Moyce 1952, Tables 2 and 6 (a = 2.25 in, n^2 = 2): T = t sqrt(2 g / a),
+/// Z = x_front / a.
+pub const FRONT_TABLES: &str = include_str!("../../../validation/martin_moyce_1952_front_tables.csv");
+/// Martin & Moyce 1952, Fig. 3 (a = 2.25 in), digitised: T, Z as above.
+pub const FRONT_FIGURE: &str = include_str!("../../../validation/martin_moyce_1952_front_a2.25in.csv");
+/// Martin & Moyce 1952: tau = t sqrt(g / a), H = residual height / (2 a).
+pub const RESIDUAL_HEIGHT: &str = include_str!("../../../validation/martin_moyce_1952_residual_height.csv");
+
+/// The (x, y) rows of a two-column CSV with `#` comments and one header line.
+pub fn parse_xy(csv: &str) -> Vec<(f64, f64)> {
+    csv.lines()
+        .filter(|l| !l.starts_with('#'))
+        .skip(1)
+        .filter_map(|l| {
+            let (a, b) = l.split_once(',')?;
+            Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
+        })
+        .collect()
+}
+
+/// The surge front: the leading edge (largest x plus a particle radius) of the fluid on
+/// the floor (below `floor_band` above `floor`). A lone droplet ahead of the front is not
+/// the front: the edge is taken at the 3rd largest x.
+pub fn surge_front(x: &[Vec3], spacing: f32, floor: f32, floor_band: f32) -> f32 {
+    let mut xs: Vec<f32> = x.iter().filter(|p| p.y < floor + floor_band).map(|p| p.x).collect();
+    xs.sort_by(|a, b| b.total_cmp(a));
+    xs.get(2.min(xs.len().saturating_sub(1))).copied().unwrap_or(f32::NAN) + 0.5 * spacing
+}
+
+/// The residual column height at the back wall (x below `wall + band`): the top edge of
+/// the highest particle there.
+pub fn residual_height(x: &[Vec3], spacing: f32, wall: f32, band: f32) -> f32 {
+    x.iter().filter(|p| p.x < wall + band).map(|p| p.y).fold(f32::NAN, f32::max) + 0.5 * spacing
+}
+
+/// Linear interpolation of a curve sorted by x; None outside it.
+pub fn interpolate(curve: &[(f64, f64)], x: f64) -> Option<f64> {
+    let k = curve.partition_point(|p| p.0 < x);
+    if k == 0 {
+        return (curve.first()?.0 == x).then(|| curve[0].1);
+    }
+    let (a, b) = (curve[k - 1], *curve.get(k)?);
+    Some(a.1 + (b.1 - a.1) * (x - a.0) / (b.0 - a.0))
+}
+
+/// RMS and largest absolute difference of a simulated curve from measured points, over
+/// the measured points inside the simulated range; with their count.
+pub fn curve_error(simulated: &[(f64, f64)], measured: &[(f64, f64)]) -> (f64, f64, usize) {
+    let d: Vec<f64> = measured.iter().filter_map(|&(x, y)| interpolate(simulated, x).map(|s| s - y)).collect();
+    if d.is_empty() {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    let rms = (d.iter().map(|e| e * e).sum::<f64>() / d.len() as f64).sqrt();
+    (rms, d.iter().fold(0.0, |m, e| m.max(e.abs())), d.len())
+}
+
+/// Peak signal-to-noise ratio (dB) of two equal-sized 8-bit RGBA images, over RGB, as
+/// the thesis compared its CPU and GPU renders. Infinite for identical images.
+pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len(), "images of different sizes");
+    let (mut se, mut n) = (0.0f64, 0usize);
+    for (pa, pb) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+        for c in 0..3 {
+            let d = pa[c] as f64 - pb[c] as f64;
+            se += d * d;
+            n += 1;
+        }
+    }
+    let mse = se / n.max(1) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_data_parses() {
+        let t = parse_xy(FRONT_TABLES);
+        assert!(t.len() == 15 && t[0] == (0.41, 1.11));
+        assert!(t.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1), "the front only advances");
+        assert!(parse_xy(FRONT_FIGURE).len() > 10);
+        let h = parse_xy(RESIDUAL_HEIGHT);
+        assert!(h.windows(2).all(|w| w[1].1 <= w[0].1), "the column only falls");
+    }
+
+    #[test]
+    fn interpolation_and_error() {
+        let c = [(0.0, 0.0), (1.0, 2.0), (2.0, 2.0)];
+        assert_eq!(interpolate(&c, 0.5), Some(1.0));
+        assert_eq!(interpolate(&c, 0.0), Some(0.0));
+        assert_eq!(interpolate(&c, 2.5), None);
+        let (rms, max, n) = curve_error(&c, &[(0.5, 1.5), (1.5, 2.0), (3.0, 9.0)]);
+        assert_eq!((n, max), (2, 0.5));
+        assert!((rms - (0.125f64).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn front_and_height_of_a_block() {
+        let s = 0.1;
+        let x: Vec<Vec3> = (0..10).flat_map(|i| (0..20).map(move |j| Vec3::new((i as f32 + 0.5) * s, (j as f32 + 0.5) * s, 0.05))).collect();
+        assert!((surge_front(&x, s, 0.0, 0.3) - 1.0).abs() < 1e-5);
+        assert!((residual_height(&x, s, 0.0, 0.1) - 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn psnr_of_images() {
+        let a = vec![10u8; 16];
+        let mut b = a.clone();
+        assert!(psnr(&a, &b).is_infinite());
+        b[0] = 11;
+        assert!((psnr(&a, &b) - 10.0 * (255.0f64 * 255.0 * 12.0).log10()).abs() < 1e-9);
+    }
+}
