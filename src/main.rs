@@ -1,8 +1,10 @@
 //! `iisph`: the command-line front end. `iisph run` simulates a scene and writes
 //! statistics and particles; with no subcommand it runs the bundled default scene.
 
+mod chart;
 mod output;
 mod run;
+mod validate;
 
 use clap::{Parser, Subcommand};
 use iisph_gpu::solver::SolverError;
@@ -26,6 +28,8 @@ struct Cli {
 enum Command {
     /// Simulate a scene and write stats.csv, summary.json and optional PLY files.
     Run(run::RunArgs),
+    /// Validate against experiment and between backends; charts and verdicts into --out.
+    Validate(validate::ValidateArgs),
 }
 
 fn main() -> ExitCode {
@@ -34,6 +38,7 @@ fn main() -> ExitCode {
     let command = cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default()));
     let result = match command {
         Command::Run(args) => run::run(args),
+        Command::Validate(args) => validate::validate(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -53,6 +58,20 @@ pub enum CliError {
     Input(String),
     #[error("{0}")]
     Solver(#[from] SolverError),
+    /// A validation case failed its verdict.
+    #[error("{0}")]
+    Validation(String),
+}
+
+impl From<iisph_core::SimulationFailure> for CliError {
+    fn from(e: iisph_core::SimulationFailure) -> Self {
+        CliError::Core(iisph_core::Error::Simulation(e))
+    }
+}
+
+/// An image that could not be written.
+pub fn chart_io(path: &std::path::Path, e: impl std::fmt::Display) -> CliError {
+    CliError::Core(iisph_core::Error::io(path, std::io::Error::other(e.to_string())))
 }
 
 fn core_exit_code(e: &iisph_core::Error) -> u8 {
@@ -70,6 +89,7 @@ impl CliError {
             CliError::Solver(SolverError::NoGpu(_)) => EXIT_NO_GPU,
             CliError::Solver(SolverError::Gpu(iisph_gpu::Error::TooLarge(_))) => EXIT_INPUT,
             CliError::Solver(SolverError::Gpu(_) | SolverError::GpuFailure(_)) => EXIT_SIMULATION,
+            CliError::Validation(_) => EXIT_SIMULATION,
         }
     }
 }

@@ -2,7 +2,9 @@
 //! data (compiled in from `validation/`), the surge front and residual column height of a
 //! particle state, and the error of a simulated curve against measured points.
 
+use crate::{Error, Exec, Scene, Simulation};
 use glam::Vec3;
+use std::time::Instant;
 
 /// Martin & Moyce 1952, Tables 2 and 6 (a = 2.25 in, n^2 = 2): T = t sqrt(2 g / a),
 /// Z = x_front / a.
@@ -78,6 +80,50 @@ pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
     } else {
         10.0 * (255.0f64 * 255.0 / mse).log10()
     }
+}
+
+/// The dam-break front at one resolution: (T, Z) and (tau, H) curves.
+pub struct DamBreakRun {
+    pub spacing: f32,
+    pub particles: usize,
+    pub front: Vec<(f64, f64)>,
+    pub height: Vec<(f64, f64)>,
+    pub wall_s: f64,
+}
+
+/// Runs `dam_break_mm` at `spacing` (dt = spacing / 20 s, sampled every 10 ms) until
+/// T = t sqrt(2 g / a) reaches `t_end`, on `exec` with `overrides` on top.
+pub fn dam_break_run(spacing: f32, t_end: f64, exec: Exec, overrides: &[(&str, String)]) -> Result<DamBreakRun, Error> {
+    let dt = spacing / 20.0;
+    let mut o = vec![("simulation.spacing", spacing.to_string()), ("simulation.time_step", dt.to_string())];
+    o.extend(overrides.iter().cloned());
+    let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let scene = Scene::load("dam_break_mm", &o)?;
+    let a = (scene.fluids[0].max[0] - scene.fluids[0].min[0]) as f64 * scene.simulation.scale as f64;
+    let g = Vec3::from(scene.simulation.gravity).length() as f64;
+    let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
+    let mut sim = Simulation::new(scene, exec)?;
+    let (mut front, mut height) = (Vec::new(), Vec::new());
+    let every = (0.01 / dt as f64).round().max(1.0) as u64;
+    let started = Instant::now();
+    loop {
+        let t = sim.time();
+        if sim.steps() % every == 0 {
+            let x = sim.positions();
+            front.push((t * t_scale, surge_front(&x, spacing, 0.0, 2.0 * spacing) as f64 / a));
+            height.push((t * tau_scale, residual_height(&x, spacing, 0.0, spacing) as f64 / (2.0 * a)));
+        }
+        if t * t_scale >= t_end {
+            break;
+        }
+        sim.step()?;
+    }
+    Ok(DamBreakRun { spacing, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
+}
+
+/// RMS error of Z against Martin & Moyce's tables (T <= 3.33), and the largest.
+pub fn front_error(run: &DamBreakRun) -> (f64, f64, usize) {
+    curve_error(&run.front, &parse_xy(FRONT_TABLES))
 }
 
 #[cfg(test)]

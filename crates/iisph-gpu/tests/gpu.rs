@@ -519,3 +519,54 @@ fn wcsph_gpu_run_tracks_the_cpu_run() {
     eprintln!("WCSPH GPU vs CPU after 300 steps: mean {mean:e}, worst {max:e} spacings");
     assert!(mean < 0.01 && max < 0.2, "GPU and CPU WCSPH runs diverge: mean {mean}, worst {max} spacings");
 }
+
+/// The GPU-CPU difference is rounding, not a bug: after 200 steps of breaking_dam the GPU
+/// run is no farther from the CPU run (rms over particles) than CPU runs whose initial
+/// positions were moved by one unit in the last place are (the largest of four such runs,
+/// within a factor of 1.5). One perturbed run is not enough: the difference grows
+/// chaotically once a step's mean error lands on the other side of the stopping threshold
+/// (an iteration more or fewer), and whether that happens within 200 steps is luck. The
+/// GPU run took a different iteration count from the CPU in 3 of 200 steps (first at step
+/// 147, where it was 1.21e-3 spacings from the CPU run and a 1-ulp run 1.15e-3) and ended
+/// 4.9e-2 spacings away; the four 1-ulp runs flipped 0, 3, 3 and 0 times and ended 2.2e-2,
+/// 5.0e-2, 4.9e-2 and 1.7e-2 away (lavapipe, measured).
+#[test]
+fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+    let s = scene.simulation.spacing;
+    let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
+    let mut cpu = iisph_core::Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+    let nudges: [fn(Vec3) -> Vec3; 4] = [
+        |p| Vec3::new(p.x.next_up(), p.y.next_up(), p.z.next_up()),
+        |p| Vec3::new(p.x.next_down(), p.y.next_down(), p.z.next_down()),
+        |p| Vec3::new(p.x.next_up(), p.y, p.z),
+        |p| Vec3::new(p.x, p.y.next_down(), p.z),
+    ];
+    let mut perturbed: Vec<iisph_core::Simulation> = nudges
+        .iter()
+        .map(|nudge| {
+            let mut sim = iisph_core::Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+            let x: Vec<Vec3> = sim.positions().into_iter().map(nudge).collect();
+            let v = sim.velocities();
+            sim.set_state(&x, &v).unwrap();
+            sim
+        })
+        .collect();
+    let (mut flips_gpu, mut flips_cpu) = (0, vec![0; perturbed.len()]);
+    for _ in 0..200 {
+        let (g, c) = (gpu.step().unwrap(), cpu.step().unwrap());
+        flips_gpu += (g.iterations != c.iterations) as u32;
+        for (sim, flips) in perturbed.iter_mut().zip(&mut flips_cpu) {
+            *flips += (sim.step().unwrap().iterations != c.iterations) as u32;
+        }
+    }
+    let rms = |a: &[Vec3], b: &[Vec3]| (a.iter().zip(b).map(|(p, q)| ((*p - *q).length() / s).powi(2) as f64).sum::<f64>() / a.len() as f64).sqrt();
+    let xc = cpu.positions();
+    let g = rms(&gpu.state().unwrap().0, &xc);
+    let u: Vec<f64> = perturbed.iter().map(|sim| rms(&sim.positions(), &xc)).collect();
+    let worst = u.iter().cloned().fold(0.0, f64::max);
+    eprintln!("after 200 steps: GPU - CPU {g:.3e} spacings rms ({flips_gpu} iteration flips); 1-ulp CPU runs {u:?} ({flips_cpu:?} flips)");
+    assert!(u.iter().all(|&d| d > 0.0), "the perturbed runs should differ");
+    assert!(g <= 1.5 * worst, "GPU - CPU {g:e} exceeds the rounding sensitivity {worst:e} by more than 1.5x");
+}

@@ -1,0 +1,129 @@
+//! PNG line and point charts for `iisph validate` (plotters, with DejaVu Sans compiled in).
+
+use crate::CliError;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// How a series is drawn.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Line,
+    Points,
+}
+
+/// One named curve or point set.
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub kind: Kind,
+}
+
+impl Series {
+    pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self { name: name.into(), points, kind: Kind::Line }
+    }
+    pub fn points(name: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self { name: name.into(), points, kind: Kind::Points }
+    }
+}
+
+/// A chart: title, axis labels, log axes, and an optional horizontal reference line.
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub log_x: bool,
+    pub log_y: bool,
+    pub hline: Option<(f64, &'a str)>,
+}
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let font = include_bytes!("../assets/DejaVuSans.ttf");
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, font).is_err() {
+            unreachable!("the bundled DejaVu Sans parses");
+        }
+    });
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> CliError {
+    CliError::Core(iisph_core::Error::io(path, std::io::Error::other(e.to_string())))
+}
+
+/// The finite (and, on log axes, positive) points of every series, and their ranges.
+fn bounds(series: &[Series], c: &Chart) -> Option<((f64, f64), (f64, f64))> {
+    let ok = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
+    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|&(x, y)| ok(x, c.log_x) && ok(y, c.log_y)).collect();
+    let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
+    if let Some((y, _)) = c.hline {
+        ys.push(y);
+    }
+    let xs: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    let span = |v: &[f64], log: bool| {
+        let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        Some(if log {
+            (lo / 1.5, hi * 1.5)
+        } else {
+            let pad = ((hi - lo) * 0.05).max(1e-12 + lo.abs() * 0.05);
+            (lo - pad, hi + pad)
+        })
+    };
+    Some((span(&xs, c.log_x)?, span(&ys, c.log_y)?))
+}
+
+fn draw<X, Y>(path: &Path, c: &Chart, series: &[Series], x: X, y: Y) -> Result<(), Box<dyn std::error::Error>>
+where
+    X: AsRangedCoord<Value = f64>,
+    Y: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(c.title, ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(44)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)?;
+    chart.configure_mesh().x_desc(c.x_label).y_desc(c.y_label).label_style(("sans-serif", 14)).draw()?;
+    for (k, s) in series.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite()).collect();
+        let drawn = match s.kind {
+            Kind::Line => chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?,
+            Kind::Points => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, color.filled())))?,
+        };
+        drawn.label(s.name.clone()).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], color.filled()));
+    }
+    if let Some((y, name)) = c.hline {
+        let (x0, x1) = (chart.x_range().start, chart.x_range().end);
+        chart
+            .draw_series(LineSeries::new(vec![(x0, y), (x1, y)], BLACK.stroke_width(1)))?
+            .label(name)
+            .legend(move |(x, yy)| PathElement::new(vec![(x, yy), (x + 16, yy)], BLACK));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 14)).draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws `series` into a 900 x 560 PNG at `path`.
+pub fn save(path: &Path, c: &Chart, series: &[Series]) -> Result<(), CliError> {
+    register_font();
+    let Some(((x0, x1), (y0, y1))) = bounds(series, c) else {
+        return Err(io_err(path, "no finite points to chart"));
+    };
+    let r = match (c.log_x, c.log_y) {
+        (false, false) => draw(path, c, series, x0..x1, y0..y1),
+        (true, false) => draw(path, c, series, (x0..x1).log_scale(), y0..y1),
+        (false, true) => draw(path, c, series, x0..x1, (y0..y1).log_scale()),
+        (true, true) => draw(path, c, series, (x0..x1).log_scale(), (y0..y1).log_scale()),
+    };
+    r.map_err(|e| io_err(path, e))
+}

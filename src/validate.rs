@@ -1,0 +1,436 @@
+//! `iisph validate`: accuracy against experiment and between backends, stability, and
+//! cost against accuracy. Each case writes CSV and PNG charts into `--out DIR` and prints
+//! one verdict line; `verdicts.txt` collects them. `--quick` runs coarse versions (about
+//! two minutes on two cores); the full run is what VALIDATION.md reports.
+
+use crate::chart::{self, Chart, Series};
+use crate::CliError;
+use clap::{Args, ValueEnum};
+use glam::Vec3;
+use iisph_core::validation::{self as v, curve_error, dam_break_run, front_error, parse_xy};
+use iisph_core::{Exec, Scene, Simulation};
+use iisph_gpu::solver::{Backend, Solver};
+use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Case {
+    /// Surge front and residual column against Martin & Moyce 1952.
+    DamBreak,
+    /// Pressure against depth and the settling of a tank at rest.
+    Hydrostatic,
+    /// GPU against CPU (PSNR of renders, particle divergence) next to a 1-ulp CPU perturbation.
+    GpuCpu,
+    /// The largest stable time step of IISPH and WCSPH.
+    Stability,
+    /// Cost per simulated second against accuracy over eta and time step.
+    Pareto,
+}
+
+#[derive(Args, Debug)]
+pub struct ValidateArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/validate")]
+    pub out: PathBuf,
+    /// Coarse versions of every case (minutes instead of tens of minutes).
+    #[arg(long)]
+    pub quick: bool,
+    /// Cases to run (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub cases: Vec<Case>,
+}
+
+/// One case's outcome.
+struct Verdict {
+    case: &'static str,
+    pass: bool,
+    line: String,
+}
+
+fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
+    let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    Ok(Scene::load(name, &o)?)
+}
+
+fn write(path: &Path, text: &str) -> Result<(), CliError> {
+    std::fs::write(path, text).map_err(|e| CliError::Core(iisph_core::Error::io(path, e)))
+}
+
+pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
+    std::fs::create_dir_all(&args.out).map_err(|e| iisph_core::Error::io(&args.out, e))?;
+    let all = [Case::DamBreak, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto];
+    let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
+    let mut verdicts = Vec::new();
+    for case in cases {
+        let started = Instant::now();
+        let verdict = match case {
+            Case::DamBreak => dam_break(&args.out, args.quick)?,
+            Case::Hydrostatic => hydrostatic(&args.out, args.quick)?,
+            Case::GpuCpu => gpu_cpu(&args.out, args.quick)?,
+            Case::Stability => stability(&args.out, args.quick)?,
+            Case::Pareto => pareto(&args.out, args.quick)?,
+        };
+        let line = format!(
+            "{}: {} ({:.0} s): {}",
+            verdict.case,
+            if verdict.pass { "PASS" } else { "FAIL" },
+            started.elapsed().as_secs_f64(),
+            verdict.line
+        );
+        eprintln!("{line}");
+        verdicts.push((verdict.pass, line));
+    }
+    let text: String = verdicts.iter().map(|(_, l)| format!("{l}\n")).collect();
+    write(&args.out.join("verdicts.txt"), &text)?;
+    if verdicts.iter().all(|(p, _)| *p) {
+        Ok(())
+    } else {
+        Err(CliError::Validation(format!("{} of {} cases failed; see {}", verdicts.iter().filter(|(p, _)| !p).count(), verdicts.len(), args.out.join("verdicts.txt").display())))
+    }
+}
+
+fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let spacings: &[f32] = if quick { &[0.04] } else { &[0.04, 0.02, 0.0133] };
+    let mut runs = Vec::new();
+    let mut csv = String::from("spacing,particles,T,Z,tau,H\n");
+    let mut table = String::from("spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s\n");
+    for &s in spacings {
+        let run = dam_break_run(s, 4.2, Exec::Rayon, &[])?;
+        for (f, h) in run.front.iter().zip(&run.height) {
+            let _ = writeln!(csv, "{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
+        }
+        let (rms, max, n) = front_error(&run);
+        let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
+        let _ = writeln!(table, "{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.1}", run.particles, run.wall_s);
+        runs.push((run, rms, hrms));
+    }
+    write(&out.join("dam_break.csv"), &csv)?;
+    write(&out.join("dam_break_error.csv"), &table)?;
+    let mut series = vec![
+        Series::points("Martin & Moyce 1952, tables", parse_xy(v::FRONT_TABLES)),
+        Series::points("Martin & Moyce 1952, Fig. 3", parse_xy(v::FRONT_FIGURE)),
+    ];
+    for (r, _, _) in &runs {
+        series.push(Series::line(format!("IISPH, spacing a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles), r.front.clone()));
+    }
+    let c = Chart { title: "Dam break: surge front", x_label: "T = t sqrt(2g/a)", y_label: "Z = x / a", log_x: false, log_y: false, hline: None };
+    chart::save(&out.join("dam_break_front.png"), &c, &series)?;
+    let mut series = vec![Series::points("Martin & Moyce 1952", parse_xy(v::RESIDUAL_HEIGHT))];
+    for (r, _, _) in &runs {
+        series.push(Series::line(format!("IISPH, spacing a/{:.0}", 0.4 / r.spacing), r.height.clone()));
+    }
+    let c = Chart { title: "Dam break: residual column height", x_label: "tau = t sqrt(g/a)", y_label: "H = h / 2a", log_x: false, log_y: false, hline: None };
+    chart::save(&out.join("dam_break_height.png"), &c, &series)?;
+    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("a/{:.0}: front RMS {e:.3} a, height RMS {h:.3}", 0.4 / r.spacing)).collect();
+    // The finest run must stay within a quarter of a column width of the experiment.
+    let finest = runs.last().map(|r| r.1).unwrap_or(f64::NAN);
+    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line: errors.join("; ") })
+}
+
+fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let (spacing, t_end) = if quick { (0.1f32, 1.5f64) } else { (0.05, 4.5) };
+    let scene = load("hydrostatic", &[("simulation.spacing", spacing.to_string())])?;
+    let (rho0, g, dt) = (scene.simulation.rest_density, 9.81f32, scene.simulation.time_step as f64);
+    let mut sim = Simulation::new(scene, Exec::Rayon)?;
+    let steps = (t_end / dt).round() as u64;
+    let average = (0.3 / dt).round() as u64;
+    let mut p_mean = vec![0.0f32; sim.fluid_count()];
+    let mut series = String::from("time_s,avg_density_error,max_density_error,max_speed,rms_speed\n");
+    let (mut err_curve, mut speed_curve, mut rms_curve) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 1..=steps {
+        let st = sim.step()?;
+        if k > steps - average {
+            for (a, p) in p_mean.iter_mut().zip(sim.pressures()) {
+                *a += p / average as f32;
+            }
+        }
+        if k % 10 == 0 {
+            let vv = sim.velocities();
+            let rms = (vv.iter().map(|q| q.length_squared() as f64).sum::<f64>() / vv.len() as f64).sqrt();
+            let t = sim.time();
+            let _ = writeln!(series, "{t:.4},{:.6e},{:.6e},{:.5},{rms:.5}", st.avg_density_error, st.max_density_error, st.max_speed);
+            err_curve.push((t, 100.0 * st.avg_density_error as f64));
+            speed_curve.push((t, st.max_speed as f64));
+            rms_curve.push((t, rms));
+        }
+    }
+    write(&out.join("hydrostatic_time.csv"), &series)?;
+    let x = sim.positions();
+    let surface = x.len() as f32 * spacing.powi(3);
+    let mut csv = String::from("depth_m,pressure_pa,rho0_g_depth_pa\n");
+    let (mut pts, mut exact) = (Vec::new(), Vec::new());
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (q, p) in x.iter().zip(&p_mean) {
+        let depth = surface - q.y;
+        let _ = writeln!(csv, "{depth:.4},{p:.2},{:.2}", rho0 * g * depth);
+        pts.push((depth as f64, *p as f64));
+        let interior = q.x > 2.0 * spacing && q.z > 2.0 * spacing && q.x < 1.0 - 2.0 * spacing && q.z < 1.0 - 2.0 * spacing;
+        if interior && depth > 2.0 * spacing && q.y > 2.0 * spacing {
+            num += (*p * rho0 * g * depth) as f64;
+            den += ((rho0 * g * depth) as f64).powi(2);
+        }
+    }
+    exact.push((0.0, 0.0));
+    exact.push((surface as f64, (rho0 * g * surface) as f64));
+    write(&out.join("hydrostatic_pressure.csv"), &csv)?;
+    let c = Chart { title: "Hydrostatic tank: pressure (mean of the last 0.3 s)", x_label: "depth (m)", y_label: "p (Pa)", log_x: false, log_y: false, hline: None };
+    chart::save(&out.join("hydrostatic_pressure.png"), &c, &[Series::points("particles", pts), Series::line("rho0 g depth", exact)])?;
+    let c = Chart { title: "Hydrostatic tank: settling", x_label: "time (s)", y_label: "m/s, %", log_x: false, log_y: true, hline: None };
+    chart::save(
+        &out.join("hydrostatic_time.png"),
+        &c,
+        &[Series::line("largest speed (m/s)", speed_curve), Series::line("rms speed (m/s)", rms_curve), Series::line("average density error (%)", err_curve)],
+    )?;
+    let gain = num / den.max(1e-30);
+    let last = sim.last_stats();
+    Ok(Verdict {
+        case: "hydrostatic",
+        pass: (gain - 1.0).abs() < 0.05 && last.avg_density_error <= 0.001,
+        line: format!(
+            "interior pressure {gain:.3} rho0 g depth, density error {:.3} %, largest speed {:.3} m/s at {t_end} s",
+            100.0 * last.avg_density_error,
+            last.max_speed
+        ),
+    })
+}
+
+/// Per-frame divergence of two position sets in scene order: (rms, max) in spacings.
+fn divergence(a: &[Vec3], b: &[Vec3], spacing: f32) -> (f64, f64) {
+    let d: Vec<f64> = a.iter().zip(b).map(|(p, q)| ((*p - *q).length() / spacing) as f64).collect();
+    ((d.iter().map(|e| e * e).sum::<f64>() / d.len() as f64).sqrt(), d.iter().cloned().fold(0.0, f64::max))
+}
+
+fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let scale = if quick { "0.5" } else { "1" };
+    let scene = load("simple", &[("simulation.scale", scale.into())])?;
+    let spacing = scene.simulation.spacing;
+    let ctx = match GpuContext::new() {
+        Ok(c) => c,
+        Err(e) => return Ok(Verdict { case: "gpu_cpu", pass: false, line: format!("not run: {e}") }),
+    };
+    let adapter = ctx.adapter_name();
+    let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+    let mut cpu = Simulation::new(scene.clone(), Exec::Rayon)?;
+    // Two CPU runs whose initial positions differ by one ulp (up, down): how far rounding
+    // alone takes a run (one is not enough: see crates/iisph-gpu/tests/gpu.rs).
+    let mut ulps = Vec::new();
+    for up in [true, false] {
+        let mut sim = Simulation::new(scene.clone(), Exec::Rayon)?;
+        let nudge = |c: f32| if up { c.next_up() } else { c.next_down() };
+        let x0: Vec<Vec3> = sim.positions().iter().map(|p| Vec3::new(nudge(p.x), nudge(p.y), nudge(p.z))).collect();
+        let v0 = sim.velocities();
+        sim.set_state(&x0, &v0)?;
+        ulps.push(sim);
+    }
+    let settings = RenderSettings { width: 640, height: 360, ..Default::default() };
+    let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+    let spf = scene.simulation.steps_per_frame;
+    let mut csv = String::from("frame,gpu_cpu_rms,gpu_cpu_max,ulp_rms,ulp_max\n");
+    let mut psnr = String::from("frame,psnr_gpu_cpu_db,psnr_ulp_db,thesis_psnr_db\n");
+    let (mut g_rms, mut u_rms, mut g_max, mut u_max) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut psnr_line = Vec::new();
+    let render = |r: &mut Renderer, s: &Simulation, gpu: &GpuSimulation| -> Result<Vec<u8>, CliError> {
+        let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
+        r.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] }).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+        Ok(r.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::Gpu)?.into_raw())
+    };
+    for frame in 1..=150u32 {
+        for _ in 0..spf {
+            gpu.step().map_err(iisph_gpu::solver::SolverError::Gpu)?;
+            cpu.step()?;
+            for u in &mut ulps {
+                u.step()?;
+            }
+        }
+        let (xg, _) = gpu.state().map_err(iisph_gpu::solver::SolverError::Gpu)?;
+        let xc = cpu.positions();
+        let (gr, gm) = divergence(&xg, &xc, spacing);
+        let (ur, um) = ulps.iter().map(|u| divergence(&u.positions(), &xc, spacing)).fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        let _ = writeln!(csv, "{frame},{gr:.4e},{gm:.4e},{ur:.4e},{um:.4e}");
+        g_rms.push((frame as f64, gr));
+        u_rms.push((frame as f64, ur));
+        g_max.push((frame as f64, gm));
+        u_max.push((frame as f64, um));
+        if [50, 100, 150].contains(&frame) {
+            renderer.render(gpu.context(), gpu.scene(), Particles::Gpu(&gpu)).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+            let img_g = renderer.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+            img_g.save(out.join(format!("gpu_cpu_frame{frame}_gpu.png"))).map_err(|e| crate::chart_io(out, e))?;
+            let img_c = render(&mut renderer, &cpu, &gpu)?;
+            let img_u = render(&mut renderer, &ulps[0], &gpu)?;
+            let (pg, pu) = (v::psnr(img_g.as_raw(), &img_c), v::psnr(&img_u, &img_c));
+            let thesis = match frame {
+                50 => "",
+                100 => "35.2",
+                _ => "20.5",
+            };
+            let _ = writeln!(psnr, "{frame},{pg:.2},{pu:.2},{thesis}");
+            psnr_line.push(format!("frame {frame}: GPU {pg:.1} dB, 1-ulp CPU {pu:.1} dB"));
+        }
+    }
+    write(&out.join("gpu_cpu_divergence.csv"), &csv)?;
+    write(&out.join("gpu_cpu_psnr.csv"), &psnr)?;
+    let c = Chart { title: "Position difference from the CPU run (simple)", x_label: "frame", y_label: "spacings", log_x: false, log_y: true, hline: None };
+    chart::save(
+        &out.join("gpu_cpu_divergence.png"),
+        &c,
+        &[
+            Series::line("GPU - CPU, rms", g_rms.clone()),
+            Series::line("GPU - CPU, largest", g_max),
+            Series::line("CPU 1 ulp - CPU, rms (larger of 2)", u_rms.clone()),
+            Series::line("CPU 1 ulp - CPU, largest (of 2)", u_max),
+        ],
+    )?;
+    let (gl, ul) = (g_rms.last().map(|p| p.1).unwrap_or(f64::NAN), u_rms.last().map(|p| p.1).unwrap_or(f64::NAN));
+    Ok(Verdict {
+        case: "gpu_cpu",
+        // Explained when the GPU gap is within the CPU's own rounding sensitivity (x1.5).
+        pass: gl <= 1.5 * ul,
+        line: format!("{adapter}: frame 150 rms difference GPU {gl:.3e} vs 1-ulp CPU {ul:.3e} spacings; {}", psnr_line.join(", ")),
+    })
+}
+
+/// A run of breaking_dam judged for stability.
+struct Trial {
+    stable: bool,
+    worst_avg: f32,
+    mean_iterations: f64,
+    wall_s: f64,
+    why: String,
+}
+
+fn trial(scene: Scene, backend: Backend, sim_time: f64) -> Result<Trial, CliError> {
+    let g = Vec3::from(scene.simulation.gravity).length();
+    let speed_bound = 2.0 * (2.0 * g * scene.domain_height()).sqrt();
+    let steps = (sim_time / scene.simulation.time_step as f64).ceil() as u64;
+    let (mut sim, _) = Solver::new(backend, scene)?;
+    let (mut worst, mut iterations) = (0.0f32, 0u64);
+    let started = Instant::now();
+    for _ in 0..steps {
+        match sim.step() {
+            Ok(st) => {
+                worst = worst.max(st.avg_density_error);
+                iterations += st.iterations as u64;
+                let why = if st.escaped > 0 {
+                    Some(format!("{} particles escaped", st.escaped))
+                } else if st.max_speed > speed_bound {
+                    Some(format!("speed {:.1} m/s > {speed_bound:.1}", st.max_speed))
+                } else if st.avg_density_error > 0.01 {
+                    Some(format!("compression {:.2} % > 1 %", 100.0 * st.avg_density_error))
+                } else {
+                    None
+                };
+                if let Some(why) = why {
+                    return Ok(Trial { stable: false, worst_avg: worst, mean_iterations: 0.0, wall_s: 0.0, why });
+                }
+            }
+            Err(e) => return Ok(Trial { stable: false, worst_avg: worst, mean_iterations: 0.0, wall_s: 0.0, why: e.to_string() }),
+        }
+    }
+    Ok(Trial { stable: true, worst_avg: worst, mean_iterations: iterations as f64 / steps as f64, wall_s: started.elapsed().as_secs_f64(), why: String::new() })
+}
+
+fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let scales: &[&str] = if quick { &["0.55"] } else { &["0.55", "0.8"] };
+    let sim_time = if quick { 0.5 } else { 1.0 };
+    let iisph_dts = [0.002, 0.0035, 0.005, 0.007, 0.01, 0.014, 0.02, 0.028];
+    let wcsph_dts = [0.0002, 0.0003, 0.0005, 0.0007, 0.001, 0.0014, 0.002, 0.0028];
+    let mut csv = String::from("scale,method,time_step,stable,worst_avg_density_error,reason\n");
+    let mut lines = Vec::new();
+    let mut series = Vec::new();
+    let mut pass = true;
+    for &scale in scales {
+        let mut largest = [0.0f64; 2];
+        for (m, (method, dts)) in [("iisph", &iisph_dts[..]), ("wcsph", &wcsph_dts[..])].into_iter().enumerate() {
+            let mut pts = Vec::new();
+            for &dt in dts {
+                let scene = load("breaking_dam", &[("simulation.scale", scale.into()), ("solver.method", method.into()), ("simulation.time_step", dt.to_string())])?;
+                let t = trial(scene, Backend::Rayon, sim_time)?;
+                let _ = writeln!(csv, "{scale},{method},{dt},{},{:.5e},{}", t.stable, t.worst_avg, t.why.replace(',', ";"));
+                pts.push((dt * 1e3, if t.stable { 1.0 } else { 0.0 }));
+                if !t.stable {
+                    break;
+                }
+                largest[m] = dt;
+            }
+            series.push(Series::line(format!("{method}, scale {scale}"), pts));
+        }
+        let ratio = largest[0] / largest[1];
+        lines.push(format!("scale {scale}: largest stable dt IISPH {:.1} ms, WCSPH {:.2} ms, ratio {ratio:.0}", largest[0] * 1e3, largest[1] * 1e3));
+        pass &= ratio > 1.0;
+    }
+    write(&out.join("stability.csv"), &csv)?;
+    let c = Chart { title: "Stability of breaking_dam against the time step", x_label: "time step (ms)", y_label: "stable (1) / failed (0)", log_x: true, log_y: false, hline: None };
+    chart::save(&out.join("stability.png"), &c, &series)?;
+    Ok(Verdict { case: "stability", pass, line: lines.join("; ") })
+}
+
+fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let sim_time = if quick { 0.3 } else { 1.0 };
+    let etas = [0.01, 0.003, 0.001, 0.0003, 0.0001];
+    let dts = if quick { vec![0.0035] } else { vec![0.002, 0.0035, 0.005] };
+    let mut backends = vec![("rayon", Backend::Rayon)];
+    if !quick {
+        backends.push(("seq", Backend::Seq));
+    }
+    if GpuContext::new().is_ok() {
+        backends.push(("gpu", Backend::Gpu));
+    }
+    let mut csv = String::from("solver,backend,eta,time_step,stable,cost_s_per_sim_s,avg_density_error,mean_iterations,front_rms_error\n");
+    let mut points: Vec<(String, f64, f64)> = Vec::new();
+    let mut iters = Vec::new();
+    for (name, backend) in &backends {
+        for &dt in &dts {
+            let mut it_curve = Vec::new();
+            for &eta in &etas {
+                let scene = load("breaking_dam", &[("simulation.scale", "0.55".into()), ("solver.eta", eta.to_string()), ("simulation.time_step", dt.to_string()), ("solver.max_iterations", "200".into())])?;
+                let t = trial(scene, *backend, sim_time)?;
+                let front = if *name == "rayon" && dt == 0.0035 {
+                    let run = dam_break_run(0.04, 3.4, Exec::Rayon, &[("solver.eta", eta.to_string())])?;
+                    front_error(&run).0
+                } else {
+                    f64::NAN
+                };
+                let cost = t.wall_s / sim_time;
+                let _ = writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
+                if t.stable {
+                    points.push((format!("IISPH {name} dt {:.1} ms", dt * 1e3), cost, t.worst_avg as f64 * 100.0));
+                    it_curve.push((eta * 100.0, t.mean_iterations));
+                }
+            }
+            iters.push(Series::line(format!("{name}, dt {:.1} ms", dt * 1e3), it_curve));
+        }
+    }
+    for dt in [0.0002, 0.0003] {
+        let scene = load("breaking_dam", &[("simulation.scale", "0.55".into()), ("solver.method", "wcsph".into()), ("simulation.time_step", dt.to_string())])?;
+        let t = trial(scene, Backend::Rayon, sim_time)?;
+        let cost = t.wall_s / sim_time;
+        let _ = writeln!(csv, "wcsph,rayon,,{dt},{},{cost:.4},{:.5e},0,", t.stable, t.worst_avg);
+        if t.stable {
+            points.push((format!("WCSPH rayon dt {:.1} ms", dt * 1e3), cost, t.worst_avg as f64 * 100.0));
+        }
+    }
+    write(&out.join("pareto.csv"), &csv)?;
+    // The Pareto front: no other point is both cheaper and more accurate.
+    let mut front: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|(_, c, e)| !points.iter().any(|(_, c2, e2)| c2 <= c && e2 <= e && (c2 < c || e2 < e)))
+        .map(|(_, c, e)| (*c, *e))
+        .collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut groups: Vec<Series> = Vec::new();
+    for (label, c, e) in &points {
+        let key = label.clone();
+        match groups.iter_mut().find(|s| s.name == key) {
+            Some(s) => s.points.push((*c, *e)),
+            None => groups.push(Series::points(key, vec![(*c, *e)])),
+        }
+    }
+    groups.push(Series::line("Pareto front", front.clone()));
+    let c = Chart { title: "Cost against accuracy (breaking_dam, about 3 700 particles)", x_label: "wall-clock s per simulated s", y_label: "worst average density error (%)", log_x: true, log_y: true, hline: None };
+    chart::save(&out.join("pareto.png"), &c, &groups)?;
+    let c = Chart { title: "Pressure iterations against eta", x_label: "eta (%)", y_label: "mean iterations per step", log_x: true, log_y: true, hline: None };
+    chart::save(&out.join("iterations_eta.png"), &c, &iters)?;
+    Ok(Verdict { case: "pareto", pass: !front.is_empty(), line: format!("{} configurations, {} on the Pareto front", points.len(), front.len()) })
+}
