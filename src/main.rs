@@ -5,6 +5,7 @@ mod chart;
 mod output;
 mod run;
 mod validate;
+mod view;
 
 use clap::{Parser, Subcommand};
 use iisph_gpu::solver::SolverError;
@@ -30,6 +31,8 @@ enum Command {
     Run(run::RunArgs),
     /// Validate against experiment and between backends; charts and verdicts into --out.
     Validate(validate::ValidateArgs),
+    /// Show the simulation live in a window (orbit camera, pause, step, reset).
+    View(view::ViewArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +42,7 @@ fn main() -> ExitCode {
     let result = match command {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::validate(args),
+        Command::View(args) => view::view(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -162,6 +162,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             },
             range: None,
             show_boundary: args.show_boundary,
+            ..Default::default()
         };
         Some(FrameRenderer::new(&sim, settings)?)
     } else {

@@ -203,7 +203,7 @@ fn divergence(a: &[Vec3], b: &[Vec3], spacing: f32) -> (f64, f64) {
 }
 
 fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let scale = if quick { "0.5" } else { "1" };
+    let scale = if quick { "0.5" } else { "1.2" };
     let scene = load("simple", &[("simulation.scale", scale.into())])?;
     let spacing = scene.simulation.spacing;
     let ctx = match GpuContext::new() {

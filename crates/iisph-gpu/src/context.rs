@@ -10,6 +10,7 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// The device writes timestamps around compute passes (TIMESTAMP_QUERY).
     pub timestamps: bool,
+    pub adapter: wgpu::Adapter,
 }
 
 impl GpuContext {
@@ -19,11 +20,24 @@ impl GpuContext {
     pub fn new() -> Result<Self, Error> {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+        Self::on(&wgpu::Instance::new(desc), None)
+    }
+
+    /// A context whose adapter can present to `window`, and the window's surface (the
+    /// viewer).
+    pub fn for_window(window: std::sync::Arc<winit::window::Window>) -> Result<(Self, wgpu::Surface<'static>), Error> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
         let instance = wgpu::Instance::new(desc);
+        let surface = instance.create_surface(window).map_err(|e| Error::NoAdapter(format!("cannot draw into the window: {e}")))?;
+        Ok((Self::on(&instance, Some(&surface))?, surface))
+    }
+
+    fn on(instance: &wgpu::Instance, surface: Option<&wgpu::Surface>) -> Result<Self, Error> {
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
             force_fallback_adapter: false,
-            compatible_surface: None,
+            compatible_surface: surface,
             ..Default::default()
         }))
         .map_err(|e| Error::NoAdapter(e.to_string()))?;
@@ -38,7 +52,7 @@ impl GpuContext {
         }))
         .map_err(|e| Error::Device { adapter: info.name.clone(), reason: e.to_string() })?;
         log::info!("GPU adapter: {} ({:?}, {:?})", info.name, info.backend, info.device_type);
-        Ok(Self { device, queue, info, limits, timestamps })
+        Ok(Self { device, queue, info, limits, timestamps, adapter })
     }
 
     /// Whether the adapter is a CPU emulation (lavapipe, WARP, SwiftShader).

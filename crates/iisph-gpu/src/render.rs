@@ -42,11 +42,13 @@ pub struct RenderSettings {
     pub range: Option<(f32, f32)>,
     /// Draw the boundary particles too (grey); they are hidden by default.
     pub show_boundary: bool,
+    /// The colour format drawn into (a window's surface format for the viewer).
+    pub format: wgpu::TextureFormat,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        Self { width: 960, height: 540, color_by: ColorBy::Speed, range: None, show_boundary: false }
+        Self { width: 960, height: 540, color_by: ColorBy::Speed, range: None, show_boundary: false, format: COLOR_FORMAT }
     }
 }
 
@@ -96,6 +98,8 @@ pub struct Renderer {
     color_view: wgpu::TextureView,
     uploads: Option<Uploads>,
     cpu_boundary: Option<(wgpu::Buffer, u32)>,
+    /// Eye and target replacing the scene camera's (the viewer's orbit camera).
+    camera_override: Option<(Vec3, Vec3)>,
 }
 
 /// Bytes per row of the readback, padded to wgpu's copy alignment.
@@ -107,6 +111,11 @@ fn padded_row(width: u32) -> u32 {
 /// (right-handed, depth 0..1 as wgpu uses).
 pub fn view_projection(scene: &Scene, aspect: f32) -> (Mat4, Mat4) {
     let (eye, target) = scene.camera_eye_target();
+    look(scene, eye, target, aspect)
+}
+
+/// View and projection from `eye` towards `target`, with the scene's up and field of view.
+fn look(scene: &Scene, eye: Vec3, target: Vec3, aspect: f32) -> (Mat4, Mat4) {
     let view = Mat4::look_at_rh(eye, target, Vec3::from(scene.camera.up));
     let reach = (target - eye).length() + 4.0 * scene.domain_height().max(1.0);
     let proj = Mat4::perspective_rh(scene.camera.fov_deg.to_radians(), aspect, 1e-3 * reach, 4.0 * reach);
@@ -175,7 +184,7 @@ impl Renderer {
                     entry_point: Some("fs_sphere"),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
+                        format: settings.format,
                         blend: None,
                         write_mask: wgpu::ColorWrites::ALL,
                     })],
@@ -209,7 +218,7 @@ impl Renderer {
                 view_formats: &[],
             })
         };
-        let color = texture("frame", COLOR_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let color = texture("frame", settings.format, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let depth = texture("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
         Ok(Self {
             settings,
@@ -222,6 +231,7 @@ impl Renderer {
             color,
             uploads: None,
             cpu_boundary: None,
+            camera_override: None,
         })
     }
 
@@ -229,10 +239,19 @@ impl Renderer {
         &self.settings
     }
 
+    /// Looks from `eye` at `target` instead of the scene camera (None: the scene's).
+    pub fn set_camera(&mut self, camera: Option<(Vec3, Vec3)>) {
+        self.camera_override = camera;
+    }
+
     /// The uniform for `scene`'s camera and colouring.
     pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
         let s = &self.settings;
-        let (view, proj) = view_projection(scene, s.width as f32 / s.height as f32);
+        let aspect = s.width as f32 / s.height as f32;
+        let (view, proj) = match self.camera_override {
+            Some((eye, target)) => look(scene, eye, target, aspect),
+            None => view_projection(scene, aspect),
+        };
         let g = Vec3::from(scene.simulation.gravity).length();
         let depth = scene.domain_height();
         let (lo, hi) = s.range.unwrap_or(match s.color_by {
@@ -254,6 +273,12 @@ impl Renderer {
     /// Draws one frame and waits until the GPU has finished it. Returns the render time
     /// in ms (for CPU particles, this includes their upload).
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, particles: Particles) -> Result<f64, Error> {
+        self.render_into(ctx, scene, particles, None)
+    }
+
+    /// As [`Renderer::render`], into `target` (a view of the settings' size and format,
+    /// such as a window's surface texture) instead of the offscreen frame.
+    pub fn render_into(&mut self, ctx: &GpuContext, scene: &Scene, particles: Particles, target: Option<&wgpu::TextureView>) -> Result<f64, Error> {
         let start = Instant::now();
         ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
         if let Particles::Cpu { x, v, p, boundary } = particles {
@@ -272,7 +297,7 @@ impl Renderer {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("billboards"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.color_view,
+                    view: target.unwrap_or(&self.color_view),
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
@@ -355,7 +380,7 @@ impl Renderer {
         }
     }
 
-    /// The last frame, copied back from the GPU.
+    /// The last offscreen frame, copied back from the GPU (RGBA8 settings only).
     pub fn read_image(&self, ctx: &GpuContext) -> Result<image::RgbaImage, Error> {
         let (w, h) = (self.settings.width, self.settings.height);
         let row = padded_row(w);

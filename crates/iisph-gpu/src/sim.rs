@@ -581,6 +581,11 @@ impl GpuSimulation {
         &self.ctx
     }
 
+    /// Gives the device back (the viewer's reset makes a new simulation on it).
+    pub fn context_owned(self) -> GpuContext {
+        self.ctx
+    }
+
     /// The particle buffers, for drawing in place.
     pub fn render_buffers(&self) -> RenderBuffers<'_> {
         let b = &self.buffers;

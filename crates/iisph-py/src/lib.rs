@@ -271,7 +271,7 @@ impl Simulation {
     #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540))]
     fn render(&mut self, py: Python<'_>, path: std::path::PathBuf, color: &str, show_boundary: bool, width: u32, height: u32) -> PyResult<f64> {
         let color_by: ColorBy = color.parse().map_err(PyValueError::new_err)?;
-        let settings = RenderSettings { width, height, color_by, range: None, show_boundary };
+        let settings = RenderSettings { width, height, color_by, range: None, show_boundary, ..Default::default() };
         if self.renderer.as_ref().is_none_or(|(s, _)| *s != settings) {
             self.renderer = Some((settings, FrameRenderer::new(&self.solver, settings).map_err(py_err)?));
         }
