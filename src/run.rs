@@ -6,37 +6,11 @@ use clap::{Args, ValueEnum};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::{Error, Scene};
-use iisph_gpu::solver::{self, FrameRenderer, Solver};
+use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
 use iisph_gpu::{ColorBy, RenderSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Which solver implementation runs the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
-pub enum Backend {
-    /// A hardware GPU if there is one, otherwise rayon, saying so.
-    #[default]
-    Auto,
-    /// One thread.
-    Seq,
-    /// All cores through rayon (bitwise equal to seq).
-    Rayon,
-    /// The GPU through wgpu (exit code 4 if there is none). A software
-    /// adapter such as lavapipe counts.
-    Gpu,
-}
-
-impl From<Backend> for solver::Backend {
-    fn from(b: Backend) -> Self {
-        match b {
-            Backend::Auto => solver::Backend::Auto,
-            Backend::Seq => solver::Backend::Seq,
-            Backend::Rayon => solver::Backend::Rayon,
-            Backend::Gpu => solver::Backend::Gpu,
-        }
-    }
-}
 
 /// What the rendered fluid's colour shows.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
@@ -53,7 +27,10 @@ pub struct RunArgs {
     /// A scene file, or the name of a bundled scene (simple, breaking_dam, two_blocks,
     /// gallery, hydrostatic, dam_break_mm) [default: breaking_dam].
     pub scene: Option<String>,
-    #[arg(long, value_enum, default_value_t)]
+    /// auto (a hardware GPU if there is one, else rayon, saying so), seq (one thread),
+    /// rayon (all cores, bitwise equal to seq) or gpu (wgpu; exit code 4 without an
+    /// adapter; a software one such as lavapipe counts).
+    #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<Backend>())]
     pub backend: Backend,
     /// Frames to simulate (overrides simulation.frames).
     #[arg(long)]
@@ -122,7 +99,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             if let Some(frames) = args.frames {
                 overrides.push(("simulation.frames".into(), frames.to_string()));
             }
-            Solver::new(args.backend.into(), Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?
+            Solver::new(args.backend, Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?
         }
         Some(file) => {
             if args.scene.is_some() || !args.overrides.is_empty() {
@@ -145,7 +122,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     ck.scene.simulation.frames
                 )));
             }
-            Solver::from_checkpoint(args.backend.into(), ck)?
+            Solver::from_checkpoint(args.backend, ck)?
         }
     };
     if let Some(note) = note {

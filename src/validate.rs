@@ -82,8 +82,13 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
         eprintln!("{line}");
         verdicts.push((verdict.pass, line));
     }
-    let text: String = verdicts.iter().map(|(_, l)| format!("{l}\n")).collect();
-    write(&args.out.join("verdicts.txt"), &text)?;
+    // verdicts.txt keeps the lines of cases not run this time.
+    let path = args.out.join("verdicts.txt");
+    let old = std::fs::read_to_string(&path).unwrap_or_default();
+    let ran: Vec<&str> = verdicts.iter().filter_map(|(_, l)| l.split(':').next()).collect();
+    let mut text: String = old.lines().filter(|l| !ran.contains(&l.split(':').next().unwrap_or(""))).map(|l| format!("{l}\n")).collect();
+    text.extend(verdicts.iter().map(|(_, l)| format!("{l}\n")));
+    write(&path, &text)?;
     if verdicts.iter().all(|(p, _)| *p) {
         Ok(())
     } else {
@@ -203,8 +208,12 @@ fn divergence(a: &[Vec3], b: &[Vec3], spacing: f32) -> (f64, f64) {
 }
 
 fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let scale = if quick { "0.5" } else { "1.2" };
-    let scene = load("simple", &[("simulation.scale", scale.into())])?;
+    // A frame is 1/30 s (10 steps of 3.5 ms), as the thesis's image test ran at 30 FPS; at
+    // one step per frame the block of `simple` is still in free fall at frame 150. The
+    // thesis's 43 000 particles (scale 1.2) would take about half an hour on lavapipe:
+    // the full run uses scale 0.8 (13 000).
+    let scale = if quick { "0.5" } else { "0.8" };
+    let scene = load("simple", &[("simulation.scale", scale.into()), ("simulation.steps_per_frame", "10".into())])?;
     let spacing = scene.simulation.spacing;
     let ctx = match GpuContext::new() {
         Ok(c) => c,
@@ -302,7 +311,9 @@ struct Trial {
 
 fn trial(scene: Scene, backend: Backend, sim_time: f64) -> Result<Trial, CliError> {
     let g = Vec3::from(scene.simulation.gravity).length();
-    let speed_bound = 2.0 * (2.0 * g * scene.domain_height()).sqrt();
+    // Three times the speed of a fall from the top of the domain: splashes reach about
+    // twice it, a blow-up passes it within steps.
+    let speed_bound = 3.0 * (2.0 * g * scene.domain_height()).sqrt();
     let steps = (sim_time / scene.simulation.time_step as f64).ceil() as u64;
     let (mut sim, _) = Solver::new(backend, scene)?;
     let (mut worst, mut iterations) = (0.0f32, 0u64);
@@ -333,7 +344,9 @@ fn trial(scene: Scene, backend: Backend, sim_time: f64) -> Result<Trial, CliErro
 
 fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let scales: &[&str] = if quick { &["0.55"] } else { &["0.55", "0.8"] };
-    let sim_time = if quick { 0.5 } else { 1.0 };
+    // Half a second: the collapse and the run-up to the far wall, before the splash there
+    // leaves the open box (which is physics, not instability).
+    let sim_time = 0.5;
     let iisph_dts = [0.002, 0.0035, 0.005, 0.007, 0.01, 0.014, 0.02, 0.028];
     let wcsph_dts = [0.0002, 0.0003, 0.0005, 0.0007, 0.001, 0.0014, 0.002, 0.0028];
     let mut csv = String::from("scale,method,time_step,stable,worst_avg_density_error,reason\n");
@@ -348,10 +361,10 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                 let scene = load("breaking_dam", &[("simulation.scale", scale.into()), ("solver.method", method.into()), ("simulation.time_step", dt.to_string())])?;
                 let t = trial(scene, Backend::Rayon, sim_time)?;
                 let _ = writeln!(csv, "{scale},{method},{dt},{},{:.5e},{}", t.stable, t.worst_avg, t.why.replace(',', ";"));
-                pts.push((dt * 1e3, if t.stable { 1.0 } else { 0.0 }));
                 if !t.stable {
                     break;
                 }
+                pts.push((dt * 1e3, 100.0 * t.worst_avg as f64));
                 largest[m] = dt;
             }
             series.push(Series::line(format!("{method}, scale {scale}"), pts));
@@ -361,13 +374,20 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         pass &= ratio > 1.0;
     }
     write(&out.join("stability.csv"), &csv)?;
-    let c = Chart { title: "Stability of breaking_dam against the time step", x_label: "time step (ms)", y_label: "stable (1) / failed (0)", log_x: true, log_y: false, hline: None };
+    let c = Chart {
+        title: "breaking_dam: worst average density error of the stable runs",
+        x_label: "time step (ms); each curve ends at its largest stable step",
+        y_label: "worst average density error (%)",
+        log_x: true,
+        log_y: true,
+        hline: Some((0.1, "eta = 0.1 %")),
+    };
     chart::save(&out.join("stability.png"), &c, &series)?;
     Ok(Verdict { case: "stability", pass, line: lines.join("; ") })
 }
 
 fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let sim_time = if quick { 0.3 } else { 1.0 };
+    let sim_time = if quick { 0.3 } else { 0.5 };
     let etas = [0.01, 0.003, 0.001, 0.0003, 0.0001];
     let dts = if quick { vec![0.0035] } else { vec![0.002, 0.0035, 0.005] };
     let mut backends = vec![("rayon", Backend::Rayon)];

@@ -5,13 +5,13 @@
 //! step, R reset, C speed/pressure colour, B boundary, Esc quit. The title shows FPS,
 //! particles, iterations and the measured density error.
 
-use crate::run::{Backend, Color};
+use crate::run::Color;
 use crate::CliError;
 use clap::Args;
 use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Exec, Scene, Simulation};
-use iisph_gpu::solver::{Solver, SolverError};
+use iisph_gpu::solver::{Backend, Solver, SolverError};
 use iisph_gpu::{ColorBy, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 use std::sync::Arc;
 use std::time::Instant;
@@ -26,7 +26,7 @@ pub struct ViewArgs {
     /// A scene file or bundled scene name [default: breaking_dam].
     pub scene: Option<String>,
     /// auto, seq, rayon or gpu (the GPU draws from its own buffers).
-    #[arg(long, value_enum, default_value_t)]
+    #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<Backend>())]
     pub backend: Backend,
     /// Override a scene value (repeatable), as for `iisph run`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
