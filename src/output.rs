@@ -26,6 +26,8 @@ pub struct FrameStats {
     pub max_speed: f32,
     pub escaped: u32,
     pub physics_ms: f64,
+    /// The last step's time step, s.
+    pub dt: f32,
     /// Render time of the frame's PNG (None: not rendered).
     pub render_ms: Option<f64>,
 }
@@ -40,11 +42,12 @@ impl FrameStats {
         self.max_speed = self.max_speed.max(s.max_speed);
         self.escaped = s.escaped;
         self.physics_ms += s.physics_ms;
+        self.dt = s.dt;
     }
 }
 
 const HEADER: &str = "frame,sim_time_s,fluid_particles,iterations,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,physics_ms,render_ms";
+max_density_error,max_speed,escaped,physics_ms,render_ms,time_step";
 
 impl StatsCsv {
     pub fn create(path: &Path) -> Result<Self, Error> {
@@ -74,7 +77,7 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3},{}",
+            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3},{},{:.6e}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
@@ -85,7 +88,8 @@ impl StatsCsv {
             f.max_speed,
             f.escaped,
             f.physics_ms,
-            f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default()
+            f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
+            f.dt
         )
         .and_then(|_| self.w.flush())
         .map_err(|e| Error::io(&self.path, e))

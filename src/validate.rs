@@ -390,23 +390,34 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let sim_time = if quick { 0.3 } else { 0.5 };
     let etas = [0.01, 0.003, 0.001, 0.0003, 0.0001];
     let dts = if quick { vec![0.0035] } else { vec![0.002, 0.0035, 0.005] };
-    let mut backends = vec![("rayon", Backend::Rayon)];
-    if !quick {
-        backends.push(("seq", Backend::Seq));
-    }
+    // (name, backend, adaptive step); seq costs what rayon does times the core count and
+    // reaches the same accuracy bit for bit, so it is left out of the sweep.
+    let mut backends = vec![("rayon", Backend::Rayon, false), ("rayon adaptive", Backend::Rayon, true)];
     if GpuContext::new().is_ok() {
-        backends.push(("gpu", Backend::Gpu));
+        backends.push(("gpu", Backend::Gpu, false));
     }
     let mut csv = String::from("solver,backend,eta,time_step,stable,cost_s_per_sim_s,avg_density_error,mean_iterations,front_rms_error\n");
     let mut points: Vec<(String, f64, f64)> = Vec::new();
     let mut iters = Vec::new();
-    for (name, backend) in &backends {
+    for (name, backend, adaptive) in &backends {
+        // The adaptive step starts at, and never exceeds, 10 ms; the GPU (lavapipe, slow)
+        // runs the thesis's 3.5 ms only.
+        let dts: Vec<f64> = if *adaptive { vec![0.01] } else if *name == "gpu" { vec![0.0035] } else { dts.clone() };
         for &dt in &dts {
             let mut it_curve = Vec::new();
             for &eta in &etas {
-                let scene = load("breaking_dam", &[("simulation.scale", "0.55".into()), ("solver.eta", eta.to_string()), ("simulation.time_step", dt.to_string()), ("solver.max_iterations", "200".into())])?;
+                let scene = load(
+                    "breaking_dam",
+                    &[
+                        ("simulation.scale", "0.55".into()),
+                        ("solver.eta", eta.to_string()),
+                        ("simulation.time_step", dt.to_string()),
+                        ("solver.max_iterations", "200".into()),
+                        ("simulation.adaptive_time_step", adaptive.to_string()),
+                    ],
+                )?;
                 let t = trial(scene, *backend, sim_time)?;
-                let front = if *name == "rayon" && dt == 0.0035 {
+                let front = if *name == "rayon" && dt == 0.0035 && !adaptive {
                     let run = dam_break_run(0.04, 3.4, Exec::Rayon, &[("solver.eta", eta.to_string())])?;
                     front_error(&run).0
                 } else {
@@ -414,12 +425,14 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                 };
                 let cost = t.wall_s / sim_time;
                 let _ = writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
+                let label = if *adaptive { format!("IISPH {name} (CFL 0.2, <= 10 ms)") } else { format!("IISPH {name} dt {:.1} ms", dt * 1e3) };
                 if t.stable {
-                    points.push((format!("IISPH {name} dt {:.1} ms", dt * 1e3), cost, t.worst_avg as f64 * 100.0));
+                    points.push((label.clone(), cost, t.worst_avg as f64 * 100.0));
                     it_curve.push((eta * 100.0, t.mean_iterations));
                 }
             }
-            iters.push(Series::line(format!("{name}, dt {:.1} ms", dt * 1e3), it_curve));
+            let label = if *adaptive { format!("{name}") } else { format!("{name}, dt {:.1} ms", dt * 1e3) };
+            iters.push(Series::line(label, it_curve));
         }
     }
     for dt in [0.0002, 0.0003] {

@@ -184,3 +184,33 @@ fn set_pressures_round_trips_in_scene_order() {
     bad[3] = -1.0;
     assert!(sim.set_pressures(&bad).unwrap_err().to_string().contains("non-negative"));
 }
+
+/// The adaptive time step (CFL 0.2 with iteration feedback, up to 10 ms) runs
+/// breaking_dam stably, holds eta on the measured compression, and takes larger steps
+/// than the thesis's fixed 3.5 ms on average while slowing down where the flow is fast.
+#[test]
+fn adaptive_time_step_is_stable_and_holds_eta() {
+    let scene = load(
+        "breaking_dam",
+        &[("simulation.scale", "0.55"), ("simulation.adaptive_time_step", "true"), ("simulation.time_step", "0.01")],
+    );
+    let (eta, s) = (scene.solver.eta, scene.simulation.spacing);
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let (mut worst, mut dts) = (0.0f32, Vec::new());
+    // Half a second, as the stability sweep (VALIDATION.md): later the splash at the far wall
+    // leaves the open box at this size, whatever the step.
+    while sim.time() < 0.5 {
+        let st = sim.step().unwrap();
+        assert_eq!(st.escaped, 0);
+        assert!(st.dt <= 0.01 && st.dt >= 1e-4);
+        assert!(st.dt * st.max_speed <= 0.2 * s * 1.5 + 1e-6 || st.step == 1, "step {}: CFL violated", st.step);
+        worst = worst.max(st.avg_density_error);
+        dts.push(st.dt);
+    }
+    let mean = sim.time() / dts.len() as f64;
+    let (min, max) = dts.iter().fold((f32::MAX, 0.0f32), |(a, b), &d| (a.min(d), b.max(d)));
+    eprintln!("adaptive: {} steps to 0.5 s, mean dt {:.2} ms, range {:.2}-{:.2} ms, worst compression {worst:.5}", dts.len(), mean * 1e3, min * 1e3, max * 1e3);
+    assert!(worst <= eta, "measured compression {worst} > eta {eta}");
+    assert!(mean > 0.0035, "the adaptive step should beat 3.5 ms on average here, got {mean}");
+    assert!(min < 0.5 * max, "the step never adapted: {min}..{max}");
+}

@@ -73,7 +73,7 @@ class Simulation:
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
         avg_density_error and max_density_error (measured), max_speed, escaped,
-        hit_max_iterations, physics_ms."""
+        hit_max_iterations, physics_ms, time_step."""
     @property
     def time(self) -> float:
         """Simulated time, s."""

@@ -11,7 +11,7 @@
 //! | 8     | FNV-1a 64 of the payload |
 //!
 //! The payload holds the scene (TOML, with every override already applied), the step
-//! counter, the solver's current stopping target, and the particles in the solver's
+//! counter, the simulated time and current time step, the solver's current stopping target, and the particles in the solver's
 //! *internal* order (ids, positions, velocities, pressures): the order decides how ties
 //! between particles in one cell sort, and so the order of every neighbour sum, so keeping
 //! it is what makes a resumed seq or rayon run bitwise equal to an uninterrupted one. The
@@ -26,13 +26,16 @@ use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"IISPHCKP";
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// A run's state.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
     pub scene: Scene,
     pub step: u64,
+    /// Simulated time, s, and the time step the next step starts from.
+    pub time: f64,
+    pub dt: f32,
     /// The pressure loop's stopping target at the time of the checkpoint.
     pub solver_target: f32,
     /// Particle ids (scene order index) in the solver's internal order; x, v, p follow it.
@@ -84,6 +87,8 @@ impl Checkpoint {
         p.extend((scene.len() as u32).to_le_bytes());
         p.extend(scene.as_bytes());
         p.extend(self.step.to_le_bytes());
+        p.extend(self.time.to_le_bytes());
+        p.extend(self.dt.to_le_bytes());
         p.extend(self.solver_target.to_le_bytes());
         p.extend((n as u32).to_le_bytes());
         self.id.iter().for_each(|i| p.extend(i.to_le_bytes()));
@@ -134,6 +139,11 @@ impl Checkpoint {
             scene.name = "checkpoint".into();
         }
         let step = r.u64("the step")?;
+        let time = f64::from_bits(r.u64("the time")?);
+        let dt = f32::from_bits(r.u32("the time step")?);
+        if !(time.is_finite() && time >= 0.0 && dt.is_finite() && dt > 0.0) {
+            return Err(format!("time {time} s or time step {dt} s is not valid"));
+        }
         let solver_target = f32::from_bits(r.u32("the solver target")?);
         let n = r.u32("the particle count")? as usize;
         if n.checked_mul(32).is_none_or(|b| b > payload.len()) {
@@ -158,7 +168,7 @@ impl Checkpoint {
         if !(solver_target.is_finite() && solver_target > 0.0) {
             return Err(format!("solver target {solver_target} is not a positive number"));
         }
-        Ok(Self { scene, step, solver_target, id, x, v, p })
+        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p })
     }
 
     /// Writes atomically: `<path>.tmp`, synced, then renamed over `path`.

@@ -82,6 +82,17 @@ pub struct SimulationSettings {
     /// Kinematic viscosity in m^2/s of the fluid-fluid viscosity term (0 disables it).
     #[serde(default = "default_viscosity")]
     pub viscosity: f32,
+    /// Adapt the time step every step (see [`crate::sim::adapt_time_step`]); `time_step`
+    /// is then the first and the largest step.
+    #[serde(default)]
+    pub adaptive_time_step: bool,
+    /// CFL number of the adaptive step: dt <= cfl * spacing / v_max (0.2 is
+    /// SPlisHSPlasH's 0.5 * 0.4 of the particle diameter).
+    #[serde(default = "default_cfl")]
+    pub cfl: f32,
+    /// The smallest adaptive step, s.
+    #[serde(default = "default_min_time_step")]
+    pub min_time_step: f32,
 }
 
 /// Which pressure solver.
@@ -212,6 +223,12 @@ fn default_gravity() -> [f32; 3] {
 }
 fn default_rest_density() -> f32 {
     1000.0
+}
+fn default_cfl() -> f32 {
+    0.2
+}
+fn default_min_time_step() -> f32 {
+    1e-4
 }
 fn default_viscosity() -> f32 {
     0.001
@@ -417,6 +434,15 @@ impl Scene {
         }
         if !(sim.viscosity.is_finite() && sim.viscosity >= 0.0) {
             return bad(format!("simulation.viscosity must be zero or positive, got {}", sim.viscosity));
+        }
+        if !(sim.cfl > 0.0 && sim.cfl <= 1.0) {
+            return bad(format!("simulation.cfl must be in (0, 1], got {}", sim.cfl));
+        }
+        if !(sim.min_time_step > 0.0 && sim.min_time_step <= sim.time_step) {
+            return bad(format!(
+                "simulation.min_time_step must be positive and at most simulation.time_step ({}), got {}",
+                sim.time_step, sim.min_time_step
+            ));
         }
         if sim.frames == 0 || sim.steps_per_frame == 0 {
             return bad("simulation.frames and simulation.steps_per_frame must be at least 1".into());

@@ -37,6 +37,24 @@ pub const ETA_SAFETY: f32 = 0.9;
 /// Bounds of the measured-to-estimated ratio the target follows.
 const RATIO_RANGE: (f32, f32) = (1.0, 2.0);
 
+/// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the
+/// CFL bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the
+/// speed of sound), and the pressure solver's iteration feedback: the previous step
+/// times 0.9 when it needed more than 10 iterations, times 1.1 below 5; the smaller of
+/// the two, clamped to `[min_time_step, time_step]`.
+pub fn adapt_time_step(scene: &Scene, dt: f32, max_speed: f32, iterations: u32) -> f32 {
+    let sim = &scene.simulation;
+    let sound = if scene.solver.method == Method::Wcsph { scene.speed_of_sound() } else { 0.0 };
+    let cfl = sim.cfl * sim.spacing / (max_speed + sound).max(1e-6);
+    let feedback = match (scene.solver.method, iterations) {
+        (Method::Iisph, i) if i > 10 => 0.9 * dt,
+        (Method::Iisph, i) if i < 5 => 1.1 * dt,
+        (Method::Iisph, _) => dt,
+        (Method::Wcsph, _) => sim.time_step,
+    };
+    feedback.min(cfl).clamp(sim.min_time_step, sim.time_step)
+}
+
 /// Statistics of one time step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepStats {
@@ -60,6 +78,8 @@ pub struct StepStats {
     pub hit_max_iterations: bool,
     /// Wall-clock time of the step, ms.
     pub physics_ms: f64,
+    /// The step's time step, s (varies with `simulation.adaptive_time_step`).
+    pub dt: f32,
 }
 
 /// Fluid particle arrays, all in the current key-sorted order. Fields a step recomputes
@@ -129,6 +149,8 @@ pub struct Simulation {
     /// Fluid particles still inside the domain; they occupy indices 0..active.
     active: usize,
     step: u64,
+    /// Simulated time, s (the sum of the steps taken).
+    time: f64,
     last: StepStats,
 }
 
@@ -197,6 +219,7 @@ impl Simulation {
             f,
             active: n,
             step: 0,
+            time: 0.0,
             last: StepStats::default(),
         };
         s.neighbour_search();
@@ -225,7 +248,12 @@ impl Simulation {
 
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.params.dt as f64
+        self.time
+    }
+
+    /// The time step the next step takes (with an adaptive step: the last one's).
+    pub fn time_step(&self) -> f32 {
+        self.params.dt
     }
 
     pub fn fluid_count(&self) -> usize {
@@ -284,6 +312,9 @@ impl Simulation {
     /// were before the step (the last good state).
     pub fn step(&mut self) -> Result<StepStats, SimulationFailure> {
         let start = Instant::now();
+        if self.scene.simulation.adaptive_time_step && self.step > 0 {
+            self.params.dt = adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);
+        }
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
             Method::Wcsph => {
@@ -295,6 +326,7 @@ impl Simulation {
         let motion = self.integrate();
         self.commit(motion)?;
         self.step += 1;
+        self.time += self.params.dt as f64;
         self.neighbour_search();
         let err = self.compute_density();
         let measured = err.mean();
@@ -321,6 +353,7 @@ impl Simulation {
             escaped: self.escaped(),
             hit_max_iterations: hit_max,
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
+            dt: self.params.dt,
         };
         Ok(self.last)
     }
@@ -465,6 +498,8 @@ impl Simulation {
         crate::checkpoint::Checkpoint {
             scene: self.scene.clone(),
             step: self.step,
+            time: self.time,
+            dt: self.params.dt,
             solver_target: self.eta,
             id: self.f.id.clone(),
             x: self.f.x.clone(),
@@ -489,6 +524,8 @@ impl Simulation {
         s.f.v = ck.v;
         s.f.p = ck.p;
         s.step = ck.step;
+        s.time = ck.time;
+        s.params.dt = ck.dt;
         s.eta = ck.solver_target;
         s.neighbour_search();
         let err = s.compute_density();

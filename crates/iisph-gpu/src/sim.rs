@@ -72,6 +72,9 @@ pub struct GpuSimulation {
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64)>,
     loop_chunk: LoopChunk,
+    /// The uniform's contents (the adaptive time step rewrites dt) and simulated time, s.
+    params: GpuParams,
+    time: f64,
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -174,7 +177,7 @@ impl GpuSimulation {
         let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let spread = storage("spread", bytemuck::cast_slice(&crate::spread_table(&grid)), wgpu::BufferUsages::empty());
         let boundary = storage("boundary", bytemuck::cast_slice(&b4), wgpu::BufferUsages::VERTEX);
@@ -315,6 +318,8 @@ impl GpuSimulation {
             timer: None,
             pass_ms: Vec::new(),
             loop_chunk: LoopChunk::Adaptive,
+            params,
+            time: 0.0,
         };
         // The initial neighbour search and density, as Simulation::new does.
         let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
@@ -409,6 +414,7 @@ impl GpuSimulation {
             escaped: self.n - st.n_active,
             hit_max_iterations: st.iterations >= self.max_iterations && st.solver_error > st.stop_error,
             physics_ms,
+            dt: self.params.dt,
         }
     }
 
@@ -423,6 +429,10 @@ impl GpuSimulation {
     /// loop stops at exactly the iteration the CPU solver would.
     pub fn step(&mut self) -> Result<StepStats, Error> {
         let start = Instant::now();
+        if self.scene.simulation.adaptive_time_step && self.step > 0 {
+            let dt = iisph_core::sim::adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);
+            self.set_dt(dt);
+        }
         let ps = &self.passes;
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let t = self.timer.as_ref();
@@ -534,6 +544,8 @@ impl GpuSimulation {
         Ok(iisph_core::checkpoint::Checkpoint {
             scene: self.scene.clone(),
             step: self.step,
+            time: self.time,
+            dt: self.params.dt,
             solver_target: self.read_stats()?.stop_error,
             id: (0..self.n).collect(),
             x,
@@ -553,6 +565,8 @@ impl GpuSimulation {
         st.stop_error = ck.solver_target;
         sim.ctx.queue.write_buffer(&sim.buffers.stats, 0, bytemuck::bytes_of(&st));
         sim.step = ck.step;
+        sim.time = ck.time;
+        sim.set_dt(ck.dt);
         sim.upload_state(&x, &v, &p)?;
         sim.last.step = sim.step;
         Ok(sim)
@@ -599,7 +613,15 @@ impl GpuSimulation {
 
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.scene.simulation.time_step as f64
+        self.time
+    }
+
+    /// Rewrites the uniform's time step (when it changed).
+    fn set_dt(&mut self, dt: f32) {
+        if dt != self.params.dt {
+            self.params.dt = dt;
+            self.ctx.queue.write_buffer(&self.buffers.all[0], 0, bytemuck::bytes_of(&self.params));
+        }
     }
 
     /// Bytes of GPU memory the simulation allocated.

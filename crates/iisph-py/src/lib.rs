@@ -191,7 +191,7 @@ impl Simulation {
 
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
     /// estimate), avg_density_error and max_density_error (measured), max_speed,
-    /// escaped, hit_max_iterations, physics_ms.
+    /// escaped, hit_max_iterations, physics_ms, time_step.
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = self.solver.last_stats();
@@ -206,6 +206,7 @@ impl Simulation {
         d.set_item("escaped", s.escaped)?;
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;
         d.set_item("physics_ms", s.physics_ms)?;
+        d.set_item("time_step", s.dt)?;
         Ok(d)
     }
 
