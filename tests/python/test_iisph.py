@@ -234,7 +234,7 @@ def test_checkpoints_resume_bitwise_and_bad_files_are_refused(tmp_path):
     resumed.step(18)
     assert resumed.state_hash() == whole.state_hash()
     assert np.array_equal(resumed.pressures, whole.pressures)
-    (tmp_path / "bad.iisph").write_bytes(b"IISPHCKP\x01\x00\x00\x00")
+    (tmp_path / "bad.iisph").write_bytes(b"IISPHCKP\x02\x00\x00\x00")
     with pytest.raises(ValueError, match="not a usable iisph checkpoint: truncated"):
         iisph.Simulation.from_checkpoint(tmp_path / "bad.iisph")
     with pytest.raises(FileNotFoundError):
