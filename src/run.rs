@@ -2,7 +2,7 @@
 
 use crate::output::{FrameStats, StatsCsv, Summary};
 use crate::CliError;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::{Error, Scene};
@@ -11,16 +11,6 @@ use iisph_gpu::{ColorBy, RenderSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// What the rendered fluid's colour shows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
-pub enum Color {
-    /// |v|, blue (0) to red (sqrt(2 g H), H the domain height).
-    #[default]
-    Speed,
-    /// Pressure, blue (0) to red (rho0 g H).
-    Pressure,
-}
 
 #[derive(Args, Debug, Default)]
 pub struct RunArgs {
@@ -52,9 +42,10 @@ pub struct RunArgs {
     /// buffers (CPU backends upload theirs; a software GPU such as lavapipe will do).
     #[arg(long, default_value_t = 0, value_name = "K")]
     pub png_every: u32,
-    /// Colour of the rendered fluid.
-    #[arg(long, value_enum, default_value_t)]
-    pub color: Color,
+    /// Colour of the rendered fluid: speed (blue 0 to red sqrt(2 g H), H the domain
+    /// height) or pressure (blue 0 to red rho0 g H).
+    #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
+    pub color: ColorBy,
     /// Draw the boundary particles too (hidden by default).
     #[arg(long)]
     pub show_boundary: bool,
@@ -133,10 +124,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         let settings = RenderSettings {
             width: args.image_size.0,
             height: args.image_size.1,
-            color_by: match args.color {
-                Color::Speed => ColorBy::Speed,
-                Color::Pressure => ColorBy::Pressure,
-            },
+            color_by: args.color,
             range: None,
             show_boundary: args.show_boundary,
             ..Default::default()

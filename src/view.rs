@@ -5,13 +5,12 @@
 //! step, R reset, C speed/pressure colour, B boundary, Esc quit. The title shows FPS,
 //! particles, iterations and the measured density error.
 
-use crate::run::Color;
 use crate::CliError;
 use clap::Args;
 use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Exec, Scene, Simulation};
-use iisph_gpu::solver::{Backend, Solver, SolverError};
+use iisph_gpu::solver::{render_device, Backend, Solver, SolverError};
 use iisph_gpu::{ColorBy, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 use std::sync::Arc;
 use std::time::Instant;
@@ -31,8 +30,9 @@ pub struct ViewArgs {
     /// Override a scene value (repeatable), as for `iisph run`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
-    #[arg(long, value_enum, default_value_t)]
-    pub color: Color,
+    /// speed or pressure.
+    #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
+    pub color: ColorBy,
     /// Simulation steps per drawn frame.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub steps_per_frame: u32,
@@ -107,11 +107,7 @@ impl App {
             format: config.format,
             ..Default::default()
         };
-        let device = match (&ctx_cpu, &sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("a CPU solver keeps the context"),
-        };
+        let device = render_device(ctx_cpu.as_ref(), &sim);
         let renderer = Renderer::new(device, settings).map_err(SolverError::Gpu)?;
         self.live = Some(Live { window, surface, config, ctx_cpu, sim, renderer, settings });
         Ok(())
@@ -126,11 +122,7 @@ impl App {
                 live.sim.step()?;
             }
         }
-        let ctx = match (&live.ctx_cpu, &live.sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("a CPU solver keeps the context"),
-        };
+        let ctx = render_device(live.ctx_cpu.as_ref(), &live.sim);
         let texture = match live.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
@@ -180,11 +172,7 @@ impl App {
         }
         live.config.width = w;
         live.config.height = h;
-        let ctx = match (&live.ctx_cpu, &live.sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("a CPU solver keeps the context"),
-        };
+        let ctx = render_device(live.ctx_cpu.as_ref(), &live.sim);
         live.surface.configure(&ctx.device, &live.config);
         live.settings.width = w;
         live.settings.height = h;
@@ -222,11 +210,7 @@ impl App {
     fn recolour(&mut self, change: impl FnOnce(&mut RenderSettings)) -> Result<(), CliError> {
         let Some(live) = self.live.as_mut() else { return Ok(()) };
         change(&mut live.settings);
-        let ctx = match (&live.ctx_cpu, &live.sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("a CPU solver keeps the context"),
-        };
+        let ctx = render_device(live.ctx_cpu.as_ref(), &live.sim);
         live.renderer = Renderer::new(ctx, live.settings).map_err(SolverError::Gpu)?;
         Ok(())
     }
@@ -301,10 +285,7 @@ pub fn view(args: ViewArgs) -> Result<(), CliError> {
     let mut app = App {
         scene,
         backend: args.backend,
-        color: match args.color {
-            Color::Speed => ColorBy::Speed,
-            Color::Pressure => ColorBy::Pressure,
-        },
+        color: args.color,
         steps_per_frame: args.steps_per_frame,
         exit_after: args.exit_after,
         live: None,

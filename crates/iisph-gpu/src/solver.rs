@@ -266,6 +266,16 @@ impl Solver {
     }
 }
 
+/// The device a solver's frames are drawn on: the GPU solver's own, or for a CPU solver
+/// `own`, the context it renders with (which it must have).
+pub fn render_device<'a>(own: Option<&'a GpuContext>, sim: &'a Solver) -> &'a GpuContext {
+    match (own, sim) {
+        (Some(c), _) => c,
+        (None, Solver::Gpu(s)) => s.context(),
+        (None, Solver::Cpu(_)) => unreachable!("a CPU solver renders with a context of its own"),
+    }
+}
+
 /// Renders a [`Solver`]'s frames: in place from the GPU solver's buffers on its own
 /// device, or from the CPU arrays uploaded to a GPU adapter of its own (lavapipe will do).
 pub struct FrameRenderer {
@@ -282,37 +292,27 @@ impl FrameRenderer {
             })?),
             Solver::Gpu(_) => None,
         };
-        let device = match (&ctx, sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("CPU backends own a context"),
-        };
-        let renderer = Renderer::new(device, settings).map_err(SolverError::Gpu)?;
+        let renderer = Renderer::new(render_device(ctx.as_ref(), sim), settings).map_err(SolverError::Gpu)?;
         Ok(Self { ctx, renderer })
     }
 
     /// Draws the current state; returns the render time in ms.
     pub fn render(&mut self, sim: &Solver) -> Result<f64, SolverError> {
-        match (sim, &self.ctx) {
-            (Solver::Gpu(s), _) => self.renderer.render(s.context(), s.scene(), Particles::Gpu(s)),
-            (Solver::Cpu(s), Some(ctx)) => {
+        let ctx = render_device(self.ctx.as_ref(), sim);
+        match sim {
+            Solver::Gpu(s) => self.renderer.render(ctx, s.scene(), Particles::Gpu(s)),
+            Solver::Cpu(s) => {
                 let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
                 let boundary = s.boundary().0;
                 self.renderer.render(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary })
             }
-            (Solver::Cpu(_), None) => unreachable!("CPU backends own a context"),
         }
         .map_err(SolverError::Gpu)
     }
 
     /// The last frame as an image.
     pub fn image(&self, sim: &Solver) -> Result<image::RgbaImage, SolverError> {
-        let ctx = match (&self.ctx, sim) {
-            (Some(c), _) => c,
-            (None, Solver::Gpu(s)) => s.context(),
-            (None, Solver::Cpu(_)) => unreachable!("CPU backends own a context"),
-        };
-        self.renderer.read_image(ctx).map_err(SolverError::Gpu)
+        self.renderer.read_image(render_device(self.ctx.as_ref(), sim)).map_err(SolverError::Gpu)
     }
 
     /// Renders and saves a PNG; returns the render time in ms (not counting the PNG).
