@@ -1,6 +1,7 @@
 //! `iisph`: the command-line front end. `iisph run` simulates a scene and writes
 //! statistics and particles; with no subcommand it runs the bundled default scene.
 
+mod bench;
 mod chart;
 mod output;
 mod run;
@@ -31,6 +32,8 @@ enum Command {
     Run(run::RunArgs),
     /// Validate against experiment and between backends; charts and verdicts into --out.
     Validate(validate::ValidateArgs),
+    /// Time every scene and backend over particle counts; CSV and PNG charts into --out.
+    Bench(bench::BenchArgs),
     /// Show the simulation live in a window (orbit camera, pause, step, reset).
     View(view::ViewArgs),
 }
@@ -43,6 +46,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(args),
         Command::Validate(args) => validate::validate(args),
         Command::View(args) => view::view(args),
+        Command::Bench(args) => bench::bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

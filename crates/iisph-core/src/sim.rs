@@ -152,6 +152,33 @@ pub struct Simulation {
     /// Simulated time, s (the sum of the steps taken).
     time: f64,
     last: StepStats,
+    clock: PassClock,
+}
+
+/// Wall-clock time of each pass of the last step, ms, in step order (the CPU twin of the
+/// GPU's timestamp queries; seven `Instant::now` calls a step).
+#[derive(Clone, Debug)]
+struct PassClock {
+    lap_start: Instant,
+    passes: Vec<(&'static str, f64)>,
+}
+
+impl PassClock {
+    fn new() -> Self {
+        Self { lap_start: Instant::now(), passes: Vec::new() }
+    }
+
+    fn start(&mut self) {
+        self.passes.clear();
+        self.lap_start = Instant::now();
+    }
+
+    /// Ends the current pass under `name` and starts the next.
+    fn lap(&mut self, name: &'static str) {
+        let now = Instant::now();
+        self.passes.push((name, (now - self.lap_start).as_secs_f64() * 1e3));
+        self.lap_start = now;
+    }
 }
 
 impl Simulation {
@@ -221,6 +248,7 @@ impl Simulation {
             step: 0,
             time: 0.0,
             last: StepStats::default(),
+            clock: PassClock::new(),
         };
         s.neighbour_search();
         let err = s.compute_density();
@@ -312,6 +340,7 @@ impl Simulation {
     /// were before the step (the last good state).
     pub fn step(&mut self) -> Result<StepStats, SimulationFailure> {
         let start = Instant::now();
+        self.clock.start();
         if self.scene.simulation.adaptive_time_step && self.step > 0 {
             self.params.dt = adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);
         }
@@ -320,15 +349,19 @@ impl Simulation {
             Method::Wcsph => {
                 let n = self.active;
                 passes::compute_pressure_tait(self.exec, &self.params, &self.f.rho[..n], &mut self.f.p[..n]);
+                self.clock.lap("compute_pressure_tait");
                 (0, 0.0, false)
             }
         };
         let motion = self.integrate();
         self.commit(motion)?;
+        self.clock.lap("integrate");
         self.step += 1;
         self.time += self.params.dt as f64;
         self.neighbour_search();
+        self.clock.lap("neighbour_search");
         let err = self.compute_density();
+        self.clock.lap("compute_density");
         let measured = err.mean();
         if self.scene.solver.method == Method::Iisph && solver_error > 0.0 {
             let ratio = (measured / solver_error).clamp(RATIO_RANGE.0, RATIO_RANGE.1);
@@ -358,6 +391,13 @@ impl Simulation {
         Ok(self.last)
     }
 
+    /// Wall-clock ms of each pass of the last step, in step order (`predict_advection`,
+    /// `compute_aii`, `pressure_solve` (the whole loop) or `compute_pressure_tait`,
+    /// `integrate`, `neighbour_search`, `compute_density`).
+    pub fn pass_ms(&self) -> &[(&'static str, f64)] {
+        &self.clock.passes
+    }
+
     /// The current stopping target of the pressure loop (see [`ETA_SAFETY`]).
     pub fn solver_target(&self) -> f32 {
         self.eta
@@ -372,12 +412,14 @@ impl Simulation {
         let f = &mut self.f;
         let (x, rho) = (&f.x[..n], &f.rho[..n]);
         passes::predict_advection(exec, &k, &nb, x, &f.v[..n], rho, &mut f.v_adv[..n], &mut f.d_ii[..n]);
+        self.clock.lap("predict_advection");
         let (v_adv, d_ii) = (&f.v_adv[..n], &f.d_ii[..n]);
         passes::compute_aii(exec, &k, &nb, x, v_adv, rho, d_ii, &mut f.rho_adv[..n], &mut f.a_ii[..n]);
         // Warm start p_i = 0.5 p_i(t - dt).
         let p = &f.p;
         exec.fill(&mut f.p_next[..n], |i| 0.5 * p[i]);
         std::mem::swap(&mut f.p, &mut f.p_next);
+        self.clock.lap("compute_aii");
 
         let settings = &self.scene.solver;
         let mut iterations = 0;
@@ -405,6 +447,7 @@ impl Simulation {
                 break;
             }
         }
+        self.clock.lap("pressure_solve");
         (iterations, error, error > self.eta && iterations >= settings.max_iterations)
     }
 

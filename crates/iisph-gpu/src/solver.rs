@@ -187,10 +187,11 @@ impl Solver {
         }
     }
 
-    /// GPU time per pass of the last step (empty on the CPU or without timestamps).
+    /// Time per pass of the last step, ms: wall clock on the CPU, GPU timestamps on the
+    /// GPU (empty where the adapter has no timestamp queries).
     pub fn pass_ms(&self) -> Vec<(&'static str, f64)> {
         match self {
-            Solver::Cpu(_) => Vec::new(),
+            Solver::Cpu(s) => s.pass_ms().to_vec(),
             Solver::Gpu(s) => s.pass_ms().to_vec(),
         }
     }
