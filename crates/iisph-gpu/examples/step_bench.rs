@@ -22,10 +22,16 @@ fn main() {
     });
     let mut sim = GpuSimulation::new(ctx, scene).expect("set-up");
     // LOOP_CHUNK=k records k pressure iterations per look at the residual (1: the
-    // thesis's read-back every iteration); unset: adaptive.
-    let chunk = std::env::var("LOOP_CHUNK").ok().and_then(|k| k.parse().ok());
+    // thesis's read-back every iteration); LOOP_CHUNK=profile times each loop pass on its
+    // own (see LoopChunk::Profile); unset: adaptive.
+    let chunk_env = std::env::var("LOOP_CHUNK").ok();
+    let profile = chunk_env.as_deref() == Some("profile");
+    let chunk = chunk_env.as_deref().and_then(|k| k.parse().ok());
     if let Some(k) = chunk {
         sim.set_loop_chunk(iisph_gpu::LoopChunk::Fixed(k));
+    }
+    if profile {
+        sim.set_loop_chunk(iisph_gpu::LoopChunk::Profile);
     }
     let (mut ms, mut it, mut worst) = (0.0, 0u32, 0.0f32);
     for k in 0..steps {
@@ -50,11 +56,31 @@ fn main() {
         "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3},{}",
         sim.adapter_name(),
         sim.fluid_count(),
-        chunk.map(|k: u32| k.to_string()).unwrap_or_else(|| "adaptive".into()),
+        if profile { "profile".into() } else { chunk.map(|k: u32| k.to_string()).unwrap_or_else(|| "adaptive".into()) },
         ms / (steps.max(2) - 1) as f64,
         it as f64 / steps as f64,
         worst,
         sim.memory_bytes(),
         passes.join(" ")
     );
+    if profile {
+        // The least traffic of each loop pass per fluid particle and call: every array it
+        // touches read or written once (neighbour reads served from cache), see
+        // BENCHMARKS.md. Achieved = those bytes over the pass's GPU time.
+        let iterations = sim.last_stats().iterations.max(1) as f64;
+        let n = sim.fluid_count() as f64;
+        eprintln!("pass,bytes_per_particle,ms_per_iteration,achieved_gb_s");
+        for (name, bytes) in LOOP_BYTES {
+            if let Some((_, ms)) = sim.pass_ms().iter().find(|(p, _)| *p == name) {
+                let per = ms / iterations;
+                println!("roofline,{name},{bytes},{per:.4},{:.1}", bytes as f64 * n / (per * 1e-3) / 1e9);
+            }
+        }
+    }
 }
+
+/// Bytes per particle per call: sum_dij_pj reads x (16), rho, p (4 each) and writes s (16);
+/// compute_pressure reads x, s, d_ii (16 each), p, rho, rho_adv, a_ii (4 each) and writes
+/// p_next and residual (4 each); accept_pressure copies p (4 + 4); reduce_residual reads
+/// residual (4). Boundary particles and cell ranges are not counted.
+const LOOP_BYTES: [(&str, u32); 4] = [("compute_sum_dij_pj", 40), ("compute_pressure", 72), ("accept_pressure", 8), ("reduce_residual", 4)];

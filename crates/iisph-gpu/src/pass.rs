@@ -14,7 +14,7 @@ pub enum Access {
 /// A compute pass over `n_fluid` particles, 256 per workgroup, laid out in 2D under
 /// `params.groups_x`.
 pub struct Pass {
-    name: &'static str,
+    pub(crate) name: &'static str,
     pipeline: wgpu::ComputePipeline,
     group: wgpu::BindGroup,
     groups: (u32, u32),

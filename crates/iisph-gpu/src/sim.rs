@@ -87,6 +87,11 @@ pub enum LoopChunk {
     /// A fixed number per look: 1 is the thesis's loop (a read-back every iteration);
     /// `max_iterations` records the whole loop blind and looks once.
     Fixed(u32),
+    /// Profiling: one iteration per look, each of its four dispatches in a compute pass of
+    /// its own with timestamps, so [`GpuSimulation::pass_ms`] splits the loop into
+    /// `compute_sum_dij_pj`, `compute_pressure`, `accept_pressure` and `reduce_residual`
+    /// (slower than the default: a round trip and four pass boundaries per iteration).
+    Profile,
 }
 
 struct Buffers {
@@ -450,11 +455,30 @@ impl GpuSimulation {
         let mut chunk = match self.loop_chunk {
             LoopChunk::Adaptive => (2 * self.last.iterations).max(4),
             LoopChunk::Fixed(k) => k,
+            LoopChunk::Profile => 1,
         };
         let mut first = true;
         loop {
             let k = chunk.min(self.max_iterations - recorded);
-            {
+            if self.loop_chunk == LoopChunk::Profile {
+                if first {
+                    let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("begin_solve"), timestamp_writes: None });
+                    ps.begin_solve.dispatch(&mut cp);
+                    first = false;
+                }
+                let args = &self.buffers.args;
+                for (pass, indirect) in
+                    [(&ps.compute_sum_dij_pj, true), (&ps.compute_pressure, true), (&ps.accept_pressure, true), (&ps.reduce_residual, false)]
+                {
+                    let timestamp_writes = t.and_then(|t| t.writes(pass.name));
+                    let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(pass.name), timestamp_writes });
+                    if indirect {
+                        pass.dispatch_indirect(&mut cp, args);
+                    } else {
+                        pass.dispatch(&mut cp);
+                    }
+                }
+            } else {
                 let timestamp_writes = t.and_then(|t| t.writes("pressure_solve"));
                 let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes });
                 if first {

@@ -5,7 +5,7 @@ use crate::{Error, GpuContext};
 use std::sync::Mutex;
 
 /// Most timed passes per step; later ones in a step go untimed.
-const PAIRS: u32 = 64;
+const PAIRS: u32 = 512;
 
 pub struct Timer {
     set: wgpu::QuerySet,
