@@ -39,6 +39,12 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // Mesa's Vulkan drivers (lavapipe included) print "error: XDG_RUNTIME_DIR is invalid or
+    // not set" on headless machines, which reads like one of ours: give them a directory.
+    // Set before any thread starts.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let command = cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default()));

@@ -74,6 +74,20 @@ pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+/// How often (frames) a GPU run copies its state to the host, to be written as the last
+/// good state if the run fails (a readback of 40 bytes per particle).
+const GPU_SNAPSHOT_EVERY: u32 = 10;
+
+/// Fault injection for the tests: `IISPH_FAULT_DEVICE_LOSS_AT_STEP=N` destroys the GPU
+/// device before step N of a GPU run (no effect on the CPU).
+fn fault_injection(sim: &Solver) {
+    if let (Solver::Gpu(g), Ok(at)) = (sim, std::env::var("IISPH_FAULT_DEVICE_LOSS_AT_STEP")) {
+        if at.parse::<u64>().ok() == Some(g.steps() + 1) {
+            g.context().inject_device_loss();
+        }
+    }
+}
+
 pub fn run(args: RunArgs) -> Result<(), CliError> {
     if let Some(t) = args.threads {
         if t == 0 {
@@ -162,51 +176,63 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     );
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
-    let mut failure = None;
+    let mut failure: Option<CliError> = None;
     let mut vtk_series: Vec<(f64, String)> = Vec::new();
-    'frames: for frame in first_frame..=frames {
+    // The GPU's state is only known good after a step has been checked, and a lost device
+    // cannot be read at all: keep a host copy every GPU_SNAPSHOT_EVERY frames.
+    let gpu = matches!(sim, Solver::Gpu(_));
+    let mut snapshot = if gpu { Some(sim.checkpoint()?) } else { None };
+    for frame in first_frame..=frames {
         let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
-        for _ in 0..steps_per_frame {
-            match sim.step() {
-                Ok(s) => {
-                    if s.escaped > summary.escaped_particles {
-                        bar.println(format!(
-                            "iisph: warning: step {}: {} fluid particle(s) left the domain ({} in all); likely cause: \
-                             a time step too large for the speeds seen ({:.2} m/s), or fluid leaking through a thin wall",
-                            s.step,
-                            s.escaped - summary.escaped_particles,
-                            s.escaped,
-                            s.max_speed
-                        ));
-                    }
-                    summary.add_step(&s);
-                    summary.escaped_particles = s.escaped;
-                    for (name, ms) in sim.pass_ms() {
-                        *summary.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
-                    }
-                    fs.add(&s);
+        let mut one_frame = || -> Result<(), CliError> {
+            for _ in 0..steps_per_frame {
+                fault_injection(&sim);
+                let s = sim.step()?;
+                if s.escaped > summary.escaped_particles {
+                    bar.println(format!(
+                        "iisph: warning: step {}: {} fluid particle(s) left the domain ({} in all); likely cause: \
+                         a time step too large for the speeds seen ({:.2} m/s), or fluid leaking through a thin wall",
+                        s.step,
+                        s.escaped - summary.escaped_particles,
+                        s.escaped,
+                        s.max_speed
+                    ));
                 }
-                Err(e) => {
-                    failure = Some(e);
-                    break 'frames;
+                summary.add_step(&s);
+                summary.escaped_particles = s.escaped;
+                for (name, ms) in sim.pass_ms() {
+                    *summary.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
+                }
+                fs.add(&s);
+            }
+            fs.sim_time_s = sim.time();
+            if args.ply_every > 0 && frame % args.ply_every == 0 {
+                sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
+            }
+            if args.vtk_every > 0 && frame % args.vtk_every == 0 {
+                let name = format!("frame_{frame:05}.vtu");
+                sim.write_vtu(&out.join(&name))?;
+                vtk_series.push((sim.time(), name));
+                iisph_core::io::write_pvd(&out.join("series.pvd"), &vtk_series)?;
+            }
+            let checkpoint_now = args.checkpoint_every > 0 && frame % args.checkpoint_every == 0;
+            if checkpoint_now || (gpu && frame % GPU_SNAPSHOT_EVERY == 0) {
+                let ck = sim.checkpoint()?;
+                if checkpoint_now {
+                    ck.write(&out.join("checkpoint.iisph"))?;
+                }
+                if gpu {
+                    snapshot = Some(ck);
                 }
             }
-        }
-        fs.sim_time_s = sim.time();
-        if args.ply_every > 0 && frame % args.ply_every == 0 {
-            sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
-        }
-        if args.vtk_every > 0 && frame % args.vtk_every == 0 {
-            let name = format!("frame_{frame:05}.vtu");
-            sim.write_vtu(&out.join(&name))?;
-            vtk_series.push((sim.time(), name));
-            iisph_core::io::write_pvd(&out.join("series.pvd"), &vtk_series)?;
-        }
-        if args.checkpoint_every > 0 && frame % args.checkpoint_every == 0 {
-            sim.checkpoint()?.write(&out.join("checkpoint.iisph"))?;
-        }
-        if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {
-            fs.render_ms = Some(r.save_png(&sim, &out.join(format!("frame_{frame:05}.png")))?);
+            if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {
+                fs.render_ms = Some(r.save_png(&sim, &out.join(format!("frame_{frame:05}.png")))?);
+            }
+            Ok(())
+        };
+        if let Err(e) = one_frame() {
+            failure = Some(e);
+            break;
         }
         csv.row(&fs)?;
         summary.add_frame(&fs);
@@ -219,24 +245,32 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    summary.finish(&sim, started.elapsed().as_secs_f64())?;
     if let Some(e) = failure {
         summary.status = "failed".into();
         summary.failure = Some(e.to_string());
-        if let Solver::Cpu(_) = sim {
+        let last = out.join("last_good.ply");
+        let failed_at = sim.steps() + 1;
+        let (good, from) = match (&sim, snapshot) {
             // The CPU solver left the state of the last good step in place: keep it.
-            let last = out.join("last_good.ply");
-            sim.write_ply(&last)?;
-            sim.checkpoint()?.write(&out.join("last_good.iisph"))?;
-            eprintln!(
-                "iisph: last good state (step {}) written to {} and last_good.iisph (a checkpoint)",
-                sim.steps(),
-                last.display()
-            );
-        }
+            (Solver::Cpu(s), _) => (s.checkpoint(), "the step before the failure"),
+            (_, Some(ck)) => (ck, "the last host copy of the GPU state"),
+            (_, None) => unreachable!("a GPU run keeps a snapshot from its start"),
+        };
+        let step = good.step;
+        good.write(&out.join("last_good.iisph"))?;
+        // The PLY comes from the checkpoint on the CPU, so it is written even when the
+        // GPU cannot be read any more.
+        let good = Solver::Cpu(Box::new(iisph_core::Simulation::from_checkpoint(good, iisph_core::Exec::Rayon)?));
+        good.write_ply(&last)?;
+        summary.finish(&sim, started.elapsed().as_secs_f64(), good.state_hash()?);
+        eprintln!(
+            "iisph: failed in step {failed_at}; last good state (step {step}, {from}) written to {} and last_good.iisph (resume it with --resume)",
+            last.display()
+        );
         summary.write(&out.join("summary.json"))?;
-        return Err(e.into());
+        return Err(e);
     }
+    summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?);
     summary.write(&out.join("summary.json"))?;
     eprintln!(
         "iisph: {} frames in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} escaped, state {}",
@@ -307,7 +341,9 @@ impl Summary {
         }
     }
 
-    fn finish(&mut self, sim: &Solver, wall: f64) -> Result<(), CliError> {
+    /// Turns the sums into means; `state_hash` is the final state's (the last good one's
+    /// after a failure).
+    fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String) {
         let steps = self.steps.max(1) as f64;
         self.mean_iterations /= steps;
         self.mean_step_ms /= steps;
@@ -322,8 +358,7 @@ impl Summary {
 
         self.memory_bytes = sim.memory_bytes();
         self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
-        self.state_hash = sim.state_hash()?;
+        self.state_hash = state_hash;
         self.wall_time_s = wall;
-        Ok(())
     }
 }

@@ -248,3 +248,78 @@ fn resume_continues_to_the_uninterrupted_state() {
         assert!(error_line(&o).contains(expected), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// A GPU device lost mid-run (destroyed before step 25 by the fault-injection variable)
+/// ends the run with exit 3 and one line naming the loss, and the last host copy of the
+/// GPU state (frame 20) is written as last_good.iisph, which resumes on a CPU backend.
+#[test]
+fn lost_gpu_device_exits_3_and_keeps_the_last_good_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lost");
+    let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
+        .args([&["run", "breaking_dam", "--backend", "gpu", "--frames", "40", "--out", out.to_str().unwrap()], &SMALL[..]].concat())
+        .env("IISPH_FAULT_DEVICE_LOSS_AT_STEP", "25")
+        .output()
+        .unwrap();
+    if o.status.code() == Some(4) && std::env::var_os("IISPH_REQUIRE_GPU").is_none() {
+        eprintln!("no GPU adapter here: {}", stderr(&o));
+        return;
+    }
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(error_line(&o).contains("device lost"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("last good state (step 20"), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert_eq!(summary["frames"], 24);
+    let n = summary["fluid_particles"].as_u64().unwrap() as usize;
+    check_ply(&out.join("last_good.ply"), n, 500.0..1100.0);
+    let resumed = dir.path().join("resumed");
+    let o = iisph(&["run", "--resume", out.join("last_good.iisph").to_str().unwrap(), "--backend", "rayon", "--out", resumed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(resumed.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["frames"], 20);
+}
+
+/// `iisph bench` writes its CSV files and charts for a tiny sweep, with one row per
+/// (scene, size, backend), and refuses bad sizes and `auto` with one line and exit 2.
+#[test]
+fn bench_writes_tables_and_charts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let o = iisph(&[
+        "bench", "--scenes", "breaking_dam,simple", "--sizes", "300,900", "--backends", "seq,rayon", "--frames", "2",
+        "--warmup-time", "0.02", "--no-render", "--out", out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let frames = std::fs::read_to_string(out.join("frames.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = frames.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 8, "{frames}");
+    for r in &rows {
+        let (fluid, physics_ms): (f64, f64) = (r[2].parse().unwrap(), r[4].parse().unwrap());
+        assert!(fluid >= 150.0 && physics_ms > 0.0, "{r:?}");
+        assert_eq!(r[5], "", "no render column with --no-render: {r:?}");
+    }
+    // seq and rayon are bitwise equal: the same iterations and density error per size.
+    for pair in rows.chunks(2) {
+        assert_eq!((pair[0][1], pair[1][1]), ("seq", "rayon"));
+        assert_eq!((pair[0][7], pair[0][8]), (pair[1][7], pair[1][8]), "{pair:?}");
+    }
+    let passes = std::fs::read_to_string(out.join("passes.csv")).unwrap();
+    for pass in ["predict_advection", "pressure_solve", "neighbour_search", "compute_density"] {
+        assert!(passes.contains(pass), "{passes}");
+    }
+    let costs = std::fs::read_to_string(out.join("incompressibility.csv")).unwrap();
+    assert_eq!(costs.lines().filter(|l| l.contains(",wcsph,")).count(), 4, "{costs}");
+    for png in ["frame_ms_breaking_dam.png", "frame_ms_simple.png", "passes_seq.png", "memory.png", "incompressibility.png"] {
+        assert!(std::fs::metadata(out.join(png)).unwrap().len() > 1000, "{png}");
+    }
+    for (args, needle) in [
+        (vec!["bench", "--sizes", "5"], "not a particle count"),
+        (vec!["bench", "--backends", "auto", "--sizes", "300"], "not auto"),
+        (vec!["bench", "--scenes", "nope", "--sizes", "300"], "nope"),
+    ] {
+        let o = iisph(&[&args[..], &["--out", out.to_str().unwrap()]].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(error_line(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

@@ -571,11 +571,20 @@ impl Scene {
     /// The fluid and wall particles the scene makes, without building them (saturating;
     /// obstacle shells not counted).
     pub fn particle_estimate(&self) -> u64 {
-        let fluid = self.fluids.iter().fold(0u64, |t, f| {
+        self.fluid_estimate().saturating_add(self.wall_particle_count())
+    }
+
+    /// The fluid particles the scene makes, without building them (saturating).
+    pub fn fluid_estimate(&self) -> u64 {
+        self.fluids.iter().fold(0u64, |t, f| {
             let n = self.block_counts(self.scaled(f.min), self.scaled(f.max));
             t.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)))
-        });
-        fluid.saturating_add(self.wall_particle_count())
+        })
+    }
+
+    /// The domain's wall particles, without building them (saturating).
+    pub fn wall_estimate(&self) -> u64 {
+        self.wall_particle_count()
     }
 
     /// The neighbour grid over domain and walls (the open top ends at the walls' top).

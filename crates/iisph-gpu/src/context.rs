@@ -1,5 +1,7 @@
 //! Device set-up: one adapter, one device with the adapter's real limits, one queue.
 
+use std::sync::{Arc, Mutex};
+
 use crate::Error;
 
 /// The GPU device the solver runs on.
@@ -11,6 +13,9 @@ pub struct GpuContext {
     /// The device writes timestamps around compute passes (TIMESTAMP_QUERY).
     pub timestamps: bool,
     pub adapter: wgpu::Adapter,
+    /// The first device loss or uncaptured error, recorded by wgpu's callbacks (which
+    /// would otherwise panic) and turned into [`Error::DeviceLost`] by [`Self::check`].
+    fault: Arc<Mutex<Option<String>>>,
 }
 
 impl GpuContext {
@@ -52,7 +57,55 @@ impl GpuContext {
         }))
         .map_err(|e| Error::Device { adapter: info.name.clone(), reason: e.to_string() })?;
         log::info!("GPU adapter: {} ({:?}, {:?})", info.name, info.backend, info.device_type);
-        Ok(Self { device, queue, info, limits, timestamps, adapter })
+        let fault: Arc<Mutex<Option<String>>> = Arc::default();
+        // A loss replaces an earlier error (the errors it causes can be reported first).
+        let record = |fault: &Arc<Mutex<Option<String>>>, replace: bool| {
+            let fault = fault.clone();
+            move |what: String| {
+                let mut slot = fault.lock().unwrap_or_else(|e| e.into_inner());
+                if replace || slot.is_none() {
+                    *slot = Some(what);
+                }
+            }
+        };
+        let lost = record(&fault, true);
+        device.set_device_lost_callback(move |reason, message| lost(format!("device lost ({reason:?}){}{message}", if message.is_empty() { "" } else { ": " })));
+        let uncaptured = record(&fault, false);
+        // wgpu's errors span several lines ("Validation Error", "Caused by: ..."): one line.
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let text = e.to_string();
+            let line: Vec<&str> = text.split_whitespace().collect();
+            uncaptured(line.join(" ").chars().take(300).collect())
+        }));
+        Ok(Self { device, queue, info, limits, timestamps, adapter, fault })
+    }
+
+    /// Fails once the device has been lost or reported an error.
+    pub fn check(&self) -> Result<(), Error> {
+        match self.fault.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            Some(what) => Err(Error::DeviceLost(format!("{} on {}", what, self.info.name))),
+            None => Ok(()),
+        }
+    }
+
+    /// Fault injection, for testing that a lost device is caught: destroys the device.
+    #[doc(hidden)]
+    pub fn inject_device_loss(&self) {
+        self.device.destroy();
+    }
+
+    /// Device-local memory in bytes (the sum of the device-local heaps), where the backend
+    /// reports it (Vulkan: lavapipe reports host memory). wgpu itself reports no total.
+    pub fn device_memory(&self) -> Option<u64> {
+        // SAFETY: the HAL adapter is only borrowed for one read-only query while `self`
+        // keeps the wgpu adapter alive.
+        let hal = unsafe { self.adapter.as_hal::<wgpu::hal::api::Vulkan>() }?;
+        let instance = hal.shared_instance().raw_instance();
+        // SAFETY: the physical device belongs to this instance, which outlives the call.
+        let props = unsafe { instance.get_physical_device_memory_properties(hal.raw_physical_device()) };
+        let heaps = &props.memory_heaps[..props.memory_heap_count as usize];
+        let total = heaps.iter().filter(|h| h.flags.contains(ash::vk::MemoryHeapFlags::DEVICE_LOCAL)).map(|h| h.size).sum();
+        Some(total).filter(|&t| t > 0)
     }
 
     /// Whether the adapter is a CPU emulation (lavapipe, WARP, SwiftShader).
@@ -85,7 +138,9 @@ impl GpuContext {
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);
         });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
+        let waited = self.device.poll(wgpu::PollType::wait_indefinitely());
+        self.check()?;
+        waited.map_err(|e| Error::Readback(e.to_string()))?;
         rx.recv()
             .map_err(|e| Error::Readback(e.to_string()))?
             .map_err(|e| Error::Readback(e.to_string()))?;

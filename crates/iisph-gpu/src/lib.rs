@@ -24,7 +24,7 @@ pub use context::GpuContext;
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
-pub use sim::{GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
+pub use sim::{estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};
 pub use timer::Timer;
 
@@ -40,7 +40,10 @@ pub enum Error {
     /// A problem size the device cannot hold.
     #[error("{0}")]
     TooLarge(String),
-    /// Reading results back failed (device lost, mapping error).
+    /// The device was lost (driver reset, removal) or reported an error.
+    #[error("the GPU failed: {0}")]
+    DeviceLost(String),
+    /// Reading results back failed (mapping error).
     #[error("reading back from the GPU failed: {0}")]
     Readback(String),
 }

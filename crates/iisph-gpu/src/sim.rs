@@ -129,6 +129,22 @@ fn with_shared<'a>(base: &[(&'a wgpu::Buffer, Access)], extra: &[(&'a wgpu::Buff
     base.iter().chain(extra).copied().collect()
 }
 
+/// GPU bytes per fluid particle: fifteen particle arrays (x, v, x_new, v_new, v_adv,
+/// d_ii and s as vec4; p, p_next, id, id_tmp, rho, rho_adv, a_ii and residual as 32-bit
+/// words: 148 bytes) and the sort's keys, values and their ping-pong copies (16 bytes),
+/// rounded up for the sort's block histograms.
+const BYTES_PER_FLUID: u64 = 170;
+
+/// An upper estimate of [`GpuSimulation::memory_bytes`] for `scene`, from its particle
+/// counts without building them: fluid arrays, the boundary (one vec4 each), four
+/// cell-range tables (fluid and boundary start and end, one word per key), and 1 MiB
+/// for the small buffers and the spread table.
+pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
+    let fluid = scene.fluid_estimate();
+    let boundary = scene.particle_estimate().saturating_sub(fluid);
+    BYTES_PER_FLUID.saturating_mul(fluid).saturating_add(16u64.saturating_mul(boundary)).saturating_add(16u64.saturating_mul(key_count)).saturating_add(1 << 20)
+}
+
 fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
     v.iter().map(|p| [p.x, p.y, p.z, w]).collect()
 }
@@ -137,8 +153,25 @@ impl GpuSimulation {
     /// Sets a scene up on the GPU (IISPH or WCSPH).
     pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
         scene.validate().map_err(|e| Error::TooLarge(e.to_string()))?;
-        let setup = scene.build();
         let grid = scene.grid_geometry().map_err(|e| Error::TooLarge(e.to_string()))?;
+        // Said before anything is built or allocated.
+        if let Some(total) = ctx.device_memory() {
+            let need = estimated_memory(&scene, grid.key_count as u64);
+            if need > total / 10 * 9 {
+                return Err(Error::TooLarge(format!(
+                    "scene `{}` needs about {} MiB of GPU memory ({} fluid, {} wall particles, {} cell keys) but {} has {} MiB \
+                     (90 % usable): raise simulation.spacing or lower simulation.scale",
+                    scene.name,
+                    need >> 20,
+                    scene.fluid_estimate(),
+                    scene.wall_estimate(),
+                    grid.key_count,
+                    ctx.info.name,
+                    total >> 20
+                )));
+            }
+        }
+        let setup = scene.build();
         let kernel = CubicSpline::new(scene.support_radius());
         let sim = &scene.simulation;
         let n = setup.fluid_x.len() as u32;
@@ -433,6 +466,7 @@ impl GpuSimulation {
     /// iteration. The stopping rule is evaluated on the GPU after every iteration, so the
     /// loop stops at exactly the iteration the CPU solver would.
     pub fn step(&mut self) -> Result<StepStats, Error> {
+        self.ctx.check()?;
         let start = Instant::now();
         if self.scene.simulation.adaptive_time_step && self.step > 0 {
             let dt = iisph_core::sim::adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);

@@ -570,3 +570,52 @@ fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
     assert!(u.iter().all(|&d| d > 0.0), "the perturbed runs should differ");
     assert!(g <= 1.5 * worst, "GPU - CPU {g:e} exceeds the rounding sensitivity {worst:e} by more than 1.5x");
 }
+
+/// The memory estimate said before allocating bounds what the simulation then allocates,
+/// from above and within 10 % (plus its 1 MiB allowance for small buffers).
+#[test]
+fn memory_estimate_bounds_the_allocation() {
+    for scale in ["0.55", "1"] {
+        let Some(ctx) = context() else { return };
+        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), scale.into())]).unwrap();
+        let keys = scene.grid_geometry().unwrap().key_count as u64;
+        let estimate = iisph_gpu::estimated_memory(&scene, keys);
+        let sim = iisph_gpu::GpuSimulation::new(ctx, scene).unwrap();
+        let actual = sim.memory_bytes();
+        eprintln!("scale {scale}: estimate {estimate} B, allocated {actual} B");
+        assert!(estimate >= actual, "estimate {estimate} < allocated {actual}");
+        assert!((estimate - (1 << 20)) as f64 <= 1.1 * actual as f64, "estimate {estimate} far above allocated {actual}");
+    }
+}
+
+/// A scene larger than the adapter's memory is refused before anything is built or
+/// allocated, with the numbers. Only checked where the adapter's memory is below what
+/// the particle limit can ask for (lavapipe: 2 GiB).
+#[test]
+fn scene_too_large_for_gpu_memory_is_refused_before_allocating() {
+    let Some(ctx) = context() else { return };
+    let Some(total) = ctx.device_memory() else {
+        eprintln!("the adapter reports no memory size: nothing to check");
+        return;
+    };
+    // The smallest power-of-two scale whose estimate exceeds 90 % of the memory.
+    let mut scale = 1.0f32;
+    let scene = loop {
+        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), scale.to_string())]).unwrap();
+        let fits_limits = scene.validate().is_ok() && scene.grid_geometry().is_ok();
+        if !fits_limits {
+            eprintln!("{} MiB is more than the particle and grid limits can ask for: nothing to check", total >> 20);
+            return;
+        }
+        let keys = scene.grid_geometry().unwrap().key_count as u64;
+        if iisph_gpu::estimated_memory(&scene, keys) > total / 10 * 9 {
+            break scene;
+        }
+        scale *= 1.25;
+    };
+    let started = std::time::Instant::now();
+    let Err(e) = iisph_gpu::GpuSimulation::new(ctx, scene) else { panic!("a scene past the GPU's memory was accepted") };
+    let msg = e.to_string();
+    eprintln!("{msg} ({:.2} s)", started.elapsed().as_secs_f64());
+    assert!(msg.contains("MiB of GPU memory") && msg.contains("fluid") && msg.contains(&format!("{} MiB", total >> 20)), "{msg}");
+}
