@@ -1,12 +1,13 @@
 // requires: common.wgsl
 // `compute_pressure` (passes.rs): one relaxed Jacobi update of p and the predicted
 // compression max(rho'_i / rho0 - 1, 0) per particle (summed by the residual reduction).
+// t = s + d_ii p from compute_sum_dij_pj; s_i = t_i - d_ii p_i.
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> rho_adv: array<f32>;
 @group(0) @binding(10) var<storage, read> d_ii: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read> a_ii: array<f32>;
-@group(0) @binding(12) var<storage, read> s: array<vec4<f32>>;
+@group(0) @binding(12) var<storage, read> t: array<vec4<f32>>;
 @group(0) @binding(13) var<storage, read> p: array<f32>;
 @group(0) @binding(14) var<storage, read_write> p_next: array<f32>;
 @group(0) @binding(15) var<storage, read_write> residual: array<f32>;
@@ -23,8 +24,8 @@ fn compute_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let xi = x[i].xyz;
-    let si = s[i].xyz;
     let pi = p[i];
+    let si = t[i].xyz - d_ii[i].xyz * pi;
     let dji_scale = params.dt * params.dt * params.mass / (rho[i] * rho[i]) * pi;
     let c0 = cell_coords(xi);
     var sigma = 0.0;
@@ -38,7 +39,7 @@ fn compute_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
             let r = xi - x[j].xyz;
             if (j != i && dot(r, r) < params.h2) {
                 let g = kernel_grad_w(r);
-                sigma = sigma + dot(si - d_ii[j].xyz * p[j] - (s[j].xyz - dji_scale * g), g);
+                sigma = sigma + dot(si - t[j].xyz + dji_scale * g, g);
             }
         }
         for (var b = boundary_start[k]; b < boundary_end[k]; b = b + 1u) {

@@ -17,6 +17,7 @@
 //! sorted order lie in cell `k` (empty cells have `start == end == 0`).
 
 use crate::exec::Exec;
+use crate::kernel::CubicSpline;
 use crate::Error;
 use glam::Vec3;
 
@@ -202,11 +203,16 @@ impl CellRanges {
 pub struct NeighbourList {
     pub start: Vec<u32>,
     pub index: Vec<u32>,
+    /// Per pair, the kernel gradient's scalar `grad_w(r) = coef r` ([`CubicSpline::grad_coef`]),
+    /// when the list was built with a kernel; empty otherwise.
+    pub coef: Vec<f32>,
 }
 
 impl NeighbourList {
     /// Rebuilds the lists of the `query` points among the key-sorted `set` (with its
-    /// `ranges`), for `|x_q - x_s|^2 < h2`.
+    /// `ranges`), for `|x_q - x_s|^2 < h2`; with a `kernel`, also each pair's gradient
+    /// coefficient.
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
         exec: Exec,
@@ -215,33 +221,45 @@ impl NeighbourList {
         set: &[Vec3],
         query: &[Vec3],
         h2: f32,
+        kernel: Option<&CubicSpline>,
     ) {
         let chunks = exec.map_chunks(query.len(), |range| {
             let mut counts = Vec::with_capacity(range.len());
             let mut index = Vec::with_capacity(range.len() * 40);
+            let mut coef = Vec::with_capacity(if kernel.is_some() { range.len() * 40 } else { 0 });
             for &p in &query[range] {
                 let before = index.len();
-                grid.for_each_neighbour(ranges, set, p, h2, |j, _| index.push(j as u32));
+                grid.for_each_neighbour(ranges, set, p, h2, |j, r| {
+                    index.push(j as u32);
+                    if let Some(k) = kernel {
+                        coef.push(k.grad_coef(r));
+                    }
+                });
                 counts.push((index.len() - before) as u32);
             }
-            (counts, index)
+            (counts, index, coef)
         });
         self.start.clear();
         self.start.reserve(query.len() + 1);
         self.start.push(0);
         self.index.clear();
-        let needed: usize = chunks.iter().map(|(_, index)| index.len()).sum();
+        self.coef.clear();
+        let needed: usize = chunks.iter().map(|(_, index, _)| index.len()).sum();
+        // Grow to what this step needs plus 10 %, not to the next power of two.
         if needed > self.index.capacity() {
-            // Grow to what this step needs plus 10 %, not to the next power of two.
             self.index.reserve_exact(needed + needed / 10);
         }
+        if kernel.is_some() && needed > self.coef.capacity() {
+            self.coef.reserve_exact(needed + needed / 10);
+        }
         let mut total = 0u32;
-        for (counts, index) in &chunks {
+        for (counts, index, coef) in &chunks {
             for &c in counts {
                 total += c;
                 self.start.push(total);
             }
             self.index.extend_from_slice(index);
+            self.coef.extend_from_slice(coef);
         }
     }
 
@@ -253,7 +271,7 @@ impl NeighbourList {
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
-        (self.start.capacity() + self.index.capacity()) * 4
+        (self.start.capacity() + self.index.capacity() + self.coef.capacity()) * 4
     }
 }
 

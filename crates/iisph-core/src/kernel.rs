@@ -72,9 +72,21 @@ impl CubicSpline {
     /// Antisymmetric: `grad_w(-r) = -grad_w(r)`; zero at r = 0 and for |r| >= h.
     #[inline]
     pub fn grad_w(&self, r: Vec3) -> Vec3 {
+        let c = self.grad_coef(r);
+        if c == 0.0 {
+            Vec3::ZERO
+        } else {
+            r * c
+        }
+    }
+
+    /// The scalar c with `grad_w(r) = c r` (1/m^5): what a neighbour list stores per pair
+    /// so the passes skip the square root and the division.
+    #[inline]
+    pub fn grad_coef(&self, r: Vec3) -> f32 {
         let d2 = r.length_squared();
         if d2 >= self.h2 || d2 <= 1e-18 * self.h2 {
-            return Vec3::ZERO;
+            return 0.0;
         }
         let d = d2.sqrt();
         let q = d * self.inv_h;
@@ -84,7 +96,7 @@ impl CubicSpline {
             let t = 1.0 - q;
             -t * t
         };
-        r * (self.grad_sigma * f / d)
+        self.grad_sigma * f / d
     }
 }
 

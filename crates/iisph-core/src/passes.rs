@@ -64,6 +64,44 @@ impl Neighbourhood<'_> {
             f(self.boundary_psi[b as usize], xi - self.boundary_x[b as usize]);
         }
     }
+
+    /// `f(j, x_i - x_j, gradW_ij)` for the fluid neighbours of `i` (itself included, with a
+    /// zero gradient): the stored per-pair coefficients where the list has them, else
+    /// `k.grad_w`. Both give the same values (up to the sign of a zero component).
+    #[inline(always)]
+    pub fn fluid_grad(&self, k: &CubicSpline, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3, Vec3)) {
+        let xi = x[i];
+        let (lo, hi) = (self.fluid.start[i] as usize, self.fluid.start[i + 1] as usize);
+        let index = &self.fluid.index[lo..hi];
+        if self.fluid.coef.is_empty() {
+            for &j in index {
+                let r = xi - x[j as usize];
+                f(j as usize, r, k.grad_w(r));
+            }
+        } else {
+            for (&j, &c) in index.iter().zip(&self.fluid.coef[lo..hi]) {
+                let r = xi - x[j as usize];
+                f(j as usize, r, r * c);
+            }
+        }
+    }
+
+    /// `f(psi_b, gradW_ib)` for the boundary neighbours of `i` (as [`Self::fluid_grad`]).
+    #[inline(always)]
+    pub fn boundary_grad(&self, k: &CubicSpline, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
+        let xi = x[i];
+        let (lo, hi) = (self.boundary.start[i] as usize, self.boundary.start[i + 1] as usize);
+        let index = &self.boundary.index[lo..hi];
+        if self.boundary.coef.is_empty() {
+            for &b in index {
+                f(self.boundary_psi[b as usize], k.grad_w(xi - self.boundary_x[b as usize]));
+            }
+        } else {
+            for (&b, &c) in index.iter().zip(&self.boundary.coef[lo..hi]) {
+                f(self.boundary_psi[b as usize], (xi - self.boundary_x[b as usize]) * c);
+            }
+        }
+    }
 }
 
 /// Per-particle measured compression `max(rho_i / rho0 - 1, 0)`, summed and maximised.
@@ -98,10 +136,10 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     let vi = v[i];
     let eps = 0.01 * k.kernel.h2();
     let mut a = Vec3::ZERO;
-    nb.fluid(x, i, |j, r| {
+    nb.fluid_grad(&k.kernel, x, i, |j, r, g| {
         let vij = vi - v[j];
         let rho_ij = 0.5 * (rho[i] + rho[j]);
-        a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * k.kernel.grad_w(r);
+        a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
     });
     10.0 * k.viscosity * a
 }
@@ -114,9 +152,9 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
     let pi_rho2 = p[i] / (rho[i] * rho[i]);
     let mut fluid = Vec3::ZERO;
-    nb.fluid(x, i, |j, r| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * k.kernel.grad_w(r));
+    nb.fluid_grad(&k.kernel, x, i, |j, _, g| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * g);
     let mut boundary = Vec3::ZERO;
-    nb.boundary(x, i, |psi, r| boundary += psi * k.kernel.grad_w(r));
+    nb.boundary_grad(&k.kernel, x, i, |psi, g| boundary += psi * g);
     -(k.mass * fluid + pi_rho2 * boundary)
 }
 
@@ -137,9 +175,9 @@ pub fn predict_advection(
     exec.fill2(v_adv, d_ii, |i| {
         let va = v[i] + k.dt * (k.gravity + viscous_acceleration(k, nb, x, v, rho, i));
         let mut fluid = Vec3::ZERO;
-        nb.fluid(x, i, |_, r| fluid += k.kernel.grad_w(r));
+        nb.fluid_grad(&k.kernel, x, i, |_, _, g| fluid += g);
         let mut boundary = Vec3::ZERO;
-        nb.boundary(x, i, |psi, r| boundary += psi * k.kernel.grad_w(r));
+        nb.boundary_grad(&k.kernel, x, i, |psi, g| boundary += psi * g);
         let d = -k.dt * k.dt / (rho[i] * rho[i]) * (k.mass * fluid + boundary);
         (va, d)
     });
@@ -165,15 +203,13 @@ pub fn compute_aii(
         let (vi, dii) = (v_adv[i], d_ii[i]);
         let dji_scale = dt2m / (rho[i] * rho[i]);
         let (mut div, mut aii) = (0.0f32, 0.0f32);
-        nb.fluid(x, i, |j, r| {
-            let g = k.kernel.grad_w(r);
+        nb.fluid_grad(&k.kernel, x, i, |j, _, g| {
             div += (vi - v_adv[j]).dot(g);
             // d_ji = -dt^2 m / rho_i^2 gradW_ji = +dt^2 m / rho_i^2 gradW_ij.
             aii += (dii - dji_scale * g).dot(g);
         });
         let (mut bdiv, mut baii) = (0.0f32, 0.0f32);
-        nb.boundary(x, i, |psi, r| {
-            let g = k.kernel.grad_w(r);
+        nb.boundary_grad(&k.kernel, x, i, |psi, g| {
             bdiv += psi * vi.dot(g);
             baii += psi * dii.dot(g);
         });
@@ -181,23 +217,27 @@ pub fn compute_aii(
     });
 }
 
-/// `compute_sum_dij_pj` (Algorithm 1 line 14): `s_i = sum_j d_ij p_j =
-/// -dt^2 m sum_j p_j / rho_j^2 gradW_ij` (metres), the displacement of `i` caused by its
-/// neighbours' pressures.
+/// `compute_sum_dij_pj` (Algorithm 1 line 14), stored fused with the particle's own
+/// term: `t_i = sum_j d_ij p_j + d_ii p_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i`
+/// (metres). `compute_pressure` needs `s_j + d_jj p_j` of every neighbour j, so storing the
+/// sum once per particle saves reading d_jj, p_j and s_j per pair (36 bytes on the GPU) for
+/// one vec4; `s_i` itself is `t_i - d_ii p_i` (the thesis stores s and recomputes d_jj p_j
+/// per pair).
 pub fn compute_sum_dij_pj(
     exec: Exec,
     k: &Params,
     nb: &Neighbourhood,
     x: &[Vec3],
     rho: &[f32],
+    d_ii: &[Vec3],
     p: &[f32],
-    s: &mut [Vec3],
+    t: &mut [Vec3],
 ) {
     let dt2m = k.dt * k.dt * k.mass;
-    exec.fill(s, |i| {
+    exec.fill(t, |i| {
         let mut acc = Vec3::ZERO;
-        nb.fluid(x, i, |j, r| acc += p[j] / (rho[j] * rho[j]) * k.kernel.grad_w(r));
-        -dt2m * acc
+        nb.fluid_grad(&k.kernel, x, i, |j, _, g| acc += p[j] / (rho[j] * rho[j]) * g);
+        -dt2m * acc + d_ii[i] * p[i]
     });
 }
 
@@ -208,12 +248,13 @@ pub type Residual = SumMax;
 ///
 /// ```text
 /// sigma_i = m sum_j (s_i - d_jj p_j - (s_j - d_ji p_i)) . gradW_ij + sum_b psi_b s_i . gradW_ib
+///         = m sum_j (s_i - t_j + d_ji p_i) . gradW_ij + sum_b psi_b s_i . gradW_ib
 /// p_i'    = max(0, (1 - omega) p_i + omega (rho0 - rho_adv_i - sigma_i) / a_ii)
 /// ```
 ///
-/// and the density this iterate predicts, `rho'_i = rho_adv_i + a_ii p_i + sigma_i`, whose
-/// compression is the solver's error estimate. Particles with a vanishing diagonal
-/// (no neighbours) get p = 0.
+/// with `t` from [`compute_sum_dij_pj`] and `s_i = t_i - d_ii p_i`, and the density this
+/// iterate predicts, `rho'_i = rho_adv_i + a_ii p_i + sigma_i`, whose compression is the
+/// solver's error estimate. Particles with a vanishing diagonal (no neighbours) get p = 0.
 #[allow(clippy::too_many_arguments)]
 pub fn compute_pressure(
     exec: Exec,
@@ -224,25 +265,24 @@ pub fn compute_pressure(
     rho_adv: &[f32],
     d_ii: &[Vec3],
     a_ii: &[f32],
-    s: &[Vec3],
+    t: &[Vec3],
     p: &[f32],
     p_next: &mut [f32],
 ) -> Residual {
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill_reduce(p_next, |i| {
-        let (si, pi) = (s[i], p[i]);
+        let pi = p[i];
+        let si = t[i] - d_ii[i] * pi;
         let dji_scale = dt2m / (rho[i] * rho[i]) * pi;
         let mut sigma = 0.0f32;
-        nb.fluid(x, i, |j, r| {
+        nb.fluid_grad(&k.kernel, x, i, |j, _, g| {
             if j == i {
                 return;
             }
-            let g = k.kernel.grad_w(r);
-            let dji_pi = dji_scale * g;
-            sigma += (si - d_ii[j] * p[j] - (s[j] - dji_pi)).dot(g);
+            sigma += (si - t[j] + dji_scale * g).dot(g);
         });
         let mut bsigma = 0.0f32;
-        nb.boundary(x, i, |psi, r| bsigma += psi * si.dot(k.kernel.grad_w(r)));
+        nb.boundary_grad(&k.kernel, x, i, |psi, g| bsigma += psi * si.dot(g));
         let sigma = k.mass * sigma + bsigma;
         let aii = a_ii[i];
         let predicted = rho_adv[i] + aii * pi + sigma;
@@ -430,8 +470,8 @@ mod tests {
         let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((k * p.y).sin(), 0.0, 0.0)).collect();
         let rho = vec![1000.0f32; x.len()];
         let mut fluid = NeighbourList::default();
-        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h);
-        let boundary = NeighbourList { start: vec![0; x.len() + 1], index: vec![] };
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, None);
+        let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, nu);
         let (mut num, mut den, mut cross) = (0.0f64, 0.0f64, 0.0f32);
@@ -483,8 +523,8 @@ mod tests {
         let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
         let mut fluid = NeighbourList::default();
-        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h);
-        let boundary = NeighbourList { start: vec![0; x.len() + 1], index: vec![] };
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, None);
+        let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, 0.01);
         let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);

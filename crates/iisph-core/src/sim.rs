@@ -326,8 +326,9 @@ impl Simulation {
         self.active = f.sort_keys.partition_point(|&k| (k >> 32) as u32 != INVALID_KEY);
         self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
         let (w, x) = (&self.world, &self.f.x[..self.active]);
-        self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2);
-        self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2);
+        let k = Some(&self.params.kernel);
+        self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
+        self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2, k);
     }
 
     fn compute_density(&mut self) -> SumMax {
@@ -426,7 +427,7 @@ impl Simulation {
         let mut error;
         loop {
             let (x, rho) = (&f.x[..n], &f.rho[..n]);
-            passes::compute_sum_dij_pj(exec, &k, &nb, x, rho, &f.p[..n], &mut f.s[..n]);
+            passes::compute_sum_dij_pj(exec, &k, &nb, x, rho, &f.d_ii[..n], &f.p[..n], &mut f.s[..n]);
             let residual = passes::compute_pressure(
                 exec,
                 &k,

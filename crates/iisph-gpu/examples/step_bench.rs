@@ -79,8 +79,8 @@ fn main() {
     }
 }
 
-/// Bytes per particle per call: sum_dij_pj reads x (16), rho, p (4 each) and writes s (16);
-/// compute_pressure reads x, s, d_ii (16 each), p, rho, rho_adv, a_ii (4 each) and writes
-/// p_next and residual (4 each); accept_pressure copies p (4 + 4); reduce_residual reads
-/// residual (4). Boundary particles and cell ranges are not counted.
-const LOOP_BYTES: [(&str, u32); 4] = [("compute_sum_dij_pj", 40), ("compute_pressure", 72), ("accept_pressure", 8), ("reduce_residual", 4)];
+/// Bytes per particle per call: sum_dij_pj reads x, d_ii (16 each), rho, p (4 each) and
+/// writes t (16); compute_pressure reads x, t, d_ii (16 each), p, rho, rho_adv, a_ii (4
+/// each) and writes p_next and residual (4 each); accept_pressure copies p (4 + 4);
+/// reduce_residual reads residual (4). Boundary particles and cell ranges are not counted.
+const LOOP_BYTES: [(&str, u32); 4] = [("compute_sum_dij_pj", 56), ("compute_pressure", 72), ("accept_pressure", 8), ("reduce_residual", 4)];

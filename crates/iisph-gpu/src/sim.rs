@@ -308,7 +308,7 @@ impl GpuSimulation {
                 &with_shared(&base, &[(&v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
             ),
             begin_solve: solve("begin_solve").single(),
-            compute_sum_dij_pj: Pass::new(&ctx, "compute_sum_dij_pj", &params, &with_shared(&base, &[(&rho, R), (&p, R), (&s, W)])),
+            compute_sum_dij_pj: Pass::new(&ctx, "compute_sum_dij_pj", &params, &with_shared(&base, &[(&rho, R), (&d_ii, R), (&p, R), (&s, W)])),
             compute_pressure: Pass::new(
                 &ctx,
                 "compute_pressure",

@@ -208,8 +208,8 @@ impl Case {
         let cal = passes::wall_calibration(&kernel, s, scene.domain.wall_layers);
         passes::compute_boundary_volume(Exec::Seq, &grid, &boundary_ranges, &kernel, rho0, cal, &bx, &mut psi);
         let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
-        fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2());
-        bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2());
+        fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2(), None);
+        bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2(), None);
         let k = Params {
             kernel,
             mass: scene.particle_mass(),
@@ -364,9 +364,13 @@ fn every_pass_matches_cpu() {
 
     // compute_sum_dij_pj
     let mut s = vec![Vec3::ZERO; n];
-    passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &rho, &warm, &mut s);
+    passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &rho, &d_ii, &warm, &mut s);
     let wb = buffer(ctx, bytemuck::cast_slice(&warm));
-    let out = c.run("compute_sum_dij_pj", &[(&rb, Access::Read), (&wb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite)], &[2]);
+    let out = c.run(
+        "compute_sum_dij_pj",
+        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite)],
+        &[3],
+    );
     check("compute_sum_dij_pj", &out[0], &flat(&s));
 
     // compute_pressure: the new pressures and the residual's sum.
