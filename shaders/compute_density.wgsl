@@ -1,19 +1,17 @@
 // requires: common.wgsl
 // `compute_density` (passes.rs): rho_i = m sum_j W_ij + sum_b psi_b W_ib, over the 27
-// cells around x_i in the order the CPU's neighbour lists have.
+// cells around x_i in the order the CPU's neighbour lists have. Each workgroup also
+// reduces its particles' measured compression max(rho/rho0 - 1, 0) (sum and max), its
+// active count and its largest speed into `partial[4 w .. 4 w + 3]`, which
+// `reduce_density` (solve.wgsl) adds up: no pass reads every particle in one workgroup.
 
 @group(0) @binding(8) var<storage, read_write> rho: array<f32>;
+@group(0) @binding(9) var<storage, read> v: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> partial: array<f32>;
 
-@compute @workgroup_size(256)
-fn compute_density(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = invocation(gid);
-    if (i >= params.n_fluid) {
-        return;
-    }
-    if (escaped(i)) {
-        rho[i] = 0.0;
-        return;
-    }
+var<workgroup> wg: array<vec4<f32>, 256>;
+
+fn density(i: u32) -> f32 {
     let xi = x[i].xyz;
     let c0 = cell_coords(xi);
     var fluid = 0.0;
@@ -36,5 +34,42 @@ fn compute_density(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         }
     }
-    rho[i] = params.mass * fluid + solid;
+    return params.mass * fluid + solid;
+}
+
+@compute @workgroup_size(256)
+fn compute_density(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) t: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+) {
+    let i = invocation(gid);
+    // (compression, compression, active, speed) of this thread's particle.
+    var mine = vec4<f32>(0.0);
+    if (i < params.n_fluid) {
+        if (escaped(i)) {
+            rho[i] = 0.0;
+        } else {
+            let rho_i = density(i);
+            rho[i] = rho_i;
+            let e = max(rho_i / params.rest_density - 1.0, 0.0);
+            mine = vec4<f32>(e, e, 1.0, length(v[i].xyz));
+        }
+    }
+    wg[t] = mine;
+    for (var offset = 128u; offset > 0u; offset = offset / 2u) {
+        workgroupBarrier();
+        if (t < offset) {
+            let a = wg[t];
+            let b = wg[t + offset];
+            wg[t] = vec4<f32>(a.x + b.x, max(a.y, b.y), a.z + b.z, max(a.w, b.w));
+        }
+    }
+    let w = wid.x + wid.y * params.groups_x;
+    if (t == 0u && 4u * w + 3u < arrayLength(&partial)) {
+        partial[4u * w] = wg[0].x;
+        partial[4u * w + 1u] = wg[0].y;
+        partial[4u * w + 2u] = wg[0].z;
+        partial[4u * w + 3u] = wg[0].w;
+    }
 }

@@ -1,7 +1,9 @@
 // requires: common.wgsl
 // `compute_pressure` (passes.rs): one relaxed Jacobi update of p and the predicted
-// compression max(rho'_i / rho0 - 1, 0) per particle (summed by the residual reduction).
-// t = s + d_ii p from compute_sum_dij_pj; s_i = t_i - d_ii p_i.
+// compression max(rho'_i / rho0 - 1, 0) per particle, summed over each workgroup in
+// workgroup memory: `partial[w]` holds workgroup w's sum (one word per 256 particles), and
+// `reduce_residual` adds the partials. t = s + d_ii p from compute_sum_dij_pj;
+// s_i = t_i - d_ii p_i.
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> rho_adv: array<f32>;
@@ -10,18 +12,15 @@
 @group(0) @binding(12) var<storage, read> t: array<vec4<f32>>;
 @group(0) @binding(13) var<storage, read> p: array<f32>;
 @group(0) @binding(14) var<storage, read_write> p_next: array<f32>;
-@group(0) @binding(15) var<storage, read_write> residual: array<f32>;
+@group(0) @binding(15) var<storage, read_write> partial: array<f32>;
 
-@compute @workgroup_size(256)
-fn compute_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = invocation(gid);
-    if (i >= params.n_fluid) {
-        return;
-    }
+var<workgroup> wg_sum: array<f32, 256>;
+
+// Updates p_next[i]; returns the particle's predicted compression.
+fn update(i: u32) -> f32 {
     if (escaped(i)) {
         p_next[i] = p[i];
-        residual[i] = 0.0;
-        return;
+        return 0.0;
     }
     let xi = x[i].xyz;
     let pi = p[i];
@@ -57,5 +56,29 @@ fn compute_pressure(@builtin(global_invocation_id) gid: vec3<u32>) {
         next = max((1.0 - params.omega) * pi + params.omega * (params.rest_density - rho_adv[i] - total) / aii, 0.0);
     }
     p_next[i] = next;
-    residual[i] = max(predicted / params.rest_density - 1.0, 0.0);
+    return max(predicted / params.rest_density - 1.0, 0.0);
+}
+
+@compute @workgroup_size(256)
+fn compute_pressure(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(local_invocation_index) t: u32,
+    @builtin(workgroup_id) wid: vec3<u32>,
+) {
+    let i = invocation(gid);
+    var r = 0.0;
+    if (i < params.n_fluid) {
+        r = update(i);
+    }
+    wg_sum[t] = r;
+    for (var offset = 128u; offset > 0u; offset = offset / 2u) {
+        workgroupBarrier();
+        if (t < offset) {
+            wg_sum[t] = wg_sum[t] + wg_sum[t + offset];
+        }
+    }
+    let w = wid.x + wid.y * params.groups_x;
+    if (t == 0u && w < arrayLength(&partial)) {
+        partial[w] = wg_sum[0];
+    }
 }

@@ -25,6 +25,7 @@ struct SolveStats {
 
 @group(0) @binding(8) var<storage, read_write> stats: SolveStats;
 @group(0) @binding(9) var<storage, read_write> args: array<u32>;
+// The per-workgroup sums of compute_pressure's residuals.
 @group(0) @binding(10) var<storage, read> residual: array<f32>;
 @group(0) @binding(11) var<storage, read> rho: array<f32>;
 @group(0) @binding(12) var<storage, read> p_next: array<f32>;
@@ -74,7 +75,7 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
         return;
     }
     var sum = 0.0;
-    for (var i = t; i < params.n_fluid; i = i + 256u) {
+    for (var i = t; i < arrayLength(&residual); i = i + 256u) {
         sum = sum + residual[i];
     }
     partial_sum[t] = sum;
@@ -95,20 +96,19 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
     }
 }
 
+// Adds compute_density's per-workgroup partials (bound in the residual slot: sum,
+// max, active count, largest speed per workgroup).
 @compute @workgroup_size(256)
 fn reduce_density(@builtin(local_invocation_index) t: u32) {
     var sum = 0.0;
     var worst = 0.0;
     var count = 0u;
     var speed = 0.0;
-    for (var i = t; i < params.n_fluid; i = i + 256u) {
-        if (!escaped(i)) {
-            let e = max(rho[i] / params.rest_density - 1.0, 0.0);
-            sum = sum + e;
-            worst = max(worst, e);
-            count = count + 1u;
-            speed = max(speed, length(v[i].xyz));
-        }
+    for (var w = t; 4u * w + 3u < arrayLength(&residual); w = w + 256u) {
+        sum = sum + residual[4u * w];
+        worst = max(worst, residual[4u * w + 1u]);
+        count = count + u32(residual[4u * w + 2u]);
+        speed = max(speed, residual[4u * w + 3u]);
     }
     partial_sum[t] = sum;
     partial_max[t] = worst;

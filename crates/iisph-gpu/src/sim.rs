@@ -129,10 +129,10 @@ fn with_shared<'a>(base: &[(&'a wgpu::Buffer, Access)], extra: &[(&'a wgpu::Buff
     base.iter().chain(extra).copied().collect()
 }
 
-/// GPU bytes per fluid particle: fifteen particle arrays (x, v, x_new, v_new, v_adv,
-/// d_ii and s as vec4; p, p_next, id, id_tmp, rho, rho_adv, a_ii and residual as 32-bit
-/// words: 148 bytes) and the sort's keys, values and their ping-pong copies (16 bytes),
-/// rounded up for the sort's block histograms.
+/// GPU bytes per fluid particle: fourteen particle arrays (x, v, x_new, v_new, v_adv,
+/// d_ii and t as vec4; p, p_next, id, id_tmp, rho, rho_adv and a_ii as 32-bit words: 140
+/// bytes), the sort's keys, values and their ping-pong copies (16 bytes), rounded up for
+/// the sort's block histograms and the residual partials (a word per 256 particles).
 const BYTES_PER_FLUID: u64 = 170;
 
 /// An upper estimate of [`GpuSimulation::memory_bytes`] for `scene`, from its particle
@@ -237,7 +237,8 @@ impl GpuSimulation {
             zeros("rho_adv", nn),
             zeros("a_ii", nn),
             zeros("s", 4 * nn),
-            zeros("residual", nn),
+            // compute_pressure's per-workgroup residual sums: one word per 256 particles.
+            zeros("residual partials", nn.div_ceil(256)),
         );
         let init = SolveStats {
             min_iterations: scene.solver.min_iterations,
@@ -270,15 +271,19 @@ impl GpuSimulation {
         // anyway) in the shared position slot.
         let mut search_base = base.clone();
         search_base[2] = (&x_new, R);
-        let solve = |entry: &'static str| {
+        // compute_density's per-workgroup (sum, max, count, speed), for reduce_density.
+        let density_partials = zeros("density partials", 4 * nn.div_ceil(256));
+        // The solve passes; `partials` fills the residual slot (reduce_density's differ).
+        let solve_with = |entry: &'static str, partials: &wgpu::Buffer| {
             Pass::entry(
                 &ctx,
                 "solve",
                 entry,
                 &params,
-                &with_shared(&base, &[(&stats, W), (&args, W), (&residual, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
+                &with_shared(&base, &[(&stats, W), (&args, W), (partials, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
             )
         };
+        let solve = |entry: &'static str| solve_with(entry, &residual);
         let search = |entry: &'static str, keys_access: Access| {
             Pass::entry(
                 &ctx,
@@ -334,12 +339,12 @@ impl GpuSimulation {
             // The sorter's buffers are written by compute_keys and read by reorder.
             compute_keys: search("compute_keys", W),
             reorder: search("reorder", W),
-            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W)])),
-            reduce_density: solve("reduce_density").single(),
+            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W), (&v, R), (&density_partials, W)])),
+            reduce_density: solve_with("reduce_density", &density_partials).single(),
             compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
         };
         let all =
-            vec![params_buf, spread, boundary, bstart, bend, rho, v_adv, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2];
+            vec![params_buf, spread, boundary, bstart, bend, rho, v_adv, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2, density_partials];
         let buffers = Buffers { x, v, p, id, x_new, v_new, p_next, id_tmp, stats, args, all };
         let mut sim = Self {
             ctx,

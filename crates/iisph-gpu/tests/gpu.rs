@@ -320,17 +320,32 @@ fn every_pass_matches_cpu() {
         assert!(d < PASS_TOLERANCE, "{name}: GPU differs from the CPU by {d} of the scale");
     };
 
-    // compute_density
+    // compute_density, and its per-workgroup partials (sum and max of the compression,
+    // active count, largest speed) against the CPU's reduction.
+    let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((3.0 * p.y).sin(), (2.0 * p.z).cos(), (4.0 * p.x).sin()) * 0.8).collect();
     let mut rho = vec![0.0f32; n];
-    passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
-    let out = c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite)], &[0]);
+    let err = passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
+    let vb = buffer(ctx, bytemuck::cast_slice(&vec4(&v)));
+    let out = c.run(
+        "compute_density",
+        &[(&zeros(ctx, n), Access::ReadWrite), (&vb, Access::Read), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)],
+        &[0, 2],
+    );
     check("compute_density", &out[0], &rho);
+    let parts: Vec<&[f32]> = out[1].chunks(4).collect();
+    let sum: f64 = parts.iter().map(|q| q[0] as f64).sum();
+    let worst = parts.iter().map(|q| q[1]).fold(0.0f32, f32::max);
+    let count: f32 = parts.iter().map(|q| q[2]).sum();
+    let speed = parts.iter().map(|q| q[3]).fold(0.0f32, f32::max);
+    let cpu_speed = v.iter().map(|u| u.length()).fold(0.0f32, f32::max);
+    eprintln!("density partials: sum {sum:e} (CPU {:e}), max {worst} (CPU {}), count {count}, speed {speed} (CPU {cpu_speed})", err.sum, err.max);
+    assert!(err.sum > 0.0 && ((sum - err.sum) / err.sum).abs() < 1e-3, "compression sums differ");
+    assert!((worst - err.max).abs() <= 1e-3 * err.max && count == n as f32 && (speed - cpu_speed).abs() <= 1e-6 * cpu_speed);
 
     // predict_advection, with a swirling velocity field.
-    let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((3.0 * p.y).sin(), (2.0 * p.z).cos(), (4.0 * p.x).sin()) * 0.8).collect();
     let (mut v_adv, mut d_ii) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
     passes::predict_advection(Exec::Seq, k, &nb, x, &v, &rho, &mut v_adv, &mut d_ii);
-    let (vb, rb) = (buffer(ctx, bytemuck::cast_slice(&vec4(&v))), buffer(ctx, bytemuck::cast_slice(&rho)));
+    let rb = buffer(ctx, bytemuck::cast_slice(&rho));
     let out = c.run(
         "predict_advection",
         &[(&vb, Access::Read), (&rb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&zeros(ctx, 4 * n), Access::ReadWrite)],
