@@ -54,6 +54,10 @@ pub struct BenchArgs {
     /// Skip the IISPH-against-WCSPH runs.
     #[arg(long)]
     pub no_wcsph: bool,
+    /// On the GPU, time the pressure loop's passes one by one (one submission per
+    /// iteration: slower, for the per-pass chart and the roofline).
+    #[arg(long)]
+    pub profile_loop: bool,
     /// Output folder for CSV and PNG files.
     #[arg(long, default_value = "bench")]
     pub out: PathBuf,
@@ -130,6 +134,9 @@ fn start(backend: Backend, scene: Scene, x: &[Vec3], v: &[Vec3]) -> Result<Solve
 
 fn time_frames(args: &BenchArgs, backend: Backend, scene: &Scene, x: &[Vec3], v: &[Vec3]) -> Result<Frames, CliError> {
     let mut sim = start(backend, scene.clone(), x, v)?;
+    if let (true, Solver::Gpu(g)) = (args.profile_loop, &mut sim) {
+        g.set_loop_chunk(iisph_gpu::LoopChunk::Profile);
+    }
     let mut renderer = if args.no_render {
         None
     } else {
