@@ -25,7 +25,9 @@
 //! run with exactly `max_iterations` iterations, that is whether its own stop ever fired.
 //!
 //! Criterion times each configuration; the table printed at the end is made of
-//! criterion's medians, so one `cargo bench --bench peers` shows it.
+//! criterion's medians, so one `cargo bench --bench peers` shows it. The ratios are also
+//! measured from [`PAIRS`] interleaved pairs of runs (the VM's speed drifts between
+//! criterion's sample groups).
 
 use std::time::Duration;
 
@@ -41,6 +43,8 @@ use salva3d::LiquidWorld;
 const SCALE: &str = "0.93";
 const STEPS: usize = 5;
 const SETTLE_STEPS: usize = 60;
+/// Interleaved timing pairs for the ratios.
+const PAIRS: usize = 9;
 
 /// The shared starting state.
 struct Start {
@@ -205,6 +209,33 @@ fn main() {
     }
     group.finish();
 
+    // The VM's speed drifts between criterion's groups of samples (seq, then rayon, ...),
+    // so the ratios are also taken from interleaved pairs: median of PAIRS ratios.
+    let time = |f: &mut dyn FnMut()| {
+        let t = std::time::Instant::now();
+        f();
+        t.elapsed().as_secs_f64()
+    };
+    let ours = |exec| {
+        let mut sim = start.ours(exec);
+        move || {
+            for _ in 0..STEPS {
+                sim.step().expect("step");
+            }
+        }
+    };
+    let salva_run = |k| {
+        let mut world = start.salva(eta, k);
+        move || (0..STEPS).for_each(|_| world.step(dt, &g))
+    };
+    let pair_ratio = |a: &dyn Fn() -> Box<dyn FnMut()>, b: &dyn Fn() -> Box<dyn FnMut()>| {
+        let mut ratios: Vec<f64> = (0..PAIRS).map(|_| time(&mut *a()) / time(&mut *b())).collect();
+        ratios.sort_by(f64::total_cmp);
+        ratios[PAIRS / 2]
+    };
+    let seq_over_rayon = pair_ratio(&|| Box::new(ours(Exec::Seq)), &|| Box::new(ours(Exec::Rayon)));
+    let salva_over_rayon = equal.map(|(k, _)| pair_ratio(&|| Box::new(salva_run(Some(k))), &|| Box::new(ours(Exec::Rayon))));
+
     let ms = |bench: &str| criterion_median_ms(&group_name, bench);
     let (seq_ms, rayon_ms) = (ms("iisph_seq"), ms("iisph_rayon"));
     println!(
@@ -225,11 +256,14 @@ fn main() {
     if let Some((k, error)) = equal {
         row(&format!("salva3d rayon, exactly {k} iterations"), ms(&salva_configs[1].0), k.to_string(), error);
     }
-    println!("rayon vs seq (ours): {:.2}x", seq_ms / rayon_ms);
+    println!("rayon vs seq (ours): {:.2}x (criterion medians), {seq_over_rayon:.2}x (median of {PAIRS} interleaved pairs)", seq_ms / rayon_ms);
     println!("ours (rayon) vs salva3d at the same max_density_error: {:.2}x faster", natural_ms / rayon_ms);
-    match equal {
-        Some(_) => println!("ours (rayon) vs salva3d at equal measured error: {:.2}x faster", ms(&salva_configs[1].0) / rayon_ms),
-        None => println!("salva3d measured worse than ours at every fixed iteration count up to 100"),
+    match (equal, salva_over_rayon) {
+        (Some(_), Some(r)) => println!(
+            "ours (rayon) vs salva3d at equal measured error: {:.2}x faster (criterion medians), {r:.2}x (median of {PAIRS} interleaved pairs)",
+            ms(&salva_configs[1].0) / rayon_ms
+        ),
+        _ => println!("salva3d measured worse than ours at every fixed iteration count up to 100"),
     }
     if runs_to_cap {
         println!("salva3d's own stop never fired: its loop ran to max_pressure_iter = {max_iterations} in every step (see BENCHMARKS.md)");

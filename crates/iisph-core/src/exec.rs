@@ -11,7 +11,7 @@
 use rayon::prelude::*;
 
 /// Particles per reduction chunk (fixed, so reductions do not depend on thread count).
-pub const REDUCE_CHUNK: usize = 4096;
+pub const REDUCE_CHUNK: usize = 512;
 
 /// Indices per rayon task: small enough to balance, large enough to amortise scheduling.
 const MIN_TASK: usize = 512;
@@ -148,6 +148,14 @@ impl Exec {
         match self {
             Exec::Seq => (0..chunks).map(|c| f(range(c))).collect(),
             Exec::Rayon => (0..chunks).into_par_iter().map(|c| f(range(c))).collect(),
+        }
+    }
+
+    /// `f(item)` for every item, in any order.
+    pub fn for_each<T: Send>(self, items: Vec<T>, f: impl Fn(T) + Sync + Send) {
+        match self {
+            Exec::Seq => items.into_iter().for_each(f),
+            Exec::Rayon => items.into_par_iter().for_each(f),
         }
     }
 

@@ -242,25 +242,42 @@ impl NeighbourList {
         self.start.clear();
         self.start.reserve(query.len() + 1);
         self.start.push(0);
-        self.index.clear();
-        self.coef.clear();
-        let needed: usize = chunks.iter().map(|(_, index, _)| index.len()).sum();
-        // Grow to what this step needs plus 10 %, not to the next power of two.
-        if needed > self.index.capacity() {
-            self.index.reserve_exact(needed + needed / 10);
-        }
-        if kernel.is_some() && needed > self.coef.capacity() {
-            self.coef.reserve_exact(needed + needed / 10);
-        }
         let mut total = 0u32;
-        for (counts, index, coef) in &chunks {
+        for (counts, _, _) in &chunks {
             for &c in counts {
                 total += c;
                 self.start.push(total);
             }
-            self.index.extend_from_slice(index);
-            self.coef.extend_from_slice(coef);
         }
+        let needed = total as usize;
+        let with_coef = kernel.is_some();
+        self.index.clear();
+        self.coef.clear();
+        // Grow to what this step needs plus 10 %, not to the next power of two.
+        if needed > self.index.capacity() {
+            self.index.reserve_exact(needed + needed / 10);
+        }
+        if with_coef && needed > self.coef.capacity() {
+            self.coef.reserve_exact(needed + needed / 10);
+        }
+        self.index.resize(needed, 0);
+        self.coef.resize(if with_coef { needed } else { 0 }, 0.0);
+        // The chunks are copied into place in parallel (the merge was the largest serial
+        // part of the step).
+        let mut index_rest = &mut self.index[..];
+        let mut coef_rest = &mut self.coef[..];
+        let mut jobs = Vec::with_capacity(chunks.len());
+        for (_, index, coef) in &chunks {
+            let (a, rest) = index_rest.split_at_mut(index.len());
+            index_rest = rest;
+            let (b, rest) = coef_rest.split_at_mut(coef.len());
+            coef_rest = rest;
+            jobs.push((a, b, index, coef));
+        }
+        exec.for_each(jobs, |(a, b, index, coef)| {
+            a.copy_from_slice(index);
+            b.copy_from_slice(coef);
+        });
     }
 
     /// The neighbours of query particle `i`.
