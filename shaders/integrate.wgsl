@@ -1,12 +1,13 @@
 // requires: common.wgsl
 // `integrate` (passes.rs): v' = v_adv + dt a_p, x' = x + dt v', with
 // a_p = -m sum_j (p_i / rho_i^2 + p_j / rho_j^2) gradW_ij - sum_b psi_b p_i / rho_i^2 gradW_ib.
+// v_adv lives in v_new (predict_advection writes it there): each particle reads its own
+// v_adv and overwrites it with v', and no particle reads another's.
 
-@group(0) @binding(8) var<storage, read> v_adv: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read> p: array<f32>;
-@group(0) @binding(11) var<storage, read_write> x_new: array<vec4<f32>>;
-@group(0) @binding(12) var<storage, read_write> v_new: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> rho: array<f32>;
+@group(0) @binding(9) var<storage, read> p: array<f32>;
+@group(0) @binding(10) var<storage, read_write> x_new: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> v_new: array<vec4<f32>>;
 
 @compute @workgroup_size(256)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -16,7 +17,6 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     if (escaped(i)) {
         x_new[i] = x[i];
-        v_new[i] = v_adv[i];
         return;
     }
     let xi = x[i].xyz;
@@ -43,7 +43,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     let a_p = -(params.mass * fluid + pi_rho2 * solid);
-    let vn = v_adv[i].xyz + params.dt * a_p;
+    let vn = v_new[i].xyz + params.dt * a_p;
     v_new[i] = vec4<f32>(vn, 0.0);
     x_new[i] = vec4<f32>(xi + params.dt * vn, 0.0);
 }

@@ -129,11 +129,12 @@ fn with_shared<'a>(base: &[(&'a wgpu::Buffer, Access)], extra: &[(&'a wgpu::Buff
     base.iter().chain(extra).copied().collect()
 }
 
-/// GPU bytes per fluid particle: fourteen particle arrays (x, v, x_new, v_new, v_adv,
-/// d_ii and t as vec4; p, p_next, id, id_tmp, rho, rho_adv and a_ii as 32-bit words: 140
-/// bytes), the sort's keys, values and their ping-pong copies (16 bytes), rounded up for
-/// the sort's block histograms and the residual partials (a word per 256 particles).
-const BYTES_PER_FLUID: u64 = 170;
+/// GPU bytes per fluid particle: thirteen particle arrays (x, v, x_new, v_new (which also
+/// holds v_adv), d_ii and t as vec4; p, p_next, id, id_tmp, rho, rho_adv and a_ii as 32-bit
+/// words: 124 bytes), the sort's keys, values and their ping-pong copies (16 bytes),
+/// rounded up for the sort's block histograms and the residual partials (a word per 256
+/// particles).
+const BYTES_PER_FLUID: u64 = 150;
 
 /// An upper estimate of [`GpuSimulation::memory_bytes`] for `scene`, from its particle
 /// counts without building them: fluid arrays, the boundary (one vec4 each), four
@@ -230,9 +231,11 @@ impl GpuSimulation {
         let drawn = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::VERTEX);
         let (x, v, p, id, p_next) =
             (drawn("x", 4 * nn), drawn("v", 4 * nn), drawn("p", nn), zeros("id", nn), zeros("p_next", nn));
-        let (rho, v_adv, d_ii, rho_adv, a_ii, s, residual) = (
+        // v_adv is kept in v_new: free from the neighbour search's reorder (its last
+        // reader) until integrate, which turns each particle's v_adv into its v'.
+        let v_adv = &v_new;
+        let (rho, d_ii, rho_adv, a_ii, s, residual) = (
             zeros("rho", nn),
-            zeros("v_adv", 4 * nn),
             zeros("d_ii", 4 * nn),
             zeros("rho_adv", nn),
             zeros("a_ii", nn),
@@ -305,12 +308,12 @@ impl GpuSimulation {
             )
         };
         let passes = Passes {
-            predict_advection: Pass::new(&ctx, "predict_advection", &params, &with_shared(&base, &[(&v, R), (&rho, R), (&v_adv, W), (&d_ii, W)])),
+            predict_advection: Pass::new(&ctx, "predict_advection", &params, &with_shared(&base, &[(&v, R), (&rho, R), (v_adv, W), (&d_ii, W)])),
             compute_aii: Pass::new(
                 &ctx,
                 "compute_aii",
                 &params,
-                &with_shared(&base, &[(&v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
+                &with_shared(&base, &[(v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
             ),
             begin_solve: solve("begin_solve").single(),
             compute_sum_dij_pj: Pass::new(&ctx, "compute_sum_dij_pj", &params, &with_shared(&base, &[(&rho, R), (&d_ii, R), (&p, R), (&s, W)])),
@@ -334,7 +337,7 @@ impl GpuSimulation {
                 &ctx,
                 "integrate",
                 &params,
-                &with_shared(&base, &[(&v_adv, R), (&rho, R), (&p, R), (&x_new, W), (&v_new, W)]),
+                &with_shared(&base, &[(&rho, R), (&p, R), (&x_new, W), (&v_new, W)]),
             ),
             // The sorter's buffers are written by compute_keys and read by reorder.
             compute_keys: search("compute_keys", W),
@@ -344,7 +347,7 @@ impl GpuSimulation {
             compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
         };
         let all =
-            vec![params_buf, spread, boundary, bstart, bend, rho, v_adv, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2, density_partials];
+            vec![params_buf, spread, boundary, bstart, bend, rho, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2, density_partials];
         let buffers = Buffers { x, v, p, id, x_new, v_new, p_next, id_tmp, stats, args, all };
         let mut sim = Self {
             ctx,

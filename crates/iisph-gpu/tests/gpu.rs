@@ -420,16 +420,11 @@ fn every_pass_matches_cpu() {
     let (mut x_new, mut v_new) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
     passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &rho, &p_next, &mut x_new, &mut v_new);
     let pnb = buffer(ctx, bytemuck::cast_slice(&p_next));
+    // v_new comes in holding v_adv (the GPU keeps v_adv there).
     let out = c.run(
         "integrate",
-        &[
-            (&vab, Access::Read),
-            (&rb, Access::Read),
-            (&pnb, Access::Read),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-        ],
-        &[3, 4],
+        &[(&rb, Access::Read), (&pnb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite)],
+        &[2, 3],
     );
     check("integrate v", &out[1], &flat(&v_new));
     let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
@@ -449,14 +444,8 @@ fn every_pass_matches_cpu() {
     let ptb = buffer(ctx, bytemuck::cast_slice(&p_tait));
     let out = c.run(
         "integrate",
-        &[
-            (&vab, Access::Read),
-            (&rb, Access::Read),
-            (&ptb, Access::Read),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-        ],
-        &[3, 4],
+        &[(&rb, Access::Read), (&ptb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite)],
+        &[2, 3],
     );
     check("integrate_wcsph v", &out[1], &flat(&v_w));
     check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&flat(&x_w)));
