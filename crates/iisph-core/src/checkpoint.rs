@@ -96,12 +96,19 @@ impl Checkpoint {
             a.iter().flat_map(|q| q.to_array()).for_each(|c| p.extend(c.to_le_bytes()));
         }
         self.p.iter().for_each(|c| p.extend(c.to_le_bytes()));
-        let mut out = Vec::with_capacity(p.len() + 28);
+        Self::seal(&p)
+    }
+
+    /// A file around `payload`: magic, version, length, the payload, its checksum. Public
+    /// for the fuzzer's payload target, which reaches the body parser with it.
+    #[doc(hidden)]
+    pub fn seal(payload: &[u8]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(payload.len() + 28);
         out.extend(MAGIC);
         out.extend(VERSION.to_le_bytes());
-        out.extend((p.len() as u64).to_le_bytes());
-        out.extend(&p);
-        out.extend(fnv(&p).to_le_bytes());
+        out.extend((payload.len() as u64).to_le_bytes());
+        out.extend(payload);
+        out.extend(fnv(payload).to_le_bytes());
         out
     }
 
