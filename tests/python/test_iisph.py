@@ -214,12 +214,19 @@ def test_ctrl_c_interrupts_step_cleanly():
     # SIGINT to the main thread, as a terminal's Ctrl-C reaches Python (a process-directed
     # kill may land on a rayon worker). 5 000 steps take over 30 s here: a missed
     # interrupt fails the test instead of hanging it.
+    # Python raises KeyboardInterrupt only if SIGINT was not ignored when it started, and a
+    # shell's background job (`scripts/test-all &`) starts with it ignored: install
+    # Python's own handler for the test.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     main = threading.main_thread().ident
     timer = threading.Timer(0.3, lambda: signal.pthread_kill(main, signal.SIGINT))
     timer.start()
     start = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        sim.step(5_000)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            sim.step(5_000)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - start < 5.0
     assert 0 < sim.steps < 5_000
     steps = sim.steps
