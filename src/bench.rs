@@ -103,8 +103,8 @@ fn overrides(pairs: &[(&str, String)]) -> Vec<(String, String)> {
 
 /// The scale that gives about `target` fluid particles (fluid count grows as scale^3).
 fn scale_for(scene: &str, target: u64) -> Result<f32, CliError> {
-    let count = |scale: f32| -> Result<usize, CliError> {
-        Ok(Scene::load(scene, &overrides(&[("simulation.scale", scale.to_string())]))?.build().fluid_x.len())
+    let count = |scale: f32| -> Result<u64, CliError> {
+        Ok(Scene::load(scene, &overrides(&[("simulation.scale", scale.to_string())]))?.fluid_estimate())
     };
     let mut scale = 1.0f32;
     for _ in 0..3 {

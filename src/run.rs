@@ -79,13 +79,9 @@ pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
 const GPU_SNAPSHOT_EVERY: u32 = 10;
 
 /// Fault injection for the tests: `IISPH_FAULT_DEVICE_LOSS_AT_STEP=N` destroys the GPU
-/// device before step N of a GPU run (no effect on the CPU).
-fn fault_injection(sim: &Solver) {
-    if let (Solver::Gpu(g), Ok(at)) = (sim, std::env::var("IISPH_FAULT_DEVICE_LOSS_AT_STEP")) {
-        if at.parse::<u64>().ok() == Some(g.steps() + 1) {
-            g.context().inject_device_loss();
-        }
-    }
+/// device before step N of a GPU run (no effect on the CPU). Read once per run.
+fn device_loss_step() -> Option<u64> {
+    std::env::var("IISPH_FAULT_DEVICE_LOSS_AT_STEP").ok()?.parse().ok()
 }
 
 pub fn run(args: RunArgs) -> Result<(), CliError> {
@@ -180,13 +176,17 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let mut vtk_series: Vec<(f64, String)> = Vec::new();
     // The GPU's state is only known good after a step has been checked, and a lost device
     // cannot be read at all: keep a host copy every GPU_SNAPSHOT_EVERY frames.
-    let gpu = matches!(sim, Solver::Gpu(_));
-    let mut snapshot = if gpu { Some(sim.checkpoint()?) } else { None };
+    let mut snapshot = if matches!(sim, Solver::Gpu(_)) { Some(sim.checkpoint()?) } else { None };
+    let lose_device_at = device_loss_step();
     for frame in first_frame..=frames {
         let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
         let mut one_frame = || -> Result<(), CliError> {
             for _ in 0..steps_per_frame {
-                fault_injection(&sim);
+                if let (Solver::Gpu(g), Some(at)) = (&sim, lose_device_at) {
+                    if at == g.steps() + 1 {
+                        g.context().inject_device_loss();
+                    }
+                }
                 let s = sim.step()?;
                 if s.escaped > summary.escaped_particles {
                     bar.println(format!(
@@ -216,13 +216,13 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                 iisph_core::io::write_pvd(&out.join("series.pvd"), &vtk_series)?;
             }
             let checkpoint_now = args.checkpoint_every > 0 && frame % args.checkpoint_every == 0;
-            if checkpoint_now || (gpu && frame % GPU_SNAPSHOT_EVERY == 0) {
+            if checkpoint_now || (snapshot.is_some() && frame % GPU_SNAPSHOT_EVERY == 0) {
                 let ck = sim.checkpoint()?;
                 if checkpoint_now {
                     ck.write(&out.join("checkpoint.iisph"))?;
                 }
-                if gpu {
-                    snapshot = Some(ck);
+                if let Some(s) = snapshot.as_mut() {
+                    *s = ck;
                 }
             }
             if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {

@@ -203,15 +203,13 @@ impl CellRanges {
 pub struct NeighbourList {
     pub start: Vec<u32>,
     pub index: Vec<u32>,
-    /// Per pair, the kernel gradient's scalar `grad_w(r) = coef r` ([`CubicSpline::grad_coef`]),
-    /// when the list was built with a kernel; empty otherwise.
+    /// Per pair, the kernel gradient's scalar `grad_w(r) = coef r` ([`CubicSpline::grad_coef`]).
     pub coef: Vec<f32>,
 }
 
 impl NeighbourList {
     /// Rebuilds the lists of the `query` points among the key-sorted `set` (with its
-    /// `ranges`), for `|x_q - x_s|^2 < h2`; with a `kernel`, also each pair's gradient
-    /// coefficient.
+    /// `ranges`), for `|x_q - x_s|^2 < h2`, with each pair's gradient coefficient.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
@@ -221,19 +219,17 @@ impl NeighbourList {
         set: &[Vec3],
         query: &[Vec3],
         h2: f32,
-        kernel: Option<&CubicSpline>,
+        kernel: &CubicSpline,
     ) {
         let chunks = exec.map_chunks(query.len(), |range| {
             let mut counts = Vec::with_capacity(range.len());
             let mut index = Vec::with_capacity(range.len() * 40);
-            let mut coef = Vec::with_capacity(if kernel.is_some() { range.len() * 40 } else { 0 });
+            let mut coef = Vec::with_capacity(range.len() * 40);
             for &p in &query[range] {
                 let before = index.len();
                 grid.for_each_neighbour(ranges, set, p, h2, |j, r| {
                     index.push(j as u32);
-                    if let Some(k) = kernel {
-                        coef.push(k.grad_coef(r));
-                    }
+                    coef.push(kernel.grad_coef(r));
                 });
                 counts.push((index.len() - before) as u32);
             }
@@ -250,18 +246,17 @@ impl NeighbourList {
             }
         }
         let needed = total as usize;
-        let with_coef = kernel.is_some();
         self.index.clear();
         self.coef.clear();
         // Grow to what this step needs plus 10 %, not to the next power of two.
         if needed > self.index.capacity() {
             self.index.reserve_exact(needed + needed / 10);
         }
-        if with_coef && needed > self.coef.capacity() {
+        if needed > self.coef.capacity() {
             self.coef.reserve_exact(needed + needed / 10);
         }
         self.index.resize(needed, 0);
-        self.coef.resize(if with_coef { needed } else { 0 }, 0.0);
+        self.coef.resize(needed, 0.0);
         // The chunks are copied into place in parallel (the merge was the largest serial
         // part of the step).
         let mut index_rest = &mut self.index[..];

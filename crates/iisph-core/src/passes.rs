@@ -66,40 +66,25 @@ impl Neighbourhood<'_> {
     }
 
     /// `f(j, x_i - x_j, gradW_ij)` for the fluid neighbours of `i` (itself included, with a
-    /// zero gradient): the stored per-pair coefficients where the list has them, else
-    /// `k.grad_w`. Both give the same values (up to the sign of a zero component).
+    /// zero gradient), from the list's per-pair coefficients: the values `grad_w` gives,
+    /// up to the sign of a zero component.
     #[inline(always)]
-    pub fn fluid_grad(&self, k: &CubicSpline, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3, Vec3)) {
+    pub fn fluid_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3, Vec3)) {
         let xi = x[i];
         let (lo, hi) = (self.fluid.start[i] as usize, self.fluid.start[i + 1] as usize);
-        let index = &self.fluid.index[lo..hi];
-        if self.fluid.coef.is_empty() {
-            for &j in index {
-                let r = xi - x[j as usize];
-                f(j as usize, r, k.grad_w(r));
-            }
-        } else {
-            for (&j, &c) in index.iter().zip(&self.fluid.coef[lo..hi]) {
-                let r = xi - x[j as usize];
-                f(j as usize, r, r * c);
-            }
+        for (&j, &c) in self.fluid.index[lo..hi].iter().zip(&self.fluid.coef[lo..hi]) {
+            let r = xi - x[j as usize];
+            f(j as usize, r, r * c);
         }
     }
 
     /// `f(psi_b, gradW_ib)` for the boundary neighbours of `i` (as [`Self::fluid_grad`]).
     #[inline(always)]
-    pub fn boundary_grad(&self, k: &CubicSpline, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
+    pub fn boundary_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
         let xi = x[i];
         let (lo, hi) = (self.boundary.start[i] as usize, self.boundary.start[i + 1] as usize);
-        let index = &self.boundary.index[lo..hi];
-        if self.boundary.coef.is_empty() {
-            for &b in index {
-                f(self.boundary_psi[b as usize], k.grad_w(xi - self.boundary_x[b as usize]));
-            }
-        } else {
-            for (&b, &c) in index.iter().zip(&self.boundary.coef[lo..hi]) {
-                f(self.boundary_psi[b as usize], (xi - self.boundary_x[b as usize]) * c);
-            }
+        for (&b, &c) in self.boundary.index[lo..hi].iter().zip(&self.boundary.coef[lo..hi]) {
+            f(self.boundary_psi[b as usize], (xi - self.boundary_x[b as usize]) * c);
         }
     }
 }
@@ -136,7 +121,7 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     let vi = v[i];
     let eps = 0.01 * k.kernel.h2();
     let mut a = Vec3::ZERO;
-    nb.fluid_grad(&k.kernel, x, i, |j, r, g| {
+    nb.fluid_grad(x, i, |j, r, g| {
         let vij = vi - v[j];
         let rho_ij = 0.5 * (rho[i] + rho[j]);
         a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
@@ -152,9 +137,9 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
     let pi_rho2 = p[i] / (rho[i] * rho[i]);
     let mut fluid = Vec3::ZERO;
-    nb.fluid_grad(&k.kernel, x, i, |j, _, g| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * g);
+    nb.fluid_grad(x, i, |j, _, g| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * g);
     let mut boundary = Vec3::ZERO;
-    nb.boundary_grad(&k.kernel, x, i, |psi, g| boundary += psi * g);
+    nb.boundary_grad(x, i, |psi, g| boundary += psi * g);
     -(k.mass * fluid + pi_rho2 * boundary)
 }
 
@@ -175,9 +160,9 @@ pub fn predict_advection(
     exec.fill2(v_adv, d_ii, |i| {
         let va = v[i] + k.dt * (k.gravity + viscous_acceleration(k, nb, x, v, rho, i));
         let mut fluid = Vec3::ZERO;
-        nb.fluid_grad(&k.kernel, x, i, |_, _, g| fluid += g);
+        nb.fluid_grad(x, i, |_, _, g| fluid += g);
         let mut boundary = Vec3::ZERO;
-        nb.boundary_grad(&k.kernel, x, i, |psi, g| boundary += psi * g);
+        nb.boundary_grad(x, i, |psi, g| boundary += psi * g);
         let d = -k.dt * k.dt / (rho[i] * rho[i]) * (k.mass * fluid + boundary);
         (va, d)
     });
@@ -203,13 +188,13 @@ pub fn compute_aii(
         let (vi, dii) = (v_adv[i], d_ii[i]);
         let dji_scale = dt2m / (rho[i] * rho[i]);
         let (mut div, mut aii) = (0.0f32, 0.0f32);
-        nb.fluid_grad(&k.kernel, x, i, |j, _, g| {
+        nb.fluid_grad(x, i, |j, _, g| {
             div += (vi - v_adv[j]).dot(g);
             // d_ji = -dt^2 m / rho_i^2 gradW_ji = +dt^2 m / rho_i^2 gradW_ij.
             aii += (dii - dji_scale * g).dot(g);
         });
         let (mut bdiv, mut baii) = (0.0f32, 0.0f32);
-        nb.boundary_grad(&k.kernel, x, i, |psi, g| {
+        nb.boundary_grad(x, i, |psi, g| {
             bdiv += psi * vi.dot(g);
             baii += psi * dii.dot(g);
         });
@@ -223,6 +208,7 @@ pub fn compute_aii(
 /// sum once per particle saves reading d_jj, p_j and s_j per pair (36 bytes on the GPU) for
 /// one vec4; `s_i` itself is `t_i - d_ii p_i` (the thesis stores s and recomputes d_jj p_j
 /// per pair).
+#[allow(clippy::too_many_arguments)]
 pub fn compute_sum_dij_pj(
     exec: Exec,
     k: &Params,
@@ -236,7 +222,7 @@ pub fn compute_sum_dij_pj(
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill(t, |i| {
         let mut acc = Vec3::ZERO;
-        nb.fluid_grad(&k.kernel, x, i, |j, _, g| acc += p[j] / (rho[j] * rho[j]) * g);
+        nb.fluid_grad(x, i, |j, _, g| acc += p[j] / (rho[j] * rho[j]) * g);
         -dt2m * acc + d_ii[i] * p[i]
     });
 }
@@ -275,14 +261,14 @@ pub fn compute_pressure(
         let si = t[i] - d_ii[i] * pi;
         let dji_scale = dt2m / (rho[i] * rho[i]) * pi;
         let mut sigma = 0.0f32;
-        nb.fluid_grad(&k.kernel, x, i, |j, _, g| {
+        nb.fluid_grad(x, i, |j, _, g| {
             if j == i {
                 return;
             }
             sigma += (si - t[j] + dji_scale * g).dot(g);
         });
         let mut bsigma = 0.0f32;
-        nb.boundary_grad(&k.kernel, x, i, |psi, g| bsigma += psi * si.dot(g));
+        nb.boundary_grad(x, i, |psi, g| bsigma += psi * si.dot(g));
         let sigma = k.mass * sigma + bsigma;
         let aii = a_ii[i];
         let predicted = rho_adv[i] + aii * pi + sigma;
@@ -470,7 +456,7 @@ mod tests {
         let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((k * p.y).sin(), 0.0, 0.0)).collect();
         let rho = vec![1000.0f32; x.len()];
         let mut fluid = NeighbourList::default();
-        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, None);
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
         let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, nu);
@@ -523,7 +509,7 @@ mod tests {
         let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
         let mut fluid = NeighbourList::default();
-        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, None);
+        fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
         let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, 0.01);

@@ -494,7 +494,6 @@ impl Scene {
         }
         let tol = 1e-3 * sim.spacing;
         let inside = |min: Vec3, max: Vec3| min.cmpge(dmin - tol).all() && max.cmple(dmax + tol).all();
-        let mut total: u64 = 0;
         for (i, f) in self.fluids.iter().enumerate() {
             let (min, max) = (self.scaled(f.min), self.scaled(f.max));
             if !(all_finite(&f.min) && all_finite(&f.max) && all_finite(&f.velocity)) {
@@ -516,7 +515,6 @@ impl Scene {
                     sim.spacing
                 ));
             }
-            total = total.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)));
             for (k, g) in self.fluids.iter().enumerate().take(i) {
                 if boxes_overlap(min, max, self.scaled(g.min), self.scaled(g.max)) {
                     return bad(format!("fluid blocks {k} and {i} overlap"));
@@ -540,7 +538,7 @@ impl Scene {
                 return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
             }
         }
-        let walls = self.wall_particle_count();
+        let (total, walls) = (self.fluid_estimate(), self.wall_estimate());
         if total.saturating_add(walls) > MAX_PARTICLES {
             return bad(format!(
                 "{} fluid and about {walls} wall particles exceed the limit of {MAX_PARTICLES}: \
@@ -560,8 +558,9 @@ impl Scene {
         Ok(())
     }
 
-    /// Wall particles of the domain (saturating: a count past u64 is past any limit).
-    fn wall_particle_count(&self) -> u64 {
+    /// The domain's wall particles, without building them (saturating: a count past u64 is
+    /// past any limit).
+    pub fn wall_estimate(&self) -> u64 {
         let (_, _, dn) = self.snapped_domain();
         let l = self.domain.wall_layers as u64;
         let outer = (dn[0] as u64 + 2 * l).saturating_mul(dn[2] as u64 + 2 * l).saturating_mul(dn[1] as u64 + l);
@@ -571,7 +570,7 @@ impl Scene {
     /// The fluid and wall particles the scene makes, without building them (saturating;
     /// obstacle shells not counted).
     pub fn particle_estimate(&self) -> u64 {
-        self.fluid_estimate().saturating_add(self.wall_particle_count())
+        self.fluid_estimate().saturating_add(self.wall_estimate())
     }
 
     /// The fluid particles the scene makes, without building them (saturating).
@@ -580,11 +579,6 @@ impl Scene {
             let n = self.block_counts(self.scaled(f.min), self.scaled(f.max));
             t.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)))
         })
-    }
-
-    /// The domain's wall particles, without building them (saturating).
-    pub fn wall_estimate(&self) -> u64 {
-        self.wall_particle_count()
     }
 
     /// The neighbour grid over domain and walls (the open top ends at the walls' top).

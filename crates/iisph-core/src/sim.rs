@@ -326,7 +326,7 @@ impl Simulation {
         self.active = f.sort_keys.partition_point(|&k| (k >> 32) as u32 != INVALID_KEY);
         self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
         let (w, x) = (&self.world, &self.f.x[..self.active]);
-        let k = Some(&self.params.kernel);
+        let k = &self.params.kernel;
         self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
         self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2, k);
     }

@@ -41,7 +41,7 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(4)
     });
-    let limit = ctx.limits.max_buffer_size.min(ctx.limits.max_storage_buffer_binding_size as u64);
+    let limit = ctx.limits.max_buffer_size.min(ctx.limits.max_storage_buffer_binding_size);
     let bytes = (mib << 20).min(limit) / 16 * 16;
     let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
     let make = |label| ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes, usage, mapped_at_creation: false });

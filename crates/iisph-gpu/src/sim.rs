@@ -141,9 +141,9 @@ const BYTES_PER_FLUID: u64 = 150;
 /// cell-range tables (fluid and boundary start and end, one word per key), and 1 MiB
 /// for the small buffers and the spread table.
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
-    let fluid = scene.fluid_estimate();
-    let boundary = scene.particle_estimate().saturating_sub(fluid);
-    BYTES_PER_FLUID.saturating_mul(fluid).saturating_add(16u64.saturating_mul(boundary)).saturating_add(16u64.saturating_mul(key_count)).saturating_add(1 << 20)
+    let fluid = BYTES_PER_FLUID.saturating_mul(scene.fluid_estimate());
+    let boundary = 16u64.saturating_mul(scene.wall_estimate());
+    fluid.saturating_add(boundary).saturating_add(16u64.saturating_mul(key_count)).saturating_add(1 << 20)
 }
 
 fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {

@@ -208,8 +208,8 @@ impl Case {
         let cal = passes::wall_calibration(&kernel, s, scene.domain.wall_layers);
         passes::compute_boundary_volume(Exec::Seq, &grid, &boundary_ranges, &kernel, rho0, cal, &bx, &mut psi);
         let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
-        fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2(), None);
-        bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2(), None);
+        fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2(), &kernel);
+        bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2(), &kernel);
         let k = Params {
             kernel,
             mass: scene.particle_mass(),
