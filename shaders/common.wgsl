@@ -27,6 +27,11 @@ struct Params {
     tait_exponent: f32,
     gravity: vec3<f32>,
     tait_stiffness: f32,
+    // The box of the escaped count (the domain up to the wall tops).
+    box_min: vec3<f32>,
+    pad0: u32,
+    box_max: vec3<f32>,
+    pad1: u32,
 }
 
 // The bindings every pass shares (iisph_gpu::Pass binds them first, in this order).
@@ -91,9 +96,38 @@ fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
     return spread[u32(cell.x)] | spread[u32(dims.x + cell.y)] | spread[u32(dims.x + dims.y + cell.z)];
 }
 
-// Escaped particles (x.w = 1, set by `reorder`) are frozen and skipped by every pass.
+// Particles outside the grid (x.w set by `reorder`: 1 flying, 2 lost) have no neighbours
+// and are skipped by every neighbour pass; `integrate` moves the flying ballistically.
+const FLYING: f32 = 1.0;
+const LOST: f32 = 2.0;
 fn escaped(i: u32) -> bool {
     return x[i].w != 0.0;
+}
+
+// Words of the solve-stats buffer (SolveStats in solve.wgsl, iisph_gpu::SolveStats) that
+// the particle passes update with atomics, cleared at the start of each step: the largest
+// speed (f32 bits: non-negative floats order as their bits), the failure flags and the
+// failing particles' (sorted) indices, stored inverted (!i) so atomicMax keeps the lowest
+// and 0 means none; and the counts of the neighbour search.
+const STAT_MAX_SPEED: u32 = 11u;
+const STAT_FLAGS: u32 = 12u;
+const STAT_NON_FINITE: u32 = 13u;
+const STAT_SOURCE: u32 = 14u;
+const STAT_BLOW_UP: u32 = 15u;
+const STAT_DISTANCE: u32 = 16u;
+const STAT_FLYING: u32 = 17u;
+const STAT_LOST: u32 = 18u;
+const STAT_OUTSIDE: u32 = 19u;
+// STAT_FLAGS bits: a new position or velocity is not finite; a particle moved more than
+// h in the step; a velocity or a position before the step was not finite already.
+const FLAG_NON_FINITE: u32 = 1u;
+const FLAG_BLOW_UP: u32 = 2u;
+const FLAG_SOURCE_VELOCITY: u32 = 4u;
+const FLAG_SOURCE_POSITION: u32 = 8u;
+
+// Neither NaN nor infinite (by the exponent bits: no comparison a compiler may fold).
+fn finite3(v: vec3<f32>) -> bool {
+    return all((bitcast<vec3<u32>>(v) & vec3<u32>(0x7f800000u)) != vec3<u32>(0x7f800000u));
 }
 
 // Linear invocation index of a 2D dispatch of 256-wide workgroups.

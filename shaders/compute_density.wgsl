@@ -1,13 +1,13 @@
 // requires: common.wgsl
 // `compute_density` (passes.rs): rho_i = m sum_j W_ij + sum_b psi_b W_ib, over the 27
 // cells around x_i in the order the CPU's neighbour lists have. Each workgroup also
-// reduces its particles' measured compression max(rho/rho0 - 1, 0) (sum and max), its
-// active count and its largest speed into `partial[4 w .. 4 w + 3]`, which
+// reduces its particles' measured compression max(rho/rho0 - 1, 0) (sum and max) and its
+// active count into `partial[4 w .. 4 w + 2]` (the fourth word is unused), which
 // `reduce_density` (solve.wgsl) adds up: no pass reads every particle in one workgroup.
+// The largest speed comes from `integrate`, which sees every moving particle.
 
 @group(0) @binding(8) var<storage, read_write> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> v: array<vec4<f32>>;
-@group(0) @binding(10) var<storage, read_write> partial: array<f32>;
+@group(0) @binding(9) var<storage, read_write> partial: array<f32>;
 
 var<workgroup> wg: array<vec4<f32>, 256>;
 
@@ -44,7 +44,7 @@ fn compute_density(
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
     let i = invocation(gid);
-    // (compression, compression, active, speed) of this thread's particle.
+    // (compression, compression, active, unused) of this thread's particle.
     var mine = vec4<f32>(0.0);
     if (i < params.n_fluid) {
         if (escaped(i)) {
@@ -53,7 +53,7 @@ fn compute_density(
             let rho_i = density(i);
             rho[i] = rho_i;
             let e = max(rho_i / params.rest_density - 1.0, 0.0);
-            mine = vec4<f32>(e, e, 1.0, length(v[i].xyz));
+            mine = vec4<f32>(e, e, 1.0, 0.0);
         }
     }
     wg[t] = mine;

@@ -6,6 +6,8 @@
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
 @group(0) @binding(10) var<storage, read_write> v_adv: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> d_ii: array<vec4<f32>>;
+// The solve stats' event words (common.wgsl STAT_*).
+@group(0) @binding(12) var<storage, read_write> events: array<atomic<u32>>;
 
 @compute @workgroup_size(256)
 fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -13,12 +15,18 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
+    let xi = x[i].xyz;
+    let vi = v[i].xyz;
+    // Names the particle a NaN came from when it is already in the state (as the CPU's
+    // `commit` does): one step spreads it through the neighbourhood.
+    if (!finite3(xi) || !finite3(vi)) {
+        atomicOr(&events[STAT_FLAGS], select(FLAG_SOURCE_VELOCITY, FLAG_SOURCE_POSITION, !finite3(xi)));
+        atomicMax(&events[STAT_SOURCE], ~i);
+    }
     if (escaped(i)) {
         v_adv[i] = v[i];
         return;
     }
-    let xi = x[i].xyz;
-    let vi = v[i].xyz;
     let c0 = cell_coords(xi);
     let eps = 0.01 * params.h2;
     var visc = vec3<f32>(0.0);

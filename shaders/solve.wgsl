@@ -20,7 +20,16 @@ struct SolveStats {
     solver_error: f32,
     avg_density_error: f32,
     max_density_error: f32,
+    // Words 11 to 19 are written with atomics by the particle passes (common.wgsl STAT_*).
     max_speed: f32,
+    flags: u32,
+    non_finite: u32,
+    source: u32,
+    blow_up: u32,
+    distance: f32,
+    flying: u32,
+    lost: u32,
+    outside: u32,
 }
 
 @group(0) @binding(8) var<storage, read_write> stats: SolveStats;
@@ -87,8 +96,10 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
         stats.iterations = iterations;
         let error = partial_sum[0] / f32(max(stats.n_active, 1u));
         stats.solver_error = error;
-        if ((error <= stats.stop_error && iterations >= stats.min_iterations) || iterations >= stats.max_iterations) {
-            stats.done = 1u;
+        let converged = error <= stats.stop_error && iterations >= stats.min_iterations;
+        if (converged || iterations >= stats.max_iterations) {
+            // 2: stopped at max_iterations above this step's target (hit_max_iterations).
+            stats.done = select(2u, 1u, converged || error <= stats.stop_error);
             args[0] = 0u;
             args[1] = 0u;
             args[2] = 0u;
@@ -97,40 +108,26 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
 }
 
 // Adds compute_density's per-workgroup partials (bound in the residual slot: sum,
-// max, active count, largest speed per workgroup).
+// max, active count and an unused word per workgroup).
 @compute @workgroup_size(256)
 fn reduce_density(@builtin(local_invocation_index) t: u32) {
     var sum = 0.0;
     var worst = 0.0;
     var count = 0u;
-    var speed = 0.0;
     for (var w = t; 4u * w + 3u < arrayLength(&residual); w = w + 256u) {
         sum = sum + residual[4u * w];
         worst = max(worst, residual[4u * w + 1u]);
         count = count + u32(residual[4u * w + 2u]);
-        speed = max(speed, residual[4u * w + 3u]);
     }
     partial_sum[t] = sum;
     partial_max[t] = worst;
     partial_count[t] = count;
     reduce_partials(t);
-    // The speeds reuse partial_max after the first reduction.
-    let worst_all = partial_max[0];
-    workgroupBarrier();
-    partial_max[t] = speed;
-    for (var offset = 128u; offset > 0u; offset = offset / 2u) {
-        workgroupBarrier();
-        if (t < offset) {
-            partial_max[t] = max(partial_max[t], partial_max[t + offset]);
-        }
-    }
-    workgroupBarrier();
     if (t == 0u) {
         stats.n_active = partial_count[0];
         let measured = partial_sum[0] / f32(max(partial_count[0], 1u));
         stats.avg_density_error = measured;
-        stats.max_density_error = worst_all;
-        stats.max_speed = partial_max[0];
+        stats.max_density_error = partial_max[0];
         if (stats.solver_error > 0.0) {
             let ratio = clamp(measured / stats.solver_error, 1.0, 2.0);
             stats.stop_error = stats.eta_safety * stats.eta / ratio;

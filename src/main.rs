@@ -39,12 +39,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    // Mesa's Vulkan drivers (lavapipe included) print "error: XDG_RUNTIME_DIR is invalid or
-    // not set" on headless machines, which reads like one of ours: give them a directory.
-    // Set before any thread starts.
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
-    }
+    // Before any thread starts (see the function).
+    iisph_gpu::default_xdg_runtime_dir();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = Cli::parse();
     let command = cli.command.unwrap_or_else(|| Command::Run(run::RunArgs::default()));
@@ -102,7 +98,7 @@ impl CliError {
             CliError::Input(_) | CliError::Solver(SolverError::Unsupported(_)) => EXIT_INPUT,
             CliError::Solver(SolverError::NoGpu(_)) => EXIT_NO_GPU,
             CliError::Solver(SolverError::Gpu(iisph_gpu::Error::TooLarge(_))) => EXIT_INPUT,
-            CliError::Solver(SolverError::Gpu(_) | SolverError::GpuFailure(_)) => EXIT_SIMULATION,
+            CliError::Solver(SolverError::Gpu(_)) => EXIT_SIMULATION,
             CliError::Validation(_) => EXIT_SIMULATION,
         }
     }

@@ -19,12 +19,17 @@ pub struct FrameStats {
     pub frame: u32,
     pub sim_time_s: f64,
     pub fluid_particles: usize,
+    /// Steps in the frame.
+    pub steps: u32,
+    /// Pressure iterations summed over the frame's steps (the CSV gives them per step).
     pub iterations: u32,
     pub solver_error: f32,
     pub avg_density_error: f32,
     pub max_density_error: f32,
     pub max_speed: f32,
+    /// Particles outside the box at the frame's end, and removed so far.
     pub escaped: u32,
+    pub lost: u32,
     pub physics_ms: f64,
     /// The last step's time step, s.
     pub dt: f32,
@@ -35,19 +40,29 @@ pub struct FrameStats {
 impl FrameStats {
     /// Folds one step into the frame: iterations and time add up, errors take the worst.
     pub fn add(&mut self, s: &StepStats) {
+        self.steps += 1;
         self.iterations += s.iterations;
         self.solver_error = self.solver_error.max(s.solver_error);
         self.avg_density_error = self.avg_density_error.max(s.avg_density_error);
         self.max_density_error = self.max_density_error.max(s.max_density_error);
         self.max_speed = self.max_speed.max(s.max_speed);
         self.escaped = s.escaped;
+        self.lost = s.lost;
         self.physics_ms += s.physics_ms;
         self.dt = s.dt;
     }
+
+    /// Mean pressure iterations per step.
+    pub fn iterations_per_step(&self) -> f64 {
+        self.iterations as f64 / self.steps.max(1) as f64
+    }
 }
 
-const HEADER: &str = "frame,sim_time_s,fluid_particles,iterations,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,physics_ms,render_ms,time_step";
+/// The columns (README "Output" gives their units): `steps` per frame,
+/// `iterations_per_step` the mean over the frame's steps, `escaped` outside the box at the
+/// frame's end, `lost` removed so far.
+const HEADER: &str = "frame,sim_time_s,fluid_particles,steps,iterations_per_step,solver_error,avg_density_error,\
+max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step";
 
 impl StatsCsv {
     pub fn create(path: &Path) -> Result<Self, Error> {
@@ -77,16 +92,18 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.6},{},{},{:.6e},{:.6e},{:.6e},{:.5},{},{:.3},{},{:.6e}",
+            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
-            f.iterations,
+            f.steps,
+            f.iterations_per_step(),
             f.solver_error,
             f.avg_density_error,
             f.max_density_error,
             f.max_speed,
             f.escaped,
+            f.lost,
             f.physics_ms,
             f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
             f.dt
@@ -121,13 +138,16 @@ pub struct Summary {
     pub mean_physics_ms: f64,
     /// Mean physics time per step, ms.
     pub mean_step_ms: f64,
-    pub mean_iterations: f64,
+    /// Mean pressure iterations per step.
+    pub iterations_per_step: f64,
     /// Steps whose pressure solve stopped at max_iterations.
     pub max_iteration_hits: u64,
     /// Worst per-step measured average compression.
     pub worst_avg_density_error: f32,
     pub worst_max_density_error: f32,
+    /// Particles outside the box at the end of the run, and removed during it.
     pub escaped_particles: u32,
+    pub lost_particles: u32,
     pub memory_bytes: usize,
     /// memory_bytes / fluid_particles.
     pub bytes_per_particle: f64,

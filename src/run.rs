@@ -23,25 +23,31 @@ pub struct RunArgs {
     #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<Backend>())]
     pub backend: Backend,
     /// Frames to simulate (overrides simulation.frames).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "until")]
     pub frames: Option<u32>,
+    /// Simulated seconds to run (sets simulation.end_time): the last frame ends at exactly
+    /// this time, with fixed and adaptive time steps.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    pub until: Option<f64>,
     /// Override a scene value, e.g. --set simulation.time_step=0.002 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
     /// Output folder [default: out/<scene name>].
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Write frame_NNNNN.ply every K frames (0: never).
-    #[arg(long, default_value_t = 0, value_name = "K")]
-    pub ply_every: u32,
-    /// Write frame_NNNNN.vtu (VTK XML, ParaView) every K frames (0: never), listed with
-    /// their times in series.pvd so the run opens as one animation.
-    #[arg(long, default_value_t = 0, value_name = "K")]
-    pub vtk_every: u32,
-    /// Render frame_NNNNN.png every K frames (0: never), billboards from the solver's
-    /// buffers (CPU backends upload theirs; a software GPU such as lavapipe will do).
-    #[arg(long, default_value_t = 0, value_name = "K")]
-    pub png_every: u32,
+    /// Write frame_NNNNN.ply every K frames, and frame_00000.ply for the initial state
+    /// (none without the flag).
+    #[arg(long, value_name = "K", value_parser = every)]
+    pub ply_every: Option<u32>,
+    /// Write frame_NNNNN.vtu (VTK XML, ParaView) every K frames and for the initial state,
+    /// listed with their times in series.pvd so the run opens as one animation.
+    #[arg(long, value_name = "K", value_parser = every)]
+    pub vtk_every: Option<u32>,
+    /// Render frame_NNNNN.png every K frames and the initial state, billboards from the
+    /// solver's buffers (CPU backends upload theirs; a software GPU such as lavapipe will
+    /// do).
+    #[arg(long, value_name = "K", value_parser = every)]
+    pub png_every: Option<u32>,
     /// Colour of the rendered fluid: speed (blue 0 to red sqrt(2 g H), H the domain
     /// height) or pressure (blue 0 to red rho0 g H).
     #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
@@ -52,9 +58,9 @@ pub struct RunArgs {
     /// Rendered image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "960x540", value_parser = parse_size)]
     pub image_size: (u32, u32),
-    /// Write the whole state to DIR/checkpoint.iisph every K frames (0: never), atomically.
-    #[arg(long, default_value_t = 0, value_name = "K")]
-    pub checkpoint_every: u32,
+    /// Write the whole state to DIR/checkpoint.iisph every K frames, atomically.
+    #[arg(long, value_name = "K", value_parser = every)]
+    pub checkpoint_every: Option<u32>,
     /// Continue the run saved in a checkpoint file (its scene and settings; --frames stays
     /// the total length of the run).
     #[arg(long, value_name = "FILE")]
@@ -62,6 +68,66 @@ pub struct RunArgs {
     /// Rayon threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+/// A `--*-every K`: a whole number of frames, at least 1.
+fn every(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(0) => Err("K must be at least 1 (leave the flag out to write none)".into()),
+        Ok(k) => Ok(k),
+        Err(_) => Err(format!("`{s}` is not a whole number of frames")),
+    }
+}
+
+/// `--until`: a positive, finite number of seconds.
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
+}
+
+/// Frames of `sim`'s run already complete (possibly more than the run has): by step
+/// count with a fixed time step (a frame is `steps_per_frame` steps), by simulated time
+/// with the adaptive one; a checkpoint written inside a frame (a `last_good.iisph`)
+/// continues that frame.
+fn frames_done(sim: &Solver) -> u64 {
+    let scene = sim.scene();
+    let total = scene.frame_count() as u64;
+    if scene.simulation.end_time.is_some_and(|end| sim.time() >= end) {
+        return total;
+    }
+    if !scene.simulation.adaptive_time_step {
+        return sim.steps() / scene.simulation.steps_per_frame as u64;
+    }
+    let mut f = (sim.time() / scene.frame_interval()).floor() as u64;
+    while f < total && scene.frame_end_time(f as u32 + 1) <= sim.time() {
+        f += 1;
+    }
+    f
+}
+
+/// The next step of `frame`, as the time it must not pass (`Solver::step_until`), or None
+/// once the frame is complete: `steps_per_frame` steps with a fixed time step (the last
+/// frame of a run with an end time stops at exactly that time), or steps shortened to
+/// end at exactly the frame's time with the adaptive one.
+fn frame_step(sim: &Solver, frame: u32) -> Option<f64> {
+    let scene = sim.scene();
+    let t_end = scene.frame_end_time(frame);
+    if scene.simulation.adaptive_time_step {
+        return (sim.time() < t_end).then_some(t_end);
+    }
+    let ends_early = scene.simulation.end_time.is_some() && frame >= scene.frame_count();
+    let more = sim.steps() < frame as u64 * scene.simulation.steps_per_frame as u64 && !(ends_early && sim.time() >= t_end);
+    more.then_some(if ends_early { t_end } else { f64::INFINITY })
+}
+
+/// Fault injection for the tests: `IISPH_FAULT_NAN_VELOCITY=STEP:ID` sets the velocity of
+/// particle ID to NaN before step STEP, on every backend. Read once per run.
+fn nan_fault() -> Option<(u64, u32)> {
+    let v = std::env::var("IISPH_FAULT_NAN_VELOCITY").ok()?;
+    let (step, id) = v.split_once(':')?;
+    Some((step.parse().ok()?, id.parse().ok()?))
 }
 
 pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -100,6 +166,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             if let Some(frames) = args.frames {
                 overrides.push(("simulation.frames".into(), frames.to_string()));
             }
+            if let Some(t) = args.until {
+                overrides.push(("simulation.end_time".into(), format!("{t:e}")));
+            }
             Solver::new(args.backend, Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?
         }
         Some(file) => {
@@ -111,26 +180,28 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
             let mut ck = Checkpoint::read(file)?;
             if let Some(frames) = args.frames {
                 ck.scene.simulation.frames = frames;
+                ck.scene.simulation.end_time = None;
             }
-            let spf = ck.scene.simulation.steps_per_frame as u64;
-            if ck.step % spf != 0 {
-                return Err(CliError::Input(format!("{}: step {} is not at a frame boundary", file.display(), ck.step)));
+            if let Some(t) = args.until {
+                ck.scene.simulation.end_time = Some(t);
             }
-            if ck.step / spf > ck.scene.simulation.frames as u64 {
+            ck.scene.validate()?;
+            let resumed = Solver::from_checkpoint(args.backend, ck)?;
+            let (done, total) = (frames_done(&resumed.0), resumed.0.scene().frame_count());
+            if done > total as u64 {
                 return Err(CliError::Input(format!(
-                    "the checkpoint is at frame {}, past the run's {} frames: give a larger --frames",
-                    ck.step / spf,
-                    ck.scene.simulation.frames
+                    "the checkpoint is at frame {done} (t = {:.6} s), past the run's {total} frames: give a larger --frames or --until",
+                    resumed.0.time()
                 )));
             }
-            Solver::from_checkpoint(args.backend, ck)?
+            resumed
         }
     };
     if let Some(note) = note {
         eprintln!("iisph: --backend auto: {note}");
     }
     let backend = sim.backend_name();
-    let mut frames_out = if args.png_every > 0 {
+    let mut frames_out = if args.png_every.is_some() {
         let settings = RenderSettings {
             width: args.image_size.0,
             height: args.image_size.1,
@@ -145,9 +216,8 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     };
     let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
     std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    let frames = sim.scene().simulation.frames;
-    let steps_per_frame = sim.scene().simulation.steps_per_frame;
-    let first_frame = (sim.steps() / steps_per_frame as u64) as u32 + 1;
+    let frames = sim.scene().frame_count();
+    let first_frame = frames_done(&sim) as u32 + 1;
     // A resumed run appends to the stats of the run it continues.
     let csv_path = out.join("stats.csv");
     let mut csv = if args.resume.is_some() && csv_path.exists() { StatsCsv::resume(&csv_path, first_frame - 1)? } else { StatsCsv::create(&csv_path)? };
@@ -178,44 +248,57 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     // cannot be read at all: keep a host copy every GPU_SNAPSHOT_EVERY frames.
     let mut snapshot = if matches!(sim, Solver::Gpu(_)) { Some(sim.checkpoint()?) } else { None };
     let lose_device_at = device_loss_step();
+    let nan_at = nan_fault();
+    let due = |every: Option<u32>, frame: u32| every.is_some_and(|k| frame % k == 0);
+    // The outputs of a frame (frame 0: the initial state, written when a run starts).
+    let write_frame = |sim: &Solver, frame: u32, vtk_series: &mut Vec<(f64, String)>, frames_out: &mut Option<FrameRenderer>| -> Result<Option<f64>, CliError> {
+        if due(args.ply_every, frame) {
+            sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
+        }
+        if due(args.vtk_every, frame) {
+            let name = format!("frame_{frame:05}.vtu");
+            sim.write_vtu(&out.join(&name))?;
+            vtk_series.push((sim.time(), name));
+            iisph_core::io::write_pvd(&out.join("series.pvd"), vtk_series)?;
+        }
+        match frames_out.as_mut().filter(|_| due(args.png_every, frame)) {
+            Some(r) => Ok(Some(r.save_png(sim, &out.join(format!("frame_{frame:05}.png")))?)),
+            None => Ok(None),
+        }
+    };
+    if sim.steps() == 0 {
+        write_frame(&sim, 0, &mut vtk_series, &mut frames_out)?;
+    }
     for frame in first_frame..=frames {
         let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
         let mut one_frame = || -> Result<(), CliError> {
-            for _ in 0..steps_per_frame {
+            while let Some(t_end) = frame_step(&sim, frame) {
                 if let (Solver::Gpu(g), Some(at)) = (&sim, lose_device_at) {
                     if at == g.steps() + 1 {
                         g.context().inject_device_loss();
                     }
                 }
-                let s = sim.step()?;
-                if s.escaped > summary.escaped_particles {
+                if let Some((at, id)) = nan_at.filter(|&(at, _)| at == sim.steps() + 1) {
+                    let _ = at;
+                    sim.inject_nan_velocity(id)?;
+                }
+                let s = sim.step_until(t_end)?;
+                if s.lost > summary.lost_particles {
                     bar.println(format!(
-                        "iisph: warning: step {}: {} fluid particle(s) left the domain ({} in all); likely cause: \
-                         a time step too large for the speeds seen ({:.2} m/s), or fluid leaking through a thin wall",
+                        "iisph: step {}: {} fluid particle(s) fell past the floor outside the walls and were removed ({} in all)",
                         s.step,
-                        s.escaped - summary.escaped_particles,
-                        s.escaped,
-                        s.max_speed
+                        s.lost - summary.lost_particles,
+                        s.lost
                     ));
                 }
                 summary.add_step(&s);
-                summary.escaped_particles = s.escaped;
                 for (name, ms) in sim.pass_ms() {
                     *summary.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
                 }
                 fs.add(&s);
             }
             fs.sim_time_s = sim.time();
-            if args.ply_every > 0 && frame % args.ply_every == 0 {
-                sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
-            }
-            if args.vtk_every > 0 && frame % args.vtk_every == 0 {
-                let name = format!("frame_{frame:05}.vtu");
-                sim.write_vtu(&out.join(&name))?;
-                vtk_series.push((sim.time(), name));
-                iisph_core::io::write_pvd(&out.join("series.pvd"), &vtk_series)?;
-            }
-            let checkpoint_now = args.checkpoint_every > 0 && frame % args.checkpoint_every == 0;
+            let checkpoint_now = due(args.checkpoint_every, frame);
             if checkpoint_now || (snapshot.is_some() && frame % GPU_SNAPSHOT_EVERY == 0) {
                 let ck = sim.checkpoint()?;
                 if checkpoint_now {
@@ -225,9 +308,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                     *s = ck;
                 }
             }
-            if let Some(r) = frames_out.as_mut().filter(|_| frame % args.png_every == 0) {
-                fs.render_ms = Some(r.save_png(&sim, &out.join(format!("frame_{frame:05}.png")))?);
-            }
+            fs.render_ms = write_frame(&sim, frame, &mut vtk_series, &mut frames_out)?;
             Ok(())
         };
         if let Err(e) = one_frame() {
@@ -237,10 +318,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         csv.row(&fs)?;
         summary.add_frame(&fs);
         bar.set_message(format!(
-            "density error {:.3} % (max {:.1} %), {} it",
+            "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",
+            fs.sim_time_s,
             100.0 * fs.avg_density_error,
             100.0 * fs.max_density_error,
-            fs.iterations
+            fs.iterations_per_step()
         ));
         bar.inc(1);
     }
@@ -273,14 +355,16 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?);
     summary.write(&out.join("summary.json"))?;
     eprintln!(
-        "iisph: {} frames in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} escaped, state {}",
+        "iisph: {} frames ({:.4} s simulated) in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} outside the box at the end, {} lost, state {}",
         summary.frames,
+        summary.sim_time_s,
         summary.wall_time_s,
         summary.mean_physics_ms,
-        summary.mean_iterations,
+        summary.iterations_per_step,
         100.0 * summary.worst_avg_density_error,
         100.0 * summary.worst_max_density_error,
         summary.escaped_particles,
+        summary.lost_particles,
         summary.state_hash
     );
     Ok(())
@@ -307,11 +391,12 @@ impl Summary {
             sim_time_s: 0.0,
             mean_physics_ms: 0.0,
             mean_step_ms: 0.0,
-            mean_iterations: 0.0,
+            iterations_per_step: 0.0,
             max_iteration_hits: 0,
             worst_avg_density_error: 0.0,
             worst_max_density_error: 0.0,
             escaped_particles: 0,
+            lost_particles: 0,
             memory_bytes: 0,
             bytes_per_particle: 0.0,
             state_hash: String::new(),
@@ -325,11 +410,13 @@ impl Summary {
     /// Accumulates (sums now, means in `finish`).
     fn add_step(&mut self, s: &iisph_core::StepStats) {
         self.steps += 1;
-        self.mean_iterations += s.iterations as f64;
+        self.iterations_per_step += s.iterations as f64;
         self.mean_step_ms += s.physics_ms;
         self.max_iteration_hits += s.hit_max_iterations as u64;
         self.worst_avg_density_error = self.worst_avg_density_error.max(s.avg_density_error);
         self.worst_max_density_error = self.worst_max_density_error.max(s.max_density_error);
+        self.escaped_particles = s.escaped;
+        self.lost_particles = s.lost;
     }
 
     fn add_frame(&mut self, f: &FrameStats) {
@@ -345,7 +432,7 @@ impl Summary {
     /// after a failure).
     fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String) {
         let steps = self.steps.max(1) as f64;
-        self.mean_iterations /= steps;
+        self.iterations_per_step /= steps;
         self.mean_step_ms /= steps;
         self.mean_physics_ms /= self.frames.max(1) as f64;
         if let Some(ms) = &mut self.mean_render_ms {

@@ -354,7 +354,7 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let mut series = Vec::new();
     let mut pass = true;
     for &scale in scales {
-        let mut largest = [0.0f64; 2];
+        let mut largest: [Option<f64>; 2] = [None; 2];
         for (m, (method, dts)) in [("iisph", &iisph_dts[..]), ("wcsph", &wcsph_dts[..])].into_iter().enumerate() {
             let mut pts = Vec::new();
             for &dt in dts {
@@ -365,13 +365,13 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                     break;
                 }
                 pts.push((dt * 1e3, 100.0 * t.worst_avg as f64));
-                largest[m] = dt;
+                largest[m] = Some(dt);
             }
             series.push(Series::line(format!("{method}, scale {scale}"), pts));
         }
-        let ratio = largest[0] / largest[1];
-        lines.push(format!("scale {scale}: largest stable dt IISPH {:.1} ms, WCSPH {:.2} ms, ratio {ratio:.0}", largest[0] * 1e3, largest[1] * 1e3));
-        pass &= ratio > 1.0;
+        let (ok, line) = stability_verdict(scale, largest[0], largest[1], &wcsph_dts);
+        lines.push(line);
+        pass &= ok;
     }
     write(&out.join("stability.csv"), &csv)?;
     let c = Chart {
@@ -397,7 +397,7 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         backends.push(("gpu", Backend::Gpu, false));
     }
     let mut csv = String::from("solver,backend,eta,time_step,stable,cost_s_per_sim_s,avg_density_error,mean_iterations,front_rms_error\n");
-    let mut points: Vec<(String, f64, f64)> = Vec::new();
+    let mut points: Vec<Point> = Vec::new();
     let mut iters = Vec::new();
     for (name, backend, adaptive) in &backends {
         // The adaptive step starts at, and never exceeds, 10 ms; the GPU (lavapipe, slow)
@@ -427,7 +427,7 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                 let _ = writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
                 let label = if *adaptive { format!("IISPH {name} (CFL 0.2, <= 10 ms)") } else { format!("IISPH {name} dt {:.1} ms", dt * 1e3) };
                 if t.stable {
-                    points.push((label.clone(), cost, t.worst_avg as f64 * 100.0));
+                    points.push(Point { label: label.clone(), eta: Some(eta), cost, error: t.worst_avg as f64 * 100.0 });
                     it_curve.push((eta * 100.0, t.mean_iterations));
                 }
             }
@@ -441,23 +441,22 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         let cost = t.wall_s / sim_time;
         let _ = writeln!(csv, "wcsph,rayon,,{dt},{},{cost:.4},{:.5e},0,", t.stable, t.worst_avg);
         if t.stable {
-            points.push((format!("WCSPH rayon dt {:.1} ms", dt * 1e3), cost, t.worst_avg as f64 * 100.0));
+            points.push(Point { label: format!("WCSPH rayon dt {:.1} ms", dt * 1e3), eta: None, cost, error: t.worst_avg as f64 * 100.0 });
         }
     }
     write(&out.join("pareto.csv"), &csv)?;
     // The Pareto front: no other point is both cheaper and more accurate.
     let mut front: Vec<(f64, f64)> = points
         .iter()
-        .filter(|(_, c, e)| !points.iter().any(|(_, c2, e2)| c2 <= c && e2 <= e && (c2 < c || e2 < e)))
-        .map(|(_, c, e)| (*c, *e))
+        .filter(|p| !points.iter().any(|q| q.cost <= p.cost && q.error <= p.error && (q.cost < p.cost || q.error < p.error)))
+        .map(|p| (p.cost, p.error))
         .collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut groups: Vec<Series> = Vec::new();
-    for (label, c, e) in &points {
-        let key = label.clone();
-        match groups.iter_mut().find(|s| s.name == key) {
-            Some(s) => s.points.push((*c, *e)),
-            None => groups.push(Series::points(key, vec![(*c, *e)])),
+    for p in &points {
+        match groups.iter_mut().find(|s| s.name == p.label) {
+            Some(s) => s.points.push((p.cost, p.error)),
+            None => groups.push(Series::points(p.label.clone(), vec![(p.cost, p.error)])),
         }
     }
     groups.push(Series::line("Pareto front", front.clone()));
@@ -465,5 +464,149 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     chart::save(&out.join("pareto.png"), &c, &groups)?;
     let c = Chart { title: "Pressure iterations against eta", x_label: "eta (%)", y_label: "mean iterations per step", log_x: true, log_y: true, hline: None };
     chart::save(&out.join("iterations_eta.png"), &c, &iters)?;
-    Ok(Verdict { case: "pareto", pass: !front.is_empty(), line: format!("{} configurations, {} on the Pareto front", points.len(), front.len()) })
+    let (pass, line) = pareto_verdict(&points, front.len());
+    Ok(Verdict { case: "pareto", pass, line })
+}
+
+/// IISPH's largest stable time step must be at least this many times WCSPH's (measured:
+/// 7 on breaking_dam; 3 leaves a step of the sweep's grid for noise, and fails if IISPH
+/// loses half its range, or WCSPH doubles its own).
+const STABILITY_FACTOR: f64 = 3.0;
+
+/// The stability verdict of one scale: IISPH's largest stable step (`iisph`, None when it
+/// failed at every step tried) must be at least [`STABILITY_FACTOR`] times WCSPH's
+/// (`wcsph`). When WCSPH failed at every step of `wcsph_tried`, its limit is below the
+/// smallest of them, and IISPH must still be stable at the largest of them (more than
+/// STABILITY_FACTOR times the smallest): a broken WCSPH cannot make IISPH pass.
+fn stability_verdict(scale: &str, iisph: Option<f64>, wcsph: Option<f64>, wcsph_tried: &[f64]) -> (bool, String) {
+    let (lo, hi) = wcsph_tried.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &d| (a.min(d), b.max(d)));
+    let (required, wcsph_text) = match wcsph {
+        Some(w) if w >= hi => (STABILITY_FACTOR * w, format!("WCSPH {:.2} ms (stable at every step tried)", w * 1e3)),
+        Some(w) => (STABILITY_FACTOR * w, format!("WCSPH {:.2} ms", w * 1e3)),
+        None => (
+            hi.max(STABILITY_FACTOR * lo),
+            format!("WCSPH no stable step ({:.2} to {:.2} ms tried)", lo * 1e3, hi * 1e3),
+        ),
+    };
+    let iisph_text = match iisph {
+        Some(i) => format!("IISPH {:.1} ms", i * 1e3),
+        None => "IISPH no stable step".to_string(),
+    };
+    let ratio = match (iisph, wcsph) {
+        (Some(i), Some(w)) => format!(", ratio {:.1}", i / w),
+        _ => String::new(),
+    };
+    // A hair of tolerance: the steps are decimal literals.
+    let pass = iisph.is_some_and(|i| i >= required * (1.0 - 1e-9));
+    (
+        pass,
+        format!("scale {scale}: largest stable dt {iisph_text}, {wcsph_text}{ratio} (IISPH must reach {:.2} ms)", required * 1e3),
+    )
+}
+
+/// One stable configuration of the cost-accuracy sweep.
+struct Point {
+    /// Its group in the chart (solver, backend, time step).
+    label: String,
+    /// IISPH's target density error (a fraction); None for WCSPH.
+    eta: Option<f64>,
+    /// Wall-clock seconds per simulated second.
+    cost: f64,
+    /// Worst measured average density error, %.
+    error: f64,
+}
+
+/// The cost-accuracy verdict: IISPH must buy WCSPH's accuracy for less. The IISPH
+/// configuration judged is the cheapest one that holds its own eta (measured worst average
+/// density error at most eta) and is at least as accurate as the most accurate stable WCSPH
+/// configuration; it must cost no more than the cheapest stable WCSPH configuration.
+/// It then dominates every WCSPH point, so the Pareto front is IISPH's. No stable WCSPH
+/// configuration, or no such IISPH one, fails.
+fn pareto_verdict(points: &[Point], on_front: usize) -> (bool, String) {
+    let head = format!("{} configurations, {on_front} on the Pareto front", points.len());
+    let wcsph: Vec<&Point> = points.iter().filter(|p| p.eta.is_none()).collect();
+    let Some(w_cheap) = cheapest(wcsph.iter().copied()) else {
+        return (false, format!("{head}; no stable WCSPH configuration to compare with"));
+    };
+    let w_best = wcsph.iter().map(|p| p.error).fold(f64::INFINITY, f64::min);
+    let holds = |p: &&Point| p.eta.is_some_and(|eta| p.error <= 100.0 * eta) && p.error <= w_best;
+    let Some(best) = cheapest(points.iter().filter(holds)) else {
+        return (false, format!("{head}; no IISPH configuration holds its eta at WCSPH's best accuracy ({w_best:.3} %) or better"));
+    };
+    let eta = (best.eta.unwrap_or(f64::NAN) * 1e8).round() / 1e6;
+    (
+        best.cost <= w_cheap.cost,
+        format!(
+            "{head}; cheapest IISPH holding its eta at WCSPH's best accuracy ({w_best:.3} %) or better: {}, eta {eta} %, \
+             {:.3} % at {:.2} s/s, {:.1}x cheaper than the cheapest WCSPH ({}, {:.3} % at {:.2} s/s; must be at least 1x)",
+            best.label,
+            best.error,
+            best.cost,
+            w_cheap.cost / best.cost,
+            w_cheap.label,
+            w_cheap.error,
+            w_cheap.cost
+        ),
+    )
+}
+
+fn cheapest<'a>(points: impl Iterator<Item = &'a Point>) -> Option<&'a Point> {
+    points.min_by(|a, b| a.cost.total_cmp(&b.cost))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const WCSPH_DTS: [f64; 3] = [0.0002, 0.001, 0.0028];
+
+    /// The old verdict passed on `ratio > 1`, and on an infinite ratio when WCSPH failed
+    /// everywhere.
+    #[test]
+    fn stability_verdict_needs_a_margin_and_survives_a_broken_wcsph() {
+        let (ok, line) = stability_verdict("0.55", Some(0.014), Some(0.002), &WCSPH_DTS);
+        assert!(ok, "{line}");
+        assert_eq!(line, "scale 0.55: largest stable dt IISPH 14.0 ms, WCSPH 2.00 ms, ratio 7.0 (IISPH must reach 6.00 ms)");
+        // Twice WCSPH's step is a regression now, not a pass.
+        assert!(!stability_verdict("0.55", Some(0.005), Some(0.002), &WCSPH_DTS).0);
+        assert!(stability_verdict("0.55", Some(0.006), Some(0.002), &WCSPH_DTS).0);
+        assert!(!stability_verdict("0.55", None, Some(0.002), &WCSPH_DTS).0);
+        // WCSPH unstable everywhere: IISPH must still hold the largest step tried.
+        let (ok, line) = stability_verdict("0.55", Some(0.002), None, &WCSPH_DTS);
+        assert!(!ok, "{line}");
+        assert!(line.contains("WCSPH no stable step (0.20 to 2.80 ms tried)") && !line.contains("inf"), "{line}");
+        assert!(stability_verdict("0.55", Some(0.0035), None, &WCSPH_DTS).0);
+        let (ok, line) = stability_verdict("0.8", Some(0.014), Some(0.0028), &WCSPH_DTS);
+        assert!(ok && line.contains("stable at every step tried"), "{line}");
+    }
+
+    fn point(label: &str, eta: Option<f64>, cost: f64, error: f64) -> Point {
+        Point { label: label.into(), eta, cost, error }
+    }
+
+    /// The old verdict passed whenever any configuration was stable.
+    #[test]
+    fn pareto_verdict_needs_iisph_cheaper_at_wcsph_accuracy() {
+        let w = [point("WCSPH rayon dt 0.3 ms", None, 25.7, 0.159), point("WCSPH rayon dt 0.2 ms", None, 49.6, 0.156)];
+        let mut pts = vec![
+            point("IISPH rayon adaptive", Some(0.01), 1.83, 0.77),
+            point("IISPH rayon adaptive", Some(0.001), 2.62, 0.098),
+            point("IISPH rayon dt 3.5 ms", Some(0.0001), 26.2, 0.022),
+        ];
+        pts.extend(w);
+        let (ok, line) = pareto_verdict(&pts, 3);
+        assert!(ok, "{line}");
+        assert!(line.contains("IISPH rayon adaptive, eta 0.1 %, 0.098 % at 2.62 s/s, 9.8x cheaper"), "{line}");
+        // The accurate IISPH runs slower than WCSPH: fail.
+        pts[1].cost = 30.0;
+        let (ok, line) = pareto_verdict(&pts, 3);
+        assert!(!ok, "{line}");
+        // IISPH misses its eta (0.022 % > 0.01 %) and the one that held it is gone: fail.
+        pts.remove(1);
+        assert!(!pareto_verdict(&pts, 3).0);
+        // No stable WCSPH: nothing to compare with.
+        let only: Vec<Point> = vec![point("IISPH rayon adaptive", Some(0.001), 2.62, 0.098)];
+        let (ok, line) = pareto_verdict(&only, 1);
+        assert!(!ok && line.contains("no stable WCSPH"), "{line}");
+    }
 }

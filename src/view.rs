@@ -92,7 +92,7 @@ impl App {
 
     fn start(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
         let attrs = Window::default_attributes().with_title("iisph").with_inner_size(winit::dpi::LogicalSize::new(1280.0, 720.0));
-        let window = Arc::new(el.create_window(attrs).map_err(|e| CliError::Input(format!("cannot open a window: {e}")))?);
+        let window = Arc::new(el.create_window(attrs).map_err(|e| CliError::Input(format!("iisph view: cannot open a window: {}", winit_reason(&e))))?);
         let (ctx, surface) = GpuContext::for_window(window.clone()).map_err(SolverError::NoGpu)?;
         let size = window.inner_size();
         let config = surface
@@ -272,6 +272,30 @@ impl ApplicationHandler for App {
     }
 }
 
+/// For pictures without a window.
+const HEADLESS_HINT: &str = "for pictures without a window use iisph run --png-every K";
+
+/// winit's error text without the "os error at FILE:LINE: " it starts with (a path inside
+/// the cargo registry of the machine that built the binary), on one line.
+fn winit_reason(e: &dyn std::fmt::Display) -> String {
+    let text = e.to_string();
+    let reason = match text.strip_prefix("os error at ") {
+        // The location ends at the first ": " after the line number.
+        Some(rest) => rest.split_once(": ").map_or(rest, |(_, r)| r),
+        None => &text,
+    };
+    reason.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// The event loop could not start: no display at all, or one that did not answer.
+fn no_display(e: &winit::error::EventLoopError) -> CliError {
+    let set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+    if !(set("DISPLAY") || set("WAYLAND_DISPLAY") || set("WAYLAND_SOCKET")) {
+        return CliError::Input(format!("iisph view: no display found (set DISPLAY or WAYLAND_DISPLAY; {HEADLESS_HINT})"));
+    }
+    CliError::Input(format!("iisph view: cannot open the display: {} ({HEADLESS_HINT})", winit_reason(e)))
+}
+
 pub fn view(args: ViewArgs) -> Result<(), CliError> {
     let overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
     let scene = Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?;
@@ -280,7 +304,7 @@ pub fn view(args: ViewArgs) -> Result<(), CliError> {
     }
     let (eye, target) = scene.camera_eye_target();
     let offset = eye - target;
-    let event_loop = EventLoop::new().map_err(|e| CliError::Input(format!("no window system (is DISPLAY set?): {e}")))?;
+    let event_loop = EventLoop::new().map_err(|e| no_display(&e))?;
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App {
         scene,
@@ -301,9 +325,23 @@ pub fn view(args: ViewArgs) -> Result<(), CliError> {
         frames: 0,
         fps: (Instant::now(), 0, 0.0),
     };
-    event_loop.run_app(&mut app).map_err(|e| CliError::Input(format!("the window failed: {e}")))?;
+    event_loop.run_app(&mut app).map_err(|e| CliError::Input(format!("iisph view: the window failed: {}", winit_reason(&e))))?;
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn winit_errors_lose_the_build_machines_paths() {
+        let e = "os error at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/winit-0.30.13/src/platform_impl/linux/mod.rs:763: \
+                 neither WAYLAND_DISPLAY nor WAYLAND_SOCKET nor DISPLAY is set.";
+        assert_eq!(winit_reason(&e), "neither WAYLAND_DISPLAY nor WAYLAND_SOCKET nor DISPLAY is set.");
+        assert_eq!(winit_reason(&"EventLoop can't be recreated"), "EventLoop can't be recreated");
+        assert_eq!(winit_reason(&"os error at a.rs:1: two\nlines"), "two lines");
     }
 }

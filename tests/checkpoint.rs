@@ -34,6 +34,38 @@ fn resumed_runs_equal_uninterrupted_runs() {
     }
 }
 
+/// With the adaptive time step the resumed run is bitwise the uninterrupted one too: the
+/// checkpoint holds the step the next step takes (its CFL bound and iteration feedback
+/// come from the step before the checkpoint), for seq and rayon.
+#[test]
+fn adaptive_resume_equals_the_uninterrupted_run() {
+    let scene = || {
+        // Up to 8 ms: the iteration feedback and the CFL bound both act.
+        let mut s = scene();
+        s.simulation.adaptive_time_step = true;
+        s.simulation.time_step = 0.008;
+        s
+    };
+    let mut whole = Simulation::new(scene(), Exec::Seq).unwrap();
+    let mut dts = Vec::new();
+    for _ in 0..60 {
+        dts.push(whole.step().unwrap().dt);
+    }
+    assert!(dts.iter().any(|&dt| dt != dts[0]), "the adaptive step never changed: {dts:?}");
+    for exec in [Exec::Seq, Exec::Rayon] {
+        let mut first = Simulation::new(scene(), exec).unwrap();
+        for _ in 0..25 {
+            first.step().unwrap();
+        }
+        let ck = Checkpoint::from_bytes("test", &first.checkpoint().to_bytes()).unwrap();
+        let mut second = Simulation::from_checkpoint(ck, exec).unwrap();
+        let resumed: Vec<f32> = (0..35).map(|_| second.step().unwrap().dt).collect();
+        assert_eq!(resumed, dts[25..], "{exec:?}: the time steps after the resume");
+        assert_eq!(second.state_hash(), whole.state_hash(), "{exec:?}");
+        assert_eq!(second.time(), whole.time(), "{exec:?}");
+    }
+}
+
 /// A truncated, corrupt, foreign, future-version or inconsistent file is refused with a
 /// line naming what is wrong; a written file reads back equal.
 #[test]

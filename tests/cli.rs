@@ -30,14 +30,17 @@ fn run_writes_stats_summary_and_ply() {
     let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    for col in ["frame", "sim_time_s", "fluid_particles", "iterations", "solver_error", "avg_density_error", "max_density_error", "physics_ms"] {
+    for col in [
+        "frame", "sim_time_s", "fluid_particles", "steps", "iterations_per_step", "solver_error", "avg_density_error",
+        "max_density_error", "escaped", "lost", "physics_ms",
+    ] {
         assert!(header.contains(&col), "stats.csv lacks {col}");
     }
     assert_eq!(lines.count(), 6);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for key in [
         "backend", "adapter", "scene", "fluid_particles", "boundary_particles", "frames", "mean_physics_ms",
-        "mean_iterations", "worst_avg_density_error", "worst_max_density_error", "escaped_particles",
+        "iterations_per_step", "worst_avg_density_error", "worst_max_density_error", "escaped_particles", "lost_particles",
         "memory_bytes", "bytes_per_particle", "state_hash",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
@@ -46,10 +49,146 @@ fn run_writes_stats_summary_and_ply() {
     assert_eq!(summary["frames"], 6);
     assert_eq!(summary["escaped_particles"], 0);
     let n = summary["fluid_particles"].as_u64().unwrap() as usize;
-    for frame in ["frame_00003.ply", "frame_00006.ply"] {
+    // Frame 0 is the initial state, at rest.
+    for frame in ["frame_00000.ply", "frame_00003.ply", "frame_00006.ply"] {
         check_ply(&out.join(frame), n, 500.0..1100.0);
     }
     assert!(!out.join("frame_00004.ply").exists());
+}
+
+/// `--*-every 0` is refused (leaving the flag out writes none), as are `--until` with
+/// `--frames` and a non-positive `--until`.
+#[test]
+fn zero_every_and_bad_until_are_refused() {
+    for args in [
+        &["--ply-every", "0"][..],
+        &["--vtk-every", "0"],
+        &["--png-every", "0"],
+        &["--checkpoint-every", "0"],
+        &["--until", "0"],
+        &["--until", "-1"],
+        &["--until", "1", "--frames", "3"],
+    ] {
+        let o = iisph(&[&["run", "breaking_dam", "--out", "/tmp/never"], args].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(error_line(&o).len() < 200, "{args:?}: {}", stderr(&o));
+    }
+}
+
+fn csv_column(out: &Path, name: &str) -> Vec<f64> {
+    let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let mut lines = csv.lines();
+    let col = lines.next().unwrap().split(',').position(|c| c == name).unwrap();
+    lines.map(|l| l.split(',').nth(col).unwrap().parse().unwrap()).collect()
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// `--until T` stops at exactly T simulated seconds with the adaptive step and with a
+/// fixed one, and every frame ends at a multiple of the frame interval (5 steps of
+/// 3.5 ms = 17.5 ms; the adaptive run shortens the steps that would cross one).
+#[test]
+fn until_stops_at_the_time_asked_for() {
+    let dir = tempfile::tempdir().unwrap();
+    for adaptive in ["true", "false"] {
+        let out = dir.path().join(adaptive);
+        let o = iisph(&[
+            &["run", "breaking_dam", "--backend", "rayon", "--until", "0.1", "--out", out.to_str().unwrap()][..],
+            &["--set", &format!("simulation.adaptive_time_step={adaptive}"), "--set", "simulation.steps_per_frame=5"],
+            &SMALL[..],
+        ]
+        .concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s = summary(&out);
+        assert_eq!(s["sim_time_s"].as_f64().unwrap(), 0.1, "adaptive {adaptive}");
+        let times = csv_column(&out, "sim_time_s");
+        assert_eq!(times.len(), 6, "ceil(0.1 / 0.0175) frames");
+        // stats.csv prints 9 decimals; a frame is 5 of the f32 step 0.0035 (0.0035000001 s).
+        let interval = 5.0 * 0.0035f32 as f64;
+        for (k, t) in times.iter().enumerate() {
+            let expected = if k == 5 { 0.1 } else { (k + 1) as f64 * interval };
+            assert!((t - expected).abs() < 1e-9, "adaptive {adaptive}: frame {} ends at {t}, not {expected}", k + 1);
+        }
+        if adaptive == "true" {
+            // The adaptive step took steps other than 3.5 ms, or the frames were not cut.
+            let steps = csv_column(&out, "steps");
+            assert!(steps.iter().any(|&n| n != 5.0), "{steps:?}");
+        }
+    }
+}
+
+/// A checkpoint taken inside a frame (as `last_good.iisph` is when a step fails there,
+/// with `steps_per_frame` > 1) resumes, finishes the frame, and ends in the state of the
+/// uninterrupted run; a real mid-frame failure says where its last good state is.
+#[test]
+fn a_mid_frame_checkpoint_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let sets = ["--set", "simulation.steps_per_frame=4", "--set", "simulation.scale=0.55", "--set", "simulation.viscosity=0.001"];
+    let whole = dir.path().join("whole");
+    let o = iisph(&[&["run", "breaking_dam", "--backend", "rayon", "--frames", "5", "--out", whole.to_str().unwrap()][..], &sets].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let overrides: Vec<(String, String)> =
+        sets.chunks(2).map(|kv| kv[1].split_once('=').map(|(k, v)| (k.to_string(), v.to_string())).unwrap()).collect();
+    let mut sim = iisph_core::Simulation::new(iisph_core::Scene::load("breaking_dam", &overrides).unwrap(), iisph_core::Exec::Rayon).unwrap();
+    for _ in 0..6 {
+        sim.step().unwrap();
+    }
+    let ck = dir.path().join("mid.iisph");
+    sim.checkpoint().write(&ck).unwrap();
+    let part = dir.path().join("part");
+    let o = iisph(&["run", "--resume", ck.to_str().unwrap(), "--frames", "5", "--backend", "seq", "--out", part.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&part)["state_hash"], summary(&whole)["state_hash"]);
+    assert_eq!(summary(&part)["steps"], 20 - 6);
+
+    let failed = dir.path().join("failed");
+    let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
+        .args([&["run", "breaking_dam", "--backend", "rayon", "--frames", "5", "--out", failed.to_str().unwrap()][..], &sets].concat())
+        .env("IISPH_FAULT_NAN_VELOCITY", "7:100")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("last good state (step 6"), "{}", stderr(&o));
+    // That state holds the injected NaN, so --resume refuses it, for that reason and not
+    // for being off a frame boundary (the clean mid-frame checkpoint above resumed).
+    let o = iisph(&["run", "--resume", failed.join("last_good.iisph").to_str().unwrap(), "--out", failed.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(error_line(&o).contains("non-finite"), "{}", stderr(&o));
+}
+
+/// Failures are caught on every backend at the step they happen: a NaN injected into one
+/// velocity before step 5 exits 3 naming step 5 and that particle, and a time step too
+/// large for the support radius (a 0.2 s step moves a falling particle 0.39 m > h =
+/// 0.18 m) exits 3 in step 1; both write last_good.iisph.
+#[test]
+fn failures_exit_3_on_every_backend() {
+    let dir = tempfile::tempdir().unwrap();
+    for backend in ["seq", "rayon", "gpu"] {
+        let out = dir.path().join(format!("nan-{backend}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
+            .args([&["run", "breaking_dam", "--backend", backend, "--frames", "12", "--out", out.to_str().unwrap()][..], &SMALL[..]].concat())
+            .env("IISPH_FAULT_NAN_VELOCITY", "5:100")
+            .output()
+            .unwrap();
+        if backend == "gpu" && o.status.code() == Some(4) && std::env::var_os("IISPH_REQUIRE_GPU").is_none() {
+            eprintln!("no GPU adapter here: {}", stderr(&o));
+            continue;
+        }
+        assert_eq!(o.status.code(), Some(3), "{backend}: {}", stderr(&o));
+        let line = error_line(&o);
+        assert!(line.contains("step 5: particle 100 has a non-finite velocity"), "{backend}: {line}");
+        assert!(out.join("last_good.iisph").exists() && out.join("last_good.ply").exists(), "{backend}");
+        assert_eq!(summary(&out)["status"], "failed");
+
+        let out = dir.path().join(format!("dt-{backend}"));
+        let o = iisph(&[&["run", "breaking_dam", "--backend", backend, "--frames", "3", "--set", "simulation.time_step=0.2", "--out", out.to_str().unwrap()][..], &SMALL[..]].concat());
+        assert_eq!(o.status.code(), Some(3), "{backend}: {}", stderr(&o));
+        let line = error_line(&o);
+        assert!(line.contains("step 1: particle") && (line.contains("moved") || line.contains("non-finite")), "{backend}: {line}");
+        assert!(out.join("last_good.iisph").exists(), "{backend}");
+    }
 }
 
 /// A binary little-endian PLY with the documented properties and `n` records whose ids

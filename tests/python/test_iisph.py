@@ -267,3 +267,27 @@ def test_vtk_output_opens_in_a_vtk_reader(tmp_path):
     assert set(mesh.point_data) == {"id", "velocity", "density", "pressure"}
     series = (out / "series.pvd").read_text()
     assert 'file="frame_00003.vtu"' in series and 'file="frame_00006.vtu"' in series
+
+
+def test_scene_name_cannot_break_ply_or_vtu_headers(tmp_path):
+    """A scene name with a newline and `-->` went unescaped into the PLY header's comment
+    line and the VTU's XML comment: the PLY header gained a bogus line and the XML comment
+    closed mid-name."""
+    name = "a\nb-->c"
+    sim = iisph.Simulation("breaking_dam", backend="seq", overrides={**SMALL, "name": name})
+    assert sim.scene == name
+    sim.write_ply(tmp_path / "a.ply")
+    data = (tmp_path / "a.ply").read_bytes()
+    lines = data[: data.index(b"end_header\n")].decode().splitlines()
+    assert lines[0] == "ply"
+    assert all(line.split(" ")[0] in {"format", "comment", "element", "property"} for line in lines[1:]), lines
+    ids, x = read_ply(tmp_path / "a.ply")
+    assert np.array_equal(ids, np.arange(sim.fluid_count)) and np.array_equal(x, sim.positions)
+    meshio = pytest.importorskip("meshio")
+    out = tmp_path / "vtk"
+    cli("run", "breaking_dam", "--backend", "seq", "--frames", "1", "--vtk-every", "1",
+        "--set", "simulation.scale=0.55", "--set", f"name={name}", "--out", str(out))
+    text = (out / "frame_00001.vtu").read_bytes().split(b"<AppendedData")[0].decode()
+    comment = text[text.index("<!--") + 4 : text.index("-->")]
+    assert "--" not in comment and "\n" not in comment and " step " in comment, comment
+    assert len(meshio.read(out / "frame_00001.vtu").points) == sim.fluid_count

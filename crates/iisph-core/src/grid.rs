@@ -2,8 +2,8 @@
 //! start/end ranges, as in Goswami et al. 2010 and the thesis's GPU version (section 5.2.2).
 //!
 //! The cell size equals the support radius, so every neighbour of a particle lies in the
-//! 27 cells around its own. The grid covers exactly the scene's bounding box (domain plus
-//! walls), never more.
+//! 27 cells around its own. The grid covers the scene's bounding box (domain plus walls)
+//! and headroom above the walls for splashes (`Scene::grid_geometry`).
 //!
 //! Keys are a *compact* Morton code: the bits of the three cell coordinates are
 //! interleaved round-robin, and an axis drops out of the interleaving once its bits are
@@ -177,7 +177,8 @@ impl CellRanges {
         self.end.fill(0);
         let mut prev = INVALID_KEY;
         for (i, key) in sorted_keys.enumerate() {
-            if key == INVALID_KEY {
+            // Keys past the grid (INVALID_KEY and the solver's own markers) sort last.
+            if key as usize >= self.start.len() {
                 break;
             }
             if key != prev {

@@ -17,6 +17,30 @@ pub struct Particles<'a> {
     pub pressure: &'a [f32],
 }
 
+/// `text` made safe for a PLY `comment` line: a header line ends at a newline, so every
+/// control character (newline, CR, tab, ...) becomes a space.
+fn ply_comment_text(text: &str) -> String {
+    text.chars().map(|c| if c.is_control() { ' ' } else { c }).collect()
+}
+
+/// `text` made safe inside an XML comment `<!-- ... -->`: one line (control characters
+/// become spaces), no `--` (XML forbids it in a comment, and `-->` would end it), and
+/// `&`, `<`, `>` escaped so no reader that scans for markup trips on the name.
+fn xml_comment_text(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '-' if out.ends_with('-') => out.push_str(" -"),
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            c if c.is_control() => out.push(' '),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// Writes the particles with properties `id x y z vx vy vz density pressure`
 /// (id: uint32, the rest float32).
 pub fn write_ply(path: &Path, p: &Particles) -> Result<(), Error> {
@@ -28,7 +52,7 @@ pub fn write_ply(path: &Path, p: &Particles) -> Result<(), Error> {
          element vertex {}\nproperty uint id\nproperty float x\nproperty float y\nproperty float z\n\
          property float vx\nproperty float vy\nproperty float vz\nproperty float density\n\
          property float pressure\nend_header\n",
-        p.scene,
+        ply_comment_text(p.scene),
         p.step,
         p.time,
         p.x.len()
@@ -83,7 +107,7 @@ pub fn write_vtu(path: &Path, p: &Particles) -> Result<(), Error> {
 </UnstructuredGrid>
 <AppendedData encoding="raw">
 _"#,
-        p.scene, p.step, p.time, arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7]
+        xml_comment_text(p.scene), p.step, p.time, arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7]
     );
     let mut w = BufWriter::new(std::fs::File::create(path).map_err(io)?);
     w.write_all(header.as_bytes()).map_err(io)?;
@@ -123,4 +147,47 @@ pub fn state_hash(x: &[Vec3], v: &[Vec3]) -> String {
         }
     }
     format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scene name with a newline and `-->` (from `--set name=...`) corrupted both
+    /// headers: the PLY comment ended early and the VTU's XML comment closed mid-name.
+    #[test]
+    fn issue_scene_name_cannot_break_ply_or_vtu_headers() {
+        let name = "a\nb-->c\r--d";
+        let (x, rho) = (vec![Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.4, 0.5, 0.6)], vec![1000.0f32, 1001.0]);
+        let p = Particles { scene: name, step: 3, time: 0.5, x: &x, v: &x, density: &rho, pressure: &rho };
+        let dir = std::env::temp_dir().join(format!("iisph-io-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+
+        let ply = dir.join("a.ply");
+        write_ply(&ply, &p).unwrap();
+        let bytes = std::fs::read(&ply).unwrap();
+        let end = bytes.windows(11).position(|w| w == b"end_header\n").expect("end_header") + 11;
+        let header = std::str::from_utf8(&bytes[..end]).unwrap();
+        let lines: Vec<&str> = header.lines().collect();
+        assert_eq!(lines[0], "ply");
+        for line in &lines[1..] {
+            let word = line.split(' ').next().unwrap();
+            assert!(["format", "comment", "element", "property", "end_header"].contains(&word), "header line {line:?}");
+        }
+        assert_eq!(lines.iter().filter(|l| l.starts_with("comment")).count(), 1);
+        assert_eq!(bytes.len() - end, 2 * 36, "the body follows the header exactly");
+
+        let vtu = dir.join("a.vtu");
+        write_vtu(&vtu, &p).unwrap();
+        let bytes = std::fs::read(&vtu).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        let open = text.find("<!--").expect("a comment");
+        let close = open + text[open..].find("-->").expect("the comment ends");
+        let comment = &text[open + 4..close];
+        assert!(!comment.contains("--"), "`--` inside the comment: {comment:?}");
+        assert!(!comment.contains('\n') && !comment.contains('\r'), "a line break inside the comment: {comment:?}");
+        assert!(comment.contains("step 3"), "the comment ends where it should: {comment:?}");
+        assert!(text[close..].starts_with("-->\n<VTKFile"), "{:?}", &text[close..close + 20]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

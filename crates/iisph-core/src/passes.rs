@@ -305,6 +305,27 @@ impl Reduce for Motion {
     }
 }
 
+impl Motion {
+    /// The same motion with its particle indices moved by `by` (for a sub-range).
+    pub fn offset(self, by: u32) -> Self {
+        Self { fastest: self.fastest + by, non_finite: self.non_finite.map(|(i, f)| (i + by, f)), ..self }
+    }
+}
+
+/// `integrate` for flying particles (outside the grid, so without neighbours): gravity
+/// alone, `v' = v + dt g`, `x' = x + dt v'`. Few particles fly at once: one thread.
+pub fn integrate_ballistic(k: &Params, x: &[Vec3], v: &[Vec3], x_new: &mut [Vec3], v_new: &mut [Vec3]) -> Motion {
+    let mut m = Motion::default();
+    for i in 0..x.len() {
+        let vn = v[i] + k.dt * k.gravity;
+        let xn = x[i] + k.dt * vn;
+        v_new[i] = vn;
+        x_new[i] = xn;
+        m = m.merge(motion(i, xn, vn));
+    }
+    m
+}
+
 fn motion(i: usize, x: Vec3, v: Vec3) -> Motion {
     let non_finite = if !v.is_finite() {
         Some((i as u32, "velocity"))

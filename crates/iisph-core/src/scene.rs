@@ -62,12 +62,20 @@ pub struct SimulationSettings {
     pub spacing: f32,
     /// Time step in seconds.
     pub time_step: f32,
-    /// Frames to simulate.
+    /// Frames to simulate (ignored when `end_time` is set).
     #[serde(default = "default_frames")]
     pub frames: u32,
-    /// Time steps per frame (statistics and output are per frame).
+    /// Time steps per frame (statistics and output are per frame). A frame is
+    /// `steps_per_frame * time_step` seconds of simulated time ([`Scene::frame_interval`]);
+    /// with `adaptive_time_step` a frame takes as many steps as it needs, the last one
+    /// shortened so that the frame ends at exactly that time.
     #[serde(default = "one")]
     pub steps_per_frame: u32,
+    /// Simulated time to run to, s: the run takes `ceil(end_time / frame_interval)` frames,
+    /// the last one ending at exactly `end_time` (its last step shortened when needed), with
+    /// fixed and adaptive time steps alike. Unset: `frames` decides.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_time: Option<f64>,
     /// Multiplies every length of the geometry (domain, fluid blocks, obstacles, camera),
     /// not the spacing: particle counts grow as `scale^3`. This is the thesis's knob for
     /// sweeping a scene from 4 000 to 200 000 particles.
@@ -438,7 +446,9 @@ impl Scene {
         if !(sim.cfl > 0.0 && sim.cfl <= 1.0) {
             return bad(format!("simulation.cfl must be in (0, 1], got {}", sim.cfl));
         }
-        if !(sim.min_time_step > 0.0 && sim.min_time_step <= sim.time_step) {
+        // min_time_step bounds only the adaptive step: a fixed time_step below its default
+        // (1e-4 s) is a valid scene.
+        if sim.adaptive_time_step && !(sim.min_time_step > 0.0 && sim.min_time_step <= sim.time_step) {
             return bad(format!(
                 "simulation.min_time_step must be positive and at most simulation.time_step ({}), got {}",
                 sim.time_step, sim.min_time_step
@@ -446,6 +456,14 @@ impl Scene {
         }
         if sim.frames == 0 || sim.steps_per_frame == 0 {
             return bad("simulation.frames and simulation.steps_per_frame must be at least 1".into());
+        }
+        if let Some(t) = sim.end_time {
+            if !(t.is_finite() && t > 0.0) {
+                return bad(format!("simulation.end_time must be a positive number of seconds, got {t}"));
+            }
+            if t / self.frame_interval() > u32::MAX as f64 {
+                return bad(format!("simulation.end_time {t} s is more than {} frames of {} s", u32::MAX, self.frame_interval()));
+            }
         }
         if sim.gravity.iter().any(|g| !g.is_finite()) {
             return bad(format!("simulation.gravity must be finite, got {:?}", sim.gravity));
@@ -488,6 +506,22 @@ impl Scene {
                 (self.scaled(d.max) - self.scaled(d.min)).to_array(),
                 sim.scale
             ));
+        }
+        let too_many = |fluid: u64, walls: u64| {
+            bad(format!(
+                "{} fluid and {} wall particles at simulation.scale = {} and simulation.spacing = {} m \
+                 exceed the limit of {MAX_PARTICLES}: raise simulation.spacing or lower simulation.scale",
+                count_text(fluid),
+                count_text(walls),
+                sim.scale,
+                sim.spacing
+            ))
+        };
+        // The walls before the blocks: a domain too large for the lattice's u32 counts or
+        // for f32 rounding would otherwise leave the blocks "outside the domain".
+        let walls = self.wall_estimate();
+        if walls > MAX_PARTICLES {
+            return too_many(self.fluid_estimate(), walls);
         }
         if self.fluids.is_empty() {
             return bad("no fluid: add at least one [[fluid]] block".into());
@@ -538,13 +572,9 @@ impl Scene {
                 return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
             }
         }
-        let (total, walls) = (self.fluid_estimate(), self.wall_estimate());
-        if total.saturating_add(walls) > MAX_PARTICLES {
-            return bad(format!(
-                "{} fluid and about {walls} wall particles exceed the limit of {MAX_PARTICLES}: \
-                 raise simulation.spacing or lower simulation.scale",
-                total
-            ));
+        let fluid = self.fluid_estimate();
+        if fluid.saturating_add(walls) > MAX_PARTICLES {
+            return too_many(fluid, walls);
         }
         let c = &self.camera;
         if !(all_finite(&c.eye) && all_finite(&c.target) && all_finite(&c.up))
@@ -561,10 +591,17 @@ impl Scene {
     /// The domain's wall particles, without building them (saturating: a count past u64 is
     /// past any limit).
     pub fn wall_estimate(&self) -> u64 {
+        // In u128, where three u32 factors cannot overflow: the old u64 version saturated
+        // both the outer and the inner box at u64::MAX and reported 0 walls.
         let (_, _, dn) = self.snapped_domain();
-        let l = self.domain.wall_layers as u64;
-        let outer = (dn[0] as u64 + 2 * l).saturating_mul(dn[2] as u64 + 2 * l).saturating_mul(dn[1] as u64 + l);
-        outer.saturating_sub(dn.iter().fold(1u64, |a, &n| a.saturating_mul(n as u64)))
+        if dn.contains(&u32::MAX) {
+            // The f32 -> u32 conversion saturated: the true count is larger still.
+            return u64::MAX;
+        }
+        let l = self.domain.wall_layers as u128;
+        let n = dn.map(|n| n as u128);
+        let outer = (n[0] + 2 * l) * (n[2] + 2 * l) * (n[1] + l);
+        saturate(outer - n[0] * n[1] * n[2])
     }
 
     /// The fluid and wall particles the scene makes, without building them (saturating;
@@ -577,17 +614,148 @@ impl Scene {
     pub fn fluid_estimate(&self) -> u64 {
         self.fluids.iter().fold(0u64, |t, f| {
             let n = self.block_counts(self.scaled(f.min), self.scaled(f.max));
-            t.saturating_add(n.iter().fold(1u64, |a, &c| a.saturating_mul(c as u64)))
+            if n.contains(&u32::MAX) {
+                return u64::MAX;
+            }
+            let n = n.map(|c| c as u128);
+            t.saturating_add(saturate(n[0] * n[1] * n[2]))
         })
     }
 
+    /// An upper-ish estimate of the CPU solver's peak memory, bytes, from the particle
+    /// counts without building them: [`CPU_BYTES_PER_FLUID`] per fluid particle, 16 per
+    /// wall particle (position and psi), 16 per cell key (fluid and boundary start and end
+    /// tables) and [`CPU_BYTES_FIXED`] for the rest.
+    pub fn cpu_memory_estimate(&self, key_count: u64) -> u64 {
+        CPU_BYTES_PER_FLUID
+            .saturating_mul(self.fluid_estimate())
+            .saturating_add(16u64.saturating_mul(self.wall_estimate()))
+            .saturating_add(16u64.saturating_mul(key_count))
+            .saturating_add(CPU_BYTES_FIXED)
+    }
+
+    /// Refuses, before anything is allocated, a scene whose CPU solver needs more memory
+    /// than the machine has available ([`available_memory`]), so that it fails with a
+    /// sentence instead of an abort in the allocator. Where the available memory cannot be
+    /// read, nothing is checked.
+    pub fn check_cpu_memory(&self) -> Result<(), Error> {
+        self.check_memory_against(available_memory())
+    }
+
+    /// [`Scene::check_cpu_memory`] against `available` bytes (None: no check).
+    pub fn check_memory_against(&self, available: Option<u64>) -> Result<(), Error> {
+        let Some(available) = available else { return Ok(()) };
+        let keys = self.grid_geometry()?.key_count as u64;
+        let need = self.cpu_memory_estimate(keys);
+        if need <= available {
+            return Ok(());
+        }
+        Err(Error::Scene(format!(
+            "scene `{}` needs about {} MiB of memory ({} fluid, {} wall particles) but the machine has {} MiB available: \
+             raise simulation.spacing or lower simulation.scale",
+            self.name,
+            need.div_ceil(1 << 20),
+            count_text(self.fluid_estimate()),
+            count_text(self.wall_estimate()),
+            available >> 20
+        )))
+    }
+
+    /// One line per fluid block, obstacle and the domain whose size is not a whole number
+    /// of spacings, saying what is built instead: a fluid block is cut to the whole
+    /// spacings that fit ([`Scene::build`]), an obstacle rounded to the nearest, the domain
+    /// grown to the next (its walls move out). Empty when every size fits.
+    pub fn geometry_warnings(&self) -> Vec<String> {
+        let s = self.simulation.spacing;
+        let fix = format!("make its size a multiple of simulation.spacing = {s} m");
+        let size = |e: [f64; 3]| e.map(metres).join(" x ");
+        let mut out = Vec::new();
+        // (what, asked extent, lattice counts, "less"/"more" noun)
+        let mut check = |what: String, asked: Vec3, n: [u32; 3], stuff: &str| {
+            let built = n.map(|c| c as f64 * s as f64);
+            let asked = asked.to_array().map(|a| a as f64);
+            // Whole spacings to the lattice's own 1e-3 tolerance (block_counts, snapped_domain).
+            if (0..3).all(|a| (asked[a] - built[a]).abs() <= 1e-3 * s as f64) {
+                return;
+            }
+            let change = 100.0 * (built.iter().product::<f64>() / asked.iter().product::<f64>() - 1.0);
+            let (more, pct) = if change < 0.0 { ("less", -change) } else { ("more", change) };
+            out.push(format!(
+                "{what}: {} m is built as {} m ({} x {} x {} spacings), {pct:.2} % {more} {stuff}: {fix}",
+                size(asked),
+                size(built),
+                n[0],
+                n[1],
+                n[2]
+            ));
+        };
+        for (i, f) in self.fluids.iter().enumerate() {
+            let (min, max) = (self.scaled(f.min), self.scaled(f.max));
+            check(format!("fluid block {i}"), max - min, self.block_counts(min, max), "water");
+        }
+        for (k, o) in self.obstacles.iter().enumerate() {
+            let e = self.scaled(o.max) - self.scaled(o.min);
+            let n = (e / s).to_array().map(|v| (v.round() as u32).max(1));
+            check(format!("obstacle {k}"), e, n, "volume");
+        }
+        let (_, _, dn) = self.snapped_domain();
+        check("domain".into(), self.scaled(self.domain.max) - self.scaled(self.domain.min), dn, "volume");
+        out
+    }
+
     /// The neighbour grid over domain and walls (the open top ends at the walls' top).
+    /// The neighbour grid: the domain and its walls, plus headroom above the wall tops for
+    /// the fluid that splashes over them. The headroom is at least a quarter of the box's
+    /// height and two cells, then grown to fill the power of two of cells along y that the
+    /// key space spends anyway (the cell-range tables do not grow with it). A particle that
+    /// leaves the grid all the same flies on ballistically until it comes back in, or is
+    /// lost once it falls below the bottom of the grid (past the floor, outside the walls):
+    /// see `Simulation`.
     pub fn grid_geometry(&self) -> Result<GridGeometry, Error> {
         let (dmin, dmax, _) = self.snapped_domain();
         let wall = self.domain.wall_layers as f32 * self.simulation.spacing;
         let lo = dmin - Vec3::splat(wall);
-        let hi = dmax + Vec3::new(wall, 0.0, wall);
-        GridGeometry::new(lo, hi, self.support_radius())
+        let h = self.support_radius();
+        let headroom = (0.25 * (dmax.y - lo.y)).max(2.0 * h);
+        let cells_y = (((dmax.y + headroom - lo.y) / h).ceil() as u32).max(1).next_power_of_two();
+        // Half a cell under the power of two, so that rounding cannot add a cell.
+        let hi = Vec3::new(dmax.x + wall, lo.y + (cells_y as f32 - 0.5) * h, dmax.z + wall);
+        GridGeometry::new(lo, hi, h)
+    }
+
+    /// The box the fluid is meant to stay in: the domain out to the centres of the walls'
+    /// first particle layer (half a spacing past `domain.min`/`max`: fluid pressed into a
+    /// wall sits a little past the domain's face) and up to the wall tops. A particle
+    /// outside it is counted as escaped.
+    pub fn domain_box(&self) -> (Vec3, Vec3) {
+        let (dmin, dmax, _) = self.snapped_domain();
+        let half = 0.5 * self.simulation.spacing;
+        (dmin - Vec3::splat(half), dmax + Vec3::new(half, 0.0, half))
+    }
+
+    /// Simulated seconds per frame: `steps_per_frame * time_step`.
+    pub fn frame_interval(&self) -> f64 {
+        self.simulation.steps_per_frame as f64 * self.simulation.time_step as f64
+    }
+
+    /// Frames the run takes: `ceil(end_time / frame_interval)` with an end time (a
+    /// relative 1e-9 of slack, so that 0.3 s at 0.01 s per frame is 30 frames), else
+    /// `frames`.
+    pub fn frame_count(&self) -> u32 {
+        match self.simulation.end_time {
+            Some(t) => ((t / self.frame_interval()) * (1.0 - 1e-9)).ceil().max(1.0).min(u32::MAX as f64) as u32,
+            None => self.simulation.frames,
+        }
+    }
+
+    /// The simulated time at which frame `frame` (1-based) ends: `frame * frame_interval`,
+    /// and `end_time` for the last frame of a run with one.
+    pub fn frame_end_time(&self, frame: u32) -> f64 {
+        let t = frame as f64 * self.frame_interval();
+        match self.simulation.end_time {
+            Some(end) if frame >= self.frame_count() => end,
+            _ => t,
+        }
     }
 
     /// Builds the particles: fluid in scene order (block by block, x fastest), then the
@@ -638,6 +806,79 @@ impl Scene {
             }
         }
         Setup { fluid_x, fluid_v, boundary_x, domain_min: dmin, domain_max: dmax }
+    }
+}
+
+/// CPU bytes per fluid particle at the solver's peak, for [`Scene::check_cpu_memory`]
+/// (`Simulation::memory_bytes` counts the lasting part): eleven particle arrays (x, v,
+/// d_ii, s, v_adv as 12-byte vectors; p, id, rho, a_ii, rho_adv, p_next as 4-byte words;
+/// the 8-byte sort key: 92 B); the fluid neighbour list (a start word and, per pair, an
+/// index and a gradient coefficient: 8 B times about 34 neighbours at h = 2 spacings,
+/// reserved 10 % over: 300 B); while the list is rebuilt, each chunk's own copy of the
+/// pairs (272 B); and the boundary list of the particles near walls: about 700 B.
+/// Measured: 462 MB peak resident for breaking_dam at scale 3 (675 000 fluid, 205 000
+/// wall particles, rayon, 30 frames), 680 B per fluid particle; 132 MB at scale 2.
+pub const CPU_BYTES_PER_FLUID: u64 = 700;
+
+/// CPU bytes besides the particle and grid arrays (the program, thread stacks, the small
+/// tables), for [`Scene::check_cpu_memory`]; measured about 7 MB, so this is generous.
+pub const CPU_BYTES_FIXED: u64 = 64 << 20;
+
+/// Memory this process may still allocate, bytes: `MemAvailable` of /proc/meminfo,
+/// lowered to the cgroup v2 limit's headroom where one is set (a container). None where
+/// neither can be read (not Linux).
+pub fn available_memory() -> Option<u64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let available = parse_mem_available(&meminfo)?;
+    let read = |p: &str| std::fs::read_to_string(p).ok().and_then(|t| t.trim().parse::<u64>().ok());
+    let cgroup = match (read("/sys/fs/cgroup/memory.max"), read("/sys/fs/cgroup/memory.current")) {
+        (Some(max), Some(current)) => Some(max.saturating_sub(current)),
+        _ => None,
+    };
+    Some(cgroup.map_or(available, |c| c.min(available)))
+}
+
+/// The `MemAvailable:` line of /proc/meminfo text, in bytes.
+fn parse_mem_available(meminfo: &str) -> Option<u64> {
+    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let mut words = line.split_whitespace().skip(1);
+    let value: u64 = words.next()?.parse().ok()?;
+    match words.next() {
+        Some("kB") => Some(value.saturating_mul(1024)),
+        None => Some(value),
+        Some(_) => None,
+    }
+}
+
+/// A length in metres for a message: six significant digits, trailing zeros dropped (so
+/// an f32 `1.2249999` reads `1.225`).
+fn metres(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return v.to_string();
+    }
+    let decimals = (5 - v.abs().log10().floor() as i32).max(0) as usize;
+    let t = format!("{v:.decimals$}");
+    if t.contains('.') {
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        t
+    }
+}
+
+/// A count as u64, u64::MAX standing for "more than fits".
+fn saturate(n: u128) -> u64 {
+    u64::try_from(n).unwrap_or(u64::MAX)
+}
+
+/// A particle count for a message: exact below 10^10, then rounded; a saturated count
+/// reads as what it is, a lower bound, never as the number u64::MAX.
+fn count_text(n: u64) -> String {
+    if n == u64::MAX {
+        format!("more than {:.1e}", u64::MAX as f64)
+    } else if n >= 10_000_000_000 {
+        format!("about {:.1e}", n as f64)
+    } else {
+        n.to_string()
     }
 }
 
@@ -710,6 +951,108 @@ mod tests {
         let msg = e.to_string();
         assert!(msg.starts_with("bad.toml:3:"), "{msg}");
         assert!(!msg.contains('\n'));
+    }
+
+    /// A fixed time step below the default min_time_step (1e-4 s) was refused, though
+    /// min_time_step bounds only the adaptive step.
+    #[test]
+    fn issue_fixed_time_step_below_min_time_step_is_valid() {
+        let o = |k: &str, v: &str| (k.to_string(), v.to_string());
+        let s = Scene::load("breaking_dam", &[o("simulation.time_step", "5e-5")]).unwrap();
+        assert_eq!(s.simulation.time_step, 5e-5);
+        let e = Scene::load("breaking_dam", &[o("simulation.time_step", "5e-5"), o("simulation.adaptive_time_step", "true")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("simulation.min_time_step must be positive and at most"), "{e}");
+        let s = Scene::load(
+            "breaking_dam",
+            &[o("simulation.time_step", "5e-5"), o("simulation.adaptive_time_step", "true"), o("simulation.min_time_step", "1e-5")],
+        );
+        assert!(s.is_ok());
+    }
+
+    /// `--set simulation.scale=1e6` was refused with "18446744073709551615 fluid and about
+    /// 0 wall particles": a saturated count printed as a number, and the wall count lost
+    /// to a subtraction of two saturated products.
+    #[test]
+    fn issue_huge_scale_reports_honest_counts() {
+        let o = |v: &str| vec![("simulation.scale".to_string(), v.to_string())];
+        for scale in ["1e6", "300", "1e12"] {
+            let e = Scene::load("breaking_dam", &o(scale)).unwrap_err().to_string();
+            assert!(!e.contains("18446744073709551615"), "{e}");
+            assert!(!e.contains(" 0 wall"), "{e}");
+            assert!(e.contains("simulation.scale"), "{e}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+        // Counts that fit stay exact, and the wall count grows with the domain.
+        let mut s = Scene::load("breaking_dam", &[]).unwrap();
+        let walls = s.wall_estimate();
+        let b = s.build();
+        assert_eq!(s.fluid_estimate(), b.fluid_x.len() as u64);
+        assert_eq!(walls, b.boundary_x.len() as u64, "breaking_dam has no obstacles");
+        s.simulation.scale = 1e6;
+        assert!(s.wall_estimate() > walls && s.fluid_estimate() > MAX_PARTICLES);
+        assert_eq!(count_text(u64::MAX), "more than 1.8e19");
+        assert_eq!(count_text(12_345), "12345");
+    }
+
+    /// A scene too large for the machine's memory aborted in the allocator; now it is
+    /// refused with the numbers.
+    #[test]
+    fn issue_cpu_memory_is_checked_before_allocating() {
+        let s = Scene::load("breaking_dam", &[]).unwrap();
+        let keys = s.grid_geometry().unwrap().key_count as u64;
+        let need = s.cpu_memory_estimate(keys);
+        assert!(need > CPU_BYTES_PER_FLUID * s.fluid_estimate());
+        assert!(s.check_memory_against(None).is_ok(), "unknown memory: no check");
+        assert!(s.check_memory_against(Some(need)).is_ok());
+        let e = s.check_memory_against(Some(need - 1)).unwrap_err();
+        assert!(matches!(e, Error::Scene(_)), "{e:?}");
+        let msg = e.to_string();
+        let expect = format!(
+            "scene `breaking_dam` needs about {} MiB of memory ({} fluid, {} wall particles) but the machine has {} MiB available",
+            need.div_ceil(1 << 20),
+            s.fluid_estimate(),
+            s.wall_estimate(),
+            (need - 1) >> 20
+        );
+        assert!(msg.starts_with(&expect), "{msg}");
+        assert!(msg.ends_with("raise simulation.spacing or lower simulation.scale") && !msg.contains('\n'), "{msg}");
+        let meminfo = "MemTotal:       24683536 kB\nMemFree:         1000 kB\nMemAvailable:   23814024 kB\n";
+        assert_eq!(parse_mem_available(meminfo), Some(23814024 * 1024));
+        assert_eq!(parse_mem_available("MemTotal: 5 kB\n"), None);
+        // This machine's own figure, where there is one, is positive.
+        if let Some(a) = available_memory() {
+            assert!(a > 0);
+        }
+    }
+
+    /// A fluid block or domain that is not a whole number of spacings was cut or grown
+    /// silently.
+    #[test]
+    fn issue_geometry_warnings_name_cut_blocks_and_grown_domains() {
+        let mut s = Scene::load("breaking_dam", &[]).unwrap();
+        s.simulation.spacing = 0.025;
+        s.domain.min = [0.0; 3];
+        s.domain.max = [2.0, 1.0, 1.0];
+        s.fluids = vec![FluidBlock { min: [0.0; 3], max: [1.0, 0.6, 0.6], velocity: [0.0; 3] }];
+        s.obstacles.clear();
+        s.validate().unwrap();
+        assert!(s.geometry_warnings().is_empty(), "{:?}", s.geometry_warnings());
+        s.fluids[0].max[0] = 1.228;
+        s.domain.max[2] = 1.01;
+        s.validate().unwrap();
+        let w = s.geometry_warnings();
+        assert_eq!(w.len(), 2, "{w:?}");
+        assert_eq!(
+            w[0],
+            "fluid block 0: 1.228 x 0.6 x 0.6 m is built as 1.225 x 0.6 x 0.6 m (49 x 24 x 24 spacings), \
+             0.24 % less water: make its size a multiple of simulation.spacing = 0.025 m"
+        );
+        assert_eq!(s.build().fluid_x.len(), 49 * 24 * 24);
+        assert!(w[1].starts_with("domain: 2 x 1 x 1.01 m is built as 2 x 1 x 1.025 m (80 x 40 x 41 spacings), 1.49 % more volume"), "{}", w[1]);
+        let b = s.build();
+        assert!((b.domain_max.z - 1.025).abs() < 1e-5);
     }
 
     #[test]

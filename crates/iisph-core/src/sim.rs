@@ -16,9 +16,18 @@
 //! next step needs it anyway) and makes the measured error part of the step's own stats.
 //!
 //! WCSPH runs 1 `compute_pressure_tait`, 4 `integrate_wcsph`, 5 and 6.
+//!
+//! Particles that leave the neighbour grid (it covers the box and headroom above the
+//! walls, `Scene::grid_geometry`) are *flying*: they have no neighbours, so they move
+//! ballistically (`v' = v + dt g`, `x' = x + dt v'`) in step 4, until the neighbour search
+//! finds them inside the grid again and they rejoin the fluid. A particle that falls below
+//! the bottom of the grid (past the floor, outside the walls) is *lost*: removed from the
+//! simulation for good, it stays where it was removed, with zero velocity, density and no
+//! work, so particle counts and ids never change. [`StepStats::escaped`] counts the
+//! particles outside the box right now (flying or above the wall tops), `lost` the removed.
 
-use crate::exec::{Exec, SumMax};
-use crate::grid::{CellRanges, GridGeometry, NeighbourList, INVALID_KEY};
+use crate::exec::{Exec, Reduce, SumMax};
+use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::kernel::CubicSpline;
 use crate::passes::{self, Motion, Neighbourhood, Params};
 use crate::scene::{Method, Scene};
@@ -36,6 +45,24 @@ pub const ETA_SAFETY: f32 = 0.9;
 
 /// Bounds of the measured-to-estimated ratio the target follows.
 const RATIO_RANGE: (f32, f32) = (1.0, 2.0);
+
+/// Sort key of a flying particle (outside the grid): after every cell.
+pub const FLYING_KEY: u32 = u32::MAX - 1;
+/// Sort key of a lost particle (below the grid): after the flying ones.
+pub const LOST_KEY: u32 = u32::MAX;
+
+/// The sort key of a particle at `p`: its cell, [`FLYING_KEY`] outside the grid, or
+/// [`LOST_KEY`] below its bottom (lost particles stay there, so they stay lost). The GPU's
+/// `compute_keys` is the twin.
+pub fn sort_key(grid: &GridGeometry, p: Vec3) -> u32 {
+    if p.y < grid.origin.y {
+        return LOST_KEY;
+    }
+    match grid.key_of(p) {
+        crate::grid::INVALID_KEY => FLYING_KEY,
+        k => k,
+    }
+}
 
 /// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the
 /// CFL bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the
@@ -55,6 +82,32 @@ pub fn adapt_time_step(scene: &Scene, dt: f32, max_speed: f32, iterations: u32) 
     feedback.min(cfl).clamp(sim.min_time_step, sim.time_step)
 }
 
+/// The step to take from `time` with `dt` on offer, not past `t_end`: `(dt, None)` when
+/// it ends before `t_end`; `(dt, Some(t_end))` when it ends there within a millionth of
+/// `dt` (the clock is set to `t_end` exactly, the step is not changed); else the shortened
+/// `(t_end - time, Some(t_end))`.
+pub fn shortened_step(dt: f32, time: f64, t_end: f64) -> (f32, Option<f64>) {
+    let (left, dt64) = (t_end - time, dt as f64);
+    if left > dt64 * (1.0 + 1e-6) {
+        (dt, None)
+    } else if left >= dt64 * (1.0 - 1e-6) {
+        (dt, Some(t_end))
+    } else {
+        ((left as f32).max(f32::MIN_POSITIVE), Some(t_end))
+    }
+}
+
+/// The time step after a step with statistics `st`, from the one offered before it:
+/// [`adapt_time_step`] with the adaptive step, else `simulation.time_step`. Computed at the
+/// end of a step, so that a checkpoint holds it and a resumed run is bitwise the same.
+pub fn next_time_step(scene: &Scene, offered: f32, st: &StepStats) -> f32 {
+    if scene.simulation.adaptive_time_step {
+        adapt_time_step(scene, offered, st.max_speed, st.iterations)
+    } else {
+        scene.simulation.time_step
+    }
+}
+
 /// Statistics of one time step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepStats {
@@ -72,13 +125,17 @@ pub struct StepStats {
     pub max_density_error: f32,
     /// Largest particle speed after the step, m/s.
     pub max_speed: f32,
-    /// Fluid particles that have left the domain so far.
+    /// Fluid particles outside the box (the domain up to the wall tops) after the step:
+    /// flying or splashing over the walls. They come back or are lost.
     pub escaped: u32,
+    /// Fluid particles removed for good so far: fallen below the floor outside the walls.
+    pub lost: u32,
     /// The pressure solve stopped at max_iterations without reaching eta.
     pub hit_max_iterations: bool,
     /// Wall-clock time of the step, ms.
     pub physics_ms: f64,
-    /// The step's time step, s (varies with `simulation.adaptive_time_step`).
+    /// The step's time step, s (varies with `simulation.adaptive_time_step`, and the last
+    /// step of a frame may be shortened to end it on time).
     pub dt: f32,
 }
 
@@ -114,6 +171,9 @@ struct World {
     boundary_x: Vec<Vec3>,
     boundary_psi: Vec<f32>,
     h2: f32,
+    /// The box of [`StepStats::escaped`].
+    box_min: Vec3,
+    box_max: Vec3,
 }
 
 /// The neighbour lists of the current step.
@@ -146,11 +206,18 @@ pub struct Simulation {
     fluid_ranges: CellRanges,
     lists: Lists,
     f: Fluid,
-    /// Fluid particles still inside the domain; they occupy indices 0..active.
+    /// Fluid particles inside the grid occupy indices 0..active, flying ones
+    /// active..moving, lost ones moving..n.
     active: usize,
+    moving: usize,
+    /// Particles outside the box (flying or above the walls) after the last search.
+    outside: u32,
     step: u64,
     /// Simulated time, s (the sum of the steps taken).
     time: f64,
+    /// The time step the next step takes unless it is shortened (the adaptive step's
+    /// state; `params.dt` is the step actually taken).
+    dt_next: f32,
     last: StepStats,
     clock: PassClock,
 }
@@ -221,6 +288,7 @@ impl Simulation {
         );
 
         let n = setup.fluid_x.len();
+        let (box_min, box_max) = scene.domain_box();
         let f = Fluid {
             x: setup.fluid_x,
             v: setup.fluid_v,
@@ -242,11 +310,14 @@ impl Simulation {
             params,
             fluid_ranges: CellRanges::new(grid.key_count),
             lists: Lists::default(),
-            world: World { grid, boundary_ranges, boundary_x, boundary_psi, h2: kernel.h2() },
+            world: World { grid, boundary_ranges, boundary_x, boundary_psi, h2: kernel.h2(), box_min, box_max },
             f,
             active: n,
+            moving: n,
+            outside: 0,
             step: 0,
             time: 0.0,
+            dt_next: params.dt,
             last: StepStats::default(),
             clock: PassClock::new(),
         };
@@ -255,7 +326,8 @@ impl Simulation {
         s.last = StepStats {
             avg_density_error: err.mean(),
             max_density_error: err.max,
-            escaped: s.escaped(),
+            escaped: s.outside,
+            lost: s.lost(),
             ..Default::default()
         };
         Ok(s)
@@ -279,9 +351,9 @@ impl Simulation {
         self.time
     }
 
-    /// The time step the next step takes (with an adaptive step: the last one's).
+    /// The time step the next step takes unless it is shortened to end a frame.
     pub fn time_step(&self) -> f32 {
-        self.params.dt
+        self.dt_next
     }
 
     pub fn fluid_count(&self) -> usize {
@@ -297,19 +369,20 @@ impl Simulation {
         self.last
     }
 
-    fn escaped(&self) -> u32 {
-        (self.f.x.len() - self.active) as u32
+    fn lost(&self) -> u32 {
+        (self.f.x.len() - self.moving) as u32
     }
 
     /// `neighbour_search`: cell keys, sort, reorder of the persistent fields (x, v, p, id)
-    /// through the arrays the next step recomputes, and cell ranges. Particles outside the
-    /// grid get [`INVALID_KEY`], sort last and stay frozen as escaped.
+    /// through the arrays the next step recomputes, and cell ranges. Flying particles
+    /// ([`FLYING_KEY`]) sort after the grid's, lost ones ([`LOST_KEY`]) last; the lost
+    /// stop where they are.
     fn neighbour_search(&mut self) {
         let exec = self.exec;
         let grid = &self.world.grid;
         let f = &mut self.f;
         let x = &f.x;
-        exec.fill(&mut f.sort_keys, |i| (grid.key_of(x[i]) as u64) << 32 | i as u64);
+        exec.fill(&mut f.sort_keys, |i| (sort_key(grid, x[i]) as u64) << 32 | i as u64);
         exec.sort_distinct(&mut f.sort_keys);
         let keys = &f.sort_keys;
         let src = |i: usize| (keys[i] & 0xffff_ffff) as usize;
@@ -323,7 +396,11 @@ impl Simulation {
         std::mem::swap(&mut f.p, &mut f.p_next);
         let (a_ii, id) = (&f.a_ii, &mut f.id);
         exec.fill(id, |i| a_ii[i].to_bits());
-        self.active = f.sort_keys.partition_point(|&k| (k >> 32) as u32 != INVALID_KEY);
+        self.active = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < FLYING_KEY);
+        self.moving = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < LOST_KEY);
+        f.v[self.moving..].fill(Vec3::ZERO);
+        let (lo, hi) = (self.world.box_min, self.world.box_max);
+        self.outside = f.x[..self.moving].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count() as u32;
         self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
@@ -331,8 +408,10 @@ impl Simulation {
         self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2, k);
     }
 
+    /// Density of the particles in the grid; the flying and lost have none (0).
     fn compute_density(&mut self) -> SumMax {
         let n = self.active;
+        self.f.rho[n..].fill(0.0);
         let nb = self.world.with(&self.lists);
         passes::compute_density(self.exec, &self.params, &nb, &self.f.x[..n], &mut self.f.rho[..n])
     }
@@ -340,11 +419,17 @@ impl Simulation {
     /// Advances one time step. On failure the positions and velocities are left as they
     /// were before the step (the last good state).
     pub fn step(&mut self) -> Result<StepStats, SimulationFailure> {
+        self.step_until(f64::INFINITY)
+    }
+
+    /// Advances one time step, shortened if it would pass simulated time `t_end` (then the
+    /// step ends at exactly `t_end`). The adaptive step's next suggestion does not shrink
+    /// with a shortened step.
+    pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SimulationFailure> {
         let start = Instant::now();
         self.clock.start();
-        if self.scene.simulation.adaptive_time_step && self.step > 0 {
-            self.params.dt = adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);
-        }
+        let (dt, ends_at) = shortened_step(self.dt_next, self.time, t_end);
+        self.params.dt = dt;
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
             Method::Wcsph => {
@@ -358,7 +443,7 @@ impl Simulation {
         self.commit(motion)?;
         self.clock.lap("integrate");
         self.step += 1;
-        self.time += self.params.dt as f64;
+        self.time = ends_at.unwrap_or(self.time + dt as f64);
         self.neighbour_search();
         self.clock.lap("neighbour_search");
         let err = self.compute_density();
@@ -384,11 +469,13 @@ impl Simulation {
             avg_density_error: measured,
             max_density_error: err.max,
             max_speed: motion.max_speed,
-            escaped: self.escaped(),
+            escaped: self.outside,
+            lost: self.lost(),
             hit_max_iterations: hit_max,
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
-            dt: self.params.dt,
+            dt,
         };
+        self.dt_next = next_time_step(&self.scene, self.dt_next, &self.last);
         Ok(self.last)
     }
 
@@ -452,17 +539,22 @@ impl Simulation {
         (iterations, error, error > self.eta && iterations >= settings.max_iterations)
     }
 
-    /// Writes the new positions to `s` and velocities to `d_ii` (both free now).
+    /// Writes the new positions to `s` and velocities to `d_ii` (both free now): the
+    /// fluid in the grid, then the flying particles ballistically.
     fn integrate(&mut self) -> Motion {
-        let n = self.active;
+        let (n, m) = (self.active, self.moving);
         let nb = self.world.with(&self.lists);
         let f = &mut self.f;
         let (x, rho, p) = (&f.x[..n], &f.rho[..n], &f.p[..n]);
-        let (x_new, v_new) = (&mut f.s[..n], &mut f.d_ii[..n]);
-        match self.scene.solver.method {
+        let (x_new, v_new) = (&mut f.s[..m], &mut f.d_ii[..m]);
+        let (x_new, x_fly) = x_new.split_at_mut(n);
+        let (v_new, v_fly) = v_new.split_at_mut(n);
+        let fluid = match self.scene.solver.method {
             Method::Iisph => passes::integrate(self.exec, &self.params, &nb, x, &f.v_adv[..n], rho, p, x_new, v_new),
             Method::Wcsph => passes::integrate_wcsph(self.exec, &self.params, &nb, x, &f.v[..n], rho, p, x_new, v_new),
-        }
+        };
+        let flying = passes::integrate_ballistic(&self.params, &f.x[n..m], &f.v[n..m], x_fly, v_fly);
+        fluid.merge(flying.offset(n as u32))
     }
 
     /// Accepts the integrated state, or refuses it and keeps the old one.
@@ -472,7 +564,7 @@ impl Simulation {
             // Name the particle the NaN came from when it was already in the state (one
             // step spreads it through a neighbourhood), else the first one it reached.
             let f = &self.f;
-            let source = (0..self.active).find(|&k| !(f.x[k].is_finite() && f.v[k].is_finite()));
+            let source = (0..self.moving).find(|&k| !(f.x[k].is_finite() && f.v[k].is_finite()));
             let (i, field) = match source {
                 Some(k) => (k as u32, if f.x[k].is_finite() { "velocity" } else { "position" }),
                 None => (i, field),
@@ -495,7 +587,7 @@ impl Simulation {
                 speed: m.max_speed,
             });
         }
-        let n = self.active;
+        let n = self.moving;
         let f = &mut self.f;
         f.x[..n].copy_from_slice(&f.s[..n]);
         f.v[..n].copy_from_slice(&f.d_ii[..n]);
@@ -512,7 +604,7 @@ impl Simulation {
         self.in_scene_order(&self.f.v)
     }
 
-    /// Fluid densities in scene order (escaped particles keep their last value).
+    /// Fluid densities in scene order (0 for flying and lost particles: no neighbours).
     pub fn densities(&self) -> Vec<f32> {
         self.in_scene_order(&self.f.rho)
     }
@@ -543,7 +635,7 @@ impl Simulation {
             scene: self.scene.clone(),
             step: self.step,
             time: self.time,
-            dt: self.params.dt,
+            dt: self.dt_next,
             solver_target: self.eta,
             id: self.f.id.clone(),
             x: self.f.x.clone(),
@@ -569,7 +661,7 @@ impl Simulation {
         s.f.p = ck.p;
         s.step = ck.step;
         s.time = ck.time;
-        s.params.dt = ck.dt;
+        s.dt_next = ck.dt;
         s.eta = ck.solver_target;
         s.neighbour_search();
         let err = s.compute_density();
@@ -577,7 +669,8 @@ impl Simulation {
             step: s.step,
             avg_density_error: err.mean(),
             max_density_error: err.max,
-            escaped: s.escaped(),
+            escaped: s.outside,
+            lost: s.lost(),
             ..Default::default()
         };
         Ok(s)
@@ -606,7 +699,8 @@ impl Simulation {
         let err = self.compute_density();
         self.last.avg_density_error = err.mean();
         self.last.max_density_error = err.max;
-        self.last.escaped = self.escaped();
+        self.last.escaped = self.outside;
+        self.last.lost = self.lost();
         Ok(())
     }
 

@@ -73,14 +73,24 @@ fn main() {
         for (name, bytes) in LOOP_BYTES {
             if let Some((_, ms)) = sim.pass_ms().iter().find(|(p, _)| *p == name) {
                 let per = ms / iterations;
-                println!("roofline,{name},{bytes},{per:.4},{:.1}", bytes as f64 * n / (per * 1e-3) / 1e9);
+                println!("roofline,{name},{bytes:.3},{per:.4},{:.1}", bytes * n / (per * 1e-3) / 1e9);
             }
         }
     }
 }
 
-/// Bytes per particle per call: sum_dij_pj reads x, d_ii (16 each), rho, p (4 each) and
-/// writes t (16); compute_pressure reads x, t, d_ii (16 each), p, rho, rho_adv, a_ii (4
-/// each) and writes p_next and residual (4 each); accept_pressure copies p (4 + 4);
-/// reduce_residual reads residual (4). Boundary particles and cell ranges are not counted.
-const LOOP_BYTES: [(&str, u32); 4] = [("compute_sum_dij_pj", 56), ("compute_pressure", 72), ("accept_pressure", 8), ("reduce_residual", 4)];
+/// Bytes per particle per call (shaders/compute_sum_dij_pj.wgsl, compute_pressure.wgsl,
+/// solve.wgsl): `compute_sum_dij_pj` reads x, d_ii (16 each), rho, p (4 each) and writes t
+/// (16): 56; `compute_pressure` reads x, t, d_ii (16 each), p, rho, rho_adv, a_ii (4 each),
+/// writes p_next (4) and one partial sum per 256-particle workgroup (4 / 256): 68.016;
+/// `accept_pressure` reads p_next and writes p (4 + 4): 8; `reduce_residual` reads the
+/// partials (4 / 256): 0.016. Boundary particles, cell ranges and the stats are not counted.
+const LOOP_BYTES: [(&str, f64); 4] = [
+    ("compute_sum_dij_pj", 56.0),
+    ("compute_pressure", 64.0 + 4.0 + PARTIAL),
+    ("accept_pressure", 8.0),
+    ("reduce_residual", PARTIAL),
+];
+
+/// One f32 partial per workgroup of 256 particles, per particle.
+const PARTIAL: f64 = 4.0 / 256.0;

@@ -4,6 +4,18 @@ use std::sync::{Arc, Mutex};
 
 use crate::Error;
 
+/// Gives Mesa's Vulkan drivers (lavapipe included) a runtime directory where none is set:
+/// without one they print "error: XDG_RUNTIME_DIR is invalid or not set" on headless
+/// machines, which reads like one of ours. The temporary directory serves. Call it first
+/// thing in a program (the CLI's `main`, the Python module's import), before any thread
+/// that reads the environment starts: setting a variable while another thread reads the
+/// environment is a data race in libc.
+pub fn default_xdg_runtime_dir() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
+}
+
 /// The GPU device the solver runs on.
 pub struct GpuContext {
     pub device: wgpu::Device,
@@ -120,6 +132,11 @@ impl GpuContext {
 
     /// Copies `size` bytes of `buffer` back to the CPU (blocking).
     pub fn read_buffer(&self, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, Error> {
+        self.read_buffer_range(buffer, 0, size)
+    }
+
+    /// Copies `size` bytes of `buffer` from byte `offset` (both multiples of 4) to the host.
+    pub fn read_buffer_range(&self, buffer: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>, Error> {
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
@@ -127,7 +144,7 @@ impl GpuContext {
             mapped_at_creation: false,
         });
         let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
-        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, size);
         self.queue.submit([encoder.finish()]);
         self.map_read(&staging)
     }

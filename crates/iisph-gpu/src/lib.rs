@@ -20,7 +20,7 @@ pub mod solver;
 mod sort;
 mod timer;
 
-pub use context::GpuContext;
+pub use context::{default_xdg_runtime_dir, GpuContext};
 pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
@@ -46,6 +46,9 @@ pub enum Error {
     /// Reading results back failed (mapping error).
     #[error("reading back from the GPU failed: {0}")]
     Readback(String),
+    /// The simulation failed a step's checks (non-finite state, blow-up), as on the CPU.
+    #[error("{0}")]
+    Simulation(#[from] iisph_core::SimulationFailure),
 }
 
 /// The WGSL sources, by file name, compiled into the crate.

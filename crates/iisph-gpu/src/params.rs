@@ -28,6 +28,11 @@ pub struct GpuParams {
     pub tait_exponent: f32,
     pub gravity: [f32; 3],
     pub tait_stiffness: f32,
+    /// The box of the escaped count (`Scene::domain_box`).
+    pub box_min: [f32; 3],
+    pub pad0: u32,
+    pub box_max: [f32; 3],
+    pub pad1: u32,
 }
 
 impl GpuParams {

@@ -42,8 +42,29 @@ pub struct SolveStats {
     pub solver_error: f32,
     pub avg_density_error: f32,
     pub max_density_error: f32,
+    /// From here on written with atomics by the particle passes (shaders/common.wgsl
+    /// STAT_*) and cleared at the start of each step.
     pub max_speed: f32,
+    pub flags: u32,
+    /// Failing particles' sorted indices, inverted (`!i`; 0: none).
+    pub non_finite: u32,
+    pub source: u32,
+    pub blow_up: u32,
+    pub distance: f32,
+    pub flying: u32,
+    pub lost: u32,
+    pub outside: u32,
 }
+
+/// Byte offset in [`SolveStats`] of `max_speed`, the first word the particle passes write.
+const EVENTS_OFFSET: u64 = 11 * 4;
+/// Byte offset of the neighbour search's counts (`flying`, `lost`, `outside`).
+const COUNTS_OFFSET: u64 = 17 * 4;
+/// `SolveStats::flags` bits (shaders/common.wgsl FLAG_*).
+const FLAG_NON_FINITE: u32 = 1;
+const FLAG_BLOW_UP: u32 = 2;
+const FLAG_SOURCE_VELOCITY: u32 = 4;
+const FLAG_SOURCE_POSITION: u32 = 8;
 
 /// The buffers the renderer draws from (crate::render): vec4 positions and velocities,
 /// f32 pressures of `n` fluid particles, and the vec4 boundary (w = psi).
@@ -72,9 +93,13 @@ pub struct GpuSimulation {
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64)>,
     loop_chunk: LoopChunk,
-    /// The uniform's contents (the adaptive time step rewrites dt) and simulated time, s.
+    /// The uniform's contents (dt is the step being taken), simulated time, s, and the
+    /// step the next one takes unless shortened (iisph_core::sim::next_time_step).
     params: GpuParams,
     time: f64,
+    dt_next: f32,
+    /// Where the step under way ends when it was shortened to a frame's end.
+    ends_at: Option<f64>,
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -210,6 +235,8 @@ impl GpuSimulation {
         let c = scene.speed_of_sound();
         params.tait_exponent = scene.solver.tait_exponent;
         params.tait_stiffness = sim.rest_density * c * c / scene.solver.tait_exponent;
+        let (box_min, box_max) = scene.domain_box();
+        (params.box_min, params.box_max) = (box_min.to_array(), box_max.to_array());
 
         let storage = |label: &str, bytes: &[u8], extra: wgpu::BufferUsages| ctx.storage_buffer(label, bytes, extra);
         let zeros = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::empty());
@@ -304,11 +331,17 @@ impl GpuSimulation {
                     (&v, W),
                     (&p, W),
                     (&id, W),
+                    (&stats, W),
                 ]),
             )
         };
         let passes = Passes {
-            predict_advection: Pass::new(&ctx, "predict_advection", &params, &with_shared(&base, &[(&v, R), (&rho, R), (v_adv, W), (&d_ii, W)])),
+            predict_advection: Pass::new(
+                &ctx,
+                "predict_advection",
+                &params,
+                &with_shared(&base, &[(&v, R), (&rho, R), (v_adv, W), (&d_ii, W), (&stats, W)]),
+            ),
             compute_aii: Pass::new(
                 &ctx,
                 "compute_aii",
@@ -337,12 +370,12 @@ impl GpuSimulation {
                 &ctx,
                 "integrate",
                 &params,
-                &with_shared(&base, &[(&rho, R), (&p, R), (&x_new, W), (&v_new, W)]),
+                &with_shared(&base, &[(&rho, R), (&p, R), (&x_new, W), (&v_new, W), (&stats, W)]),
             ),
             // The sorter's buffers are written by compute_keys and read by reorder.
             compute_keys: search("compute_keys", W),
             reorder: search("reorder", W),
-            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W), (&v, R), (&density_partials, W)])),
+            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W), (&density_partials, W)])),
             reduce_density: solve_with("reduce_density", &density_partials).single(),
             compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
         };
@@ -364,6 +397,8 @@ impl GpuSimulation {
             timer: None,
             pass_ms: Vec::new(),
             loop_chunk: LoopChunk::Adaptive,
+            dt_next: params.dt,
+            ends_at: None,
             params,
             time: 0.0,
         };
@@ -429,6 +464,7 @@ impl GpuSimulation {
     fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
         let b = &self.buffers;
         let t = self.timer.as_ref();
+        encoder.clear_buffer(&b.stats, COUNTS_OFFSET, Some(std::mem::size_of::<SolveStats>() as u64 - COUNTS_OFFSET));
         if !initial {
             let words = self.n as u64 * 4;
             encoder.copy_buffer_to_buffer(&b.p, 0, &b.p_next, 0, words);
@@ -457,11 +493,39 @@ impl GpuSimulation {
             avg_density_error: st.avg_density_error,
             max_density_error: st.max_density_error,
             max_speed: st.max_speed,
-            escaped: self.n - st.n_active,
-            hit_max_iterations: st.iterations >= self.max_iterations && st.solver_error > st.stop_error,
+            escaped: st.outside,
+            lost: st.lost,
+            hit_max_iterations: st.done == 2,
             physics_ms,
             dt: self.params.dt,
         }
+    }
+
+    /// The failure a step's event words report, as the CPU's `commit` would name it: a
+    /// non-finite state (by the particle it was already in, if any) before a blow-up.
+    /// Indices are the step's sorted order, whose ids the search left in `id_tmp`.
+    fn failure(&self, st: &SolveStats) -> Result<Option<iisph_core::SimulationFailure>, Error> {
+        use iisph_core::SimulationFailure::{BlowUp, NonFinite};
+        if st.flags & (FLAG_NON_FINITE | FLAG_BLOW_UP) == 0 {
+            return Ok(None);
+        }
+        let id_of = |inverted: u32| -> Result<u32, Error> {
+            let offset = (!inverted as u64).min(self.n as u64 - 1) * 4;
+            let bytes = self.ctx.read_buffer_range(&self.buffers.id_tmp, offset, 4)?;
+            Ok(u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]))
+        };
+        let step = self.step;
+        Ok(Some(if st.flags & FLAG_NON_FINITE != 0 {
+            let (index, field) = match st.flags {
+                f if f & FLAG_SOURCE_POSITION != 0 => (st.source, "position"),
+                f if f & FLAG_SOURCE_VELOCITY != 0 => (st.source, "velocity"),
+                _ => (st.non_finite, "velocity or position"),
+            };
+            NonFinite { step, particle: id_of(index)?, field, max_speed: self.last.max_speed }
+        } else {
+            let support = self.scene.support_radius();
+            BlowUp { step, particle: id_of(st.blow_up)?, distance: st.distance, support, speed: st.distance / self.params.dt }
+        }))
     }
 
     /// Advances one time step and returns its statistics.
@@ -474,14 +538,23 @@ impl GpuSimulation {
     /// iteration. The stopping rule is evaluated on the GPU after every iteration, so the
     /// loop stops at exactly the iteration the CPU solver would.
     pub fn step(&mut self) -> Result<StepStats, Error> {
+        self.step_until(f64::INFINITY)
+    }
+
+    /// One step, shortened so as not to pass simulated time `t_end`
+    /// (`iisph_core::Simulation::step_until`). A step that fails the CPU's checks (a
+    /// non-finite state, a move of more than h) returns [`Error::Simulation`]; the GPU's
+    /// state is then past the last good one.
+    pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, Error> {
         self.ctx.check()?;
         let start = Instant::now();
-        if self.scene.simulation.adaptive_time_step && self.step > 0 {
-            let dt = iisph_core::sim::adapt_time_step(&self.scene, self.params.dt, self.last.max_speed, self.last.iterations);
-            self.set_dt(dt);
-        }
+        let (dt, ends_at) = iisph_core::sim::shortened_step(self.dt_next, self.time, t_end);
+        self.set_dt(dt);
+        self.ends_at = ends_at;
         let ps = &self.passes;
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        let events = std::mem::size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
+        encoder.clear_buffer(&self.buffers.stats, EVENTS_OFFSET, Some(events));
         let t = self.timer.as_ref();
         ps.predict_advection.encode(&mut encoder, t);
         if self.scene.solver.method == Method::Wcsph {
@@ -562,7 +635,14 @@ impl GpuSimulation {
         if let Some(timer) = &self.timer {
             self.pass_ms = timer.read(&self.ctx)?;
         }
-        self.last = self.step_stats(&self.read_stats()?, start.elapsed().as_secs_f64() * 1e3);
+        let st = self.read_stats()?;
+        if let Some(failure) = self.failure(&st)? {
+            self.step -= 1;
+            return Err(Error::Simulation(failure));
+        }
+        self.time = self.ends_at.unwrap_or(self.time + self.params.dt as f64);
+        self.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
+        self.dt_next = iisph_core::sim::next_time_step(&self.scene, self.dt_next, &self.last);
         Ok(self.last)
     }
 
@@ -611,7 +691,7 @@ impl GpuSimulation {
             scene: self.scene.clone(),
             step: self.step,
             time: self.time,
-            dt: self.params.dt,
+            dt: self.dt_next,
             solver_target: self.read_stats()?.stop_error,
             id: (0..self.n).collect(),
             x,
@@ -632,7 +712,7 @@ impl GpuSimulation {
         sim.ctx.queue.write_buffer(&sim.buffers.stats, 0, bytemuck::bytes_of(&st));
         sim.step = ck.step;
         sim.time = ck.time;
-        sim.set_dt(ck.dt);
+        sim.dt_next = ck.dt;
         sim.upload_state(&x, &v, &p)?;
         sim.last.step = sim.step;
         Ok(sim)
@@ -652,7 +732,20 @@ impl GpuSimulation {
         let st = self.read_stats()?;
         self.last.avg_density_error = st.avg_density_error;
         self.last.max_density_error = st.max_density_error;
-        self.last.escaped = self.n - st.n_active;
+        self.last.escaped = st.outside;
+        self.last.lost = st.lost;
+        Ok(())
+    }
+
+    /// Fault injection, for testing that failures are caught: sets the velocity of the
+    /// particle with scene-order index `id` to NaN (no-op for an unknown id).
+    #[doc(hidden)]
+    pub fn inject_nan_velocity(&mut self, id: u32) -> Result<(), Error> {
+        let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
+        let ids: &[u32] = bytemuck::cast_slice(&ids);
+        if let Some(k) = ids.iter().position(|&i| i == id) {
+            self.ctx.queue.write_buffer(&self.buffers.v, k as u64 * 16, bytemuck::cast_slice(&[f32::NAN; 4]));
+        }
         Ok(())
     }
 
@@ -680,6 +773,11 @@ impl GpuSimulation {
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// The time step the next step takes unless it is shortened.
+    pub fn time_step(&self) -> f32 {
+        self.dt_next
     }
 
     /// Rewrites the uniform's time step (when it changed).

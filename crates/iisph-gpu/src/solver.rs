@@ -47,9 +47,6 @@ pub enum SolverError {
     /// The GPU refused the scene (too large) or failed.
     #[error("{0}")]
     Gpu(Error),
-    /// The GPU simulation blew up.
-    #[error("{0}")]
-    GpuFailure(String),
     /// An argument outside what the backend supports.
     #[error("{0}")]
     Unsupported(String),
@@ -121,26 +118,40 @@ impl Solver {
         }
     }
 
-    /// One time step. The CPU solver keeps the last good state on failure; the GPU path
-    /// checks the fastest particle after the step.
+    /// One time step. Both backends check every step the same way (a non-finite state, a
+    /// particle moved more than h) and fail with `SolverError::Core(Error::Simulation)`;
+    /// the CPU solver keeps the last good state, the GPU's is past it.
     pub fn step(&mut self) -> Result<StepStats, SolverError> {
+        self.step_until(f64::INFINITY)
+    }
+
+    /// One time step, shortened so as not to pass simulated time `t_end`.
+    pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SolverError> {
+        let failed = |e| SolverError::Core(iisph_core::Error::Simulation(e));
         match self {
-            Solver::Cpu(s) => s.step().map_err(|e| SolverError::Core(iisph_core::Error::Simulation(e))),
-            Solver::Gpu(s) => {
-                let st = s.step().map_err(SolverError::Gpu)?;
-                let h = s.scene().support_radius();
-                let dt = s.scene().simulation.time_step;
-                if !st.max_speed.is_finite() || st.max_speed * dt > h {
-                    return Err(SolverError::GpuFailure(format!(
-                        "step {}: the fastest particle moves {} m/s ({} m per step, support radius {h} m): \
-                         the simulation is blowing up, reduce the time step",
-                        st.step,
-                        st.max_speed,
-                        st.max_speed * dt
-                    )));
-                }
-                Ok(st)
-            }
+            Solver::Cpu(s) => s.step_until(t_end).map_err(failed),
+            Solver::Gpu(s) => s.step_until(t_end).map_err(|e| match e {
+                Error::Simulation(e) => failed(e),
+                e => SolverError::Gpu(e),
+            }),
+        }
+    }
+
+    /// Fault injection for the tests: the velocity of particle `id` (scene order) becomes
+    /// NaN.
+    #[doc(hidden)]
+    pub fn inject_nan_velocity(&mut self, id: u32) -> Result<(), SolverError> {
+        match self {
+            Solver::Cpu(s) => Ok(s.inject_nan_velocity(id)),
+            Solver::Gpu(s) => s.inject_nan_velocity(id).map_err(SolverError::Gpu),
+        }
+    }
+
+    /// The time step the next step takes unless it is shortened.
+    pub fn time_step(&self) -> f32 {
+        match self {
+            Solver::Cpu(s) => s.time_step(),
+            Solver::Gpu(s) => s.time_step(),
         }
     }
 

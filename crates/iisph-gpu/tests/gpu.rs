@@ -142,6 +142,10 @@ fn gpu_params_match_the_wgsl_layout() {
         ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
         ("gravity", offset_of!(GpuParams, gravity)),
         ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
+        ("box_min", offset_of!(GpuParams, box_min)),
+        ("pad0", offset_of!(GpuParams, pad0)),
+        ("box_max", offset_of!(GpuParams, box_max)),
+        ("pad1", offset_of!(GpuParams, pad1)),
     ]);
 }
 
@@ -163,7 +167,18 @@ fn solve_stats_match_the_wgsl_layout() {
         ("avg_density_error", offset_of!(S, avg_density_error)),
         ("max_density_error", offset_of!(S, max_density_error)),
         ("max_speed", offset_of!(S, max_speed)),
+        ("flags", offset_of!(S, flags)),
+        ("non_finite", offset_of!(S, non_finite)),
+        ("source", offset_of!(S, source)),
+        ("blow_up", offset_of!(S, blow_up)),
+        ("distance", offset_of!(S, distance)),
+        ("flying", offset_of!(S, flying)),
+        ("lost", offset_of!(S, lost)),
+        ("outside", offset_of!(S, outside)),
     ]);
+    // The atomic words of shaders/common.wgsl (STAT_*) are these fields.
+    assert_eq!(offset_of!(S, max_speed), 11 * 4);
+    assert_eq!(offset_of!(S, outside), 19 * 4);
 }
 
 /// A jittered, moving `breaking_dam` state with its boundary, its CPU neighbourhood and
@@ -321,26 +336,22 @@ fn every_pass_matches_cpu() {
     };
 
     // compute_density, and its per-workgroup partials (sum and max of the compression,
-    // active count, largest speed) against the CPU's reduction.
+    // active count) against the CPU's reduction.
     let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((3.0 * p.y).sin(), (2.0 * p.z).cos(), (4.0 * p.x).sin()) * 0.8).collect();
     let mut rho = vec![0.0f32; n];
     let err = passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
     let vb = buffer(ctx, bytemuck::cast_slice(&vec4(&v)));
-    let out = c.run(
-        "compute_density",
-        &[(&zeros(ctx, n), Access::ReadWrite), (&vb, Access::Read), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)],
-        &[0, 2],
-    );
+    let out = c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)], &[0, 1]);
     check("compute_density", &out[0], &rho);
     let parts: Vec<&[f32]> = out[1].chunks(4).collect();
     let sum: f64 = parts.iter().map(|q| q[0] as f64).sum();
     let worst = parts.iter().map(|q| q[1]).fold(0.0f32, f32::max);
     let count: f32 = parts.iter().map(|q| q[2]).sum();
-    let speed = parts.iter().map(|q| q[3]).fold(0.0f32, f32::max);
-    let cpu_speed = v.iter().map(|u| u.length()).fold(0.0f32, f32::max);
-    eprintln!("density partials: sum {sum:e} (CPU {:e}), max {worst} (CPU {}), count {count}, speed {speed} (CPU {cpu_speed})", err.sum, err.max);
+    eprintln!("density partials: sum {sum:e} (CPU {:e}), max {worst} (CPU {}), count {count}", err.sum, err.max);
     assert!(err.sum > 0.0 && ((sum - err.sum) / err.sum).abs() < 1e-3, "compression sums differ");
-    assert!((worst - err.max).abs() <= 1e-3 * err.max && count == n as f32 && (speed - cpu_speed).abs() <= 1e-6 * cpu_speed);
+    assert!((worst - err.max).abs() <= 1e-3 * err.max && count == n as f32);
+    // The solve stats' words the particle passes write with atomics (common.wgsl STAT_*).
+    let events = || zeros(ctx, 20);
 
     // predict_advection, with a swirling velocity field.
     let (mut v_adv, mut d_ii) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
@@ -348,9 +359,16 @@ fn every_pass_matches_cpu() {
     let rb = buffer(ctx, bytemuck::cast_slice(&rho));
     let out = c.run(
         "predict_advection",
-        &[(&vb, Access::Read), (&rb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&zeros(ctx, 4 * n), Access::ReadWrite)],
-        &[2, 3],
+        &[
+            (&vb, Access::Read),
+            (&rb, Access::Read),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&events(), Access::ReadWrite),
+        ],
+        &[2, 3, 4],
     );
+    assert_eq!(out[2][12].to_bits(), 0, "no failure flagged");
     check("predict_advection v_adv", &out[0], &flat(&v_adv));
     check("predict_advection d_ii", &out[1], &flat(&d_ii));
 
@@ -418,15 +436,25 @@ fn every_pass_matches_cpu() {
 
     // integrate
     let (mut x_new, mut v_new) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
-    passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &rho, &p_next, &mut x_new, &mut v_new);
+    let motion = passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &rho, &p_next, &mut x_new, &mut v_new);
     let pnb = buffer(ctx, bytemuck::cast_slice(&p_next));
     // v_new comes in holding v_adv (the GPU keeps v_adv there).
     let out = c.run(
         "integrate",
-        &[(&rb, Access::Read), (&pnb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite)],
-        &[2, 3],
+        &[
+            (&rb, Access::Read),
+            (&pnb, Access::Read),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite),
+            (&events(), Access::ReadWrite),
+        ],
+        &[2, 3, 4],
     );
     check("integrate v", &out[1], &flat(&v_new));
+    // Its largest speed is the CPU's, and nothing is flagged.
+    let (speed, flags) = (out[2][11], out[2][12].to_bits());
+    eprintln!("integrate: largest speed {speed} (CPU {}), flags {flags}", motion.max_speed);
+    assert!((speed - motion.max_speed).abs() <= 1e-5 * motion.max_speed && flags == 0);
     let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
     check("integrate x - x0", &moved(&out[0]), &moved(&flat(&x_new)));
 
@@ -444,7 +472,13 @@ fn every_pass_matches_cpu() {
     let ptb = buffer(ctx, bytemuck::cast_slice(&p_tait));
     let out = c.run(
         "integrate",
-        &[(&rb, Access::Read), (&ptb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite), (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite)],
+        &[
+            (&rb, Access::Read),
+            (&ptb, Access::Read),
+            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite),
+            (&events(), Access::ReadWrite),
+        ],
         &[2, 3],
     );
     check("integrate_wcsph v", &out[1], &flat(&v_w));
@@ -626,4 +660,41 @@ fn scene_too_large_for_gpu_memory_is_refused_before_allocating() {
     let msg = e.to_string();
     eprintln!("{msg} ({:.2} s)", started.elapsed().as_secs_f64());
     assert!(msg.contains("MiB of GPU memory") && msg.contains("fluid") && msg.contains(&format!("{} MiB", total >> 20)), "{msg}");
+}
+
+/// The GPU advances simulated time as the CPU does: after 20 fixed steps the clocks are
+/// equal, after 20 adaptive steps (up to 8 ms, so that the CFL bound and the iteration
+/// feedback act) they agree to the GPU-CPU rounding of the speeds the steps come from,
+/// and a step shortened to a set end lands on it exactly on both.
+#[test]
+fn gpu_time_advances_as_the_cpu_time() {
+    for adaptive in [false, true] {
+        let Some(ctx) = context() else { return };
+        let mut scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+        scene.simulation.adaptive_time_step = adaptive;
+        scene.simulation.time_step = if adaptive { 0.008 } else { 0.0035 };
+        let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
+        let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();
+        let mut dts = Vec::new();
+        for _ in 0..20 {
+            let (g, c) = (gpu.step().unwrap(), cpu.step().unwrap());
+            dts.push((g.dt, c.dt));
+        }
+        eprintln!("adaptive {adaptive}: GPU {} s, CPU {} s; steps {dts:?}", gpu.time(), cpu.time());
+        assert!(gpu.time() > 0.0);
+        if adaptive {
+            assert!(dts.iter().any(|&(_, c)| c != 0.008), "the adaptive step never acted");
+            assert!((gpu.time() - cpu.time()).abs() <= 1e-3 * cpu.time());
+        } else {
+            assert_eq!(gpu.time(), cpu.time());
+        }
+        let end = cpu.time().max(gpu.time()) + 0.0021;
+        while cpu.time() < end {
+            cpu.step_until(end).unwrap();
+        }
+        while gpu.time() < end {
+            gpu.step_until(end).unwrap();
+        }
+        assert_eq!((gpu.time(), cpu.time()), (end, end));
+    }
 }

@@ -29,7 +29,7 @@ pyo3::create_exception!(
 fn py_err(e: SolverError) -> PyErr {
     let msg = e.to_string();
     match e {
-        SolverError::Core(iisph_core::Error::Simulation(_)) | SolverError::GpuFailure(_) => SimulationError::new_err(msg),
+        SolverError::Core(iisph_core::Error::Simulation(_)) => SimulationError::new_err(msg),
         SolverError::Gpu(iisph_gpu::Error::Readback(_)) => SimulationError::new_err(msg),
         SolverError::NoGpu(_) | SolverError::Gpu(iisph_gpu::Error::NoAdapter(_) | iisph_gpu::Error::Device { .. }) => {
             GpuUnavailableError::new_err(msg)
@@ -320,6 +320,9 @@ fn scenes() -> Vec<&'static str> {
 /// Implicit Incompressible SPH fluid simulation on the CPU and the GPU.
 #[pymodule]
 fn iisph(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // As the CLI does: no Mesa "XDG_RUNTIME_DIR is invalid" line on headless machines.
+    // Import runs before this module has started any thread.
+    iisph_gpu::default_xdg_runtime_dir();
     m.add_class::<Simulation>()?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
