@@ -53,6 +53,10 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         """Advances n time steps with the GIL released; Ctrl-C stops after the step in
         progress. Raises SimulationError on a blow-up."""
+    def advance_to(self, t: float) -> int:
+        """Steps until simulated time t (s), the last step shortened to end there exactly
+        (as `iisph run --until`); returns the steps taken. Raises ValueError for a t before
+        the current time."""
     @property
     def positions(self) -> npt.NDArray[np.float32]:
         """Fluid positions, (N, 3) float32, m. Assign a float32 (N, 3) array to move them."""
@@ -72,8 +76,10 @@ class Simulation:
     @property
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
-        avg_density_error and max_density_error (measured), max_speed, escaped,
-        hit_max_iterations, physics_ms, time_step."""
+        avg_density_error and max_density_error (measured), max_speed, escaped (particles
+        outside the box now: above the wall tops or past the walls), lost (removed for
+        good: fallen past the floor outside the walls), hit_max_iterations, physics_ms,
+        time_step (this step's, s)."""
     @property
     def time(self) -> float:
         """Simulated time, s."""

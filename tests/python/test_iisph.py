@@ -95,7 +95,18 @@ def test_gpu_backend_agrees_with_the_cpu():
     print(f"GPU - CPU after 50 steps: mean {d.mean():.2e}, worst {d.max():.2e} spacings")
     assert d.mean() < 0.01 and d.max() < 0.2
     assert gpu.stats["avg_density_error"] <= 0.001
-    assert gpu.stats["escaped"] == 0
+    assert gpu.stats["escaped"] == 0 and gpu.stats["lost"] == 0
+    # Simulated time advances on the GPU as on the CPU (it stayed 0 once).
+    assert gpu.time == cpu.time == pytest.approx(50 * 0.0035)
+
+
+def test_advance_to_stops_at_the_time_asked_for():
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
+    taken = sim.advance_to(0.01)
+    assert sim.time == 0.01 and taken == 3  # 3.5 + 3.5 + 3.0 ms
+    assert sim.stats["time_step"] == pytest.approx(0.003)
+    with pytest.raises(ValueError, match="before the current time"):
+        sim.advance_to(0.005)
 
 
 def test_render_writes_a_png(tmp_path):

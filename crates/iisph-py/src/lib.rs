@@ -151,6 +151,25 @@ impl Simulation {
         Ok(())
     }
 
+    /// Steps until simulated time `t` (s), the last step shortened to end there exactly
+    /// (as `iisph run --until` does); returns the number of steps taken.
+    fn advance_to(&mut self, py: Python<'_>, t: f64) -> PyResult<u64> {
+        if !t.is_finite() {
+            return Err(PyValueError::new_err(format!("advance_to(t): t must be a finite time in seconds, got {t}")));
+        }
+        if t < self.solver.time() {
+            return Err(PyValueError::new_err(format!("advance_to(t): t = {t} s is before the current time {} s", self.solver.time())));
+        }
+        let mut taken = 0;
+        while self.solver.time() < t {
+            let solver = &mut self.solver;
+            py.detach(|| solver.step_until(t)).map_err(py_err)?;
+            taken += 1;
+            py.check_signals()?;
+        }
+        Ok(taken)
+    }
+
     /// Fluid positions, (N, 3) float32, m.
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
@@ -191,7 +210,8 @@ impl Simulation {
 
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
     /// estimate), avg_density_error and max_density_error (measured), max_speed,
-    /// escaped, hit_max_iterations, physics_ms, time_step.
+    /// escaped (outside the box now), lost (removed so far), hit_max_iterations,
+    /// physics_ms, time_step (the step's own).
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = self.solver.last_stats();
@@ -204,6 +224,7 @@ impl Simulation {
         d.set_item("max_density_error", s.max_density_error)?;
         d.set_item("max_speed", s.max_speed)?;
         d.set_item("escaped", s.escaped)?;
+        d.set_item("lost", s.lost)?;
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;
         d.set_item("physics_ms", s.physics_ms)?;
         d.set_item("time_step", s.dt)?;
