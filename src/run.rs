@@ -200,6 +200,15 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     if let Some(note) = note {
         eprintln!("iisph: --backend auto: {note}");
     }
+    if sim.steps() == 0 {
+        let warnings = sim.scene().geometry_warnings();
+        if !warnings.is_empty() {
+            // One line: each part as built, then the one fix they share.
+            let fix = format!(": make its size a multiple of simulation.spacing = {} m", sim.scene().simulation.spacing);
+            let parts: Vec<&str> = warnings.iter().map(|w| w.strip_suffix(fix.as_str()).unwrap_or(w)).collect();
+            eprintln!("iisph: warning: {}; sizes that are multiples of simulation.spacing are built as given", parts.join("; "));
+        }
+    }
     let backend = sim.backend_name();
     let mut frames_out = if args.png_every.is_some() {
         let settings = RenderSettings {

@@ -27,6 +27,9 @@ fn run_writes_stats_summary_and_ply() {
     let out = dir.path().join("run");
     let o = iisph(&[&["run", "breaking_dam", "--frames", "6", "--ply-every", "3", "--out", out.to_str().unwrap()], &SMALL[..]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
+    // The block is not a whole number of spacings: one warning line says what was built.
+    let warnings: Vec<String> = stderr(&o).lines().filter(|l| l.contains("warning")).map(String::from).collect();
+    assert!(warnings.len() == 1 && warnings[0].contains("less water"), "{warnings:?}");
     let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -253,6 +253,7 @@ impl Simulation {
     /// fluid and computes its density.
     pub fn new(scene: Scene, exec: Exec) -> Result<Self, Error> {
         scene.validate()?;
+        scene.check_cpu_memory()?;
         let setup = scene.build();
         let grid = scene.grid_geometry()?;
         let kernel = CubicSpline::new(scene.support_radius());
