@@ -17,6 +17,11 @@ struct Camera {
     color_by: u32,
     lo: f32,
     hi: f32,
+    // Fluid particles below this height (the lost, parked below the grid) are not drawn.
+    hide_below: f32,
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;
@@ -60,7 +65,12 @@ fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @loca
     if cam.color_by == 1u {
         value = p;
     }
-    return billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20)));
+    var out = billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20)));
+    if x.y < cam.hide_below {
+        // Outside the clip volume at every corner: no fragment.
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    }
+    return out;
 }
 
 @vertex

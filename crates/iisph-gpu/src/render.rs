@@ -52,7 +52,7 @@ impl Default for RenderSettings {
     }
 }
 
-/// The Rust twin of `Camera` in shaders/billboard.wgsl (160 bytes).
+/// The Rust twin of `Camera` in shaders/billboard.wgsl (176 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct CameraUniform {
@@ -63,6 +63,10 @@ pub struct CameraUniform {
     pub color_by: u32,
     pub lo: f32,
     pub hi: f32,
+    /// Fluid particles below this height are not drawn: the lost ones, parked below the
+    /// bottom of the neighbour grid (`iisph_core::sim`).
+    pub hide_below: f32,
+    pub pad: [f32; 3],
 }
 
 /// Where the particles to draw are.
@@ -267,6 +271,8 @@ impl Renderer {
             color_by: (s.color_by == ColorBy::Pressure) as u32,
             lo,
             hi,
+            hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),
+            pad: [0.0; 3],
         }
     }
 

@@ -22,6 +22,10 @@ fn camera_uniform_matches_the_wgsl_layout() {
         ("color_by", offset_of!(C, color_by)),
         ("lo", offset_of!(C, lo)),
         ("hi", offset_of!(C, hi)),
+        ("hide_below", offset_of!(C, hide_below)),
+        ("pad0", offset_of!(C, pad)),
+        ("pad1", offset_of!(C, pad) + 4),
+        ("pad2", offset_of!(C, pad) + 8),
     ]);
 }
 
@@ -129,5 +133,24 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
         assert!(drawn > 1000, "only {drawn} pixels drawn");
         let differing = in_place.pixels().zip(uploaded.pixels()).filter(|(a, b)| a != b).count();
         assert_eq!(differing, 0, "{differing} pixels differ between in-place and uploaded draws");
+    }
+}
+
+/// A lost particle (parked below the bottom of the neighbour grid) is not drawn, though
+/// the camera sees where it is; one just above the grid's bottom is.
+#[test]
+fn lost_particles_are_not_drawn() {
+    let Some(ctx) = context() else { return };
+    let scene = scene();
+    let bottom = scene.grid_geometry().unwrap().origin.y;
+    let settings = RenderSettings { width: 320, height: 200, ..Default::default() };
+    let mut r = Renderer::new(&ctx, settings).unwrap();
+    let radius = 0.5 * scene.simulation.spacing;
+    for (y, drawn) in [(bottom + 0.01, true), (bottom - 0.01, false)] {
+        let x = [Vec3::new(0.5, y, 0.5)];
+        r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &[Vec3::ZERO], p: &[0.0], boundary: &[] }).unwrap();
+        let img = r.read_image(&ctx).unwrap();
+        let (px, py, _) = project(&scene, &settings, x[0], radius);
+        assert_eq!(pixel(&img, px, py) != BACKGROUND, drawn, "particle at y = {y} (grid bottom {bottom})");
     }
 }
