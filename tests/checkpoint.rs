@@ -52,6 +52,7 @@ fn adaptive_resume_equals_the_uninterrupted_run() {
         dts.push(whole.step().unwrap().dt);
     }
     assert!(dts.iter().any(|&dt| dt != dts[0]), "the adaptive step never changed: {dts:?}");
+    eprintln!("dt around the checkpoint: {:?}", &dts[23..27]);
     for exec in [Exec::Seq, Exec::Rayon] {
         let mut first = Simulation::new(scene(), exec).unwrap();
         for _ in 0..25 {
