@@ -287,8 +287,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
                         g.context().inject_device_loss();
                     }
                 }
-                if let Some((at, id)) = nan_at.filter(|&(at, _)| at == sim.steps() + 1) {
-                    let _ = at;
+                if let Some((_, id)) = nan_at.filter(|&(at, _)| at == sim.steps() + 1) {
                     sim.inject_nan_velocity(id)?;
                 }
                 let s = sim.step_until(t_end)?;
