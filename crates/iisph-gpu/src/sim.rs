@@ -98,8 +98,6 @@ pub struct GpuSimulation {
     params: GpuParams,
     time: f64,
     dt_next: f32,
-    /// Where the step under way ends when it was shortened to a frame's end.
-    ends_at: Option<f64>,
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -398,7 +396,6 @@ impl GpuSimulation {
             pass_ms: Vec::new(),
             loop_chunk: LoopChunk::Adaptive,
             dt_next: params.dt,
-            ends_at: None,
             params,
             time: 0.0,
         };
@@ -550,7 +547,6 @@ impl GpuSimulation {
         let start = Instant::now();
         let (dt, ends_at) = iisph_core::sim::shortened_step(self.dt_next, self.time, t_end);
         self.set_dt(dt);
-        self.ends_at = ends_at;
         let ps = &self.passes;
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         let events = std::mem::size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
@@ -563,7 +559,7 @@ impl GpuSimulation {
             // accelerations first: the same terms, rounded in another order).
             ps.compute_pressure_tait.encode(&mut encoder, t);
             ps.integrate.encode(&mut encoder, t);
-            return self.finish_step(encoder, start);
+            return self.finish_step(encoder, start, ends_at);
         }
         ps.compute_aii.encode(&mut encoder, t);
         let mut recorded = 0u32;
@@ -621,11 +617,12 @@ impl GpuSimulation {
             }
         }
         ps.integrate.encode(&mut encoder, t);
-        self.finish_step(encoder, start)
+        self.finish_step(encoder, start, ends_at)
     }
 
     /// Neighbour search and density after the integration, timestamps, statistics.
-    fn finish_step(&mut self, mut encoder: wgpu::CommandEncoder, start: Instant) -> Result<StepStats, Error> {
+    /// `ends_at`: the time the step ends at when it was shortened to end there.
+    fn finish_step(&mut self, mut encoder: wgpu::CommandEncoder, start: Instant, ends_at: Option<f64>) -> Result<StepStats, Error> {
         self.step += 1;
         self.encode_search_and_density(&mut encoder, false);
         if let Some(timer) = &self.timer {
@@ -640,7 +637,7 @@ impl GpuSimulation {
             self.step -= 1;
             return Err(Error::Simulation(failure));
         }
-        self.time = self.ends_at.unwrap_or(self.time + self.params.dt as f64);
+        self.time = ends_at.unwrap_or(self.time + self.params.dt as f64);
         self.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
         self.dt_next = iisph_core::sim::next_time_step(&self.scene, self.dt_next, &self.last);
         Ok(self.last)
