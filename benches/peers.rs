@@ -245,9 +245,8 @@ fn main() {
         100.0 * eta
     );
     println!("{:<44} {:>9} {:>11} {:>17}", "solver", "ms/step", "iterations", "measured error %");
-    let row = |name: &str, ms: f64, iterations: String, error: f32| {
-        println!("{name:<44} {ms:>9.1} {iterations:>11} {:>17.4}", 100.0 * error)
-    };
+    let row =
+        |name: &str, ms: f64, iterations: String, error: f32| println!("{name:<44} {ms:>9.1} {iterations:>11} {:>17.4}", 100.0 * error);
     row("iisph seq", seq_ms, format!("{seq_iterations:.2}"), seq_error);
     row("iisph rayon", rayon_ms, format!("{rayon_iterations:.2}"), ours_error);
     let natural_ms = ms(&salva_configs[0].0);
@@ -256,7 +255,10 @@ fn main() {
     if let Some((k, error)) = equal {
         row(&format!("salva3d rayon, exactly {k} iterations"), ms(&salva_configs[1].0), k.to_string(), error);
     }
-    println!("rayon vs seq (ours): {:.2}x (criterion medians), {seq_over_rayon:.2}x (median of {PAIRS} interleaved pairs)", seq_ms / rayon_ms);
+    println!(
+        "rayon vs seq (ours): {:.2}x (criterion medians), {seq_over_rayon:.2}x (median of {PAIRS} interleaved pairs)",
+        seq_ms / rayon_ms
+    );
     println!("ours (rayon) vs salva3d at the same max_density_error: {:.2}x faster", natural_ms / rayon_ms);
     match (equal, salva_over_rayon) {
         (Some(_), Some(r)) => println!(

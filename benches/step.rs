@@ -22,9 +22,7 @@ fn bench_step(c: &mut Criterion) {
             sim.boundary_count(),
             probe.iterations
         );
-        group.bench_function(name, |b| {
-            b.iter_batched(|| sim.clone(), |mut s| s.step().expect("step"), BatchSize::LargeInput)
-        });
+        group.bench_function(name, |b| b.iter_batched(|| sim.clone(), |mut s| s.step().expect("step"), BatchSize::LargeInput));
     }
     group.finish();
 }

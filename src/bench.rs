@@ -177,7 +177,16 @@ fn time_frames(args: &BenchArgs, backend: Backend, scene: &Scene, x: &[Vec3], v:
 }
 
 #[allow(clippy::too_many_arguments)]
-fn time_cost(args: &BenchArgs, backend: Backend, name: &str, scale: f32, method: &'static str, stable: f32, x: &[Vec3], v: &[Vec3]) -> Result<Cost, CliError> {
+fn time_cost(
+    args: &BenchArgs,
+    backend: Backend,
+    name: &str,
+    scale: f32,
+    method: &'static str,
+    stable: f32,
+    x: &[Vec3],
+    v: &[Vec3],
+) -> Result<Cost, CliError> {
     let dt = stable * (STABILITY_SCALE / scale).sqrt();
     let scene = Scene::load(
         name,
@@ -293,7 +302,8 @@ fn write_outputs(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), Cl
     }
     write(&out.join("frames.csv"), &csv)?;
     write(&out.join("passes.csv"), &passes)?;
-    let mut cost_csv = String::from("backend,method,fluid_particles,time_step,ms_per_step,iterations,avg_density_error,s_per_simulated_s\n");
+    let mut cost_csv =
+        String::from("backend,method,fluid_particles,time_step,ms_per_step,iterations,avg_density_error,s_per_simulated_s\n");
     for c in costs {
         let _ = writeln!(
             cost_csv,
@@ -347,7 +357,8 @@ fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError>
         chart::save(&out.join(format!("frame_ms_{scene}.png")), &c, &series)?;
     }
     // Per-pass breakdown: breaking_dam (or the first scene), one chart per backend.
-    if let Some(scene) = frames.iter().map(|f| f.scene.as_str()).find(|&s| s == "breaking_dam").or(frames.first().map(|f| f.scene.as_str())) {
+    if let Some(scene) = frames.iter().map(|f| f.scene.as_str()).find(|&s| s == "breaking_dam").or(frames.first().map(|f| f.scene.as_str()))
+    {
         for &b in &backends {
             let runs: Vec<&Frames> = frames.iter().filter(|f| f.scene == scene && f.backend == b && !f.passes.is_empty()).collect();
             let names = distinct(runs.iter().flat_map(|f| f.passes.iter().map(|p| p.0)));
@@ -386,8 +397,11 @@ fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError>
         let mut series = Vec::new();
         for b in distinct(costs.iter().map(|c| c.backend)) {
             for m in ["iisph", "wcsph"] {
-                let pts: Vec<(f64, f64)> =
-                    costs.iter().filter(|c| c.backend == b && c.method == m).map(|c| (c.fluid as f64, c.ms_per_step / 1e3 / c.dt as f64)).collect();
+                let pts: Vec<(f64, f64)> = costs
+                    .iter()
+                    .filter(|c| c.backend == b && c.method == m)
+                    .map(|c| (c.fluid as f64, c.ms_per_step / 1e3 / c.dt as f64))
+                    .collect();
                 if !pts.is_empty() {
                     series.push(Series::line(format!("{b} {m}"), pts));
                 }

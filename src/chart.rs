@@ -55,7 +55,8 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> CliError {
 /// The finite (and, on log axes, positive) points of every series, and their ranges.
 fn bounds(series: &[Series], c: &Chart) -> Option<((f64, f64), (f64, f64))> {
     let ok = |v: f64, log: bool| v.is_finite() && (!log || v > 0.0);
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|&(x, y)| ok(x, c.log_x) && ok(y, c.log_y)).collect();
+    let pts: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.points.iter().copied()).filter(|&(x, y)| ok(x, c.log_x) && ok(y, c.log_y)).collect();
     let mut ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
     if let Some((y, _)) = c.hline {
         ys.push(y);
@@ -129,7 +130,11 @@ fn tick(v: f64) -> String {
     }
     let s = format!("{v:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".into() } else { s.into() }
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.into()
+    }
 }
 
 /// Draws `series` into a 900 x 560 PNG at `path`.

@@ -3,8 +3,8 @@
 use crate::output::{FrameStats, StatsCsv, Summary};
 use crate::CliError;
 use clap::Args;
-use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::checkpoint::Checkpoint;
+use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Error, Scene};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
 use iisph_gpu::{ColorBy, RenderSettings};
@@ -155,10 +155,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         if t == 0 {
             return Err(CliError::Input("--threads must be at least 1".into()));
         }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build_global()
-            .map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
     let (mut sim, note) = match &args.resume {
         None => {
@@ -229,7 +226,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let first_frame = frames_done(&sim) as u32 + 1;
     // A resumed run appends to the stats of the run it continues.
     let csv_path = out.join("stats.csv");
-    let mut csv = if args.resume.is_some() && csv_path.exists() { StatsCsv::resume(&csv_path, first_frame - 1)? } else { StatsCsv::create(&csv_path)? };
+    let mut csv = if args.resume.is_some() && csv_path.exists() {
+        StatsCsv::resume(&csv_path, first_frame - 1)?
+    } else {
+        StatsCsv::create(&csv_path)?
+    };
     let threads = if backend == "rayon" { rayon::current_num_threads() } else { 1 };
     eprintln!(
         "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({}) -> {}",
@@ -245,10 +246,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 
     let bar = ProgressBar::new(frames as u64);
     bar.set_position(first_frame as u64 - 1);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}")
-            .expect("a valid template"),
-    );
+    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}").expect("a valid template"));
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
     let mut failure: Option<CliError> = None;
@@ -260,7 +258,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     let nan_at = nan_fault();
     let due = |every: Option<u32>, frame: u32| every.is_some_and(|k| frame % k == 0);
     // The outputs of a frame (frame 0: the initial state, written when a run starts).
-    let write_frame = |sim: &Solver, frame: u32, vtk_series: &mut Vec<(f64, String)>, frames_out: &mut Option<FrameRenderer>| -> Result<Option<f64>, CliError> {
+    let write_frame = |sim: &Solver,
+                       frame: u32,
+                       vtk_series: &mut Vec<(f64, String)>,
+                       frames_out: &mut Option<FrameRenderer>|
+     -> Result<Option<f64>, CliError> {
         if due(args.ply_every, frame) {
             sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
         }

@@ -92,7 +92,12 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     if verdicts.iter().all(|(p, _)| *p) {
         Ok(())
     } else {
-        Err(CliError::Validation(format!("{} of {} cases failed; see {}", verdicts.iter().filter(|(p, _)| !p).count(), verdicts.len(), args.out.join("verdicts.txt").display())))
+        Err(CliError::Validation(format!(
+            "{} of {} cases failed; see {}",
+            verdicts.iter().filter(|(p, _)| !p).count(),
+            verdicts.len(),
+            args.out.join("verdicts.txt").display()
+        )))
     }
 }
 
@@ -120,15 +125,30 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     for (r, _, _) in &runs {
         series.push(Series::line(format!("IISPH, spacing a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles), r.front.clone()));
     }
-    let c = Chart { title: "Dam break: surge front", x_label: "T = t sqrt(2g/a)", y_label: "Z = x / a", log_x: false, log_y: false, hline: None };
+    let c = Chart {
+        title: "Dam break: surge front",
+        x_label: "T = t sqrt(2g/a)",
+        y_label: "Z = x / a",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
     chart::save(&out.join("dam_break_front.png"), &c, &series)?;
     let mut series = vec![Series::points("Martin & Moyce 1952", parse_xy(v::RESIDUAL_HEIGHT))];
     for (r, _, _) in &runs {
         series.push(Series::line(format!("IISPH, spacing a/{:.0}", 0.4 / r.spacing), r.height.clone()));
     }
-    let c = Chart { title: "Dam break: residual column height", x_label: "tau = t sqrt(g/a)", y_label: "H = h / 2a", log_x: false, log_y: false, hline: None };
+    let c = Chart {
+        title: "Dam break: residual column height",
+        x_label: "tau = t sqrt(g/a)",
+        y_label: "H = h / 2a",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
     chart::save(&out.join("dam_break_height.png"), &c, &series)?;
-    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("a/{:.0}: front RMS {e:.3} a, height RMS {h:.3}", 0.4 / r.spacing)).collect();
+    let errors: Vec<String> =
+        runs.iter().map(|(r, e, h)| format!("a/{:.0}: front RMS {e:.3} a, height RMS {h:.3}", 0.4 / r.spacing)).collect();
     // The finest run must stay within a quarter of a column width of the experiment.
     let finest = runs.last().map(|r| r.1).unwrap_or(f64::NAN);
     Ok(Verdict { case: "dam_break", pass: finest < 0.25, line: errors.join("; ") })
@@ -180,13 +200,24 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     exact.push((0.0, 0.0));
     exact.push((surface as f64, (rho0 * g * surface) as f64));
     write(&out.join("hydrostatic_pressure.csv"), &csv)?;
-    let c = Chart { title: "Hydrostatic tank: pressure (mean of the last 0.3 s)", x_label: "depth (m)", y_label: "p (Pa)", log_x: false, log_y: false, hline: None };
+    let c = Chart {
+        title: "Hydrostatic tank: pressure (mean of the last 0.3 s)",
+        x_label: "depth (m)",
+        y_label: "p (Pa)",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
     chart::save(&out.join("hydrostatic_pressure.png"), &c, &[Series::points("particles", pts), Series::line("rho0 g depth", exact)])?;
     let c = Chart { title: "Hydrostatic tank: settling", x_label: "time (s)", y_label: "m/s, %", log_x: false, log_y: true, hline: None };
     chart::save(
         &out.join("hydrostatic_time.png"),
         &c,
-        &[Series::line("largest speed (m/s)", speed_curve), Series::line("rms speed (m/s)", rms_curve), Series::line("average density error (%)", err_curve)],
+        &[
+            Series::line("largest speed (m/s)", speed_curve),
+            Series::line("rms speed (m/s)", rms_curve),
+            Series::line("average density error (%)", err_curve),
+        ],
     )?;
     let gain = num / den.max(1e-30);
     let last = sim.last_stats();
@@ -242,7 +273,8 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let mut psnr_line = Vec::new();
     let render = |r: &mut Renderer, s: &Simulation, gpu: &GpuSimulation| -> Result<Vec<u8>, CliError> {
         let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
-        r.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] }).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+        r.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] })
+            .map_err(iisph_gpu::solver::SolverError::Gpu)?;
         Ok(r.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::Gpu)?.into_raw())
     };
     for frame in 1..=150u32 {
@@ -256,7 +288,8 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         let (xg, _) = gpu.state().map_err(iisph_gpu::solver::SolverError::Gpu)?;
         let xc = cpu.positions();
         let (gr, gm) = divergence(&xg, &xc, spacing);
-        let (ur, um) = ulps.iter().map(|u| divergence(&u.positions(), &xc, spacing)).fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        let (ur, um) =
+            ulps.iter().map(|u| divergence(&u.positions(), &xc, spacing)).fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         let _ = writeln!(csv, "{frame},{gr:.4e},{gm:.4e},{ur:.4e},{um:.4e}");
         g_rms.push((frame as f64, gr));
         u_rms.push((frame as f64, ur));
@@ -280,7 +313,14 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     }
     write(&out.join("gpu_cpu_divergence.csv"), &csv)?;
     write(&out.join("gpu_cpu_psnr.csv"), &psnr)?;
-    let c = Chart { title: "Position difference from the CPU run (simple)", x_label: "frame", y_label: "spacings", log_x: false, log_y: true, hline: None };
+    let c = Chart {
+        title: "Position difference from the CPU run (simple)",
+        x_label: "frame",
+        y_label: "spacings",
+        log_x: false,
+        log_y: true,
+        hline: None,
+    };
     chart::save(
         &out.join("gpu_cpu_divergence.png"),
         &c,
@@ -339,7 +379,13 @@ fn trial(scene: Scene, backend: Backend, sim_time: f64) -> Result<Trial, CliErro
             Err(e) => return Ok(Trial { stable: false, worst_avg: worst, mean_iterations: 0.0, wall_s: 0.0, why: e.to_string() }),
         }
     }
-    Ok(Trial { stable: true, worst_avg: worst, mean_iterations: iterations as f64 / steps as f64, wall_s: started.elapsed().as_secs_f64(), why: String::new() })
+    Ok(Trial {
+        stable: true,
+        worst_avg: worst,
+        mean_iterations: iterations as f64 / steps as f64,
+        wall_s: started.elapsed().as_secs_f64(),
+        why: String::new(),
+    })
 }
 
 fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
@@ -358,7 +404,10 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         for (m, (method, dts)) in [("iisph", &iisph_dts[..]), ("wcsph", &wcsph_dts[..])].into_iter().enumerate() {
             let mut pts = Vec::new();
             for &dt in dts {
-                let scene = load("breaking_dam", &[("simulation.scale", scale.into()), ("solver.method", method.into()), ("simulation.time_step", dt.to_string())])?;
+                let scene = load(
+                    "breaking_dam",
+                    &[("simulation.scale", scale.into()), ("solver.method", method.into()), ("simulation.time_step", dt.to_string())],
+                )?;
                 let t = trial(scene, Backend::Rayon, sim_time)?;
                 let _ = writeln!(csv, "{scale},{method},{dt},{},{:.5e},{}", t.stable, t.worst_avg, t.why.replace(',', ";"));
                 if !t.stable {
@@ -402,7 +451,13 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     for (name, backend, adaptive) in &backends {
         // The adaptive step starts at, and never exceeds, 10 ms; the GPU (lavapipe, slow)
         // runs the thesis's 3.5 ms only.
-        let dts: Vec<f64> = if *adaptive { vec![0.01] } else if *name == "gpu" { vec![0.0035] } else { dts.clone() };
+        let dts: Vec<f64> = if *adaptive {
+            vec![0.01]
+        } else if *name == "gpu" {
+            vec![0.0035]
+        } else {
+            dts.clone()
+        };
         for &dt in &dts {
             let mut it_curve = Vec::new();
             for &eta in &etas {
@@ -424,8 +479,10 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                     f64::NAN
                 };
                 let cost = t.wall_s / sim_time;
-                let _ = writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
-                let label = if *adaptive { format!("IISPH {name} (CFL 0.2, <= 10 ms)") } else { format!("IISPH {name} dt {:.1} ms", dt * 1e3) };
+                let _ =
+                    writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
+                let label =
+                    if *adaptive { format!("IISPH {name} (CFL 0.2, <= 10 ms)") } else { format!("IISPH {name} dt {:.1} ms", dt * 1e3) };
                 if t.stable {
                     points.push(Point { label: label.clone(), eta: Some(eta), cost, error: t.worst_avg as f64 * 100.0 });
                     it_curve.push((eta * 100.0, t.mean_iterations));
@@ -436,7 +493,10 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         }
     }
     for dt in [0.0002, 0.0003] {
-        let scene = load("breaking_dam", &[("simulation.scale", "0.55".into()), ("solver.method", "wcsph".into()), ("simulation.time_step", dt.to_string())])?;
+        let scene = load(
+            "breaking_dam",
+            &[("simulation.scale", "0.55".into()), ("solver.method", "wcsph".into()), ("simulation.time_step", dt.to_string())],
+        )?;
         let t = trial(scene, Backend::Rayon, sim_time)?;
         let cost = t.wall_s / sim_time;
         let _ = writeln!(csv, "wcsph,rayon,,{dt},{},{cost:.4},{:.5e},0,", t.stable, t.worst_avg);
@@ -460,9 +520,23 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         }
     }
     groups.push(Series::line("Pareto front", front.clone()));
-    let c = Chart { title: "Cost against accuracy (breaking_dam, about 3 700 particles)", x_label: "wall-clock s per simulated s", y_label: "worst average density error (%)", log_x: true, log_y: true, hline: None };
+    let c = Chart {
+        title: "Cost against accuracy (breaking_dam, about 3 700 particles)",
+        x_label: "wall-clock s per simulated s",
+        y_label: "worst average density error (%)",
+        log_x: true,
+        log_y: true,
+        hline: None,
+    };
     chart::save(&out.join("pareto.png"), &c, &groups)?;
-    let c = Chart { title: "Pressure iterations against eta", x_label: "eta (%)", y_label: "mean iterations per step", log_x: true, log_y: true, hline: None };
+    let c = Chart {
+        title: "Pressure iterations against eta",
+        x_label: "eta (%)",
+        y_label: "mean iterations per step",
+        log_x: true,
+        log_y: true,
+        hline: None,
+    };
     chart::save(&out.join("iterations_eta.png"), &c, &iters)?;
     let (pass, line) = pareto_verdict(&points, front.len());
     Ok(Verdict { case: "pareto", pass, line })
@@ -483,10 +557,7 @@ fn stability_verdict(scale: &str, iisph: Option<f64>, wcsph: Option<f64>, wcsph_
     let (required, wcsph_text) = match wcsph {
         Some(w) if w >= hi => (STABILITY_FACTOR * w, format!("WCSPH {:.2} ms (stable at every step tried)", w * 1e3)),
         Some(w) => (STABILITY_FACTOR * w, format!("WCSPH {:.2} ms", w * 1e3)),
-        None => (
-            hi.max(STABILITY_FACTOR * lo),
-            format!("WCSPH no stable step ({:.2} to {:.2} ms tried)", lo * 1e3, hi * 1e3),
-        ),
+        None => (hi.max(STABILITY_FACTOR * lo), format!("WCSPH no stable step ({:.2} to {:.2} ms tried)", lo * 1e3, hi * 1e3)),
     };
     let iisph_text = match iisph {
         Some(i) => format!("IISPH {:.1} ms", i * 1e3),
@@ -498,10 +569,7 @@ fn stability_verdict(scale: &str, iisph: Option<f64>, wcsph: Option<f64>, wcsph_
     };
     // A hair of tolerance: the steps are decimal literals.
     let pass = iisph.is_some_and(|i| i >= required * (1.0 - 1e-9));
-    (
-        pass,
-        format!("scale {scale}: largest stable dt {iisph_text}, {wcsph_text}{ratio} (IISPH must reach {:.2} ms)", required * 1e3),
-    )
+    (pass, format!("scale {scale}: largest stable dt {iisph_text}, {wcsph_text}{ratio} (IISPH must reach {:.2} ms)", required * 1e3))
 }
 
 /// One stable configuration of the cost-accuracy sweep.

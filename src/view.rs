@@ -92,7 +92,9 @@ impl App {
 
     fn start(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
         let attrs = Window::default_attributes().with_title("iisph").with_inner_size(winit::dpi::LogicalSize::new(1280.0, 720.0));
-        let window = Arc::new(el.create_window(attrs).map_err(|e| CliError::Input(format!("iisph view: cannot open a window: {}", winit_reason(&e))))?);
+        let window = Arc::new(
+            el.create_window(attrs).map_err(|e| CliError::Input(format!("iisph view: cannot open a window: {}", winit_reason(&e))))?,
+        );
         let (ctx, surface) = GpuContext::for_window(window.clone()).map_err(SolverError::NoGpu)?;
         let size = window.inner_size();
         let config = surface
@@ -198,9 +200,9 @@ impl App {
                     self.live = Some(Live { sim, ctx_cpu, ..live });
                 }
             }
-            Key::Character("c") => self.recolour(|s| {
-                s.color_by = if s.color_by == ColorBy::Speed { ColorBy::Pressure } else { ColorBy::Speed }
-            })?,
+            Key::Character("c") => {
+                self.recolour(|s| s.color_by = if s.color_by == ColorBy::Speed { ColorBy::Pressure } else { ColorBy::Speed })?
+            }
             Key::Character("b") => self.recolour(|s| s.show_boundary = !s.show_boundary)?,
             _ => {}
         }

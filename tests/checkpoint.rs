@@ -1,7 +1,7 @@
 //! Checkpoints resume bitwise, refuse bad files, and failures are caught where they start.
 
 use iisph_core::checkpoint::Checkpoint;
-use iisph_core::{Error, Exec, Scene, SimulationFailure, Simulation};
+use iisph_core::{Error, Exec, Scene, Simulation, SimulationFailure};
 
 fn scene() -> Scene {
     Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap()

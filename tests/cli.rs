@@ -34,17 +34,38 @@ fn run_writes_stats_summary_and_ply() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     for col in [
-        "frame", "sim_time_s", "fluid_particles", "steps", "iterations_per_step", "solver_error", "avg_density_error",
-        "max_density_error", "escaped", "lost", "physics_ms",
+        "frame",
+        "sim_time_s",
+        "fluid_particles",
+        "steps",
+        "iterations_per_step",
+        "solver_error",
+        "avg_density_error",
+        "max_density_error",
+        "escaped",
+        "lost",
+        "physics_ms",
     ] {
         assert!(header.contains(&col), "stats.csv lacks {col}");
     }
     assert_eq!(lines.count(), 6);
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     for key in [
-        "backend", "adapter", "scene", "fluid_particles", "boundary_particles", "frames", "mean_physics_ms",
-        "iterations_per_step", "worst_avg_density_error", "worst_max_density_error", "escaped_particles", "lost_particles",
-        "memory_bytes", "bytes_per_particle", "state_hash",
+        "backend",
+        "adapter",
+        "scene",
+        "fluid_particles",
+        "boundary_particles",
+        "frames",
+        "mean_physics_ms",
+        "iterations_per_step",
+        "worst_avg_density_error",
+        "worst_max_density_error",
+        "escaped_particles",
+        "lost_particles",
+        "memory_bytes",
+        "bytes_per_particle",
+        "state_hash",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
@@ -97,12 +118,14 @@ fn until_stops_at_the_time_asked_for() {
     let dir = tempfile::tempdir().unwrap();
     for adaptive in ["true", "false"] {
         let out = dir.path().join(adaptive);
-        let o = iisph(&[
-            &["run", "breaking_dam", "--backend", "rayon", "--until", "0.1", "--out", out.to_str().unwrap()][..],
-            &["--set", &format!("simulation.adaptive_time_step={adaptive}"), "--set", "simulation.steps_per_frame=5"],
-            &SMALL[..],
-        ]
-        .concat());
+        let o = iisph(
+            &[
+                &["run", "breaking_dam", "--backend", "rayon", "--until", "0.1", "--out", out.to_str().unwrap()][..],
+                &["--set", &format!("simulation.adaptive_time_step={adaptive}"), "--set", "simulation.steps_per_frame=5"],
+                &SMALL[..],
+            ]
+            .concat(),
+        );
         assert!(o.status.success(), "{}", stderr(&o));
         let s = summary(&out);
         assert_eq!(s["sim_time_s"].as_f64().unwrap(), 0.1, "adaptive {adaptive}");
@@ -134,7 +157,8 @@ fn a_mid_frame_checkpoint_resumes() {
     assert!(o.status.success(), "{}", stderr(&o));
     let overrides: Vec<(String, String)> =
         sets.chunks(2).map(|kv| kv[1].split_once('=').map(|(k, v)| (k.to_string(), v.to_string())).unwrap()).collect();
-    let mut sim = iisph_core::Simulation::new(iisph_core::Scene::load("breaking_dam", &overrides).unwrap(), iisph_core::Exec::Rayon).unwrap();
+    let mut sim =
+        iisph_core::Simulation::new(iisph_core::Scene::load("breaking_dam", &overrides).unwrap(), iisph_core::Exec::Rayon).unwrap();
     for _ in 0..6 {
         sim.step().unwrap();
     }
@@ -171,7 +195,9 @@ fn failures_exit_3_on_every_backend() {
     for backend in ["seq", "rayon", "gpu"] {
         let out = dir.path().join(format!("nan-{backend}"));
         let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
-            .args([&["run", "breaking_dam", "--backend", backend, "--frames", "12", "--out", out.to_str().unwrap()][..], &SMALL[..]].concat())
+            .args(
+                [&["run", "breaking_dam", "--backend", backend, "--frames", "12", "--out", out.to_str().unwrap()][..], &SMALL[..]].concat(),
+            )
             .env("IISPH_FAULT_NAN_VELOCITY", "5:100")
             .output()
             .unwrap();
@@ -186,7 +212,24 @@ fn failures_exit_3_on_every_backend() {
         assert_eq!(summary(&out)["status"], "failed");
 
         let out = dir.path().join(format!("dt-{backend}"));
-        let o = iisph(&[&["run", "breaking_dam", "--backend", backend, "--frames", "3", "--set", "simulation.time_step=0.2", "--out", out.to_str().unwrap()][..], &SMALL[..]].concat());
+        let o = iisph(
+            &[
+                &[
+                    "run",
+                    "breaking_dam",
+                    "--backend",
+                    backend,
+                    "--frames",
+                    "3",
+                    "--set",
+                    "simulation.time_step=0.2",
+                    "--out",
+                    out.to_str().unwrap(),
+                ][..],
+                &SMALL[..],
+            ]
+            .concat(),
+        );
         assert_eq!(o.status.code(), Some(3), "{backend}: {}", stderr(&o));
         let line = error_line(&o);
         assert!(line.contains("step 1: particle") && (line.contains("moved") || line.contains("non-finite")), "{backend}: {line}");
@@ -203,10 +246,7 @@ fn check_ply(path: &Path, n: usize, density_range: std::ops::Range<f32>) {
     assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
     assert!(header.contains(&format!("element vertex {n}\n")));
     let props: Vec<&str> = header.lines().filter_map(|l| l.strip_prefix("property ")).collect();
-    assert_eq!(
-        props,
-        ["uint id", "float x", "float y", "float z", "float vx", "float vy", "float vz", "float density", "float pressure"]
-    );
+    assert_eq!(props, ["uint id", "float x", "float y", "float z", "float vx", "float vy", "float vz", "float density", "float pressure"]);
     let body = &bytes[end..];
     assert_eq!(body.len(), n * 36);
     for (i, rec) in body.chunks(36).enumerate().step_by(97) {
@@ -221,7 +261,8 @@ fn seq_and_rayon_give_the_same_state_hash() {
     let dir = tempfile::tempdir().unwrap();
     let hash = |backend: &str| {
         let out = dir.path().join(backend);
-        let o = iisph(&[&["run", "two_blocks", "--frames", "20", "--backend", backend, "--out", out.to_str().unwrap()], &SMALL[..]].concat());
+        let o =
+            iisph(&[&["run", "two_blocks", "--frames", "20", "--backend", backend, "--out", out.to_str().unwrap()], &SMALL[..]].concat());
         assert!(o.status.success(), "{}", stderr(&o));
         let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
         s["state_hash"].as_str().unwrap().to_string()
@@ -270,7 +311,9 @@ fn bad_scenes_exit_2_with_a_clear_error() {
 fn blow_up_exits_3_and_keeps_the_last_good_state() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("wcsph");
-    let o = iisph(&[&["run", "breaking_dam", "--frames", "300", "--set", "solver.method=wcsph", "--out", out.to_str().unwrap()], &SMALL[..]].concat());
+    let o = iisph(
+        &[&["run", "breaking_dam", "--frames", "300", "--set", "solver.method=wcsph", "--out", out.to_str().unwrap()], &SMALL[..]].concat(),
+    );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let line = error_line(&o);
     assert!(line.contains("step") && line.contains("particle"), "{line}");
@@ -289,7 +332,13 @@ fn gpu_backend_runs_or_exits_4() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("gpu");
     let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
-        .args([&["run", "breaking_dam", "--backend", "gpu", "--frames", "10", "--ply-every", "10", "--out", out.to_str().unwrap()], &SMALL[..]].concat())
+        .args(
+            [
+                &["run", "breaking_dam", "--backend", "gpu", "--frames", "10", "--ply-every", "10", "--out", out.to_str().unwrap()],
+                &SMALL[..],
+            ]
+            .concat(),
+        )
         .output()
         .unwrap();
     if o.status.code() == Some(4) && std::env::var_os("IISPH_REQUIRE_GPU").is_none() {
@@ -367,7 +416,9 @@ fn resume_continues_to_the_uninterrupted_state() {
     let o = iisph(&[&["run", "breaking_dam", "--backend", "seq", "--frames", "30", "--out", &whole], &SMALL[..]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let part = path("part");
-    let o = iisph(&[&["run", "breaking_dam", "--backend", "rayon", "--frames", "17", "--checkpoint-every", "5", "--out", &part], &SMALL[..]].concat());
+    let o = iisph(
+        &[&["run", "breaking_dam", "--backend", "rayon", "--frames", "17", "--checkpoint-every", "5", "--out", &part], &SMALL[..]].concat(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let ck = Path::new(&part).join("checkpoint.iisph");
     let o = iisph(&["run", "--resume", ck.to_str().unwrap(), "--frames", "30", "--backend", "seq", "--out", &part]);
@@ -416,7 +467,15 @@ fn lost_gpu_device_exits_3_and_keeps_the_last_good_state() {
     let n = summary["fluid_particles"].as_u64().unwrap() as usize;
     check_ply(&out.join("last_good.ply"), n, 500.0..1100.0);
     let resumed = dir.path().join("resumed");
-    let o = iisph(&["run", "--resume", out.join("last_good.iisph").to_str().unwrap(), "--backend", "rayon", "--out", resumed.to_str().unwrap()]);
+    let o = iisph(&[
+        "run",
+        "--resume",
+        out.join("last_good.iisph").to_str().unwrap(),
+        "--backend",
+        "rayon",
+        "--out",
+        resumed.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(resumed.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["frames"], 20);
@@ -429,8 +488,20 @@ fn bench_writes_tables_and_charts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bench");
     let o = iisph(&[
-        "bench", "--scenes", "breaking_dam,simple", "--sizes", "300,900", "--backends", "seq,rayon", "--frames", "2",
-        "--warmup-time", "0.02", "--no-render", "--out", out.to_str().unwrap(),
+        "bench",
+        "--scenes",
+        "breaking_dam,simple",
+        "--sizes",
+        "300,900",
+        "--backends",
+        "seq,rayon",
+        "--frames",
+        "2",
+        "--warmup-time",
+        "0.02",
+        "--no-render",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let frames = std::fs::read_to_string(out.join("frames.csv")).unwrap();

@@ -160,11 +160,8 @@ fn wcsph_is_stable_only_at_small_steps() {
         let st = stable.step().unwrap();
         assert!(st.avg_density_error < 0.02, "WCSPH compression {}", st.avg_density_error);
     }
-    let mut unstable = Simulation::new(
-        load("breaking_dam", &[("simulation.scale", "0.55"), ("solver.method", "wcsph")]),
-        Exec::Rayon,
-    )
-    .unwrap();
+    let mut unstable =
+        Simulation::new(load("breaking_dam", &[("simulation.scale", "0.55"), ("solver.method", "wcsph")]), Exec::Rayon).unwrap();
     let failure = (0..300).find_map(|_| unstable.step().err());
     let failure = failure.expect("WCSPH at dt = 3.5 ms should blow up");
     let msg = failure.to_string();
@@ -190,10 +187,8 @@ fn set_pressures_round_trips_in_scene_order() {
 /// than the thesis's fixed 3.5 ms on average while slowing down where the flow is fast.
 #[test]
 fn adaptive_time_step_is_stable_and_holds_eta() {
-    let scene = load(
-        "breaking_dam",
-        &[("simulation.scale", "0.55"), ("simulation.adaptive_time_step", "true"), ("simulation.time_step", "0.01")],
-    );
+    let scene =
+        load("breaking_dam", &[("simulation.scale", "0.55"), ("simulation.adaptive_time_step", "true"), ("simulation.time_step", "0.01")]);
     let (eta, s) = (scene.solver.eta, scene.simulation.spacing);
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
     let (mut worst, mut dts) = (0.0f32, Vec::new());
@@ -209,7 +204,13 @@ fn adaptive_time_step_is_stable_and_holds_eta() {
     }
     let mean = sim.time() / dts.len() as f64;
     let (min, max) = dts.iter().fold((f32::MAX, 0.0f32), |(a, b), &d| (a.min(d), b.max(d)));
-    eprintln!("adaptive: {} steps to 0.5 s, mean dt {:.2} ms, range {:.2}-{:.2} ms, worst compression {worst:.5}", dts.len(), mean * 1e3, min * 1e3, max * 1e3);
+    eprintln!(
+        "adaptive: {} steps to 0.5 s, mean dt {:.2} ms, range {:.2}-{:.2} ms, worst compression {worst:.5}",
+        dts.len(),
+        mean * 1e3,
+        min * 1e3,
+        max * 1e3
+    );
     assert!(worst <= eta, "measured compression {worst} > eta {eta}");
     assert!(mean > 0.0035, "the adaptive step should beat 3.5 ms on average here, got {mean}");
     assert!(min < 0.5 * max, "the step never adapted: {min}..{max}");

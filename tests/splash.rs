@@ -73,8 +73,18 @@ fn splashes_fly_fall_back_and_the_lost_are_removed() {
         let inside = |p: Vec3| p.cmpge(box_min).all() && p.cmple(box_max).all();
         assert!(inside(x[UP]), "{backend:?}: the particle thrown up is back in the box at {}", x[UP]);
         assert_eq!(st.lost, 1, "{backend:?}: the particle thrown over the wall is lost");
-        assert!(x[OVER].y < grid.origin.y && x[OVER].x > box_max.x && v[OVER] == Vec3::ZERO, "{backend:?}: lost at {} with {}", x[OVER], v[OVER]);
+        assert!(
+            x[OVER].y < grid.origin.y && x[OVER].x > box_max.x && v[OVER] == Vec3::ZERO,
+            "{backend:?}: lost at {} with {}",
+            x[OVER],
+            v[OVER]
+        );
         assert_eq!(st.escaped, 0, "{backend:?}: nothing is outside the box at the end but the lost");
-        eprintln!("{backend:?}: back below the wall tops at step {}, lost {}, state {}", back_at.unwrap(), st.lost, sim.state_hash().unwrap());
+        eprintln!(
+            "{backend:?}: back below the wall tops at step {}, lost {}, state {}",
+            back_at.unwrap(),
+            st.lost,
+            sim.state_hash().unwrap()
+        );
     }
 }

@@ -70,11 +70,7 @@ impl Exec {
     pub fn fill<T: Send>(self, out: &mut [T], f: impl Fn(usize) -> T + Sync) {
         match self {
             Exec::Seq => out.iter_mut().enumerate().for_each(|(i, o)| *o = f(i)),
-            Exec::Rayon => out
-                .par_iter_mut()
-                .with_min_len(MIN_TASK)
-                .enumerate()
-                .for_each(|(i, o)| *o = f(i)),
+            Exec::Rayon => out.par_iter_mut().with_min_len(MIN_TASK).enumerate().for_each(|(i, o)| *o = f(i)),
         }
     }
 
@@ -84,12 +80,7 @@ impl Exec {
         let body = |(i, (a, b)): (usize, (&mut A, &mut B))| (*a, *b) = f(i);
         match self {
             Exec::Seq => a.iter_mut().zip(b.iter_mut()).enumerate().for_each(body),
-            Exec::Rayon => a
-                .par_iter_mut()
-                .zip(b.par_iter_mut())
-                .with_min_len(MIN_TASK)
-                .enumerate()
-                .for_each(body),
+            Exec::Rayon => a.par_iter_mut().zip(b.par_iter_mut()).with_min_len(MIN_TASK).enumerate().for_each(body),
         }
     }
 
@@ -112,12 +103,7 @@ impl Exec {
     }
 
     /// Like [`Exec::fill_reduce`] with two outputs.
-    pub fn fill2_reduce<A: Send, B: Send, R: Reduce>(
-        self,
-        a: &mut [A],
-        b: &mut [B],
-        f: impl Fn(usize) -> (A, B, R) + Sync,
-    ) -> R {
+    pub fn fill2_reduce<A: Send, B: Send, R: Reduce>(self, a: &mut [A], b: &mut [B], f: impl Fn(usize) -> (A, B, R) + Sync) -> R {
         assert_eq!(a.len(), b.len());
         let chunk = |(c, (sa, sb)): (usize, (&mut [A], &mut [B]))| {
             let base = c * REDUCE_CHUNK;
@@ -130,12 +116,7 @@ impl Exec {
         };
         let partial: Vec<R> = match self {
             Exec::Seq => a.chunks_mut(REDUCE_CHUNK).zip(b.chunks_mut(REDUCE_CHUNK)).enumerate().map(chunk).collect(),
-            Exec::Rayon => a
-                .par_chunks_mut(REDUCE_CHUNK)
-                .zip(b.par_chunks_mut(REDUCE_CHUNK))
-                .enumerate()
-                .map(chunk)
-                .collect(),
+            Exec::Rayon => a.par_chunks_mut(REDUCE_CHUNK).zip(b.par_chunks_mut(REDUCE_CHUNK)).enumerate().map(chunk).collect(),
         };
         partial.into_iter().fold(R::default(), R::merge)
     }

@@ -72,11 +72,7 @@ impl GridGeometry {
         }
         for axis in 0..3 {
             for (c, slot) in spread[axis].iter_mut().enumerate() {
-                *slot = positions[axis]
-                    .iter()
-                    .enumerate()
-                    .filter(|(bit, _)| c >> bit & 1 == 1)
-                    .fold(0, |acc, (_, &pos)| acc | 1 << pos);
+                *slot = positions[axis].iter().enumerate().filter(|(bit, _)| c >> bit & 1 == 1).fold(0, |acc, (_, &pos)| acc | 1 << pos);
             }
         }
         let key_count = 1usize << out_bit;
@@ -126,14 +122,7 @@ impl GridGeometry {
     /// `|x_i - x_j|^2 < h2`, walking the 27 cells around `p = x_i` in z, y, x order.
     /// The order is fixed, so every path that walks the same set sums in the same order.
     #[inline(always)]
-    pub fn for_each_neighbour(
-        &self,
-        ranges: &CellRanges,
-        xs: &[Vec3],
-        p: Vec3,
-        h2: f32,
-        mut f: impl FnMut(usize, Vec3),
-    ) {
+    pub fn for_each_neighbour(&self, ranges: &CellRanges, xs: &[Vec3], p: Vec3, h2: f32, mut f: impl FnMut(usize, Vec3)) {
         let c = self.cell_coords(p);
         let lo = c.map(|v| (v - 1).max(0));
         let hi = [0, 1, 2].map(|a| (c[a] + 1).min(self.dims[a] as i32 - 1));
@@ -318,10 +307,8 @@ mod tests {
         let g = GridGeometry::new(Vec3::ZERO, Vec3::new(128.0, 8.0, 5.0), 1.0).unwrap();
         assert_eq!(g.dims, [128, 8, 5]);
         assert_eq!(g.key_count, 128 * 8 * 8);
-        let mut keys: Vec<u32> = (0..128)
-            .flat_map(|x| (0..8).flat_map(move |y| (0..5).map(move |z| [x, y, z])))
-            .map(|c| g.key(c))
-            .collect();
+        let mut keys: Vec<u32> =
+            (0..128).flat_map(|x| (0..8).flat_map(move |y| (0..5).map(move |z| [x, y, z]))).map(|c| g.key(c)).collect();
         let n = keys.len();
         keys.sort_unstable();
         keys.dedup();
@@ -357,8 +344,7 @@ mod tests {
             let mut found = Vec::new();
             g.for_each_neighbour(&ranges, &xs, p, h2, |j, _| found.push(j));
             found.sort_unstable();
-            let brute: Vec<usize> =
-                (0..xs.len()).filter(|&j| (p - xs[j]).length_squared() < h2).collect();
+            let brute: Vec<usize> = (0..xs.len()).filter(|&j| (p - xs[j]).length_squared() < h2).collect();
             assert_eq!(found, brute);
         }
     }

@@ -89,9 +89,7 @@ pub fn write_vtu(path: &Path, p: &Particles) -> Result<(), Error> {
     let mut offset = 0usize;
     let mut arrays = Vec::new();
     for (name, ty, comps, data) in &blocks {
-        arrays.push(format!(
-            r#"<DataArray type="{ty}" Name="{name}" NumberOfComponents="{comps}" format="appended" offset="{offset}"/>"#
-        ));
+        arrays.push(format!(r#"<DataArray type="{ty}" Name="{name}" NumberOfComponents="{comps}" format="appended" offset="{offset}"/>"#));
         offset += 8 + data.len();
     }
     let header = format!(
@@ -107,7 +105,17 @@ pub fn write_vtu(path: &Path, p: &Particles) -> Result<(), Error> {
 </UnstructuredGrid>
 <AppendedData encoding="raw">
 _"#,
-        xml_comment_text(p.scene), p.step, p.time, arrays[0], arrays[1], arrays[2], arrays[3], arrays[4], arrays[5], arrays[6], arrays[7]
+        xml_comment_text(p.scene),
+        p.step,
+        p.time,
+        arrays[0],
+        arrays[1],
+        arrays[2],
+        arrays[3],
+        arrays[4],
+        arrays[5],
+        arrays[6],
+        arrays[7]
     );
     let mut w = BufWriter::new(std::fs::File::create(path).map_err(io)?);
     w.write_all(header.as_bytes()).map_err(io)?;

@@ -209,16 +209,7 @@ pub fn compute_aii(
 /// one vec4; `s_i` itself is `t_i - d_ii p_i` (the thesis stores s and recomputes d_jj p_j
 /// per pair).
 #[allow(clippy::too_many_arguments)]
-pub fn compute_sum_dij_pj(
-    exec: Exec,
-    k: &Params,
-    nb: &Neighbourhood,
-    x: &[Vec3],
-    rho: &[f32],
-    d_ii: &[Vec3],
-    p: &[f32],
-    t: &mut [Vec3],
-) {
+pub fn compute_sum_dij_pj(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], d_ii: &[Vec3], p: &[f32], t: &mut [Vec3]) {
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill(t, |i| {
         let mut acc = Vec3::ZERO;
@@ -272,11 +263,7 @@ pub fn compute_pressure(
         let sigma = k.mass * sigma + bsigma;
         let aii = a_ii[i];
         let predicted = rho_adv[i] + aii * pi + sigma;
-        let next = if aii < -1e-30 {
-            ((1.0 - k.omega) * pi + k.omega * (k.rest_density - rho_adv[i] - sigma) / aii).max(0.0)
-        } else {
-            0.0
-        };
+        let next = if aii < -1e-30 { ((1.0 - k.omega) * pi + k.omega * (k.rest_density - rho_adv[i] - sigma) / aii).max(0.0) } else { 0.0 };
         (next, SumMax::of((predicted / k.rest_density - 1.0).max(0.0)))
     })
 }
@@ -299,8 +286,7 @@ impl Default for Motion {
 
 impl Reduce for Motion {
     fn merge(self, o: Self) -> Self {
-        let (max_speed, fastest) =
-            if o.max_speed > self.max_speed { (o.max_speed, o.fastest) } else { (self.max_speed, self.fastest) };
+        let (max_speed, fastest) = if o.max_speed > self.max_speed { (o.max_speed, o.fastest) } else { (self.max_speed, self.fastest) };
         Self { max_speed, fastest, non_finite: self.non_finite.or(o.non_finite) }
     }
 }
@@ -441,9 +427,8 @@ mod tests {
     /// A cubic lattice with no boundary, key-sorted, and its cell ranges.
     fn lattice(n: i32, s: f32, h: f32) -> (GridGeometry, CellRanges, Vec<Vec3>) {
         let grid = GridGeometry::new(Vec3::ZERO, Vec3::splat(n as f32 * s), h).unwrap();
-        let mut x: Vec<Vec3> = (0..n * n * n)
-            .map(|i| Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32) * s + 0.5 * s)
-            .collect();
+        let mut x: Vec<Vec3> =
+            (0..n * n * n).map(|i| Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32) * s + 0.5 * s).collect();
         x.sort_by_key(|&p| grid.key_of(p));
         let mut ranges = CellRanges::new(grid.key_count);
         ranges.build(x.iter().map(|&p| grid.key_of(p)));

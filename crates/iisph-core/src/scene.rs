@@ -310,8 +310,7 @@ fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value, seen: &s
             t.entry(head.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
         }
         toml::Value::Array(items) => {
-            let index: usize =
-                head.parse().map_err(|_| format!("`{seen}` is a list: index it with a number, as in {seen}.0"))?;
+            let index: usize = head.parse().map_err(|_| format!("`{seen}` is a list: index it with a number, as in {seen}.0"))?;
             let len = items.len();
             let item = items.get_mut(index).ok_or_else(|| format!("`{seen}` has {len} entries, no index {index}"))?;
             if rest.is_empty() {
@@ -344,9 +343,7 @@ impl Scene {
                 apply_override(&mut table, k, v).map_err(|e| Error::Scene(format!("--set {k}={v}: {e}")))?;
             }
             let keys = overrides.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ");
-            scene = table
-                .try_into()
-                .map_err(|e: toml::de::Error| Error::Scene(format!("--set {keys}: {}", e.message().trim())))?;
+            scene = table.try_into().map_err(|e: toml::de::Error| Error::Scene(format!("--set {keys}: {}", e.message().trim())))?;
         }
         if scene.name.is_empty() {
             scene.name = origin.to_string();
@@ -371,10 +368,7 @@ impl Scene {
             return Self::from_toml(name, text, overrides);
         }
         let names: Vec<&str> = BUNDLED.iter().map(|(n, _)| *n).collect();
-        Err(Error::Scene(format!(
-            "scene `{scene}` is neither a file nor a bundled scene ({})",
-            names.join(", ")
-        )))
+        Err(Error::Scene(format!("scene `{scene}` is neither a file nor a bundled scene ({})", names.join(", "))))
     }
 
     /// Support radius h in metres.
@@ -537,17 +531,11 @@ impl Scene {
                 return bad(format!("fluid block {i}: max {:?} must exceed min {:?} on every axis", f.max, f.min));
             }
             if !inside(min, max) {
-                return bad(format!(
-                    "fluid block {i} [{:?}, {:?}] lies outside the domain [{:?}, {:?}]",
-                    f.min, f.max, d.min, d.max
-                ));
+                return bad(format!("fluid block {i} [{:?}, {:?}] lies outside the domain [{:?}, {:?}]", f.min, f.max, d.min, d.max));
             }
             let n = self.block_counts(min, max);
             if n.iter().any(|&c| c == 0) {
-                return bad(format!(
-                    "fluid block {i} is thinner than one spacing ({} m) along some axis",
-                    sim.spacing
-                ));
+                return bad(format!("fluid block {i} is thinner than one spacing ({} m) along some axis", sim.spacing));
             }
             for (k, g) in self.fluids.iter().enumerate().take(i) {
                 if boxes_overlap(min, max, self.scaled(g.min), self.scaled(g.max)) {
@@ -1050,7 +1038,11 @@ mod tests {
              0.24 % less water: make its size a multiple of simulation.spacing = 0.025 m"
         );
         assert_eq!(s.build().fluid_x.len(), 49 * 24 * 24);
-        assert!(w[1].starts_with("domain: 2 x 1 x 1.01 m is built as 2 x 1 x 1.025 m (80 x 40 x 41 spacings), 1.49 % more volume"), "{}", w[1]);
+        assert!(
+            w[1].starts_with("domain: 2 x 1 x 1.01 m is built as 2 x 1 x 1.025 m (80 x 40 x 41 spacings), 1.49 % more volume"),
+            "{}",
+            w[1]
+        );
         let b = s.build();
         assert!((b.domain_max.z - 1.025).abs() < 1e-5);
     }

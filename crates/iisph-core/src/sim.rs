@@ -185,12 +185,7 @@ struct Lists {
 
 impl World {
     fn with<'a>(&'a self, lists: &'a Lists) -> Neighbourhood<'a> {
-        Neighbourhood {
-            fluid: &lists.fluid,
-            boundary: &lists.boundary,
-            boundary_x: &self.boundary_x,
-            boundary_psi: &self.boundary_psi,
-        }
+        Neighbourhood { fluid: &lists.fluid, boundary: &lists.boundary, boundary_x: &self.boundary_x, boundary_psi: &self.boundary_psi }
     }
 }
 
@@ -570,12 +565,7 @@ impl Simulation {
                 Some(k) => (k as u32, if f.x[k].is_finite() { "velocity" } else { "position" }),
                 None => (i, field),
             };
-            return Err(SimulationFailure::NonFinite {
-                step,
-                particle: self.f.id[i as usize],
-                field,
-                max_speed: self.last.max_speed,
-            });
+            return Err(SimulationFailure::NonFinite { step, particle: self.f.id[i as usize], field, max_speed: self.last.max_speed });
         }
         let h = self.params.kernel.h;
         let distance = m.max_speed * self.params.dt;
@@ -651,10 +641,7 @@ impl Simulation {
         let mut s = Self::new(ck.scene, exec)?;
         let n = s.f.x.len();
         if ck.id.len() != n {
-            return Err(Error::Scene(format!(
-                "the checkpoint holds {} particles but its scene makes {n}",
-                ck.id.len()
-            )));
+            return Err(Error::Scene(format!("the checkpoint holds {} particles but its scene makes {n}", ck.id.len())));
         }
         s.f.id = ck.id;
         s.f.x = ck.x;
@@ -738,8 +725,7 @@ impl Simulation {
         let f = &self.f;
         let v3 = std::mem::size_of::<Vec3>();
         let fluid = (f.x.capacity() + f.v.capacity() + f.d_ii.capacity() + f.s.capacity() + f.v_adv.capacity()) * v3
-            + (f.p.capacity() + f.id.capacity() + f.rho.capacity() + f.a_ii.capacity())
-                * 4
+            + (f.p.capacity() + f.id.capacity() + f.rho.capacity() + f.a_ii.capacity()) * 4
             + (f.rho_adv.capacity() + f.p_next.capacity()) * 4
             + f.sort_keys.capacity() * 8;
         let w = &self.world;

@@ -154,7 +154,8 @@ mod tests {
     #[test]
     fn front_and_height_of_a_block() {
         let s = 0.1;
-        let x: Vec<Vec3> = (0..10).flat_map(|i| (0..20).map(move |j| Vec3::new((i as f32 + 0.5) * s, (j as f32 + 0.5) * s, 0.05))).collect();
+        let x: Vec<Vec3> =
+            (0..10).flat_map(|i| (0..20).map(move |j| Vec3::new((i as f32 + 0.5) * s, (j as f32 + 0.5) * s, 0.05))).collect();
         assert!((surge_front(&x, s, 0.0, 0.3) - 1.0).abs() < 1e-5);
         assert!((residual_height(&x, s, 0.0, 0.1) - 2.0).abs() < 1e-5);
     }

@@ -44,7 +44,8 @@ fn main() {
     let limit = ctx.limits.max_buffer_size.min(ctx.limits.max_storage_buffer_binding_size);
     let bytes = (mib << 20).min(limit) / 16 * 16;
     let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
-    let make = |label| ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes, usage, mapped_at_creation: false });
+    let make =
+        |label| ctx.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes, usage, mapped_at_creation: false });
     let (src, dst) = (make("src"), make("dst"));
     const REPEATS: u32 = 20;
 
@@ -54,7 +55,9 @@ fn main() {
         }
     });
 
-    let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("copy"), source: wgpu::ShaderSource::Wgsl(SHADER.into()) });
+    let module = ctx
+        .device
+        .create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("copy"), source: wgpu::ShaderSource::Wgsl(SHADER.into()) });
     let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
         label: Some("copy"),
         layout: None,

@@ -7,10 +7,7 @@ use iisph_gpu::{CellRangesGpu, GpuContext, RadixSort};
 use std::time::Instant;
 
 fn main() {
-    let sizes: Vec<u32> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse::<f64>().expect("sizes are numbers") as u32)
-        .collect();
+    let sizes: Vec<u32> = std::env::args().skip(1).map(|a| a.parse::<f64>().expect("sizes are numbers") as u32).collect();
     let sizes = if sizes.is_empty() { vec![100_000, 1_000_000, 4_000_000, 17_000_000] } else { sizes };
     let ctx = match GpuContext::new() {
         Ok(c) => c,

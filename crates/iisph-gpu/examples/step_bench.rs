@@ -10,8 +10,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let name = args.get(1).cloned().unwrap_or_else(|| "breaking_dam".into());
     let steps: u32 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(20);
-    let overrides: Vec<(String, String)> =
-        args.iter().skip(3).map(|a| iisph_core::scene::parse_override(a).expect("KEY=VALUE")).collect();
+    let overrides: Vec<(String, String)> = args.iter().skip(3).map(|a| iisph_core::scene::parse_override(a).expect("KEY=VALUE")).collect();
     let scene = Scene::load(&name, &overrides).unwrap_or_else(|e| {
         eprintln!("error: {e}");
         std::process::exit(2)
@@ -85,12 +84,8 @@ fn main() {
 /// writes p_next (4) and one partial sum per 256-particle workgroup (4 / 256): 68.016;
 /// `accept_pressure` reads p_next and writes p (4 + 4): 8; `reduce_residual` reads the
 /// partials (4 / 256): 0.016. Boundary particles, cell ranges and the stats are not counted.
-const LOOP_BYTES: [(&str, f64); 4] = [
-    ("compute_sum_dij_pj", 56.0),
-    ("compute_pressure", 64.0 + 4.0 + PARTIAL),
-    ("accept_pressure", 8.0),
-    ("reduce_residual", PARTIAL),
-];
+const LOOP_BYTES: [(&str, f64); 4] =
+    [("compute_sum_dij_pj", 56.0), ("compute_pressure", 64.0 + 4.0 + PARTIAL), ("accept_pressure", 8.0), ("reduce_residual", PARTIAL)];
 
 /// One f32 partial per workgroup of 256 particles, per particle.
 const PARTIAL: f64 = 4.0 / 256.0;

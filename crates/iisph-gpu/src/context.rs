@@ -81,7 +81,9 @@ impl GpuContext {
             }
         };
         let lost = record(&fault, true);
-        device.set_device_lost_callback(move |reason, message| lost(format!("device lost ({reason:?}){}{message}", if message.is_empty() { "" } else { ": " })));
+        device.set_device_lost_callback(move |reason, message| {
+            lost(format!("device lost ({reason:?}){}{message}", if message.is_empty() { "" } else { ": " }))
+        });
         let uncaptured = record(&fault, false);
         // wgpu's errors span several lines ("Validation Error", "Caused by: ..."): one line.
         device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
@@ -158,9 +160,7 @@ impl GpuContext {
         let waited = self.device.poll(wgpu::PollType::wait_indefinitely());
         self.check()?;
         waited.map_err(|e| Error::Readback(e.to_string()))?;
-        rx.recv()
-            .map_err(|e| Error::Readback(e.to_string()))?
-            .map_err(|e| Error::Readback(e.to_string()))?;
+        rx.recv().map_err(|e| Error::Readback(e.to_string()))?.map_err(|e| Error::Readback(e.to_string()))?;
         let data = staging.get_mapped_range(..).map_err(|e| Error::Readback(e.to_string()))?.to_vec();
         staging.unmap();
         Ok(data)

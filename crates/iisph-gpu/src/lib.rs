@@ -21,8 +21,8 @@ mod sort;
 mod timer;
 
 pub use context::{default_xdg_runtime_dir, GpuContext};
-pub use pass::{Access, Pass};
 pub use params::{spread_table, GpuParams};
+pub use pass::{Access, Pass};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
 pub use sim::{estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort};

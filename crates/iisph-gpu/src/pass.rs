@@ -29,13 +29,7 @@ impl Pass {
     }
 
     /// Entry point `name` of shaders/`file`.wgsl.
-    pub fn entry(
-        ctx: &GpuContext,
-        file: &str,
-        name: &'static str,
-        params: &GpuParams,
-        bindings: &[(&wgpu::Buffer, Access)],
-    ) -> Self {
+    pub fn entry(ctx: &GpuContext, file: &str, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
         let module = pass_module(ctx, &format!("{file}.wgsl"));
         let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
             .iter()
@@ -55,9 +49,8 @@ impl Pass {
                 count: None,
             })
             .collect();
-        let group_layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(name), entries: &layout_entries });
+        let group_layout =
+            ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(name), entries: &layout_entries });
         let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(name),
             bind_group_layouts: &[Some(&group_layout)],
@@ -76,11 +69,8 @@ impl Pass {
             .enumerate()
             .map(|(i, (buf, _))| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
             .collect();
-        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(name),
-            layout: &group_layout,
-            entries: &entries,
-        });
+        let group =
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(name), layout: &group_layout, entries: &entries });
         let blocks = params.n_fluid.div_ceil(256).max(1);
         let x = params.groups_x.max(1);
         Self { name, pipeline, group, groups: (x.min(blocks), blocks.div_ceil(x)) }

@@ -143,11 +143,7 @@ impl Renderer {
             entries: &[wgpu::BindGroupLayoutEntry {
                 binding: 0,
                 visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
+                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
                 count: None,
             }],
         });
@@ -168,12 +164,7 @@ impl Renderer {
             dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(entry),
                 layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
+                vertex: wgpu::VertexState { module: &module, entry_point: Some(entry), compilation_options: Default::default(), buffers },
                 primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
@@ -187,11 +178,7 @@ impl Renderer {
                     module: &module,
                     entry_point: Some("fs_sphere"),
                     compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: settings.format,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
+                    targets: &[Some(wgpu::ColorTargetState { format: settings.format, blend: None, write_mask: wgpu::ColorWrites::ALL })],
                 }),
                 multiview_mask: None,
                 cache: None,
@@ -284,7 +271,13 @@ impl Renderer {
 
     /// As [`Renderer::render`], into `target` (a view of the settings' size and format,
     /// such as a window's surface texture) instead of the offscreen frame.
-    pub fn render_into(&mut self, ctx: &GpuContext, scene: &Scene, particles: Particles, target: Option<&wgpu::TextureView>) -> Result<f64, Error> {
+    pub fn render_into(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        particles: Particles,
+        target: Option<&wgpu::TextureView>,
+    ) -> Result<f64, Error> {
         let start = Instant::now();
         ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
         if let Particles::Cpu { x, v, p, boundary } = particles {
@@ -368,7 +361,12 @@ impl Renderer {
                 })
             };
             let n64 = n as u64;
-            self.uploads = Some(Uploads { x: buffer("x upload", 16 * n64), v: buffer("v upload", 16 * n64), p: buffer("p upload", 4 * n64), capacity: n });
+            self.uploads = Some(Uploads {
+                x: buffer("x upload", 16 * n64),
+                v: buffer("v upload", 16 * n64),
+                p: buffer("p upload", 4 * n64),
+                capacity: n,
+            });
         }
         let u = self.uploads.as_ref().expect("just made");
         let vec4 = |a: &[Vec3]| a.iter().map(|q| [q.x, q.y, q.z, 0.0]).collect::<Vec<[f32; 4]>>();

@@ -254,8 +254,7 @@ impl GpuSimulation {
         let id_tmp = storage("id_tmp", bytemuck::cast_slice(&ids), wgpu::BufferUsages::empty());
         // x, v and p are also the renderer's instance vertex buffers (crate::render).
         let drawn = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::VERTEX);
-        let (x, v, p, id, p_next) =
-            (drawn("x", 4 * nn), drawn("v", 4 * nn), drawn("p", nn), zeros("id", nn), zeros("p_next", nn));
+        let (x, v, p, id, p_next) = (drawn("x", 4 * nn), drawn("v", 4 * nn), drawn("p", nn), zeros("id", nn), zeros("p_next", nn));
         // v_adv is kept in v_new: free from the neighbour search's reorder (its last
         // reader) until integrate, which turns each particle's v_adv into its v'.
         let v_adv = &v_new;
@@ -318,19 +317,22 @@ impl GpuSimulation {
                 "neighbour_search",
                 entry,
                 &params,
-                &with_shared(&search_base, &[
-                    (&sorter.keys, keys_access),
-                    (&sorter.values, keys_access),
-                    (&x_new, R),
-                    (&v_new, R),
-                    (&p_next, R),
-                    (&id_tmp, R),
-                    (&x, W),
-                    (&v, W),
-                    (&p, W),
-                    (&id, W),
-                    (&stats, W),
-                ]),
+                &with_shared(
+                    &search_base,
+                    &[
+                        (&sorter.keys, keys_access),
+                        (&sorter.values, keys_access),
+                        (&x_new, R),
+                        (&v_new, R),
+                        (&p_next, R),
+                        (&id_tmp, R),
+                        (&x, W),
+                        (&v, W),
+                        (&p, W),
+                        (&id, W),
+                        (&stats, W),
+                    ],
+                ),
             )
         };
         let passes = Passes {
@@ -347,7 +349,12 @@ impl GpuSimulation {
                 &with_shared(&base, &[(v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
             ),
             begin_solve: solve("begin_solve").single(),
-            compute_sum_dij_pj: Pass::new(&ctx, "compute_sum_dij_pj", &params, &with_shared(&base, &[(&rho, R), (&d_ii, R), (&p, R), (&s, W)])),
+            compute_sum_dij_pj: Pass::new(
+                &ctx,
+                "compute_sum_dij_pj",
+                &params,
+                &with_shared(&base, &[(&rho, R), (&d_ii, R), (&p, R), (&s, W)]),
+            ),
             compute_pressure: Pass::new(
                 &ctx,
                 "compute_pressure",
@@ -377,8 +384,22 @@ impl GpuSimulation {
             reduce_density: solve_with("reduce_density", &density_partials).single(),
             compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
         };
-        let all =
-            vec![params_buf, spread, boundary, bstart, bend, rho, d_ii, rho_adv, a_ii, s, residual, placeholder, placeholder2, density_partials];
+        let all = vec![
+            params_buf,
+            spread,
+            boundary,
+            bstart,
+            bend,
+            rho,
+            d_ii,
+            rho_adv,
+            a_ii,
+            s,
+            residual,
+            placeholder,
+            placeholder2,
+            density_partials,
+        ];
         let buffers = Buffers { x, v, p, id, x_new, v_new, p_next, id_tmp, stats, args, all };
         let mut sim = Self {
             ctx,
@@ -573,14 +594,18 @@ impl GpuSimulation {
             let k = chunk.min(self.max_iterations - recorded);
             if self.loop_chunk == LoopChunk::Profile {
                 if first {
-                    let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("begin_solve"), timestamp_writes: None });
+                    let mut cp =
+                        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("begin_solve"), timestamp_writes: None });
                     ps.begin_solve.dispatch(&mut cp);
                     first = false;
                 }
                 let args = &self.buffers.args;
-                for (pass, indirect) in
-                    [(&ps.compute_sum_dij_pj, true), (&ps.compute_pressure, true), (&ps.accept_pressure, true), (&ps.reduce_residual, false)]
-                {
+                for (pass, indirect) in [
+                    (&ps.compute_sum_dij_pj, true),
+                    (&ps.compute_pressure, true),
+                    (&ps.accept_pressure, true),
+                    (&ps.reduce_residual, false),
+                ] {
                     let timestamp_writes = t.and_then(|t| t.writes(pass.name));
                     let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(pass.name), timestamp_writes });
                     if indirect {

@@ -79,13 +79,11 @@ impl Solver {
             Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None)),
             Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None)),
             Backend::Gpu => Ok(Choice::Gpu(GpuContext::new().map_err(SolverError::NoGpu)?)),
-            Backend::Auto => {
-                Ok(match GpuContext::new() {
-                    Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
-                    Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name()))),
-                    Err(e) => Choice::Cpu(Exec::Rayon, Some(format!("{e}; using rayon"))),
-                })
-            }
+            Backend::Auto => Ok(match GpuContext::new() {
+                Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
+                Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name()))),
+                Err(e) => Choice::Cpu(Exec::Rayon, Some(format!("{e}; using rayon"))),
+            }),
         }
     }
 
@@ -298,12 +296,13 @@ pub struct FrameRenderer {
 
 impl FrameRenderer {
     pub fn new(sim: &Solver, settings: RenderSettings) -> Result<Self, SolverError> {
-        let ctx = match sim {
-            Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
-                SolverError::NoGpu(Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {e}")))
-            })?),
-            Solver::Gpu(_) => None,
-        };
+        let ctx =
+            match sim {
+                Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
+                    SolverError::NoGpu(Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {e}")))
+                })?),
+                Solver::Gpu(_) => None,
+            };
         let renderer = Renderer::new(render_device(ctx.as_ref(), sim), settings).map_err(SolverError::Gpu)?;
         Ok(Self { ctx, renderer })
     }

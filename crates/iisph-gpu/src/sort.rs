@@ -46,15 +46,9 @@ fn bind(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[&wg
 /// A bind group for (binding, buffer) pairs: for entry points whose derived layout has
 /// only some of the module's bindings.
 fn bind_at(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> = buffers
-        .iter()
-        .map(|(i, b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() })
-        .collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &p.get_bind_group_layout(0),
-        entries: &entries,
-    })
+    let entries: Vec<wgpu::BindGroupEntry> =
+        buffers.iter().map(|(i, b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() }).collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &p.get_bind_group_layout(0), entries: &entries })
 }
 
 /// One level of the recursive exclusive scan.
@@ -124,11 +118,8 @@ impl RadixSort {
         let mut passes = Vec::new();
         for pass in 0..4u32 {
             let params = uniform(ctx, "sort params", &[n, 8 * pass, blocks, groups.0]);
-            let (src_k, src_v, dst_k, dst_v) = if pass % 2 == 0 {
-                (&keys, &values, &keys_tmp, &values_tmp)
-            } else {
-                (&keys_tmp, &values_tmp, &keys, &values)
-            };
+            let (src_k, src_v, dst_k, dst_v) =
+                if pass % 2 == 0 { (&keys, &values, &keys_tmp, &values_tmp) } else { (&keys_tmp, &values_tmp, &keys, &values) };
             // The layouts are derived from each entry point, and histogram reads only
             // bindings 0, 1 and 5, so each entry point gets its own bind group.
             passes.push(bind(ctx, "sort scatter", &scatter, &[&params, src_k, src_v, dst_k, dst_v, &counts]));
@@ -264,14 +255,7 @@ impl CellRangesGpu {
         let find_group = bind(ctx, "find ranges", &find, &[&params, sorted_keys, &start, &end]);
         let clear_groups = grid_2d(key_count.div_ceil(BLOCK), max_x);
         let find_groups = grid_2d(n.div_ceil(BLOCK), max_x);
-        Self {
-            start,
-            end,
-            key_count,
-            clear: (clear, clear_group, clear_groups),
-            find: (find, find_group, find_groups),
-            _params: params,
-        }
+        Self { start, end, key_count, clear: (clear, clear_group, clear_groups), find: (find, find_group, find_groups), _params: params }
     }
 
     /// Records clearing and rebuilding the ranges.

@@ -27,8 +27,7 @@ fn every_wgsl_file_validates() {
         if text.starts_with(iisph_gpu::REQUIRES_COMMON) {
             text = std::fs::read_to_string(format!("{dir}/common.wgsl")).unwrap() + "\n" + &text;
         }
-        let module = naga::front::wgsl::parse_str(&text)
-            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
+        let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
             .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
@@ -123,30 +122,35 @@ fn cell_ranges_equal_cpu() {
 #[test]
 fn gpu_params_match_the_wgsl_layout() {
     use std::mem::offset_of;
-    check_layout("common.wgsl", "Params", std::mem::size_of::<GpuParams>(), &[
-        ("origin", offset_of!(GpuParams, origin)),
-        ("inv_cell", offset_of!(GpuParams, inv_cell)),
-        ("dims", offset_of!(GpuParams, dims)),
-        ("n_fluid", offset_of!(GpuParams, n_fluid)),
-        ("h", offset_of!(GpuParams, h)),
-        ("h2", offset_of!(GpuParams, h2)),
-        ("sigma", offset_of!(GpuParams, sigma)),
-        ("grad_sigma", offset_of!(GpuParams, grad_sigma)),
-        ("mass", offset_of!(GpuParams, mass)),
-        ("rest_density", offset_of!(GpuParams, rest_density)),
-        ("dt", offset_of!(GpuParams, dt)),
-        ("n_boundary", offset_of!(GpuParams, n_boundary)),
-        ("groups_x", offset_of!(GpuParams, groups_x)),
-        ("omega", offset_of!(GpuParams, omega)),
-        ("viscosity", offset_of!(GpuParams, viscosity)),
-        ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
-        ("gravity", offset_of!(GpuParams, gravity)),
-        ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
-        ("box_min", offset_of!(GpuParams, box_min)),
-        ("pad0", offset_of!(GpuParams, pad0)),
-        ("box_max", offset_of!(GpuParams, box_max)),
-        ("pad1", offset_of!(GpuParams, pad1)),
-    ]);
+    check_layout(
+        "common.wgsl",
+        "Params",
+        std::mem::size_of::<GpuParams>(),
+        &[
+            ("origin", offset_of!(GpuParams, origin)),
+            ("inv_cell", offset_of!(GpuParams, inv_cell)),
+            ("dims", offset_of!(GpuParams, dims)),
+            ("n_fluid", offset_of!(GpuParams, n_fluid)),
+            ("h", offset_of!(GpuParams, h)),
+            ("h2", offset_of!(GpuParams, h2)),
+            ("sigma", offset_of!(GpuParams, sigma)),
+            ("grad_sigma", offset_of!(GpuParams, grad_sigma)),
+            ("mass", offset_of!(GpuParams, mass)),
+            ("rest_density", offset_of!(GpuParams, rest_density)),
+            ("dt", offset_of!(GpuParams, dt)),
+            ("n_boundary", offset_of!(GpuParams, n_boundary)),
+            ("groups_x", offset_of!(GpuParams, groups_x)),
+            ("omega", offset_of!(GpuParams, omega)),
+            ("viscosity", offset_of!(GpuParams, viscosity)),
+            ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
+            ("gravity", offset_of!(GpuParams, gravity)),
+            ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
+            ("box_min", offset_of!(GpuParams, box_min)),
+            ("pad0", offset_of!(GpuParams, pad0)),
+            ("box_max", offset_of!(GpuParams, box_max)),
+            ("pad1", offset_of!(GpuParams, pad1)),
+        ],
+    );
 }
 
 /// The solve statistics the CPU reads between chunks match shaders/solve.wgsl.
@@ -154,28 +158,33 @@ fn gpu_params_match_the_wgsl_layout() {
 fn solve_stats_match_the_wgsl_layout() {
     use iisph_gpu::SolveStats as S;
     use std::mem::offset_of;
-    check_layout("solve.wgsl", "SolveStats", std::mem::size_of::<S>(), &[
-        ("iterations", offset_of!(S, iterations)),
-        ("done", offset_of!(S, done)),
-        ("n_active", offset_of!(S, n_active)),
-        ("min_iterations", offset_of!(S, min_iterations)),
-        ("max_iterations", offset_of!(S, max_iterations)),
-        ("eta", offset_of!(S, eta)),
-        ("eta_safety", offset_of!(S, eta_safety)),
-        ("stop_error", offset_of!(S, stop_error)),
-        ("solver_error", offset_of!(S, solver_error)),
-        ("avg_density_error", offset_of!(S, avg_density_error)),
-        ("max_density_error", offset_of!(S, max_density_error)),
-        ("max_speed", offset_of!(S, max_speed)),
-        ("flags", offset_of!(S, flags)),
-        ("non_finite", offset_of!(S, non_finite)),
-        ("source", offset_of!(S, source)),
-        ("blow_up", offset_of!(S, blow_up)),
-        ("distance", offset_of!(S, distance)),
-        ("flying", offset_of!(S, flying)),
-        ("lost", offset_of!(S, lost)),
-        ("outside", offset_of!(S, outside)),
-    ]);
+    check_layout(
+        "solve.wgsl",
+        "SolveStats",
+        std::mem::size_of::<S>(),
+        &[
+            ("iterations", offset_of!(S, iterations)),
+            ("done", offset_of!(S, done)),
+            ("n_active", offset_of!(S, n_active)),
+            ("min_iterations", offset_of!(S, min_iterations)),
+            ("max_iterations", offset_of!(S, max_iterations)),
+            ("eta", offset_of!(S, eta)),
+            ("eta_safety", offset_of!(S, eta_safety)),
+            ("stop_error", offset_of!(S, stop_error)),
+            ("solver_error", offset_of!(S, solver_error)),
+            ("avg_density_error", offset_of!(S, avg_density_error)),
+            ("max_density_error", offset_of!(S, max_density_error)),
+            ("max_speed", offset_of!(S, max_speed)),
+            ("flags", offset_of!(S, flags)),
+            ("non_finite", offset_of!(S, non_finite)),
+            ("source", offset_of!(S, source)),
+            ("blow_up", offset_of!(S, blow_up)),
+            ("distance", offset_of!(S, distance)),
+            ("flying", offset_of!(S, flying)),
+            ("lost", offset_of!(S, lost)),
+            ("outside", offset_of!(S, outside)),
+        ],
+    );
     // The atomic words of shaders/common.wgsl (STAT_*) are these fields.
     assert_eq!(offset_of!(S, max_speed), 11 * 4);
     assert_eq!(offset_of!(S, outside), 19 * 4);
@@ -341,7 +350,8 @@ fn every_pass_matches_cpu() {
     let mut rho = vec![0.0f32; n];
     let err = passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
     let vb = buffer(ctx, bytemuck::cast_slice(&vec4(&v)));
-    let out = c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)], &[0, 1]);
+    let out =
+        c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)], &[0, 1]);
     check("compute_density", &out[0], &rho);
     let parts: Vec<&[f32]> = out[1].chunks(4).collect();
     let sum: f64 = parts.iter().map(|q| q[0] as f64).sum();
@@ -541,18 +551,21 @@ fn breaking_dam_gpu_run_tracks_the_cpu_run() {
 fn wcsph_gpu_run_tracks_the_cpu_run() {
     let Some(ctx) = context() else { return };
     let o = |k: &str, v: &str| (k.to_string(), v.to_string());
-    let scene = Scene::load(
-        "breaking_dam",
-        &[o("simulation.scale", "0.55"), o("solver.method", "wcsph"), o("simulation.time_step", "0.0002")],
-    )
-    .unwrap();
+    let scene =
+        Scene::load("breaking_dam", &[o("simulation.scale", "0.55"), o("solver.method", "wcsph"), o("simulation.time_step", "0.0002")])
+            .unwrap();
     let s = scene.simulation.spacing;
     let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
     let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();
     for step in 1..=300 {
         let (g, c) = (gpu.step().unwrap(), cpu.step().unwrap());
         assert_eq!((g.escaped, g.iterations), (0, 0), "step {step}");
-        assert!((g.avg_density_error - c.avg_density_error).abs() < 1e-4 + 0.05 * c.avg_density_error, "step {step}: compression GPU {} CPU {}", g.avg_density_error, c.avg_density_error);
+        assert!(
+            (g.avg_density_error - c.avg_density_error).abs() < 1e-4 + 0.05 * c.avg_density_error,
+            "step {step}: compression GPU {} CPU {}",
+            g.avg_density_error,
+            c.avg_density_error
+        );
     }
     let (xg, _) = gpu.state().unwrap();
     let xc = cpu.positions();
@@ -603,7 +616,9 @@ fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
             *flips += (sim.step().unwrap().iterations != c.iterations) as u32;
         }
     }
-    let rms = |a: &[Vec3], b: &[Vec3]| (a.iter().zip(b).map(|(p, q)| ((*p - *q).length() / s).powi(2) as f64).sum::<f64>() / a.len() as f64).sqrt();
+    let rms = |a: &[Vec3], b: &[Vec3]| {
+        (a.iter().zip(b).map(|(p, q)| ((*p - *q).length() / s).powi(2) as f64).sum::<f64>() / a.len() as f64).sqrt()
+    };
     let xc = cpu.positions();
     let g = rms(&gpu.state().unwrap().0, &xc);
     let u: Vec<f64> = perturbed.iter().map(|sim| rms(&sim.positions(), &xc)).collect();

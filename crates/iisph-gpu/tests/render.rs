@@ -14,19 +14,24 @@ use common::{check_layout, context};
 fn camera_uniform_matches_the_wgsl_layout() {
     use iisph_gpu::CameraUniform as C;
     use std::mem::offset_of;
-    check_layout("billboard.wgsl", "Camera", std::mem::size_of::<C>(), &[
-        ("view", offset_of!(C, view)),
-        ("proj", offset_of!(C, proj)),
-        ("light", offset_of!(C, light)),
-        ("radius", offset_of!(C, radius)),
-        ("color_by", offset_of!(C, color_by)),
-        ("lo", offset_of!(C, lo)),
-        ("hi", offset_of!(C, hi)),
-        ("hide_below", offset_of!(C, hide_below)),
-        ("pad0", offset_of!(C, pad)),
-        ("pad1", offset_of!(C, pad) + 4),
-        ("pad2", offset_of!(C, pad) + 8),
-    ]);
+    check_layout(
+        "billboard.wgsl",
+        "Camera",
+        std::mem::size_of::<C>(),
+        &[
+            ("view", offset_of!(C, view)),
+            ("proj", offset_of!(C, proj)),
+            ("light", offset_of!(C, light)),
+            ("radius", offset_of!(C, radius)),
+            ("color_by", offset_of!(C, color_by)),
+            ("lo", offset_of!(C, lo)),
+            ("hi", offset_of!(C, hi)),
+            ("hide_below", offset_of!(C, hide_below)),
+            ("pad0", offset_of!(C, pad)),
+            ("pad1", offset_of!(C, pad) + 4),
+            ("pad2", offset_of!(C, pad) + 8),
+        ],
+    );
 }
 
 fn scene() -> Scene {
@@ -56,13 +61,8 @@ fn particles_appear_where_the_camera_projects_them() {
     let scene = scene();
     let settings = RenderSettings { width: 320, height: 200, ..Default::default() };
     let mut r = Renderer::new(&ctx, settings).unwrap();
-    let x = [
-        Vec3::new(0.5, 0.5, 0.5),
-        Vec3::new(0.1, 0.2, 0.1),
-        Vec3::new(0.9, 0.9, 0.2),
-        Vec3::new(0.2, 1.0, 0.8),
-        Vec3::new(0.85, 0.1, 0.9),
-    ];
+    let x =
+        [Vec3::new(0.5, 0.5, 0.5), Vec3::new(0.1, 0.2, 0.1), Vec3::new(0.9, 0.9, 0.2), Vec3::new(0.2, 1.0, 0.8), Vec3::new(0.85, 0.1, 0.9)];
     let v = [Vec3::ZERO; 5];
     let p = [0.0f32; 5];
     r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();

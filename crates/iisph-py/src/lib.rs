@@ -54,10 +54,7 @@ fn override_text(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
         let items = v.try_iter()?.map(|item| override_text(key, &item?)).collect::<PyResult<Vec<_>>>()?;
         return Ok(format!("[{}]", items.join(", ")));
     }
-    Err(PyValueError::new_err(format!(
-        "overrides[{key:?}]: expected a number, bool, string or list, got {}",
-        v.get_type().name()?
-    )))
+    Err(PyValueError::new_err(format!("overrides[{key:?}]: expected a number, bool, string or list, got {}", v.get_type().name()?)))
 }
 
 fn vec3s(a: &PyReadonlyArray2<'_, f32>) -> Vec<Vec3> {
@@ -98,8 +95,12 @@ impl Simulation {
         let mut o = Vec::new();
         if let Some(d) = overrides {
             for (k, v) in d.iter() {
-                let key: String =
-                    k.extract().map_err(|_| PyValueError::new_err(format!("overrides: keys must be strings, got {}", k.repr().map(|r| r.to_string()).unwrap_or_default())))?;
+                let key: String = k.extract().map_err(|_| {
+                    PyValueError::new_err(format!(
+                        "overrides: keys must be strings, got {}",
+                        k.repr().map(|r| r.to_string()).unwrap_or_default()
+                    ))
+                })?;
                 o.push((key.clone(), override_text(&key, &v)?));
             }
         }
@@ -291,7 +292,15 @@ impl Simulation {
     /// Renders the billboard image of the CLI's ``--png-every`` to a PNG file and returns
     /// the render time in ms. ``color`` is ``"speed"`` or ``"pressure"``.
     #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540))]
-    fn render(&mut self, py: Python<'_>, path: std::path::PathBuf, color: &str, show_boundary: bool, width: u32, height: u32) -> PyResult<f64> {
+    fn render(
+        &mut self,
+        py: Python<'_>,
+        path: std::path::PathBuf,
+        color: &str,
+        show_boundary: bool,
+        width: u32,
+        height: u32,
+    ) -> PyResult<f64> {
         let color_by: ColorBy = color.parse().map_err(PyValueError::new_err)?;
         let settings = RenderSettings { width, height, color_by, range: None, show_boundary, ..Default::default() };
         if self.renderer.as_ref().is_none_or(|(s, _)| *s != settings) {
