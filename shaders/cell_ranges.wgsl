@@ -9,25 +9,23 @@ struct RangeParams {
     _pad: u32,
 }
 
-const INVALID_KEY: u32 = 0xffffffffu;
-
 @group(0) @binding(0) var<uniform> params: RangeParams;
 @group(0) @binding(1) var<storage, read> sorted_keys: array<u32>;
 @group(0) @binding(2) var<storage, read_write> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read_write> cell_end: array<u32>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn clear_ranges(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let k = gid.x + gid.y * groups.x * 256u;
+    let k = gid.x + gid.y * groups.x * WORKGROUP_SIZE;
     if (k < params.key_count) {
         cell_start[k] = 0u;
         cell_end[k] = 0u;
     }
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn find_ranges(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
-    let i = gid.x + gid.y * groups.x * 256u;
+    let i = gid.x + gid.y * groups.x * WORKGROUP_SIZE;
     if (i >= params.n) {
         return;
     }

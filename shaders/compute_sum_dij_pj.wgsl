@@ -1,14 +1,26 @@
-// requires: common.wgsl
+// requires: neighbours.wgsl
 // `compute_sum_dij_pj` (passes.rs), fused with the particle's own term:
-// t_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i (compute_pressure reads t_j once per
-// neighbour instead of d_jj, p_j and s_j).
+// t_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i, that is sum_j d_ij p_j (the CPU's
+// `s`) plus d_ii p_i, so that compute_pressure reads t_j once per neighbour instead of
+// d_jj, p_j and s_j.
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> d_ii: array<vec4<f32>>;
 @group(0) @binding(10) var<storage, read> p: array<f32>;
 @group(0) @binding(11) var<storage, read_write> t: array<vec4<f32>>;
 
-@compute @workgroup_size(256)
+struct Sums {
+    acc: vec3<f32>,
+}
+
+fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
+    (*s).acc = (*s).acc + p[j] / (rho[j] * rho[j]) * kernel_grad_w(r);
+}
+
+// Not called: the sum is over fluid neighbours only (walk_fluid).
+fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
     if (i >= params.n_fluid) {
@@ -17,20 +29,7 @@ fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (escaped(i)) {
         return;
     }
-    let xi = x[i].xyz;
-    let c0 = cell_coords(xi);
-    var acc = vec3<f32>(0.0);
-    for (var c = 0u; c < 27u; c = c + 1u) {
-        let k = neighbour_cell(c0, c);
-        if (k == INVALID_KEY) {
-            continue;
-        }
-        for (var j = fluid_start[k]; j < fluid_end[k]; j = j + 1u) {
-            let r = xi - x[j].xyz;
-            if (dot(r, r) < params.h2) {
-                acc = acc + p[j] / (rho[j] * rho[j]) * kernel_grad_w(r);
-            }
-        }
-    }
-    t[i] = vec4<f32>(-params.dt * params.dt * params.mass * acc + d_ii[i].xyz * p[i], 0.0);
+    var s = Sums(vec3<f32>(0.0));
+    walk_fluid(x[i].xyz, &s);
+    t[i] = vec4<f32>(-params.dt * params.dt * params.mass * s.acc + d_ii[i].xyz * p[i], 0.0);
 }

@@ -2,68 +2,66 @@
 // `neighbour_search` on the GPU (sim.rs): `compute_keys` writes each particle's sort key
 // (iisph_core::sim::sort_key: its cell, FLYING_KEY outside the grid, LOST_KEY below it)
 // and its index for the radix sort, and counts the flying, the lost and those outside
-// the box; `reorder` gathers the persistent fields into the sorted order and marks the
-// flying with x.w = 1 and the lost with x.w = 2 (and v = 0: they stop where they are).
+// the box; `reorder` gathers the persistent fields from their unsorted copies (x_new and
+// v_new from integrate, p_next and id_unsorted copied from p and id) into the sorted
+// order, and marks the flying with x.w = FLYING and the lost with x.w = LOST (and v = 0:
+// they stop where they are).
 
-@group(0) @binding(8) var<storage, read_write> keys: array<u32>;
-@group(0) @binding(9) var<storage, read_write> order: array<u32>;
-// The unsorted copies the gather reads.
-@group(0) @binding(10) var<storage, read> x_old: array<vec4<f32>>;
-@group(0) @binding(11) var<storage, read> v_old: array<vec4<f32>>;
-@group(0) @binding(12) var<storage, read> p_old: array<f32>;
-@group(0) @binding(13) var<storage, read> id_old: array<u32>;
-// The sorted fields.
-@group(0) @binding(14) var<storage, read_write> x_sorted: array<vec4<f32>>;
-@group(0) @binding(15) var<storage, read_write> v_sorted: array<vec4<f32>>;
-@group(0) @binding(16) var<storage, read_write> p_sorted: array<f32>;
-@group(0) @binding(17) var<storage, read_write> id_sorted: array<u32>;
-@group(0) @binding(18) var<storage, read_write> events: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read_write> keys: array<u32>;
+@group(0) @binding(3) var<storage, read_write> values: array<u32>;
+@group(0) @binding(4) var<storage, read> x_new: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read> v_new: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> p_next: array<f32>;
+@group(0) @binding(7) var<storage, read> id_unsorted: array<u32>;
+@group(0) @binding(8) var<storage, read_write> x: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read_write> v: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> p: array<f32>;
+@group(0) @binding(11) var<storage, read_write> id: array<u32>;
+@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
-const FLYING_KEY: u32 = 0xfffffffeu;
-const LOST_KEY: u32 = 0xffffffffu;
-
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
     if (i >= params.n_fluid) {
         return;
     }
-    let p = x_old[i].xyz;
+    let q = x_new[i].xyz;
+    // Its cell's key if it is in the grid (cell_coords of a NaN is some cell: unused).
+    let cell = cell_key(cell_coords(q));
     var key = FLYING_KEY;
-    let c = cell_coords(p);
-    if (p.y < params.origin.y) {
+    if (q.y < params.origin.y) {
         key = LOST_KEY;
-        atomicAdd(&events[STAT_LOST], 1u);
-    } else if (finite3(p) && all(c >= vec3<i32>(0)) && all(c < vec3<i32>(params.dims))) {
-        key = spread[u32(c.x)] | spread[params.dims.x + u32(c.y)] | spread[params.dims.x + params.dims.y + u32(c.z)];
+        atomicAdd(&stats[STAT_LOST], 1u);
+    } else if (finite3(q) && cell != INVALID_KEY) {
+        key = cell;
     } else {
-        atomicAdd(&events[STAT_FLYING], 1u);
+        atomicAdd(&stats[STAT_FLYING], 1u);
     }
-    if (key != LOST_KEY && !(all(p >= params.box_min) && all(p <= params.box_max))) {
-        atomicAdd(&events[STAT_OUTSIDE], 1u);
+    if (key != LOST_KEY && !(all(q >= params.box_min) && all(q <= params.box_max))) {
+        atomicAdd(&stats[STAT_OUTSIDE], 1u);
     }
     keys[i] = key;
-    order[i] = i;
+    values[i] = i;
 }
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn reorder(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
     if (i >= params.n_fluid) {
         return;
     }
-    let src = order[i];
-    var p = x_old[src];
-    var v = v_old[src];
-    p.w = 0.0;
+    let src = values[i];
+    var q = x_new[src];
+    var u = v_new[src];
+    q.w = 0.0;
     if (keys[i] == FLYING_KEY) {
-        p.w = FLYING;
+        q.w = FLYING;
     } else if (keys[i] == LOST_KEY) {
-        p.w = LOST;
-        v = vec4<f32>(0.0);
+        q.w = LOST;
+        u = vec4<f32>(0.0);
     }
-    x_sorted[i] = p;
-    v_sorted[i] = v;
-    p_sorted[i] = p_old[src];
-    id_sorted[i] = id_old[src];
+    x[i] = q;
+    v[i] = u;
+    p[i] = p_next[src];
+    id[i] = id_unsorted[src];
 }

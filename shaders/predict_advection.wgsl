@@ -1,15 +1,36 @@
-// requires: common.wgsl
+// requires: neighbours.wgsl
 // `predict_advection` (passes.rs): v_adv = v + dt (g + a_visc) and
-// d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2.
+// d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2. v_adv is written to
+// v_new, which holds it until `integrate` turns it into v'.
 
 @group(0) @binding(8) var<storage, read> v: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read_write> v_adv: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> v_new: array<vec4<f32>>;
 @group(0) @binding(11) var<storage, read_write> d_ii: array<vec4<f32>>;
-// The solve stats' event words (common.wgsl STAT_*).
-@group(0) @binding(12) var<storage, read_write> events: array<atomic<u32>>;
+// The solve stats' event words (STAT_*).
+@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
-@compute @workgroup_size(256)
+struct Sums {
+    i: u32,
+    vi: vec3<f32>,
+    visc: vec3<f32>,
+    grad: vec3<f32>,
+    bgrad: vec3<f32>,
+}
+
+fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
+    let g = kernel_grad_w(r);
+    let rho_ij = 0.5 * (rho[(*s).i] + rho[j]);
+    let eps = 0.01 * params.h2;
+    (*s).visc = (*s).visc + (params.mass / rho_ij) * dot((*s).vi - v[j].xyz, r) / (dot(r, r) + eps) * g;
+    (*s).grad = (*s).grad + g;
+}
+
+fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {
+    (*s).bgrad = (*s).bgrad + boundary[b].w * kernel_grad_w(r);
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
     if (i >= params.n_fluid) {
@@ -20,43 +41,19 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Names the particle a NaN came from when it is already in the state (as the CPU's
     // `commit` does): one step spreads it through the neighbourhood.
     if (!finite3(xi) || !finite3(vi)) {
-        atomicOr(&events[STAT_FLAGS], select(FLAG_SOURCE_VELOCITY, FLAG_SOURCE_POSITION, !finite3(xi)));
-        atomicMax(&events[STAT_SOURCE], ~i);
+        atomicOr(&stats[STAT_FLAGS], select(FLAG_SOURCE_VELOCITY, FLAG_SOURCE_POSITION, !finite3(xi)));
+        atomicMax(&stats[STAT_SOURCE], ~i);
     }
     if (escaped(i)) {
-        v_adv[i] = v[i];
+        v_new[i] = v[i];
         return;
     }
-    let c0 = cell_coords(xi);
-    let eps = 0.01 * params.h2;
-    var visc = vec3<f32>(0.0);
-    var grad = vec3<f32>(0.0);
-    var bgrad = vec3<f32>(0.0);
-    for (var c = 0u; c < 27u; c = c + 1u) {
-        let k = neighbour_cell(c0, c);
-        if (k == INVALID_KEY) {
-            continue;
-        }
-        for (var j = fluid_start[k]; j < fluid_end[k]; j = j + 1u) {
-            let r = xi - x[j].xyz;
-            if (dot(r, r) < params.h2) {
-                let g = kernel_grad_w(r);
-                let rho_ij = 0.5 * (rho[i] + rho[j]);
-                visc = visc + (params.mass / rho_ij) * dot(vi - v[j].xyz, r) / (dot(r, r) + eps) * g;
-                grad = grad + g;
-            }
-        }
-        for (var b = boundary_start[k]; b < boundary_end[k]; b = b + 1u) {
-            let r = xi - boundary[b].xyz;
-            if (dot(r, r) < params.h2) {
-                bgrad = bgrad + boundary[b].w * kernel_grad_w(r);
-            }
-        }
-    }
+    var s = Sums(i, vi, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    walk_neighbours(xi, &s);
     var a_visc = vec3<f32>(0.0);
     if (params.viscosity != 0.0) {
-        a_visc = 10.0 * params.viscosity * visc;
+        a_visc = 10.0 * params.viscosity * s.visc;
     }
-    v_adv[i] = vec4<f32>(vi + params.dt * (params.gravity + a_visc), 0.0);
-    d_ii[i] = vec4<f32>(-params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * grad + bgrad), 0.0);
+    v_new[i] = vec4<f32>(vi + params.dt * (params.gravity + a_visc), 0.0);
+    d_ii[i] = vec4<f32>(-params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad), 0.0);
 }

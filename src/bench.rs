@@ -18,6 +18,7 @@ use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
 use iisph_gpu::RenderSettings;
 
 use crate::chart::{self, Chart, Series};
+use crate::output::write_file;
 use crate::CliError;
 
 /// The thesis's Table 8.3 runs from about 4 000 to 175 000 fluid particles.
@@ -212,10 +213,6 @@ fn time_cost(
     })
 }
 
-fn write(path: &Path, text: &str) -> Result<(), CliError> {
-    std::fs::write(path, text).map_err(|e| CliError::Core(iisph_core::Error::io(path, e)))
-}
-
 pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     if args.backends.contains(&Backend::Auto) {
         return Err(CliError::Input("--backends takes seq, rayon and gpu, not auto (name each one to bench)".into()));
@@ -268,7 +265,7 @@ pub fn bench(args: BenchArgs) -> Result<(), CliError> {
     }
     write_outputs(&args.out, &frames, &costs)?;
     if !failures.is_empty() {
-        write(&args.out.join("failures.txt"), &failures)?;
+        write_file(&args.out.join("failures.txt"), &failures)?;
         eprintln!("some runs failed; see {}", args.out.join("failures.txt").display());
     }
     eprintln!("wrote {}", args.out.display());
@@ -300,8 +297,8 @@ fn write_outputs(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), Cl
             let _ = writeln!(passes, "{},{},{},{name},{ms:.4}", f.scene, f.backend, f.fluid);
         }
     }
-    write(&out.join("frames.csv"), &csv)?;
-    write(&out.join("passes.csv"), &passes)?;
+    write_file(&out.join("frames.csv"), &csv)?;
+    write_file(&out.join("passes.csv"), &passes)?;
     let mut cost_csv =
         String::from("backend,method,fluid_particles,time_step,ms_per_step,iterations,avg_density_error,s_per_simulated_s\n");
     for c in costs {
@@ -318,7 +315,7 @@ fn write_outputs(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), Cl
             c.ms_per_step / 1e3 / c.dt as f64
         );
     }
-    write(&out.join("incompressibility.csv"), &cost_csv)?;
+    write_file(&out.join("incompressibility.csv"), &cost_csv)?;
     charts(out, frames, costs)
 }
 

@@ -97,7 +97,7 @@ impl CliError {
             CliError::Core(e) | CliError::Solver(SolverError::Core(e)) => core_exit_code(e),
             CliError::Input(_) | CliError::Solver(SolverError::Unsupported(_)) => EXIT_INPUT,
             CliError::Solver(SolverError::NoGpu(_)) => EXIT_NO_GPU,
-            CliError::Solver(SolverError::Gpu(iisph_gpu::Error::TooLarge(_))) => EXIT_INPUT,
+            CliError::Solver(SolverError::Gpu(iisph_gpu::Error::ResourceLimit(_))) => EXIT_INPUT,
             CliError::Solver(SolverError::Gpu(_)) => EXIT_SIMULATION,
             CliError::Validation(_) => EXIT_SIMULATION,
         }

@@ -2,6 +2,7 @@
 //! interrupted run keeps every finished frame), `summary.json` and PLY files.
 
 use iisph_core::{Error, StepStats};
+use iisph_gpu::solver::Solver;
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -163,8 +164,96 @@ pub struct Summary {
 }
 
 impl Summary {
+    pub fn new(sim: &Solver, backend: &str, threads: usize) -> Self {
+        let s = sim.scene();
+        Summary {
+            status: "ok".into(),
+            failure: None,
+            backend: backend.into(),
+            adapter: sim.adapter(),
+            threads,
+            scene: s.name.clone(),
+            solver: s.solver.method.name().into(),
+            eta: s.solver.eta,
+            time_step: s.simulation.time_step,
+            spacing: s.simulation.spacing,
+            fluid_particles: sim.fluid_count(),
+            boundary_particles: sim.boundary_count(),
+            frames: 0,
+            steps: 0,
+            sim_time_s: 0.0,
+            mean_physics_ms: 0.0,
+            mean_step_ms: 0.0,
+            iterations_per_step: 0.0,
+            max_iteration_hits: 0,
+            worst_avg_density_error: 0.0,
+            worst_max_density_error: 0.0,
+            escaped_particles: 0,
+            lost_particles: 0,
+            memory_bytes: 0,
+            bytes_per_particle: 0.0,
+            state_hash: String::new(),
+            pass_ms: None,
+            frames_rendered: 0,
+            mean_render_ms: None,
+            wall_time_s: 0.0,
+        }
+    }
+
+    /// Accumulates (sums now, means in `finish`).
+    /// One step's statistics and its pass times.
+    pub fn add_step(&mut self, s: &iisph_core::StepStats, pass_ms: &[(&'static str, f64)]) {
+        self.steps += 1;
+        self.iterations_per_step += s.iterations as f64;
+        self.mean_step_ms += s.physics_ms;
+        self.max_iteration_hits += s.hit_max_iterations as u64;
+        self.worst_avg_density_error = self.worst_avg_density_error.max(s.avg_density_error);
+        self.worst_max_density_error = self.worst_max_density_error.max(s.max_density_error);
+        self.escaped_particles = s.escaped;
+        self.lost_particles = s.lost;
+        for (name, ms) in pass_ms {
+            *self.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
+        }
+    }
+
+    pub fn add_frame(&mut self, f: &FrameStats) {
+        self.frames += 1;
+        self.mean_physics_ms += f.physics_ms;
+        if let Some(ms) = f.render_ms {
+            self.frames_rendered += 1;
+            *self.mean_render_ms.get_or_insert(0.0) += ms;
+        }
+    }
+
+    /// Turns the sums into means; `state_hash` is the final state's (the last good one's
+    /// after a failure).
+    pub fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String) {
+        let steps = self.steps.max(1) as f64;
+        self.iterations_per_step /= steps;
+        self.mean_step_ms /= steps;
+        self.mean_physics_ms /= self.frames.max(1) as f64;
+        if let Some(ms) = &mut self.mean_render_ms {
+            *ms /= self.frames_rendered as f64;
+        }
+        if let Some(passes) = &mut self.pass_ms {
+            passes.values_mut().for_each(|ms| *ms /= steps);
+        }
+        self.sim_time_s = sim.time();
+
+        self.memory_bytes = sim.memory_bytes();
+        self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
+        self.state_hash = state_hash;
+        self.wall_time_s = wall;
+    }
+
     pub fn write(&self, path: &Path) -> Result<(), Error> {
         let text = serde_json::to_string_pretty(self).expect("a summary serialises");
-        std::fs::write(path, text + "\n").map_err(|e| Error::io(path, e))
+        write_file(path, &(text + "\n"))
     }
+}
+
+/// Writes a whole text file (the CLI's one way to write a report: bench, validate, the
+/// summary), naming the path when it fails.
+pub fn write_file(path: &Path, text: &str) -> Result<(), Error> {
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
 }

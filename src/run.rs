@@ -157,80 +157,15 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         }
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
-    let (mut sim, note) = match &args.resume {
-        None => {
-            let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
-            if let Some(frames) = args.frames {
-                overrides.push(("simulation.frames".into(), frames.to_string()));
-            }
-            if let Some(t) = args.until {
-                overrides.push(("simulation.end_time".into(), format!("{t:e}")));
-            }
-            Solver::new(args.backend, Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?
-        }
-        Some(file) => {
-            if args.scene.is_some() || !args.overrides.is_empty() {
-                return Err(CliError::Input(
-                    "--resume takes the scene and its settings from the checkpoint: drop the SCENE argument and --set".into(),
-                ));
-            }
-            let mut ck = Checkpoint::read(file)?;
-            if let Some(frames) = args.frames {
-                ck.scene.simulation.frames = frames;
-                ck.scene.simulation.end_time = None;
-            }
-            if let Some(t) = args.until {
-                ck.scene.simulation.end_time = Some(t);
-            }
-            ck.scene.validate()?;
-            let resumed = Solver::from_checkpoint(args.backend, ck)?;
-            let (done, total) = (frames_done(&resumed.0), resumed.0.scene().frame_count());
-            if done > total as u64 {
-                return Err(CliError::Input(format!(
-                    "the checkpoint is at frame {done} (t = {:.6} s), past the run's {total} frames: give a larger --frames or --until",
-                    resumed.0.time()
-                )));
-            }
-            resumed
-        }
-    };
+    let (mut sim, note) = if let Some(file) = &args.resume { resume(&args, file)? } else { start(&args)? };
     if let Some(note) = note {
         eprintln!("iisph: --backend auto: {note}");
     }
     if sim.steps() == 0 {
-        let warnings = sim.scene().geometry_warnings();
-        if !warnings.is_empty() {
-            // One line: each part as built, then the one fix they share.
-            let fix = format!(": make its size a multiple of simulation.spacing = {} m", sim.scene().simulation.spacing);
-            let parts: Vec<&str> = warnings.iter().map(|w| w.strip_suffix(fix.as_str()).unwrap_or(w)).collect();
-            eprintln!("iisph: warning: {}; sizes that are multiples of simulation.spacing are built as given", parts.join("; "));
-        }
+        warn_geometry(sim.scene());
     }
+    let mut outputs = Outputs::new(&args, &sim)?;
     let backend = sim.backend_name();
-    let mut frames_out = if args.png_every.is_some() {
-        let settings = RenderSettings {
-            width: args.image_size.0,
-            height: args.image_size.1,
-            color_by: args.color,
-            range: None,
-            show_boundary: args.show_boundary,
-            ..Default::default()
-        };
-        Some(FrameRenderer::new(&sim, settings)?)
-    } else {
-        None
-    };
-    let out = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    let frames = sim.scene().frame_count();
-    let first_frame = frames_done(&sim) as u32 + 1;
-    // A resumed run appends to the stats of the run it continues.
-    let csv_path = out.join("stats.csv");
-    let mut csv = if args.resume.is_some() && csv_path.exists() {
-        StatsCsv::resume(&csv_path, first_frame - 1)?
-    } else {
-        StatsCsv::create(&csv_path)?
-    };
     let threads = if backend == "rayon" { rayon::current_num_threads() } else { 1 };
     eprintln!(
         "iisph: {} ({}, {}) with {} fluid + {} boundary particles, {} frames, backend {backend} ({}) -> {}",
@@ -239,131 +174,23 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         sim.scene().description,
         sim.fluid_count(),
         sim.boundary_count(),
-        frames,
+        sim.scene().frame_count(),
         sim.adapter().unwrap_or_else(|| format!("{threads} threads")),
-        out.display()
+        outputs.dir.display()
     );
-
-    let bar = ProgressBar::new(frames as u64);
-    bar.set_position(first_frame as u64 - 1);
-    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}").expect("a valid template"));
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
-    let mut failure: Option<CliError> = None;
-    let mut vtk_series: Vec<(f64, String)> = Vec::new();
     // The GPU's state is only known good after a step has been checked, and a lost device
     // cannot be read at all: keep a host copy every GPU_SNAPSHOT_EVERY frames.
     let mut snapshot = if matches!(sim, Solver::Gpu(_)) { Some(sim.checkpoint()?) } else { None };
-    let lose_device_at = device_loss_step();
-    let nan_at = nan_fault();
-    let due = |every: Option<u32>, frame: u32| every.is_some_and(|k| frame % k == 0);
-    // The outputs of a frame (frame 0: the initial state, written when a run starts).
-    let write_frame = |sim: &Solver,
-                       frame: u32,
-                       vtk_series: &mut Vec<(f64, String)>,
-                       frames_out: &mut Option<FrameRenderer>|
-     -> Result<Option<f64>, CliError> {
-        if due(args.ply_every, frame) {
-            sim.write_ply(&out.join(format!("frame_{frame:05}.ply")))?;
-        }
-        if due(args.vtk_every, frame) {
-            let name = format!("frame_{frame:05}.vtu");
-            sim.write_vtu(&out.join(&name))?;
-            vtk_series.push((sim.time(), name));
-            iisph_core::io::write_pvd(&out.join("series.pvd"), vtk_series)?;
-        }
-        match frames_out.as_mut().filter(|_| due(args.png_every, frame)) {
-            Some(r) => Ok(Some(r.save_png(sim, &out.join(format!("frame_{frame:05}.png")))?)),
-            None => Ok(None),
-        }
-    };
     if sim.steps() == 0 {
-        write_frame(&sim, 0, &mut vtk_series, &mut frames_out)?;
+        outputs.write_frame(&sim, 0)?;
     }
-    for frame in first_frame..=frames {
-        let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
-        let mut one_frame = || -> Result<(), CliError> {
-            while let Some(t_end) = frame_step(&sim, frame) {
-                if let (Solver::Gpu(g), Some(at)) = (&sim, lose_device_at) {
-                    if at == g.steps() + 1 {
-                        g.context().inject_device_loss();
-                    }
-                }
-                if let Some((_, id)) = nan_at.filter(|&(at, _)| at == sim.steps() + 1) {
-                    sim.inject_nan_velocity(id)?;
-                }
-                let s = sim.step_until(t_end)?;
-                if s.lost > summary.lost_particles {
-                    bar.println(format!(
-                        "iisph: step {}: {} fluid particle(s) fell past the floor outside the walls and were removed ({} in all)",
-                        s.step,
-                        s.lost - summary.lost_particles,
-                        s.lost
-                    ));
-                }
-                summary.add_step(&s);
-                for (name, ms) in sim.pass_ms() {
-                    *summary.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
-                }
-                fs.add(&s);
-            }
-            fs.sim_time_s = sim.time();
-            let checkpoint_now = due(args.checkpoint_every, frame);
-            if checkpoint_now || (snapshot.is_some() && frame % GPU_SNAPSHOT_EVERY == 0) {
-                let ck = sim.checkpoint()?;
-                if checkpoint_now {
-                    ck.write(&out.join("checkpoint.iisph"))?;
-                }
-                if let Some(s) = snapshot.as_mut() {
-                    *s = ck;
-                }
-            }
-            fs.render_ms = write_frame(&sim, frame, &mut vtk_series, &mut frames_out)?;
-            Ok(())
-        };
-        if let Err(e) = one_frame() {
-            failure = Some(e);
-            break;
-        }
-        csv.row(&fs)?;
-        summary.add_frame(&fs);
-        bar.set_message(format!(
-            "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",
-            fs.sim_time_s,
-            100.0 * fs.avg_density_error,
-            100.0 * fs.max_density_error,
-            fs.iterations_per_step()
-        ));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    if let Some(e) = failure {
-        summary.status = "failed".into();
-        summary.failure = Some(e.to_string());
-        let last = out.join("last_good.ply");
-        let failed_at = sim.steps() + 1;
-        let (good, from) = match (&sim, snapshot) {
-            // The CPU solver left the state of the last good step in place: keep it.
-            (Solver::Cpu(s), _) => (s.checkpoint(), "the step before the failure"),
-            (_, Some(ck)) => (ck, "the last host copy of the GPU state"),
-            (_, None) => unreachable!("a GPU run keeps a snapshot from its start"),
-        };
-        let step = good.step;
-        good.write(&out.join("last_good.iisph"))?;
-        // The PLY comes from the checkpoint on the CPU, so it is written even when the
-        // GPU cannot be read any more.
-        let good = Solver::Cpu(Box::new(iisph_core::Simulation::from_checkpoint(good, iisph_core::Exec::Rayon)?));
-        good.write_ply(&last)?;
-        summary.finish(&sim, started.elapsed().as_secs_f64(), good.state_hash()?);
-        eprintln!(
-            "iisph: failed in step {failed_at}; last good state (step {step}, {from}) written to {} and last_good.iisph (resume it with --resume)",
-            last.display()
-        );
-        summary.write(&out.join("summary.json"))?;
-        return Err(e);
+    if let Err(e) = run_frames(&mut sim, &mut outputs, &mut summary, &mut snapshot) {
+        return Err(recover(&sim, snapshot, &outputs.dir, summary, started, e));
     }
     summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?);
-    summary.write(&out.join("summary.json"))?;
+    summary.write(&outputs.dir.join("summary.json"))?;
     eprintln!(
         "iisph: {} frames ({:.4} s simulated) in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} outside the box at the end, {} lost, state {}",
         summary.frames,
@@ -380,82 +207,247 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-impl Summary {
-    fn new(sim: &Solver, backend: &str, threads: usize) -> Self {
-        let s = sim.scene();
-        Summary {
-            status: "ok".into(),
-            failure: None,
-            backend: backend.into(),
-            adapter: sim.adapter(),
-            threads,
-            scene: s.name.clone(),
-            solver: s.solver.method.name().into(),
-            eta: s.solver.eta,
-            time_step: s.simulation.time_step,
-            spacing: s.simulation.spacing,
-            fluid_particles: sim.fluid_count(),
-            boundary_particles: sim.boundary_count(),
-            frames: 0,
-            steps: 0,
-            sim_time_s: 0.0,
-            mean_physics_ms: 0.0,
-            mean_step_ms: 0.0,
-            iterations_per_step: 0.0,
-            max_iteration_hits: 0,
-            worst_avg_density_error: 0.0,
-            worst_max_density_error: 0.0,
-            escaped_particles: 0,
-            lost_particles: 0,
-            memory_bytes: 0,
-            bytes_per_particle: 0.0,
-            state_hash: String::new(),
-            pass_ms: None,
-            frames_rendered: 0,
-            mean_render_ms: None,
-            wall_time_s: 0.0,
-        }
+/// A new run: the scene with the overrides, --frames and --until.
+fn start(args: &RunArgs) -> Result<(Solver, Option<String>), CliError> {
+    let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
+    if let Some(frames) = args.frames {
+        overrides.push(("simulation.frames".into(), frames.to_string()));
+    }
+    if let Some(t) = args.until {
+        overrides.push(("simulation.end_time".into(), format!("{t:e}")));
+    }
+    Ok(Solver::new(args.backend, Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?)
+}
+
+/// A resumed run: the checkpoint's scene, with --frames or --until as the new length.
+fn resume(args: &RunArgs, file: &Path) -> Result<(Solver, Option<String>), CliError> {
+    if args.scene.is_some() || !args.overrides.is_empty() {
+        return Err(CliError::Input(
+            "--resume takes the scene and its settings from the checkpoint: drop the SCENE argument and --set".into(),
+        ));
+    }
+    let mut ck = Checkpoint::read(file)?;
+    if let Some(frames) = args.frames {
+        ck.scene.simulation.frames = frames;
+        ck.scene.simulation.end_time = None;
+    }
+    if let Some(t) = args.until {
+        ck.scene.simulation.end_time = Some(t);
+    }
+    ck.scene.validate()?;
+    let resumed = Solver::from_checkpoint(args.backend, ck)?;
+    let (done, total) = (frames_done(&resumed.0), resumed.0.scene().frame_count());
+    if done > total as u64 {
+        return Err(CliError::Input(format!(
+            "the checkpoint is at frame {done} (t = {:.6} s), past the run's {total} frames: give a larger --frames or --until",
+            resumed.0.time()
+        )));
+    }
+    Ok(resumed)
+}
+
+/// One line for the parts of the scene built smaller or larger than given: each part as
+/// built, then the one fix they share.
+fn warn_geometry(scene: &Scene) {
+    let warnings = scene.geometry_warnings();
+    if !warnings.is_empty() {
+        let fix = format!(": make its size a multiple of simulation.spacing = {} m", scene.simulation.spacing);
+        let parts: Vec<&str> = warnings.iter().map(|w| w.strip_suffix(fix.as_str()).unwrap_or(w)).collect();
+        eprintln!("iisph: warning: {}; sizes that are multiples of simulation.spacing are built as given", parts.join("; "));
+    }
+}
+
+/// What a run writes: the folder, stats.csv, and the per-frame files (PLY, VTK with its
+/// series.pvd, PNG) with their --*-every settings.
+struct Outputs {
+    dir: PathBuf,
+    csv: StatsCsv,
+    ply_every: Option<u32>,
+    vtk_every: Option<u32>,
+    png_every: Option<u32>,
+    checkpoint_every: Option<u32>,
+    vtk_series: Vec<(f64, String)>,
+    renderer: Option<FrameRenderer>,
+}
+
+/// Is `frame` one of every `every`?
+fn due(every: Option<u32>, frame: u32) -> bool {
+    every.is_some_and(|k| frame.is_multiple_of(k))
+}
+
+impl Outputs {
+    /// The output folder and stats.csv (a resumed run appends to the stats of the run it
+    /// continues), and the renderer when PNGs are asked for.
+    fn new(args: &RunArgs, sim: &Solver) -> Result<Self, CliError> {
+        let renderer = match args.png_every {
+            Some(_) => {
+                let (width, height) = args.image_size;
+                let settings = RenderSettings {
+                    width,
+                    height,
+                    color_by: args.color,
+                    range: None,
+                    show_boundary: args.show_boundary,
+                    ..Default::default()
+                };
+                Some(FrameRenderer::new(sim, settings)?)
+            }
+            None => None,
+        };
+        let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        let csv_path = dir.join("stats.csv");
+        let csv = if args.resume.is_some() && csv_path.exists() {
+            StatsCsv::resume(&csv_path, frames_done(sim) as u32)?
+        } else {
+            StatsCsv::create(&csv_path)?
+        };
+        Ok(Self {
+            dir,
+            csv,
+            ply_every: args.ply_every,
+            vtk_every: args.vtk_every,
+            png_every: args.png_every,
+            checkpoint_every: args.checkpoint_every,
+            vtk_series: Vec::new(),
+            renderer,
+        })
     }
 
-    /// Accumulates (sums now, means in `finish`).
-    fn add_step(&mut self, s: &iisph_core::StepStats) {
-        self.steps += 1;
-        self.iterations_per_step += s.iterations as f64;
-        self.mean_step_ms += s.physics_ms;
-        self.max_iteration_hits += s.hit_max_iterations as u64;
-        self.worst_avg_density_error = self.worst_avg_density_error.max(s.avg_density_error);
-        self.worst_max_density_error = self.worst_max_density_error.max(s.max_density_error);
-        self.escaped_particles = s.escaped;
-        self.lost_particles = s.lost;
-    }
-
-    fn add_frame(&mut self, f: &FrameStats) {
-        self.frames += 1;
-        self.mean_physics_ms += f.physics_ms;
-        if let Some(ms) = f.render_ms {
-            self.frames_rendered += 1;
-            *self.mean_render_ms.get_or_insert(0.0) += ms;
+    /// The files of `frame` (frame 0: the initial state); the render time, ms, if one
+    /// was rendered.
+    fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<Option<f64>, CliError> {
+        if due(self.ply_every, frame) {
+            sim.write_ply(&self.dir.join(format!("frame_{frame:05}.ply")))?;
+        }
+        if due(self.vtk_every, frame) {
+            let name = format!("frame_{frame:05}.vtu");
+            sim.write_vtu(&self.dir.join(&name))?;
+            self.vtk_series.push((sim.time(), name));
+            iisph_core::io::write_pvd(&self.dir.join("series.pvd"), &self.vtk_series)?;
+        }
+        match self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
+            Some(r) => Ok(Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?)),
+            None => Ok(None),
         }
     }
+}
 
-    /// Turns the sums into means; `state_hash` is the final state's (the last good one's
-    /// after a failure).
-    fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String) {
-        let steps = self.steps.max(1) as f64;
-        self.iterations_per_step /= steps;
-        self.mean_step_ms /= steps;
-        self.mean_physics_ms /= self.frames.max(1) as f64;
-        if let Some(ms) = &mut self.mean_render_ms {
-            *ms /= self.frames_rendered as f64;
-        }
-        if let Some(passes) = &mut self.pass_ms {
-            passes.values_mut().for_each(|ms| *ms /= steps);
-        }
-        self.sim_time_s = sim.time();
+/// The faults the tests inject (`IISPH_FAULT_*`), read once per run.
+struct Faults {
+    lose_device_at: Option<u64>,
+    nan_at: Option<(u64, u32)>,
+}
 
-        self.memory_bytes = sim.memory_bytes();
-        self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
-        self.state_hash = state_hash;
-        self.wall_time_s = wall;
+impl Faults {
+    fn from_env() -> Self {
+        Self { lose_device_at: device_loss_step(), nan_at: nan_fault() }
+    }
+
+    /// Injects what is due before the next step.
+    fn before_step(&self, sim: &mut Solver) -> Result<(), CliError> {
+        if let (Solver::Gpu(g), Some(at)) = (&*sim, self.lose_device_at) {
+            if at == g.steps() + 1 {
+                g.context().inject_device_loss();
+            }
+        }
+        if let Some((_, id)) = self.nan_at.filter(|&(at, _)| at == sim.steps() + 1) {
+            sim.inject_nan_velocity(id)?;
+        }
+        Ok(())
+    }
+}
+
+/// The run's frames from the first not yet done: steps, statistics, the frame's files,
+/// checkpoints and the GPU's host snapshots, and the progress bar.
+fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, snapshot: &mut Option<Checkpoint>) -> Result<(), CliError> {
+    let frames = sim.scene().frame_count();
+    let first_frame = frames_done(sim) as u32 + 1;
+    let bar = ProgressBar::new(frames as u64);
+    bar.set_position(first_frame as u64 - 1);
+    bar.set_style(ProgressStyle::with_template("{bar:30} {pos}/{len} frames  {per_sec}  eta {eta}  {msg}").expect("a valid template"));
+    let faults = Faults::from_env();
+    let mut frames_loop = || -> Result<(), CliError> {
+        for frame in first_frame..=frames {
+            let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
+            while let Some(t_end) = frame_step(sim, frame) {
+                faults.before_step(sim)?;
+                let s = sim.step_until(t_end)?;
+                if s.lost > summary.lost_particles {
+                    bar.println(format!(
+                        "iisph: step {}: {} fluid particle(s) fell past the floor outside the walls and were removed ({} in all)",
+                        s.step,
+                        s.lost - summary.lost_particles,
+                        s.lost
+                    ));
+                }
+                summary.add_step(&s, &sim.pass_ms());
+                fs.add(&s);
+            }
+            fs.sim_time_s = sim.time();
+            let checkpoint_now = due(outputs.checkpoint_every, frame);
+            if checkpoint_now || (snapshot.is_some() && frame % GPU_SNAPSHOT_EVERY == 0) {
+                let ck = sim.checkpoint()?;
+                if checkpoint_now {
+                    ck.write(&outputs.dir.join("checkpoint.iisph"))?;
+                }
+                if let Some(s) = snapshot.as_mut() {
+                    *s = ck;
+                }
+            }
+            fs.render_ms = outputs.write_frame(sim, frame)?;
+            outputs.csv.row(&fs)?;
+            summary.add_frame(&fs);
+            bar.set_message(format!(
+                "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",
+                fs.sim_time_s,
+                100.0 * fs.avg_density_error,
+                100.0 * fs.max_density_error,
+                fs.iterations_per_step()
+            ));
+            bar.inc(1);
+        }
+        Ok(())
+    };
+    let result = frames_loop();
+    bar.finish_and_clear();
+    result
+}
+
+/// After a failure: the last good state to last_good.iisph and last_good.ply (the CPU
+/// solver's own, or the GPU's last host snapshot), and a summary that says what failed.
+/// Returns the failure (or the first error of writing those files).
+fn recover(sim: &Solver, snapshot: Option<Checkpoint>, dir: &Path, mut summary: Summary, started: Instant, e: CliError) -> CliError {
+    let write = || -> Result<(), CliError> {
+        summary.status = "failed".into();
+        summary.failure = Some(e.to_string());
+        let last = dir.join("last_good.ply");
+        let failed_at = sim.steps() + 1;
+        let (good, from) = match (sim, snapshot) {
+            // The CPU solver left the state of the last good step in place: keep it.
+            (Solver::Cpu(s), _) => (s.checkpoint(), "the step before the failure"),
+            (_, Some(ck)) => (ck, "the last host copy of the GPU state"),
+            (_, None) => unreachable!("a GPU run keeps a snapshot from its start"),
+        };
+        let step = good.step;
+        good.write(&dir.join("last_good.iisph"))?;
+        // The PLY comes from the checkpoint on the CPU, so it is written even when the
+        // GPU cannot be read any more.
+        let good = Solver::Cpu(Box::new(iisph_core::Simulation::from_checkpoint(good, iisph_core::Exec::Rayon)?));
+        good.write_ply(&last)?;
+        summary.finish(sim, started.elapsed().as_secs_f64(), good.state_hash()?);
+        eprintln!(
+            "iisph: failed in step {failed_at}; last good state (step {step}, {from}) written to {} and last_good.iisph (resume it with --resume)",
+            last.display()
+        );
+        summary.write(&dir.join("summary.json"))?;
+        Ok(())
+    };
+    match write() {
+        Ok(()) => e,
+        Err(write_error) => {
+            eprintln!("iisph: {e}");
+            write_error
+        }
     }
 }

@@ -4,6 +4,7 @@
 //! two minutes on two cores); the full run is what VALIDATION.md reports.
 
 use crate::chart::{self, Chart, Series};
+use crate::output::write_file;
 use crate::CliError;
 use clap::{Args, ValueEnum};
 use glam::Vec3;
@@ -54,10 +55,6 @@ fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
     Ok(Scene::load(name, &o)?)
 }
 
-fn write(path: &Path, text: &str) -> Result<(), CliError> {
-    std::fs::write(path, text).map_err(|e| CliError::Core(iisph_core::Error::io(path, e)))
-}
-
 pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out).map_err(|e| iisph_core::Error::io(&args.out, e))?;
     let all = [Case::DamBreak, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto];
@@ -88,7 +85,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     let ran: Vec<&str> = verdicts.iter().filter_map(|(_, l)| l.split(':').next()).collect();
     let mut text: String = old.lines().filter(|l| !ran.contains(&l.split(':').next().unwrap_or(""))).map(|l| format!("{l}\n")).collect();
     text.extend(verdicts.iter().map(|(_, l)| format!("{l}\n")));
-    write(&path, &text)?;
+    write_file(&path, &text)?;
     if verdicts.iter().all(|(p, _)| *p) {
         Ok(())
     } else {
@@ -116,8 +113,8 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         let _ = writeln!(table, "{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.1}", run.particles, run.wall_s);
         runs.push((run, rms, hrms));
     }
-    write(&out.join("dam_break.csv"), &csv)?;
-    write(&out.join("dam_break_error.csv"), &table)?;
+    write_file(&out.join("dam_break.csv"), &csv)?;
+    write_file(&out.join("dam_break_error.csv"), &table)?;
     let mut series = vec![
         Series::points("Martin & Moyce 1952, tables", parse_xy(v::FRONT_TABLES)),
         Series::points("Martin & Moyce 1952, Fig. 3", parse_xy(v::FRONT_FIGURE)),
@@ -181,7 +178,7 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
             rms_curve.push((t, rms));
         }
     }
-    write(&out.join("hydrostatic_time.csv"), &series)?;
+    write_file(&out.join("hydrostatic_time.csv"), &series)?;
     let x = sim.positions();
     let surface = x.len() as f32 * spacing.powi(3);
     let mut csv = String::from("depth_m,pressure_pa,rho0_g_depth_pa\n");
@@ -199,7 +196,7 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     }
     exact.push((0.0, 0.0));
     exact.push((surface as f64, (rho0 * g * surface) as f64));
-    write(&out.join("hydrostatic_pressure.csv"), &csv)?;
+    write_file(&out.join("hydrostatic_pressure.csv"), &csv)?;
     let c = Chart {
         title: "Hydrostatic tank: pressure (mean of the last 0.3 s)",
         x_label: "depth (m)",
@@ -251,7 +248,7 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         Err(e) => return Ok(Verdict { case: "gpu_cpu", pass: false, line: format!("not run: {e}") }),
     };
     let adapter = ctx.adapter_name();
-    let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+    let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_gpu::solver::SolverError::from)?;
     let mut cpu = Simulation::new(scene.clone(), Exec::Rayon)?;
     // Two CPU runs whose initial positions differ by one ulp (up, down): how far rounding
     // alone takes a run (one is not enough: see crates/iisph-gpu/tests/gpu.rs).
@@ -265,7 +262,7 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         ulps.push(sim);
     }
     let settings = RenderSettings { width: 640, height: 360, ..Default::default() };
-    let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+    let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_gpu::solver::SolverError::from)?;
     let spf = scene.simulation.steps_per_frame;
     let mut csv = String::from("frame,gpu_cpu_rms,gpu_cpu_max,ulp_rms,ulp_max\n");
     let mut psnr = String::from("frame,psnr_gpu_cpu_db,psnr_ulp_db,thesis_psnr_db\n");
@@ -274,18 +271,18 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let render = |r: &mut Renderer, s: &Simulation, gpu: &GpuSimulation| -> Result<Vec<u8>, CliError> {
         let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
         r.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] })
-            .map_err(iisph_gpu::solver::SolverError::Gpu)?;
-        Ok(r.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::Gpu)?.into_raw())
+            .map_err(iisph_gpu::solver::SolverError::from)?;
+        Ok(r.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::from)?.into_raw())
     };
     for frame in 1..=150u32 {
         for _ in 0..spf {
-            gpu.step().map_err(iisph_gpu::solver::SolverError::Gpu)?;
+            gpu.step().map_err(iisph_gpu::solver::SolverError::from)?;
             cpu.step()?;
             for u in &mut ulps {
                 u.step()?;
             }
         }
-        let (xg, _) = gpu.state().map_err(iisph_gpu::solver::SolverError::Gpu)?;
+        let (xg, _) = gpu.state().map_err(iisph_gpu::solver::SolverError::from)?;
         let xc = cpu.positions();
         let (gr, gm) = divergence(&xg, &xc, spacing);
         let (ur, um) =
@@ -296,8 +293,8 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         g_max.push((frame as f64, gm));
         u_max.push((frame as f64, um));
         if [50, 100, 150].contains(&frame) {
-            renderer.render(gpu.context(), gpu.scene(), Particles::Gpu(&gpu)).map_err(iisph_gpu::solver::SolverError::Gpu)?;
-            let img_g = renderer.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::Gpu)?;
+            renderer.render(gpu.context(), gpu.scene(), Particles::Gpu(&gpu)).map_err(iisph_gpu::solver::SolverError::from)?;
+            let img_g = renderer.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::from)?;
             img_g.save(out.join(format!("gpu_cpu_frame{frame}_gpu.png"))).map_err(|e| crate::chart_io(out, e))?;
             let img_c = render(&mut renderer, &cpu, &gpu)?;
             let img_u = render(&mut renderer, &ulps[0], &gpu)?;
@@ -311,8 +308,8 @@ fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
             psnr_line.push(format!("frame {frame}: GPU {pg:.1} dB, 1-ulp CPU {pu:.1} dB"));
         }
     }
-    write(&out.join("gpu_cpu_divergence.csv"), &csv)?;
-    write(&out.join("gpu_cpu_psnr.csv"), &psnr)?;
+    write_file(&out.join("gpu_cpu_divergence.csv"), &csv)?;
+    write_file(&out.join("gpu_cpu_psnr.csv"), &psnr)?;
     let c = Chart {
         title: "Position difference from the CPU run (simple)",
         x_label: "frame",
@@ -422,7 +419,7 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         lines.push(line);
         pass &= ok;
     }
-    write(&out.join("stability.csv"), &csv)?;
+    write_file(&out.join("stability.csv"), &csv)?;
     let c = Chart {
         title: "breaking_dam: worst average density error of the stable runs",
         x_label: "time step (ms); each curve ends at its largest stable step",
@@ -488,7 +485,7 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                     it_curve.push((eta * 100.0, t.mean_iterations));
                 }
             }
-            let label = if *adaptive { format!("{name}") } else { format!("{name}, dt {:.1} ms", dt * 1e3) };
+            let label = if *adaptive { name.to_string() } else { format!("{name}, dt {:.1} ms", dt * 1e3) };
             iters.push(Series::line(label, it_curve));
         }
     }
@@ -504,7 +501,7 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
             points.push(Point { label: format!("WCSPH rayon dt {:.1} ms", dt * 1e3), eta: None, cost, error: t.worst_avg as f64 * 100.0 });
         }
     }
-    write(&out.join("pareto.csv"), &csv)?;
+    write_file(&out.join("pareto.csv"), &csv)?;
     // The Pareto front: no other point is both cheaper and more accurate.
     let mut front: Vec<(f64, f64)> = points
         .iter()

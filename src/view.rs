@@ -9,9 +9,9 @@ use crate::CliError;
 use clap::Args;
 use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
-use iisph_core::{Exec, Scene, Simulation};
+use iisph_core::Scene;
 use iisph_gpu::solver::{render_device, Backend, Solver, SolverError};
-use iisph_gpu::{ColorBy, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
+use iisph_gpu::{ColorBy, GpuContext, Particles, RenderSettings, Renderer};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -79,15 +79,8 @@ impl App {
     }
 
     fn make_solver(&self, ctx: Option<GpuContext>) -> Result<(Solver, Option<GpuContext>), CliError> {
-        Ok(match (self.backend, ctx) {
-            (Backend::Gpu | Backend::Auto, Some(ctx)) if self.backend == Backend::Gpu || !ctx.is_software() => {
-                (Solver::Gpu(Box::new(GpuSimulation::new(ctx, self.scene.clone()).map_err(SolverError::Gpu)?)), None)
-            }
-            (b, ctx) => {
-                let exec = if b == Backend::Seq { Exec::Seq } else { Exec::Rayon };
-                (Solver::Cpu(Box::new(Simulation::new(self.scene.clone(), exec)?)), ctx)
-            }
-        })
+        let (solver, ctx, _) = Solver::on_context(self.backend, self.scene.clone(), ctx)?;
+        Ok((solver, ctx))
     }
 
     fn start(&mut self, el: &ActiveEventLoop) -> Result<(), CliError> {
@@ -110,7 +103,7 @@ impl App {
             ..Default::default()
         };
         let device = render_device(ctx_cpu.as_ref(), &sim);
-        let renderer = Renderer::new(device, settings).map_err(SolverError::Gpu)?;
+        let renderer = Renderer::new(device, settings).map_err(SolverError::from)?;
         self.live = Some(Live { window, surface, config, ctx_cpu, sim, renderer, settings });
         Ok(())
     }
@@ -142,7 +135,7 @@ impl App {
                 live.renderer.render_into(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary: s.boundary().0 }, Some(&view))
             }
         }
-        .map_err(SolverError::Gpu)?;
+        .map_err(SolverError::from)?;
         ctx.queue.present(texture);
         self.frames += 1;
         let (since, count, fps) = &mut self.fps;
@@ -178,7 +171,7 @@ impl App {
         live.surface.configure(&ctx.device, &live.config);
         live.settings.width = w;
         live.settings.height = h;
-        live.renderer = Renderer::new(ctx, live.settings).map_err(SolverError::Gpu)?;
+        live.renderer = Renderer::new(ctx, live.settings).map_err(SolverError::from)?;
         Ok(())
     }
 
@@ -213,7 +206,7 @@ impl App {
         let Some(live) = self.live.as_mut() else { return Ok(()) };
         change(&mut live.settings);
         let ctx = render_device(live.ctx_cpu.as_ref(), &live.sim);
-        live.renderer = Renderer::new(ctx, live.settings).map_err(SolverError::Gpu)?;
+        live.renderer = Renderer::new(ctx, live.settings).map_err(SolverError::from)?;
         Ok(())
     }
 
@@ -230,10 +223,8 @@ impl App {
                     live.window.request_redraw();
                 }
             }
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
-                if self.key(&event.logical_key)? {
-                    el.exit();
-                }
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed && self.key(&event.logical_key)? => {
+                el.exit();
             }
             WindowEvent::MouseInput { state, button: MouseButton::Left, .. } => self.dragging = state == ElementState::Pressed,
             WindowEvent::CursorMoved { position, .. } => {

@@ -132,6 +132,7 @@ impl GridGeometry {
                 let kyz = kz | self.spread[1][y as usize];
                 for x in lo[0]..=hi[0] {
                     let k = (kyz | self.spread[0][x as usize]) as usize;
+                    #[allow(clippy::needless_range_loop)] // j is the neighbour's index, passed on
                     for j in ranges.start[k] as usize..ranges.end[k] as usize {
                         let r = p - xs[j];
                         if r.length_squared() < h2 {

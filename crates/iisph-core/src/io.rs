@@ -6,6 +6,9 @@ use glam::Vec3;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+/// Positions, velocities, densities and pressures of the fluid, in scene order.
+pub type Fields = (Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>);
+
 /// Fluid particles in scene order (index = particle id), from any backend.
 pub struct Particles<'a> {
     pub scene: &'a str,

@@ -48,6 +48,16 @@ impl CubicSpline {
         self.h2
     }
 
+    /// The normalisation 8 / (pi h^3), 1/m^3.
+    pub fn sigma(&self) -> f32 {
+        self.sigma
+    }
+
+    /// The gradient factor 48 / (pi h^4), 1/m^4.
+    pub fn grad_sigma(&self) -> f32 {
+        self.grad_sigma
+    }
+
     /// W(r) in 1/m^3.
     #[inline]
     pub fn w(&self, r: f32) -> f32 {

@@ -13,6 +13,7 @@
 use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::kernel::CubicSpline;
+use crate::Scene;
 use glam::Vec3;
 
 /// Constants every pass reads.
@@ -34,6 +35,27 @@ pub struct Params {
     pub tait_stiffness: f32,
     /// WCSPH Tait exponent gamma.
     pub tait_exponent: f32,
+}
+
+impl Params {
+    /// The constants of `scene` (the time step is `simulation.time_step`, which the step
+    /// loop replaces by the step it takes): the one mapping from a scene to the solver's
+    /// constants, used by the CPU solver, the GPU solver (`GpuParams`) and the tests.
+    pub fn from_scene(scene: &Scene) -> Self {
+        let sim = &scene.simulation;
+        let c = scene.speed_of_sound();
+        Params {
+            kernel: CubicSpline::new(scene.support_radius()),
+            mass: scene.particle_mass(),
+            rest_density: sim.rest_density,
+            dt: sim.time_step,
+            gravity: Vec3::from(sim.gravity),
+            viscosity: sim.viscosity,
+            omega: scene.solver.omega,
+            tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
+            tait_exponent: scene.solver.tait_exponent,
+        }
+    }
 }
 
 /// Where the neighbours are: the per-step neighbour lists of the fluid particles among
@@ -147,6 +169,7 @@ pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], 
 /// `v_adv = v + dt (g + a_visc)`, and the displacement factor
 /// `d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2` (m^4 s^2/kg... times
 /// Pa gives metres).
+#[allow(clippy::too_many_arguments)]
 pub fn predict_advection(
     exec: Exec,
     k: &Params,
@@ -172,6 +195,7 @@ pub fn predict_advection(
 /// `rho_adv = rho_i + dt (m sum_j (v_adv_i - v_adv_j) . gradW_ij + sum_b psi_b v_adv_i . gradW_ib)`
 /// and the diagonal `a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib`,
 /// with `d_ji = -dt^2 m / rho_i^2 gradW_ji` (the boundary does not move: d_bi = 0).
+#[allow(clippy::too_many_arguments)]
 pub fn compute_aii(
     exec: Exec,
     k: &Params,
@@ -418,6 +442,32 @@ pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32) -> f32 
         }
     }
     (sum * (spacing as f64).powi(3)) as f32
+}
+
+/// The static boundary of a scene: its particles key-sorted once, their cell ranges and
+/// their volumes `psi_b = rho0 V_b` ([`compute_boundary_volume`], calibrated by
+/// [`wall_calibration`]). Built once, the same way for the CPU solver, the GPU solver
+/// (which uploads it) and the tests.
+#[derive(Clone, Debug)]
+pub struct Boundary {
+    pub x: Vec<Vec3>,
+    pub psi: Vec<f32>,
+    pub ranges: CellRanges,
+}
+
+impl Boundary {
+    /// The boundary of `scene` from its particle positions (`Scene::build`).
+    pub fn new(exec: Exec, scene: &Scene, grid: &GridGeometry, mut x: Vec<Vec3>) -> Self {
+        let kernel = CubicSpline::new(scene.support_radius());
+        x.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut ranges = CellRanges::new(grid.key_count);
+        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let mut psi = vec![0.0; x.len()];
+        let sim = &scene.simulation;
+        let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers);
+        compute_boundary_volume(exec, grid, &ranges, &kernel, sim.rest_density, calibration, &x, &mut psi);
+        Self { x, psi, ranges }
+    }
 }
 
 #[cfg(test)]

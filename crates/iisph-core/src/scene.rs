@@ -534,7 +534,7 @@ impl Scene {
                 return bad(format!("fluid block {i} [{:?}, {:?}] lies outside the domain [{:?}, {:?}]", f.min, f.max, d.min, d.max));
             }
             let n = self.block_counts(min, max);
-            if n.iter().any(|&c| c == 0) {
+            if n.contains(&0) {
                 return bad(format!("fluid block {i} is thinner than one spacing ({} m) along some axis", sim.spacing));
             }
             for (k, g) in self.fluids.iter().enumerate().take(i) {

@@ -6,11 +6,11 @@
 //! 1. `predict_advection`   v_adv, d_ii          (uses rho from the end of the last step)
 //! 2. `compute_aii`         rho_adv, a_ii; p <- 0.5 p (warm start)
 //! 3. pressure loop         `compute_sum_dij_pj`, `compute_pressure`, until the predicted
-//!                          average compression is under eta (min..max iterations)
+//!    average compression is under eta (min..max iterations)
 //! 4. `integrate`           v, x (into spare arrays; committed only if finite)
 //! 5. `neighbour_search`    cell keys, sort by key, reorder, cell ranges
 //! 6. `compute_density`     rho at the new positions: the *measured* density error of
-//!                          this step, and the density the next step starts from
+//!    this step, and the density the next step starts from
 //!
 //! Putting the density pass at the end of a step instead of the start costs nothing (the
 //! next step needs it anyway) and makes the measured error part of the step's own stats.
@@ -28,7 +28,6 @@
 
 use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
-use crate::kernel::CubicSpline;
 use crate::passes::{self, Motion, Neighbourhood, Params};
 use crate::scene::{Method, Scene};
 use crate::{Error, SimulationFailure};
@@ -45,6 +44,18 @@ pub const ETA_SAFETY: f32 = 0.9;
 
 /// Bounds of the measured-to-estimated ratio the target follows.
 const RATIO_RANGE: (f32, f32) = (1.0, 2.0);
+
+/// The next step's stopping target (see [`ETA_SAFETY`]) after a step whose pressure solve
+/// estimated the mean compression `estimated` and whose density pass measured `measured`;
+/// `previous` where the step estimated none (WCSPH, or nothing compressed). Every backend
+/// calls this (the GPU after reading its step's statistics).
+pub fn next_solver_target(eta: f32, previous: f32, estimated: f32, measured: f32) -> f32 {
+    if estimated > 0.0 {
+        ETA_SAFETY * eta / (measured / estimated).clamp(RATIO_RANGE.0, RATIO_RANGE.1)
+    } else {
+        previous
+    }
+}
 
 /// Sort key of a flying particle (outside the grid): after every cell.
 pub const FLYING_KEY: u32 = u32::MAX - 1;
@@ -167,9 +178,7 @@ struct Fluid {
 #[derive(Clone, Debug)]
 struct World {
     grid: GridGeometry,
-    boundary_ranges: CellRanges,
-    boundary_x: Vec<Vec3>,
-    boundary_psi: Vec<f32>,
+    boundary: passes::Boundary,
     h2: f32,
     /// The box of [`StepStats::escaped`].
     box_min: Vec3,
@@ -185,7 +194,7 @@ struct Lists {
 
 impl World {
     fn with<'a>(&'a self, lists: &'a Lists) -> Neighbourhood<'a> {
-        Neighbourhood { fluid: &lists.fluid, boundary: &lists.boundary, boundary_x: &self.boundary_x, boundary_psi: &self.boundary_psi }
+        Neighbourhood { fluid: &lists.fluid, boundary: &lists.boundary, boundary_x: &self.boundary.x, boundary_psi: &self.boundary.psi }
     }
 }
 
@@ -196,7 +205,8 @@ pub struct Simulation {
     scene: Scene,
     exec: Exec,
     params: Params,
-    eta: f32,
+    /// The pressure loop stops under this mean compression ([`next_solver_target`]).
+    solver_target: f32,
     world: World,
     fluid_ranges: CellRanges,
     lists: Lists,
@@ -251,37 +261,9 @@ impl Simulation {
         scene.check_cpu_memory()?;
         let setup = scene.build();
         let grid = scene.grid_geometry()?;
-        let kernel = CubicSpline::new(scene.support_radius());
-        let sim = &scene.simulation;
-        let c = scene.speed_of_sound();
-        let params = Params {
-            kernel,
-            mass: scene.particle_mass(),
-            rest_density: sim.rest_density,
-            dt: sim.time_step,
-            gravity: Vec3::from(sim.gravity),
-            viscosity: sim.viscosity,
-            omega: scene.solver.omega,
-            tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
-            tait_exponent: scene.solver.tait_exponent,
-        };
-
+        let params = Params::from_scene(&scene);
         // The boundary never moves: sort it and compute its volumes once.
-        let mut boundary_x = setup.boundary_x;
-        boundary_x.sort_by_cached_key(|&p| grid.key_of(p));
-        let mut boundary_ranges = CellRanges::new(grid.key_count);
-        boundary_ranges.build(boundary_x.iter().map(|&p| grid.key_of(p)));
-        let mut boundary_psi = vec![0.0; boundary_x.len()];
-        passes::compute_boundary_volume(
-            exec,
-            &grid,
-            &boundary_ranges,
-            &kernel,
-            sim.rest_density,
-            passes::wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers),
-            &boundary_x,
-            &mut boundary_psi,
-        );
+        let boundary = passes::Boundary::new(exec, &scene, &grid, setup.boundary_x);
 
         let n = setup.fluid_x.len();
         let (box_min, box_max) = scene.domain_box();
@@ -300,13 +282,13 @@ impl Simulation {
             sort_keys: vec![0; n],
         };
         let mut s = Self {
-            eta: ETA_SAFETY * scene.solver.eta,
+            solver_target: ETA_SAFETY * scene.solver.eta,
             scene,
             exec,
             params,
             fluid_ranges: CellRanges::new(grid.key_count),
             lists: Lists::default(),
-            world: World { grid, boundary_ranges, boundary_x, boundary_psi, h2: kernel.h2(), box_min, box_max },
+            world: World { grid, boundary, h2: params.kernel.h2(), box_min, box_max },
             f,
             active: n,
             moving: n,
@@ -357,7 +339,7 @@ impl Simulation {
     }
 
     pub fn boundary_count(&self) -> usize {
-        self.world.boundary_x.len()
+        self.world.boundary.x.len()
     }
 
     /// Statistics of the last step (or of the initial state before any step).
@@ -401,7 +383,7 @@ impl Simulation {
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
         self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
-        self.lists.boundary.build(exec, &w.grid, &w.boundary_ranges, &w.boundary_x, x, w.h2, k);
+        self.lists.boundary.build(exec, &w.grid, &w.boundary.ranges, &w.boundary.x, x, w.h2, k);
     }
 
     /// Density of the particles in the grid; the flying and lost have none (0).
@@ -445,10 +427,7 @@ impl Simulation {
         let err = self.compute_density();
         self.clock.lap("compute_density");
         let measured = err.mean();
-        if self.scene.solver.method == Method::Iisph && solver_error > 0.0 {
-            let ratio = (measured / solver_error).clamp(RATIO_RANGE.0, RATIO_RANGE.1);
-            self.eta = ETA_SAFETY * self.scene.solver.eta / ratio;
-        }
+        self.solver_target = next_solver_target(self.scene.solver.eta, self.solver_target, solver_error, measured);
         if hit_max {
             log::warn!(
                 "step {}: pressure solve stopped at max_iterations = {} with estimated error {:.4} % > eta = {:.4} %",
@@ -484,7 +463,7 @@ impl Simulation {
 
     /// The current stopping target of the pressure loop (see [`ETA_SAFETY`]).
     pub fn solver_target(&self) -> f32 {
-        self.eta
+        self.solver_target
     }
 
     /// Advection prediction and the pressure loop. Returns (iterations, error, hit max).
@@ -527,12 +506,12 @@ impl Simulation {
             std::mem::swap(&mut f.p, &mut f.p_next);
             iterations += 1;
             error = residual.mean();
-            if (error <= self.eta && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
+            if (error <= self.solver_target && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
                 break;
             }
         }
         self.clock.lap("pressure_solve");
-        (iterations, error, error > self.eta && iterations >= settings.max_iterations)
+        (iterations, error, error > self.solver_target && iterations >= settings.max_iterations)
     }
 
     /// Writes the new positions to `s` and velocities to `d_ii` (both free now): the
@@ -627,7 +606,7 @@ impl Simulation {
             step: self.step,
             time: self.time,
             dt: self.dt_next,
-            solver_target: self.eta,
+            solver_target: self.solver_target,
             id: self.f.id.clone(),
             x: self.f.x.clone(),
             v: self.f.v.clone(),
@@ -650,7 +629,7 @@ impl Simulation {
         s.step = ck.step;
         s.time = ck.time;
         s.dt_next = ck.dt;
-        s.eta = ck.solver_target;
+        s.solver_target = ck.solver_target;
         s.neighbour_search();
         let err = s.compute_density();
         s.last = StepStats {
@@ -703,7 +682,7 @@ impl Simulation {
 
     /// Boundary particle positions (key order) and their psi = rho0 V_b.
     pub fn boundary(&self) -> (&[Vec3], &[f32]) {
-        (&self.world.boundary_x, &self.world.boundary_psi)
+        (&self.world.boundary.x, &self.world.boundary.psi)
     }
 
     fn in_scene_order<T: Copy + Default>(&self, a: &[T]) -> Vec<T> {
@@ -729,9 +708,9 @@ impl Simulation {
             + (f.rho_adv.capacity() + f.p_next.capacity()) * 4
             + f.sort_keys.capacity() * 8;
         let w = &self.world;
-        let boundary = w.boundary_x.capacity() * v3 + w.boundary_psi.capacity() * 4;
+        let boundary = w.boundary.x.capacity() * v3 + w.boundary.psi.capacity() * 4;
         let grid = w.grid.spread.iter().map(|t| t.capacity() * 4).sum::<usize>()
-            + w.boundary_ranges.memory_bytes()
+            + w.boundary.ranges.memory_bytes()
             + self.fluid_ranges.memory_bytes()
             + self.lists.fluid.memory_bytes()
             + self.lists.boundary.memory_bytes();

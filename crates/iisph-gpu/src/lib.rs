@@ -11,22 +11,28 @@
 //! [`GpuSimulation`] ties them into a step with a GPU-resident pressure loop, and
 //! [`Renderer`] draws billboards straight from its buffers.
 
+mod buffers;
 mod context;
 mod params;
 mod pass;
+pub mod passes;
 mod render;
 mod sim;
 pub mod solver;
 mod sort;
 mod timer;
+pub mod wgsl;
 
+pub use buffers::{Array, Counts, Elem, Len, ARRAYS};
 pub use context::{default_xdg_runtime_dir, GpuContext};
 pub use params::{spread_table, GpuParams};
-pub use pass::{Access, Pass};
+pub use pass::{Access, Binding, Kind, Pass, PassDecl, COMMON, NEIGHBOURS};
+pub use passes::PASSES;
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
-pub use sim::{estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
-pub use sort::{CellRangesGpu, RadixSort};
+pub use sim::{bytes_per_fluid_particle, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
+pub use sort::{CellRangesGpu, RadixSort, RangeParams, ScanParams, SortParams};
 pub use timer::Timer;
+pub use wgsl::{shader_source, SHADERS};
 
 /// The GPU crate's errors; each displays as one line.
 #[derive(Debug, thiserror::Error)]
@@ -37,10 +43,14 @@ pub enum Error {
     /// The adapter refused the device (limits or features).
     #[error("the GPU adapter {adapter} refused a device: {reason}")]
     Device { adapter: String, reason: String },
-    /// A problem size the device cannot hold.
+    /// A scene, checkpoint or argument that cannot be used (bad input, as on the CPU).
     #[error("{0}")]
-    TooLarge(String),
-    /// The device was lost (driver reset, removal) or reported an error.
+    Input(#[from] iisph_core::Error),
+    /// A problem size the device cannot hold (memory, binding or texture limits).
+    #[error("{0}")]
+    ResourceLimit(String),
+    /// The device was lost (driver reset, removal) or reported an error (a validation
+    /// error is a bug of ours and ends up here too: wgpu reports both the same way).
     #[error("the GPU failed: {0}")]
     DeviceLost(String),
     /// Reading results back failed (mapping error).
@@ -49,46 +59,4 @@ pub enum Error {
     /// The simulation failed a step's checks (non-finite state, blow-up), as on the CPU.
     #[error("{0}")]
     Simulation(#[from] iisph_core::SimulationFailure),
-}
-
-/// The WGSL sources, by file name, compiled into the crate.
-pub const SHADERS: &[(&str, &str)] = &[
-    ("radix_sort.wgsl", include_str!("../../../shaders/radix_sort.wgsl")),
-    ("prefix_scan.wgsl", include_str!("../../../shaders/prefix_scan.wgsl")),
-    ("cell_ranges.wgsl", include_str!("../../../shaders/cell_ranges.wgsl")),
-    ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
-    ("compute_density.wgsl", include_str!("../../../shaders/compute_density.wgsl")),
-    ("predict_advection.wgsl", include_str!("../../../shaders/predict_advection.wgsl")),
-    ("compute_aii.wgsl", include_str!("../../../shaders/compute_aii.wgsl")),
-    ("compute_sum_dij_pj.wgsl", include_str!("../../../shaders/compute_sum_dij_pj.wgsl")),
-    ("compute_pressure.wgsl", include_str!("../../../shaders/compute_pressure.wgsl")),
-    ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
-    ("neighbour_search.wgsl", include_str!("../../../shaders/neighbour_search.wgsl")),
-    ("solve.wgsl", include_str!("../../../shaders/solve.wgsl")),
-    ("compute_pressure_tait.wgsl", include_str!("../../../shaders/compute_pressure_tait.wgsl")),
-    ("billboard.wgsl", include_str!("../../../shaders/billboard.wgsl")),
-];
-
-/// First line of a pass that needs shaders/common.wgsl prepended.
-pub const REQUIRES_COMMON: &str = "// requires: common.wgsl";
-
-/// The full source of a shader: common.wgsl first where the file asks for it.
-pub fn shader_source(name: &str) -> String {
-    let text = shader(name);
-    if text.starts_with(REQUIRES_COMMON) {
-        format!("{}\n{}", shader("common.wgsl"), text)
-    } else {
-        text.to_string()
-    }
-}
-
-pub(crate) fn pass_module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
-    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
-    })
-}
-
-pub(crate) fn shader(name: &str) -> &'static str {
-    SHADERS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).expect("a bundled shader")
 }

@@ -1,9 +1,11 @@
-//! `GpuParams`, the Rust twin of `Params` in shaders/common.wgsl, and the upload of the
-//! static scene data (grid key tables, boundary) the passes share.
+//! `GpuParams`, the Rust twin of `Params` in shaders/common.wgsl, and the grid's key
+//! tables as the passes read them.
 
+use crate::buffers::Counts;
 use bytemuck::{Pod, Zeroable};
 use iisph_core::grid::GridGeometry;
-use iisph_core::kernel::CubicSpline;
+use iisph_core::passes::Params;
+use iisph_core::Scene;
 
 /// The uniform every solver pass reads. Field order and padding match the WGSL struct
 /// (checked against naga's layout by a test).
@@ -36,24 +38,33 @@ pub struct GpuParams {
 }
 
 impl GpuParams {
-    /// The parameters of a grid, kernel and particle set (counts, dispatch width, omega,
-    /// viscosity, gravity and the Tait constants are set by the caller).
-    pub fn new(grid: &GridGeometry, kernel: &CubicSpline, mass: f32, rest_density: f32, dt: f32) -> Self {
-        let pi = std::f32::consts::PI;
-        let h = kernel.h;
-        let sigma = 8.0 / (pi * h * h * h);
+    /// The uniform of a scene's solver constants (`Params::from_scene`), its grid, its
+    /// particle counts and the dispatch width `groups_x`.
+    pub fn new(k: &Params, grid: &GridGeometry, scene: &Scene, counts: &Counts, groups_x: u32) -> Self {
+        let (box_min, box_max) = scene.domain_box();
         Self {
             origin: grid.origin.to_array(),
             inv_cell: 1.0 / grid.cell_size,
             dims: grid.dims,
-            h,
-            h2: h * h,
-            sigma,
-            grad_sigma: 6.0 * sigma / h,
-            mass,
-            rest_density,
-            dt,
-            ..Default::default()
+            n_fluid: counts.fluid as u32,
+            h: k.kernel.h,
+            h2: k.kernel.h2(),
+            sigma: k.kernel.sigma(),
+            grad_sigma: k.kernel.grad_sigma(),
+            mass: k.mass,
+            rest_density: k.rest_density,
+            dt: k.dt,
+            n_boundary: counts.boundary as u32,
+            groups_x,
+            omega: k.omega,
+            viscosity: k.viscosity,
+            tait_exponent: k.tait_exponent,
+            gravity: k.gravity.to_array(),
+            tait_stiffness: k.tait_stiffness,
+            box_min: box_min.to_array(),
+            pad0: 0,
+            box_max: box_max.to_array(),
+            pad1: 0,
         }
     }
 }

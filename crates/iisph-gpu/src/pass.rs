@@ -1,7 +1,10 @@
-//! One solver pass on the GPU: a WGSL entry point (on shaders/common.wgsl) bound to the
-//! caller's buffers, dispatched over the fluid particles.
+//! One solver pass on the GPU: a WGSL entry point (on shaders/common.wgsl) bound to
+//! buffers, dispatched over the fluid particles; and [`PassDecl`], a pass declared as
+//! data (the rows of the step's pass table, crates/iisph-gpu/src/passes.rs).
 
-use crate::{pass_module, GpuContext, GpuParams, Timer};
+use crate::buffers::Buffers;
+use crate::wgsl::{pass_module, WORKGROUP_SIZE};
+use crate::{GpuContext, GpuParams, Timer};
 
 /// How a pass uses a binding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -11,8 +14,72 @@ pub enum Access {
     ReadWrite,
 }
 
-/// A compute pass over `n_fluid` particles, 256 per workgroup, laid out in 2D under
-/// `params.groups_x`.
+/// One declared binding: the array's name (a `Buffers` field, and the WGSL variable) and
+/// how the pass uses it. Its binding number is its place in the pass's list.
+#[derive(Clone, Copy)]
+pub struct Binding {
+    pub name: &'static str,
+    pub access: Access,
+    pub(crate) buffer: fn(&Buffers) -> &wgpu::Buffer,
+}
+
+/// Which shared bindings come first, and how the pass is dispatched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// Walks neighbours (shaders/neighbours.wgsl): bindings 0 to 7 are [`NEIGHBOURS`],
+    /// its own start at 8; one thread per fluid particle.
+    Walks,
+    /// One thread per fluid particle, no walk: bindings 0 and 1 are [`COMMON`], its own
+    /// start at 2.
+    Particles,
+    /// One workgroup (the reductions and the loop control), on [`COMMON`].
+    Single,
+}
+
+/// A pass as data: a row of the pass table.
+#[derive(Clone, Copy)]
+pub struct PassDecl {
+    /// The WGSL entry point, and the pass's name in timings.
+    pub entry: &'static str,
+    /// Its file in shaders/.
+    pub file: &'static str,
+    pub kind: Kind,
+    /// Its own bindings, after the shared ones.
+    pub own: &'static [Binding],
+}
+
+impl PassDecl {
+    /// Every binding of the pass in binding order: the shared ones, then its own.
+    pub fn bindings(&self) -> impl Iterator<Item = &'static Binding> {
+        let shared = if self.kind == Kind::Walks { NEIGHBOURS } else { COMMON };
+        shared.iter().chain(self.own)
+    }
+}
+
+/// `bind!(rho, Read)`: the binding of the `Buffers` field `rho`, named after it.
+macro_rules! bind {
+    ($name:ident, $access:ident) => {
+        $crate::pass::Binding { name: stringify!($name), access: $crate::pass::Access::$access, buffer: |b| &b.$name }
+    };
+}
+pub(crate) use bind;
+
+/// Bindings 0 and 1 of every pass (shaders/common.wgsl).
+pub const COMMON: &[Binding] = &[bind!(params, Uniform), bind!(spread, Read)];
+/// Bindings 0 to 7 of every pass that walks neighbours (common.wgsl, neighbours.wgsl).
+pub const NEIGHBOURS: &[Binding] = &[
+    bind!(params, Uniform),
+    bind!(spread, Read),
+    bind!(x, Read),
+    bind!(fluid_start, Read),
+    bind!(fluid_end, Read),
+    bind!(boundary, Read),
+    bind!(boundary_start, Read),
+    bind!(boundary_end, Read),
+];
+
+/// A compute pass over `n_fluid` particles, WORKGROUP_SIZE per workgroup, laid out in 2D
+/// under `params.groups_x`.
 pub struct Pass {
     pub(crate) name: &'static str,
     pipeline: wgpu::ComputePipeline,
@@ -25,12 +92,23 @@ impl Pass {
     /// with `bindings` bound at 0, 1, 2, ... in order. The layout is explicit, so a pass
     /// may leave a shared binding (shaders/common.wgsl) unused.
     pub fn new(ctx: &GpuContext, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
-        Self::entry(ctx, name, name, params, bindings)
+        Self::entry(ctx, &format!("{name}.wgsl"), name, params, bindings)
     }
 
-    /// Entry point `name` of shaders/`file`.wgsl.
+    /// The pass a table row declares, bound to the arrays of `buffers`.
+    pub(crate) fn declared(ctx: &GpuContext, params: &GpuParams, buffers: &Buffers, decl: &PassDecl) -> Self {
+        let bindings: Vec<(&wgpu::Buffer, Access)> = decl.bindings().map(|b| ((b.buffer)(buffers), b.access)).collect();
+        let pass = Self::entry(ctx, decl.file, decl.entry, params, &bindings);
+        if decl.kind == Kind::Single {
+            pass.single()
+        } else {
+            pass
+        }
+    }
+
+    /// Entry point `name` of shaders/`file`.
     pub fn entry(ctx: &GpuContext, file: &str, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
-        let module = pass_module(ctx, &format!("{file}.wgsl"));
+        let module = pass_module(ctx, file);
         let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
             .iter()
             .enumerate()
@@ -71,7 +149,7 @@ impl Pass {
             .collect();
         let group =
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(name), layout: &group_layout, entries: &entries });
-        let blocks = params.n_fluid.div_ceil(256).max(1);
+        let blocks = params.n_fluid.div_ceil(WORKGROUP_SIZE).max(1);
         let x = params.groups_x.max(1);
         Self { name, pipeline, group, groups: (x.min(blocks), blocks.div_ceil(x)) }
     }

@@ -131,13 +131,13 @@ impl Renderer {
     pub fn new(ctx: &GpuContext, settings: RenderSettings) -> Result<Self, Error> {
         let max = ctx.limits.max_texture_dimension_2d;
         if settings.width == 0 || settings.height == 0 || settings.width > max || settings.height > max {
-            return Err(Error::TooLarge(format!(
+            return Err(Error::ResourceLimit(format!(
                 "image size {}x{} is outside what the adapter can render (1 to {max} pixels a side)",
                 settings.width, settings.height
             )));
         }
         let dev = &ctx.device;
-        let module = crate::pass_module(ctx, "billboard.wgsl");
+        let module = crate::wgsl::pass_module(ctx, "billboard.wgsl");
         let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("billboard"),
             entries: &[wgpu::BindGroupLayoutEntry {
@@ -282,12 +282,12 @@ impl Renderer {
         ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
         if let Particles::Cpu { x, v, p, boundary } = particles {
             if x.len() != v.len() || x.len() != p.len() {
-                return Err(Error::TooLarge(format!(
+                return Err(Error::Input(iisph_core::Error::Scene(format!(
                     "render: {} positions, {} velocities and {} pressures differ in length",
                     x.len(),
                     v.len(),
                     p.len()
-                )));
+                ))));
             }
             self.upload(ctx, x, v, p, boundary);
         }

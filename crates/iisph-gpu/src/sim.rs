@@ -15,17 +15,19 @@
 //! f32 in a fixed tree instead of f64 chunks, so iteration counts can differ by one where
 //! an error sits on the threshold.
 
-use crate::{Access, CellRangesGpu, Error, GpuContext, GpuParams, Pass, RadixSort, Timer};
+use crate::buffers::{declared_bytes, Buffers, Counts, ARRAYS};
+use crate::passes::Passes;
+use crate::wgsl::{FLAG_BLOW_UP, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
+use crate::{CellRangesGpu, Error, GpuContext, GpuParams, RadixSort, Timer};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use iisph_core::exec::Exec;
-use iisph_core::grid::CellRanges;
-use iisph_core::kernel::CubicSpline;
+use iisph_core::passes::{Boundary, Params};
 use iisph_core::scene::Method;
-use iisph_core::sim::ETA_SAFETY;
-use iisph_core::{passes, Scene, StepStats};
+use iisph_core::sim::{next_solver_target, ETA_SAFETY};
+use iisph_core::{Scene, StepStats};
+use std::mem::{offset_of, size_of};
 use std::time::Instant;
-use wgpu::util::DeviceExt;
 
 /// The Rust twin of `SolveStats` in shaders/solve.wgsl.
 #[repr(C)]
@@ -36,14 +38,14 @@ pub struct SolveStats {
     pub n_active: u32,
     pub min_iterations: u32,
     pub max_iterations: u32,
-    pub eta: f32,
-    pub eta_safety: f32,
-    pub stop_error: f32,
+    /// The loop stops under this mean compression; the CPU sets it before each step
+    /// (`iisph_core::sim::next_solver_target`).
+    pub solver_target: f32,
     pub solver_error: f32,
     pub avg_density_error: f32,
     pub max_density_error: f32,
-    /// From here on written with atomics by the particle passes (shaders/common.wgsl
-    /// STAT_*) and cleared at the start of each step.
+    /// From here on written with atomics by the particle passes (the prelude's STAT_*
+    /// are these offsets) and cleared at the start of each step.
     pub max_speed: f32,
     pub flags: u32,
     /// Failing particles' sorted indices, inverted (`!i`; 0: none).
@@ -57,14 +59,9 @@ pub struct SolveStats {
 }
 
 /// Byte offset in [`SolveStats`] of `max_speed`, the first word the particle passes write.
-const EVENTS_OFFSET: u64 = 11 * 4;
+const EVENTS_OFFSET: u64 = offset_of!(SolveStats, max_speed) as u64;
 /// Byte offset of the neighbour search's counts (`flying`, `lost`, `outside`).
-const COUNTS_OFFSET: u64 = 17 * 4;
-/// `SolveStats::flags` bits (shaders/common.wgsl FLAG_*).
-const FLAG_NON_FINITE: u32 = 1;
-const FLAG_BLOW_UP: u32 = 2;
-const FLAG_SOURCE_VELOCITY: u32 = 4;
-const FLAG_SOURCE_POSITION: u32 = 8;
+const COUNTS_OFFSET: u64 = offset_of!(SolveStats, flying) as u64;
 
 /// The buffers the renderer draws from (crate::render): vec4 positions and velocities,
 /// f32 pressures of `n` fluid particles, and the vec4 boundary (w = psi).
@@ -98,6 +95,9 @@ pub struct GpuSimulation {
     params: GpuParams,
     time: f64,
     dt_next: f32,
+    /// The pressure loop's stopping target for the next step, written into the stats
+    /// before it (the CPU's rule, `next_solver_target`).
+    solver_target: f32,
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -117,293 +117,99 @@ pub enum LoopChunk {
     Profile,
 }
 
-struct Buffers {
-    x: wgpu::Buffer,
-    v: wgpu::Buffer,
-    p: wgpu::Buffer,
-    id: wgpu::Buffer,
-    x_new: wgpu::Buffer,
-    v_new: wgpu::Buffer,
-    p_next: wgpu::Buffer,
-    id_tmp: wgpu::Buffer,
-    stats: wgpu::Buffer,
-    args: wgpu::Buffer,
-    all: Vec<wgpu::Buffer>,
-}
-
-struct Passes {
-    predict_advection: Pass,
-    compute_aii: Pass,
-    begin_solve: Pass,
-    compute_sum_dij_pj: Pass,
-    compute_pressure: Pass,
-    accept_pressure: Pass,
-    reduce_residual: Pass,
-    integrate: Pass,
-    compute_keys: Pass,
-    reorder: Pass,
-    compute_density: Pass,
-    reduce_density: Pass,
-    compute_pressure_tait: Pass,
-}
-
-/// The shared bindings of shaders/common.wgsl followed by a pass's own.
-fn with_shared<'a>(base: &[(&'a wgpu::Buffer, Access)], extra: &[(&'a wgpu::Buffer, Access)]) -> Vec<(&'a wgpu::Buffer, Access)> {
-    base.iter().chain(extra).copied().collect()
-}
-
-/// GPU bytes per fluid particle: thirteen particle arrays (x, v, x_new, v_new (which also
-/// holds v_adv), d_ii and t as vec4; p, p_next, id, id_tmp, rho, rho_adv and a_ii as 32-bit
-/// words: 124 bytes), the sort's keys, values and their ping-pong copies (16 bytes),
-/// rounded up for the sort's block histograms and the residual partials (a word per 256
-/// particles).
-const BYTES_PER_FLUID: u64 = 150;
-
 /// An upper estimate of [`GpuSimulation::memory_bytes`] for `scene`, from its particle
-/// counts without building them: fluid arrays, the boundary (one vec4 each), four
-/// cell-range tables (fluid and boundary start and end, one word per key), and 1 MiB
-/// for the small buffers and the spread table.
+/// counts without building them: the declared arrays ([`crate::buffers::ARRAYS`]) and
+/// the sort's scratch for the estimated counts, and 1 MiB for the small buffers.
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
-    let fluid = BYTES_PER_FLUID.saturating_mul(scene.fluid_estimate());
-    let boundary = 16u64.saturating_mul(scene.wall_estimate());
-    fluid.saturating_add(boundary).saturating_add(16u64.saturating_mul(key_count)).saturating_add(1 << 20)
+    let counts = Counts { fluid: scene.fluid_estimate(), boundary: scene.wall_estimate(), keys: key_count, spread: 0 };
+    let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
+    declared_bytes(&counts).saturating_add(RadixSort::scratch_bytes(fluid)).saturating_add(1 << 20)
+}
+
+/// GPU bytes per fluid particle of the declared arrays and the sort's scratch (the
+/// arrays of `Len::Fluid`, plus the per-workgroup ones spread over their particles).
+pub fn bytes_per_fluid_particle() -> f64 {
+    let n = 1 << 20;
+    let counts = Counts { fluid: n, boundary: 0, keys: 0, spread: 0 };
+    let fluid: u64 = ARRAYS.iter().filter(|a| a.elements(&counts) >= n / 256).map(|a| a.bytes(&counts)).sum();
+    (fluid + RadixSort::scratch_bytes(n as u32)) as f64 / n as f64
 }
 
 fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
     v.iter().map(|p| [p.x, p.y, p.z, w]).collect()
 }
 
-impl GpuSimulation {
-    /// Sets a scene up on the GPU (IISPH or WCSPH).
-    pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
-        scene.validate().map_err(|e| Error::TooLarge(e.to_string()))?;
-        let grid = scene.grid_geometry().map_err(|e| Error::TooLarge(e.to_string()))?;
-        // Said before anything is built or allocated.
-        if let Some(total) = ctx.device_memory() {
-            let need = estimated_memory(&scene, grid.key_count as u64);
-            if need > total / 10 * 9 {
-                return Err(Error::TooLarge(format!(
-                    "scene `{}` needs about {} MiB of GPU memory ({} fluid, {} wall particles, {} cell keys) but {} has {} MiB \
-                     (90 % usable): raise simulation.spacing or lower simulation.scale",
-                    scene.name,
-                    need >> 20,
-                    scene.fluid_estimate(),
-                    scene.wall_estimate(),
-                    grid.key_count,
-                    ctx.info.name,
-                    total >> 20
-                )));
-            }
-        }
-        let setup = scene.build();
-        let kernel = CubicSpline::new(scene.support_radius());
-        let sim = &scene.simulation;
-        let n = setup.fluid_x.len() as u32;
-        // The largest bindings: the vec4 particle arrays and the cell-range tables.
-        let largest = [16 * n as u64, 16 * setup.boundary_x.len() as u64, 4 * grid.key_count as u64, 4 * 256 * n.div_ceil(256) as u64];
-        let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
-        if let Some(&bytes) = largest.iter().find(|&&b| b > limit) {
-            return Err(Error::TooLarge(format!(
-                "scene `{}` needs a {bytes}-byte GPU buffer ({n} fluid, {} boundary particles, {} cell keys), \
-                 more than the adapter's {limit}-byte binding limit: raise simulation.spacing or lower simulation.scale",
+/// Refuses a scene the device cannot hold, before anything is built: its estimated memory
+/// against the device-local heaps, and its largest array against the binding limit.
+fn check_fits(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<(), Error> {
+    if let Some(total) = ctx.device_memory() {
+        let need = estimated_memory(scene, counts.keys);
+        if need > total / 10 * 9 {
+            return Err(Error::ResourceLimit(format!(
+                "scene `{}` needs about {} MiB of GPU memory ({} fluid, {} wall particles, {} cell keys) but {} has {} MiB \
+                 (90 % usable): raise simulation.spacing or lower simulation.scale",
                 scene.name,
-                setup.boundary_x.len(),
-                grid.key_count
+                need >> 20,
+                counts.fluid,
+                counts.boundary,
+                counts.keys,
+                ctx.info.name,
+                total >> 20
             )));
         }
-        let dev = &ctx.device;
+    }
+    let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
+    if let Some(a) = ARRAYS.iter().find(|a| a.bytes(counts) > limit) {
+        return Err(Error::ResourceLimit(format!(
+            "scene `{}` needs a {}-byte GPU buffer ({}: {} fluid, {} boundary particles, {} cell keys), \
+             more than the adapter's {limit}-byte binding limit: raise simulation.spacing or lower simulation.scale",
+            scene.name,
+            a.bytes(counts),
+            a.name,
+            counts.fluid,
+            counts.boundary,
+            counts.keys
+        )));
+    }
+    Ok(())
+}
 
-        // The static boundary, as on the CPU.
-        let mut bx = setup.boundary_x;
-        bx.sort_by_cached_key(|&p| grid.key_of(p));
-        let mut branges = CellRanges::new(grid.key_count);
-        branges.build(bx.iter().map(|&p| grid.key_of(p)));
-        let mut psi = vec![0.0f32; bx.len()];
-        let cal = passes::wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers);
-        passes::compute_boundary_volume(Exec::Rayon, &grid, &branges, &kernel, sim.rest_density, cal, &bx, &mut psi);
-        let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+impl GpuSimulation {
+    /// Sets a scene up on the GPU (IISPH or WCSPH): the arrays of [`Buffers`], the passes
+    /// of the pass table ([`crate::passes`]), the static boundary (iisph-core's
+    /// [`Boundary`], uploaded once), then the initial neighbour search and density.
+    pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
+        scene.validate()?;
+        let grid = scene.grid_geometry()?;
+        // Said before anything is built or allocated.
+        check_fits(&ctx, &scene, &Counts { fluid: scene.fluid_estimate(), boundary: scene.wall_estimate(), ..Counts::new(0, 0, &grid) })?;
+        let setup = scene.build();
+        let boundary = Boundary::new(Exec::Rayon, &scene, &grid, setup.boundary_x);
+        let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), &grid);
+        check_fits(&ctx, &scene, &counts)?;
+        let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
+        let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, &counts, groups_x);
+        let buffers = Buffers::new(&ctx, &counts);
+        let q = &ctx.queue;
+        q.write_buffer(&buffers.params, 0, bytemuck::bytes_of(&params));
+        q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&crate::spread_table(&grid)));
+        let b4: Vec<[f32; 4]> = boundary.x.iter().zip(&boundary.psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+        q.write_buffer(&buffers.boundary, 0, bytemuck::cast_slice(&b4));
+        q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&boundary.ranges.start));
+        q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&boundary.ranges.end));
+        let solver_target = ETA_SAFETY * scene.solver.eta;
+        let (min_iterations, max_iterations) = (scene.solver.min_iterations, scene.solver.max_iterations);
+        let stats = SolveStats { min_iterations, max_iterations, solver_target, ..Default::default() };
+        q.write_buffer(&buffers.stats, 0, bytemuck::bytes_of(&stats));
 
-        let mut params = GpuParams::new(&grid, &kernel, scene.particle_mass(), sim.rest_density, sim.time_step);
-        params.n_fluid = n;
-        params.n_boundary = bx.len() as u32;
-        params.groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
-        params.omega = scene.solver.omega;
-        params.viscosity = sim.viscosity;
-        params.gravity = sim.gravity;
-        let c = scene.speed_of_sound();
-        params.tait_exponent = scene.solver.tait_exponent;
-        params.tait_stiffness = sim.rest_density * c * c / scene.solver.tait_exponent;
-        let (box_min, box_max) = scene.domain_box();
-        (params.box_min, params.box_max) = (box_min.to_array(), box_max.to_array());
-
-        let storage = |label: &str, bytes: &[u8], extra: wgpu::BufferUsages| ctx.storage_buffer(label, bytes, extra);
-        let zeros = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::empty());
-        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let spread = storage("spread", bytemuck::cast_slice(&crate::spread_table(&grid)), wgpu::BufferUsages::empty());
-        let boundary = storage("boundary", bytemuck::cast_slice(&b4), wgpu::BufferUsages::VERTEX);
-        let bstart = storage("boundary start", bytemuck::cast_slice(&branges.start), wgpu::BufferUsages::empty());
-        let bend = storage("boundary end", bytemuck::cast_slice(&branges.end), wgpu::BufferUsages::empty());
-        let nn = n as usize;
-        let x_new = storage("x_new", bytemuck::cast_slice(&vec4(&setup.fluid_x, 0.0)), wgpu::BufferUsages::empty());
-        let v_new = storage("v_new", bytemuck::cast_slice(&vec4(&setup.fluid_v, 0.0)), wgpu::BufferUsages::empty());
-        let ids: Vec<u32> = (0..n).collect();
-        let id_tmp = storage("id_tmp", bytemuck::cast_slice(&ids), wgpu::BufferUsages::empty());
-        // x, v and p are also the renderer's instance vertex buffers (crate::render).
-        let drawn = |label: &str, words: usize| storage(label, &vec![0u8; words.max(1) * 4], wgpu::BufferUsages::VERTEX);
-        let (x, v, p, id, p_next) = (drawn("x", 4 * nn), drawn("v", 4 * nn), drawn("p", nn), zeros("id", nn), zeros("p_next", nn));
-        // v_adv is kept in v_new: free from the neighbour search's reorder (its last
-        // reader) until integrate, which turns each particle's v_adv into its v'.
-        let v_adv = &v_new;
-        let (rho, d_ii, rho_adv, a_ii, s, residual) = (
-            zeros("rho", nn),
-            zeros("d_ii", 4 * nn),
-            zeros("rho_adv", nn),
-            zeros("a_ii", nn),
-            zeros("s", 4 * nn),
-            // compute_pressure's per-workgroup residual sums: one word per 256 particles.
-            zeros("residual partials", nn.div_ceil(256)),
-        );
-        let init = SolveStats {
-            min_iterations: scene.solver.min_iterations,
-            max_iterations: scene.solver.max_iterations,
-            eta: scene.solver.eta,
-            eta_safety: ETA_SAFETY,
-            stop_error: ETA_SAFETY * scene.solver.eta,
-            ..Default::default()
-        };
-        let stats = storage("solve stats", bytemuck::bytes_of(&init), wgpu::BufferUsages::empty());
-        let args = storage("pressure loop dispatch", &[0u8; 12], wgpu::BufferUsages::INDIRECT);
-        let placeholder = zeros("unused stats slot", 12);
-        let placeholder2 = zeros("unused args slot", 3);
-
-        let sorter = RadixSort::new(&ctx, n, params.groups_x)?;
-        let ranges = CellRangesGpu::new(&ctx, &sorter.keys, n, grid.key_count as u32, params.groups_x);
-
-        use Access::{Read as R, ReadWrite as W};
-        let base: Vec<(&wgpu::Buffer, Access)> = vec![
-            (&params_buf, Access::Uniform),
-            (&spread, R),
-            (&x, R),
-            (&ranges.start, R),
-            (&ranges.end, R),
-            (&boundary, R),
-            (&bstart, R),
-            (&bend, R),
-        ];
-        // The neighbour search writes x: it takes the integrated positions (which it reads
-        // anyway) in the shared position slot.
-        let mut search_base = base.clone();
-        search_base[2] = (&x_new, R);
-        // compute_density's per-workgroup (sum, max, count, speed), for reduce_density.
-        let density_partials = zeros("density partials", 4 * nn.div_ceil(256));
-        // The solve passes; `partials` fills the residual slot (reduce_density's differ).
-        let solve_with = |entry: &'static str, partials: &wgpu::Buffer| {
-            Pass::entry(
-                &ctx,
-                "solve",
-                entry,
-                &params,
-                &with_shared(&base, &[(&stats, W), (&args, W), (partials, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
-            )
-        };
-        let solve = |entry: &'static str| solve_with(entry, &residual);
-        let search = |entry: &'static str, keys_access: Access| {
-            Pass::entry(
-                &ctx,
-                "neighbour_search",
-                entry,
-                &params,
-                &with_shared(
-                    &search_base,
-                    &[
-                        (&sorter.keys, keys_access),
-                        (&sorter.values, keys_access),
-                        (&x_new, R),
-                        (&v_new, R),
-                        (&p_next, R),
-                        (&id_tmp, R),
-                        (&x, W),
-                        (&v, W),
-                        (&p, W),
-                        (&id, W),
-                        (&stats, W),
-                    ],
-                ),
-            )
-        };
-        let passes = Passes {
-            predict_advection: Pass::new(
-                &ctx,
-                "predict_advection",
-                &params,
-                &with_shared(&base, &[(&v, R), (&rho, R), (v_adv, W), (&d_ii, W), (&stats, W)]),
-            ),
-            compute_aii: Pass::new(
-                &ctx,
-                "compute_aii",
-                &params,
-                &with_shared(&base, &[(v_adv, R), (&rho, R), (&d_ii, R), (&rho_adv, W), (&a_ii, W), (&p, W)]),
-            ),
-            begin_solve: solve("begin_solve").single(),
-            compute_sum_dij_pj: Pass::new(
-                &ctx,
-                "compute_sum_dij_pj",
-                &params,
-                &with_shared(&base, &[(&rho, R), (&d_ii, R), (&p, R), (&s, W)]),
-            ),
-            compute_pressure: Pass::new(
-                &ctx,
-                "compute_pressure",
-                &params,
-                &with_shared(&base, &[(&rho, R), (&rho_adv, R), (&d_ii, R), (&a_ii, R), (&s, R), (&p, R), (&p_next, W), (&residual, W)]),
-            ),
-            // Dispatched indirectly from `args`, so it must not also bind `args` (or the
-            // stats) as storage: placeholders take those two slots.
-            accept_pressure: Pass::entry(
-                &ctx,
-                "solve",
-                "accept_pressure",
-                &params,
-                &with_shared(&base, &[(&placeholder, W), (&placeholder2, W), (&residual, R), (&rho, R), (&p_next, R), (&p, W), (&v, R)]),
-            ),
-            reduce_residual: solve("reduce_residual").single(),
-            integrate: Pass::new(
-                &ctx,
-                "integrate",
-                &params,
-                &with_shared(&base, &[(&rho, R), (&p, R), (&x_new, W), (&v_new, W), (&stats, W)]),
-            ),
-            // The sorter's buffers are written by compute_keys and read by reorder.
-            compute_keys: search("compute_keys", W),
-            reorder: search("reorder", W),
-            compute_density: Pass::new(&ctx, "compute_density", &params, &with_shared(&base, &[(&rho, W), (&density_partials, W)])),
-            reduce_density: solve_with("reduce_density", &density_partials).single(),
-            compute_pressure_tait: Pass::new(&ctx, "compute_pressure_tait", &params, &with_shared(&base, &[(&rho, R), (&p, W)])),
-        };
-        let all = vec![
-            params_buf,
-            spread,
-            boundary,
-            bstart,
-            bend,
-            rho,
-            d_ii,
-            rho_adv,
-            a_ii,
-            s,
-            residual,
-            placeholder,
-            placeholder2,
-            density_partials,
-        ];
-        let buffers = Buffers { x, v, p, id, x_new, v_new, p_next, id_tmp, stats, args, all };
+        let n = params.n_fluid;
+        let sorter = RadixSort::with_buffers(&ctx, buffers.keys.clone(), buffers.values.clone(), n, groups_x);
+        let (start, end) = (buffers.fluid_start.clone(), buffers.fluid_end.clone());
+        let ranges = CellRangesGpu::with_buffers(&ctx, &buffers.keys, start, end, n, grid.key_count as u32, groups_x);
+        let passes = Passes::new(&ctx, &params, &buffers);
         let mut sim = Self {
             ctx,
-            max_iterations: scene.solver.max_iterations,
+            max_iterations,
             scene,
             n,
             n_boundary: params.n_boundary,
@@ -419,11 +225,10 @@ impl GpuSimulation {
             dt_next: params.dt,
             params,
             time: 0.0,
+            solver_target,
         };
         // The initial neighbour search and density, as Simulation::new does.
-        let mut encoder = sim.ctx.device.create_command_encoder(&Default::default());
-        sim.encode_search_and_density(&mut encoder, true);
-        sim.ctx.queue.submit([encoder.finish()]);
+        sim.upload_state(&setup.fluid_x, &setup.fluid_v, &vec![0.0; n as usize])?;
         sim.last = sim.step_stats(&sim.read_stats()?, 0.0);
         sim.timer = Timer::new(&sim.ctx);
         Ok(sim)
@@ -477,16 +282,16 @@ impl GpuSimulation {
     /// Integration result (x_new, v_new) -> sort -> reorder into (x, v, p, id) -> ranges
     /// -> density -> measured error.
     /// Before the first search (and after `set_state`) the state was uploaded into x_new,
-    /// v_new, p_next and id_tmp in scene order, so the copies of p and id are skipped
+    /// v_new, p_next and id_unsorted in scene order, so the copies of p and id are skipped
     /// (`initial`).
     fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
         let b = &self.buffers;
         let t = self.timer.as_ref();
-        encoder.clear_buffer(&b.stats, COUNTS_OFFSET, Some(std::mem::size_of::<SolveStats>() as u64 - COUNTS_OFFSET));
+        encoder.clear_buffer(&b.stats, COUNTS_OFFSET, Some(size_of::<SolveStats>() as u64 - COUNTS_OFFSET));
         if !initial {
             let words = self.n as u64 * 4;
             encoder.copy_buffer_to_buffer(&b.p, 0, &b.p_next, 0, words);
-            encoder.copy_buffer_to_buffer(&b.id, 0, &b.id_tmp, 0, words);
+            encoder.copy_buffer_to_buffer(&b.id, 0, &b.id_unsorted, 0, words);
         }
         self.passes.compute_keys.encode(encoder, t);
         self.sorter.encode(encoder, t);
@@ -497,7 +302,7 @@ impl GpuSimulation {
     }
 
     fn read_stats(&self) -> Result<SolveStats, Error> {
-        let bytes = self.ctx.read_buffer(&self.buffers.stats, std::mem::size_of::<SolveStats>() as u64)?;
+        let bytes = self.ctx.read_buffer(&self.buffers.stats, size_of::<SolveStats>() as u64)?;
         Ok(*bytemuck::from_bytes(&bytes))
     }
 
@@ -521,7 +326,7 @@ impl GpuSimulation {
 
     /// The failure a step's event words report, as the CPU's `commit` would name it: a
     /// non-finite state (by the particle it was already in, if any) before a blow-up.
-    /// Indices are the step's sorted order, whose ids the search left in `id_tmp`.
+    /// Indices are the step's sorted order, whose ids the search left in `id_unsorted`.
     fn failure(&self, st: &SolveStats) -> Result<Option<iisph_core::SimulationFailure>, Error> {
         use iisph_core::SimulationFailure::{BlowUp, NonFinite};
         if st.flags & (FLAG_NON_FINITE | FLAG_BLOW_UP) == 0 {
@@ -529,7 +334,7 @@ impl GpuSimulation {
         }
         let id_of = |inverted: u32| -> Result<u32, Error> {
             let offset = (!inverted as u64).min(self.n as u64 - 1) * 4;
-            let bytes = self.ctx.read_buffer_range(&self.buffers.id_tmp, offset, 4)?;
+            let bytes = self.ctx.read_buffer_range(&self.buffers.id_unsorted, offset, 4)?;
             Ok(u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]))
         };
         let step = self.step;
@@ -570,8 +375,10 @@ impl GpuSimulation {
         self.set_dt(dt);
         let ps = &self.passes;
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
-        let events = std::mem::size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
+        let events = size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
         encoder.clear_buffer(&self.buffers.stats, EVENTS_OFFSET, Some(events));
+        let target = offset_of!(SolveStats, solver_target) as u64;
+        self.ctx.queue.write_buffer(&self.buffers.stats, target, bytemuck::bytes_of(&self.solver_target));
         let t = self.timer.as_ref();
         ps.predict_advection.encode(&mut encoder, t);
         if self.scene.solver.method == Method::Wcsph {
@@ -664,6 +471,7 @@ impl GpuSimulation {
         }
         self.time = ends_at.unwrap_or(self.time + self.params.dt as f64);
         self.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
+        self.solver_target = next_solver_target(self.scene.solver.eta, self.solver_target, st.solver_error, st.avg_density_error);
         self.dt_next = iisph_core::sim::next_time_step(&self.scene, self.dt_next, &self.last);
         Ok(self.last)
     }
@@ -675,14 +483,14 @@ impl GpuSimulation {
     }
 
     /// Positions, velocities, densities and pressures in scene order.
-    pub fn fields(&self) -> Result<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>), Error> {
+    pub fn fields(&self) -> Result<iisph_core::io::Fields, Error> {
         let n = self.n as usize;
         let read = |b: &wgpu::Buffer, words: usize| -> Result<Vec<u32>, Error> {
             Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, (n * words) as u64 * 4)?).to_vec())
         };
         let b = &self.buffers;
         let (x, v, id) = (read(&b.x, 4)?, read(&b.v, 4)?, read(&b.id, 1)?);
-        let (rho, p) = (read(&b.all[5], 1)?, read(&b.p, 1)?);
+        let (rho, p) = (read(&b.rho, 1)?, read(&b.p, 1)?);
         let v3 = |a: &[u32], k: usize| Vec3::new(f32::from_bits(a[4 * k]), f32::from_bits(a[4 * k + 1]), f32::from_bits(a[4 * k + 2]));
         let (mut xs, mut vs, mut rs, mut pss) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..n {
@@ -714,7 +522,7 @@ impl GpuSimulation {
             step: self.step,
             time: self.time,
             dt: self.dt_next,
-            solver_target: self.read_stats()?.stop_error,
+            solver_target: self.solver_target,
             id: (0..self.n).collect(),
             x,
             v,
@@ -727,11 +535,10 @@ impl GpuSimulation {
         let (x, v, p) = ck.in_scene_order();
         let mut sim = Self::new(ctx, ck.scene)?;
         if x.len() != sim.n as usize {
-            return Err(Error::TooLarge(format!("the checkpoint holds {} particles but its scene makes {}", x.len(), sim.n)));
+            let e = format!("the checkpoint holds {} particles but its scene makes {}", x.len(), sim.n);
+            return Err(Error::Input(iisph_core::Error::Scene(e)));
         }
-        let mut st = sim.read_stats()?;
-        st.stop_error = ck.solver_target;
-        sim.ctx.queue.write_buffer(&sim.buffers.stats, 0, bytemuck::bytes_of(&st));
+        sim.solver_target = ck.solver_target;
         sim.step = ck.step;
         sim.time = ck.time;
         sim.dt_next = ck.dt;
@@ -747,7 +554,7 @@ impl GpuSimulation {
         q.write_buffer(&b.v_new, 0, bytemuck::cast_slice(&vec4(v, 0.0)));
         q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(p));
         let ids: Vec<u32> = (0..self.n).collect();
-        q.write_buffer(&b.id_tmp, 0, bytemuck::cast_slice(&ids));
+        q.write_buffer(&b.id_unsorted, 0, bytemuck::cast_slice(&ids));
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
         self.encode_search_and_density(&mut encoder, true);
         self.ctx.queue.submit([encoder.finish()]);
@@ -784,7 +591,7 @@ impl GpuSimulation {
     /// The particle buffers, for drawing in place.
     pub fn render_buffers(&self) -> RenderBuffers<'_> {
         let b = &self.buffers;
-        RenderBuffers { x: &b.x, v: &b.v, p: &b.p, n: self.n, boundary: &b.all[2], n_boundary: self.n_boundary }
+        RenderBuffers { x: &b.x, v: &b.v, p: &b.p, n: self.n, boundary: &b.boundary, n_boundary: self.n_boundary }
     }
 
     /// Boundary particles.
@@ -806,19 +613,12 @@ impl GpuSimulation {
     fn set_dt(&mut self, dt: f32) {
         if dt != self.params.dt {
             self.params.dt = dt;
-            self.ctx.queue.write_buffer(&self.buffers.all[0], 0, bytemuck::bytes_of(&self.params));
+            self.ctx.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
         }
     }
 
     /// Bytes of GPU memory the simulation allocated.
     pub fn memory_bytes(&self) -> u64 {
-        let b = &self.buffers;
-        [&b.x, &b.v, &b.p, &b.id, &b.x_new, &b.v_new, &b.p_next, &b.id_tmp, &b.stats, &b.args]
-            .iter()
-            .map(|x| x.size())
-            .chain(b.all.iter().map(|x| x.size()))
-            .sum::<u64>()
-            + self.sorter.memory_bytes()
-            + self.ranges.memory_bytes()
+        self.buffers.bytes() + self.sorter.scratch_memory()
     }
 }

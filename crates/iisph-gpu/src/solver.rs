@@ -44,7 +44,7 @@ pub enum SolverError {
     /// A GPU was demanded and there is none.
     #[error("{0}")]
     NoGpu(Error),
-    /// The GPU refused the scene (too large) or failed.
+    /// The GPU cannot hold the scene (`Error::ResourceLimit`) or failed.
     #[error("{0}")]
     Gpu(Error),
     /// An argument outside what the backend supports.
@@ -52,8 +52,21 @@ pub enum SolverError {
     Unsupported(String),
 }
 
+/// A GPU error as the facade reports it: bad input and failed steps as the CPU backends
+/// report them (so the CLI and Python treat every backend alike), the rest as GPU errors.
+impl From<Error> for SolverError {
+    fn from(e: Error) -> Self {
+        match e {
+            Error::Input(e) => SolverError::Core(e),
+            Error::Simulation(e) => SolverError::Core(iisph_core::Error::Simulation(e)),
+            e => SolverError::Gpu(e),
+        }
+    }
+}
+
 enum Choice {
-    Cpu(Exec, Option<String>),
+    /// The CPU, and the context given (or made for `auto`), unused.
+    Cpu(Exec, Option<String>, Option<GpuContext>),
     Gpu(GpuContext),
 }
 
@@ -67,35 +80,44 @@ impl Solver {
     /// The solver for `backend`, and a note for the user when `auto` had to fall back.
     /// `auto` takes a hardware GPU and otherwise rayon; `gpu` insists.
     pub fn new(backend: Backend, scene: Scene) -> Result<(Self, Option<String>), SolverError> {
-        match Self::choose(backend)? {
-            Choice::Cpu(exec, note) => Ok((Solver::Cpu(Box::new(Simulation::new(scene, exec)?)), note)),
-            Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene).map_err(SolverError::Gpu)?)), None)),
+        let (solver, _, note) = Self::on_context(backend, scene, None)?;
+        Ok((solver, note))
+    }
+
+    /// As [`Solver::new`], on the device `ctx` where the backend is the GPU (the viewer's,
+    /// which presents to its window); the context comes back when a CPU backend was
+    /// chosen, for rendering.
+    pub fn on_context(
+        backend: Backend,
+        scene: Scene,
+        ctx: Option<GpuContext>,
+    ) -> Result<(Self, Option<GpuContext>, Option<String>), SolverError> {
+        match Self::choose(backend, ctx)? {
+            Choice::Cpu(exec, note, ctx) => Ok((Solver::Cpu(Box::new(Simulation::new(scene, exec)?)), ctx, note)),
+            Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene)?)), None, None)),
         }
     }
 
-    /// Where a scene runs on `backend`.
-    fn choose(backend: Backend) -> Result<Choice, SolverError> {
+    /// Where a scene runs on `backend`, on `ctx` if given.
+    fn choose(backend: Backend, ctx: Option<GpuContext>) -> Result<Choice, SolverError> {
+        let context = |ctx: Option<GpuContext>| ctx.map_or_else(GpuContext::new, Ok);
         match backend {
-            Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None)),
-            Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None)),
-            Backend::Gpu => Ok(Choice::Gpu(GpuContext::new().map_err(SolverError::NoGpu)?)),
-            Backend::Auto => Ok(match GpuContext::new() {
+            Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None, ctx)),
+            Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None, ctx)),
+            Backend::Gpu => Ok(Choice::Gpu(context(ctx).map_err(SolverError::NoGpu)?)),
+            Backend::Auto => Ok(match context(ctx) {
                 Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
-                Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name()))),
-                Err(e) => Choice::Cpu(Exec::Rayon, Some(format!("{e}; using rayon"))),
+                Ok(ctx) => Choice::Cpu(Exec::Rayon, Some(format!("only a software GPU ({}), using rayon", ctx.adapter_name())), Some(ctx)),
+                Err(e) => Choice::Cpu(Exec::Rayon, Some(format!("{e}; using rayon")), None),
             }),
         }
     }
 
     /// Resumes a checkpoint on `backend` (its scene decides `auto` as `new` would).
     pub fn from_checkpoint(backend: Backend, ck: Checkpoint) -> Result<(Self, Option<String>), SolverError> {
-        let cpu = |ck, exec| -> Result<Solver, SolverError> { Ok(Solver::Cpu(Box::new(Simulation::from_checkpoint(ck, exec)?))) };
-        let gpu = |ctx, ck| -> Result<Solver, SolverError> {
-            Ok(Solver::Gpu(Box::new(GpuSimulation::from_checkpoint(ctx, ck).map_err(SolverError::Gpu)?)))
-        };
-        match Self::choose(backend)? {
-            Choice::Cpu(exec, note) => Ok((cpu(ck, exec)?, note)),
-            Choice::Gpu(ctx) => Ok((gpu(ctx, ck)?, None)),
+        match Self::choose(backend, None)? {
+            Choice::Cpu(exec, note, _) => Ok((Solver::Cpu(Box::new(Simulation::from_checkpoint(ck, exec)?)), note)),
+            Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::from_checkpoint(ctx, ck)?)), None)),
         }
     }
 
@@ -103,7 +125,7 @@ impl Solver {
     pub fn checkpoint(&self) -> Result<Checkpoint, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.checkpoint()),
-            Solver::Gpu(s) => s.checkpoint().map_err(SolverError::Gpu),
+            Solver::Gpu(s) => s.checkpoint().map_err(SolverError::from),
         }
     }
 
@@ -125,13 +147,9 @@ impl Solver {
 
     /// One time step, shortened so as not to pass simulated time `t_end`.
     pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SolverError> {
-        let failed = |e| SolverError::Core(iisph_core::Error::Simulation(e));
         match self {
-            Solver::Cpu(s) => s.step_until(t_end).map_err(failed),
-            Solver::Gpu(s) => s.step_until(t_end).map_err(|e| match e {
-                Error::Simulation(e) => failed(e),
-                e => SolverError::Gpu(e),
-            }),
+            Solver::Cpu(s) => s.step_until(t_end).map_err(|e| SolverError::Core(iisph_core::Error::Simulation(e))),
+            Solver::Gpu(s) => s.step_until(t_end).map_err(SolverError::from),
         }
     }
 
@@ -140,8 +158,11 @@ impl Solver {
     #[doc(hidden)]
     pub fn inject_nan_velocity(&mut self, id: u32) -> Result<(), SolverError> {
         match self {
-            Solver::Cpu(s) => Ok(s.inject_nan_velocity(id)),
-            Solver::Gpu(s) => s.inject_nan_velocity(id).map_err(SolverError::Gpu),
+            Solver::Cpu(s) => {
+                s.inject_nan_velocity(id);
+                Ok(())
+            }
+            Solver::Gpu(s) => s.inject_nan_velocity(id).map_err(SolverError::from),
         }
     }
 
@@ -221,10 +242,10 @@ impl Solver {
     }
 
     /// Positions, velocities, densities, pressures in scene order.
-    pub fn fields(&self) -> Result<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>), SolverError> {
+    pub fn fields(&self) -> Result<iisph_core::io::Fields, SolverError> {
         match self {
             Solver::Cpu(s) => Ok((s.positions(), s.velocities(), s.densities(), s.pressures())),
-            Solver::Gpu(s) => s.fields().map_err(SolverError::Gpu),
+            Solver::Gpu(s) => s.fields().map_err(SolverError::from),
         }
     }
 
@@ -242,7 +263,7 @@ impl Solver {
                         return Err(SolverError::Unsupported(format!("{what}[{i}] is not finite: {}", a[i])));
                     }
                 }
-                s.set_state(x, v).map_err(SolverError::Gpu)
+                s.set_state(x, v).map_err(SolverError::from)
             }
         }
     }
@@ -303,7 +324,7 @@ impl FrameRenderer {
                 })?),
                 Solver::Gpu(_) => None,
             };
-        let renderer = Renderer::new(render_device(ctx.as_ref(), sim), settings).map_err(SolverError::Gpu)?;
+        let renderer = Renderer::new(render_device(ctx.as_ref(), sim), settings).map_err(SolverError::from)?;
         Ok(Self { ctx, renderer })
     }
 
@@ -318,12 +339,12 @@ impl FrameRenderer {
                 self.renderer.render(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary })
             }
         }
-        .map_err(SolverError::Gpu)
+        .map_err(SolverError::from)
     }
 
     /// The last frame as an image.
     pub fn image(&self, sim: &Solver) -> Result<image::RgbaImage, SolverError> {
-        self.renderer.read_image(render_device(self.ctx.as_ref(), sim)).map_err(SolverError::Gpu)
+        self.renderer.read_image(render_device(self.ctx.as_ref(), sim)).map_err(SolverError::from)
     }
 
     /// Renders and saves a PNG; returns the render time in ms (not counting the PNG).

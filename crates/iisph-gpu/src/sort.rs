@@ -7,10 +7,67 @@
 //! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
 //! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
 
-use crate::{pass_module as module, Error, GpuContext, Timer};
+use crate::wgsl::{pass_module as module, RADIX_BITS, SORT_BLOCK as BLOCK, WORKGROUP_SIZE};
+use crate::{Error, GpuContext, Timer};
+use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-const BLOCK: u32 = 256;
+/// Radix passes over a 32-bit key.
+const PASSES: u32 = 32 / RADIX_BITS;
+
+/// The uniform of radix_sort.wgsl (`SortParams`; layout checked against naga's by a test).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct SortParams {
+    pub n: u32,
+    /// The digit's lowest bit in this pass.
+    pub shift: u32,
+    pub num_blocks: u32,
+    /// Workgroups along x of the 2D dispatch.
+    pub groups_x: u32,
+}
+
+/// The uniform of prefix_scan.wgsl (`ScanParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct ScanParams {
+    pub len: u32,
+    pub groups_x: u32,
+}
+
+/// The uniform of cell_ranges.wgsl (`RangeParams`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct RangeParams {
+    pub n: u32,
+    pub key_count: u32,
+    pub groups_x: u32,
+    pub _pad: u32,
+}
+
+/// A storage buffer of `words` u32 (at least one).
+fn storage(ctx: &GpuContext, label: &str, words: u64) -> wgpu::Buffer {
+    ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: words.max(1) * 4,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// The lengths of the block-sum arrays of the recursive scan of `len` words: one word per
+/// block of the level below, down to a single block.
+fn scan_sums(mut len: u32) -> Vec<u32> {
+    let mut sums = Vec::new();
+    loop {
+        let blocks = len.div_ceil(BLOCK).max(1);
+        sums.push(blocks);
+        if blocks <= 1 {
+            return sums;
+        }
+        len = blocks;
+    }
+}
 
 /// Workgroups (x, y) for `blocks` workgroups under a per-axis limit.
 fn grid_2d(blocks: u32, max_x: u32) -> (u32, u32) {
@@ -18,10 +75,10 @@ fn grid_2d(blocks: u32, max_x: u32) -> (u32, u32) {
     (x, blocks.div_ceil(x).max(1))
 }
 
-fn uniform(ctx: &GpuContext, label: &str, words: &[u32]) -> wgpu::Buffer {
+fn uniform<T: Pod>(ctx: &GpuContext, label: &str, value: &T) -> wgpu::Buffer {
     ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some(label),
-        contents: bytemuck::cast_slice(words),
+        contents: bytemuck::bytes_of(value),
         usage: wgpu::BufferUsages::UNIFORM,
     })
 }
@@ -81,31 +138,38 @@ impl RadixSort {
     /// A sorter for `n` pairs. `max_groups_x` is the per-axis dispatch limit to lay the
     /// dispatches out under (the device's, or smaller to exercise the 2D layout in tests).
     pub fn new(ctx: &GpuContext, n: u32, max_groups_x: u32) -> Result<Self, Error> {
-        let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
         let n = n.max(1);
-        let blocks = n.div_ceil(BLOCK);
-        let groups = grid_2d(blocks, max_x);
         let bytes = n as u64 * 4;
-        if bytes > ctx.limits.max_storage_buffer_binding_size as u64 {
-            return Err(Error::TooLarge(format!(
+        if bytes > ctx.limits.max_storage_buffer_binding_size {
+            return Err(Error::ResourceLimit(format!(
                 "sorting {n} keys needs {bytes} bytes per buffer, more than the adapter's {} byte storage binding limit",
                 ctx.limits.max_storage_buffer_binding_size
             )));
         }
-        let storage = |label: &str, len: u64| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: len.max(1) * 4,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            })
-        };
-        let keys = storage("sort keys", n as u64);
-        let values = storage("sort values", n as u64);
-        let keys_tmp = storage("sort keys (ping-pong)", n as u64);
-        let values_tmp = storage("sort values (ping-pong)", n as u64);
-        let counts_len = 256 * blocks as u64;
-        let counts = storage("sort digit counts", counts_len);
+        let keys = storage(ctx, "sort keys", n as u64);
+        let values = storage(ctx, "sort values", n as u64);
+        Ok(Self::with_buffers(ctx, keys, values, n, max_groups_x))
+    }
+
+    /// Bytes of the sorter's own buffers for `n` pairs (ping-pong copies, digit counts,
+    /// scan sums): the sizes [`RadixSort::with_buffers`] allocates.
+    pub fn scratch_bytes(n: u32) -> u64 {
+        let n = n.max(1);
+        let counts = BLOCK * n.div_ceil(BLOCK);
+        4 * (2 * n as u64 + counts as u64 + scan_sums(counts).iter().map(|&s| s as u64).sum::<u64>())
+    }
+
+    /// A sorter of the `n` pairs in `keys` and `values` (buffers of at least `n` words
+    /// with STORAGE, COPY_SRC and COPY_DST usage), for a caller that owns them.
+    pub fn with_buffers(ctx: &GpuContext, keys: wgpu::Buffer, values: wgpu::Buffer, n: u32, max_groups_x: u32) -> Self {
+        let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
+        let n = n.max(1);
+        let blocks = n.div_ceil(BLOCK);
+        let groups = grid_2d(blocks, max_x);
+        let keys_tmp = storage(ctx, "sort keys (ping-pong)", n as u64);
+        let values_tmp = storage(ctx, "sort values (ping-pong)", n as u64);
+        let counts_len = BLOCK as u64 * blocks as u64;
+        let counts = storage(ctx, "sort digit counts", counts_len);
 
         let sort_module = module(ctx, "radix_sort.wgsl");
         let scan_module = module(ctx, "prefix_scan.wgsl");
@@ -116,8 +180,8 @@ impl RadixSort {
 
         let mut buffers = Vec::new();
         let mut passes = Vec::new();
-        for pass in 0..4u32 {
-            let params = uniform(ctx, "sort params", &[n, 8 * pass, blocks, groups.0]);
+        for pass in 0..PASSES {
+            let params = uniform(ctx, "sort params", &SortParams { n, shift: RADIX_BITS * pass, num_blocks: blocks, groups_x: groups.0 });
             let (src_k, src_v, dst_k, dst_v) =
                 if pass % 2 == 0 { (&keys, &values, &keys_tmp, &values_tmp) } else { (&keys_tmp, &values_tmp, &keys, &values) };
             // The layouts are derived from each entry point, and histogram reads only
@@ -131,11 +195,10 @@ impl RadixSort {
         let mut levels = Vec::new();
         let mut len = counts_len as u32;
         let mut data = counts;
-        loop {
-            let level_blocks = len.div_ceil(BLOCK);
+        for level_blocks in scan_sums(len) {
             let g = grid_2d(level_blocks, max_x);
-            let sums = storage("scan sums", level_blocks as u64);
-            let params = uniform(ctx, "scan params", &[len, g.0]);
+            let sums = storage(ctx, "scan sums", level_blocks as u64);
+            let params = uniform(ctx, "scan params", &ScanParams { len, groups_x: g.0 });
             levels.push(ScanLevel {
                 groups: g,
                 scan: bind(ctx, "scan", &scan_blocks, &[&params, &data, &sums]),
@@ -143,14 +206,11 @@ impl RadixSort {
             });
             buffers.push(params);
             buffers.push(data);
-            if level_blocks <= 1 {
-                buffers.push(sums);
-                break;
-            }
             len = level_blocks;
             data = sums;
         }
-        Ok(Self {
+        buffers.push(data);
+        Self {
             n,
             groups,
             keys,
@@ -164,19 +224,25 @@ impl RadixSort {
             passes,
             levels,
             _buffers: buffers,
-        })
+        }
     }
 
-    /// Bytes of GPU memory held (keys, values, their ping-pong copies, counts and scan levels).
+    /// Bytes of GPU memory held (keys, values and the scratch).
     pub fn memory_bytes(&self) -> u64 {
-        [&self.keys, &self.values, &self._keys_tmp, &self._values_tmp].iter().map(|b| b.size()).sum::<u64>()
+        self.keys.size() + self.values.size() + self.scratch_memory()
+    }
+
+    /// Bytes of the sorter's own buffers (ping-pong copies, counts and scan levels).
+    pub fn scratch_memory(&self) -> u64 {
+        self._keys_tmp.size()
+            + self._values_tmp.size()
             + self._buffers.iter().filter(|b| b.usage().contains(wgpu::BufferUsages::STORAGE)).map(|b| b.size()).sum::<u64>()
     }
 
     /// Records the sort of `keys`/`values` (in place, stable by key).
     pub fn encode(&self, encoder: &mut wgpu::CommandEncoder, timer: Option<&Timer>) {
         encoder.push_debug_group("radix_sort");
-        for pass in 0..4 {
+        for pass in 0..PASSES as usize {
             let timestamp_writes = timer.and_then(|t| t.writes("radix_sort"));
             let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("radix_sort"), timestamp_writes });
             cp.set_pipeline(&self.histogram);
@@ -235,26 +301,32 @@ pub struct CellRangesGpu {
 impl CellRangesGpu {
     /// Ranges for `key_count` keys over the `n` sorted keys in `sorted_keys`.
     pub fn new(ctx: &GpuContext, sorted_keys: &wgpu::Buffer, n: u32, key_count: u32, max_groups_x: u32) -> Self {
+        let start = storage(ctx, "cell start", key_count as u64);
+        let end = storage(ctx, "cell end", key_count as u64);
+        Self::with_buffers(ctx, sorted_keys, start, end, n, key_count, max_groups_x)
+    }
+
+    /// Ranges written into `start` and `end` (buffers of at least `key_count` words), for
+    /// a caller that owns them.
+    pub fn with_buffers(
+        ctx: &GpuContext,
+        sorted_keys: &wgpu::Buffer,
+        start: wgpu::Buffer,
+        end: wgpu::Buffer,
+        n: u32,
+        key_count: u32,
+        max_groups_x: u32,
+    ) -> Self {
         let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
-        let storage = |label: &str| {
-            ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: key_count.max(1) as u64 * 4,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        };
-        let start = storage("cell start");
-        let end = storage("cell end");
-        let params = uniform(ctx, "range params", &[n, key_count, 0, 0]);
+        let params = uniform(ctx, "range params", &RangeParams { n, key_count, ..Default::default() });
         let m = module(ctx, "cell_ranges.wgsl");
         let clear = pipeline(ctx, &m, "clear_ranges");
         let find = pipeline(ctx, &m, "find_ranges");
         // clear_ranges does not read the keys, so its derived layout has no binding 1.
         let clear_group = bind_at(ctx, "clear ranges", &clear, &[(0, &params), (2, &start), (3, &end)]);
         let find_group = bind(ctx, "find ranges", &find, &[&params, sorted_keys, &start, &end]);
-        let clear_groups = grid_2d(key_count.div_ceil(BLOCK), max_x);
-        let find_groups = grid_2d(n.div_ceil(BLOCK), max_x);
+        let clear_groups = grid_2d(key_count.div_ceil(WORKGROUP_SIZE), max_x);
+        let find_groups = grid_2d(n.div_ceil(WORKGROUP_SIZE), max_x);
         Self { start, end, key_count, clear: (clear, clear_group, clear_groups), find: (find, find_group, find_groups), _params: params }
     }
 

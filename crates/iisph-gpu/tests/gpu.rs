@@ -6,27 +6,35 @@ use glam::Vec3;
 use iisph_core::exec::Exec;
 use iisph_core::grid::{CellRanges, NeighbourList, INVALID_KEY};
 use iisph_core::kernel::CubicSpline;
-use iisph_core::passes::{self, Neighbourhood, Params};
+use iisph_core::passes::{self, Boundary, Neighbourhood, Params};
 use iisph_core::Scene;
-use iisph_gpu::{spread_table, Access, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort};
+use iisph_gpu::{spread_table, Access, CellRangesGpu, Counts, GpuContext, GpuParams, Pass, RadixSort, SolveStats};
+use std::mem::offset_of;
 
 mod common;
 use common::{check_layout, context};
 
-/// Every WGSL file in shaders/ parses and validates with naga, no GPU needed.
+/// Every WGSL file in shaders/ parses and validates with naga, no GPU needed: each as the
+/// crate composes it, and neighbours.wgsl (whose callbacks each walking pass defines)
+/// within the passes that require it.
 #[test]
 fn every_wgsl_file_validates() {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shaders");
-    let mut count = 0;
+    let requires_walk = |(_, text): &&(&str, &str)| text.starts_with("// requires: neighbours.wgsl");
+    assert!(iisph_gpu::SHADERS.iter().filter(requires_walk).count() >= 6, "the walking passes require neighbours.wgsl");
+    let mut count = 1;
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
             continue;
         }
-        let mut text = std::fs::read_to_string(&path).unwrap();
-        if text.starts_with(iisph_gpu::REQUIRES_COMMON) {
-            text = std::fs::read_to_string(format!("{dir}/common.wgsl")).unwrap() + "\n" + &text;
+        // As the crate composes it: the prelude and the files it requires first.
+        let name = path.file_name().unwrap().to_str().unwrap();
+        if name == "neighbours.wgsl" {
+            continue;
         }
+        let text = iisph_gpu::shader_source(name);
+        assert!(text.ends_with(&(std::fs::read_to_string(&path).unwrap() + "\n")), "{name} is not the file in shaders/");
         let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
             .validate(&module)
@@ -45,7 +53,7 @@ fn keys(n: usize, distinct: u32) -> Vec<u32> {
             state ^= state << 13;
             state ^= state >> 17;
             state ^= state << 5;
-            if state % 97 == 0 {
+            if state.is_multiple_of(97) {
                 INVALID_KEY
             } else {
                 state % distinct
@@ -168,9 +176,7 @@ fn solve_stats_match_the_wgsl_layout() {
             ("n_active", offset_of!(S, n_active)),
             ("min_iterations", offset_of!(S, min_iterations)),
             ("max_iterations", offset_of!(S, max_iterations)),
-            ("eta", offset_of!(S, eta)),
-            ("eta_safety", offset_of!(S, eta_safety)),
-            ("stop_error", offset_of!(S, stop_error)),
+            ("solver_target", offset_of!(S, solver_target)),
             ("solver_error", offset_of!(S, solver_error)),
             ("avg_density_error", offset_of!(S, avg_density_error)),
             ("max_density_error", offset_of!(S, max_density_error)),
@@ -185,9 +191,45 @@ fn solve_stats_match_the_wgsl_layout() {
             ("outside", offset_of!(S, outside)),
         ],
     );
-    // The atomic words of shaders/common.wgsl (STAT_*) are these fields.
-    assert_eq!(offset_of!(S, max_speed), 11 * 4);
-    assert_eq!(offset_of!(S, outside), 19 * 4);
+    // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
+    let prelude = iisph_gpu::wgsl::prelude();
+    assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(S, max_speed) / 4)), "{prelude}");
+    assert!(prelude.contains(&format!("const STAT_OUTSIDE: u32 = {}u;", offset_of!(S, outside) / 4)), "{prelude}");
+}
+
+/// The sort, scan and range uniforms match their WGSL structs.
+#[test]
+fn sort_uniforms_match_the_wgsl_layout() {
+    use iisph_gpu::{RangeParams, ScanParams, SortParams};
+    use std::mem::{offset_of, size_of};
+    check_layout(
+        "radix_sort.wgsl",
+        "SortParams",
+        size_of::<SortParams>(),
+        &[
+            ("n", offset_of!(SortParams, n)),
+            ("shift", offset_of!(SortParams, shift)),
+            ("num_blocks", offset_of!(SortParams, num_blocks)),
+            ("groups_x", offset_of!(SortParams, groups_x)),
+        ],
+    );
+    check_layout(
+        "prefix_scan.wgsl",
+        "ScanParams",
+        size_of::<ScanParams>(),
+        &[("len", offset_of!(ScanParams, len)), ("groups_x", offset_of!(ScanParams, groups_x))],
+    );
+    check_layout(
+        "cell_ranges.wgsl",
+        "RangeParams",
+        size_of::<RangeParams>(),
+        &[
+            ("n", offset_of!(RangeParams, n)),
+            ("key_count", offset_of!(RangeParams, key_count)),
+            ("groups_x", offset_of!(RangeParams, groups_x)),
+            ("_pad", offset_of!(RangeParams, _pad)),
+        ],
+    );
 }
 
 /// A jittered, moving `breaking_dam` state with its boundary, its CPU neighbourhood and
@@ -221,39 +263,22 @@ impl Case {
             })
             .collect();
         x.sort_by_cached_key(|&p| grid.key_of(p));
-        let mut bx = setup.boundary_x;
-        bx.sort_by_cached_key(|&p| grid.key_of(p));
         let mut fluid_ranges = CellRanges::new(grid.key_count);
         fluid_ranges.build(x.iter().map(|&p| grid.key_of(p)));
-        let mut boundary_ranges = CellRanges::new(grid.key_count);
-        boundary_ranges.build(bx.iter().map(|&p| grid.key_of(p)));
+        let Boundary { x: bx, psi, ranges: boundary_ranges } = Boundary::new(Exec::Seq, &scene, &grid, setup.boundary_x);
         let rho0 = scene.simulation.rest_density;
-        let mut psi = vec![0.0f32; bx.len()];
-        let cal = passes::wall_calibration(&kernel, s, scene.domain.wall_layers);
-        passes::compute_boundary_volume(Exec::Seq, &grid, &boundary_ranges, &kernel, rho0, cal, &bx, &mut psi);
         let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
         fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2(), &kernel);
         bl.build(Exec::Seq, &grid, &boundary_ranges, &bx, &x, kernel.h2(), &kernel);
         let k = Params {
-            kernel,
-            mass: scene.particle_mass(),
-            rest_density: rho0,
-            dt: scene.simulation.time_step,
-            gravity: Vec3::from(scene.simulation.gravity),
             viscosity: 0.01,
             omega: 0.5,
             tait_stiffness: rho0 * scene.speed_of_sound().powi(2) / 7.0,
             tait_exponent: 7.0,
+            ..Params::from_scene(&scene)
         };
-        let mut params = GpuParams::new(&grid, &kernel, k.mass, rho0, k.dt);
-        params.n_fluid = x.len() as u32;
-        params.n_boundary = bx.len() as u32;
-        params.groups_x = 7; // a 2D dispatch
-        params.omega = k.omega;
-        params.viscosity = k.viscosity;
-        params.gravity = k.gravity.to_array();
-        params.tait_exponent = k.tait_exponent;
-        params.tait_stiffness = k.tait_stiffness;
+        // groups_x = 7: a 2D dispatch.
+        let params = GpuParams::new(&k, &grid, &scene, &Counts::new(x.len(), bx.len(), &grid), 7);
         let params_buf = {
             use wgpu::util::DeviceExt;
             ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -280,11 +305,13 @@ impl Case {
         Neighbourhood { fluid: &self.fl, boundary: &self.bl, boundary_x: &self.bx, boundary_psi: &self.psi }
     }
 
-    /// Runs pass `name` with the shared bindings plus `own`, and reads back `outputs`
-    /// (indices into `own`) as f32 arrays.
+    /// Runs pass `name` with the shared bindings its pass-table row has plus `own`, and
+    /// reads back `outputs` (indices into `own`) as f32 arrays.
     fn run(&self, name: &'static str, own: &[(&wgpu::Buffer, Access)], outputs: &[usize]) -> Vec<Vec<f32>> {
+        let row = iisph_gpu::PASSES.iter().find(|p| p.entry == name).unwrap();
+        let shared = if row.kind == iisph_gpu::Kind::Walks { self.shared.len() } else { 2 };
         let mut bindings: Vec<(&wgpu::Buffer, Access)> = vec![(&self.shared[0], Access::Uniform)];
-        bindings.extend(self.shared[1..].iter().map(|b| (b, Access::Read)));
+        bindings.extend(self.shared[1..shared].iter().map(|b| (b, Access::Read)));
         bindings.extend_from_slice(own);
         let pass = Pass::new(&self.ctx, name, &self.params, &bindings);
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
@@ -360,8 +387,9 @@ fn every_pass_matches_cpu() {
     eprintln!("density partials: sum {sum:e} (CPU {:e}), max {worst} (CPU {}), count {count}", err.sum, err.max);
     assert!(err.sum > 0.0 && ((sum - err.sum) / err.sum).abs() < 1e-3, "compression sums differ");
     assert!((worst - err.max).abs() <= 1e-3 * err.max && count == n as f32);
-    // The solve stats' words the particle passes write with atomics (common.wgsl STAT_*).
-    let events = || zeros(ctx, 20);
+    // The solve stats' words the particle passes write with atomics (STAT_*).
+    let events = || zeros(ctx, std::mem::size_of::<SolveStats>() / 4);
+    let (speed_word, flags_word) = (offset_of!(SolveStats, max_speed) / 4, offset_of!(SolveStats, flags) / 4);
 
     // predict_advection, with a swirling velocity field.
     let (mut v_adv, mut d_ii) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
@@ -378,7 +406,7 @@ fn every_pass_matches_cpu() {
         ],
         &[2, 3, 4],
     );
-    assert_eq!(out[2][12].to_bits(), 0, "no failure flagged");
+    assert_eq!(out[2][flags_word].to_bits(), 0, "no failure flagged");
     check("predict_advection v_adv", &out[0], &flat(&v_adv));
     check("predict_advection d_ii", &out[1], &flat(&d_ii));
 
@@ -462,7 +490,7 @@ fn every_pass_matches_cpu() {
     );
     check("integrate v", &out[1], &flat(&v_new));
     // Its largest speed is the CPU's, and nothing is flagged.
-    let (speed, flags) = (out[2][11], out[2][12].to_bits());
+    let (speed, flags) = (out[2][speed_word], out[2][flags_word].to_bits());
     eprintln!("integrate: largest speed {speed} (CPU {}), flags {flags}", motion.max_speed);
     assert!((speed - motion.max_speed).abs() <= 1e-5 * motion.max_speed && flags == 0);
     let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };

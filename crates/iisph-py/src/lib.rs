@@ -64,7 +64,7 @@ fn vec3s(a: &PyReadonlyArray2<'_, f32>) -> Vec<Vec3> {
 
 fn array_n3<'py>(py: Python<'py>, v: &[Vec3]) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let flat: Vec<f32> = v.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    Ok(PyArray1::from_vec(py, flat).reshape([v.len(), 3])?)
+    PyArray1::from_vec(py, flat).reshape([v.len(), 3])
 }
 
 /// A running simulation of one scene.
@@ -322,7 +322,7 @@ impl Simulation {
 }
 
 impl Simulation {
-    fn fields(&self) -> PyResult<(Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>)> {
+    fn fields(&self) -> PyResult<iisph_core::io::Fields> {
         self.solver.fields().map_err(py_err)
     }
 

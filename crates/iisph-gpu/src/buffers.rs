@@ -1,0 +1,201 @@
+//! Every GPU array of the solver, declared once: one [`Buffers`] field each, named as in
+//! the WGSL and, where the CPU has the same quantity, as in iisph-core's `Fluid`. The same
+//! declaration, as data ([`ARRAYS`]), sizes the allocation, the memory estimate made
+//! before anything is allocated, and the type each pass-table binding is checked against.
+
+use crate::sim::SolveStats;
+use crate::wgsl::WORKGROUP_SIZE;
+use crate::{GpuContext, GpuParams};
+use iisph_core::grid::GridGeometry;
+
+/// What one element of an array is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Elem {
+    /// `vec4<f32>`: a position or vector (w: a mark or unused), 16 bytes.
+    Vec4,
+    /// `f32`.
+    F32,
+    /// `u32` (or `atomic<u32>`).
+    U32,
+    /// The uniform `Params` ([`GpuParams`]).
+    Params,
+    /// `SolveStats` ([`SolveStats`]; the particle passes bind it as `array<atomic<u32>>`).
+    Stats,
+}
+
+impl Elem {
+    pub const fn bytes(self) -> u64 {
+        match self {
+            Elem::Vec4 => 16,
+            Elem::F32 | Elem::U32 => 4,
+            Elem::Params => std::mem::size_of::<GpuParams>() as u64,
+            Elem::Stats => std::mem::size_of::<SolveStats>() as u64,
+        }
+    }
+}
+
+/// How many elements an array has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Len {
+    /// One per fluid particle.
+    Fluid,
+    /// One per boundary particle.
+    Boundary,
+    /// One per grid cell key.
+    Keys,
+    /// The grid's per-axis key tables (dims.x + dims.y + dims.z).
+    Spread,
+    /// `k` per workgroup of a pass over the fluid.
+    PerWorkgroup(u64),
+    /// A fixed count.
+    Fixed(u64),
+}
+
+/// The sizes the arrays are made for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Counts {
+    pub fluid: u64,
+    pub boundary: u64,
+    pub keys: u64,
+    pub spread: u64,
+}
+
+impl Counts {
+    pub fn new(fluid: usize, boundary: usize, grid: &GridGeometry) -> Self {
+        Self { fluid: fluid as u64, boundary: boundary as u64, keys: grid.key_count as u64, spread: grid.dims.iter().sum::<u32>() as u64 }
+    }
+}
+
+/// One declared array.
+#[derive(Clone, Copy, Debug)]
+pub struct Array {
+    pub name: &'static str,
+    pub elem: Elem,
+    pub len: Len,
+    /// Usages beyond storage and copies (VERTEX: the renderer draws it; INDIRECT).
+    pub usage: wgpu::BufferUsages,
+}
+
+impl Array {
+    pub fn elements(&self, c: &Counts) -> u64 {
+        match self.len {
+            Len::Fluid => c.fluid,
+            Len::Boundary => c.boundary,
+            Len::Keys => c.keys,
+            Len::Spread => c.spread,
+            Len::PerWorkgroup(k) => k * c.fluid.div_ceil(WORKGROUP_SIZE as u64),
+            Len::Fixed(k) => k,
+        }
+    }
+
+    /// Bytes allocated (at least one element: an empty binding is not allowed).
+    pub fn bytes(&self, c: &Counts) -> u64 {
+        self.elements(c).max(1) * self.elem.bytes()
+    }
+
+    fn create(&self, ctx: &GpuContext, c: &Counts) -> wgpu::Buffer {
+        use wgpu::BufferUsages as U;
+        let base = if self.elem == Elem::Params { U::UNIFORM | U::COPY_DST } else { U::STORAGE | U::COPY_SRC | U::COPY_DST };
+        ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(self.name),
+            size: self.bytes(c),
+            usage: base | self.usage,
+            mapped_at_creation: false,
+        })
+    }
+}
+
+/// The declared array called `name`.
+pub fn array(name: &str) -> &'static Array {
+    ARRAYS.iter().find(|a| a.name == name).unwrap_or_else(|| panic!("no GPU array `{name}`"))
+}
+
+/// Total bytes of the declared arrays for `counts` (the radix sort's scratch is apart:
+/// `RadixSort::scratch_bytes`).
+pub fn declared_bytes(counts: &Counts) -> u64 {
+    ARRAYS.iter().map(|a| a.bytes(counts)).sum()
+}
+
+macro_rules! arrays {
+    ($( $(#[doc = $doc:literal])* $name:ident: [$elem:ident; $len:expr] $(+ $usage:ident)?; )+) => {
+        /// The solver's GPU arrays (see the module doc).
+        pub(crate) struct Buffers { $( $(#[doc = $doc])* pub $name: wgpu::Buffer, )+ }
+
+        /// The arrays of [`Buffers`] as data, in declaration order.
+        pub const ARRAYS: &[Array] = &[$(
+            Array {
+                name: stringify!($name),
+                elem: Elem::$elem,
+                len: { #[allow(unused_imports)] use Len::*; $len },
+                usage: wgpu::BufferUsages::empty() $(.union(wgpu::BufferUsages::$usage))?,
+            },
+        )+];
+
+        impl Buffers {
+            /// Every array, zeroed, sized for `counts`.
+            pub(crate) fn new(ctx: &GpuContext, counts: &Counts) -> Self {
+                Self { $( $name: array(stringify!($name)).create(ctx, counts), )+ }
+            }
+
+            /// Bytes allocated.
+            pub(crate) fn bytes(&self) -> u64 {
+                0 $( + self.$name.size() )+
+            }
+        }
+    };
+}
+
+arrays! {
+    /// The uniform every pass reads (`GpuParams`; dt is the step being taken).
+    params: [Params; Fixed(1)];
+    /// The grid's per-axis key tables (`spread_table`).
+    spread: [U32; Spread];
+    /// Fluid positions, key-sorted; w marks the particles outside the grid (common.wgsl
+    /// FLYING, LOST). Drawn by the renderer, as are v and p.
+    x: [Vec4; Fluid] + VERTEX;
+    /// Fluid velocities, key-sorted.
+    v: [Vec4; Fluid] + VERTEX;
+    /// Pressures, Pa; kept between steps for the warm start.
+    p: [F32; Fluid] + VERTEX;
+    /// Each particle's index in the scene's order.
+    id: [U32; Fluid];
+    /// Densities, kg/m^3 (0 outside the grid).
+    rho: [F32; Fluid];
+    /// The displacement factor d_ii.
+    d_ii: [Vec4; Fluid];
+    /// t_i = sum_j d_ij p_j + d_ii p_i (compute_sum_dij_pj; the CPU keeps sum_j d_ij p_j).
+    t: [Vec4; Fluid];
+    /// Density under the non-pressure forces.
+    rho_adv: [F32; Fluid];
+    /// The diagonal a_ii.
+    a_ii: [F32; Fluid];
+    /// The next Jacobi pressure during the loop; the unsorted copy of p during the
+    /// neighbour search's gather.
+    p_next: [F32; Fluid];
+    /// The new positions (integrate), unsorted until the neighbour search gathers them.
+    x_new: [Vec4; Fluid];
+    /// The new velocity: v_adv from predict_advection until integrate turns it into v'
+    /// (no particle reads another's), then gathered like x_new.
+    v_new: [Vec4; Fluid];
+    /// The unsorted copy of id the gather reads.
+    id_unsorted: [U32; Fluid];
+    /// Sort keys (`iisph_core::sim::sort_key`) and, after the sort, in key order.
+    keys: [U32; Fluid];
+    /// The particle index of each key: the gather's source.
+    values: [U32; Fluid];
+    /// Start and end of each cell's fluid particles in the sorted order.
+    fluid_start: [U32; Keys];
+    fluid_end: [U32; Keys];
+    /// Boundary positions with psi_b = rho0 V_b in w, key-sorted once.
+    boundary: [Vec4; Boundary] + VERTEX;
+    boundary_start: [U32; Keys];
+    boundary_end: [U32; Keys];
+    /// compute_pressure's per-workgroup residual sums.
+    residual_partials: [F32; PerWorkgroup(1)];
+    /// compute_density's per-workgroup (sum, max, active count, unused).
+    density_partials: [F32; PerWorkgroup(4)];
+    /// The loop's control and the step's statistics, read by the CPU.
+    stats: [Stats; Fixed(1)];
+    /// The pressure loop's indirect dispatch arguments (x, y, z).
+    args: [U32; Fixed(3)] + INDIRECT;
+}

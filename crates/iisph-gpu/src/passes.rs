@@ -1,0 +1,70 @@
+//! The pass table: every pass of the GPU step, declared once as data. A row is the entry
+//! point, how it is dispatched (it walks neighbours, runs over the particles, or is one
+//! workgroup), its WGSL file, and its own bindings by name with their access; the shared
+//! bindings come first ([`crate::pass::NEIGHBOURS`] or [`crate::pass::COMMON`]). Bind
+//! group layouts and bind groups are built from the rows, and a test reflects every
+//! shader with naga and checks every row against it (name, binding number, access,
+//! type), so the table and the WGSL cannot drift apart unnoticed.
+//!
+//! Adding a pass is one row here and one WGSL file (ARCHITECTURE.md has an example);
+//! `GpuSimulation::step` then records it where it belongs in the step.
+
+use crate::buffers::Buffers;
+use crate::pass::{bind, Kind, Pass, PassDecl};
+use crate::{GpuContext, GpuParams};
+
+macro_rules! passes {
+    ($( $(#[doc = $doc:literal])+ $entry:ident: $kind:ident $file:literal [$( $buf:ident: $access:ident ),* $(,)?]; )+) => {
+        /// The rows of the pass table, in step order.
+        pub const PASSES: &[PassDecl] = &[$(
+            PassDecl { entry: stringify!($entry), file: $file, kind: Kind::$kind, own: &[$( bind!($buf, $access) ),*] },
+        )+];
+
+        /// The passes of the table, built.
+        pub(crate) struct Passes { $( $(#[doc = $doc])+ pub $entry: Pass, )+ }
+
+        impl Passes {
+            pub(crate) fn new(ctx: &GpuContext, params: &GpuParams, buffers: &Buffers) -> Self {
+                let row = |entry: &str| PASSES.iter().find(|p| p.entry == entry).unwrap();
+                Self { $( $entry: Pass::declared(ctx, params, buffers, row(stringify!($entry))), )+ }
+            }
+        }
+    };
+}
+
+passes! {
+    /// v_new = v_adv = v + dt (g + a_visc), d_ii; flags a non-finite state it starts from.
+    predict_advection: Walks "predict_advection.wgsl" [v: Read, rho: Read, v_new: ReadWrite, d_ii: ReadWrite, stats: ReadWrite];
+    /// rho_adv, a_ii, and the warm start p *= 0.5.
+    compute_aii: Walks "compute_aii.wgsl" [v_new: Read, rho: Read, d_ii: Read, rho_adv: ReadWrite, a_ii: ReadWrite, p: ReadWrite];
+    /// Resets the loop's counters and arms its indirect dispatch.
+    begin_solve: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
+    /// Loop: t = sum_j d_ij p_j + d_ii p_i.
+    compute_sum_dij_pj: Walks "compute_sum_dij_pj.wgsl" [rho: Read, d_ii: Read, p: Read, t: ReadWrite];
+    /// Loop: the Jacobi update into p_next and the per-workgroup residual sums.
+    compute_pressure: Walks "compute_pressure.wgsl" [
+        rho: Read, rho_adv: Read, d_ii: Read, a_ii: Read, t: Read, p: Read, p_next: ReadWrite, residual_partials: ReadWrite,
+    ];
+    /// Loop: p = p_next.
+    accept_pressure: Particles "accept_pressure.wgsl" [p_next: Read, p: ReadWrite];
+    /// Loop: the mean residual and the stopping rule; empties the dispatch once it holds.
+    reduce_residual: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
+    /// x_new, v_new = v_adv + dt a_p (ballistic when flying), the checks and the top speed.
+    integrate: Walks "integrate.wgsl" [rho: Read, p: Read, x_new: ReadWrite, v_new: ReadWrite, stats: ReadWrite];
+    /// WCSPH: the Tait pressure from rho.
+    compute_pressure_tait: Particles "compute_pressure_tait.wgsl" [rho: Read, p: ReadWrite];
+    /// Sort keys of x_new and the flying, lost and outside counts.
+    compute_keys: Particles "neighbour_search.wgsl" [
+        keys: ReadWrite, values: ReadWrite, x_new: Read, v_new: Read, p_next: Read, id_unsorted: Read,
+        x: ReadWrite, v: ReadWrite, p: ReadWrite, id: ReadWrite, stats: ReadWrite,
+    ];
+    /// After the sort: gathers x, v, p, id into key order.
+    reorder: Particles "neighbour_search.wgsl" [
+        keys: ReadWrite, values: ReadWrite, x_new: Read, v_new: Read, p_next: Read, id_unsorted: Read,
+        x: ReadWrite, v: ReadWrite, p: ReadWrite, id: ReadWrite, stats: ReadWrite,
+    ];
+    /// rho, and the per-workgroup measured compression.
+    compute_density: Walks "compute_density.wgsl" [rho: ReadWrite, density_partials: ReadWrite];
+    /// The measured mean and largest compression and the active count.
+    reduce_density: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
+}

@@ -1,0 +1,75 @@
+// requires: common.wgsl
+// The neighbour walk of every pass that sums over neighbours (grid.rs
+// `for_each_neighbour`), written once: the 27 cells around x_i (z slowest, x fastest, as
+// the CPU's neighbour lists are ordered), in each cell its fluid particles j with
+// |x_i - x_j| < h, then its boundary particles b within h.
+//
+// WGSL has no closures, so a pass that asks for this file (`// requires: neighbours.wgsl`)
+// defines what is done with each neighbour:
+//   struct Sums { ... }   what the pass's sums need of particle i, and the sums
+//   fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>)
+//   fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>)
+// with r = x_i - x_j (or x_i - x_b), and calls walk_neighbours(x_i, &sums), or
+// walk_fluid(x_i, &sums) where it sums over fluid neighbours only (its
+// boundary_neighbour is then never called, but must exist).
+
+// Bindings 2 to 7 of every walking pass: fluid positions in key-sorted order (w: 0 in the
+// grid, FLYING, LOST) and their cell ranges; boundary positions with psi_b = rho0 V_b in w,
+// key-sorted, and their cell ranges.
+@group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> fluid_start: array<u32>;
+@group(0) @binding(4) var<storage, read> fluid_end: array<u32>;
+@group(0) @binding(5) var<storage, read> boundary: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> boundary_start: array<u32>;
+@group(0) @binding(7) var<storage, read> boundary_end: array<u32>;
+
+// Outside the grid (flying or lost): no neighbours, skipped by the walking passes.
+fn escaped(i: u32) -> bool {
+    return x[i].w != 0.0;
+}
+
+fn walk_cell_fluid(s: ptr<function, Sums>, k: u32, xi: vec3<f32>) {
+    for (var j = fluid_start[k]; j < fluid_end[k]; j = j + 1u) {
+        let r = xi - x[j].xyz;
+        if (dot(r, r) < params.h2) {
+            fluid_neighbour(s, j, r);
+        }
+    }
+}
+
+fn walk_cell_boundary(s: ptr<function, Sums>, k: u32, xi: vec3<f32>) {
+    for (var b = boundary_start[k]; b < boundary_end[k]; b = b + 1u) {
+        let r = xi - boundary[b].xyz;
+        if (dot(r, r) < params.h2) {
+            boundary_neighbour(s, b, r);
+        }
+    }
+}
+
+// Key of neighbour cell `c` (0..27) of the cell `c0`, or INVALID_KEY outside the grid.
+fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
+    return cell_key(c0 + vec3<i32>(i32(c % 3u) - 1, i32(c / 3u % 3u) - 1, i32(c / 9u) - 1));
+}
+
+// Every fluid and boundary neighbour of a particle at xi, cell by cell.
+fn walk_neighbours(xi: vec3<f32>, s: ptr<function, Sums>) {
+    let c0 = cell_coords(xi);
+    for (var c = 0u; c < 27u; c = c + 1u) {
+        let k = neighbour_cell(c0, c);
+        if (k != INVALID_KEY) {
+            walk_cell_fluid(s, k, xi);
+            walk_cell_boundary(s, k, xi);
+        }
+    }
+}
+
+// Every fluid neighbour of a particle at xi.
+fn walk_fluid(xi: vec3<f32>, s: ptr<function, Sums>) {
+    let c0 = cell_coords(xi);
+    for (var c = 0u; c < 27u; c = c + 1u) {
+        let k = neighbour_cell(c0, c);
+        if (k != INVALID_KEY) {
+            walk_cell_fluid(s, k, xi);
+        }
+    }
+}
