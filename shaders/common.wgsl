@@ -95,8 +95,8 @@ const LOST: f32 = 2.0;
 // The solve-stats words the particle passes update with atomics (STAT_* in the prelude,
 // the word offsets of iisph_gpu::SolveStats), cleared at the start of each step: the
 // largest speed (f32 bits: non-negative floats order as their bits), the failure flags
-// (FLAG_*: a new position or velocity is not finite; a particle moved more than h; a
-// velocity or position was not finite before the step) and the failing particles'
+// (FLAG_*: a new position or velocity is not finite; a velocity or position was not
+// finite before the step) and the failing particles'
 // (sorted) indices, stored inverted (!i) so atomicMax keeps the lowest and 0 means none;
 // and the counts of the neighbour search.
 

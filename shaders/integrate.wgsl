@@ -4,9 +4,10 @@
 // v_adv lives in v_new (predict_advection writes it there): each particle reads its own
 // v_adv and overwrites it with v', and no particle reads another's. Flying particles
 // move ballistically (`integrate_ballistic`: v' = v + dt g), lost ones stay with v' = 0.
-// Like the CPU's `commit`, it checks every new state: a non-finite one, or a move of more
-// than h, is flagged in the stats' event words with the lowest such index; and it takes the
-// largest speed (a workgroup atomic, then one global atomic per workgroup).
+// Like the CPU's `commit`, it checks every new state: a non-finite one is flagged in the
+// stats' event words with the lowest such index; and it takes the largest speed (a
+// workgroup atomic, then one global atomic per workgroup), from which the CPU decides a
+// blow-up by the core's rule (SimulationFailure::check_motion).
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> p: array<f32>;
@@ -62,14 +63,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
                 atomicOr(&stats[STAT_FLAGS], FLAG_NON_FINITE);
                 atomicMax(&stats[STAT_NON_FINITE], ~i);
             } else {
-                let speed = length(vn);
-                atomicMax(&fastest, bitcast<u32>(speed));
-                let moved = speed * params.dt;
-                if (moved > params.h) {
-                    atomicOr(&stats[STAT_FLAGS], FLAG_BLOW_UP);
-                    atomicMax(&stats[STAT_BLOW_UP], ~i);
-                    atomicMax(&stats[STAT_DISTANCE], bitcast<u32>(moved));
-                }
+                atomicMax(&fastest, bitcast<u32>(length(vn)));
             }
         }
     }

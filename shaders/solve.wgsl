@@ -26,8 +26,6 @@ struct SolveStats {
     flags: u32,
     non_finite: u32,
     source: u32,
-    blow_up: u32,
-    distance: f32,
     flying: u32,
     lost: u32,
     outside: u32,

@@ -52,3 +52,23 @@ pub enum SimulationFailure {
     )]
     BlowUp { step: u64, particle: u32, distance: f32, support: f32, speed: f32 },
 }
+
+impl SimulationFailure {
+    /// The blow-up rule of every backend: a step of `dt` whose fastest particle, at
+    /// `max_speed`, moved more than the support radius `h` fails (the neighbour search can
+    /// no longer follow it). `fastest` names that particle (scene order); it is only asked
+    /// for when the step fails (the GPU reads it back then).
+    pub fn check_motion<E>(
+        step: u64,
+        max_speed: f32,
+        dt: f32,
+        h: f32,
+        fastest: impl FnOnce() -> Result<u32, E>,
+    ) -> Result<Option<SimulationFailure>, E> {
+        let distance = max_speed * dt;
+        if distance > h {
+            return Ok(Some(SimulationFailure::BlowUp { step, particle: fastest()?, distance, support: h, speed: max_speed }));
+        }
+        Ok(None)
+    }
+}

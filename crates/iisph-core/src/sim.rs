@@ -546,16 +546,9 @@ impl Simulation {
             };
             return Err(SimulationFailure::NonFinite { step, particle: self.f.id[i as usize], field, max_speed: self.last.max_speed });
         }
-        let h = self.params.kernel.h;
-        let distance = m.max_speed * self.params.dt;
-        if distance > h {
-            return Err(SimulationFailure::BlowUp {
-                step,
-                particle: self.f.id[m.fastest as usize],
-                distance,
-                support: h,
-                speed: m.max_speed,
-            });
+        let fastest = || Ok::<u32, std::convert::Infallible>(self.f.id[m.fastest as usize]);
+        if let Ok(Some(failure)) = SimulationFailure::check_motion(step, m.max_speed, self.params.dt, self.params.kernel.h, fastest) {
+            return Err(failure);
         }
         let n = self.moving;
         let f = &mut self.f;

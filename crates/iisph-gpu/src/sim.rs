@@ -3,7 +3,7 @@
 //! The pressure loop is GPU-resident: iterations are recorded in chunks with indirect
 //! dispatches, and the residual reduction empties the dispatch arguments once the CPU's
 //! stopping rule holds (shaders/solve.wgsl), so no iteration waits for the CPU; the CPU
-//! reads 48 bytes of statistics between chunks and at the end of the step (see
+//! reads the 64 bytes of statistics ([`SolveStats`]) between chunks and at the end of the step (see
 //! [`GpuSimulation::step`]). A first version recorded all `max_iterations` iterations
 //! every step: correct, but 100 steps of a 3 700-particle dam took 383 s on lavapipe,
 //! nearly all in empty dispatches.
@@ -15,9 +15,9 @@
 //! f32 in a fixed tree instead of f64 chunks, so iteration counts can differ by one where
 //! an error sits on the threshold.
 
-use crate::buffers::{declared_bytes, Buffers, Counts, ARRAYS};
+use crate::buffers::{declared_bytes, Buffers, Counts, Len, ARRAYS};
 use crate::passes::Passes;
-use crate::wgsl::{FLAG_BLOW_UP, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
+use crate::wgsl::{FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
 use crate::{CellRangesGpu, Error, GpuContext, GpuParams, RadixSort, Timer};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -51,8 +51,6 @@ pub struct SolveStats {
     /// Failing particles' sorted indices, inverted (`!i`; 0: none).
     pub non_finite: u32,
     pub source: u32,
-    pub blow_up: u32,
-    pub distance: f32,
     pub flying: u32,
     pub lost: u32,
     pub outside: u32,
@@ -131,7 +129,7 @@ pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
     let counts = Counts { fluid: n, boundary: 0, keys: 0, spread: 0 };
-    let fluid: u64 = ARRAYS.iter().filter(|a| a.elements(&counts) >= n / 256).map(|a| a.bytes(&counts)).sum();
+    let fluid: u64 = ARRAYS.iter().filter(|a| matches!(a.len, Len::Fluid | Len::PerWorkgroup(_))).map(|a| a.bytes(&counts)).sum();
     (fluid + RadixSort::scratch_bytes(n as u32)) as f64 / n as f64
 }
 
@@ -324,31 +322,36 @@ impl GpuSimulation {
         }
     }
 
-    /// The failure a step's event words report, as the CPU's `commit` would name it: a
-    /// non-finite state (by the particle it was already in, if any) before a blow-up.
-    /// Indices are the step's sorted order, whose ids the search left in `id_unsorted`.
+    /// The failure a step's statistics report, as the CPU's `commit` would name it: a
+    /// non-finite state (by the particle it was already in, if any; indices are the
+    /// step's sorted order, whose ids the search left in `id_unsorted`), then a blow-up by
+    /// the core's rule on the step's largest speed (its particle read back).
     fn failure(&self, st: &SolveStats) -> Result<Option<iisph_core::SimulationFailure>, Error> {
-        use iisph_core::SimulationFailure::{BlowUp, NonFinite};
-        if st.flags & (FLAG_NON_FINITE | FLAG_BLOW_UP) == 0 {
-            return Ok(None);
-        }
-        let id_of = |inverted: u32| -> Result<u32, Error> {
-            let offset = (!inverted as u64).min(self.n as u64 - 1) * 4;
-            let bytes = self.ctx.read_buffer_range(&self.buffers.id_unsorted, offset, 4)?;
-            Ok(u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]))
-        };
         let step = self.step;
-        Ok(Some(if st.flags & FLAG_NON_FINITE != 0 {
+        if st.flags & FLAG_NON_FINITE != 0 {
             let (index, field) = match st.flags {
                 f if f & FLAG_SOURCE_POSITION != 0 => (st.source, "position"),
                 f if f & FLAG_SOURCE_VELOCITY != 0 => (st.source, "velocity"),
                 _ => (st.non_finite, "velocity or position"),
             };
-            NonFinite { step, particle: id_of(index)?, field, max_speed: self.last.max_speed }
-        } else {
-            let support = self.scene.support_radius();
-            BlowUp { step, particle: id_of(st.blow_up)?, distance: st.distance, support, speed: st.distance / self.params.dt }
-        }))
+            let offset = (!index as u64).min(self.n as u64 - 1) * 4;
+            let bytes = self.ctx.read_buffer_range(&self.buffers.id_unsorted, offset, 4)?;
+            let particle = u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
+            return Ok(Some(iisph_core::SimulationFailure::NonFinite { step, particle, field, max_speed: self.last.max_speed }));
+        }
+        let h = self.scene.support_radius();
+        iisph_core::SimulationFailure::check_motion(step, st.max_speed, self.params.dt, h, || self.fastest_particle())
+    }
+
+    /// The particle with the largest speed (scene order), from the sorted state.
+    fn fastest_particle(&self) -> Result<u32, Error> {
+        let n = self.n as u64;
+        let v = self.ctx.read_buffer(&self.buffers.v, 16 * n)?;
+        let id = self.ctx.read_buffer(&self.buffers.id, 4 * n)?;
+        let (v, id): (&[[f32; 4]], &[u32]) = (bytemuck::cast_slice(&v), bytemuck::cast_slice(&id));
+        let speed = |k: usize| Vec3::new(v[k][0], v[k][1], v[k][2]).length();
+        let k = (0..v.len()).fold(0, |best, k| if speed(k) > speed(best) { k } else { best });
+        Ok(id[k])
     }
 
     /// Advances one time step and returns its statistics.
@@ -356,7 +359,7 @@ impl GpuSimulation {
     /// The pressure loop is recorded in chunks of iterations whose dispatches are indirect:
     /// once the residual reduction finds the stopping rule met it empties the dispatch
     /// arguments, and the rest of the chunk costs empty dispatches. The CPU looks at the
-    /// loop only between chunks (one 48-byte read); a chunk is twice the last step's
+    /// loop only between chunks (one 64-byte read); a chunk is twice the last step's
     /// iterations (at least 4), so a step usually needs one look, and never one per
     /// iteration. The stopping rule is evaluated on the GPU after every iteration, so the
     /// loop stops at exactly the iteration the CPU solver would.

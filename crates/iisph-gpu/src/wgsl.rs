@@ -27,32 +27,16 @@ pub const RADIX_BITS: u32 = 8;
 /// histogram clears one digit's count per thread, so it is also the digit count).
 pub const SORT_BLOCK: u32 = 1 << RADIX_BITS;
 
-/// `SolveStats::flags` bits: a new position or velocity is not finite; a particle moved
-/// more than h in the step; a velocity or a position before the step was not finite.
+/// `SolveStats::flags` bits: a new position or velocity is not finite; a velocity or a
+/// position before the step was not finite. (A blow-up needs no flag: it is decided from
+/// the step's largest speed, by iisph-core's rule.)
 pub const FLAG_NON_FINITE: u32 = 1;
-pub const FLAG_BLOW_UP: u32 = 2;
-pub const FLAG_SOURCE_VELOCITY: u32 = 4;
-pub const FLAG_SOURCE_POSITION: u32 = 8;
+pub const FLAG_SOURCE_VELOCITY: u32 = 2;
+pub const FLAG_SOURCE_POSITION: u32 = 4;
 
-/// The WGSL sources, by file name, compiled into the crate.
-pub const SHADERS: &[(&str, &str)] = &[
-    ("radix_sort.wgsl", include_str!("../../../shaders/radix_sort.wgsl")),
-    ("prefix_scan.wgsl", include_str!("../../../shaders/prefix_scan.wgsl")),
-    ("cell_ranges.wgsl", include_str!("../../../shaders/cell_ranges.wgsl")),
-    ("common.wgsl", include_str!("../../../shaders/common.wgsl")),
-    ("neighbours.wgsl", include_str!("../../../shaders/neighbours.wgsl")),
-    ("compute_density.wgsl", include_str!("../../../shaders/compute_density.wgsl")),
-    ("predict_advection.wgsl", include_str!("../../../shaders/predict_advection.wgsl")),
-    ("compute_aii.wgsl", include_str!("../../../shaders/compute_aii.wgsl")),
-    ("compute_sum_dij_pj.wgsl", include_str!("../../../shaders/compute_sum_dij_pj.wgsl")),
-    ("compute_pressure.wgsl", include_str!("../../../shaders/compute_pressure.wgsl")),
-    ("accept_pressure.wgsl", include_str!("../../../shaders/accept_pressure.wgsl")),
-    ("integrate.wgsl", include_str!("../../../shaders/integrate.wgsl")),
-    ("neighbour_search.wgsl", include_str!("../../../shaders/neighbour_search.wgsl")),
-    ("solve.wgsl", include_str!("../../../shaders/solve.wgsl")),
-    ("compute_pressure_tait.wgsl", include_str!("../../../shaders/compute_pressure_tait.wgsl")),
-    ("billboard.wgsl", include_str!("../../../shaders/billboard.wgsl")),
-];
+/// Every WGSL file of shaders/, by file name, compiled into the crate (build.rs lists
+/// the folder, so a new shader needs no Rust edit).
+pub const SHADERS: &[(&str, &str)] = include!(concat!(env!("OUT_DIR"), "/shaders.rs"));
 
 /// The first-line marker of a shader that needs other files first.
 pub const REQUIRES: &str = "// requires:";
@@ -68,7 +52,6 @@ pub fn prelude() -> String {
         ("FLYING_KEY", iisph_core::sim::FLYING_KEY),
         ("LOST_KEY", iisph_core::sim::LOST_KEY),
         ("FLAG_NON_FINITE", FLAG_NON_FINITE),
-        ("FLAG_BLOW_UP", FLAG_BLOW_UP),
         ("FLAG_SOURCE_VELOCITY", FLAG_SOURCE_VELOCITY),
         ("FLAG_SOURCE_POSITION", FLAG_SOURCE_POSITION),
     ];
@@ -78,8 +61,6 @@ pub fn prelude() -> String {
         ("STAT_FLAGS", word(offset_of!(SolveStats, flags))),
         ("STAT_NON_FINITE", word(offset_of!(SolveStats, non_finite))),
         ("STAT_SOURCE", word(offset_of!(SolveStats, source))),
-        ("STAT_BLOW_UP", word(offset_of!(SolveStats, blow_up))),
-        ("STAT_DISTANCE", word(offset_of!(SolveStats, distance))),
         ("STAT_FLYING", word(offset_of!(SolveStats, flying))),
         ("STAT_LOST", word(offset_of!(SolveStats, lost))),
         ("STAT_OUTSIDE", word(offset_of!(SolveStats, outside))),

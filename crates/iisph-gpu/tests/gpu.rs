@@ -184,8 +184,6 @@ fn solve_stats_match_the_wgsl_layout() {
             ("flags", offset_of!(S, flags)),
             ("non_finite", offset_of!(S, non_finite)),
             ("source", offset_of!(S, source)),
-            ("blow_up", offset_of!(S, blow_up)),
-            ("distance", offset_of!(S, distance)),
             ("flying", offset_of!(S, flying)),
             ("lost", offset_of!(S, lost)),
             ("outside", offset_of!(S, outside)),
