@@ -57,7 +57,7 @@ fn kernel_w(r: f32) -> f32 {
 // grad_i W for r = x_i - x_j (kernel.rs `CubicSpline::grad_w`).
 fn kernel_grad_w(r: vec3<f32>) -> vec3<f32> {
     let d2 = dot(r, r);
-    if (d2 >= params.h2 || d2 <= 1e-18 * params.h2) {
+    if (d2 >= params.h2 || d2 <= COINCIDENT * params.h2) {
         return vec3<f32>(0.0);
     }
     let d = sqrt(d2);

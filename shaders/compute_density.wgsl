@@ -1,12 +1,12 @@
 // requires: neighbours.wgsl
 // `compute_density` (passes.rs): rho_i = m sum_j W_ij + sum_b psi_b W_ib. Each workgroup
 // also reduces its particles' measured compression max(rho/rho0 - 1, 0) (sum and max) and
-// its active count into `density_partials[4 w .. 4 w + 2]` (the fourth word is unused),
+// its active count into `density_partials[w]` (x: sum, y: max, z: count, w unused),
 // which `reduce_density` (solve.wgsl) adds up: no pass reads every particle in one
 // workgroup. The largest speed comes from `integrate`, which sees every moving particle.
 
 @group(0) @binding(8) var<storage, read_write> rho: array<f32>;
-@group(0) @binding(9) var<storage, read_write> density_partials: array<f32>;
+@group(0) @binding(9) var<storage, read_write> density_partials: array<vec4<f32>>;
 
 var<workgroup> wg: array<vec4<f32>, WORKGROUP_SIZE>;
 
@@ -54,10 +54,7 @@ fn compute_density(
         }
     }
     let w = workgroup_index(wid);
-    if (t == 0u && 4u * w + 3u < arrayLength(&density_partials)) {
-        density_partials[4u * w] = wg[0].x;
-        density_partials[4u * w + 1u] = wg[0].y;
-        density_partials[4u * w + 2u] = wg[0].z;
-        density_partials[4u * w + 3u] = wg[0].w;
+    if (t == 0u && w < arrayLength(&density_partials)) {
+        density_partials[w] = wg[0];
     }
 }

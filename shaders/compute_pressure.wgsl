@@ -50,7 +50,7 @@ fn update(i: u32) -> f32 {
     let aii = a_ii[i];
     let predicted = rho_adv[i] + aii * pi + total;
     var next = 0.0;
-    if (aii < -1e-30) {
+    if (aii < A_II_LIMIT) {
         next = max((1.0 - params.omega) * pi + params.omega * (params.rest_density - rho_adv[i] - total) / aii, 0.0);
     }
     p_next[i] = next;

@@ -21,7 +21,7 @@ struct Sums {
 fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
     let g = kernel_grad_w(r);
     let rho_ij = 0.5 * (rho[(*s).i] + rho[j]);
-    let eps = 0.01 * params.h2;
+    let eps = VISCOSITY_SOFTENING * params.h2;
     (*s).visc = (*s).visc + (params.mass / rho_ij) * dot((*s).vi - v[j].xyz, r) / (dot(r, r) + eps) * g;
     (*s).grad = (*s).grad + g;
 }
@@ -52,7 +52,7 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     walk_neighbours(xi, &s);
     var a_visc = vec3<f32>(0.0);
     if (params.viscosity != 0.0) {
-        a_visc = 10.0 * params.viscosity * s.visc;
+        a_visc = VISCOSITY_FACTOR * params.viscosity * s.visc;
     }
     v_new[i] = vec4<f32>(vi + params.dt * (params.gravity + a_visc), 0.0);
     d_ii[i] = vec4<f32>(-params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad), 0.0);

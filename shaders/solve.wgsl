@@ -36,7 +36,7 @@ struct SolveStats {
 // compute_pressure's per-workgroup residual sums, one word per workgroup.
 @group(0) @binding(4) var<storage, read> residual_partials: array<f32>;
 // compute_density's per-workgroup (sum, max, active count, unused).
-@group(0) @binding(5) var<storage, read> density_partials: array<f32>;
+@group(0) @binding(5) var<storage, read> density_partials: array<vec4<f32>>;
 
 var<workgroup> partial_sum: array<f32, WORKGROUP_SIZE>;
 var<workgroup> partial_max: array<f32, WORKGROUP_SIZE>;
@@ -102,10 +102,11 @@ fn reduce_density(@builtin(local_invocation_index) t: u32) {
     var sum = 0.0;
     var worst = 0.0;
     var count = 0u;
-    for (var w = t; 4u * w + 3u < arrayLength(&density_partials); w = w + WORKGROUP_SIZE) {
-        sum = sum + density_partials[4u * w];
-        worst = max(worst, density_partials[4u * w + 1u]);
-        count = count + u32(density_partials[4u * w + 2u]);
+    for (var w = t; w < arrayLength(&density_partials); w = w + WORKGROUP_SIZE) {
+        let q = density_partials[w];
+        sum = sum + q.x;
+        worst = max(worst, q.y);
+        count = count + u32(q.z);
     }
     partial_sum[t] = sum;
     partial_max[t] = worst;

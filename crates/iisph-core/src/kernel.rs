@@ -21,6 +21,11 @@
 
 use glam::Vec3;
 
+/// Below this squared distance, relative to h^2, two particles count as coincident and
+/// their kernel gradient as zero (its direction is undefined). The GPU's kernel reads it
+/// from the shader prelude.
+pub const COINCIDENT: f32 = 1e-18;
+
 /// The cubic spline kernel for one support radius, with its constants precomputed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CubicSpline {
@@ -95,7 +100,7 @@ impl CubicSpline {
     #[inline]
     pub fn grad_coef(&self, r: Vec3) -> f32 {
         let d2 = r.length_squared();
-        if d2 >= self.h2 || d2 <= 1e-18 * self.h2 {
+        if d2 >= self.h2 || d2 <= COINCIDENT * self.h2 {
             return 0.0;
         }
         let d = d2.sqrt();

@@ -16,6 +16,16 @@ use crate::kernel::CubicSpline;
 use crate::Scene;
 use glam::Vec3;
 
+/// The viscosity's softening of `|r|^2` in `(v_ij . r) / (|r|^2 + 0.01 h^2)`, relative
+/// to h^2 ([`predict_advection`]). The numbers of this block are handed to the GPU's
+/// shaders by their prelude (iisph-gpu's wgsl.rs), not written again there.
+pub const VISCOSITY_SOFTENING: f32 = 0.01;
+/// `2 (d + 2)` of the viscosity term in d = 3 dimensions.
+pub const VISCOSITY_FACTOR: f32 = 10.0;
+/// The relaxed Jacobi update needs a_ii below this (a_ii is negative where a particle has
+/// neighbours; at zero it has none and its pressure is 0).
+pub const A_II_LIMIT: f32 = -1e-30;
+
 /// Constants every pass reads.
 #[derive(Clone, Copy, Debug)]
 pub struct Params {
@@ -141,14 +151,14 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
         return Vec3::ZERO;
     }
     let vi = v[i];
-    let eps = 0.01 * k.kernel.h2();
+    let eps = VISCOSITY_SOFTENING * k.kernel.h2();
     let mut a = Vec3::ZERO;
     nb.fluid_grad(x, i, |j, r, g| {
         let vij = vi - v[j];
         let rho_ij = 0.5 * (rho[i] + rho[j]);
         a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
     });
-    10.0 * k.viscosity * a
+    VISCOSITY_FACTOR * k.viscosity * a
 }
 
 /// Pressure acceleration of `i` (m/s^2), momentum-conserving between fluid particles
@@ -287,7 +297,8 @@ pub fn compute_pressure(
         let sigma = k.mass * sigma + bsigma;
         let aii = a_ii[i];
         let predicted = rho_adv[i] + aii * pi + sigma;
-        let next = if aii < -1e-30 { ((1.0 - k.omega) * pi + k.omega * (k.rest_density - rho_adv[i] - sigma) / aii).max(0.0) } else { 0.0 };
+        let next =
+            if aii < A_II_LIMIT { ((1.0 - k.omega) * pi + k.omega * (k.rest_density - rho_adv[i] - sigma) / aii).max(0.0) } else { 0.0 };
         (next, SumMax::of((predicted / k.rest_density - 1.0).max(0.0)))
     })
 }

@@ -45,8 +45,8 @@ pub enum Len {
     Keys,
     /// The grid's per-axis key tables (dims.x + dims.y + dims.z).
     Spread,
-    /// `k` per workgroup of a pass over the fluid.
-    PerWorkgroup(u64),
+    /// One per workgroup of a pass over the fluid.
+    PerWorkgroup,
     /// A fixed count.
     Fixed(u64),
 }
@@ -83,7 +83,7 @@ impl Array {
             Len::Boundary => c.boundary,
             Len::Keys => c.keys,
             Len::Spread => c.spread,
-            Len::PerWorkgroup(k) => k * c.fluid.div_ceil(WORKGROUP_SIZE as u64),
+            Len::PerWorkgroup => c.fluid.div_ceil(WORKGROUP_SIZE as u64),
             Len::Fixed(k) => k,
         }
     }
@@ -191,9 +191,9 @@ arrays! {
     boundary_start: [U32; Keys];
     boundary_end: [U32; Keys];
     /// compute_pressure's per-workgroup residual sums.
-    residual_partials: [F32; PerWorkgroup(1)];
+    residual_partials: [F32; PerWorkgroup];
     /// compute_density's per-workgroup (sum, max, active count, unused).
-    density_partials: [F32; PerWorkgroup(4)];
+    density_partials: [Vec4; PerWorkgroup];
     /// The loop's control and the step's statistics, read by the CPU.
     stats: [Stats; Fixed(1)];
     /// The pressure loop's indirect dispatch arguments (x, y, z).

@@ -129,7 +129,7 @@ pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
     let counts = Counts { fluid: n, boundary: 0, keys: 0, spread: 0 };
-    let fluid: u64 = ARRAYS.iter().filter(|a| matches!(a.len, Len::Fluid | Len::PerWorkgroup(_))).map(|a| a.bytes(&counts)).sum();
+    let fluid: u64 = ARRAYS.iter().filter(|a| matches!(a.len, Len::Fluid | Len::PerWorkgroup)).map(|a| a.bytes(&counts)).sum();
     (fluid + RadixSort::scratch_bytes(n as u32)) as f64 / n as f64
 }
 

@@ -2,8 +2,9 @@
 //! crate composes each shader at load time, in three parts:
 //!
 //! 1. a prelude of `const` declarations for every number Rust defines and the shaders use
-//!    ([`prelude`]: the workgroup and sort block sizes, the sort keys of iisph-core, the
-//!    word indices of [`SolveStats`] and its flag bits), so no number is written on both
+//!    ([`prelude`]: the workgroup and sort block sizes, the sort keys and formula
+//!    constants of iisph-core, the word indices of [`SolveStats`] and its flag bits), so
+//!    no number is written on both
 //!    sides of the Rust/WGSL line;
 //! 2. the files the shader asks for on its first line, `// requires: a.wgsl b.wgsl`,
 //!    each once, the files they ask for first (neighbours.wgsl asks for common.wgsl);
@@ -67,6 +68,16 @@ pub fn prelude() -> String {
     ];
     for (name, value) in u32s.iter().chain(stats) {
         writeln!(s, "const {name}: u32 = {value}u;").unwrap();
+    }
+    let f32s: &[(&str, f32)] = &[
+        ("COINCIDENT", iisph_core::kernel::COINCIDENT),
+        ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
+        ("VISCOSITY_FACTOR", iisph_core::passes::VISCOSITY_FACTOR),
+        ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
+    ];
+    for (name, value) in f32s {
+        // Rust's shortest round-trip decimal, as an f32 literal: the same value.
+        writeln!(s, "const {name}: f32 = {value:?}f;").unwrap();
     }
     s
 }

@@ -115,3 +115,42 @@ fn a_row_that_disagrees_with_its_shader_is_caught() {
     eprintln!("{found:?}");
     assert!(found.iter().any(|p| p.contains("binding 8 is `v_new` in the shader, `d_ii` in the table")), "{found:?}");
 }
+
+/// The prelude hands WGSL the numbers Rust defines, to the bit: each constant, as naga
+/// reads it, equals the Rust value.
+#[test]
+fn prelude_constants_are_the_rust_values() {
+    let text = iisph_gpu::wgsl::prelude();
+    let module = naga::front::wgsl::parse_str(&text).unwrap();
+    let value = |name: &str| -> naga::Literal {
+        let (_, c) = module.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no {name}"));
+        match module.global_expressions[c.init] {
+            naga::Expression::Literal(l) => l,
+            ref e => panic!("{name} is {e:?}"),
+        }
+    };
+    let f32s = [
+        ("COINCIDENT", iisph_core::kernel::COINCIDENT),
+        ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
+        ("VISCOSITY_FACTOR", iisph_core::passes::VISCOSITY_FACTOR),
+        ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
+    ];
+    for (name, rust) in f32s {
+        assert_eq!(value(name), naga::Literal::F32(rust), "{name}");
+        let naga::Literal::F32(v) = value(name) else { unreachable!() };
+        assert_eq!(v.to_bits(), rust.to_bits(), "{name}");
+    }
+    let u32s = [
+        ("WORKGROUP_SIZE", iisph_gpu::wgsl::WORKGROUP_SIZE),
+        ("SORT_BLOCK", iisph_gpu::wgsl::SORT_BLOCK),
+        ("INVALID_KEY", iisph_core::grid::INVALID_KEY),
+        ("FLYING_KEY", iisph_core::sim::FLYING_KEY),
+        ("LOST_KEY", iisph_core::sim::LOST_KEY),
+        ("STAT_MAX_SPEED", (std::mem::offset_of!(iisph_gpu::SolveStats, max_speed) / 4) as u32),
+        ("STAT_OUTSIDE", (std::mem::offset_of!(iisph_gpu::SolveStats, outside) / 4) as u32),
+    ];
+    for (name, rust) in u32s {
+        assert_eq!(value(name), naga::Literal::U32(rust), "{name}");
+    }
+    eprintln!("{text}");
+}
