@@ -299,15 +299,7 @@ impl Simulation {
             last: StepStats::default(),
             clock: PassClock::new(),
         };
-        s.neighbour_search();
-        let err = s.compute_density();
-        s.last = StepStats {
-            avg_density_error: err.mean(),
-            max_density_error: err.max,
-            escaped: s.outside,
-            lost: s.lost(),
-            ..Default::default()
-        };
+        s.settle();
         Ok(s)
     }
 
@@ -623,16 +615,8 @@ impl Simulation {
         s.time = ck.time;
         s.dt_next = ck.dt;
         s.solver_target = ck.solver_target;
-        s.neighbour_search();
-        let err = s.compute_density();
-        s.last = StepStats {
-            step: s.step,
-            avg_density_error: err.mean(),
-            max_density_error: err.max,
-            escaped: s.outside,
-            lost: s.lost(),
-            ..Default::default()
-        };
+        s.last = StepStats { step: s.step, ..Default::default() };
+        s.settle();
         Ok(s)
     }
 
@@ -655,13 +639,19 @@ impl Simulation {
             f.x[k] = x[id];
             f.v[k] = v[id];
         }
+        self.settle();
+        Ok(())
+    }
+
+    /// The neighbour search and density of a state set from outside (new, checkpoint,
+    /// `set_state`), and the measured statistics of `last` from them.
+    fn settle(&mut self) {
         self.neighbour_search();
         let err = self.compute_density();
         self.last.avg_density_error = err.mean();
         self.last.max_density_error = err.max;
         self.last.escaped = self.outside;
         self.last.lost = self.lost();
-        Ok(())
     }
 
     /// Fault injection, for testing that failures are caught: sets the velocity of the
