@@ -47,6 +47,8 @@ pub enum Len {
     Spread,
     /// One per workgroup of a pass over the fluid.
     PerWorkgroup,
+    /// One per fluid particle, rounded up to whole workgroups.
+    FluidWorkgroups,
     /// A fixed count.
     Fixed(u64),
 }
@@ -74,6 +76,8 @@ pub struct Array {
     pub len: Len,
     /// Usages beyond storage and copies (VERTEX: the renderer draws it; INDIRECT).
     pub usage: wgpu::BufferUsages,
+    /// The array whose buffer this one shares (their lives do not overlap), if any.
+    pub alias_of: Option<&'static str>,
 }
 
 impl Array {
@@ -84,13 +88,23 @@ impl Array {
             Len::Keys => c.keys,
             Len::Spread => c.spread,
             Len::PerWorkgroup => c.fluid.div_ceil(WORKGROUP_SIZE as u64),
+            Len::FluidWorkgroups => c.fluid.div_ceil(WORKGROUP_SIZE as u64) * WORKGROUP_SIZE as u64,
             Len::Fixed(k) => k,
         }
     }
 
-    /// Bytes allocated (at least one element: an empty binding is not allowed).
+    /// Bytes the array needs (at least one element: an empty binding is not allowed).
     pub fn bytes(&self, c: &Counts) -> u64 {
         self.elements(c).max(1) * self.elem.bytes()
+    }
+
+    /// Bytes it allocates: none for an alias.
+    pub fn allocated(&self, c: &Counts) -> u64 {
+        if self.alias_of.is_some() {
+            0
+        } else {
+            self.bytes(c)
+        }
     }
 
     fn create(&self, ctx: &GpuContext, c: &Counts) -> wgpu::Buffer {
@@ -110,14 +124,23 @@ pub fn array(name: &str) -> &'static Array {
     ARRAYS.iter().find(|a| a.name == name).unwrap_or_else(|| panic!("no GPU array `{name}`"))
 }
 
-/// Total bytes of the declared arrays for `counts` (the radix sort's scratch is apart:
-/// `RadixSort::scratch_bytes`).
+/// Total bytes the declared arrays allocate for `counts` (the sort's scan sums are apart:
+/// `RadixSort::scan_bytes`).
 pub fn declared_bytes(counts: &Counts) -> u64 {
-    ARRAYS.iter().map(|a| a.bytes(counts)).sum()
+    ARRAYS.iter().map(|a| a.allocated(counts)).sum()
+}
+
+macro_rules! alias {
+    () => {
+        None
+    };
+    ($owner:ident) => {
+        Some(stringify!($owner))
+    };
 }
 
 macro_rules! arrays {
-    ($( $(#[doc = $doc:literal])* $name:ident: [$elem:ident; $len:expr] $(+ $usage:ident)?; )+) => {
+    ($( $(#[doc = $doc:literal])* $name:ident: [$elem:ident; $len:expr] $(+ $usage:ident)? $(= $alias:ident)?; )+) => {
         /// The solver's GPU arrays (see the module doc).
         pub(crate) struct Buffers { $( $(#[doc = $doc])* pub $name: wgpu::Buffer, )+ }
 
@@ -128,18 +151,26 @@ macro_rules! arrays {
                 elem: Elem::$elem,
                 len: { #[allow(unused_imports)] use Len::*; $len },
                 usage: wgpu::BufferUsages::empty() $(.union(wgpu::BufferUsages::$usage))?,
+                alias_of: alias!($($alias)?),
             },
         )+];
 
         impl Buffers {
             /// Every array, zeroed, sized for `counts`.
             pub(crate) fn new(ctx: &GpuContext, counts: &Counts) -> Self {
-                Self { $( $name: array(stringify!($name)).create(ctx, counts), )+ }
+                // Every array that is no alias, then the aliases as clones of their buffer.
+                let own: Vec<(&str, wgpu::Buffer)> =
+                    ARRAYS.iter().filter(|a| a.alias_of.is_none()).map(|a| (a.name, a.create(ctx, counts))).collect();
+                let buffer = |name: &str| {
+                    let target = array(name).alias_of.unwrap_or(name);
+                    own.iter().find(|(n, _)| *n == target).map(|(_, b)| b.clone()).unwrap()
+                };
+                Self { $( $name: buffer(stringify!($name)), )+ }
             }
 
-            /// Bytes allocated.
+            /// Bytes allocated (an alias's buffer counted once, under its owner).
             pub(crate) fn bytes(&self) -> u64 {
-                0 $( + self.$name.size() )+
+                0 $( + if array(stringify!($name)).alias_of.is_some() { 0 } else { self.$name.size() } )+
             }
         }
     };
@@ -164,16 +195,21 @@ arrays! {
     /// The displacement factor d_ii.
     d_ii: [Vec4; Fluid];
     /// t_i = sum_j d_ij p_j + d_ii p_i (compute_sum_dij_pj; the CPU keeps sum_j d_ij p_j).
-    t: [Vec4; Fluid];
-    /// Density under the non-pressure forces.
+    /// Dead from integrate to the next loop: the sort's digit counts then (whole
+    /// workgroups: a word per digit per block).
+    t: [Vec4; FluidWorkgroups];
+    /// Density under the non-pressure forces. Dead from integrate to the next compute_aii:
+    /// the sort's ping-pong keys then.
     rho_adv: [F32; Fluid];
-    /// The diagonal a_ii.
+    /// The diagonal a_ii. Dead like rho_adv: the sort's ping-pong values.
     a_ii: [F32; Fluid];
     /// The next Jacobi pressure during the loop; the unsorted copy of p during the
     /// neighbour search's gather.
     p_next: [F32; Fluid];
-    /// The new positions (integrate), unsorted until the neighbour search gathers them.
-    x_new: [Vec4; Fluid];
+    /// The new positions (integrate), unsorted until the neighbour search gathers them. In
+    /// d_ii's buffer: d_ii lives from predict_advection to the end of the pressure loop,
+    /// x_new from integrate to the gather.
+    x_new: [Vec4; Fluid] = d_ii;
     /// The new velocity: v_adv from predict_advection until integrate turns it into v'
     /// (no particle reads another's), then gathered like x_new.
     v_new: [Vec4; Fluid];

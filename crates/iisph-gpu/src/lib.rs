@@ -30,7 +30,7 @@ pub use pass::{Access, Binding, Kind, Pass, PassDecl, COMMON, NEIGHBOURS};
 pub use passes::PASSES;
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
 pub use sim::{bytes_per_fluid_particle, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
-pub use sort::{CellRangesGpu, RadixSort, RangeParams, ScanParams, SortParams};
+pub use sort::{CellRangesGpu, RadixSort, RangeParams, ScanParams, SortParams, SortScratch};
 pub use timer::Timer;
 pub use wgsl::{shader_source, SHADERS};
 

@@ -17,6 +17,7 @@
 
 use crate::buffers::{declared_bytes, Buffers, Counts, Len, ARRAYS};
 use crate::passes::Passes;
+use crate::sort::SortScratch;
 use crate::wgsl::{FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
 use crate::{CellRangesGpu, Error, GpuContext, GpuParams, RadixSort, Timer};
 use bytemuck::{Pod, Zeroable};
@@ -117,20 +118,21 @@ pub enum LoopChunk {
 
 /// An upper estimate of [`GpuSimulation::memory_bytes`] for `scene`, from its particle
 /// counts without building them: the declared arrays ([`crate::buffers::ARRAYS`]) and
-/// the sort's scratch for the estimated counts, and 1 MiB for the small buffers.
+/// the sort's scan sums for the estimated counts, and 1 MiB for the small buffers.
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
     let counts = Counts { fluid: scene.fluid_estimate(), boundary: scene.wall_estimate(), keys: key_count, spread: 0 };
     let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
-    declared_bytes(&counts).saturating_add(RadixSort::scratch_bytes(fluid)).saturating_add(1 << 20)
+    declared_bytes(&counts).saturating_add(RadixSort::scan_bytes(fluid)).saturating_add(1 << 20)
 }
 
-/// GPU bytes per fluid particle of the declared arrays and the sort's scratch (the
-/// arrays of `Len::Fluid`, plus the per-workgroup ones spread over their particles).
+/// GPU bytes per fluid particle the declared arrays allocate, with the sort's scan sums
+/// (the arrays of one element per fluid particle or workgroup; aliases count once).
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
     let counts = Counts { fluid: n, boundary: 0, keys: 0, spread: 0 };
-    let fluid: u64 = ARRAYS.iter().filter(|a| matches!(a.len, Len::Fluid | Len::PerWorkgroup)).map(|a| a.bytes(&counts)).sum();
-    (fluid + RadixSort::scratch_bytes(n as u32)) as f64 / n as f64
+    let per_fluid = |a: &&crate::buffers::Array| matches!(a.len, Len::Fluid | Len::FluidWorkgroups | Len::PerWorkgroup);
+    let fluid: u64 = ARRAYS.iter().filter(per_fluid).map(|a| a.allocated(&counts)).sum();
+    (fluid + RadixSort::scan_bytes(n as u32)) as f64 / n as f64
 }
 
 fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
@@ -201,7 +203,9 @@ impl GpuSimulation {
         q.write_buffer(&buffers.stats, 0, bytemuck::bytes_of(&stats));
 
         let n = params.n_fluid;
-        let sorter = RadixSort::with_buffers(&ctx, buffers.keys.clone(), buffers.values.clone(), n, groups_x);
+        // The sort's scratch lives in arrays that are dead while it runs (buffers.rs).
+        let scratch = SortScratch { keys: buffers.rho_adv.clone(), values: buffers.a_ii.clone(), counts: buffers.t.clone() };
+        let sorter = RadixSort::with_buffers(&ctx, buffers.keys.clone(), buffers.values.clone(), scratch, n, groups_x);
         let (start, end) = (buffers.fluid_start.clone(), buffers.fluid_end.clone());
         let ranges = CellRangesGpu::with_buffers(&ctx, &buffers.keys, start, end, n, grid.key_count as u32, groups_x);
         let passes = Passes::new(&ctx, &params, &buffers);

@@ -121,9 +121,12 @@ pub struct RadixSort {
     groups: (u32, u32),
     pub keys: wgpu::Buffer,
     pub values: wgpu::Buffer,
-    /// Ping-pong buffers (an even number of passes leaves the result in `keys`/`values`).
-    _keys_tmp: wgpu::Buffer,
-    _values_tmp: wgpu::Buffer,
+    /// Ping-pong buffers (an even number of passes leaves the result in `keys`/`values`)
+    /// and the digit counts: the sorter's own (`new`) or lent (`with_buffers`).
+    scratch: SortScratch,
+    owns_scratch: bool,
+    /// The scan's block sums, always its own.
+    sums: Vec<wgpu::Buffer>,
     histogram: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
     scan_blocks: wgpu::ComputePipeline,
@@ -131,7 +134,22 @@ pub struct RadixSort {
     /// Per pass: (bind group for the histogram and scatter).
     passes: Vec<wgpu::BindGroup>,
     levels: Vec<ScanLevel>,
-    _buffers: Vec<wgpu::Buffer>,
+    _uniforms: Vec<wgpu::Buffer>,
+}
+
+/// The sort's scratch: ping-pong copies of the keys and values (`n` words each) and the
+/// digit counts ([`SortScratch::counts_words`]).
+pub struct SortScratch {
+    pub keys: wgpu::Buffer,
+    pub values: wgpu::Buffer,
+    pub counts: wgpu::Buffer,
+}
+
+impl SortScratch {
+    /// Words of the digit counts for `n` pairs: one per digit per block.
+    pub fn counts_words(n: u32) -> u64 {
+        BLOCK as u64 * n.max(1).div_ceil(BLOCK) as u64
+    }
 }
 
 impl RadixSort {
@@ -148,28 +166,48 @@ impl RadixSort {
         }
         let keys = storage(ctx, "sort keys", n as u64);
         let values = storage(ctx, "sort values", n as u64);
-        Ok(Self::with_buffers(ctx, keys, values, n, max_groups_x))
+        let scratch = SortScratch {
+            keys: storage(ctx, "sort keys (ping-pong)", n as u64),
+            values: storage(ctx, "sort values (ping-pong)", n as u64),
+            counts: storage(ctx, "sort digit counts", SortScratch::counts_words(n)),
+        };
+        let mut sorter = Self::with_buffers(ctx, keys, values, scratch, n, max_groups_x);
+        sorter.owns_scratch = true;
+        Ok(sorter)
     }
 
-    /// Bytes of the sorter's own buffers for `n` pairs (ping-pong copies, digit counts,
-    /// scan sums): the sizes [`RadixSort::with_buffers`] allocates.
+    /// Bytes of a standalone sorter's own buffers for `n` pairs (the scratch and the scan
+    /// sums), as [`RadixSort::new`] allocates them.
     pub fn scratch_bytes(n: u32) -> u64 {
-        let n = n.max(1);
-        let counts = BLOCK * n.div_ceil(BLOCK);
-        4 * (2 * n as u64 + counts as u64 + scan_sums(counts).iter().map(|&s| s as u64).sum::<u64>())
+        let n = n.max(1) as u64;
+        4 * (2 * n + SortScratch::counts_words(n as u32)) + Self::scan_bytes(n as u32)
     }
 
-    /// A sorter of the `n` pairs in `keys` and `values` (buffers of at least `n` words
-    /// with STORAGE, COPY_SRC and COPY_DST usage), for a caller that owns them.
-    pub fn with_buffers(ctx: &GpuContext, keys: wgpu::Buffer, values: wgpu::Buffer, n: u32, max_groups_x: u32) -> Self {
+    /// Bytes of the scan's block sums for `n` pairs: all a sorter on a caller's scratch
+    /// allocates (besides four 16-byte uniforms per radix pass and scan level).
+    pub fn scan_bytes(n: u32) -> u64 {
+        4 * scan_sums(SortScratch::counts_words(n) as u32).iter().map(|&s| s as u64).sum::<u64>()
+    }
+
+    /// A sorter of the `n` pairs in `keys` and `values`, with `scratch`: buffers of at least
+    /// `n` words (the counts: [`SortScratch::counts_words`]) with STORAGE, COPY_SRC and
+    /// COPY_DST usage, for a caller that owns them (the simulation lends arrays that are
+    /// dead while the sort runs).
+    pub fn with_buffers(
+        ctx: &GpuContext,
+        keys: wgpu::Buffer,
+        values: wgpu::Buffer,
+        scratch: SortScratch,
+        n: u32,
+        max_groups_x: u32,
+    ) -> Self {
         let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
         let n = n.max(1);
         let blocks = n.div_ceil(BLOCK);
         let groups = grid_2d(blocks, max_x);
-        let keys_tmp = storage(ctx, "sort keys (ping-pong)", n as u64);
-        let values_tmp = storage(ctx, "sort values (ping-pong)", n as u64);
-        let counts_len = BLOCK as u64 * blocks as u64;
-        let counts = storage(ctx, "sort digit counts", counts_len);
+        let (keys_tmp, values_tmp) = (&scratch.keys, &scratch.values);
+        let counts_len = SortScratch::counts_words(n);
+        let counts = scratch.counts.clone();
 
         let sort_module = module(ctx, "radix_sort.wgsl");
         let scan_module = module(ctx, "prefix_scan.wgsl");
@@ -183,7 +221,7 @@ impl RadixSort {
         for pass in 0..PASSES {
             let params = uniform(ctx, "sort params", &SortParams { n, shift: RADIX_BITS * pass, num_blocks: blocks, groups_x: groups.0 });
             let (src_k, src_v, dst_k, dst_v) =
-                if pass % 2 == 0 { (&keys, &values, &keys_tmp, &values_tmp) } else { (&keys_tmp, &values_tmp, &keys, &values) };
+                if pass % 2 == 0 { (&keys, &values, keys_tmp, values_tmp) } else { (keys_tmp, values_tmp, &keys, &values) };
             // The layouts are derived from each entry point, and histogram reads only
             // bindings 0, 1 and 5, so each entry point gets its own bind group.
             passes.push(bind(ctx, "sort scatter", &scatter, &[&params, src_k, src_v, dst_k, dst_v, &counts]));
@@ -193,6 +231,7 @@ impl RadixSort {
 
         // The scan levels: counts, then the block sums of each level.
         let mut levels = Vec::new();
+        let mut sums_held = Vec::new();
         let mut len = counts_len as u32;
         let mut data = counts;
         for level_blocks in scan_sums(len) {
@@ -205,25 +244,25 @@ impl RadixSort {
                 add: bind(ctx, "scan add", &add_sums, &[&params, &data, &sums]),
             });
             buffers.push(params);
-            buffers.push(data);
+            sums_held.push(sums.clone());
             len = level_blocks;
             data = sums;
         }
-        buffers.push(data);
         Self {
             n,
             groups,
             keys,
             values,
-            _keys_tmp: keys_tmp,
-            _values_tmp: values_tmp,
+            scratch,
+            owns_scratch: false,
+            sums: sums_held,
             histogram,
             scatter,
             scan_blocks,
             add_sums,
             passes,
             levels,
-            _buffers: buffers,
+            _uniforms: buffers,
         }
     }
 
@@ -232,11 +271,11 @@ impl RadixSort {
         self.keys.size() + self.values.size() + self.scratch_memory()
     }
 
-    /// Bytes of the sorter's own buffers (ping-pong copies, counts and scan levels).
+    /// Bytes of the sorter's own storage buffers (the scan sums, and the scratch when it
+    /// is not lent).
     pub fn scratch_memory(&self) -> u64 {
-        self._keys_tmp.size()
-            + self._values_tmp.size()
-            + self._buffers.iter().filter(|b| b.usage().contains(wgpu::BufferUsages::STORAGE)).map(|b| b.size()).sum::<u64>()
+        let scratch = self.scratch.keys.size() + self.scratch.values.size() + self.scratch.counts.size();
+        self.sums.iter().map(|b| b.size()).sum::<u64>() + if self.owns_scratch { scratch } else { 0 }
     }
 
     /// Records the sort of `keys`/`values` (in place, stable by key).
