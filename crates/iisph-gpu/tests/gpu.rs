@@ -665,7 +665,10 @@ fn memory_estimate_bounds_the_allocation() {
         let estimate = iisph_gpu::estimated_memory(&scene, keys);
         let sim = iisph_gpu::GpuSimulation::new(ctx, scene).unwrap();
         let actual = sim.memory_bytes();
-        eprintln!("scale {scale}: estimate {estimate} B, allocated {actual} B");
+        let per_fluid = iisph_gpu::bytes_per_fluid_particle();
+        eprintln!("scale {scale}: estimate {estimate} B, allocated {actual} B ({per_fluid:.1} B per fluid particle declared)");
+        // The declared per-particle arrays are part of what is allocated, not more.
+        assert!(actual as f64 >= per_fluid * sim.fluid_count() as f64, "{actual} B < {per_fluid} B x {}", sim.fluid_count());
         assert!(estimate >= actual, "estimate {estimate} < allocated {actual}");
         assert!((estimate - (1 << 20)) as f64 <= 1.1 * actual as f64, "estimate {estimate} far above allocated {actual}");
     }
