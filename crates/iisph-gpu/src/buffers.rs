@@ -217,8 +217,9 @@ arrays! {
     id_unsorted: [U32; Fluid];
     /// Sort keys (`iisph_core::sim::sort_key`) and, after the sort, in key order.
     keys: [U32; Fluid];
-    /// The particle index of each key: the gather's source.
-    values: [U32; Fluid];
+    /// The particle index of each key: the gather's source. In rho's buffer: rho is dead
+    /// from integrate (its last reader) to compute_density, which follows the gather.
+    values: [U32; Fluid] = rho;
     /// Start and end of each cell's fluid particles in the sorted order.
     fluid_start: [U32; Keys];
     fluid_end: [U32; Keys];
