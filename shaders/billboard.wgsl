@@ -60,8 +60,8 @@ fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
 }
 
 @vertex
-fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(1) v: vec4<f32>, @location(2) p: f32) -> VsOut {
-    var value = length(v.xyz);
+fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(1) v: vec3<f32>, @location(2) p: f32) -> VsOut {
+    var value = length(v);
     if cam.color_by == 1u {
         value = p;
     }

@@ -105,6 +105,13 @@ fn finite3(v: vec3<f32>) -> bool {
     return all((bitcast<vec3<u32>>(v) & vec3<u32>(0x7f800000u)) != vec3<u32>(0x7f800000u));
 }
 
+// Packed vec3 arrays (v, v_new, d_ii, x_new, t: 12 bytes a particle, `array<f32>`) hold
+// element k in words 3k, 3k + 1, 3k + 2; each pass reads and writes them through these
+// word offsets (WGSL cannot pass a storage array to a function).
+fn at3(k: u32) -> vec3<u32> {
+    return vec3<u32>(3u * k, 3u * k + 1u, 3u * k + 2u);
+}
+
 // Linear invocation index of a 2D dispatch of WORKGROUP_SIZE-wide workgroups.
 fn invocation(gid: vec3<u32>) -> u32 {
     return gid.x + gid.y * params.groups_x * WORKGROUP_SIZE;

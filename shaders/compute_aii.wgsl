@@ -3,12 +3,22 @@
 // a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib, and the warm
 // start p_i <- 0.5 p_i. v_new holds v_adv (predict_advection).
 
-@group(0) @binding(8) var<storage, read> v_new: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> v_new: array<f32>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read> d_ii: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read> d_ii: array<f32>;
 @group(0) @binding(11) var<storage, read_write> rho_adv: array<f32>;
 @group(0) @binding(12) var<storage, read_write> a_ii: array<f32>;
 @group(0) @binding(13) var<storage, read_write> p: array<f32>;
+
+fn v_new_at(k: u32) -> vec3<f32> {
+    let w = at3(k);
+    return vec3<f32>(v_new[w.x], v_new[w.y], v_new[w.z]);
+}
+
+fn d_ii_at(k: u32) -> vec3<f32> {
+    let w = at3(k);
+    return vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]);
+}
 
 struct Sums {
     vi: vec3<f32>,
@@ -22,7 +32,7 @@ struct Sums {
 
 fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
     let g = kernel_grad_w(r);
-    (*s).div = (*s).div + dot((*s).vi - v_new[j].xyz, g);
+    (*s).div = (*s).div + dot((*s).vi - v_new_at(j), g);
     (*s).aii = (*s).aii + dot((*s).dii - (*s).dji_scale * g, g);
 }
 
@@ -43,7 +53,7 @@ fn compute_aii(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let dji_scale = params.dt * params.dt * params.mass / (rho[i] * rho[i]);
-    var s = Sums(v_new[i].xyz, d_ii[i].xyz, dji_scale, 0.0, 0.0, 0.0, 0.0);
+    var s = Sums(v_new_at(i), d_ii_at(i), dji_scale, 0.0, 0.0, 0.0, 0.0);
     walk_neighbours(x[i].xyz, &s);
     rho_adv[i] = rho[i] + params.dt * (params.mass * s.div + s.bdiv);
     a_ii[i] = params.mass * s.aii + s.baii;

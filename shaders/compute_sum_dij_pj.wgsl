@@ -5,9 +5,9 @@
 // d_jj, p_j and s_j.
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> d_ii: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> d_ii: array<f32>;
 @group(0) @binding(10) var<storage, read> p: array<f32>;
-@group(0) @binding(11) var<storage, read_write> t: array<vec4<f32>>;
+@group(0) @binding(11) var<storage, read_write> t: array<f32>;
 
 struct Sums {
     acc: vec3<f32>,
@@ -31,5 +31,9 @@ fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var s = Sums(vec3<f32>(0.0));
     walk_fluid(x[i].xyz, &s);
-    t[i] = vec4<f32>(-params.dt * params.dt * params.mass * s.acc + d_ii[i].xyz * p[i], 0.0);
+    let w = at3(i);
+    let ti = -params.dt * params.dt * params.mass * s.acc + vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]) * p[i];
+    t[w.x] = ti.x;
+    t[w.y] = ti.y;
+    t[w.z] = ti.z;
 }

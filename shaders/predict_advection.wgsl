@@ -3,12 +3,24 @@
 // d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2. v_adv is written to
 // v_new, which holds it until `integrate` turns it into v'.
 
-@group(0) @binding(8) var<storage, read> v: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> v: array<f32>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read_write> v_new: array<vec4<f32>>;
-@group(0) @binding(11) var<storage, read_write> d_ii: array<vec4<f32>>;
+@group(0) @binding(10) var<storage, read_write> v_new: array<f32>;
+@group(0) @binding(11) var<storage, read_write> d_ii: array<f32>;
 // The solve stats' event words (STAT_*).
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
+
+fn v_at(k: u32) -> vec3<f32> {
+    let w = at3(k);
+    return vec3<f32>(v[w.x], v[w.y], v[w.z]);
+}
+
+fn store_v_new(k: u32, value: vec3<f32>) {
+    let w = at3(k);
+    v_new[w.x] = value.x;
+    v_new[w.y] = value.y;
+    v_new[w.z] = value.z;
+}
 
 struct Sums {
     i: u32,
@@ -22,7 +34,7 @@ fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
     let g = kernel_grad_w(r);
     let rho_ij = 0.5 * (rho[(*s).i] + rho[j]);
     let eps = VISCOSITY_SOFTENING * params.h2;
-    (*s).visc = (*s).visc + (params.mass / rho_ij) * dot((*s).vi - v[j].xyz, r) / (dot(r, r) + eps) * g;
+    (*s).visc = (*s).visc + (params.mass / rho_ij) * dot((*s).vi - v_at(j), r) / (dot(r, r) + eps) * g;
     (*s).grad = (*s).grad + g;
 }
 
@@ -37,7 +49,7 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let xi = x[i].xyz;
-    let vi = v[i].xyz;
+    let vi = v_at(i);
     // Names the particle a NaN came from when it is already in the state (as the CPU's
     // `commit` does): one step spreads it through the neighbourhood.
     if (!finite3(xi) || !finite3(vi)) {
@@ -45,7 +57,7 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
         atomicMax(&stats[STAT_SOURCE], ~i);
     }
     if (escaped(i)) {
-        v_new[i] = v[i];
+        store_v_new(i, vi);
         return;
     }
     var s = Sums(i, vi, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
@@ -54,6 +66,10 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (params.viscosity != 0.0) {
         a_visc = VISCOSITY_FACTOR * params.viscosity * s.visc;
     }
-    v_new[i] = vec4<f32>(vi + params.dt * (params.gravity + a_visc), 0.0);
-    d_ii[i] = vec4<f32>(-params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad), 0.0);
+    store_v_new(i, vi + params.dt * (params.gravity + a_visc));
+    let d = -params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad);
+    let w = at3(i);
+    d_ii[w.x] = d.x;
+    d_ii[w.y] = d.y;
+    d_ii[w.z] = d.z;
 }

@@ -13,6 +13,9 @@ use iisph_core::grid::GridGeometry;
 pub enum Elem {
     /// `vec4<f32>`: a position or vector (w: a mark or unused), 16 bytes.
     Vec4,
+    /// A packed vector, three `f32` words (`array<f32>`, element k at words 3k..3k+2;
+    /// common.wgsl `at3`), 12 bytes.
+    Vec3,
     /// `f32`.
     F32,
     /// `u32` (or `atomic<u32>`).
@@ -27,6 +30,7 @@ impl Elem {
     pub const fn bytes(self) -> u64 {
         match self {
             Elem::Vec4 => 16,
+            Elem::Vec3 => 12,
             Elem::F32 | Elem::U32 => 4,
             Elem::Params => std::mem::size_of::<GpuParams>() as u64,
             Elem::Stats => std::mem::size_of::<SolveStats>() as u64,
@@ -185,7 +189,7 @@ arrays! {
     /// FLYING, LOST). Drawn by the renderer, as are v and p.
     x: [Vec4; Fluid] + VERTEX;
     /// Fluid velocities, key-sorted.
-    v: [Vec4; Fluid] + VERTEX;
+    v: [Vec3; Fluid] + VERTEX;
     /// Pressures, Pa; kept between steps for the warm start.
     p: [F32; Fluid] + VERTEX;
     /// Each particle's index in the scene's order.
@@ -193,11 +197,11 @@ arrays! {
     /// Densities, kg/m^3 (0 outside the grid).
     rho: [F32; Fluid];
     /// The displacement factor d_ii.
-    d_ii: [Vec4; Fluid];
+    d_ii: [Vec3; Fluid];
     /// t_i = sum_j d_ij p_j + d_ii p_i (compute_sum_dij_pj; the CPU keeps sum_j d_ij p_j).
     /// Dead from integrate to the next loop: the sort's digit counts then (whole
     /// workgroups: a word per digit per block).
-    t: [Vec4; FluidWorkgroups];
+    t: [Vec3; FluidWorkgroups];
     /// Density under the non-pressure forces. Dead from integrate to the next compute_aii:
     /// the sort's ping-pong keys then.
     rho_adv: [F32; Fluid];
@@ -209,10 +213,10 @@ arrays! {
     /// The new positions (integrate), unsorted until the neighbour search gathers them. In
     /// d_ii's buffer: d_ii lives from predict_advection to the end of the pressure loop,
     /// x_new from integrate to the gather.
-    x_new: [Vec4; Fluid] = d_ii;
+    x_new: [Vec3; Fluid] = d_ii;
     /// The new velocity: v_adv from predict_advection until integrate turns it into v'
     /// (no particle reads another's), then gathered like x_new.
-    v_new: [Vec4; Fluid];
+    v_new: [Vec3; Fluid];
     /// The unsorted copy of id the gather reads.
     id_unsorted: [U32; Fluid];
     /// Sort keys (`iisph_core::sim::sort_key`) and, after the sort, in key order.

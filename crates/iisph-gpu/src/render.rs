@@ -156,9 +156,11 @@ impl Renderer {
         let instance = |stride, attributes| {
             Some(wgpu::VertexBufferLayout { array_stride: stride, step_mode: wgpu::VertexStepMode::Instance, attributes })
         };
-        let (a0, a1) = ([vec4(0)], [vec4(1)]);
+        // x is vec4 (w: the flying/lost mark), v a packed vec3 (crates/iisph-gpu/src/buffers.rs).
+        let a0 = [vec4(0)];
+        let a1 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32x3, offset: 0, shader_location: 1 }];
         let a2 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 2 }];
-        let fluid_buffers = [instance(16, &a0[..]), instance(16, &a1[..]), instance(4, &a2[..])];
+        let fluid_buffers = [instance(16, &a0[..]), instance(12, &a1[..]), instance(4, &a2[..])];
         let boundary_buffers = [instance(16, &a0[..])];
         let pipeline = |entry: &str, buffers: &[Option<wgpu::VertexBufferLayout>]| {
             dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -332,7 +334,7 @@ impl Renderer {
             if n > 0 {
                 pass.set_pipeline(&self.fluid);
                 pass.set_vertex_buffer(0, x.slice(..16 * n as u64));
-                pass.set_vertex_buffer(1, v.slice(..16 * n as u64));
+                pass.set_vertex_buffer(1, v.slice(..12 * n as u64));
                 pass.set_vertex_buffer(2, p.slice(..4 * n as u64));
                 pass.draw(0..4, 0..n);
             }
@@ -363,7 +365,7 @@ impl Renderer {
             let n64 = n as u64;
             self.uploads = Some(Uploads {
                 x: buffer("x upload", 16 * n64),
-                v: buffer("v upload", 16 * n64),
+                v: buffer("v upload", 12 * n64),
                 p: buffer("p upload", 4 * n64),
                 capacity: n,
             });
@@ -371,7 +373,7 @@ impl Renderer {
         let u = self.uploads.as_ref().expect("just made");
         let vec4 = |a: &[Vec3]| a.iter().map(|q| [q.x, q.y, q.z, 0.0]).collect::<Vec<[f32; 4]>>();
         ctx.queue.write_buffer(&u.x, 0, bytemuck::cast_slice(&vec4(x)));
-        ctx.queue.write_buffer(&u.v, 0, bytemuck::cast_slice(&vec4(v)));
+        ctx.queue.write_buffer(&u.v, 0, bytemuck::cast_slice(&crate::sim::packed(v)));
         ctx.queue.write_buffer(&u.p, 0, bytemuck::cast_slice(p));
         if self.settings.show_boundary && self.cpu_boundary.is_none() && !boundary.is_empty() {
             use wgpu::util::DeviceExt;

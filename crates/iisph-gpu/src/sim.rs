@@ -62,8 +62,8 @@ const EVENTS_OFFSET: u64 = offset_of!(SolveStats, max_speed) as u64;
 /// Byte offset of the neighbour search's counts (`flying`, `lost`, `outside`).
 const COUNTS_OFFSET: u64 = offset_of!(SolveStats, flying) as u64;
 
-/// The buffers the renderer draws from (crate::render): vec4 positions and velocities,
-/// f32 pressures of `n` fluid particles, and the vec4 boundary (w = psi).
+/// The buffers the renderer draws from (crate::render): vec4 positions, packed vec3
+/// velocities, f32 pressures of `n` fluid particles, and the vec4 boundary (w = psi).
 pub struct RenderBuffers<'a> {
     pub x: &'a wgpu::Buffer,
     pub v: &'a wgpu::Buffer,
@@ -135,8 +135,9 @@ pub fn bytes_per_fluid_particle() -> f64 {
     (fluid + RadixSort::scan_bytes(n as u32)) as f64 / n as f64
 }
 
-fn vec4(v: &[Vec3], w: f32) -> Vec<[f32; 4]> {
-    v.iter().map(|p| [p.x, p.y, p.z, w]).collect()
+/// Vectors as a packed vec3 array's words (buffers.rs `Elem::Vec3`).
+pub(crate) fn packed(v: &[Vec3]) -> Vec<f32> {
+    v.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
 }
 
 /// Refuses a scene the device cannot hold, before anything is built: its estimated memory
@@ -350,9 +351,9 @@ impl GpuSimulation {
     /// The particle with the largest speed (scene order), from the sorted state.
     fn fastest_particle(&self) -> Result<u32, Error> {
         let n = self.n as u64;
-        let v = self.ctx.read_buffer(&self.buffers.v, 16 * n)?;
+        let v = self.ctx.read_buffer(&self.buffers.v, 12 * n)?;
         let id = self.ctx.read_buffer(&self.buffers.id, 4 * n)?;
-        let (v, id): (&[[f32; 4]], &[u32]) = (bytemuck::cast_slice(&v), bytemuck::cast_slice(&id));
+        let (v, id): (&[[f32; 3]], &[u32]) = (bytemuck::cast_slice(&v), bytemuck::cast_slice(&id));
         let speed = |k: usize| Vec3::new(v[k][0], v[k][1], v[k][2]).length();
         let k = (0..v.len()).fold(0, |best, k| if speed(k) > speed(best) { k } else { best });
         Ok(id[k])
@@ -496,14 +497,15 @@ impl GpuSimulation {
             Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, (n * words) as u64 * 4)?).to_vec())
         };
         let b = &self.buffers;
-        let (x, v, id) = (read(&b.x, 4)?, read(&b.v, 4)?, read(&b.id, 1)?);
+        let (x, v, id) = (read(&b.x, 4)?, read(&b.v, 3)?, read(&b.id, 1)?);
         let (rho, p) = (read(&b.rho, 1)?, read(&b.p, 1)?);
-        let v3 = |a: &[u32], k: usize| Vec3::new(f32::from_bits(a[4 * k]), f32::from_bits(a[4 * k + 1]), f32::from_bits(a[4 * k + 2]));
+        // x is vec4, v a packed vec3.
+        let at = |a: &[u32], w: usize| Vec3::new(f32::from_bits(a[w]), f32::from_bits(a[w + 1]), f32::from_bits(a[w + 2]));
         let (mut xs, mut vs, mut rs, mut pss) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..n {
             let i = id[k] as usize;
-            xs[i] = v3(&x, k);
-            vs[i] = v3(&v, k);
+            xs[i] = at(&x, 4 * k);
+            vs[i] = at(&v, 3 * k);
             rs[i] = f32::from_bits(rho[k]);
             pss[i] = f32::from_bits(p[k]);
         }
@@ -557,8 +559,8 @@ impl GpuSimulation {
     fn upload_state(&mut self, x: &[Vec3], v: &[Vec3], p: &[f32]) -> Result<(), Error> {
         let b = &self.buffers;
         let q = &self.ctx.queue;
-        q.write_buffer(&b.x_new, 0, bytemuck::cast_slice(&vec4(x, 0.0)));
-        q.write_buffer(&b.v_new, 0, bytemuck::cast_slice(&vec4(v, 0.0)));
+        q.write_buffer(&b.x_new, 0, bytemuck::cast_slice(&packed(x)));
+        q.write_buffer(&b.v_new, 0, bytemuck::cast_slice(&packed(v)));
         q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(p));
         let ids: Vec<u32> = (0..self.n).collect();
         q.write_buffer(&b.id_unsorted, 0, bytemuck::cast_slice(&ids));
@@ -580,7 +582,7 @@ impl GpuSimulation {
         let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
         let ids: &[u32] = bytemuck::cast_slice(&ids);
         if let Some(k) = ids.iter().position(|&i| i == id) {
-            self.ctx.queue.write_buffer(&self.buffers.v, k as u64 * 16, bytemuck::cast_slice(&[f32::NAN; 4]));
+            self.ctx.queue.write_buffer(&self.buffers.v, k as u64 * 12, bytemuck::cast_slice(&[f32::NAN; 3]));
         }
         Ok(())
     }

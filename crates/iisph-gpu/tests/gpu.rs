@@ -345,8 +345,9 @@ fn scaled_difference(gpu: &[f32], cpu: &[f32]) -> f32 {
     gpu.iter().zip(cpu).fold(0.0f32, |m, (g, c)| m.max((g - c).abs())) / scale
 }
 
-fn flat(v: &[Vec3]) -> Vec<f32> {
-    vec4(v).into_iter().flatten().collect()
+/// A packed vec3 array's words (iisph-gpu `Elem::Vec3`: v, v_new, d_ii, x_new, t).
+fn packed(v: &[Vec3]) -> Vec<f32> {
+    v.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
 }
 
 /// Tolerance on each pass's output, relative to the output's scale: both paths sum the
@@ -374,7 +375,7 @@ fn every_pass_matches_cpu() {
     let v: Vec<Vec3> = x.iter().map(|p| Vec3::new((3.0 * p.y).sin(), (2.0 * p.z).cos(), (4.0 * p.x).sin()) * 0.8).collect();
     let mut rho = vec![0.0f32; n];
     let err = passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
-    let vb = buffer(ctx, bytemuck::cast_slice(&vec4(&v)));
+    let vb = buffer(ctx, bytemuck::cast_slice(&packed(&v)));
     let out =
         c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)], &[0, 1]);
     check("compute_density", &out[0], &rho);
@@ -398,21 +399,21 @@ fn every_pass_matches_cpu() {
         &[
             (&vb, Access::Read),
             (&rb, Access::Read),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
+            (&zeros(ctx, 3 * n), Access::ReadWrite),
+            (&zeros(ctx, 3 * n), Access::ReadWrite),
             (&events(), Access::ReadWrite),
         ],
         &[2, 3, 4],
     );
     assert_eq!(out[2][flags_word].to_bits(), 0, "no failure flagged");
-    check("predict_advection v_adv", &out[0], &flat(&v_adv));
-    check("predict_advection d_ii", &out[1], &flat(&d_ii));
+    check("predict_advection v_adv", &out[0], &packed(&v_adv));
+    check("predict_advection d_ii", &out[1], &packed(&d_ii));
 
     // compute_aii, with the warm start of a positive pressure field.
     let p: Vec<f32> = x.iter().map(|q| 1000.0 * 9.81 * (3.0 - q.y).max(0.0) + 50.0 * (7.0 * q.x).sin().abs()).collect();
     let (mut rho_adv, mut a_ii) = (vec![0.0f32; n], vec![0.0f32; n]);
     passes::compute_aii(Exec::Seq, k, &nb, x, &v_adv, &rho, &d_ii, &mut rho_adv, &mut a_ii);
-    let (vab, dib) = (buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), buffer(ctx, bytemuck::cast_slice(&vec4(&d_ii))));
+    let (vab, dib) = (buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), buffer(ctx, bytemuck::cast_slice(&packed(&d_ii))));
     let pb = buffer(ctx, bytemuck::cast_slice(&p));
     let out = c.run(
         "compute_aii",
@@ -437,10 +438,10 @@ fn every_pass_matches_cpu() {
     let wb = buffer(ctx, bytemuck::cast_slice(&warm));
     let out = c.run(
         "compute_sum_dij_pj",
-        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 4 * n), Access::ReadWrite)],
+        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 3 * n), Access::ReadWrite)],
         &[3],
     );
-    check("compute_sum_dij_pj", &out[0], &flat(&s));
+    check("compute_sum_dij_pj", &out[0], &packed(&s));
 
     // compute_pressure: the new pressures and the residual's sum.
     let mut p_next = vec![0.0f32; n];
@@ -448,7 +449,7 @@ fn every_pass_matches_cpu() {
     let (rab, aib, sb) = (
         buffer(ctx, bytemuck::cast_slice(&rho_adv)),
         buffer(ctx, bytemuck::cast_slice(&a_ii)),
-        buffer(ctx, bytemuck::cast_slice(&vec4(&s))),
+        buffer(ctx, bytemuck::cast_slice(&packed(&s))),
     );
     let out = c.run(
         "compute_pressure",
@@ -480,19 +481,19 @@ fn every_pass_matches_cpu() {
         &[
             (&rb, Access::Read),
             (&pnb, Access::Read),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-            (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite),
+            (&zeros(ctx, 3 * n), Access::ReadWrite),
+            (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
             (&events(), Access::ReadWrite),
         ],
         &[2, 3, 4],
     );
-    check("integrate v", &out[1], &flat(&v_new));
+    check("integrate v", &out[1], &packed(&v_new));
     // Its largest speed is the CPU's, and nothing is flagged.
     let (speed, flags) = (out[2][speed_word], out[2][flags_word].to_bits());
     eprintln!("integrate: largest speed {speed} (CPU {}), flags {flags}", motion.max_speed);
     assert!((speed - motion.max_speed).abs() <= 1e-5 * motion.max_speed && flags == 0);
-    let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(flat(x)).map(|(a, b)| a - b).collect() };
-    check("integrate x - x0", &moved(&out[0]), &moved(&flat(&x_new)));
+    let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(packed(x)).map(|(a, b)| a - b).collect() };
+    check("integrate x - x0", &moved(&out[0]), &moved(&packed(&x_new)));
 
     // WCSPH: compute_pressure_tait on a compressed density, then the GPU's
     // integrate_wcsph (predict_advection's v_adv, then integrate) against the CPU's.
@@ -511,14 +512,14 @@ fn every_pass_matches_cpu() {
         &[
             (&rb, Access::Read),
             (&ptb, Access::Read),
-            (&zeros(ctx, 4 * n), Access::ReadWrite),
-            (&buffer(ctx, bytemuck::cast_slice(&vec4(&v_adv))), Access::ReadWrite),
+            (&zeros(ctx, 3 * n), Access::ReadWrite),
+            (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
             (&events(), Access::ReadWrite),
         ],
         &[2, 3],
     );
-    check("integrate_wcsph v", &out[1], &flat(&v_w));
-    check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&flat(&x_w)));
+    check("integrate_wcsph v", &out[1], &packed(&v_w));
+    check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&packed(&x_w)));
 }
 
 /// A whole `breaking_dam` run (about 3 700 particles, 100 steps at the thesis's 3.5 ms)

@@ -19,7 +19,7 @@ fn fits(elem: Elem, module: &naga::Module, ty: naga::Handle<naga::Type>) -> bool
                 Elem::Vec4 => {
                     matches!(b, TypeInner::Vector { size: naga::VectorSize::Quad, scalar } if scalar.kind == ScalarKind::Float && scalar.width == 4)
                 }
-                Elem::F32 => scalar(b, ScalarKind::Float),
+                Elem::F32 | Elem::Vec3 => scalar(b, ScalarKind::Float),
                 Elem::U32 => scalar(b, ScalarKind::Uint) || atomic(b),
                 // The particle passes update the stats' words with atomics.
                 Elem::Stats => atomic(b),
