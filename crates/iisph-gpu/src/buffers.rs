@@ -148,7 +148,7 @@ macro_rules! arrays {
         /// The solver's GPU arrays (see the module doc).
         pub(crate) struct Buffers { $( $(#[doc = $doc])* pub $name: wgpu::Buffer, )+ }
 
-        /// The arrays of [`Buffers`] as data, in declaration order.
+        /// The solver's GPU arrays as data (one `Buffers` field each), in declaration order.
         pub const ARRAYS: &[Array] = &[$(
             Array {
                 name: stringify!($name),

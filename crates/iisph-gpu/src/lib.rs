@@ -1,15 +1,14 @@
 //! # iisph-gpu
 //!
-//! The GPU side of iisph, on wgpu: device set-up ([`GpuContext`]), and so far the
-//! neighbour-search building blocks that every pass needs, a GPU LSD radix sort of
-//! (key, value) pairs ([`RadixSort`]) and the cell start/end ranges ([`CellRangesGpu`]),
-//! each equal to its `iisph-core` twin on the same input (tested on lavapipe). The WGSL
-//! lives in `shaders/` at the workspace root, one file per stage.
-//!
-//! Every IISPH pass is ported (one WGSL file each, on the shared shaders/common.wgsl, run
-//! through [`Pass`]) and matches its CPU twin on the same input (tests/gpu.rs);
-//! [`GpuSimulation`] ties them into a step with a GPU-resident pressure loop, and
-//! [`Renderer`] draws billboards straight from its buffers.
+//! The GPU side of iisph, on wgpu: device set-up ([`GpuContext`]); every GPU array declared
+//! once ([`ARRAYS`], crates/iisph-gpu/src/buffers.rs); every pass declared once in the pass
+//! table ([`PASSES`], [`passes`]), one WGSL entry point each in `shaders/`, composed with a
+//! prelude of the constants Rust defines ([`wgsl`]) and checked against the table by naga
+//! reflection (tests/pass_table.rs); a GPU LSD radix sort ([`RadixSort`]) and cell ranges
+//! ([`CellRangesGpu`]); [`GpuSimulation`], the IISPH step with a GPU-resident pressure
+//! loop, each pass equal to its iisph-core twin on the same input (tests/gpu.rs, on
+//! lavapipe); [`Renderer`], billboards drawn straight from the solver's buffers; and
+//! [`solver::Solver`], one interface over the CPU and GPU backends.
 
 mod buffers;
 mod context;

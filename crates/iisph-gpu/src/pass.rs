@@ -1,4 +1,4 @@
-//! One solver pass on the GPU: a WGSL entry point (on shaders/common.wgsl) bound to
+//! One solver pass on the GPU: a WGSL entry point (composed by crate::wgsl) bound to
 //! buffers, dispatched over the fluid particles; and [`PassDecl`], a pass declared as
 //! data (the rows of the step's pass table, crates/iisph-gpu/src/passes.rs).
 

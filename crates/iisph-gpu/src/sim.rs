@@ -176,7 +176,7 @@ fn check_fits(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<(), Er
 }
 
 impl GpuSimulation {
-    /// Sets a scene up on the GPU (IISPH or WCSPH): the arrays of [`Buffers`], the passes
+    /// Sets a scene up on the GPU (IISPH or WCSPH): the declared arrays ([`crate::ARRAYS`]), the passes
     /// of the pass table ([`crate::passes`]), the static boundary (iisph-core's
     /// [`Boundary`], uploaded once), then the initial neighbour search and density.
     pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
