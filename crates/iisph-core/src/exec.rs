@@ -74,6 +74,14 @@ impl Exec {
         }
     }
 
+    /// `out[i] = f(&out[i])` for every i.
+    pub fn map_in_place<T: Send + Sync>(self, out: &mut [T], f: impl Fn(&T) -> T + Sync) {
+        match self {
+            Exec::Seq => out.iter_mut().for_each(|o| *o = f(o)),
+            Exec::Rayon => out.par_iter_mut().with_min_len(MIN_TASK).for_each(|o| *o = f(o)),
+        }
+    }
+
     /// `(a[i], b[i]) = f(i)` for every i; `a` and `b` have the same length.
     pub fn fill2<A: Send, B: Send>(self, a: &mut [A], b: &mut [B], f: impl Fn(usize) -> (A, B) + Sync) {
         assert_eq!(a.len(), b.len());

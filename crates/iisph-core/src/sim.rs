@@ -359,13 +359,14 @@ impl Simulation {
         let (x, v, p, id) = (&f.x, &f.v, &f.p, &f.id);
         exec.fill2(&mut f.d_ii, &mut f.s, |i| (x[src(i)], v[src(i)]));
         exec.fill(&mut f.p_next, |i| p[src(i)]);
-        // The ids go through a_ii's bytes: a u32 fits an f32 slot exactly.
-        exec.fill(&mut f.a_ii, |i| f32::from_bits(id[src(i)]));
         std::mem::swap(&mut f.x, &mut f.d_ii);
         std::mem::swap(&mut f.v, &mut f.s);
         std::mem::swap(&mut f.p, &mut f.p_next);
-        let (a_ii, id) = (&f.a_ii, &mut f.id);
-        exec.fill(id, |i| a_ii[i].to_bits());
+        // The ids: each sort key's low word, the source index, becomes the id it points to
+        // (the keys' cell words are all that is read of them from here on).
+        exec.map_in_place(&mut f.sort_keys, |&k| k & !0xffff_ffff | id[(k & 0xffff_ffff) as usize] as u64);
+        let keys = &f.sort_keys;
+        exec.fill(&mut f.id, |i| keys[i] as u32);
         self.active = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < FLYING_KEY);
         self.moving = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < LOST_KEY);
         f.v[self.moving..].fill(Vec3::ZERO);
