@@ -140,25 +140,31 @@ pub(crate) fn packed(v: &[Vec3]) -> Vec<f32> {
     v.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
 }
 
-/// Refuses a scene the device cannot hold, before anything is built: its estimated memory
-/// against the device-local heaps, and its largest array against the binding limit.
-fn check_fits(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<(), Error> {
+/// Refuses a scene the device cannot hold, before anything is built or allocated: its
+/// estimated memory (from its estimated counts) against the device-local heaps.
+fn check_memory(ctx: &GpuContext, scene: &Scene, key_count: u64) -> Result<(), Error> {
     if let Some(total) = ctx.device_memory() {
-        let need = estimated_memory(scene, counts.keys);
+        let need = estimated_memory(scene, key_count);
         if need > total / 10 * 9 {
             return Err(Error::ResourceLimit(format!(
                 "scene `{}` needs about {} MiB of GPU memory ({} fluid, {} wall particles, {} cell keys) but {} has {} MiB \
                  (90 % usable): raise simulation.spacing or lower simulation.scale",
                 scene.name,
                 need >> 20,
-                counts.fluid,
-                counts.boundary,
-                counts.keys,
+                scene.fluid_estimate(),
+                scene.wall_estimate(),
+                key_count,
                 ctx.info.name,
                 total >> 20
             )));
         }
     }
+    Ok(())
+}
+
+/// Refuses a scene whose largest array, for its built particle counts, is past the
+/// adapter's binding limit.
+fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<(), Error> {
     let limit = ctx.limits.max_storage_buffer_binding_size.min(ctx.limits.max_buffer_size);
     if let Some(a) = ARRAYS.iter().find(|a| a.bytes(counts) > limit) {
         return Err(Error::ResourceLimit(format!(
@@ -183,11 +189,11 @@ impl GpuSimulation {
         scene.validate()?;
         let grid = scene.grid_geometry()?;
         // Said before anything is built or allocated.
-        check_fits(&ctx, &scene, &Counts { fluid: scene.fluid_estimate(), boundary: scene.wall_estimate(), ..Counts::new(0, 0, &grid) })?;
+        check_memory(&ctx, &scene, grid.key_count as u64)?;
         let setup = scene.build();
         let boundary = Boundary::new(Exec::Rayon, &scene, &grid, setup.boundary_x);
         let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), &grid);
-        check_fits(&ctx, &scene, &counts)?;
+        check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
         let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, &counts, groups_x);
         let buffers = Buffers::new(&ctx, &counts);
