@@ -51,25 +51,27 @@ fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
     return cell_key(c0 + vec3<i32>(i32(c % 3u) - 1, i32(c / 3u % 3u) - 1, i32(c / 9u) - 1));
 }
 
-// Every fluid and boundary neighbour of a particle at xi, cell by cell.
-fn walk_neighbours(xi: vec3<f32>, s: ptr<function, Sums>) {
+// The 27 cells around xi: in each, its fluid neighbours, then (with `boundary_too`) its
+// boundary neighbours. Each caller passes a constant, which the compiler folds.
+fn walk(xi: vec3<f32>, s: ptr<function, Sums>, boundary_too: bool) {
     let c0 = cell_coords(xi);
     for (var c = 0u; c < 27u; c = c + 1u) {
         let k = neighbour_cell(c0, c);
         if (k != INVALID_KEY) {
             walk_cell_fluid(s, k, xi);
-            walk_cell_boundary(s, k, xi);
+            if (boundary_too) {
+                walk_cell_boundary(s, k, xi);
+            }
         }
     }
 }
 
+// Every fluid and boundary neighbour of a particle at xi, cell by cell.
+fn walk_neighbours(xi: vec3<f32>, s: ptr<function, Sums>) {
+    walk(xi, s, true);
+}
+
 // Every fluid neighbour of a particle at xi.
 fn walk_fluid(xi: vec3<f32>, s: ptr<function, Sums>) {
-    let c0 = cell_coords(xi);
-    for (var c = 0u; c < 27u; c = c + 1u) {
-        let k = neighbour_cell(c0, c);
-        if (k != INVALID_KEY) {
-            walk_cell_fluid(s, k, xi);
-        }
-    }
+    walk(xi, s, false);
 }
