@@ -518,7 +518,7 @@ fn bench_writes_tables_and_charts() {
         assert_eq!((pair[0][7], pair[0][8]), (pair[1][7], pair[1][8]), "{pair:?}");
     }
     let passes = std::fs::read_to_string(out.join("passes.csv")).unwrap();
-    for pass in ["predict_advection", "pressure_solve", "neighbour_search", "compute_density"] {
+    for pass in ["predict_advection", "pressure_solve", "neighbour_sort", "neighbour_lists", "compute_density"] {
         assert!(passes.contains(pass), "{passes}");
     }
     let costs = std::fs::read_to_string(out.join("incompressibility.csv")).unwrap();

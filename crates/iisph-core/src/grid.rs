@@ -16,10 +16,10 @@
 //! Cell ranges are two arrays over the key space: particles `start[k]..end[k]` of the
 //! sorted order lie in cell `k` (empty cells have `start == end == 0`).
 
-use crate::exec::Exec;
+use crate::exec::{Exec, REDUCE_CHUNK};
 use crate::kernel::CubicSpline;
 use crate::Error;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Key of a particle that is outside the grid: it sorts after every real key.
 pub const INVALID_KEY: u32 = u32::MAX;
@@ -88,8 +88,8 @@ impl GridGeometry {
     /// Integer cell coordinates of `p` (possibly outside the grid).
     #[inline]
     pub fn cell_coords(&self, p: Vec3) -> [i32; 3] {
-        let c = ((p - self.origin) * self.inv_cell).floor();
-        [c.x as i32, c.y as i32, c.z as i32]
+        let c = (p - self.origin) * self.inv_cell;
+        [floor(c.x), floor(c.y), floor(c.z)]
     }
 
     /// Key of cell `c`, which must be inside the grid.
@@ -123,7 +123,20 @@ impl GridGeometry {
     /// The order is fixed, so every path that walks the same set sums in the same order.
     #[inline(always)]
     pub fn for_each_neighbour(&self, ranges: &CellRanges, xs: &[Vec3], p: Vec3, h2: f32, mut f: impl FnMut(usize, Vec3)) {
-        let c = self.cell_coords(p);
+        self.for_each_cell_range(ranges, self.cell_coords(p), |cell| {
+            for (j, &x) in xs[cell.clone()].iter().enumerate() {
+                let r = p - x;
+                if r.length_squared() < h2 {
+                    f(cell.start + j, r);
+                }
+            }
+        });
+    }
+
+    /// Calls `f(range)` with the sorted-index range of each of the (up to) 27 cells around
+    /// cell `c`, in z, y, x order: the walk's order.
+    #[inline(always)]
+    fn for_each_cell_range(&self, ranges: &CellRanges, c: [i32; 3], mut f: impl FnMut(std::ops::Range<usize>)) {
         let lo = c.map(|v| (v - 1).max(0));
         let hi = [0, 1, 2].map(|a| (c[a] + 1).min(self.dims[a] as i32 - 1));
         for z in lo[2]..=hi[2] {
@@ -132,17 +145,86 @@ impl GridGeometry {
                 let kyz = kz | self.spread[1][y as usize];
                 for x in lo[0]..=hi[0] {
                     let k = (kyz | self.spread[0][x as usize]) as usize;
-                    #[allow(clippy::needless_range_loop)] // j is the neighbour's index, passed on
-                    for j in ranges.start[k] as usize..ranges.end[k] as usize {
-                        let r = p - xs[j];
-                        if r.length_squared() < h2 {
-                            f(j, r);
-                        }
-                    }
+                    f(ranges.start[k] as usize..ranges.end[k] as usize);
                 }
             }
         }
     }
+}
+
+/// The candidates of one query cell: the particles of the 27 cells around it, in the walk's
+/// order, their positions split by axis so that the distance test over them is a loop over
+/// plain `f32` arrays that the compiler vectorises. Gathered once per query cell (about 8
+/// particles of `breaking_dam` share one), instead of 27 range look-ups and scattered
+/// loads per query particle.
+#[derive(Default)]
+struct Candidates {
+    cell: Option<[i32; 3]>,
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+    j: Vec<u32>,
+}
+
+impl Candidates {
+    /// Makes these the candidates of cell `c` of `grid` (kept if they already are).
+    fn gather(&mut self, grid: &GridGeometry, ranges: &CellRanges, set: &[Vec3], c: [i32; 3]) {
+        if self.cell == Some(c) {
+            return;
+        }
+        self.cell = Some(c);
+        for a in [&mut self.x, &mut self.y, &mut self.z] {
+            a.clear();
+        }
+        self.j.clear();
+        grid.for_each_cell_range(ranges, c, |cell| {
+            let ps = &set[cell.clone()];
+            self.x.extend(ps.iter().map(|p| p.x));
+            self.y.extend(ps.iter().map(|p| p.y));
+            self.z.extend(ps.iter().map(|p| p.z));
+            self.j.extend(cell.start as u32..cell.end as u32);
+        });
+        // Padding to whole groups, never within reach.
+        let padded = self.j.len().next_multiple_of(LANES);
+        for a in [&mut self.x, &mut self.y, &mut self.z] {
+            a.resize(padded, f32::INFINITY);
+        }
+        self.j.resize(padded, 0);
+    }
+
+    /// Appends to `index` and `d2_out` the candidates within `|p - x_j|^2 < h2`, in order.
+    /// The squared distance is computed as the walk computes it (`(p - x_j).length_squared()`,
+    /// the same operations in the same order), so the lists are the walk's, bit for bit.
+    /// Candidates go in groups of [`LANES`]: the distances of a group are one vector
+    /// operation, its hits a bit mask, and only the hits (about one in seven) cost a store.
+    #[inline(always)]
+    fn select(&self, p: Vec3, h2: f32, index: &mut Vec<u32>, d2_out: &mut Vec<f32>) {
+        let (px, py, pz, h2) = (Vec4::splat(p.x), Vec4::splat(p.y), Vec4::splat(p.z), Vec4::splat(h2));
+        for g in (0..self.j.len()).step_by(LANES) {
+            let lanes = |a: &[f32]| Vec4::from_slice(&a[g..g + LANES]);
+            let (dx, dy, dz) = (px - lanes(&self.x), py - lanes(&self.y), pz - lanes(&self.z));
+            let d2 = dx * dx + dy * dy + dz * dz;
+            let mut hits = d2.cmplt(h2).bitmask();
+            while hits != 0 {
+                let l = hits.trailing_zeros() as usize;
+                index.push(self.j[g + l]);
+                d2_out.push(d2[l]);
+                hits &= hits - 1;
+            }
+        }
+    }
+}
+
+/// Candidates per distance-test group of [`Candidates::select`].
+const LANES: usize = 4;
+
+/// `v.floor() as i32` without the library call that `floor` is on the baseline x86-64
+/// target (no SSE4.1): truncate, then step down where that rounded a negative value up.
+/// The same value for every `v` (NaN gives 0, out-of-range values saturate, as `as` does).
+#[inline(always)]
+fn floor(v: f32) -> i32 {
+    let t = v as i32;
+    t.saturating_sub(((t as f32) > v) as i32)
 }
 
 /// Cell start/end ranges of one key-sorted particle set.
@@ -185,20 +267,73 @@ impl CellRanges {
     }
 }
 
-/// Neighbour lists in compressed rows: the neighbours of query particle `i` are
-/// `index[start[i]..start[i + 1]]`, in the order of the 27-cell walk. Built once per step
-/// (positions do not change between the density pass and integration), they replace
-/// the ~13 cell walks of a step with list scans: the walk tests about 7 candidates per
-/// neighbour (27 cells of h^3 against a ball of 4.2 h^3), the lists none.
+/// Neighbour lists in compressed rows, in blocks of [`REDUCE_CHUNK`] query particles: the
+/// neighbours of query particle `i` are a row of its block, in the order of the 27-cell
+/// walk, each with its kernel-gradient coefficient (`grad W = c r`,
+/// [`CubicSpline::grad_coef`]). Built once per step (positions do not change between the
+/// density pass and integration), they replace the ~13 cell walks of a step with list
+/// scans: the walk tests about 7 candidates per neighbour (27 cells of h^3 against a ball
+/// of 4.2 h^3), the lists none. Each block is built by one task into arrays it keeps from
+/// step to step, so a build allocates nothing once the lists have grown, and nothing is
+/// merged or copied after it.
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
-    pub start: Vec<u32>,
-    pub index: Vec<u32>,
-    /// Per pair, the kernel gradient's scalar `grad_w(r) = coef r` ([`CubicSpline::grad_coef`]).
-    pub coef: Vec<f32>,
+    blocks: Vec<Rows>,
+}
+
+/// The rows of one block: row `r` is `index[start[r]..start[r + 1]]` (and `coef`).
+#[derive(Clone, Debug, Default)]
+struct Rows {
+    start: Vec<u32>,
+    index: Vec<u32>,
+    coef: Vec<f32>,
+}
+
+impl Rows {
+    /// Rebuilds the rows of the `query` points among the key-sorted `set`.
+    fn build(&mut self, grid: &GridGeometry, ranges: &CellRanges, set: &[Vec3], query: &[Vec3], h2: f32, kernel: &CubicSpline) {
+        self.start.clear();
+        self.start.push(0);
+        self.index.clear();
+        self.coef.clear();
+        let mut candidates = Candidates::default();
+        for &p in query {
+            candidates.gather(grid, ranges, set, grid.cell_coords(p));
+            // Room for every candidate, so the row's pushes never reallocate; growth by an
+            // eighth at a time, not doubling, since the capacity is kept.
+            let room = candidates.j.len();
+            self.index.make_room(room);
+            self.coef.make_room(room);
+            let before = self.index.len();
+            candidates.select(p, h2, &mut self.index, &mut self.coef);
+            for c in &mut self.coef[before..] {
+                *c = kernel.grad_coef_d2(*c);
+            }
+            self.start.push(self.index.len() as u32);
+        }
+    }
+}
+
+/// Spare capacity for `n` more elements, growing by at least an eighth.
+trait Reserve {
+    fn make_room(&mut self, n: usize);
+}
+
+impl<T> Reserve for Vec<T> {
+    fn make_room(&mut self, n: usize) {
+        if self.capacity() - self.len() < n {
+            self.reserve_exact(n.max(self.len() / 8));
+        }
+    }
 }
 
 impl NeighbourList {
+    /// `n` rows with no neighbours.
+    pub fn empty(n: usize) -> Self {
+        let rows = |len: usize| Rows { start: vec![0; len + 1], ..Default::default() };
+        Self { blocks: (0..n).step_by(REDUCE_CHUNK).map(|b| rows(REDUCE_CHUNK.min(n - b))).collect() }
+    }
+
     /// Rebuilds the lists of the `query` points among the key-sorted `set` (with its
     /// `ranges`), for `|x_q - x_s|^2 < h2`, with each pair's gradient coefficient.
     #[allow(clippy::too_many_arguments)]
@@ -212,69 +347,43 @@ impl NeighbourList {
         h2: f32,
         kernel: &CubicSpline,
     ) {
-        let chunks = exec.map_chunks(query.len(), |range| {
-            let mut counts = Vec::with_capacity(range.len());
-            let mut index = Vec::with_capacity(range.len() * 40);
-            let mut coef = Vec::with_capacity(range.len() * 40);
-            for &p in &query[range] {
-                let before = index.len();
-                grid.for_each_neighbour(ranges, set, p, h2, |j, r| {
-                    index.push(j as u32);
-                    coef.push(kernel.grad_coef(r));
-                });
-                counts.push((index.len() - before) as u32);
-            }
-            (counts, index, coef)
-        });
-        self.start.clear();
-        self.start.reserve(query.len() + 1);
-        self.start.push(0);
-        let mut total = 0u32;
-        for (counts, _, _) in &chunks {
-            for &c in counts {
-                total += c;
-                self.start.push(total);
-            }
-        }
-        let needed = total as usize;
-        self.index.clear();
-        self.coef.clear();
-        // Grow to what this step needs plus 10 %, not to the next power of two.
-        if needed > self.index.capacity() {
-            self.index.reserve_exact(needed + needed / 10);
-        }
-        if needed > self.coef.capacity() {
-            self.coef.reserve_exact(needed + needed / 10);
-        }
-        self.index.resize(needed, 0);
-        self.coef.resize(needed, 0.0);
-        // The chunks are copied into place in parallel (the merge was the largest serial
-        // part of the step).
-        let mut index_rest = &mut self.index[..];
-        let mut coef_rest = &mut self.coef[..];
-        let mut jobs = Vec::with_capacity(chunks.len());
-        for (_, index, coef) in &chunks {
-            let (a, rest) = index_rest.split_at_mut(index.len());
-            index_rest = rest;
-            let (b, rest) = coef_rest.split_at_mut(coef.len());
-            coef_rest = rest;
-            jobs.push((a, b, index, coef));
-        }
-        exec.for_each(jobs, |(a, b, index, coef)| {
-            a.copy_from_slice(index);
-            b.copy_from_slice(coef);
-        });
+        self.blocks.resize_with(query.len().div_ceil(REDUCE_CHUNK), Default::default);
+        let jobs: Vec<_> = self.blocks.iter_mut().zip(query.chunks(REDUCE_CHUNK)).collect();
+        exec.for_each(jobs, |(rows, query)| rows.build(grid, ranges, set, query, h2, kernel));
     }
 
     /// The neighbours of query particle `i`.
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.index[self.start[i] as usize..self.start[i + 1] as usize]
+        self.row(i).0
+    }
+
+    /// The neighbours of query particle `i` and their gradient coefficients.
+    #[inline(always)]
+    pub fn row(&self, i: usize) -> (&[u32], &[f32]) {
+        let (rows, r) = (&self.blocks[i / REDUCE_CHUNK], i % REDUCE_CHUNK);
+        let range = rows.start[r] as usize..rows.start[r + 1] as usize;
+        (&rows.index[range.clone()], &rows.coef[range])
+    }
+
+    /// Query particles.
+    pub fn len(&self) -> usize {
+        self.blocks.iter().map(|b| b.start.len() - 1).sum()
+    }
+
+    /// Whether there are no query particles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Neighbour pairs in all rows.
+    pub fn pairs(&self) -> usize {
+        self.blocks.iter().map(|b| b.index.len()).sum()
     }
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
-        (self.start.capacity() + self.index.capacity() + self.coef.capacity()) * 4
+        self.blocks.iter().map(|b| (b.start.capacity() + b.index.capacity() + b.coef.capacity()) * 4).sum()
     }
 }
 
@@ -347,6 +456,67 @@ mod tests {
             found.sort_unstable();
             let brute: Vec<usize> = (0..xs.len()).filter(|&j| (p - xs[j]).length_squared() < h2).collect();
             assert_eq!(found, brute);
+        }
+    }
+
+    /// The lists hold, row by row, what the walk finds, in the walk's order, with the
+    /// walk's gradient coefficients to the bit, on both policies (the lattice has cells of
+    /// 0 to 20 particles, so groups of candidates end part-filled).
+    #[test]
+    fn lists_are_the_walk() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::new(1.0, 0.6, 0.8), 0.1).unwrap();
+        let mut xs: Vec<Vec3> = (0..3000)
+            .map(|i| {
+                let f = |a: f32| (i as f32 * a).fract();
+                Vec3::new(f(0.754_877_7), 0.6 * f(0.569_840_3) * f(0.1234), 0.8 * f(0.367_812_3))
+            })
+            .collect();
+        xs.sort_by_key(|&p| g.key_of(p));
+        let mut ranges = CellRanges::new(g.key_count);
+        ranges.build(xs.iter().map(|&p| g.key_of(p)));
+        let kernel = CubicSpline::new(0.1);
+        let query = &xs[..1700];
+        for exec in [Exec::Seq, Exec::Rayon] {
+            let mut lists = NeighbourList::default();
+            lists.build(exec, &g, &ranges, &xs, query, kernel.h2(), &kernel);
+            assert_eq!(lists.len(), query.len());
+            let mut pairs = 0;
+            for (i, &p) in query.iter().enumerate() {
+                let (mut index, mut coef) = (Vec::new(), Vec::new());
+                g.for_each_neighbour(&ranges, &xs, p, kernel.h2(), |j, r| {
+                    index.push(j as u32);
+                    coef.push(kernel.grad_coef(r).to_bits());
+                });
+                let (li, lc) = lists.row(i);
+                assert_eq!(li, &index[..], "row {i}");
+                assert_eq!(lc.iter().map(|c| c.to_bits()).collect::<Vec<_>>(), coef, "row {i}");
+                pairs += index.len();
+            }
+            assert_eq!(lists.pairs(), pairs);
+            assert!(pairs > 20 * query.len(), "{pairs}");
+        }
+    }
+
+    #[test]
+    fn floor_is_floor() {
+        for v in [
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999_999_8,
+            -2.999_999_8,
+            1e9,
+            -1e9,
+            3e9,
+            -3e9,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ] {
+            assert_eq!(floor(v), v.floor() as i32, "{v}");
         }
     }
 

@@ -99,19 +99,24 @@ impl CubicSpline {
     /// so the passes skip the square root and the division.
     #[inline]
     pub fn grad_coef(&self, r: Vec3) -> f32 {
-        let d2 = r.length_squared();
-        if d2 >= self.h2 || d2 <= COINCIDENT * self.h2 {
-            return 0.0;
-        }
+        self.grad_coef_d2(r.length_squared())
+    }
+
+    /// [`CubicSpline::grad_coef`] from the squared distance `d2 = |r|^2`.
+    #[inline]
+    pub fn grad_coef_d2(&self, d2: f32) -> f32 {
+        // Both branches computed and one selected (no jumps, so a loop over pairs
+        // vectorises); the value is the same as branching.
         let d = d2.sqrt();
         let q = d * self.inv_h;
-        let f = if q <= 0.5 {
-            q * (3.0 * q - 2.0)
+        let t = 1.0 - q;
+        let f = if q <= 0.5 { q * (3.0 * q - 2.0) } else { -t * t };
+        let c = self.grad_sigma * f / d;
+        if d2 >= self.h2 || d2 <= COINCIDENT * self.h2 {
+            0.0
         } else {
-            let t = 1.0 - q;
-            -t * t
-        };
-        self.grad_sigma * f / d
+            c
+        }
     }
 }
 

@@ -103,8 +103,8 @@ impl Neighbourhood<'_> {
     #[inline(always)]
     pub fn fluid_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3, Vec3)) {
         let xi = x[i];
-        let (lo, hi) = (self.fluid.start[i] as usize, self.fluid.start[i + 1] as usize);
-        for (&j, &c) in self.fluid.index[lo..hi].iter().zip(&self.fluid.coef[lo..hi]) {
+        let (index, coef) = self.fluid.row(i);
+        for (&j, &c) in index.iter().zip(coef) {
             let r = xi - x[j as usize];
             f(j as usize, r, r * c);
         }
@@ -114,8 +114,8 @@ impl Neighbourhood<'_> {
     #[inline(always)]
     pub fn boundary_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
         let xi = x[i];
-        let (lo, hi) = (self.boundary.start[i] as usize, self.boundary.start[i + 1] as usize);
-        for (&b, &c) in self.boundary.index[lo..hi].iter().zip(&self.boundary.coef[lo..hi]) {
+        let (index, coef) = self.boundary.row(i);
+        for (&b, &c) in index.iter().zip(coef) {
             f(self.boundary_psi[b as usize], (xi - self.boundary_x[b as usize]) * c);
         }
     }
@@ -524,7 +524,7 @@ mod tests {
         let rho = vec![1000.0f32; x.len()];
         let mut fluid = NeighbourList::default();
         fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
-        let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
+        let boundary = NeighbourList::empty(x.len());
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, nu);
         let (mut num, mut den, mut cross) = (0.0f64, 0.0f64, 0.0f32);
@@ -577,7 +577,7 @@ mod tests {
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
         let mut fluid = NeighbourList::default();
         fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
-        let boundary = NeighbourList { start: vec![0; x.len() + 1], ..Default::default() };
+        let boundary = NeighbourList::empty(x.len());
         let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
         let p = params(s, h, 0.01);
         let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);

@@ -373,6 +373,7 @@ impl Simulation {
         let (lo, hi) = (self.world.box_min, self.world.box_max);
         self.outside = f.x[..self.moving].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count() as u32;
         self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
+        self.clock.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
         self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
@@ -416,7 +417,7 @@ impl Simulation {
         self.step += 1;
         self.time = ends_at.unwrap_or(self.time + dt as f64);
         self.neighbour_search();
-        self.clock.lap("neighbour_search");
+        self.clock.lap("neighbour_lists");
         let err = self.compute_density();
         self.clock.lap("compute_density");
         let measured = err.mean();
