@@ -152,10 +152,13 @@ pub struct Summary {
     pub memory_bytes: usize,
     /// memory_bytes / fluid_particles.
     pub bytes_per_particle: f64,
+    /// The CPU backends' memory_bytes array by array (null on the GPU).
+    pub memory_by_array: Option<std::collections::BTreeMap<String, usize>>,
     /// Hash of final positions and velocities in scene order.
     pub state_hash: String,
-    /// GPU backend with timestamp queries: mean GPU time per step of each pass, ms
-    /// (`pressure_solve` is the whole pressure loop; null on the CPU backends).
+    /// Mean time per step of each pass, ms: wall clock on the CPU backends, timestamp
+    /// queries on the GPU (`pressure_solve` is the whole pressure loop; null on a GPU
+    /// without timestamp queries).
     pub pass_ms: Option<std::collections::BTreeMap<String, f64>>,
     /// Frames rendered to PNG, and their mean render time, ms (null when none).
     pub frames_rendered: u32,
@@ -192,6 +195,7 @@ impl Summary {
             lost_particles: 0,
             memory_bytes: 0,
             bytes_per_particle: 0.0,
+            memory_by_array: None,
             state_hash: String::new(),
             pass_ms: None,
             frames_rendered: 0,
@@ -242,6 +246,7 @@ impl Summary {
 
         self.memory_bytes = sim.memory_bytes();
         self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;
+        self.memory_by_array = sim.memory_by_array().map(|a| a.into_iter().map(|(name, b)| (name.to_string(), b)).collect());
         self.state_hash = state_hash;
         self.wall_time_s = wall;
     }

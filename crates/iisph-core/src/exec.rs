@@ -149,7 +149,7 @@ impl Exec {
     }
 
     /// Sorts distinct keys ascending (unstable, which is safe because they are distinct).
-    pub fn sort_distinct(self, keys: &mut [u64]) {
+    pub fn sort_distinct<T: Ord + Send>(self, keys: &mut [T]) {
         match self {
             Exec::Seq => keys.sort_unstable(),
             Exec::Rayon => keys.par_sort_unstable(),

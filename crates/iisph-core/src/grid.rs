@@ -13,8 +13,8 @@
 //! axis's contribution is a lookup table (`spread`), so `key = sx[cx] | sy[cy] | sz[cz]`,
 //! the same three loads on the CPU and in WGSL.
 //!
-//! Cell ranges are two arrays over the key space: particles `start[k]..end[k]` of the
-//! sorted order lie in cell `k` (empty cells have `start == end == 0`).
+//! Cell ranges are one array over the key space: particles `first[k]..first[k + 1]` of the
+//! sorted order lie in cell `k`.
 
 use crate::exec::{Exec, REDUCE_CHUNK};
 use crate::kernel::CubicSpline;
@@ -145,7 +145,7 @@ impl GridGeometry {
                 let kyz = kz | self.spread[1][y as usize];
                 for x in lo[0]..=hi[0] {
                     let k = (kyz | self.spread[0][x as usize]) as usize;
-                    f(ranges.start[k] as usize..ranges.end[k] as usize);
+                    f(ranges.cell(k));
                 }
             }
         }
@@ -227,43 +227,56 @@ fn floor(v: f32) -> i32 {
     t.saturating_sub(((t as f32) > v) as i32)
 }
 
-/// Cell start/end ranges of one key-sorted particle set.
+/// Cell ranges of one key-sorted particle set, in one table: the particles of cell `k` are
+/// `first[k]..first[k + 1]` of the sorted order (`first[k]` is the first particle whose key
+/// is `k` or more), so an empty cell is an empty range and the table needs one entry per
+/// key and one more, half of a start/end pair per key.
 #[derive(Clone, Debug, Default)]
 pub struct CellRanges {
-    /// First sorted index in each cell.
-    pub start: Vec<u32>,
-    /// One past the last sorted index in each cell.
-    pub end: Vec<u32>,
+    first: Vec<u32>,
 }
 
 impl CellRanges {
     /// Empty ranges for `key_count` keys.
     pub fn new(key_count: usize) -> Self {
-        Self { start: vec![0; key_count], end: vec![0; key_count] }
+        Self { first: vec![0; key_count + 1] }
     }
 
     /// Rebuilds the ranges from keys in ascending order; [`INVALID_KEY`]s (which sort
     /// last) end the scan.
     pub fn build(&mut self, sorted_keys: impl Iterator<Item = u32>) {
-        self.start.fill(0);
-        self.end.fill(0);
-        let mut prev = INVALID_KEY;
+        let keys = self.first.len() - 1;
+        let mut next = 0;
+        let mut count = 0;
         for (i, key) in sorted_keys.enumerate() {
             // Keys past the grid (INVALID_KEY and the solver's own markers) sort last.
-            if key as usize >= self.start.len() {
+            let key = key as usize;
+            if key >= keys {
                 break;
             }
-            if key != prev {
-                self.start[key as usize] = i as u32;
-                prev = key;
+            if key >= next {
+                self.first[next..=key].fill(i as u32);
+                next = key + 1;
             }
-            self.end[key as usize] = i as u32 + 1;
+            count = i + 1;
         }
+        self.first[next..].fill(count as u32);
+    }
+
+    /// The sorted-index range of the particles in cell `key`.
+    #[inline(always)]
+    pub fn cell(&self, key: usize) -> std::ops::Range<usize> {
+        self.first[key] as usize..self.first[key + 1] as usize
+    }
+
+    /// The ranges as start and end tables, one entry per key (the GPU's layout).
+    pub fn start_end(&self) -> (Vec<u32>, Vec<u32>) {
+        (self.first[..self.first.len() - 1].to_vec(), self.first[1..].to_vec())
     }
 
     /// Bytes held.
     pub fn memory_bytes(&self) -> usize {
-        (self.start.capacity() + self.end.capacity()) * 4
+        self.first.capacity() * 4
     }
 }
 
@@ -495,6 +508,18 @@ mod tests {
             assert_eq!(lists.pairs(), pairs);
             assert!(pairs > 20 * query.len(), "{pairs}");
         }
+    }
+
+    #[test]
+    fn cell_ranges_cover_empty_cells_and_stop_at_invalid_keys() {
+        let mut r = CellRanges::new(8);
+        r.build([1, 1, 3, 3, 3, 6, INVALID_KEY, INVALID_KEY].into_iter());
+        let cells: Vec<_> = (0..8).map(|k| r.cell(k)).collect();
+        assert_eq!(cells, [0..0, 0..2, 2..2, 2..5, 5..5, 5..5, 5..6, 6..6]);
+        r.build([0, 7].into_iter());
+        assert_eq!((r.cell(0), r.cell(3), r.cell(7)), (0..1, 1..1, 1..2));
+        let (start, end) = r.start_end();
+        assert_eq!((start.len(), &start[..2], &end[6..]), (8, &[0, 1][..], &[1, 2][..]));
     }
 
     #[test]

@@ -170,8 +170,6 @@ struct Fluid {
     /// the last good state intact.
     v_adv: Vec<Vec3>,
     p_next: Vec<f32>,
-    /// (cell key << 32 | index), sorted each step.
-    sort_keys: Vec<u64>,
 }
 
 /// What does not move: the grid and the boundary particles, key-sorted once.
@@ -267,9 +265,12 @@ impl Simulation {
 
         let n = setup.fluid_x.len();
         let (box_min, box_max) = scene.domain_box();
+        let (mut x, mut v) = (setup.fluid_x, setup.fluid_v);
+        x.shrink_to_fit();
+        v.shrink_to_fit();
         let f = Fluid {
-            x: setup.fluid_x,
-            v: setup.fluid_v,
+            x,
+            v,
             p: vec![0.0; n],
             id: (0..n as u32).collect(),
             rho: vec![0.0; n],
@@ -279,7 +280,6 @@ impl Simulation {
             rho_adv: vec![0.0; n],
             v_adv: vec![Vec3::ZERO; n],
             p_next: vec![0.0; n],
-            sort_keys: vec![0; n],
         };
         let mut s = Self {
             solver_target: ETA_SAFETY * scene.solver.eta,
@@ -351,28 +351,30 @@ impl Simulation {
         let exec = self.exec;
         let grid = &self.world.grid;
         let f = &mut self.f;
+        let n = f.x.len();
+        // The sort keys [cell key, index] live in v_adv's buffer, dead from integration to
+        // the next step's predict_advection (2 of its 3 words per particle).
+        let keys: &mut [[u32; 2]] = bytemuck::cast_slice_mut(&mut bytemuck::cast_slice_mut::<Vec3, u32>(&mut f.v_adv)[..2 * n]);
         let x = &f.x;
-        exec.fill(&mut f.sort_keys, |i| (sort_key(grid, x[i]) as u64) << 32 | i as u64);
-        exec.sort_distinct(&mut f.sort_keys);
-        let keys = &f.sort_keys;
-        let src = |i: usize| (keys[i] & 0xffff_ffff) as usize;
+        exec.fill(keys, |i| [sort_key(grid, x[i]), i as u32]);
+        exec.sort_distinct(keys);
+        let src = |i: usize| keys[i][1] as usize;
         let (x, v, p, id) = (&f.x, &f.v, &f.p, &f.id);
         exec.fill2(&mut f.d_ii, &mut f.s, |i| (x[src(i)], v[src(i)]));
         exec.fill(&mut f.p_next, |i| p[src(i)]);
         std::mem::swap(&mut f.x, &mut f.d_ii);
         std::mem::swap(&mut f.v, &mut f.s);
         std::mem::swap(&mut f.p, &mut f.p_next);
-        // The ids: each sort key's low word, the source index, becomes the id it points to
-        // (the keys' cell words are all that is read of them from here on).
-        exec.map_in_place(&mut f.sort_keys, |&k| k & !0xffff_ffff | id[(k & 0xffff_ffff) as usize] as u64);
-        let keys = &f.sort_keys;
-        exec.fill(&mut f.id, |i| keys[i] as u32);
-        self.active = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < FLYING_KEY);
-        self.moving = f.sort_keys.partition_point(|&k| ((k >> 32) as u32) < LOST_KEY);
+        // The ids: each key's index, the source, becomes the id it points to (the keys'
+        // cell words are all that is read of them from here on).
+        exec.map_in_place(keys, |&[cell, source]| [cell, id[source as usize]]);
+        exec.fill(&mut f.id, |i| keys[i][1]);
+        self.active = keys.partition_point(|k| k[0] < FLYING_KEY);
+        self.moving = keys.partition_point(|k| k[0] < LOST_KEY);
         f.v[self.moving..].fill(Vec3::ZERO);
         let (lo, hi) = (self.world.box_min, self.world.box_max);
         self.outside = f.x[..self.moving].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count() as u32;
-        self.fluid_ranges.build(f.sort_keys.iter().map(|&k| (k >> 32) as u32));
+        self.fluid_ranges.build(keys.iter().map(|k| k[0]));
         self.clock.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
@@ -686,19 +688,34 @@ impl Simulation {
     /// Bytes of every allocation the solver owns (particle arrays, boundary, grid tables
     /// and cell ranges).
     pub fn memory_bytes(&self) -> usize {
-        let f = &self.f;
-        let v3 = std::mem::size_of::<Vec3>();
-        let fluid = (f.x.capacity() + f.v.capacity() + f.d_ii.capacity() + f.s.capacity() + f.v_adv.capacity()) * v3
-            + (f.p.capacity() + f.id.capacity() + f.rho.capacity() + f.a_ii.capacity()) * 4
-            + (f.rho_adv.capacity() + f.p_next.capacity()) * 4
-            + f.sort_keys.capacity() * 8;
-        let w = &self.world;
-        let boundary = w.boundary.x.capacity() * v3 + w.boundary.psi.capacity() * 4;
-        let grid = w.grid.spread.iter().map(|t| t.capacity() * 4).sum::<usize>()
-            + w.boundary.ranges.memory_bytes()
-            + self.fluid_ranges.memory_bytes()
-            + self.lists.fluid.memory_bytes()
-            + self.lists.boundary.memory_bytes();
-        fluid + boundary + grid
+        self.memory_by_array().iter().map(|(_, b)| b).sum()
+    }
+
+    /// The bytes of [`Simulation::memory_bytes`] array by array (capacities, not lengths).
+    pub fn memory_by_array(&self) -> Vec<(&'static str, usize)> {
+        fn held<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let (f, w) = (&self.f, &self.world);
+        vec![
+            ("x", held(&f.x)),
+            ("v", held(&f.v)),
+            ("d_ii", held(&f.d_ii)),
+            ("s", held(&f.s)),
+            ("v_adv", held(&f.v_adv)),
+            ("p", held(&f.p)),
+            ("p_next", held(&f.p_next)),
+            ("id", held(&f.id)),
+            ("rho", held(&f.rho)),
+            ("a_ii", held(&f.a_ii)),
+            ("rho_adv", held(&f.rho_adv)),
+            ("fluid_lists", self.lists.fluid.memory_bytes()),
+            ("boundary_lists", self.lists.boundary.memory_bytes()),
+            ("fluid_ranges", self.fluid_ranges.memory_bytes()),
+            ("boundary_ranges", w.boundary.ranges.memory_bytes()),
+            ("boundary_x", held(&w.boundary.x)),
+            ("boundary_psi", held(&w.boundary.psi)),
+            ("grid_spread", w.grid.spread.iter().map(held).sum()),
+        ]
     }
 }

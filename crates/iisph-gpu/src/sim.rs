@@ -202,8 +202,9 @@ impl GpuSimulation {
         q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&crate::spread_table(&grid)));
         let b4: Vec<[f32; 4]> = boundary.x.iter().zip(&boundary.psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
         q.write_buffer(&buffers.boundary, 0, bytemuck::cast_slice(&b4));
-        q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&boundary.ranges.start));
-        q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&boundary.ranges.end));
+        let (start, end) = boundary.ranges.start_end();
+        q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&start));
+        q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&end));
         let solver_target = ETA_SAFETY * scene.solver.eta;
         let (min_iterations, max_iterations) = (scene.solver.min_iterations, scene.solver.max_iterations);
         let stats = SolveStats { min_iterations, max_iterations, solver_target, ..Default::default() };

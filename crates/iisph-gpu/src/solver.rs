@@ -241,6 +241,15 @@ impl Solver {
         }
     }
 
+    /// The CPU solver's bytes array by array ([`Simulation::memory_by_array`]); None on
+    /// the GPU, whose arrays `buffers.rs` lists.
+    pub fn memory_by_array(&self) -> Option<Vec<(&'static str, usize)>> {
+        match self {
+            Solver::Cpu(s) => Some(s.memory_by_array()),
+            Solver::Gpu(_) => None,
+        }
+    }
+
     /// Positions, velocities, densities, pressures in scene order.
     pub fn fields(&self) -> Result<iisph_core::io::Fields, SolverError> {
         match self {

@@ -95,7 +95,7 @@ fn radix_sort_equals_cpu_sort() {
 }
 
 /// Cell ranges built on the GPU from the GPU-sorted keys of a real scene (breaking_dam)
-/// equal iisph-core's CellRanges exactly.
+/// hold the particles iisph-core's CellRanges hold, cell by cell.
 #[test]
 fn cell_ranges_equal_cpu() {
     let Some(ctx) = context() else { return };
@@ -121,8 +121,11 @@ fn cell_ranges_equal_cpu() {
     let (sorted, _) = cpu_sort(&k);
     let mut cpu = CellRanges::new(grid.key_count);
     cpu.build(sorted.into_iter());
-    assert_eq!(start, cpu.start);
-    assert_eq!(end, cpu.end);
+    // The same particles in every cell; the GPU marks an empty cell 0..0.
+    for k in 0..grid.key_count {
+        let (gpu, cpu) = (start[k] as usize..end[k] as usize, cpu.cell(k));
+        assert_eq!(gpu, if cpu.is_empty() { 0..0 } else { cpu }, "cell {k}");
+    }
 }
 
 /// GpuParams has exactly the size and field offsets naga computes for `Params` in
@@ -286,15 +289,16 @@ impl Case {
             })
         };
         let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+        let (fluid_ranges, boundary_ranges) = (fluid_ranges.start_end(), boundary_ranges.start_end());
         let shared = vec![
             params_buf,
             buffer(&ctx, bytemuck::cast_slice(&spread_table(&grid))),
             buffer(&ctx, bytemuck::cast_slice(&vec4(&x))),
-            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.start)),
-            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.end)),
+            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.0)),
+            buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.1)),
             buffer(&ctx, bytemuck::cast_slice(&b4)),
-            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.start)),
-            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.end)),
+            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.0)),
+            buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.1)),
         ];
         Case { ctx, params, k, x, bx, psi, fl, bl, shared }
     }
