@@ -317,12 +317,12 @@ impl Rows {
             let room = candidates.j.len();
             self.index.make_room(room);
             self.coef.make_room(room);
-            let before = self.index.len();
             candidates.select(p, h2, &mut self.index, &mut self.coef);
-            for c in &mut self.coef[before..] {
-                *c = kernel.grad_coef_d2(*c);
-            }
             self.start.push(self.index.len() as u32);
+        }
+        // The squared distances become coefficients in one loop over the block (vectorised).
+        for c in &mut self.coef {
+            *c = kernel.grad_coef_d2(*c);
         }
     }
 }
