@@ -1,5 +1,5 @@
 //! The uniform neighbour grid: z-order (Morton) cell keys, key-sorted particles and cell
-//! start/end ranges, as in Goswami et al. 2010 and the thesis's GPU version (section 5.2.2).
+//! ranges, as in Goswami et al. 2010 and the thesis's GPU version (section 5.2.2).
 //!
 //! The cell size equals the support radius, so every neighbour of a particle lies in the
 //! 27 cells around its own. The grid covers the scene's bounding box (domain plus walls)
@@ -27,7 +27,7 @@ pub const INVALID_KEY: u32 = u32::MAX;
 /// Most cells along one axis (10 key bits per axis).
 pub const MAX_CELLS_PER_AXIS: u32 = 1 << 10;
 
-/// Most keys in a grid (2^27 keys, 1 GiB of start/end ranges).
+/// Most keys in a grid (2^27 keys, 512 MiB of cell ranges on the CPU, 1 GiB of start/end on the GPU).
 pub const MAX_KEYS: usize = 1 << 27;
 
 /// The grid's placement and its key tables; shared by the fluid and the boundary ranges.
@@ -287,8 +287,8 @@ impl CellRanges {
 /// density pass and integration), they replace the ~13 cell walks of a step with list
 /// scans: the walk tests about 7 candidates per neighbour (27 cells of h^3 against a ball
 /// of 4.2 h^3), the lists none. Each block is built by one task into arrays it keeps from
-/// step to step, so a build allocates nothing once the lists have grown, and nothing is
-/// merged or copied after it.
+/// step to step, so once the lists have grown a build allocates only the candidate buffers
+/// (a few kB a block), and nothing is merged or copied after it.
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
     blocks: Vec<Rows>,

@@ -798,14 +798,16 @@ impl Scene {
 }
 
 /// CPU bytes per fluid particle at the solver's peak, for [`Scene::check_cpu_memory`]
-/// (`Simulation::memory_bytes` counts the lasting part): eleven particle arrays (x, v,
-/// d_ii, s, v_adv as 12-byte vectors; p, id, rho, a_ii, rho_adv, p_next as 4-byte words;
-/// the 8-byte sort key: 92 B); the fluid neighbour list (a start word and, per pair, an
-/// index and a gradient coefficient: 8 B times about 34 neighbours at h = 2 spacings,
-/// reserved 10 % over: 300 B); while the list is rebuilt, each chunk's own copy of the
-/// pairs (272 B); and the boundary list of the particles near walls: about 700 B.
-/// Measured: 462 MB peak resident for breaking_dam at scale 3 (675 000 fluid, 205 000
-/// wall particles, rayon, 30 frames), 680 B per fluid particle; 132 MB at scale 2.
+/// (`Simulation::memory_bytes` counts the lasting part, `memory_by_array` each array):
+/// eleven particle arrays (x, v, d_ii, s, v_adv as 12-byte vectors; p, id, rho, a_ii,
+/// rho_adv, p_next as 4-byte words; the sort keys live in v_adv's buffer: 84 B); the fluid
+/// neighbour list (a start word and, per pair, an index and a gradient coefficient: 8 B
+/// times about 31-35 neighbours at h = 2 spacings: 250-290 B), built in place (no
+/// per-step copies since session 6); the boundary list and cell ranges: about 400 B, and
+/// 700 B leaves room for compressed flows (more neighbours) and the allocator.
+/// Measured in session 5 (before the in-place lists): 462 MB peak resident for
+/// breaking_dam at scale 3 (675 000 fluid, 205 000 wall particles, rayon, 30 frames),
+/// 680 B per fluid particle.
 pub const CPU_BYTES_PER_FLUID: u64 = 700;
 
 /// CPU bytes besides the particle and grid arrays (the program, thread stacks, the small
