@@ -166,10 +166,10 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 /// The boundary term mirrors p_b = p_i with weight 1, which is the term that `d_ii`
 /// carries, so the force integrated is the one the linear system solved for.
 #[inline(always)]
-pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], p: &[f32], i: usize) -> Vec3 {
-    let pi_rho2 = p[i] / (rho[i] * rho[i]);
+pub(crate) fn pressure_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], p_rho2: &[f32], i: usize) -> Vec3 {
+    let pi_rho2 = p_rho2[i];
     let mut fluid = Vec3::ZERO;
-    nb.fluid_grad(x, i, |j, _, g| fluid += (pi_rho2 + p[j] / (rho[j] * rho[j])) * g);
+    nb.fluid_grad(x, i, |j, _, g| fluid += (pi_rho2 + p_rho2[j]) * g);
     let mut boundary = Vec3::ZERO;
     nb.boundary_grad(x, i, |psi, g| boundary += psi * g);
     -(k.mass * fluid + pi_rho2 * boundary)
@@ -236,18 +236,34 @@ pub fn compute_aii(
     });
 }
 
+/// `p_i / rho_i^2` for every particle, the factor the pressure terms read per pair
+/// ([`compute_sum_dij_pj`], [`integrate`], [`integrate_wcsph`]): computed once per
+/// particle instead of a division per pair, the same value.
+pub fn pressure_over_density2(exec: Exec, rho: &[f32], p: &[f32], out: &mut [f32]) {
+    exec.fill(out, |i| p[i] / (rho[i] * rho[i]));
+}
+
 /// `compute_sum_dij_pj` (Algorithm 1 line 14), stored fused with the particle's own
 /// term: `t_i = sum_j d_ij p_j + d_ii p_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i`
 /// (metres). `compute_pressure` needs `s_j + d_jj p_j` of every neighbour j, so storing the
 /// sum once per particle saves reading d_jj, p_j and s_j per pair (36 bytes on the GPU) for
 /// one vec4; `s_i` itself is `t_i - d_ii p_i` (the thesis stores s and recomputes d_jj p_j
-/// per pair).
+/// per pair). `p_rho2` is [`pressure_over_density2`] of `p`.
 #[allow(clippy::too_many_arguments)]
-pub fn compute_sum_dij_pj(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], rho: &[f32], d_ii: &[Vec3], p: &[f32], t: &mut [Vec3]) {
+pub fn compute_sum_dij_pj(
+    exec: Exec,
+    k: &Params,
+    nb: &Neighbourhood,
+    x: &[Vec3],
+    p_rho2: &[f32],
+    d_ii: &[Vec3],
+    p: &[f32],
+    t: &mut [Vec3],
+) {
     let dt2m = k.dt * k.dt * k.mass;
     exec.fill(t, |i| {
         let mut acc = Vec3::ZERO;
-        nb.fluid_grad(x, i, |j, _, g| acc += p[j] / (rho[j] * rho[j]) * g);
+        nb.fluid_grad(x, i, |j, _, g| acc += p_rho2[j] * g);
         -dt2m * acc + d_ii[i] * p[i]
     });
 }
@@ -359,8 +375,9 @@ fn motion(i: usize, x: Vec3, v: Vec3) -> Motion {
 }
 
 /// `integrate` (Algorithm 1 lines 21-22): symplectic Euler with the pressure acceleration,
-/// `v' = v_adv + dt a_p`, `x' = x + dt v'`. Writes the new state to separate arrays so the
-/// caller keeps the old one if the step failed.
+/// `v' = v_adv + dt a_p`, `x' = x + dt v'` (`p_rho2`: [`pressure_over_density2`] of the
+/// pressure). Writes the new state to separate arrays so the caller keeps the old one if
+/// the step failed.
 #[allow(clippy::too_many_arguments)]
 pub fn integrate(
     exec: Exec,
@@ -368,13 +385,12 @@ pub fn integrate(
     nb: &Neighbourhood,
     x: &[Vec3],
     v_adv: &[Vec3],
-    rho: &[f32],
-    p: &[f32],
+    p_rho2: &[f32],
     x_new: &mut [Vec3],
     v_new: &mut [Vec3],
 ) -> Motion {
     exec.fill2_reduce(x_new, v_new, |i| {
-        let v = v_adv[i] + k.dt * pressure_acceleration(k, nb, x, rho, p, i);
+        let v = v_adv[i] + k.dt * pressure_acceleration(k, nb, x, p_rho2, i);
         let xn = x[i] + k.dt * v;
         (xn, v, motion(i, xn, v))
     })
@@ -396,12 +412,12 @@ pub fn integrate_wcsph(
     x: &[Vec3],
     v: &[Vec3],
     rho: &[f32],
-    p: &[f32],
+    p_rho2: &[f32],
     x_new: &mut [Vec3],
     v_new: &mut [Vec3],
 ) -> Motion {
     exec.fill2_reduce(x_new, v_new, |i| {
-        let a = k.gravity + viscous_acceleration(k, nb, x, v, rho, i) + pressure_acceleration(k, nb, x, rho, p, i);
+        let a = k.gravity + viscous_acceleration(k, nb, x, v, rho, i) + pressure_acceleration(k, nb, x, p_rho2, i);
         let vn = v[i] + k.dt * a;
         let xn = x[i] + k.dt * vn;
         (xn, vn, motion(i, xn, vn))
@@ -575,6 +591,8 @@ mod tests {
         let v: Vec<Vec3> = (0..x.len()).map(|i| Vec3::new((i % 7) as f32, (i % 5) as f32, -((i % 3) as f32))).collect();
         let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();
+        let mut p_rho2 = vec![0.0; x.len()];
+        pressure_over_density2(Exec::Seq, &rho, &pr, &mut p_rho2);
         let mut fluid = NeighbourList::default();
         fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
         let boundary = NeighbourList::empty(x.len());
@@ -583,7 +601,7 @@ mod tests {
         let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);
         for i in 0..x.len() {
             let av = viscous_acceleration(&p, &nb, &x, &v, &rho, i).as_dvec3();
-            let ap = pressure_acceleration(&p, &nb, &x, &rho, &pr, i).as_dvec3();
+            let ap = pressure_acceleration(&p, &nb, &x, &p_rho2, i).as_dvec3();
             visc += av;
             pres += ap;
             scale += av.length() + ap.length();

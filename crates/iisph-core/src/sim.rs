@@ -485,7 +485,9 @@ impl Simulation {
         let mut error;
         loop {
             let (x, rho) = (&f.x[..n], &f.rho[..n]);
-            passes::compute_sum_dij_pj(exec, &k, &nb, x, rho, &f.d_ii[..n], &f.p[..n], &mut f.s[..n]);
+            // p / rho^2 in p_next, free until compute_pressure writes it.
+            passes::pressure_over_density2(exec, rho, &f.p[..n], &mut f.p_next[..n]);
+            passes::compute_sum_dij_pj(exec, &k, &nb, x, &f.p_next[..n], &f.d_ii[..n], &f.p[..n], &mut f.s[..n]);
             let residual = passes::compute_pressure(
                 exec,
                 &k,
@@ -516,13 +518,15 @@ impl Simulation {
         let (n, m) = (self.active, self.moving);
         let nb = self.world.with(&self.lists);
         let f = &mut self.f;
-        let (x, rho, p) = (&f.x[..n], &f.rho[..n], &f.p[..n]);
+        // p / rho^2 in p_next, free after the pressure solve.
+        passes::pressure_over_density2(self.exec, &f.rho[..n], &f.p[..n], &mut f.p_next[..n]);
+        let (x, rho, p_rho2) = (&f.x[..n], &f.rho[..n], &f.p_next[..n]);
         let (x_new, v_new) = (&mut f.s[..m], &mut f.d_ii[..m]);
         let (x_new, x_fly) = x_new.split_at_mut(n);
         let (v_new, v_fly) = v_new.split_at_mut(n);
         let fluid = match self.scene.solver.method {
-            Method::Iisph => passes::integrate(self.exec, &self.params, &nb, x, &f.v_adv[..n], rho, p, x_new, v_new),
-            Method::Wcsph => passes::integrate_wcsph(self.exec, &self.params, &nb, x, &f.v[..n], rho, p, x_new, v_new),
+            Method::Iisph => passes::integrate(self.exec, &self.params, &nb, x, &f.v_adv[..n], p_rho2, x_new, v_new),
+            Method::Wcsph => passes::integrate_wcsph(self.exec, &self.params, &nb, x, &f.v[..n], rho, p_rho2, x_new, v_new),
         };
         let flying = passes::integrate_ballistic(&self.params, &f.x[n..m], &f.v[n..m], x_fly, v_fly);
         fluid.merge(flying.offset(n as u32))

@@ -438,7 +438,12 @@ fn every_pass_matches_cpu() {
 
     // compute_sum_dij_pj
     let mut s = vec![Vec3::ZERO; n];
-    passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &rho, &d_ii, &warm, &mut s);
+    let p_rho2 = |p: &[f32]| {
+        let mut out = vec![0.0f32; n];
+        passes::pressure_over_density2(Exec::Seq, &rho, p, &mut out);
+        out
+    };
+    passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &p_rho2(&warm), &d_ii, &warm, &mut s);
     let wb = buffer(ctx, bytemuck::cast_slice(&warm));
     let out = c.run(
         "compute_sum_dij_pj",
@@ -477,7 +482,7 @@ fn every_pass_matches_cpu() {
 
     // integrate
     let (mut x_new, mut v_new) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
-    let motion = passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &rho, &p_next, &mut x_new, &mut v_new);
+    let motion = passes::integrate(Exec::Seq, k, &nb, x, &v_adv, &p_rho2(&p_next), &mut x_new, &mut v_new);
     let pnb = buffer(ctx, bytemuck::cast_slice(&p_next));
     // v_new comes in holding v_adv (the GPU keeps v_adv there).
     let out = c.run(
@@ -509,7 +514,7 @@ fn every_pass_matches_cpu() {
     assert!(p_tait.iter().filter(|&&q| q > 0.0).count() > n / 2, "the test state is compressed");
     check("compute_pressure_tait", &out[0], &p_tait);
     let (mut x_w, mut v_w) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
-    passes::integrate_wcsph(Exec::Seq, k, &nb, x, &v, &rho, &p_tait, &mut x_w, &mut v_w);
+    passes::integrate_wcsph(Exec::Seq, k, &nb, x, &v, &rho, &p_rho2(&p_tait), &mut x_w, &mut v_w);
     let ptb = buffer(ctx, bytemuck::cast_slice(&p_tait));
     let out = c.run(
         "integrate",
