@@ -8,8 +8,11 @@
 //! where the file holds little-endian f32 triples x y z (numpy's `tofile`). Prints
 //! `particles,in_grid,mean_compression,max_compression` (fractions, not per cent).
 
-use iisph_core::grid::{CellRanges, NeighbourList};
-use iisph_core::passes::{compute_density, Boundary, Neighbourhood, Params};
+mod common;
+
+use common::Tank;
+use iisph_core::grid::NeighbourList;
+use iisph_core::passes::{compute_density, Neighbourhood, Params};
 use iisph_core::{Exec, Scene};
 
 fn main() {
@@ -18,8 +21,7 @@ fn main() {
         eprintln!("usage: compression SCENE POSITIONS.f32 [KEY=VALUE...]");
         std::process::exit(2);
     }
-    let overrides: Vec<(String, String)> =
-        args[2..].iter().filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string()))).collect();
+    let overrides = common::overrides(&args[2..]);
     let fail = |what: String| -> ! {
         eprintln!("compression: {what}");
         std::process::exit(2)
@@ -31,12 +33,7 @@ fn main() {
     }
     let f = |c: &[u8]| f32::from_le_bytes(c.try_into().unwrap());
     let all: Vec<glam::Vec3> = bytes.chunks_exact(12).map(|c| glam::Vec3::new(f(&c[0..4]), f(&c[4..8]), f(&c[8..12]))).collect();
-    let grid = scene.grid_geometry().unwrap_or_else(|e| fail(e.to_string()));
-    let mut x: Vec<_> = all.iter().copied().filter(|&p| grid.contains(p)).collect();
-    x.sort_by_cached_key(|&p| grid.key_of(p));
-    let mut ranges = CellRanges::new(grid.key_count);
-    ranges.build(x.iter().map(|&p| grid.key_of(p)));
-    let boundary = Boundary::new(Exec::Rayon, &scene, &grid, scene.build().boundary_x);
+    let Tank { grid, x, ranges, boundary } = Tank::new(&scene, all.iter().copied()).unwrap_or_else(|e| fail(e.to_string()));
     let params = Params::from_scene(&scene);
     let h2 = params.kernel.h2();
     let (mut fluid, mut solid) = (NeighbourList::default(), NeighbourList::default());

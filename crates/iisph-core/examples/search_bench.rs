@@ -5,10 +5,12 @@
 //!
 //! `cargo run --release -p iisph-core --example search_bench -- [scene] [steps] [reps] [seq|rayon] [KEY=VALUE...]`
 
+mod common;
+
+use common::Tank;
 use iisph_core::grid::{CellRanges, GridGeometry, NeighbourList};
 use iisph_core::kernel::CubicSpline;
-use iisph_core::passes::Boundary;
-use iisph_core::{Exec, Scene, Simulation};
+use iisph_core::{Exec, Scene};
 use std::time::Instant;
 
 /// The reference: one walk per query particle, in order, into one list of rows.
@@ -36,19 +38,8 @@ fn main() {
     let steps: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0);
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
     let exec = if args.get(3).map(String::as_str) == Some("seq") { Exec::Seq } else { Exec::Rayon };
-    let overrides: Vec<(String, String)> =
-        args.iter().skip(4).filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string()))).collect();
-    let scene = Scene::load(name, &overrides).expect("a scene");
-    let mut sim = Simulation::new(scene.clone(), Exec::Rayon).expect("a simulation");
-    for _ in 0..steps {
-        sim.step().expect("a step");
-    }
-    let grid = scene.grid_geometry().expect("a grid");
-    let mut x: Vec<_> = sim.positions().into_iter().filter(|&p| grid.contains(p)).collect();
-    x.sort_by_cached_key(|&p| grid.key_of(p));
-    let mut ranges = CellRanges::new(grid.key_count);
-    ranges.build(x.iter().map(|&p| grid.key_of(p)));
-    let boundary = Boundary::new(Exec::Rayon, &scene, &grid, scene.build().boundary_x);
+    let scene = Scene::load(name, &common::overrides(&args[args.len().min(4)..])).expect("a scene");
+    let Tank { grid, x, ranges, boundary } = Tank::after_steps(&scene, steps);
     let kernel = CubicSpline::new(scene.support_radius());
     let h2 = kernel.h2();
     let (mut best_ref, mut best_build) = (f64::INFINITY, f64::INFINITY);

@@ -5,27 +5,18 @@
 //!
 //! `cargo run --release -p iisph-core --example walk_counts -- [scene] [steps] [KEY=VALUE...]`
 
+mod common;
+
+use common::Tank;
 use iisph_core::grid::CellRanges;
-use iisph_core::passes::Boundary;
-use iisph_core::{Exec, Scene, Simulation};
+use iisph_core::Scene;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let name = args.first().map(String::as_str).unwrap_or("breaking_dam");
     let steps: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(0);
-    let overrides: Vec<(String, String)> =
-        args.iter().skip(2).filter_map(|kv| kv.split_once('=').map(|(k, v)| (k.to_string(), v.to_string()))).collect();
-    let scene = Scene::load(name, &overrides).expect("a scene");
-    let mut sim = Simulation::new(scene.clone(), Exec::Rayon).expect("a simulation");
-    for _ in 0..steps {
-        sim.step().expect("a step");
-    }
-    let grid = scene.grid_geometry().expect("a grid");
-    let mut x: Vec<_> = sim.positions().into_iter().filter(|&p| grid.contains(p)).collect();
-    x.sort_by_cached_key(|&p| grid.key_of(p));
-    let mut ranges = CellRanges::new(grid.key_count);
-    ranges.build(x.iter().map(|&p| grid.key_of(p)));
-    let boundary = Boundary::new(Exec::Rayon, &scene, &grid, scene.build().boundary_x);
+    let scene = Scene::load(name, &common::overrides(&args[args.len().min(2)..])).expect("a scene");
+    let Tank { grid, x, ranges, boundary } = Tank::after_steps(&scene, steps);
     let h2 = scene.support_radius().powi(2);
     let count = |set: &[glam::Vec3], r: &CellRanges, p| {
         let (mut candidates, mut found) = (0u64, 0u64);

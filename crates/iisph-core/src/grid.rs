@@ -242,6 +242,16 @@ impl CellRanges {
         Self { first: vec![0; key_count + 1] }
     }
 
+    /// Sorts `x` by cell key (stably; points outside the grid last) and returns its
+    /// ranges: a key-sorted set made once (the boundary, tools, tests). The solver's
+    /// fluid is sorted each step through its own keys instead.
+    pub fn sort(grid: &GridGeometry, x: &mut [Vec3]) -> Self {
+        x.sort_by_cached_key(|&p| grid.key_of(p));
+        let mut ranges = Self::new(grid.key_count);
+        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        ranges
+    }
+
     /// Rebuilds the ranges from keys in ascending order; [`INVALID_KEY`]s (which sort
     /// last) end the scan.
     pub fn build(&mut self, sorted_keys: impl Iterator<Item = u32>) {
@@ -448,20 +458,18 @@ mod tests {
         assert_ne!(g.key_of(Vec3::splat(0.99)), INVALID_KEY);
     }
 
+    /// Point `i` of a deterministic scatter over the unit cube (a Weyl sequence).
+    fn weyl(i: usize) -> Vec3 {
+        let f = |a: f32| (i as f32 * a).fract();
+        Vec3::new(f(0.754_877_7), f(0.569_840_3), f(0.367_812_3))
+    }
+
     /// The 27-cell walk finds exactly the particles a brute-force search finds.
     #[test]
     fn neighbour_walk_equals_brute_force() {
         let g = GridGeometry::new(Vec3::ZERO, Vec3::new(2.0, 1.0, 1.5), 0.2).unwrap();
-        // A deterministic scatter of points (a Weyl sequence).
-        let mut xs: Vec<Vec3> = (0..2000)
-            .map(|i| {
-                let f = |a: f32| (i as f32 * a).fract();
-                Vec3::new(2.0 * f(0.754_877_7), f(0.569_840_3), 1.5 * f(0.367_812_3))
-            })
-            .collect();
-        xs.sort_by_key(|&p| g.key_of(p));
-        let mut ranges = CellRanges::new(g.key_count);
-        ranges.build(xs.iter().map(|&p| g.key_of(p)));
+        let mut xs: Vec<Vec3> = (0..2000).map(|i| Vec3::new(2.0, 1.0, 1.5) * weyl(i)).collect();
+        let ranges = CellRanges::sort(&g, &mut xs);
         let h2 = 0.2f32 * 0.2;
         for &p in xs.iter().step_by(37) {
             let mut found = Vec::new();
@@ -478,15 +486,9 @@ mod tests {
     #[test]
     fn lists_are_the_walk() {
         let g = GridGeometry::new(Vec3::ZERO, Vec3::new(1.0, 0.6, 0.8), 0.1).unwrap();
-        let mut xs: Vec<Vec3> = (0..3000)
-            .map(|i| {
-                let f = |a: f32| (i as f32 * a).fract();
-                Vec3::new(f(0.754_877_7), 0.6 * f(0.569_840_3) * f(0.1234), 0.8 * f(0.367_812_3))
-            })
-            .collect();
-        xs.sort_by_key(|&p| g.key_of(p));
-        let mut ranges = CellRanges::new(g.key_count);
-        ranges.build(xs.iter().map(|&p| g.key_of(p)));
+        // Denser towards y = 0: a second Weyl factor on y.
+        let mut xs: Vec<Vec3> = (0..3000).map(|i| Vec3::new(1.0, 0.6 * (i as f32 * 0.1234).fract(), 0.8) * weyl(i)).collect();
+        let ranges = CellRanges::sort(&g, &mut xs);
         let kernel = CubicSpline::new(0.1);
         let query = &xs[..1700];
         for exec in [Exec::Seq, Exec::Rayon] {

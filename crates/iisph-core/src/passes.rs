@@ -486,9 +486,7 @@ impl Boundary {
     /// The boundary of `scene` from its particle positions (`Scene::build`).
     pub fn new(exec: Exec, scene: &Scene, grid: &GridGeometry, mut x: Vec<Vec3>) -> Self {
         let kernel = CubicSpline::new(scene.support_radius());
-        x.sort_by_cached_key(|&p| grid.key_of(p));
-        let mut ranges = CellRanges::new(grid.key_count);
-        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let ranges = CellRanges::sort(grid, &mut x);
         let mut psi = vec![0.0; x.len()];
         let sim = &scene.simulation;
         let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers);
@@ -506,9 +504,7 @@ mod tests {
         let grid = GridGeometry::new(Vec3::ZERO, Vec3::splat(n as f32 * s), h).unwrap();
         let mut x: Vec<Vec3> =
             (0..n * n * n).map(|i| Vec3::new((i % n) as f32, (i / n % n) as f32, (i / (n * n)) as f32) * s + 0.5 * s).collect();
-        x.sort_by_key(|&p| grid.key_of(p));
-        let mut ranges = CellRanges::new(grid.key_count);
-        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let ranges = CellRanges::sort(&grid, &mut x);
         (grid, ranges, x)
     }
 
@@ -585,9 +581,7 @@ mod tests {
             let f = |a: f32| ((i as f32 * a).fract() - 0.5) * 0.3 * s;
             *p += Vec3::new(f(0.618_034), f(0.414_214), f(0.732_051));
         }
-        x.sort_by_key(|&p| grid.key_of(p));
-        let mut ranges = CellRanges::new(grid.key_count);
-        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let ranges = CellRanges::sort(&grid, &mut x);
         let v: Vec<Vec3> = (0..x.len()).map(|i| Vec3::new((i % 7) as f32, (i % 5) as f32, -((i % 3) as f32))).collect();
         let rho: Vec<f32> = (0..x.len()).map(|i| 950.0 + (i % 11) as f32 * 10.0).collect();
         let pr: Vec<f32> = (0..x.len()).map(|i| 100.0 * (i % 13) as f32).collect();

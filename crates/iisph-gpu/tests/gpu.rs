@@ -263,9 +263,7 @@ impl Case {
                 *p + Vec3::new(f(0.618_034), f(0.414_214), f(0.732_051))
             })
             .collect();
-        x.sort_by_cached_key(|&p| grid.key_of(p));
-        let mut fluid_ranges = CellRanges::new(grid.key_count);
-        fluid_ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        let fluid_ranges = CellRanges::sort(&grid, &mut x);
         let Boundary { x: bx, psi, ranges: boundary_ranges } = Boundary::new(Exec::Seq, &scene, &grid, setup.boundary_x);
         let rho0 = scene.simulation.rest_density;
         let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
