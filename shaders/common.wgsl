@@ -12,7 +12,7 @@ struct Params {
     // Cells along x, y, z, and the fluid particle count.
     dims: vec3<u32>,
     n_fluid: u32,
-    // Support radius h, h^2, 8 / (pi h^3), 48 / (pi h^4).
+    // Support radius h, h^2, 8 / (pi h^3), 48 / (pi h^4) (2D: 40 / (7 pi h^2), 6 / h of it).
     h: f32,
     h2: f32,
     sigma: f32,
@@ -22,10 +22,11 @@ struct Params {
     rest_density: f32,
     dt: f32,
     n_boundary: u32,
-    // Workgroups along x of 2D dispatches; relaxed Jacobi weight; kinematic viscosity.
+    // Workgroups along x of 2D dispatches; relaxed Jacobi weight; 2 (d + 2) times the
+    // kinematic viscosity (d = 3, or 2 in a 2D scene).
     groups_x: u32,
     omega: f32,
-    viscosity: f32,
+    viscosity_coef: f32,
     tait_exponent: f32,
     gravity: vec3<f32>,
     tait_stiffness: f32,

@@ -52,10 +52,14 @@ fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
 }
 
 // The 27 cells around xi: in each, its fluid neighbours, then (with `boundary_too`) its
-// boundary neighbours. Each caller passes a constant, which the compiler folds.
+// boundary neighbours. Each caller passes a constant, which the compiler folds. A grid
+// one cell deep (a 2D scene) walks its middle layer only, cells 9 to 17.
 fn walk(xi: vec3<f32>, s: ptr<function, Sums>, boundary_too: bool) {
     let c0 = cell_coords(xi);
-    for (var c = 0u; c < 27u; c = c + 1u) {
+    let planar = params.dims.z == 1u;
+    let first = select(0u, 9u, planar);
+    let last = select(27u, 18u, planar);
+    for (var c = first; c < last; c = c + 1u) {
         let k = neighbour_cell(c0, c);
         if (k != INVALID_KEY) {
             walk_cell_fluid(s, k, xi);

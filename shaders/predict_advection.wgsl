@@ -63,8 +63,8 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     var s = Sums(i, vi, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     walk_neighbours(xi, &s);
     var a_visc = vec3<f32>(0.0);
-    if (params.viscosity != 0.0) {
-        a_visc = VISCOSITY_FACTOR * params.viscosity * s.visc;
+    if (params.viscosity_coef != 0.0) {
+        a_visc = params.viscosity_coef * s.visc;
     }
     store_v_new(i, vi + params.dt * (params.gravity + a_visc));
     let d = -params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad);

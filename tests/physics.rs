@@ -25,7 +25,20 @@ fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
 /// rms speed to 1 % of sqrt(g H).
 #[test]
 fn hydrostatic_tank_settles_to_rho_g_h() {
-    let scene = load("hydrostatic", &[]);
+    hydrostatic_settles("hydrostatic");
+}
+
+/// The 2D tank (`hydrostatic_2d`: the same 1 m of water, 20 x 20 particles on lines of
+/// wall) settles to rho0 g depth within the 3D test's bounds: the 2D kernel, its wall
+/// calibration and mass hold the same hydrostatics.
+#[test]
+fn hydrostatic_tank_2d_settles_to_rho_g_h() {
+    hydrostatic_settles("hydrostatic_2d");
+}
+
+fn hydrostatic_settles(name: &str) {
+    let scene = load(name, &[]);
+    let planar = scene.is_planar();
     let (rho0, g, s, h) = (1000.0f32, 9.81f32, scene.simulation.spacing, scene.support_radius());
     let eta = scene.solver.eta;
     let dt = scene.simulation.time_step;
@@ -61,19 +74,19 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
             }
         }
     }
-    eprintln!("hydrostatic: worst measured compression {transient:.5} (to 0.15 s), {worst:.5} (after)");
+    eprintln!("{name}: worst measured compression {transient:.5} (to 0.15 s), {worst:.5} (after)");
     assert!(worst <= eta, "settled tank: measured average compression reached {worst} > eta {eta}");
     let (x, p) = (sim.positions(), p_mean);
     // The free surface of an incompressible tank is where its volume puts it (the
     // highest particle would be fooled by a single splash).
-    let surface = x.len() as f32 * s * s * s / (1.0 * 1.0);
+    let surface = x.len() as f32 * if planar { s * s / 1.0 } else { s * s * s / (1.0 * 1.0) };
     let mut heights: Vec<f32> = x.iter().map(|p| p.y).collect();
     heights.sort_by(f32::total_cmp);
     let top = heights[heights.len() - 1 - heights.len() / 200] + 0.5 * s;
     assert!((top - (top0 + 0.5 * s)).abs() < s, "surface moved from {} to {top}", top0 + 0.5 * s);
     let (mut num, mut den, mut worst_rel) = (0.0f64, 0.0f64, 0.0f32);
     for (xi, pi) in x.iter().zip(&p) {
-        let interior = xi.x > h && xi.z > h && xi.x < 1.0 - h && xi.z < 1.0 - h;
+        let interior = xi.x > h && xi.x < 1.0 - h && (planar || (xi.z > h && xi.z < 1.0 - h));
         let depth = surface - xi.y;
         if interior && depth > 2.0 * s && xi.y > 2.0 * s {
             let expected = rho0 * g * depth;
@@ -83,10 +96,10 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
         }
     }
     let gain = num / den;
-    eprintln!("hydrostatic: p = {gain:.4} rho g h (fit), worst particle {worst_rel:.3}, worst compression {worst:.5}");
+    eprintln!("{name}: p = {gain:.4} rho g h (fit), worst particle {worst_rel:.3}, worst compression {worst:.5}");
     assert!((gain - 1.0).abs() < 0.05, "interior pressure is {gain} x rho0 g depth");
     let (rms_end, scale) = (rms(&sim), (g * surface).sqrt() as f64);
-    eprintln!("hydrostatic: rms speed {rms_early:.4} m/s at 1.5 s, {rms_end:.4} m/s = {:.4} sqrt(g H) at 4.5 s", rms_end / scale);
+    eprintln!("{name}: rms speed {rms_early:.4} m/s at 1.5 s, {rms_end:.4} m/s = {:.4} sqrt(g H) at 4.5 s", rms_end / scale);
     assert!(rms_end < rms_early / 3.0, "the motion does not die away: rms {rms_early} m/s at 1.5 s, {rms_end} at 4.5 s");
     assert!(rms_end < 0.01 * scale, "the settled tank moves: rms speed {rms_end} m/s at 4.5 s");
 }
@@ -95,7 +108,17 @@ fn hydrostatic_tank_settles_to_rho_g_h() {
 /// breaking_dam (about 4 000 particles).
 #[test]
 fn seq_and_rayon_are_bitwise_equal() {
-    let scene = load("breaking_dam", &[("simulation.scale", "0.55")]);
+    seq_equals_rayon(load("breaking_dam", &[("simulation.scale", "0.55")]));
+}
+
+/// The same in 2D: 100 steps of the Martin & Moyce column in the plane, at twice its
+/// resolution (3 200 particles, so that rayon splits the work).
+#[test]
+fn seq_and_rayon_are_bitwise_equal_in_2d() {
+    seq_equals_rayon(load("dam_break_mm_2d", &[("simulation.spacing", "0.01"), ("simulation.time_step", "0.0005")]));
+}
+
+fn seq_equals_rayon(scene: Scene) {
     let mut a = Simulation::new(scene.clone(), Exec::Seq).unwrap();
     let mut b = Simulation::new(scene, Exec::Rayon).unwrap();
     for step in 1..=100 {

@@ -40,7 +40,7 @@ fn main() {
     let exec = if args.get(3).map(String::as_str) == Some("seq") { Exec::Seq } else { Exec::Rayon };
     let scene = Scene::load(name, &common::overrides(&args[args.len().min(4)..])).expect("a scene");
     let Tank { grid, x, ranges, boundary } = Tank::after_steps(&scene, steps);
-    let kernel = CubicSpline::new(scene.support_radius());
+    let kernel = scene.kernel();
     let h2 = kernel.h2();
     let (mut best_ref, mut best_build) = (f64::INFINITY, f64::INFINITY);
     let (mut fluid, mut solid) = (NeighbourList::default(), NeighbourList::default());

@@ -81,7 +81,7 @@ fn vec3s(f: Vec<f32>) -> Vec<Vec3> {
 impl Checkpoint {
     /// The file's bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let scene = toml::to_string(&self.scene).expect("a scene serialises");
+        let scene = self.scene.to_toml();
         let n = self.id.len();
         let mut p = Vec::with_capacity(scene.len() + 40 + 32 * n);
         p.extend((scene.len() as u32).to_le_bytes());
@@ -140,11 +140,8 @@ impl Checkpoint {
         let mut r = Reader { bytes: payload, at: 0 };
         let scene_len = r.u32("the scene")? as usize;
         let text = std::str::from_utf8(r.take(scene_len, "the scene")?).map_err(|_| "the scene is not UTF-8".to_string())?;
-        let mut scene: Scene = toml::from_str(text).map_err(|e| format!("its scene does not parse: {}", e.message()))?;
-        scene.validate().map_err(|e| format!("its scene is invalid: {e}"))?;
-        if scene.name.is_empty() {
-            scene.name = "checkpoint".into();
-        }
+        // Parsed and validated as a scene file is (an empty name becomes "checkpoint").
+        let scene = Scene::from_toml("checkpoint", text, &[]).map_err(|e| format!("its scene is invalid: {e}"))?;
         let step = r.u64("the step")?;
         let time = f64::from_bits(r.u64("the time")?);
         let dt = f32::from_bits(r.u32("the time step")?);

@@ -1,4 +1,4 @@
-//! The SPH smoothing kernel: the 3D cubic spline, with its exact gradient.
+//! The SPH smoothing kernel: the cubic spline in 3D or 2D, with its exact gradient.
 //!
 //! One kernel serves density, the IISPH pressure terms and the viscosity term. IISPH's
 //! discretisation (Ihmsen et al. 2014, eqs. 8-13) differentiates the density sum, so the
@@ -17,7 +17,9 @@
 //!
 //! This is Monaghan's M4 spline `1/(pi h_M^3)` with `h_M = h/2`; mixing the two
 //! conventions is a factor-8 error that real codes have shipped, so the tests integrate W
-//! over the ball and sum it over a lattice.
+//! over the ball and sum it over a lattice. In 2D (`simulation.dimensions = 2`) the same
+//! polynomial is normalised over the disc: `40/(7 pi h^2)` (M4's `10/(7 pi h_M^2)`), and
+//! the tests integrate it over the disc and sum it over the square lattice.
 
 use glam::Vec3;
 
@@ -33,17 +35,26 @@ pub struct CubicSpline {
     pub h: f32,
     h2: f32,
     inv_h: f32,
-    /// 8 / (pi h^3), units 1/m^3.
+    /// 8 / (pi h^3), units 1/m^3 (2D: 40 / (7 pi h^2), 1/m^2).
     sigma: f32,
-    /// 48 / (pi h^4): gradient factor, units 1/m^4.
+    /// 6 sigma / h: gradient factor, units 1/m^4 (2D: 1/m^3).
     grad_sigma: f32,
 }
 
 impl CubicSpline {
-    /// A kernel with support radius `h` (metres, > 0).
+    /// A 3D kernel with support radius `h` (metres, > 0).
     pub fn new(h: f32) -> Self {
+        Self::with_dimensions(h, 3)
+    }
+
+    /// The kernel with support radius `h` normalised in `dimensions` (2 or 3) dimensions.
+    pub fn with_dimensions(h: f32, dimensions: u32) -> Self {
         let pi = std::f32::consts::PI;
-        let sigma = 8.0 / (pi * h * h * h);
+        let sigma = match dimensions {
+            2 => 40.0 / (7.0 * pi * h * h),
+            3 => 8.0 / (pi * h * h * h),
+            d => panic!("the cubic spline is defined here in 2 or 3 dimensions, not {d}"),
+        };
         Self { h, h2: h * h, inv_h: 1.0 / h, sigma, grad_sigma: 6.0 * sigma / h }
     }
 
@@ -53,12 +64,12 @@ impl CubicSpline {
         self.h2
     }
 
-    /// The normalisation 8 / (pi h^3), 1/m^3.
+    /// The normalisation 8 / (pi h^3), 1/m^3 (2D: 40 / (7 pi h^2)).
     pub fn sigma(&self) -> f32 {
         self.sigma
     }
 
-    /// The gradient factor 48 / (pi h^4), 1/m^4.
+    /// The gradient factor 6 sigma / h (3D: 48 / (pi h^4)).
     pub fn grad_sigma(&self) -> f32 {
         self.grad_sigma
     }
@@ -139,11 +150,30 @@ mod tests {
         assert!((integral - 1.0).abs() < 1e-5, "integral of W = {integral}");
     }
 
-    /// The gradient is the derivative of W (central differences) and antisymmetric.
+    /// The 2D kernel integrates to 1 over the disc of radius h.
+    #[test]
+    fn kernel_2d_integrates_to_one() {
+        let k = CubicSpline::with_dimensions(0.18, 2);
+        let n = 20_000;
+        let dr = k.h as f64 / n as f64;
+        let integral: f64 = (0..n)
+            .map(|i| {
+                let r = (i as f64 + 0.5) * dr;
+                2.0 * std::f64::consts::PI * r * k.w(r as f32) as f64 * dr
+            })
+            .sum();
+        assert!((integral - 1.0).abs() < 1e-5, "integral of W = {integral}");
+    }
+
+    /// The gradient is the derivative of W (central differences) and antisymmetric, in 3D
+    /// and in the plane.
     #[test]
     fn gradient_is_derivative_and_antisymmetric() {
-        let k = CubicSpline::new(0.18);
-        let dir = Vec3::new(0.3, -0.5, 0.81).normalize();
+        gradient_check(CubicSpline::new(0.18), Vec3::new(0.3, -0.5, 0.81).normalize());
+        gradient_check(CubicSpline::with_dimensions(0.18, 2), Vec3::new(0.6, -0.8, 0.0));
+    }
+
+    fn gradient_check(k: CubicSpline, dir: Vec3) {
         for i in 1..40 {
             let r = k.h * i as f32 / 40.0;
             let g = k.grad_w(dir * r);
@@ -177,6 +207,27 @@ mod tests {
             }
         }
         assert!((sum - 0.99997).abs() < 1e-4, "lattice sum = {sum}");
+        assert!(grad.length() < 1e-5, "lattice gradient sum = {grad}");
+    }
+
+    /// On the square lattice of spacing h/2, the 2D kernel's sum of A W (A = spacing^2) is
+    /// 1.00086 (computed in f64 beside this test: the 2D lattice's error is larger than
+    /// the 3D one's, 3e-5), held to 2e-4 of that, and the sum of A grad W is zero.
+    #[test]
+    fn lattice_sum_2d_is_one() {
+        let s = 0.09_f32;
+        let k = CubicSpline::with_dimensions(2.0 * s, 2);
+        let a = s * s;
+        let mut sum = 0.0f64;
+        let mut grad = Vec3::ZERO;
+        for x in -3..=3 {
+            for y in -3..=3 {
+                let r = Vec3::new(x as f32, y as f32, 0.0) * s;
+                sum += (a * k.w(r.length())) as f64;
+                grad += a * k.grad_w(r);
+            }
+        }
+        assert!((sum - 1.00086).abs() < 2e-4, "lattice sum = {sum}");
         assert!(grad.length() < 1e-5, "lattice gradient sum = {grad}");
     }
 }

@@ -20,8 +20,10 @@ use glam::Vec3;
 /// to h^2 ([`predict_advection`]). The numbers of this block are handed to the GPU's
 /// shaders by their prelude (iisph-gpu's wgsl.rs), not written again there.
 pub const VISCOSITY_SOFTENING: f32 = 0.01;
-/// `2 (d + 2)` of the viscosity term in d = 3 dimensions.
-pub const VISCOSITY_FACTOR: f32 = 10.0;
+/// `2 (d + 2)` of the viscosity term in d dimensions (10 in 3D, 8 in 2D).
+pub fn viscosity_factor(dimensions: u32) -> f32 {
+    2.0 * (dimensions as f32 + 2.0)
+}
 /// The relaxed Jacobi update needs a_ii below this (a_ii is negative where a particle has
 /// neighbours; at zero it has none and its pressure is 0).
 pub const A_II_LIMIT: f32 = -1e-30;
@@ -39,6 +41,8 @@ pub struct Params {
     pub gravity: Vec3,
     /// Kinematic viscosity nu, m^2/s.
     pub viscosity: f32,
+    /// `2 (d + 2)` of the viscosity term ([`viscosity_factor`]).
+    pub viscosity_factor: f32,
     /// Relaxed Jacobi weight.
     pub omega: f32,
     /// WCSPH Tait stiffness B = rho0 c^2 / gamma, Pa.
@@ -55,12 +59,13 @@ impl Params {
         let sim = &scene.simulation;
         let c = scene.speed_of_sound();
         Params {
-            kernel: CubicSpline::new(scene.support_radius()),
+            kernel: scene.kernel(),
             mass: scene.particle_mass(),
             rest_density: sim.rest_density,
             dt: sim.time_step,
             gravity: Vec3::from(sim.gravity),
             viscosity: sim.viscosity,
+            viscosity_factor: viscosity_factor(sim.dimensions),
             omega: scene.solver.omega,
             tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
             tait_exponent: scene.solver.tait_exponent,
@@ -158,7 +163,7 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
         let rho_ij = 0.5 * (rho[i] + rho[j]);
         a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
     });
-    VISCOSITY_FACTOR * k.viscosity * a
+    k.viscosity_factor * k.viscosity * a
 }
 
 /// Pressure acceleration of `i` (m/s^2), momentum-conserving between fluid particles
@@ -434,7 +439,7 @@ pub fn integrate_wcsph(
 /// too dense (a corner 4.7 %), and the first steps kick it off the wall. We therefore
 /// scale by `calibration`, the sum `sum_k W_bk` of a surface particle of an ideal flat wall
 /// with the scene's layer count, times the spacing cubed (see [`wall_calibration`]): a flat
-/// wall then has `V_b = spacing^3` exactly and gives the rest density, while edges,
+/// wall then has `V_b = spacing^3` (2D: spacing^2) exactly and gives the rest density, while edges,
 /// corners and overlaps keep Akinci's correction. `psi_b = rho0 V_b`.
 #[allow(clippy::too_many_arguments)]
 pub fn compute_boundary_volume(
@@ -454,21 +459,24 @@ pub fn compute_boundary_volume(
     });
 }
 
-/// `sum_k W_bk * spacing^3` for a particle in the surface layer of an infinite flat wall
-/// of `layers` layers on the cubic lattice of `spacing` (dimensionless; 0.85 for two
-/// layers at h = 2 spacings).
-pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32) -> f32 {
+/// `sum_k W_bk * spacing^d` for a particle in the surface layer of an infinite flat wall
+/// of `layers` layers on the cubic (2D: square) lattice of `spacing` (dimensionless; 0.85
+/// for two layers at h = 2 spacings in 3D, 0.84 in 2D, where the wall is a line of
+/// particles per layer).
+pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32, dimensions: u32) -> f32 {
     let reach = (kernel.h / spacing).ceil() as i32;
+    let depth = if dimensions == 2 { 0 } else { reach };
     let mut sum = 0.0f64;
     for k in 0..layers as i32 {
-        for j in -reach..=reach {
+        for j in -depth..=depth {
             for i in -reach..=reach {
+                // In 2D j = 0: (i, 0, k) is as far from the origin as the plane's (i, k).
                 let r = Vec3::new(i as f32, j as f32, k as f32) * spacing;
                 sum += kernel.w(r.length()) as f64;
             }
         }
     }
-    (sum * (spacing as f64).powi(3)) as f32
+    (sum * (spacing as f64).powi(dimensions as i32)) as f32
 }
 
 /// The static boundary of a scene: its particles key-sorted once, their cell ranges and
@@ -485,11 +493,11 @@ pub struct Boundary {
 impl Boundary {
     /// The boundary of `scene` from its particle positions (`Scene::build`).
     pub fn new(exec: Exec, scene: &Scene, grid: &GridGeometry, mut x: Vec<Vec3>) -> Self {
-        let kernel = CubicSpline::new(scene.support_radius());
+        let kernel = scene.kernel();
         let ranges = CellRanges::sort(grid, &mut x);
         let mut psi = vec![0.0; x.len()];
         let sim = &scene.simulation;
-        let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers);
+        let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions);
         compute_boundary_volume(exec, grid, &ranges, &kernel, sim.rest_density, calibration, &x, &mut psi);
         Self { x, psi, ranges }
     }
@@ -516,6 +524,7 @@ mod tests {
             dt: 1e-3,
             gravity: Vec3::ZERO,
             viscosity,
+            viscosity_factor: viscosity_factor(3),
             omega: 0.5,
             tait_stiffness: 0.0,
             tait_exponent: 7.0,

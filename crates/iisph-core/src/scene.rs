@@ -18,6 +18,8 @@ pub const BUNDLED: &[(&str, &str)] = &[
     ("gallery", include_str!("../../../scenes/gallery.toml")),
     ("hydrostatic", include_str!("../../../scenes/hydrostatic.toml")),
     ("dam_break_mm", include_str!("../../../scenes/dam_break_mm.toml")),
+    ("dam_break_mm_2d", include_str!("../../../scenes/dam_break_mm_2d.toml")),
+    ("hydrostatic_2d", include_str!("../../../scenes/hydrostatic_2d.toml")),
 ];
 
 /// The scene `iisph run` uses when none is named.
@@ -58,6 +60,12 @@ pub struct Scene {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSettings {
+    /// 3, or 2 for a scene in the x-y plane: every vector of the file then has two
+    /// components, the particles sit at z = 0, the kernel is normalised in 2D, the grid is
+    /// one cell deep and the walls and obstacles are lines of particles (no side walls).
+    /// Masses and forces are then per metre of depth, densities and pressures as in 3D.
+    #[serde(default = "three")]
+    pub dimensions: u32,
     /// Particle spacing in metres (the support radius is twice this).
     pub spacing: f32,
     /// Time step in seconds.
@@ -77,7 +85,7 @@ pub struct SimulationSettings {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end_time: Option<f64>,
     /// Multiplies every length of the geometry (domain, fluid blocks, obstacles, camera),
-    /// not the spacing: particle counts grow as `scale^3`. This is the thesis's knob for
+    /// not the spacing: particle counts grow as `scale^3` (2D: `scale^2`). This is the thesis's knob for
     /// sweeping a scene from 4 000 to 200 000 particles.
     #[serde(default = "one_f")]
     pub scale: f32,
@@ -223,6 +231,9 @@ fn default_frames() -> u32 {
 fn one() -> u32 {
     1
 }
+fn three() -> u32 {
+    3
+}
 fn one_f() -> f32 {
     1.0
 }
@@ -336,15 +347,19 @@ impl Scene {
     /// Parses scene TOML; `origin` names it in errors. Overrides are applied before the
     /// scene is checked, so they are held to the same schema.
     pub fn from_toml(origin: &str, text: &str, overrides: &[(String, String)]) -> Result<Self, Error> {
-        let mut scene: Scene = toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?;
-        if !overrides.is_empty() {
-            let mut table: toml::Table = text.parse().map_err(|e| toml_error(origin, text, &e))?;
-            for (k, v) in overrides {
-                apply_override(&mut table, k, v).map_err(|e| Error::Scene(format!("--set {k}={v}: {e}")))?;
-            }
-            let keys = overrides.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(", ");
-            scene = table.try_into().map_err(|e: toml::de::Error| Error::Scene(format!("--set {keys}: {}", e.message().trim())))?;
+        let mut table: toml::Table = text.parse().map_err(|e| toml_error(origin, text, &e))?;
+        for (k, v) in overrides {
+            apply_override(&mut table, k, v).map_err(|e| Error::Scene(format!("--set {k}={v}: {e}")))?;
         }
+        let planar = lift_planar_vectors(&mut table).map_err(|e| Error::Scene(format!("{origin}: {e}")))?;
+        let mut scene: Scene = if overrides.is_empty() && !planar {
+            // From the text, so that a wrong value is reported with its line and column.
+            toml::from_str(text).map_err(|e| toml_error(origin, text, &e))?
+        } else {
+            let keys = overrides.iter().map(|(k, v)| format!("--set {k}={v}")).collect::<Vec<_>>();
+            let what = if keys.is_empty() { origin.to_string() } else { format!("{origin} with {}", keys.join(", ")) };
+            table.try_into().map_err(|e: toml::de::Error| Error::Scene(format!("{what}: {}", e.message().trim())))?
+        };
         if scene.name.is_empty() {
             scene.name = origin.to_string();
         }
@@ -371,15 +386,41 @@ impl Scene {
         Err(Error::Scene(format!("scene `{scene}` is neither a file nor a bundled scene ({})", names.join(", "))))
     }
 
+    /// The scene as TOML that [`Scene::from_toml`] reads back to the same scene (a 2D
+    /// scene's vectors with their two components).
+    pub fn to_toml(&self) -> String {
+        let mut table = toml::Table::try_from(self).expect("a scene serialises");
+        if self.is_planar() {
+            drop_planar_z(&mut table);
+        }
+        toml::to_string(&table).expect("a table serialises")
+    }
+
+    /// Whether the scene is 2D (`simulation.dimensions = 2`).
+    pub fn is_planar(&self) -> bool {
+        self.simulation.dimensions == 2
+    }
+
     /// Support radius h in metres.
     pub fn support_radius(&self) -> f32 {
         SUPPORT_PER_SPACING * self.simulation.spacing
     }
 
-    /// Mass of one fluid particle, rest density times spacing cubed (kg).
+    /// The smoothing kernel: the cubic spline of support [`Scene::support_radius`],
+    /// normalised in the scene's dimensions.
+    pub fn kernel(&self) -> crate::kernel::CubicSpline {
+        crate::kernel::CubicSpline::with_dimensions(self.support_radius(), self.simulation.dimensions)
+    }
+
+    /// Mass of one fluid particle, rest density times spacing cubed (kg; in 2D spacing
+    /// squared, kg per metre of depth).
     pub fn particle_mass(&self) -> f32 {
         let s = self.simulation.spacing;
-        self.simulation.rest_density * s * s * s
+        if self.is_planar() {
+            self.simulation.rest_density * s * s
+        } else {
+            self.simulation.rest_density * s * s * s
+        }
     }
 
     /// WCSPH speed of sound, given or derived (see [`SolverSettings::speed_of_sound`]).
@@ -390,9 +431,19 @@ impl Scene {
         })
     }
 
-    /// The camera's eye and target, scaled with the geometry.
+    /// The camera's eye and target, scaled with the geometry. In 2D the eye looks at the
+    /// plane along -z from where the domain and its headroom fill the vertical field of
+    /// view (its x and y are the file's `eye`).
     pub fn camera_eye_target(&self) -> (Vec3, Vec3) {
-        (self.scaled(self.camera.eye), self.scaled(self.camera.target))
+        let (eye, target) = (self.scaled(self.camera.eye), self.scaled(self.camera.target));
+        if !self.is_planar() {
+            return (eye, target);
+        }
+        let (min, max) = (self.scaled(self.domain.min), self.scaled(self.domain.max));
+        let tan = (0.5 * self.camera.fov_deg.to_radians()).tan();
+        // The domain's height plus a quarter above it, or its width at a 16:9 frame.
+        let half = (0.625 * (max.y - min.y)).max(0.5 * (max.x - min.x) * 9.0 / 16.0) * 1.1;
+        (Vec3::new(eye.x, eye.y, half / tan), target)
     }
 
     /// Height of the domain (m, scaled): the depth scale for colour ranges and WCSPH.
@@ -404,11 +455,32 @@ impl Scene {
         Vec3::from(v) * self.simulation.scale
     }
 
+    /// The box from `min` to `max`, scaled; in 2D one spacing deep around z = 0 (so that
+    /// the lattice code builds one layer at z = 0 exactly: -s/2 + (0 + 0.5) s).
+    fn extent(&self, min: [f32; 3], max: [f32; 3]) -> (Vec3, Vec3) {
+        let (mut lo, mut hi) = (self.scaled(min), self.scaled(max));
+        if self.is_planar() {
+            let half = 0.5 * self.simulation.spacing;
+            (lo.z, hi.z) = (-half, half);
+        }
+        (lo, hi)
+    }
+
+    /// A vector of the file as the file writes it (two components in 2D), for messages.
+    fn show(&self, v: &[f32; 3]) -> String {
+        format!("{:?}", &v[self.axes()])
+    }
+
+    /// The axes the scene has: x, y (and z in 3D).
+    fn axes(&self) -> std::ops::Range<usize> {
+        0..self.simulation.dimensions.min(3) as usize
+    }
+
     /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
     fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
         let s = self.simulation.spacing;
-        let min = self.scaled(self.domain.min);
-        let extent = self.scaled(self.domain.max) - min;
+        let (min, max) = self.extent(self.domain.min, self.domain.max);
+        let extent = max - min;
         let n = [extent.x, extent.y, extent.z].map(|e| (e / s - 1e-3).ceil().max(0.0) as u32);
         (min, min + Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32) * s, n)
     }
@@ -423,6 +495,9 @@ impl Scene {
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |m: String| Err(Error::Scene(format!("scene `{}`: {m}", self.name)));
         let sim = &self.simulation;
+        if !(2..=3).contains(&sim.dimensions) {
+            return bad(format!("simulation.dimensions must be 2 or 3, got {}", sim.dimensions));
+        }
         let positive = [
             ("simulation.spacing", sim.spacing),
             ("simulation.time_step", sim.time_step),
@@ -460,7 +535,7 @@ impl Scene {
             }
         }
         if sim.gravity.iter().any(|g| !g.is_finite()) {
-            return bad(format!("simulation.gravity must be finite, got {:?}", sim.gravity));
+            return bad(format!("simulation.gravity must be finite, got {}", self.show(&sim.gravity)));
         }
         let sol = &self.solver;
         if !(sol.eta > 0.0 && sol.eta < 1.0) {
@@ -485,19 +560,19 @@ impl Scene {
         }
         let all_finite = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
         let d = &self.domain;
-        if !(all_finite(&d.min) && all_finite(&d.max)) || (0..3).any(|a| d.max[a] <= d.min[a]) {
-            return bad(format!("domain.max {:?} must exceed domain.min {:?} on every axis", d.max, d.min));
+        if !(all_finite(&d.min) && all_finite(&d.max)) || self.axes().any(|a| d.max[a] <= d.min[a]) {
+            return bad(format!("domain.max {} must exceed domain.min {} on every axis", self.show(&d.max), self.show(&d.min)));
         }
         if !(1..=4).contains(&d.wall_layers) {
             return bad(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
         }
         let (dmin, dmax, dn) = self.snapped_domain();
-        if dn.iter().any(|&n| n < 2) {
+        if self.axes().any(|a| dn[a] < 2) {
             return bad(format!(
                 "simulation.spacing {} m is too coarse for the domain (extent {:?} m at scale {}): \
                  it needs at least 2 spacings along every axis",
                 sim.spacing,
-                (self.scaled(d.max) - self.scaled(d.min)).to_array(),
+                &(self.scaled(d.max) - self.scaled(d.min)).to_array()[self.axes()],
                 sim.scale
             ));
         }
@@ -523,38 +598,46 @@ impl Scene {
         let tol = 1e-3 * sim.spacing;
         let inside = |min: Vec3, max: Vec3| min.cmpge(dmin - tol).all() && max.cmple(dmax + tol).all();
         for (i, f) in self.fluids.iter().enumerate() {
-            let (min, max) = (self.scaled(f.min), self.scaled(f.max));
+            let (min, max) = self.extent(f.min, f.max);
             if !(all_finite(&f.min) && all_finite(&f.max) && all_finite(&f.velocity)) {
                 return bad(format!("fluid block {i} has a non-finite coordinate or velocity"));
             }
             if (0..3).any(|a| max[a] <= min[a]) {
-                return bad(format!("fluid block {i}: max {:?} must exceed min {:?} on every axis", f.max, f.min));
+                return bad(format!("fluid block {i}: max {} must exceed min {} on every axis", self.show(&f.max), self.show(&f.min)));
             }
             if !inside(min, max) {
-                return bad(format!("fluid block {i} [{:?}, {:?}] lies outside the domain [{:?}, {:?}]", f.min, f.max, d.min, d.max));
+                return bad(format!(
+                    "fluid block {i} [{}, {}] lies outside the domain [{}, {}]",
+                    self.show(&f.min),
+                    self.show(&f.max),
+                    self.show(&d.min),
+                    self.show(&d.max)
+                ));
             }
             let n = self.block_counts(min, max);
             if n.contains(&0) {
                 return bad(format!("fluid block {i} is thinner than one spacing ({} m) along some axis", sim.spacing));
             }
             for (k, g) in self.fluids.iter().enumerate().take(i) {
-                if boxes_overlap(min, max, self.scaled(g.min), self.scaled(g.max)) {
+                let (gmin, gmax) = self.extent(g.min, g.max);
+                if boxes_overlap(min, max, gmin, gmax) {
                     return bad(format!("fluid blocks {k} and {i} overlap"));
                 }
             }
             for (k, o) in self.obstacles.iter().enumerate() {
-                if boxes_overlap(min, max, self.scaled(o.min), self.scaled(o.max)) {
+                let (omin, omax) = self.extent(o.min, o.max);
+                if boxes_overlap(min, max, omin, omax) {
                     return bad(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside obstacles"));
                 }
             }
         }
         for (k, o) in self.obstacles.iter().enumerate() {
-            let (min, max) = (self.scaled(o.min), self.scaled(o.max));
+            let (min, max) = self.extent(o.min, o.max);
             if !(all_finite(&o.min) && all_finite(&o.max)) || (0..3).any(|a| max[a] <= min[a]) {
-                return bad(format!("obstacle {k}: max {:?} must exceed min {:?} on every axis", o.max, o.min));
+                return bad(format!("obstacle {k}: max {} must exceed min {} on every axis", self.show(&o.max), self.show(&o.min)));
             }
             if !inside(min, max) {
-                return bad(format!("obstacle {k} [{:?}, {:?}] lies outside the domain", o.min, o.max));
+                return bad(format!("obstacle {k} [{}, {}] lies outside the domain", self.show(&o.min), self.show(&o.max)));
             }
             if ((max - min) / sim.spacing).min_element() < 1.0 - 1e-3 {
                 return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
@@ -566,10 +649,10 @@ impl Scene {
         }
         let c = &self.camera;
         if !(all_finite(&c.eye) && all_finite(&c.target) && all_finite(&c.up))
-            || Vec3::from(c.eye) == Vec3::from(c.target)
+            || (!self.is_planar() && Vec3::from(c.eye) == Vec3::from(c.target))
             || !(c.fov_deg > 1.0 && c.fov_deg < 179.0)
         {
-            return bad("camera: eye and target must differ and fov_deg must be in (1, 179)".into());
+            return bad("camera: eye and target must differ (in 3D) and fov_deg must be in (1, 179)".into());
         }
         // The grid must be buildable.
         self.grid_geometry()?;
@@ -587,8 +670,10 @@ impl Scene {
             return u64::MAX;
         }
         let l = self.domain.wall_layers as u128;
+        // A 2D scene has no walls in z.
+        let lz = if self.is_planar() { 0 } else { l };
         let n = dn.map(|n| n as u128);
-        let outer = (n[0] + 2 * l) * (n[2] + 2 * l) * (n[1] + l);
+        let outer = (n[0] + 2 * l) * (n[2] + 2 * lz) * (n[1] + l);
         saturate(outer - n[0] * n[1] * n[2])
     }
 
@@ -601,7 +686,8 @@ impl Scene {
     /// The fluid particles the scene makes, without building them (saturating).
     pub fn fluid_estimate(&self) -> u64 {
         self.fluids.iter().fold(0u64, |t, f| {
-            let n = self.block_counts(self.scaled(f.min), self.scaled(f.max));
+            let (min, max) = self.extent(f.min, f.max);
+            let n = self.block_counts(min, max);
             if n.contains(&u32::MAX) {
                 return u64::MAX;
             }
@@ -656,7 +742,8 @@ impl Scene {
     pub fn geometry_warnings(&self) -> Vec<String> {
         let s = self.simulation.spacing;
         let fix = format!("make its size a multiple of simulation.spacing = {s} m");
-        let size = |e: [f64; 3]| e.map(metres).join(" x ");
+        let axes = self.axes();
+        let size = |e: [f64; 3]| e[axes.clone()].iter().map(|&v| metres(v)).collect::<Vec<_>>().join(" x ");
         let mut out = Vec::new();
         // (what, asked extent, lattice counts, "less"/"more" noun)
         let mut check = |what: String, asked: Vec3, n: [u32; 3], stuff: &str| {
@@ -668,26 +755,26 @@ impl Scene {
             }
             let change = 100.0 * (built.iter().product::<f64>() / asked.iter().product::<f64>() - 1.0);
             let (more, pct) = if change < 0.0 { ("less", -change) } else { ("more", change) };
+            let counts = n[axes.clone()].iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" x ");
             out.push(format!(
-                "{what}: {} m is built as {} m ({} x {} x {} spacings), {pct:.2} % {more} {stuff}: {fix}",
+                "{what}: {} m is built as {} m ({counts} spacings), {pct:.2} % {more} {stuff}: {fix}",
                 size(asked),
-                size(built),
-                n[0],
-                n[1],
-                n[2]
+                size(built)
             ));
         };
         for (i, f) in self.fluids.iter().enumerate() {
-            let (min, max) = (self.scaled(f.min), self.scaled(f.max));
+            let (min, max) = self.extent(f.min, f.max);
             check(format!("fluid block {i}"), max - min, self.block_counts(min, max), "water");
         }
         for (k, o) in self.obstacles.iter().enumerate() {
-            let e = self.scaled(o.max) - self.scaled(o.min);
+            let (min, max) = self.extent(o.min, o.max);
+            let e = max - min;
             let n = (e / s).to_array().map(|v| (v.round() as u32).max(1));
             check(format!("obstacle {k}"), e, n, "volume");
         }
         let (_, _, dn) = self.snapped_domain();
-        check("domain".into(), self.scaled(self.domain.max) - self.scaled(self.domain.min), dn, "volume");
+        let (min, max) = self.extent(self.domain.min, self.domain.max);
+        check("domain".into(), max - min, dn, "volume");
         out
     }
 
@@ -702,12 +789,16 @@ impl Scene {
     pub fn grid_geometry(&self) -> Result<GridGeometry, Error> {
         let (dmin, dmax, _) = self.snapped_domain();
         let wall = self.domain.wall_layers as f32 * self.simulation.spacing;
-        let lo = dmin - Vec3::splat(wall);
+        let mut lo = dmin - Vec3::splat(wall);
         let h = self.support_radius();
         let headroom = (0.25 * (dmax.y - lo.y)).max(2.0 * h);
         let cells_y = (((dmax.y + headroom - lo.y) / h).ceil() as u32).max(1).next_power_of_two();
         // Half a cell under the power of two, so that rounding cannot add a cell.
-        let hi = Vec3::new(dmax.x + wall, lo.y + (cells_y as f32 - 0.5) * h, dmax.z + wall);
+        let mut hi = Vec3::new(dmax.x + wall, lo.y + (cells_y as f32 - 0.5) * h, dmax.z + wall);
+        if self.is_planar() {
+            // One cell deep around z = 0: the walk visits the 9 cells of the plane.
+            (lo.z, hi.z) = (-0.5 * h, 0.5 * h);
+        }
         GridGeometry::new(lo, hi, h)
     }
 
@@ -753,8 +844,8 @@ impl Scene {
         let mut fluid_x = Vec::new();
         let mut fluid_v = Vec::new();
         for f in &self.fluids {
-            let min = self.scaled(f.min);
-            let n = self.block_counts(min, self.scaled(f.max));
+            let (min, max) = self.extent(f.min, f.max);
+            let n = self.block_counts(min, max);
             for k in 0..n[2] {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
@@ -766,9 +857,11 @@ impl Scene {
         }
         let (dmin, dmax, dn) = self.snapped_domain();
         let l = self.domain.wall_layers as i64;
+        // A 2D scene has no walls in z: its walls are the lines of the floor and the sides.
+        let lz = if self.is_planar() { 0 } else { l };
         let dn = dn.map(|n| n as i64);
         let mut boundary_x = Vec::new();
-        for k in -l..dn[2] + l {
+        for k in -lz..dn[2] + lz {
             for j in -l..dn[1] {
                 for i in -l..dn[0] + l {
                     let inside = (0..dn[0]).contains(&i) && j >= 0 && (0..dn[2]).contains(&k);
@@ -779,14 +872,15 @@ impl Scene {
             }
         }
         for o in &self.obstacles {
-            let min = self.scaled(o.min);
-            let e = (self.scaled(o.max) - min) / s;
+            let (min, max) = self.extent(o.min, o.max);
+            let e = (max - min) / s;
             let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
             let shell = |c: i64, n: i64| c < l || c >= n - l;
+            let planar = self.is_planar();
             for k in 0..n[2] {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
-                        if shell(i, n[0]) || shell(j, n[1]) || shell(k, n[2]) {
+                        if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
                             boundary_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
                         }
                     }
@@ -872,6 +966,59 @@ fn count_text(n: u64) -> String {
     }
 }
 
+/// In a 2D scene (`simulation.dimensions = 2` in `table`), every vector of the file (an
+/// array of numbers, wherever it is) must have two components; each gets z = 0, so the
+/// rest of the code reads `[f32; 3]`. In 3D a two-component vector is refused with a hint.
+/// Returns whether the scene is 2D; the error names the key, as in `fluid.0.min`.
+fn lift_planar_vectors(table: &mut toml::Table) -> Result<bool, String> {
+    let dims = table.get("simulation").and_then(|s| s.get("dimensions")).and_then(|d| d.as_integer());
+    let planar = dims == Some(2);
+    fn walk(v: &mut toml::Value, path: &str, planar: bool) -> Result<(), String> {
+        match v {
+            toml::Value::Table(t) => t.iter_mut().try_for_each(|(k, v)| walk(v, &join(path, k), planar)),
+            toml::Value::Array(items) if !items.is_empty() && items.iter().all(|i| i.is_integer() || i.is_float()) => {
+                match (planar, items.len()) {
+                    (true, 2) => {
+                        items.push(toml::Value::Float(0.0));
+                        Ok(())
+                    }
+                    (true, n) => Err(format!("`{path}` has {n} components in a 2D scene (simulation.dimensions = 2): write [x, y]")),
+                    (false, 2) => {
+                        Err(format!("`{path}` has 2 components in a 3D scene: write [x, y, z], or set simulation.dimensions = 2"))
+                    }
+                    _ => Ok(()),
+                }
+            }
+            toml::Value::Array(items) => items.iter_mut().enumerate().try_for_each(|(i, v)| walk(v, &join(path, &i.to_string()), planar)),
+            _ => Ok(()),
+        }
+    }
+    fn join(path: &str, key: &str) -> String {
+        if path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{path}.{key}")
+        }
+    }
+    table.iter_mut().try_for_each(|(k, v)| walk(v, k, planar))?;
+    Ok(planar)
+}
+
+/// The inverse of [`lift_planar_vectors`] for a 2D scene: every vector back to [x, y].
+fn drop_planar_z(table: &mut toml::Table) {
+    fn walk(v: &mut toml::Value) {
+        match v {
+            toml::Value::Table(t) => t.iter_mut().for_each(|(_, v)| walk(v)),
+            toml::Value::Array(items) if items.len() == 3 && items.iter().all(|i| i.is_float()) => {
+                items.pop();
+            }
+            toml::Value::Array(items) => items.iter_mut().for_each(walk),
+            _ => {}
+        }
+    }
+    table.iter_mut().for_each(|(_, v)| walk(v));
+}
+
 fn boxes_overlap(amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3) -> bool {
     amin.cmplt(bmax).all() && bmin.cmplt(amax).all()
 }
@@ -933,6 +1080,40 @@ mod tests {
         for msg in [err(o("simulation.viscosty", "0.1")), e] {
             assert!(!msg.contains('\n'), "not one line: {msg}");
         }
+    }
+
+    /// A 2D scene: two-component vectors (a third refused, and two refused in 3D, each
+    /// naming its key), particles at z = 0 on the square lattice, walls of lines (no side
+    /// walls: the counts are the 2D ones), a one-cell-deep grid, the 2D mass and kernel,
+    /// and a round trip through `to_toml` (what checkpoints store).
+    #[test]
+    fn planar_scene_is_built_in_the_plane() {
+        let s = Scene::load("dam_break_mm_2d", &[]).unwrap();
+        assert!(s.is_planar());
+        let setup = s.build();
+        assert_eq!(setup.fluid_x.len(), 20 * 40);
+        assert!(setup.fluid_x.iter().chain(&setup.boundary_x).all(|p| p.z == 0.0));
+        // 120 x 60 spacings inside two layers of floor and side walls.
+        assert_eq!(setup.boundary_x.len(), (120 + 4) * (60 + 2) - 120 * 60);
+        assert_eq!(s.wall_estimate(), setup.boundary_x.len() as u64);
+        assert_eq!(s.fluid_estimate(), 800);
+        assert_eq!(s.grid_geometry().unwrap().dims[2], 1);
+        assert_eq!(s.particle_mass(), 1000.0 * 0.02 * 0.02);
+        assert_eq!(s.kernel().sigma(), crate::kernel::CubicSpline::with_dimensions(0.04, 2).sigma());
+        assert_eq!(Scene::from_toml("again", &s.to_toml(), &[]).unwrap(), s);
+        let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+        let err = |scene: &str, ov: Vec<(String, String)>| Scene::load(scene, &ov).unwrap_err().to_string();
+        let e = err("dam_break_mm_2d", o("fluid.0.velocity", "[1.0, 0.0, 0.0]"));
+        assert!(e.contains("`fluid.0.velocity` has 3 components in a 2D scene"), "{e}");
+        let e = err("dam_break_mm", o("domain.max", "[2.4, 1.2]"));
+        assert!(e.contains("`domain.max` has 2 components in a 3D scene"), "{e}");
+        let e = err("dam_break_mm", o("simulation.dimensions", "4"));
+        assert!(e.contains("simulation.dimensions must be 2 or 3"), "{e}");
+        let e = err("dam_break_mm_2d", o("fluid.0.max", "[3.0, 0.8]"));
+        assert!(e.contains("lies outside the domain [[0.0, 0.0], [2.4, 1.2]]"), "{e}");
+        // An obstacle is a ring of wall_layers lines, hollow inside: 10 x 10 spacings.
+        let ob = Scene::load("dam_break_mm_2d", &[o("obstacle", "[{min = [1.0, 0.0], max = [1.2, 0.2]}]")].concat()).unwrap();
+        assert_eq!(ob.build().boundary_x.len() - setup.boundary_x.len(), 10 * 10 - 6 * 6);
     }
 
     #[test]

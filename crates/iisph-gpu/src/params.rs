@@ -26,7 +26,8 @@ pub struct GpuParams {
     pub n_boundary: u32,
     pub groups_x: u32,
     pub omega: f32,
-    pub viscosity: f32,
+    /// `2 (d + 2) nu`: the viscosity term's factor times the kinematic viscosity.
+    pub viscosity_coef: f32,
     pub tait_exponent: f32,
     pub gravity: [f32; 3],
     pub tait_stiffness: f32,
@@ -57,7 +58,7 @@ impl GpuParams {
             n_boundary: counts.boundary as u32,
             groups_x,
             omega: k.omega,
-            viscosity: k.viscosity,
+            viscosity_coef: k.viscosity_factor * k.viscosity,
             tait_exponent: k.tait_exponent,
             gravity: k.gravity.to_array(),
             tait_stiffness: k.tait_stiffness,

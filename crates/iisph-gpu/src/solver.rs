@@ -326,13 +326,16 @@ pub struct FrameRenderer {
 
 impl FrameRenderer {
     pub fn new(sim: &Solver, settings: RenderSettings) -> Result<Self, SolverError> {
-        let ctx =
-            match sim {
-                Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
-                    SolverError::NoGpu(Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {e}")))
-                })?),
-                Solver::Gpu(_) => None,
-            };
+        let ctx = match sim {
+            // The adapter's reason once, with the hint that NoAdapter's message adds.
+            Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
+                SolverError::NoGpu(match e {
+                    Error::NoAdapter(why) => Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {why}")),
+                    other => other,
+                })
+            })?),
+            Solver::Gpu(_) => None,
+        };
         let renderer = Renderer::new(render_device(ctx.as_ref(), sim), settings).map_err(SolverError::from)?;
         Ok(Self { ctx, renderer })
     }

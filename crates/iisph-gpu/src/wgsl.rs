@@ -72,7 +72,6 @@ pub fn prelude() -> String {
     let f32s: &[(&str, f32)] = &[
         ("COINCIDENT", iisph_core::kernel::COINCIDENT),
         ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
-        ("VISCOSITY_FACTOR", iisph_core::passes::VISCOSITY_FACTOR),
         ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
     ];
     for (name, value) in f32s {

@@ -5,7 +5,6 @@
 use glam::Vec3;
 use iisph_core::exec::Exec;
 use iisph_core::grid::{CellRanges, NeighbourList, INVALID_KEY};
-use iisph_core::kernel::CubicSpline;
 use iisph_core::passes::{self, Boundary, Neighbourhood, Params};
 use iisph_core::Scene;
 use iisph_gpu::{spread_table, Access, CellRangesGpu, Counts, GpuContext, GpuParams, Pass, RadixSort, SolveStats};
@@ -152,7 +151,7 @@ fn gpu_params_match_the_wgsl_layout() {
             ("n_boundary", offset_of!(GpuParams, n_boundary)),
             ("groups_x", offset_of!(GpuParams, groups_x)),
             ("omega", offset_of!(GpuParams, omega)),
-            ("viscosity", offset_of!(GpuParams, viscosity)),
+            ("viscosity_coef", offset_of!(GpuParams, viscosity_coef)),
             ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
             ("gravity", offset_of!(GpuParams, gravity)),
             ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
@@ -251,7 +250,7 @@ impl Case {
     fn new(ctx: GpuContext) -> Self {
         let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
         let grid = scene.grid_geometry().unwrap();
-        let kernel = CubicSpline::new(scene.support_radius());
+        let kernel = scene.kernel();
         let setup = scene.build();
         let s = scene.simulation.spacing;
         let mut x: Vec<Vec3> = setup
@@ -537,7 +536,19 @@ fn every_pass_matches_cpu() {
 #[test]
 fn breaking_dam_gpu_run_tracks_the_cpu_run() {
     let Some(ctx) = context() else { return };
-    let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+    gpu_run_tracks_the_cpu_run(ctx, Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap());
+}
+
+/// The same bounds in 2D: 100 steps of the Martin & Moyce column in the plane at twice
+/// its resolution (3 200 particles), where the GPU walks the 9 cells of the plane.
+#[test]
+fn planar_gpu_run_tracks_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let o = [("simulation.spacing".into(), "0.01".into()), ("simulation.time_step".into(), "0.0005".into())];
+    gpu_run_tracks_the_cpu_run(ctx, Scene::load("dam_break_mm_2d", &o).unwrap());
+}
+
+fn gpu_run_tracks_the_cpu_run(ctx: GpuContext, scene: Scene) {
     let (eta, s) = (scene.solver.eta, scene.simulation.spacing);
     let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
     let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();

@@ -132,7 +132,6 @@ fn prelude_constants_are_the_rust_values() {
     let f32s = [
         ("COINCIDENT", iisph_core::kernel::COINCIDENT),
         ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
-        ("VISCOSITY_FACTOR", iisph_core::passes::VISCOSITY_FACTOR),
         ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
     ];
     for (name, rust) in f32s {
