@@ -114,6 +114,44 @@ impl StatsCsv {
     }
 }
 
+/// `probes.csv`: `time` (s) and one column per probe of the scene, named by the probe
+/// (metres for level and front, Pa for pressure), one row per sampled frame end; a probe
+/// whose `interval` has not passed leaves its cell empty.
+pub struct ProbesCsv {
+    path: PathBuf,
+    w: BufWriter<File>,
+}
+
+impl ProbesCsv {
+    pub fn create(path: &Path, names: &[String]) -> Result<Self, Error> {
+        let file = File::create(path).map_err(|e| Error::io(path, e))?;
+        let mut s = Self { path: path.to_path_buf(), w: BufWriter::new(file) };
+        writeln!(s.w, "time,{}", names.join(",")).map_err(|e| Error::io(path, e))?;
+        Ok(s)
+    }
+
+    /// Continues the probes of a resumed run: keeps the rows up to `time` (the
+    /// checkpoint's) and appends from there.
+    pub fn resume(path: &Path, time: f64) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let kept: Vec<&str> = text
+            .lines()
+            .enumerate()
+            .filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|t| t.parse::<f64>().ok()).is_some_and(|t| t <= time + 1e-12))
+            .map(|(_, l)| l)
+            .collect();
+        std::fs::write(path, kept.join("\n") + "\n").map_err(|e| Error::io(path, e))?;
+        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+        Ok(Self { path: path.to_path_buf(), w: BufWriter::new(file) })
+    }
+
+    /// Appends a row (None: not due) and flushes it.
+    pub fn row(&mut self, time: f64, values: &[Option<f64>]) -> Result<(), Error> {
+        let cells: Vec<String> = values.iter().map(|v| v.map(|x| format!("{x:.6}")).unwrap_or_default()).collect();
+        writeln!(self.w, "{time:.9},{}", cells.join(",")).and_then(|_| self.w.flush()).map_err(|e| Error::io(&self.path, e))
+    }
+}
+
 /// `summary.json`.
 #[derive(Debug, Serialize)]
 pub struct Summary {

@@ -1,9 +1,10 @@
 //! `iisph run`.
 
-use crate::output::{FrameStats, StatsCsv, Summary};
+use crate::output::{FrameStats, ProbesCsv, StatsCsv, Summary};
 use crate::CliError;
 use clap::Args;
 use iisph_core::checkpoint::Checkpoint;
+use iisph_core::probes::{Probes, Schedule};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Error, Scene};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
@@ -269,6 +270,8 @@ struct Outputs {
     checkpoint_every: Option<u32>,
     vtk_series: Vec<(f64, String)>,
     renderer: Option<FrameRenderer>,
+    /// The scene's probes and probes.csv (None: the scene has none).
+    probes: Option<(Probes, Schedule, ProbesCsv)>,
 }
 
 /// Is `frame` one of every `every`?
@@ -303,9 +306,22 @@ impl Outputs {
         } else {
             StatsCsv::create(&csv_path)?
         };
+        let probes = Probes::new(sim.scene());
+        let probes = if probes.is_empty() {
+            None
+        } else {
+            let path = dir.join("probes.csv");
+            let out = if args.resume.is_some() && path.exists() {
+                ProbesCsv::resume(&path, sim.time())?
+            } else {
+                ProbesCsv::create(&path, probes.names())?
+            };
+            Some((probes.clone(), Schedule::new(&probes), out))
+        };
         Ok(Self {
             dir,
             csv,
+            probes,
             ply_every: args.ply_every,
             vtk_every: args.vtk_every,
             png_every: args.png_every,
@@ -318,6 +334,14 @@ impl Outputs {
     /// The files of `frame` (frame 0: the initial state); the render time, ms, if one
     /// was rendered.
     fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<Option<f64>, CliError> {
+        if let Some((probes, schedule, csv)) = self.probes.as_mut() {
+            let due = schedule.due(probes, sim.time());
+            if due.iter().any(|&d| d) {
+                let (x, _, rho, p) = sim.fields()?;
+                let values = probes.sample(&x, &rho, &p);
+                csv.row(sim.time(), &values.iter().zip(&due).map(|(v, &d)| d.then_some(*v)).collect::<Vec<_>>())?;
+            }
+        }
         if due(self.ply_every, frame) {
             sim.write_ply(&self.dir.join(format!("frame_{frame:05}.ply")))?;
         }

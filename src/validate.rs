@@ -98,30 +98,39 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     }
 }
 
+/// Martin & Moyce in 2D at three (quick: two) resolutions and in the 3D slab beside it:
+/// the front and residual-column curves, their errors, the convergence order of the 2D
+/// front error against spacing (a least-squares slope of log error on log spacing), and
+/// the cost of each run per simulated second (2D against the 3D slab at equal spacing).
 fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let spacings: &[f32] = if quick { &[0.04] } else { &[0.04, 0.02, 0.0133] };
+    let (planar, slab): (&[f32], &[f32]) = if quick { (&[0.04, 0.02], &[0.04]) } else { (&[0.02, 0.01, 0.005], &[0.04, 0.02, 0.0133]) };
     let mut runs = Vec::new();
-    let mut csv = String::from("spacing,particles,T,Z,tau,H\n");
-    let mut table = String::from("spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s\n");
-    for &s in spacings {
-        let run = dam_break_run(s, 4.2, Exec::Rayon, &[])?;
-        for (f, h) in run.front.iter().zip(&run.height) {
-            let _ = writeln!(csv, "{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
+    let mut csv = String::from("scene,spacing,particles,T,Z,tau,H\n");
+    let mut table = String::from("scene,spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s,sim_s\n");
+    for (scene, spacings) in [("dam_break_mm_2d", planar), ("dam_break_mm", slab)] {
+        for &s in spacings {
+            let run = dam_break_run(scene, s, 4.2, Exec::Rayon, &[])?;
+            for (f, h) in run.front.iter().zip(&run.height) {
+                let _ = writeln!(csv, "{scene},{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
+            }
+            let (rms, max, n) = front_error(&run);
+            let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
+            let sim_s = run.front.last().map_or(0.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt();
+            let _ = writeln!(table, "{scene},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{sim_s:.3}", run.particles, run.wall_s);
+            runs.push((run, rms, hrms));
         }
-        let (rms, max, n) = front_error(&run);
-        let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
-        let _ = writeln!(table, "{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.1}", run.particles, run.wall_s);
-        runs.push((run, rms, hrms));
     }
     write_file(&out.join("dam_break.csv"), &csv)?;
     write_file(&out.join("dam_break_error.csv"), &table)?;
+    let label = |r: &v::DamBreakRun| {
+        let d = if r.scene.ends_with("_2d") { "2D" } else { "3D slab" };
+        format!("{d}, spacing a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles)
+    };
     let mut series = vec![
         Series::points("Martin & Moyce 1952, tables", parse_xy(v::FRONT_TABLES)),
         Series::points("Martin & Moyce 1952, Fig. 3", parse_xy(v::FRONT_FIGURE)),
     ];
-    for (r, _, _) in &runs {
-        series.push(Series::line(format!("IISPH, spacing a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles), r.front.clone()));
-    }
+    series.extend(runs.iter().map(|(r, _, _)| Series::line(label(r), r.front.clone())));
     let c = Chart {
         title: "Dam break: surge front",
         x_label: "T = t sqrt(2g/a)",
@@ -132,9 +141,7 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     };
     chart::save(&out.join("dam_break_front.png"), &c, &series)?;
     let mut series = vec![Series::points("Martin & Moyce 1952", parse_xy(v::RESIDUAL_HEIGHT))];
-    for (r, _, _) in &runs {
-        series.push(Series::line(format!("IISPH, spacing a/{:.0}", 0.4 / r.spacing), r.height.clone()));
-    }
+    series.extend(runs.iter().map(|(r, _, _)| Series::line(label(r), r.height.clone())));
     let c = Chart {
         title: "Dam break: residual column height",
         x_label: "tau = t sqrt(g/a)",
@@ -144,11 +151,37 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         hline: None,
     };
     chart::save(&out.join("dam_break_height.png"), &c, &series)?;
-    let errors: Vec<String> =
-        runs.iter().map(|(r, e, h)| format!("a/{:.0}: front RMS {e:.3} a, height RMS {h:.3}", 0.4 / r.spacing)).collect();
-    // The finest run must stay within a quarter of a column width of the experiment.
-    let finest = runs.last().map(|r| r.1).unwrap_or(f64::NAN);
-    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line: errors.join("; ") })
+    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
+    // Convergence of the 2D front error: the slope of log(error) on log(spacing).
+    let pts: Vec<(f64, f64)> =
+        runs.iter().filter(|(r, _, _)| r.scene.ends_with("_2d")).map(|(r, e, _)| ((r.spacing as f64).ln(), e.ln())).collect();
+    let order = slope(&pts);
+    // Cost per simulated second, 2D over the 3D slab at the spacings both ran.
+    let cost: Vec<String> = runs
+        .iter()
+        .filter(|(r, _, _)| r.scene.ends_with("_2d"))
+        .filter_map(|(p, _, _)| {
+            let s = runs.iter().find(|(q, _, _)| !q.scene.ends_with("_2d") && q.spacing == p.spacing)?;
+            Some(format!("2D/3D cost at a/{:.0}: {:.3}", 0.4 / p.spacing, p.wall_s / s.0.wall_s))
+        })
+        .collect();
+    // The finest run of each must stay within a quarter of a column width of the experiment.
+    let finest = |planar: bool| runs.iter().rfind(|(r, _, _)| r.scene.ends_with("_2d") == planar).map_or(f64::NAN, |r| r.1);
+    let pass = finest(true) < 0.25 && finest(false) < 0.25;
+    Ok(Verdict { case: "dam_break", pass, line: format!("{}; 2D front error order {order:.2}; {}", errors.join("; "), cost.join(", ")) })
+}
+
+/// The least-squares slope of y on x (NaN for fewer than two points).
+fn slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let (mx, my) = (p.iter().map(|q| q.0).sum::<f64>() / n, p.iter().map(|q| q.1).sum::<f64>() / n);
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    if p.len() < 2 || sxx == 0.0 {
+        f64::NAN
+    } else {
+        sxy / sxx
+    }
 }
 
 fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
@@ -470,7 +503,7 @@ fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                 )?;
                 let t = trial(scene, *backend, sim_time)?;
                 let front = if *name == "rayon" && dt == 0.0035 && !adaptive {
-                    let run = dam_break_run(0.04, 3.4, Exec::Rayon, &[("solver.eta", eta.to_string())])?;
+                    let run = dam_break_run("dam_break_mm", 0.04, 3.4, Exec::Rayon, &[("solver.eta", eta.to_string())])?;
                     front_error(&run).0
                 } else {
                     f64::NAN

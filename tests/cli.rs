@@ -536,3 +536,48 @@ fn bench_writes_tables_and_charts() {
         assert!(error_line(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// A scene's probes go to probes.csv: `time` and one column per probe by name, a row for
+/// the initial state and one per frame, an empty cell where a probe's interval has not
+/// passed; on the GPU (lavapipe, where there is one) the same columns, as it samples the
+/// same fields. A resumed run keeps the rows up to its checkpoint.
+#[test]
+fn probes_go_to_probes_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let probes = r#"probe=[{name = "level", kind = "level", position = [0.5, 0.0]},
+        {name = "floor", kind = "pressure", position = [0.5, 0.0], size = 0.2, interval = 0.0095},
+        {name = "front", kind = "front"}]"#;
+    for backend in ["rayon", "gpu"] {
+        let out = dir.path().join(backend);
+        let o = iisph(&["run", "hydrostatic_2d", "--frames", "10", "--backend", backend, "--set", probes, "--out", out.to_str().unwrap()]);
+        if backend == "gpu" && o.status.code() == Some(4) {
+            eprintln!("no GPU adapter: {}", stderr(&o));
+            continue;
+        }
+        assert!(o.status.success(), "{}", stderr(&o));
+        let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+        let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows[0], ["time", "level", "floor", "front"]);
+        assert_eq!(rows.len(), 1 + 11, "{csv}");
+        // 3 ms frames, 9.5 ms interval: the floor at 0, 12 and 24 ms.
+        let floor_rows: Vec<&str> = rows[1..].iter().filter(|r| !r[2].is_empty()).map(|r| r[0]).collect();
+        assert_eq!(floor_rows, ["0.000000000", "0.012000000", "0.024000000"], "{csv}");
+        let level: f64 = rows[1][1].parse().unwrap();
+        assert!((level - 1.0).abs() < 1e-3, "the tank is 1 m deep at the start: {csv}");
+        let finite = |c: &&str| c.is_empty() || c.parse::<f64>().is_ok_and(f64::is_finite);
+        assert!(rows[1..].iter().all(|r| r.len() == 4 && r.iter().all(&finite)), "{csv}");
+    }
+    // Resumed from frame 5 of 10 (to 12 frames): rows 0 to 5 kept, 6 to 12 written again.
+    let out = dir.path().join("resumed");
+    let base = ["run", "hydrostatic_2d", "--set", probes, "--out", out.to_str().unwrap()];
+    let o = iisph(&[&base[..], &["--frames", "5", "--checkpoint-every", "5"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ck = out.join("checkpoint.iisph");
+    // The checkpoint holds the scene with its probes.
+    let o = iisph(&["run", "--out", out.to_str().unwrap(), "--frames", "12", "--resume", ck.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    let times: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(times.len(), 13, "{csv}");
+    assert!(times.windows(2).all(|w| w[0].parse::<f64>().unwrap() < w[1].parse::<f64>().unwrap()), "{csv}");
+}

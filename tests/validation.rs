@@ -4,14 +4,14 @@
 use iisph_core::validation::{dam_break_run, front_error, interpolate, parse_xy, FRONT_TABLES, RESIDUAL_HEIGHT};
 use iisph_core::Exec;
 
-/// The dam break at a/10 (1 000 particles) against Martin & Moyce's tables: at T = 1, 2
+/// The dam break in 2D at a/20 (800 particles) against Martin & Moyce's tables: at T = 1, 2
 /// and 3 the simulated front is ahead of the experiment (as inviscid models are: the
 /// experiment's gate opening and floor friction slow its front) by no more than 0.4 a,
 /// four particle spacings, and the residual column height is within 0.05 of the initial
 /// height until tau = 2.3. The RMS front error over the tables stays under 0.3 a.
 #[test]
 fn dam_break_front_follows_martin_and_moyce() {
-    let run = dam_break_run(0.04, 3.4, Exec::Rayon, &[]).unwrap();
+    let run = dam_break_run("dam_break_mm_2d", 0.02, 3.4, Exec::Rayon, &[]).unwrap();
     let data = parse_xy(FRONT_TABLES);
     for t in [1.0, 2.0, 3.0] {
         let (sim, exp) = (interpolate(&run.front, t).unwrap(), interpolate(&data, t).unwrap());

@@ -73,6 +73,9 @@ class Simulation:
     @property
     def pressures(self) -> npt.NDArray[np.float32]:
         """Fluid pressures, (N,) float32, Pa."""
+    def probes(self) -> Dict[str, float]:
+        """The scene's probes ([[probe]]) read off the current state, by name: metres for
+        level and front, Pa for pressure (as probes.csv has them); empty without probes."""
     @property
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),

@@ -52,7 +52,27 @@ def gpu_or_skip():
 
 
 def test_bundled_scenes_are_listed():
-    assert set(iisph.scenes()) >= {"breaking_dam", "simple", "two_blocks", "gallery", "hydrostatic", "dam_break_mm"}
+    assert set(iisph.scenes()) >= {"breaking_dam", "simple", "two_blocks", "gallery", "hydrostatic", "dam_break_mm",
+                                   "dam_break_mm_2d", "hydrostatic_2d"}
+
+
+def test_probes_read_the_state_by_name(tmp_path):
+    """probes() gives the scene's probes by name for the current state, the values that
+    probes.csv gets from `iisph run` for the same state; a 2D scene's arrays keep z = 0."""
+    probes = ('[{name = "level", kind = "level", position = [0.5, 0.0]}, '
+              '{name = "front", kind = "front"}]')
+    sim = iisph.Simulation("hydrostatic_2d", backend="seq", overrides={"probe": probes})
+    assert set(sim.probes()) == {"level", "front"}
+    assert abs(sim.probes()["level"] - 1.0) < 1e-3
+    sim.step(10)
+    assert np.all(sim.positions[:, 2] == 0.0)
+    out = tmp_path / "run"
+    cli("run", "hydrostatic_2d", "--backend", "seq", "--frames", "10", "--set", f"probe={probes}", "--out", str(out))
+    last = (out / "probes.csv").read_text().splitlines()[-1].split(",")
+    assert abs(float(last[0]) - sim.time) < 1e-9
+    got = sim.probes()
+    assert abs(float(last[1]) - got["level"]) < 1e-6 and abs(float(last[2]) - got["front"]) < 1e-6
+    assert iisph.Simulation("hydrostatic", backend="seq").probes() == {}
 
 
 def test_arrays_match_what_the_cli_writes(tmp_path):

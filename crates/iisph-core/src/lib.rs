@@ -13,6 +13,7 @@ pub mod grid;
 pub mod io;
 pub mod kernel;
 pub mod passes;
+pub mod probes;
 pub mod scene;
 pub mod sim;
 pub mod validation;

@@ -52,6 +52,9 @@ pub struct Scene {
     /// Obstacles made of boundary particles (`[[obstacle]]`).
     #[serde(default, rename = "obstacle")]
     pub obstacles: Vec<Obstacle>,
+    /// Probes sampled into `probes.csv` (`[[probe]]`, see [`crate::probes`]).
+    #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
+    pub probes: Vec<ProbeSpec>,
     #[serde(default)]
     pub camera: Camera,
 }
@@ -204,6 +207,93 @@ pub struct FluidBlock {
 pub struct Obstacle {
     pub min: [f32; 3],
     pub max: [f32; 3],
+}
+
+/// What a probe measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProbeKind {
+    /// The water depth above the floor at a horizontal position, m.
+    Level,
+    /// The pressure on a wall or obstacle face, averaged over a patch, Pa.
+    Pressure,
+    /// The leading edge of the fluid body along an axis, m.
+    Front,
+}
+
+impl ProbeKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ProbeKind::Level => "level",
+            ProbeKind::Pressure => "pressure",
+            ProbeKind::Front => "front",
+        }
+    }
+}
+
+/// `[[probe]]`: a gauge sampled at frame ends into `probes.csv` ([`crate::probes`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    /// The column name in `probes.csv` (unique; letters, digits, `_`, `-`, `.`).
+    pub name: String,
+    pub kind: ProbeKind,
+    /// `level`: the gauge's horizontal position (y ignored); `pressure`: the centre of the
+    /// sensor, on a wall or obstacle face. Scaled with the geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f32; 3]>,
+    /// `pressure`: the sensor's edge (a square in 3D, a segment in 2D), m, at least one
+    /// spacing. Scaled with the geometry.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<f32>,
+    /// `front`: `"x"` (default), `"y"` or `"z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<String>,
+    /// Seconds between samples (default: every frame); samples fall on frame ends.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval: Option<f64>,
+}
+
+impl ProbeSpec {
+    /// The axis of a front probe, 0 (x) by default.
+    pub fn axis_index(&self) -> usize {
+        match self.axis.as_deref() {
+            Some("y") => 1,
+            Some("z") => 2,
+            _ => 0,
+        }
+    }
+}
+
+/// The face a pressure probe sits on: a plane through `origin` with the unit `normal`
+/// into the fluid, the sensor's half edge along the face's tangents, and the boundary's
+/// depth behind it.
+#[derive(Clone, Copy, Debug)]
+pub struct Face {
+    pub origin: Vec3,
+    pub normal: Vec3,
+    tangents: [Vec3; 2],
+    half: f32,
+    depth: f32,
+    spacing: f32,
+    planar: bool,
+}
+
+impl Face {
+    /// Whether boundary particle `x` lies behind the sensor's patch.
+    pub fn covers(&self, x: Vec3) -> bool {
+        let r = x - self.origin;
+        let behind = -r.dot(self.normal);
+        let tol = 1e-3 * self.spacing;
+        let along = |t: Vec3| r.dot(t).abs() <= self.half + tol;
+        behind > 0.0 && behind < self.depth + tol && along(self.tangents[0]) && (self.planar || along(self.tangents[1]))
+    }
+
+    /// Whether boundary particle `x` (behind the patch) is in the wall's first layer,
+    /// the one whose particles each stand for a spacing (2D) or a spacing squared of face.
+    pub fn first_layer(&self, x: Vec3) -> bool {
+        -(x - self.origin).dot(self.normal) < self.spacing
+    }
 }
 
 /// `[camera]`, for rendering.
@@ -404,6 +494,66 @@ impl Scene {
     /// Support radius h in metres.
     pub fn support_radius(&self) -> f32 {
         SUPPORT_PER_SPACING * self.simulation.spacing
+    }
+
+    /// A probe's `position`, scaled with the geometry (the origin where it has none).
+    pub fn probe_position(&self, p: &ProbeSpec) -> Vec3 {
+        self.scaled(p.position.unwrap_or_default())
+    }
+
+    /// The wall or obstacle face a pressure probe lies on: the nearest face plane whose
+    /// rectangle holds the probe's position, within one spacing of it.
+    pub fn probe_face(&self, p: &ProbeSpec) -> Result<Face, String> {
+        let s = self.simulation.spacing;
+        let q = self.probe_position(p);
+        let half = 0.5 * p.size.unwrap_or(0.0) * self.simulation.scale;
+        let planar = self.is_planar();
+        let depth = self.domain.wall_layers as f32 * s;
+        let (dmin, dmax, _) = self.snapped_domain();
+        // (point on the plane, normal into the fluid, the face's box) per candidate face.
+        let mut faces: Vec<(Vec3, Vec3, Vec3, Vec3)> = Vec::new();
+        let top = Vec3::new(dmax.x, dmax.y, dmax.z);
+        faces.push((dmin, Vec3::Y, dmin, Vec3::new(dmax.x, dmin.y, dmax.z)));
+        faces.push((dmin, Vec3::X, dmin, Vec3::new(dmin.x, top.y, dmax.z)));
+        faces.push((dmax, -Vec3::X, Vec3::new(dmax.x, dmin.y, dmin.z), top));
+        if !planar {
+            faces.push((dmin, Vec3::Z, dmin, Vec3::new(dmax.x, top.y, dmin.z)));
+            faces.push((dmax, -Vec3::Z, Vec3::new(dmin.x, dmin.y, dmax.z), top));
+        }
+        for o in &self.obstacles {
+            let (lo, hi) = self.extent(o.min, o.max);
+            let e = ((hi - lo) / s).round() * s;
+            let hi = lo + e;
+            for a in 0..if planar { 2 } else { 3 } {
+                let n = Vec3::from_array(std::array::from_fn(|k| if k == a { 1.0 } else { 0.0 }));
+                let (mut flo, mut fhi) = (lo, hi);
+                fhi[a] = lo[a];
+                faces.push((lo, -n, flo, fhi));
+                (flo[a], fhi[a]) = (hi[a], hi[a]);
+                faces.push((hi, n, flo, fhi));
+            }
+        }
+        let tol = 1e-3 * s;
+        let best = faces
+            .into_iter()
+            .filter(|(_, n, lo, hi)| {
+                // The position within the face's rectangle (any value along the normal).
+                let inside = |a: usize| n[a] != 0.0 || (q[a] >= lo[a] - tol && q[a] <= hi[a] + tol);
+                (0..3).all(|a| (planar && a == 2) || inside(a))
+            })
+            .map(|(o, n, _, _)| ((q - o).dot(n).abs(), o, n))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match best {
+            Some((d, o, n)) if d <= s => {
+                // The face's origin: the probe's position moved onto the plane.
+                let origin = q - (q - o).dot(n) * n;
+                let t0 = if n.x != 0.0 { Vec3::Y } else { Vec3::X };
+                let t1 = if planar { Vec3::Z } else { n.cross(t0) };
+                Ok(Face { origin, normal: n, tangents: [t0, t1], half, depth, spacing: s, planar })
+            }
+            Some((d, _, _)) => Err(format!("its position is {d:.3} m from the nearest wall or obstacle face (at most one spacing, {s} m)")),
+            None => Err("its position is on no wall or obstacle face".into()),
+        }
     }
 
     /// The smoothing kernel: the cubic spline of support [`Scene::support_radius`],
@@ -656,7 +806,75 @@ impl Scene {
         }
         // The grid must be buildable.
         self.grid_geometry()?;
-        Ok(())
+        self.validate_probes().map_or(Ok(()), bad)
+    }
+
+    /// The first problem of the `[[probe]]` sections, as a message.
+    fn validate_probes(&self) -> Option<String> {
+        let s = self.simulation.spacing;
+        for (k, p) in self.probes.iter().enumerate() {
+            let name = &p.name;
+            let ok_name = !name.is_empty() && name != "time" && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+            if !ok_name {
+                return Some(format!("probe {k}: name `{name}` must be letters, digits, `_`, `-` or `.` (and not `time`)"));
+            }
+            if self.probes[..k].iter().any(|q| &q.name == name) {
+                return Some(format!("probe `{name}`: two probes have this name"));
+            }
+            let fail = |m: &str| Some(format!("probe `{name}` ({}): {m}", p.kind.name()));
+            if let Some(i) = p.interval {
+                if !(i.is_finite() && i > 0.0) {
+                    return fail(&format!("interval must be a positive number of seconds, got {i}"));
+                }
+            }
+            if p.position.is_some_and(|q| q.iter().any(|c| !c.is_finite())) || p.size.is_some_and(|z| !z.is_finite()) {
+                return fail("position and size must be finite");
+            }
+            let wanted: &[&str] = match p.kind {
+                ProbeKind::Level => &["position"],
+                ProbeKind::Pressure => &["position", "size"],
+                ProbeKind::Front => &[],
+            };
+            for (key, given) in [("position", p.position.is_some()), ("size", p.size.is_some()), ("axis", p.axis.is_some())] {
+                let wants = wanted.contains(&key) || (key == "axis" && p.kind == ProbeKind::Front);
+                if given && !wants {
+                    return fail(&format!("{key} does not apply to this kind of probe"));
+                }
+                if !given && wanted.contains(&key) {
+                    return fail(&format!("needs a {key}"));
+                }
+            }
+            match p.kind {
+                ProbeKind::Level => {
+                    let (min, max) = self.domain_box();
+                    let q = self.probe_position(p);
+                    let outside = q.x < min.x || q.x > max.x || (!self.is_planar() && (q.z < min.z || q.z > max.z));
+                    if outside {
+                        return fail(&format!(
+                            "position {} is outside the domain (horizontally)",
+                            self.show(&p.position.unwrap_or_default())
+                        ));
+                    }
+                }
+                ProbeKind::Pressure => {
+                    if p.size.unwrap_or(0.0) * self.simulation.scale < s {
+                        return fail(&format!("size must be at least one spacing ({s} m)"));
+                    }
+                    if let Err(e) = self.probe_face(p) {
+                        return fail(&e);
+                    }
+                }
+                ProbeKind::Front => {
+                    let axes: &[&str] = if self.is_planar() { &["x", "y"] } else { &["x", "y", "z"] };
+                    if let Some(a) = &p.axis {
+                        if !axes.contains(&a.as_str()) {
+                            return fail(&format!("axis must be one of {}, got `{a}`", axes.join(", ")));
+                        }
+                    }
+                }
+            }
+        }
+        None
     }
 
     /// The domain's wall particles, without building them (saturating: a count past u64 is

@@ -2,6 +2,7 @@
 //! data (compiled in from `validation/`), the surge front and residual column height of a
 //! particle state, and the error of a simulated curve against measured points.
 
+use crate::probes::Probes;
 use crate::{Error, Exec, Scene, Simulation};
 use glam::Vec3;
 use std::time::Instant;
@@ -24,21 +25,6 @@ pub fn parse_xy(csv: &str) -> Vec<(f64, f64)> {
             Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
         })
         .collect()
-}
-
-/// The surge front: the leading edge (largest x plus a particle radius) of the fluid on
-/// the floor (below `floor_band` above `floor`). A lone droplet ahead of the front is not
-/// the front: the edge is taken at the 3rd largest x.
-pub fn surge_front(x: &[Vec3], spacing: f32, floor: f32, floor_band: f32) -> f32 {
-    let mut xs: Vec<f32> = x.iter().filter(|p| p.y < floor + floor_band).map(|p| p.x).collect();
-    xs.sort_by(|a, b| b.total_cmp(a));
-    xs.get(2.min(xs.len().saturating_sub(1))).copied().unwrap_or(f32::NAN) + 0.5 * spacing
-}
-
-/// The residual column height at the back wall (x below `wall + band`): the top edge of
-/// the highest particle there.
-pub fn residual_height(x: &[Vec3], spacing: f32, wall: f32, band: f32) -> f32 {
-    x.iter().filter(|p| p.x < wall + band).map(|p| p.y).fold(f32::NAN, f32::max) + 0.5 * spacing
 }
 
 /// Linear interpolation of a curve sorted by x; None outside it.
@@ -84,6 +70,8 @@ pub fn psnr(a: &[u8], b: &[u8]) -> f64 {
 
 /// The dam-break front at one resolution: (T, Z) and (tau, H) curves.
 pub struct DamBreakRun {
+    /// `dam_break_mm` (the 3D slab) or `dam_break_mm_2d`.
+    pub scene: &'static str,
     pub spacing: f32,
     pub particles: usize,
     pub front: Vec<(f64, f64)>,
@@ -91,17 +79,30 @@ pub struct DamBreakRun {
     pub wall_s: f64,
 }
 
-/// Runs `dam_break_mm` at `spacing` (dt = spacing / 20 s, sampled every 10 ms) until
-/// T = t sqrt(2 g / a) reaches `t_end`, on `exec` with `overrides` on top.
-pub fn dam_break_run(spacing: f32, t_end: f64, exec: Exec, overrides: &[(&str, String)]) -> Result<DamBreakRun, Error> {
+/// Runs `scene` (`dam_break_mm` or `dam_break_mm_2d`) at `spacing` (dt = spacing / 20 s,
+/// sampled every 10 ms) until T = t sqrt(2 g / a) reaches `t_end`, on `exec` with
+/// `overrides` on top. The front and the residual column are the scene's probes
+/// ([`crate::probes`]): a `front` along x, and a `level` gauge one support radius from the
+/// back wall (where the kernel does not yet reach into the wall).
+pub fn dam_break_run(
+    scene: &'static str,
+    spacing: f32,
+    t_end: f64,
+    exec: Exec,
+    overrides: &[(&str, String)],
+) -> Result<DamBreakRun, Error> {
     let dt = spacing / 20.0;
-    let mut o = vec![("simulation.spacing", spacing.to_string()), ("simulation.time_step", dt.to_string())];
+    let gauge = if scene.ends_with("_2d") { format!("[{}, 0.0]", 2.0 * spacing) } else { format!("[{}, 0.0, 0.1]", 2.0 * spacing) };
+    let probes = format!(r#"[{{name = "front", kind = "front"}}, {{name = "column", kind = "level", position = {gauge}}}]"#);
+    let mut o = vec![("simulation.spacing", spacing.to_string()), ("simulation.time_step", dt.to_string()), ("probe", probes)];
     o.extend(overrides.iter().cloned());
     let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let scene = Scene::load("dam_break_mm", &o)?;
+    let name = scene;
+    let scene = Scene::load(name, &o)?;
     let a = (scene.fluids[0].max[0] - scene.fluids[0].min[0]) as f64 * scene.simulation.scale as f64;
     let g = Vec3::from(scene.simulation.gravity).length() as f64;
     let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
+    let probes = Probes::new(&scene);
     let mut sim = Simulation::new(scene, exec)?;
     let (mut front, mut height) = (Vec::new(), Vec::new());
     let every = (0.01 / dt as f64).round().max(1.0) as u64;
@@ -109,16 +110,16 @@ pub fn dam_break_run(spacing: f32, t_end: f64, exec: Exec, overrides: &[(&str, S
     loop {
         let t = sim.time();
         if sim.steps() % every == 0 {
-            let x = sim.positions();
-            front.push((t * t_scale, surge_front(&x, spacing, 0.0, 2.0 * spacing) as f64 / a));
-            height.push((t * tau_scale, residual_height(&x, spacing, 0.0, spacing) as f64 / (2.0 * a)));
+            let v = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
+            front.push((t * t_scale, v[0] / a));
+            height.push((t * tau_scale, v[1] / (2.0 * a)));
         }
         if t * t_scale >= t_end {
             break;
         }
         sim.step()?;
     }
-    Ok(DamBreakRun { spacing, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
+    Ok(DamBreakRun { scene: name, spacing, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
 }
 
 /// RMS error of Z against Martin & Moyce's tables (T <= 3.33), and the largest.
@@ -149,15 +150,6 @@ mod tests {
         let (rms, max, n) = curve_error(&c, &[(0.5, 1.5), (1.5, 2.0), (3.0, 9.0)]);
         assert_eq!((n, max), (2, 0.5));
         assert!((rms - (0.125f64).sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn front_and_height_of_a_block() {
-        let s = 0.1;
-        let x: Vec<Vec3> =
-            (0..10).flat_map(|i| (0..20).map(move |j| Vec3::new((i as f32 + 0.5) * s, (j as f32 + 0.5) * s, 0.05))).collect();
-        assert!((surge_front(&x, s, 0.0, 0.3) - 1.0).abs() < 1e-5);
-        assert!((residual_height(&x, s, 0.0, 0.1) - 2.0).abs() < 1e-5);
     }
 
     #[test]

@@ -79,6 +79,8 @@ fn array_n3<'py>(py: Python<'py>, v: &[Vec3]) -> PyResult<Bound<'py, PyArray2<f3
 struct Simulation {
     solver: Solver,
     renderer: Option<(RenderSettings, FrameRenderer)>,
+    /// The scene's `[[probe]]` gauges.
+    probes: iisph_core::probes::Probes,
 }
 
 #[pymethods]
@@ -109,7 +111,8 @@ impl Simulation {
         if let Some(note) = note {
             py.import("warnings")?.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
         }
-        Ok(Self { solver, renderer: None })
+        let probes = iisph_core::probes::Probes::new(solver.scene());
+        Ok(Self { solver, renderer: None, probes })
     }
 
     /// Continues a run from a checkpoint file (``iisph run --checkpoint-every`` writes
@@ -127,7 +130,8 @@ impl Simulation {
         if let Some(note) = note {
             py.import("warnings")?.call_method1("warn", (format!("iisph: backend=\"auto\": {note}"),))?;
         }
-        Ok(Self { solver, renderer: None })
+        let probes = iisph_core::probes::Probes::new(solver.scene());
+        Ok(Self { solver, renderer: None, probes })
     }
 
     /// Writes the whole state to a checkpoint file, atomically (the CLI's format).
@@ -229,6 +233,21 @@ impl Simulation {
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;
         d.set_item("physics_ms", s.physics_ms)?;
         d.set_item("time_step", s.dt)?;
+        Ok(d)
+    }
+
+    /// The scene's probes (its ``[[probe]]`` sections) read off the current state, by
+    /// name: metres for ``level`` and ``front``, Pa for ``pressure`` (as ``iisph run``
+    /// writes them to probes.csv). Empty for a scene without probes.
+    fn probes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        if self.probes.is_empty() {
+            return Ok(d);
+        }
+        let (x, _, rho, p) = self.fields()?;
+        for (name, v) in self.probes.names().iter().zip(self.probes.sample(&x, &rho, &p)) {
+            d.set_item(name, v)?;
+        }
         Ok(d)
     }
 

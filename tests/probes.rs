@@ -1,0 +1,128 @@
+//! Probes on cases with a known answer: the level and the wall pressure of tanks at rest
+//! (3D and 2D), and the front of a block moving at a set speed.
+
+use iisph_core::probes::Probes;
+use iisph_core::{Exec, Scene, Simulation};
+
+fn scene(name: &str, overrides: &[(&str, &str)]) -> Scene {
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    Scene::load(name, &o).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Steps `sim` for `seconds` and returns the probes' mean over the last `average` seconds
+/// (single steps scatter around the equilibrium: the solve stops at eta).
+fn settled(sim: &mut Simulation, probes: &Probes, seconds: f64, average: f64) -> Vec<f64> {
+    let mut sums = vec![0.0; probes.names().len()];
+    let mut n = 0;
+    while sim.time() < seconds {
+        sim.step().unwrap();
+        if sim.time() > seconds - average {
+            let v = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
+            sums.iter_mut().zip(v).for_each(|(s, v)| *s += v);
+            n += 1;
+        }
+    }
+    sums.iter().map(|s| s / n as f64).collect()
+}
+
+/// A tank at rest, 1 m deep. At the start (the lattice at rest) the level gauge reads the
+/// depth within 0.1 %. Once settled (1.5 s) it reads the water's surface over the gauge,
+/// which the top of the particles within a support radius of its line gives
+/// independently (within a fifth of a spacing; the cubic lattice rearranges into a closer
+/// packing at the same SPH density, and the surface sinks by 1.2 % in 3D, measured); the
+/// floor sensor reads rho0 g L and the side-wall sensor at half depth rho0 g (L - 0.5 m),
+/// L the level, within 5 % (the hydrostatic test's bound on the pressure field).
+fn tank_at_rest(name: &str, probes: &str) {
+    let scene = scene(name, &[("probe", probes), ("simulation.frames", "1")]);
+    let (s, h) = (scene.simulation.spacing, scene.support_radius());
+    let planar = scene.is_planar();
+    let probes = Probes::new(&scene);
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let start = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
+    assert!((start[0] - 1.0).abs() < 1e-3, "level {} m at the start, 1 m deep", start[0]);
+    assert_eq!((start[1], start[2]), (0.0, 0.0), "no pressure before the first step");
+    let v = settled(&mut sim, &probes, 1.5, 0.3);
+    let (level, floor, wall) = (v[0], v[1], v[2]);
+    let x = sim.positions();
+    let over = |p: &&glam::Vec3| (p.x - 0.5).powi(2) + if planar { 0.0 } else { (p.z - 0.5).powi(2) } < h * h;
+    let top = (x.iter().filter(over).map(|p| p.y).fold(0.0f32, f32::max) + 0.5 * s) as f64;
+    eprintln!("{name}: level {level:.4} m (top of the particles {top:.4}), floor {floor:.0} Pa, wall {wall:.0} Pa");
+    assert!((level - top).abs() < 0.2 * s as f64, "level {level} m, surface {top} m");
+    let rho_g = 1000.0 * 9.81;
+    assert!((floor / (rho_g * level) - 1.0).abs() < 0.05, "floor pressure {floor} Pa, rho g L = {}", rho_g * level);
+    assert!((wall / (rho_g * (level - 0.5)) - 1.0).abs() < 0.05, "wall pressure {wall} Pa at half depth");
+}
+
+#[test]
+fn probes_of_a_tank_at_rest() {
+    tank_at_rest(
+        "hydrostatic",
+        r#"[{name = "level", kind = "level", position = [0.5, 0.0, 0.5]},
+            {name = "floor", kind = "pressure", position = [0.5, 0.0, 0.5], size = 0.2},
+            {name = "wall", kind = "pressure", position = [0.0, 0.5, 0.5], size = 0.2}]"#,
+    );
+}
+
+#[test]
+fn probes_of_a_tank_at_rest_in_2d() {
+    tank_at_rest(
+        "hydrostatic_2d",
+        r#"[{name = "level", kind = "level", position = [0.5, 0.0]},
+            {name = "floor", kind = "pressure", position = [0.5, 0.0], size = 0.2},
+            {name = "wall", kind = "pressure", position = [1.0, 0.5], size = 0.2}]"#,
+    );
+}
+
+/// A block of water with no gravity, moving at 1.5 m/s along x in the middle of the
+/// box: its front is its leading edge (the block's largest x plus half a spacing, exactly),
+/// which moves at v (within a spacing over 0.45 m: the block relaxes, its lattice being
+/// 0.09 % over rest density in 2D, and its edge moved 0.46 spacings ahead, measured); a
+/// droplet well ahead of it does not count, and a level gauge ahead of it reads a dry floor.
+#[test]
+fn front_moves_at_the_set_speed() {
+    let scene = scene(
+        "dam_break_mm_2d",
+        &[
+            ("simulation.gravity", "[0.0, 0.0]"),
+            ("fluid", "[{min = [0.2, 0.2], max = [0.6, 0.6], velocity = [1.5, 0.0]}, {min = [1.6, 0.3], max = [1.62, 0.32]}]"),
+            ("probe", r#"[{name = "front", kind = "front"}, {name = "dry", kind = "level", position = [1.2, 0.0]}]"#),
+        ],
+    );
+    let s = scene.simulation.spacing as f64;
+    let probes = Probes::new(&scene);
+    let mut sim = Simulation::new(scene, Exec::Seq).unwrap();
+    let v0 = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
+    assert!((v0[0] - 0.6).abs() < 1e-5, "front at the start {}", v0[0]);
+    while sim.time() < 0.3 - 1e-9 {
+        sim.step().unwrap();
+    }
+    let v = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
+    let expected = 0.6 + 1.5 * sim.time();
+    eprintln!("front {} m at t = {} s, expected {expected}; dry gauge {}", v[0], sim.time(), v[1]);
+    let edge = sim.positions().iter().map(|p| p.x).filter(|&x| x < 1.5).fold(0.0f32, f32::max) + 0.5 * s as f32;
+    assert_eq!(v[0], edge as f64, "the front is the block's edge");
+    assert!((v[0] - expected).abs() < s, "front {} m, expected {expected} m", v[0]);
+    assert_eq!(v[1], 0.0, "a gauge over a dry floor reads {} m", v[1]);
+}
+
+/// Bad probes are refused with one line naming the probe and the problem.
+#[test]
+fn bad_probes_name_the_problem() {
+    let err = |p: &str| Scene::load("hydrostatic_2d", &[("probe".into(), p.into())]).unwrap_err().to_string();
+    let cases = [
+        (r#"[{name = "a", kind = "level"}]"#, "probe `a` (level): needs a position"),
+        (r#"[{name = "a", kind = "pressure", position = [0.5, 0.5], size = 0.2}]"#, "from the nearest wall or obstacle face"),
+        (r#"[{name = "a", kind = "pressure", position = [0.5, 0.0], size = 0.01}]"#, "size must be at least one spacing"),
+        (r#"[{name = "a", kind = "front", axis = "z"}]"#, "axis must be one of x, y"),
+        (r#"[{name = "a", kind = "front", size = 1.0}]"#, "size does not apply"),
+        (r#"[{name = "a,b", kind = "front"}]"#, "must be letters, digits"),
+        (r#"[{name = "a", kind = "front"}, {name = "a", kind = "front"}]"#, "two probes have this name"),
+        (r#"[{name = "a", kind = "front", interval = 0.0}]"#, "interval must be a positive"),
+        (r#"[{name = "a", kind = "level", position = [5.0, 0.0]}]"#, "outside the domain"),
+        (r#"[{name = "a", kind = "gauge"}]"#, "unknown variant `gauge`"),
+    ];
+    for (p, want) in cases {
+        let e = err(p);
+        assert!(e.contains(want) && !e.contains('\n'), "{p}: {e}");
+    }
+}
