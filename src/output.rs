@@ -65,28 +65,36 @@ impl FrameStats {
 const HEADER: &str = "frame,sim_time_s,fluid_particles,steps,iterations_per_step,solver_error,avg_density_error,\
 max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step";
 
+/// A new CSV file at `path` with its header line.
+fn create_csv(path: &Path, header: &str) -> Result<BufWriter<File>, Error> {
+    let file = File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = BufWriter::new(file);
+    writeln!(w, "{header}").map_err(|e| Error::io(path, e))?;
+    Ok(w)
+}
+
+/// The CSV file at `path` cut to its header and the rows whose first cell `keep`
+/// accepts, open for appending (a resumed run's files).
+fn resume_csv(path: &Path, keep: impl Fn(&str) -> bool) -> Result<BufWriter<File>, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let kept: Vec<&str> =
+        text.lines().enumerate().filter(|(k, l)| *k == 0 || keep(l.split(',').next().unwrap_or(""))).map(|(_, l)| l).collect();
+    std::fs::write(path, kept.join("\n") + "\n").map_err(|e| Error::io(path, e))?;
+    let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+    Ok(BufWriter::new(file))
+}
+
 impl StatsCsv {
     pub fn create(path: &Path) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|e| Error::io(path, e))?;
-        let mut s = Self { path: path.to_path_buf(), w: BufWriter::new(file) };
-        writeln!(s.w, "{HEADER}").map_err(|e| Error::io(path, e))?;
-        Ok(s)
+        Ok(Self { path: path.to_path_buf(), w: create_csv(path, HEADER)? })
     }
 
     /// Continues the stats file of a resumed run: keeps its rows up to `last_frame` (the
     /// checkpoint's; rows after it were simulated past the checkpoint and will be again)
     /// and appends from there.
     pub fn resume(path: &Path, last_frame: u32) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let kept: Vec<&str> = text
-            .lines()
-            .enumerate()
-            .filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|f| f.parse::<u32>().ok()).is_some_and(|f| f <= last_frame))
-            .map(|(_, l)| l)
-            .collect();
-        std::fs::write(path, kept.join("\n") + "\n").map_err(|e| Error::io(path, e))?;
-        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
-        Ok(Self { path: path.to_path_buf(), w: BufWriter::new(file) })
+        let w = resume_csv(path, |f| f.parse::<u32>().is_ok_and(|f| f <= last_frame))?;
+        Ok(Self { path: path.to_path_buf(), w })
     }
 
     /// Appends a row and flushes it.
@@ -124,25 +132,14 @@ pub struct ProbesCsv {
 
 impl ProbesCsv {
     pub fn create(path: &Path, names: &[String]) -> Result<Self, Error> {
-        let file = File::create(path).map_err(|e| Error::io(path, e))?;
-        let mut s = Self { path: path.to_path_buf(), w: BufWriter::new(file) };
-        writeln!(s.w, "time,{}", names.join(",")).map_err(|e| Error::io(path, e))?;
-        Ok(s)
+        Ok(Self { path: path.to_path_buf(), w: create_csv(path, &format!("time,{}", names.join(",")))? })
     }
 
     /// Continues the probes of a resumed run: keeps the rows up to `time` (the
     /// checkpoint's) and appends from there.
     pub fn resume(path: &Path, time: f64) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let kept: Vec<&str> = text
-            .lines()
-            .enumerate()
-            .filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|t| t.parse::<f64>().ok()).is_some_and(|t| t <= time + 1e-12))
-            .map(|(_, l)| l)
-            .collect();
-        std::fs::write(path, kept.join("\n") + "\n").map_err(|e| Error::io(path, e))?;
-        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
-        Ok(Self { path: path.to_path_buf(), w: BufWriter::new(file) })
+        let w = resume_csv(path, |t| t.parse::<f64>().is_ok_and(|t| t <= time + 1e-12))?;
+        Ok(Self { path: path.to_path_buf(), w })
     }
 
     /// Appends a row (None: not due) and flushes it.
