@@ -32,7 +32,8 @@ struct Params {
     tait_stiffness: f32,
     // The box of the escaped count (the domain up to the wall tops).
     box_min: vec3<f32>,
-    pad0: u32,
+    // 2 (d + 2) where a wall has friction (the boundary viscosity term), else 0.
+    friction_coef: f32,
     box_max: vec3<f32>,
     pad1: u32,
 }

@@ -9,6 +9,8 @@
 @group(0) @binding(11) var<storage, read_write> d_ii: array<f32>;
 // The solve stats' event words (STAT_*).
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
+// nu_b, each boundary particle's wall friction (read where params.friction_coef != 0).
+@group(0) @binding(13) var<storage, read> boundary_friction: array<f32>;
 
 fn v_at(k: u32) -> vec3<f32> {
     let w = at3(k);
@@ -28,6 +30,7 @@ struct Sums {
     visc: vec3<f32>,
     grad: vec3<f32>,
     bgrad: vec3<f32>,
+    bvisc: vec3<f32>,
 }
 
 fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
@@ -38,8 +41,15 @@ fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
     (*s).grad = (*s).grad + g;
 }
 
+// The wall friction term (passes.rs `viscous_acceleration`): the Laplacian against the
+// static boundary with nu_b and psi_b.
 fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {
-    (*s).bgrad = (*s).bgrad + boundary[b].w * kernel_grad_w(r);
+    let g = kernel_grad_w(r);
+    (*s).bgrad = (*s).bgrad + boundary[b].w * g;
+    if (params.friction_coef != 0.0) {
+        let eps = VISCOSITY_SOFTENING * params.h2;
+        (*s).bvisc = (*s).bvisc + boundary_friction[b] * boundary[b].w * dot((*s).vi, r) / (dot(r, r) + eps) * g;
+    }
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -60,11 +70,14 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
         store_v_new(i, vi);
         return;
     }
-    var s = Sums(i, vi, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
+    var s = Sums(i, vi, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     walk_neighbours(xi, &s);
     var a_visc = vec3<f32>(0.0);
     if (params.viscosity_coef != 0.0) {
         a_visc = params.viscosity_coef * s.visc;
+    }
+    if (params.friction_coef != 0.0) {
+        a_visc = a_visc + params.friction_coef / rho[i] * s.bvisc;
     }
     store_v_new(i, vi + params.dt * (params.gravity + a_visc));
     let d = -params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad);

@@ -238,3 +238,56 @@ fn adaptive_time_step_is_stable_and_holds_eta() {
     assert!(mean > 0.0035, "the adaptive step should beat 3.5 ms on average here, got {mean}");
     assert!(min < 0.5 * max, "the step never adapted: {min}..{max}");
 }
+
+/// Wall friction (the boundary viscosity term, `domain.friction`): a 2D block of water
+/// sliding at 1 m/s along the floor is braked, in its first step, by exactly what the term
+/// predicts for its state (the mean of 2 (d + 2) / rho_i sum_b nu_b psi_b (v_i . r) /
+/// (|r|^2 + 0.01 h^2) gradW_ib, summed here by brute force over every pair, within 1 %:
+/// the fluid's own pressure and viscosity conserve momentum, and the floor's pressure
+/// pushes straight up), and keeps slowing; on a slip floor (friction 0) the same block
+/// keeps its speed (the change is under 1 % of the braked one).
+#[test]
+fn wall_friction_brakes_a_sliding_block_as_the_term_predicts() {
+    let nu_b = 0.01f32;
+    let run = |friction: f32| {
+        let scene = load(
+            "dam_break_mm_2d",
+            &[("fluid", "[{min = [0.6, 0.0], max = [1.0, 0.2], velocity = [1.0, 0.0]}]"), ("domain.friction", &friction.to_string())],
+        );
+        let (kernel, dt, d) = (scene.kernel(), scene.simulation.time_step, scene.simulation.dimensions);
+        let mut sim = Simulation::new(scene, Exec::Seq).unwrap();
+        let (x, v, rho) = (sim.positions(), sim.velocities(), sim.densities());
+        let (bx, psi) = sim.boundary();
+        let eps = 0.01 * kernel.h2();
+        let predicted: f64 = (0..x.len())
+            .map(|i| {
+                let a: glam::Vec3 = bx
+                    .iter()
+                    .zip(psi)
+                    .map(|(b, &psi)| {
+                        let r = x[i] - *b;
+                        friction * psi * v[i].dot(r) / (r.length_squared() + eps) * kernel.grad_w(r)
+                    })
+                    .sum();
+                (2.0 * (d as f32 + 2.0) / rho[i] * a.x) as f64
+            })
+            .sum::<f64>()
+            / x.len() as f64;
+        let mean_vx = |sim: &Simulation| sim.velocities().iter().map(|v| v.x as f64).sum::<f64>() / sim.fluid_count() as f64;
+        let before = mean_vx(&sim);
+        sim.step().unwrap();
+        let measured = (mean_vx(&sim) - before) / dt as f64;
+        for _ in 0..49 {
+            sim.step().unwrap();
+        }
+        (predicted, measured, mean_vx(&sim), dt as f64)
+    };
+    let (predicted, measured, after, dt) = run(nu_b);
+    let (_, slip, slip_after, _) = run(0.0);
+    eprintln!("friction: predicted {predicted:.4} m/s^2, measured {measured:.4}; slip {slip:.2e}; mean vx after 50 steps {after:.4} (slip {slip_after:.4})");
+    assert!(predicted < -0.1, "the term brakes: {predicted} m/s^2");
+    assert!((measured / predicted - 1.0).abs() < 0.01, "braking {measured} m/s^2, the term predicts {predicted}");
+    assert!(slip.abs() < 0.01 * predicted.abs(), "a slip floor brakes by {slip} m/s^2");
+    // At least half of the first step's braking, kept over 50 steps.
+    assert!(after < slip_after - 0.5 * 50.0 * dt * predicted.abs(), "the block does not keep slowing: {after} vs {slip_after}");
+}

@@ -39,7 +39,13 @@ fn main() {
     let (mut fluid, mut solid) = (NeighbourList::default(), NeighbourList::default());
     fluid.build(Exec::Rayon, &grid, &ranges, &x, &x, h2, &params.kernel);
     solid.build(Exec::Rayon, &grid, &boundary.ranges, &boundary.x, &x, h2, &params.kernel);
-    let nb = Neighbourhood { fluid: &fluid, boundary: &solid, boundary_x: &boundary.x, boundary_psi: &boundary.psi };
+    let nb = Neighbourhood {
+        fluid: &fluid,
+        boundary: &solid,
+        boundary_x: &boundary.x,
+        boundary_psi: &boundary.psi,
+        boundary_friction: &boundary.friction,
+    };
     let mut rho = vec![0.0; x.len()];
     let err = compute_density(Exec::Rayon, &params, &nb, &x, &mut rho);
     println!("particles,in_grid,mean_compression,max_compression");

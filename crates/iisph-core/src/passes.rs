@@ -43,6 +43,8 @@ pub struct Params {
     pub viscosity: f32,
     /// `2 (d + 2)` of the viscosity term ([`viscosity_factor`]).
     pub viscosity_factor: f32,
+    /// Whether a wall has friction (the boundary viscosity term is summed).
+    pub wall_friction: bool,
     /// Relaxed Jacobi weight.
     pub omega: f32,
     /// WCSPH Tait stiffness B = rho0 c^2 / gamma, Pa.
@@ -66,6 +68,7 @@ impl Params {
             gravity: Vec3::from(sim.gravity),
             viscosity: sim.viscosity,
             viscosity_factor: viscosity_factor(sim.dimensions),
+            wall_friction: scene.has_friction(),
             omega: scene.solver.omega,
             tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
             tait_exponent: scene.solver.tait_exponent,
@@ -81,6 +84,9 @@ pub struct Neighbourhood<'a> {
     pub boundary_x: &'a [Vec3],
     /// psi_b = rho0 V_b, kg.
     pub boundary_psi: &'a [f32],
+    /// nu_b, the wall friction of each boundary particle, m^2/s (read only where
+    /// `Params::wall_friction`).
+    pub boundary_friction: &'a [f32],
 }
 
 impl Neighbourhood<'_> {
@@ -149,21 +155,37 @@ pub fn compute_density(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], r
 /// d = 3, with the pair density `rho_ij = (rho_i + rho_j) / 2` (SPlisHSPlasH uses rho_j,
 /// which breaks momentum conservation where densities differ). For a divergence-free field
 /// it approximates `nu laplacian(v)` (tested), and it conserves momentum exactly.
-/// Fluid-fluid only: walls are slip.
+///
+/// Wall friction, where a wall has it: the boundary viscosity of Akinci et al. 2012 in the
+/// form SPlisHSPlasH gives it (`Viscosity_Standard`), the same Laplacian against the
+/// static boundary (v_b = 0) with the wall's own viscosity nu_b and its mass psi_b over
+/// rho_i: `a += 2 (d + 2) sum_b nu_b (psi_b / rho_i) (v_i . r) / (|r|^2 + 0.01 h^2) gradW_ib`.
+/// Without it (friction 0, the default) walls are slip.
 #[inline(always)]
 fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], rho: &[f32], i: usize) -> Vec3 {
-    if k.viscosity == 0.0 {
-        return Vec3::ZERO;
-    }
     let vi = v[i];
     let eps = VISCOSITY_SOFTENING * k.kernel.h2();
-    let mut a = Vec3::ZERO;
-    nb.fluid_grad(x, i, |j, r, g| {
-        let vij = vi - v[j];
-        let rho_ij = 0.5 * (rho[i] + rho[j]);
-        a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
-    });
-    k.viscosity_factor * k.viscosity * a
+    let mut visc = Vec3::ZERO;
+    if k.viscosity != 0.0 {
+        let mut a = Vec3::ZERO;
+        nb.fluid_grad(x, i, |j, r, g| {
+            let vij = vi - v[j];
+            let rho_ij = 0.5 * (rho[i] + rho[j]);
+            a += (k.mass / rho_ij) * vij.dot(r) / (r.length_squared() + eps) * g;
+        });
+        visc = k.viscosity_factor * k.viscosity * a;
+    }
+    if k.wall_friction {
+        let mut a = Vec3::ZERO;
+        let (index, coef) = nb.boundary.row(i);
+        for (&b, &c) in index.iter().zip(coef) {
+            let b = b as usize;
+            let r = x[i] - nb.boundary_x[b];
+            a += nb.boundary_friction[b] * nb.boundary_psi[b] * vi.dot(r) / (r.length_squared() + eps) * (r * c);
+        }
+        visc += k.viscosity_factor / rho[i] * a;
+    }
+    visc
 }
 
 /// Pressure acceleration of `i` (m/s^2), momentum-conserving between fluid particles
@@ -487,6 +509,8 @@ pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32, dimensi
 pub struct Boundary {
     pub x: Vec<Vec3>,
     pub psi: Vec<f32>,
+    /// nu_b, each particle's wall friction (m^2/s, `Scene::friction_at`).
+    pub friction: Vec<f32>,
     pub ranges: CellRanges,
 }
 
@@ -499,7 +523,8 @@ impl Boundary {
         let sim = &scene.simulation;
         let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions);
         compute_boundary_volume(exec, grid, &ranges, &kernel, sim.rest_density, calibration, &x, &mut psi);
-        Self { x, psi, ranges }
+        let friction = x.iter().map(|&b| scene.friction_at(b)).collect();
+        Self { x, psi, friction, ranges }
     }
 }
 
@@ -525,6 +550,7 @@ mod tests {
             gravity: Vec3::ZERO,
             viscosity,
             viscosity_factor: viscosity_factor(3),
+            wall_friction: false,
             omega: 0.5,
             tait_stiffness: 0.0,
             tait_exponent: 7.0,
@@ -546,7 +572,7 @@ mod tests {
         let mut fluid = NeighbourList::default();
         fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
         let boundary = NeighbourList::empty(x.len());
-        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
+        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[], boundary_friction: &[] };
         let p = params(s, h, nu);
         let (mut num, mut den, mut cross) = (0.0f64, 0.0f64, 0.0f32);
         for (i, xi) in x.iter().enumerate() {
@@ -599,7 +625,7 @@ mod tests {
         let mut fluid = NeighbourList::default();
         fluid.build(Exec::Seq, &grid, &ranges, &x, &x, h * h, &CubicSpline::new(h));
         let boundary = NeighbourList::empty(x.len());
-        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[] };
+        let nb = Neighbourhood { fluid: &fluid, boundary: &boundary, boundary_x: &[], boundary_psi: &[], boundary_friction: &[] };
         let p = params(s, h, 0.01);
         let (mut visc, mut pres, mut scale) = (glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0f64);
         for i in 0..x.len() {

@@ -188,6 +188,11 @@ pub struct Domain {
     /// Layers of boundary particles in each wall (1 to 4).
     #[serde(default = "default_wall_layers")]
     pub wall_layers: u32,
+    /// Wall friction of the floor and walls: the kinematic viscosity nu_b (m^2/s) of the
+    /// boundary viscosity term ([`crate::passes`], `viscous_acceleration`); 0 (default):
+    /// slip walls.
+    #[serde(default)]
+    pub friction: f32,
 }
 
 /// `[[fluid]]`: a box of fluid particles on a cubic lattice.
@@ -207,6 +212,9 @@ pub struct FluidBlock {
 pub struct Obstacle {
     pub min: [f32; 3],
     pub max: [f32; 3],
+    /// Wall friction of the obstacle's faces, as `domain.friction`.
+    #[serde(default)]
+    pub friction: f32,
 }
 
 /// What a probe measures.
@@ -496,6 +504,24 @@ impl Scene {
         SUPPORT_PER_SPACING * self.simulation.spacing
     }
 
+    /// The wall friction (m^2/s) of boundary particle `x`: its obstacle's (the first
+    /// whose box holds it), else the domain's.
+    pub fn friction_at(&self, x: Vec3) -> f32 {
+        let tol = 1e-3 * self.simulation.spacing;
+        self.obstacles
+            .iter()
+            .find(|o| {
+                let (lo, hi) = self.extent(o.min, o.max);
+                x.cmpge(lo - tol).all() && x.cmple(hi + tol).all()
+            })
+            .map_or(self.domain.friction, |o| o.friction)
+    }
+
+    /// Whether any wall has friction.
+    pub fn has_friction(&self) -> bool {
+        self.domain.friction > 0.0 || self.obstacles.iter().any(|o| o.friction > 0.0)
+    }
+
     /// A probe's `position`, scaled with the geometry (the origin where it has none).
     pub fn probe_position(&self, p: &ProbeSpec) -> Vec3 {
         self.scaled(p.position.unwrap_or_default())
@@ -712,6 +738,13 @@ impl Scene {
         let d = &self.domain;
         if !(all_finite(&d.min) && all_finite(&d.max)) || self.axes().any(|a| d.max[a] <= d.min[a]) {
             return bad(format!("domain.max {} must exceed domain.min {} on every axis", self.show(&d.max), self.show(&d.min)));
+        }
+        let frictions = std::iter::once(("domain.friction".to_string(), d.friction))
+            .chain(self.obstacles.iter().enumerate().map(|(k, o)| (format!("obstacle.{k}.friction"), o.friction)));
+        for (key, f) in frictions {
+            if !(f.is_finite() && f >= 0.0) {
+                return bad(format!("{key} must be zero or positive (m^2/s), got {f}"));
+            }
         }
         if !(1..=4).contains(&d.wall_layers) {
             return bad(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
@@ -1329,9 +1362,16 @@ mod tests {
         assert!(e.contains("simulation.dimensions must be 2 or 3"), "{e}");
         let e = err("dam_break_mm_2d", o("fluid.0.max", "[3.0, 0.8]"));
         assert!(e.contains("lies outside the domain [[0.0, 0.0], [2.4, 1.2]]"), "{e}");
-        // An obstacle is a ring of wall_layers lines, hollow inside: 10 x 10 spacings.
-        let ob = Scene::load("dam_break_mm_2d", &[o("obstacle", "[{min = [1.0, 0.0], max = [1.2, 0.2]}]")].concat()).unwrap();
-        assert_eq!(ob.build().boundary_x.len() - setup.boundary_x.len(), 10 * 10 - 6 * 6);
+        // An obstacle is a ring of wall_layers lines, hollow inside: 10 x 10 spacings; its
+        // particles have its friction, the walls the domain's.
+        let ob = [o("obstacle", "[{min = [1.0, 0.0], max = [1.2, 0.2], friction = 0.02}]"), o("domain.friction", "0.01")].concat();
+        let ob = Scene::load("dam_break_mm_2d", &ob).unwrap();
+        let bx = ob.build().boundary_x;
+        assert_eq!(bx.len() - setup.boundary_x.len(), 10 * 10 - 6 * 6);
+        assert_eq!(bx.iter().filter(|&&b| ob.friction_at(b) == 0.02).count(), 10 * 10 - 6 * 6);
+        assert_eq!(bx.iter().filter(|&&b| ob.friction_at(b) == 0.01).count(), setup.boundary_x.len());
+        let e = err("dam_break_mm_2d", o("domain.friction", "-1"));
+        assert!(e.contains("domain.friction must be zero or positive"), "{e}");
     }
 
     #[test]
@@ -1458,7 +1498,7 @@ mod tests {
         s.fluids[0].max[0] = 1e3;
         assert!(s.validate().unwrap_err().to_string().contains("outside the domain"));
         let mut s = base.clone();
-        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max });
+        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0 });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;
         s.fluids.push(s.fluids[0].clone());

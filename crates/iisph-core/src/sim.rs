@@ -192,7 +192,13 @@ struct Lists {
 
 impl World {
     fn with<'a>(&'a self, lists: &'a Lists) -> Neighbourhood<'a> {
-        Neighbourhood { fluid: &lists.fluid, boundary: &lists.boundary, boundary_x: &self.boundary.x, boundary_psi: &self.boundary.psi }
+        Neighbourhood {
+            fluid: &lists.fluid,
+            boundary: &lists.boundary,
+            boundary_x: &self.boundary.x,
+            boundary_psi: &self.boundary.psi,
+            boundary_friction: &self.boundary.friction,
+        }
     }
 }
 

@@ -73,6 +73,8 @@ pub struct DamBreakRun {
     /// `dam_break_mm` (the 3D slab) or `dam_break_mm_2d`.
     pub scene: &'static str,
     pub spacing: f32,
+    /// The walls' friction (`domain.friction`, m^2/s).
+    pub friction: f32,
     pub particles: usize,
     pub front: Vec<(f64, f64)>,
     pub height: Vec<(f64, f64)>,
@@ -103,6 +105,7 @@ pub fn dam_break_run(
     let g = Vec3::from(scene.simulation.gravity).length() as f64;
     let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
     let probes = Probes::new(&scene);
+    let friction = scene.domain.friction;
     let mut sim = Simulation::new(scene, exec)?;
     let (mut front, mut height) = (Vec::new(), Vec::new());
     let every = (0.01 / dt as f64).round().max(1.0) as u64;
@@ -119,7 +122,7 @@ pub fn dam_break_run(
         }
         sim.step()?;
     }
-    Ok(DamBreakRun { scene: name, spacing, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
+    Ok(DamBreakRun { scene: name, spacing, friction, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
 }
 
 /// RMS error of Z against Martin & Moyce's tables (T <= 3.33), and the largest.

@@ -229,6 +229,8 @@ arrays! {
     fluid_end: [U32; Keys];
     /// Boundary positions with psi_b = rho0 V_b in w, key-sorted once.
     boundary: [Vec4; Boundary] + VERTEX;
+    /// nu_b, each boundary particle's wall friction (m^2/s), in the boundary's order.
+    boundary_friction: [F32; Boundary];
     boundary_start: [U32; Keys];
     boundary_end: [U32; Keys];
     /// compute_pressure's per-workgroup residual sums.

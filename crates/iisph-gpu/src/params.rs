@@ -33,7 +33,8 @@ pub struct GpuParams {
     pub tait_stiffness: f32,
     /// The box of the escaped count (`Scene::domain_box`).
     pub box_min: [f32; 3],
-    pub pad0: u32,
+    /// `2 (d + 2)` where a wall has friction (the boundary viscosity term), else 0.
+    pub friction_coef: f32,
     pub box_max: [f32; 3],
     pub pad1: u32,
 }
@@ -63,7 +64,7 @@ impl GpuParams {
             gravity: k.gravity.to_array(),
             tait_stiffness: k.tait_stiffness,
             box_min: box_min.to_array(),
-            pad0: 0,
+            friction_coef: if k.wall_friction { k.viscosity_factor } else { 0.0 },
             box_max: box_max.to_array(),
             pad1: 0,
         }

@@ -34,7 +34,9 @@ macro_rules! passes {
 
 passes! {
     /// v_new = v_adv = v + dt (g + a_visc), d_ii; flags a non-finite state it starts from.
-    predict_advection: Walks "predict_advection.wgsl" [v: Read, rho: Read, v_new: ReadWrite, d_ii: ReadWrite, stats: ReadWrite];
+    predict_advection: Walks "predict_advection.wgsl" [
+        v: Read, rho: Read, v_new: ReadWrite, d_ii: ReadWrite, stats: ReadWrite, boundary_friction: Read,
+    ];
     /// rho_adv, a_ii, and the warm start p *= 0.5.
     compute_aii: Walks "compute_aii.wgsl" [v_new: Read, rho: Read, d_ii: Read, rho_adv: ReadWrite, a_ii: ReadWrite, p: ReadWrite];
     /// Resets the loop's counters and arms its indirect dispatch.

@@ -202,6 +202,7 @@ impl GpuSimulation {
         q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&crate::spread_table(&grid)));
         let b4: Vec<[f32; 4]> = boundary.x.iter().zip(&boundary.psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
         q.write_buffer(&buffers.boundary, 0, bytemuck::cast_slice(&b4));
+        q.write_buffer(&buffers.boundary_friction, 0, bytemuck::cast_slice(&boundary.friction));
         let (start, end) = boundary.ranges.start_end();
         q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&start));
         q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&end));

@@ -156,7 +156,7 @@ fn gpu_params_match_the_wgsl_layout() {
             ("gravity", offset_of!(GpuParams, gravity)),
             ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
             ("box_min", offset_of!(GpuParams, box_min)),
-            ("pad0", offset_of!(GpuParams, pad0)),
+            ("friction_coef", offset_of!(GpuParams, friction_coef)),
             ("box_max", offset_of!(GpuParams, box_max)),
             ("pad1", offset_of!(GpuParams, pad1)),
         ],
@@ -241,6 +241,7 @@ struct Case {
     x: Vec<Vec3>,
     bx: Vec<Vec3>,
     psi: Vec<f32>,
+    friction: Vec<f32>,
     fl: NeighbourList,
     bl: NeighbourList,
     shared: Vec<wgpu::Buffer>,
@@ -248,7 +249,8 @@ struct Case {
 
 impl Case {
     fn new(ctx: GpuContext) -> Self {
-        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+        let o = [("simulation.scale".into(), "0.55".into()), ("domain.friction".into(), "0.01".into())];
+        let scene = Scene::load("breaking_dam", &o).unwrap();
         let grid = scene.grid_geometry().unwrap();
         let kernel = scene.kernel();
         let setup = scene.build();
@@ -263,7 +265,7 @@ impl Case {
             })
             .collect();
         let fluid_ranges = CellRanges::sort(&grid, &mut x);
-        let Boundary { x: bx, psi, ranges: boundary_ranges } = Boundary::new(Exec::Seq, &scene, &grid, setup.boundary_x);
+        let Boundary { x: bx, psi, friction, ranges: boundary_ranges } = Boundary::new(Exec::Seq, &scene, &grid, setup.boundary_x);
         let rho0 = scene.simulation.rest_density;
         let (mut fl, mut bl) = (NeighbourList::default(), NeighbourList::default());
         fl.build(Exec::Seq, &grid, &fluid_ranges, &x, &x, kernel.h2(), &kernel);
@@ -297,11 +299,17 @@ impl Case {
             buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.0)),
             buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.1)),
         ];
-        Case { ctx, params, k, x, bx, psi, fl, bl, shared }
+        Case { ctx, params, k, x, bx, psi, friction, fl, bl, shared }
     }
 
     fn nb(&self) -> Neighbourhood<'_> {
-        Neighbourhood { fluid: &self.fl, boundary: &self.bl, boundary_x: &self.bx, boundary_psi: &self.psi }
+        Neighbourhood {
+            fluid: &self.fl,
+            boundary: &self.bl,
+            boundary_x: &self.bx,
+            boundary_psi: &self.psi,
+            boundary_friction: &self.friction,
+        }
     }
 
     /// Runs pass `name` with the shared bindings its pass-table row has plus `own`, and
@@ -395,6 +403,11 @@ fn every_pass_matches_cpu() {
     let (mut v_adv, mut d_ii) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
     passes::predict_advection(Exec::Seq, k, &nb, x, &v, &rho, &mut v_adv, &mut d_ii);
     let rb = buffer(ctx, bytemuck::cast_slice(&rho));
+    assert!(k.wall_friction, "the case's walls have friction, so that the GPU's term is checked");
+    let (mut slip, mut unused) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
+    passes::predict_advection(Exec::Seq, &Params { wall_friction: false, ..*k }, &nb, x, &v, &rho, &mut slip, &mut unused);
+    let weight = scaled_difference(&packed(&v_adv), &packed(&slip));
+    assert!(weight > 100.0 * PASS_TOLERANCE, "friction changes v_adv by {weight} of the scale: too little to check");
     let out = c.run(
         "predict_advection",
         &[
@@ -403,6 +416,7 @@ fn every_pass_matches_cpu() {
             (&zeros(ctx, 3 * n), Access::ReadWrite),
             (&zeros(ctx, 3 * n), Access::ReadWrite),
             (&events(), Access::ReadWrite),
+            (&buffer(ctx, bytemuck::cast_slice(&c.friction)), Access::Read),
         ],
         &[2, 3, 4],
     );
