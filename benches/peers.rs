@@ -56,7 +56,7 @@ struct Start {
 
 impl Start {
     fn new() -> Self {
-        let overrides = [("simulation.scale", SCALE), ("simulation.viscosity", "0")];
+        let overrides = [("simulation.scale", SCALE), ("simulation.artificial_viscosity", "0")];
         let overrides: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
         let scene = Scene::load("breaking_dam", &overrides).expect("bundled scene");
         let mut sim = Simulation::new(scene.clone(), Exec::Rayon).expect("scene sets up");

@@ -559,7 +559,7 @@ def run_ours(args, scene_path, scale, geo, work, tag, eta=None):
     out = os.path.join(work, tag)
     cmd = [args.iisph, "run", scene_path, "--backend", "rayon", "--threads", str(args.threads),
            "--frames", str(args.steps), "--set", f"simulation.scale={scale}",
-           "--set", f"simulation.viscosity={args.viscosity}", "--set", "simulation.steps_per_frame=1",
+           "--set", f"simulation.artificial_viscosity={args.viscosity}", "--set", "simulation.steps_per_frame=1",
            "--out", out, "--ply-every", str(args.measure_every)]
     if eta is not None:
         cmd += ["--set", f"solver.eta={eta}"]

@@ -19,7 +19,7 @@ fn error_line(o: &Output) -> String {
     lines[0].to_string()
 }
 
-const SMALL: [&str; 4] = ["--set", "simulation.scale=0.55", "--set", "simulation.viscosity=0.001"];
+const SMALL: [&str; 4] = ["--set", "simulation.scale=0.55", "--set", "simulation.artificial_viscosity=0.001"];
 
 #[test]
 fn run_writes_stats_summary_and_ply() {
@@ -151,7 +151,8 @@ fn until_stops_at_the_time_asked_for() {
 #[test]
 fn a_mid_frame_checkpoint_resumes() {
     let dir = tempfile::tempdir().unwrap();
-    let sets = ["--set", "simulation.steps_per_frame=4", "--set", "simulation.scale=0.55", "--set", "simulation.viscosity=0.001"];
+    let sets =
+        ["--set", "simulation.steps_per_frame=4", "--set", "simulation.scale=0.55", "--set", "simulation.artificial_viscosity=0.001"];
     let whole = dir.path().join("whole");
     let o = iisph(&[&["run", "breaking_dam", "--backend", "rayon", "--frames", "5", "--out", whole.to_str().unwrap()][..], &sets].concat());
     assert!(o.status.success(), "{}", stderr(&o));
@@ -276,7 +277,7 @@ fn bad_scenes_exit_2_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let good = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/breaking_dam.toml")).unwrap();
     let cases: Vec<(&str, String, &str)> = vec![
-        ("unknown_key", good.replace("viscosity = 0.001", "viscosty = 0.001"), "unknown field `viscosty`"),
+        ("unknown_key", good.replace("artificial_viscosity = 0.001", "artificial_viscosty = 0.001"), "unknown field `artificial_viscosty`"),
         ("negative_spacing", good.replace("spacing = 0.09", "spacing = -0.09"), "simulation.spacing must be a positive"),
         ("fluid_outside", good.replace("max = [2.25, 2.7, 3.0]", "max = [2.25, 2.7, 9.0]"), "outside the domain"),
         ("no_fluid", good.replace("[[fluid]]\nmin = [0.0, 0.0, 0.0]\nmax = [2.25, 2.7, 3.0]\n", ""), "no fluid"),

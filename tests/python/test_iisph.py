@@ -183,9 +183,9 @@ def test_bad_input_raises_the_right_exception(tmp_path):
         iisph.Simulation("simple", overrides={"simulation.viscosty": 0.1})
     with pytest.raises(ValueError, match="expected a number, bool, string or list"):
         iisph.Simulation("simple", overrides={"simulation.time_step": None})
-    scene = (ROOT / "scenes" / "breaking_dam.toml").read_text().replace("viscosity = 0.001", "viscosty = 0.001")
+    scene = (ROOT / "scenes" / "breaking_dam.toml").read_text().replace("artificial_viscosity = 0.001", "artificial_viscosty = 0.001")
     (tmp_path / "typo.toml").write_text(scene)
-    with pytest.raises(ValueError, match="unknown field `viscosty`"):
+    with pytest.raises(ValueError, match="unknown field `artificial_viscosty`"):
         iisph.Simulation(tmp_path / "typo.toml")
     sim = iisph.Simulation("simple", overrides=SMALL)
     with pytest.raises(ValueError, match="at least 0"):

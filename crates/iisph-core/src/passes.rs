@@ -39,7 +39,7 @@ pub struct Params {
     /// Time step, s.
     pub dt: f32,
     pub gravity: Vec3,
-    /// Kinematic viscosity nu, m^2/s.
+    /// Kinematic viscosity nu, m^2/s: the scene's artificial plus its laminar viscosity.
     pub viscosity: f32,
     /// `2 (d + 2)` of the viscosity term ([`viscosity_factor`]).
     pub viscosity_factor: f32,
@@ -66,7 +66,7 @@ impl Params {
             rest_density: sim.rest_density,
             dt: sim.time_step,
             gravity: Vec3::from(sim.gravity),
-            viscosity: sim.viscosity,
+            viscosity: sim.artificial_viscosity + sim.laminar_viscosity,
             viscosity_factor: viscosity_factor(sim.dimensions),
             wall_friction: scene.has_friction(),
             omega: scene.solver.omega,
@@ -586,6 +586,19 @@ mod tests {
             cross = cross.max(a.y.abs().max(a.z.abs()));
         }
         (num / den, cross / (nu * k * k))
+    }
+
+    /// The term's nu is the scene's artificial plus its laminar viscosity; 2D scenes get
+    /// the 2D factor 2 (d + 2) = 8.
+    #[test]
+    fn viscosities_add_and_the_factor_follows_the_dimension() {
+        let o = |k: &str, v: &str| (k.to_string(), v.to_string());
+        let scene =
+            Scene::load("hydrostatic_2d", &[o("simulation.artificial_viscosity", "0.001"), o("simulation.laminar_viscosity", "0.25")])
+                .unwrap();
+        let k = Params::from_scene(&scene);
+        assert_eq!((k.viscosity, k.viscosity_factor), (0.251, 8.0));
+        assert_eq!(Params::from_scene(&Scene::load("hydrostatic", &[]).unwrap()).viscosity_factor, 10.0);
     }
 
     /// The viscosity term is the Laplacian. The lattice sum of the term for a long shear

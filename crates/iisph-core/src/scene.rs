@@ -98,9 +98,18 @@ pub struct SimulationSettings {
     /// Rest density in kg/m^3.
     #[serde(default = "default_rest_density")]
     pub rest_density: f32,
-    /// Kinematic viscosity in m^2/s of the fluid-fluid viscosity term (0 disables it).
+    /// The stabilising viscosity, m^2/s: an artificial kinematic viscosity in the
+    /// fluid-fluid Laplacian term ([`crate::passes`], `viscous_acceleration`), there to
+    /// damp the particle noise of a coarse resolution, not a property of the fluid (the
+    /// default 0.001 is a thousand times water's). 0 disables it. Until session 7 this
+    /// was `viscosity`.
     #[serde(default = "default_viscosity")]
-    pub viscosity: f32,
+    pub artificial_viscosity: f32,
+    /// The fluid's physical (laminar) kinematic viscosity, m^2/s (water: 1e-6), added to
+    /// the artificial one in the same term; default 0. The SPH Laplacian delivers 0.70 of
+    /// it for a shear flow on the h = 2 spacings lattice (tested).
+    #[serde(default)]
+    pub laminar_viscosity: f32,
     /// Adapt the time step every step (see [`crate::sim::adapt_time_step`]); `time_step`
     /// is then the first and the largest step.
     #[serde(default)]
@@ -449,6 +458,12 @@ impl Scene {
         for (k, v) in overrides {
             apply_override(&mut table, k, v).map_err(|e| Error::Scene(format!("--set {k}={v}: {e}")))?;
         }
+        if table.get("simulation").and_then(|s| s.get("viscosity")).is_some() {
+            return Err(Error::Scene(format!(
+                "{origin}: simulation.viscosity was renamed: simulation.artificial_viscosity is the stabilising term it was, \
+                 simulation.laminar_viscosity the fluid's physical viscosity (water: 1e-6 m^2/s)"
+            )));
+        }
         let planar = lift_planar_vectors(&mut table).map_err(|e| Error::Scene(format!("{origin}: {e}")))?;
         let mut scene: Scene = if overrides.is_empty() && !planar {
             // From the text, so that a wrong value is reported with its line and column.
@@ -685,8 +700,10 @@ impl Scene {
                 return bad(format!("{key} must be a positive number, got {v}"));
             }
         }
-        if !(sim.viscosity.is_finite() && sim.viscosity >= 0.0) {
-            return bad(format!("simulation.viscosity must be zero or positive, got {}", sim.viscosity));
+        for (key, nu) in [("artificial_viscosity", sim.artificial_viscosity), ("laminar_viscosity", sim.laminar_viscosity)] {
+            if !(nu.is_finite() && nu >= 0.0) {
+                return bad(format!("simulation.{key} must be zero or positive, got {nu}"));
+            }
         }
         if !(sim.cfl > 0.0 && sim.cfl <= 1.0) {
             return bad(format!("simulation.cfl must be in (0, 1], got {}", sim.cfl));
@@ -1321,6 +1338,8 @@ mod tests {
         let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
         let err = |ov: Vec<(String, String)>| Scene::load("breaking_dam", &ov).unwrap_err().to_string();
         assert!(err(o("simulation.viscosty", "0.1")).contains("unknown field `viscosty`"));
+        let e = err(o("simulation.viscosity", "0.1"));
+        assert!(e.contains("simulation.viscosity was renamed: simulation.artificial_viscosity"), "{e}");
         assert!(err(o("simulation.spacing", "-1")).contains("simulation.spacing must be a positive"));
         assert!(err(o("simulation.time_step", "\"fast\"")).contains("time_step"));
         assert!(err(o("fluid.7.velocity", "[0,0,0]")).contains("no index 7"));
