@@ -16,7 +16,8 @@ use std::time::Instant;
 #[derive(Args, Debug, Default)]
 pub struct RunArgs {
     /// A scene file, or the name of a bundled scene (simple, breaking_dam, two_blocks,
-    /// gallery, hydrostatic, dam_break_mm; 2D: dam_break_mm_2d, hydrostatic_2d)
+    /// gallery, hydrostatic, dam_break_mm; 2D: dam_break_mm_2d, hydrostatic_2d,
+    /// dam_break_pressure_2d)
     /// [default: breaking_dam].
     pub scene: Option<String>,
     /// auto (a hardware GPU if there is one, else rayon, saying so), seq (one thread),

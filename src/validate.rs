@@ -28,6 +28,8 @@ pub enum Case {
     Stability,
     /// Cost per simulated second against accuracy over eta and time step.
     Pareto,
+    /// Wall pressure of a dam break against Buchner 2002's sensor P1.
+    WallPressure,
 }
 
 #[derive(Args, Debug)]
@@ -57,7 +59,7 @@ fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
 
 pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out).map_err(|e| iisph_core::Error::io(&args.out, e))?;
-    let all = [Case::DamBreak, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto];
+    let all = [Case::DamBreak, Case::WallPressure, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto];
     let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
     let mut verdicts = Vec::new();
     for case in cases {
@@ -68,6 +70,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
             Case::GpuCpu => gpu_cpu(&args.out, args.quick)?,
             Case::Stability => stability(&args.out, args.quick)?,
             Case::Pareto => pareto(&args.out, args.quick)?,
+            Case::WallPressure => wall_pressure(&args.out, args.quick)?,
         };
         let line = format!(
             "{}: {} ({:.0} s): {}",
@@ -191,6 +194,59 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         cost.join(", ")
     );
     Ok(Verdict { case: "dam_break", pass: finest < 0.25, line })
+}
+
+/// Buchner 2002's dam break (`dam_break_pressure_2d`: H = 0.6 m, a column 2H long in a
+/// tank 5.366H long) at H/40 (and H/80), its pressure probe P1 on the far wall against the
+/// experiment's sensor: the impact time (P first above 0.1 rho0 g H), the first peak
+/// (T 2 to 4) and the mean over the run-up plateau (T 3.2 to 5.2), each for the simulation
+/// and for the digitised data. The verdict: impact within 0.1 of T and the plateau within
+/// 25 % of the experiment's.
+fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let (h, g) = (0.6f64, 9.81f64);
+    let (t_scale, p_scale) = ((g / h).sqrt(), 1000.0 * g * h);
+    let spacings: &[f32] = if quick { &[0.015] } else { &[0.015, 0.0075] };
+    let data = parse_xy(v::WALL_PRESSURE_P1);
+    let measures = |c: &[(f64, f64)]| {
+        let impact = c.iter().find(|p| p.1 > 0.1).map_or(f64::NAN, |p| p.0);
+        let peak = c.iter().filter(|p| (2.0..=4.0).contains(&p.0)).map(|p| p.1).fold(f64::NAN, f64::max);
+        let plateau: Vec<f64> = c.iter().filter(|p| (3.2..=5.2).contains(&p.0)).map(|p| p.1).collect();
+        (impact, peak, plateau.iter().sum::<f64>() / plateau.len().max(1) as f64)
+    };
+    let exp = measures(&data);
+    let mut csv = String::from("spacing,particles,T,P1\n");
+    let mut series = vec![Series::points("Buchner 2002, P1 (Marrone et al. 2011)", data.clone())];
+    let mut lines = vec![format!("experiment: impact T {:.2}, first peak {:.2}, plateau {:.2}", exp.0, exp.1, exp.2)];
+    let mut finest = (f64::NAN, f64::NAN, f64::NAN);
+    for &s in spacings {
+        let o = [("simulation.spacing", s.to_string()), ("simulation.time_step", (s / 20.0).to_string())];
+        let v::ProbeRun { particles: n, samples, wall_s: wall } = v::probe_run("dam_break_pressure_2d", &o, 6.45 / t_scale, Exec::Rayon)?;
+        let curve: Vec<(f64, f64)> = samples.iter().map(|(t, v)| (t * t_scale, v[0] / p_scale)).collect();
+        for (t, p) in &curve {
+            let _ = writeln!(csv, "{s},{n},{t:.4},{p:.4}");
+        }
+        finest = measures(&curve);
+        lines.push(format!(
+            "H/{:.0} ({n} particles, {wall:.0} s): impact T {:.2}, first peak {:.2}, plateau {:.2}",
+            0.6 / s,
+            finest.0,
+            finest.1,
+            finest.2
+        ));
+        series.push(Series::line(format!("IISPH 2D, H/{:.0} ({n} particles)", 0.6 / s), curve));
+    }
+    write_file(&out.join("wall_pressure.csv"), &csv)?;
+    let c = Chart {
+        title: "Dam break: wall pressure at P1",
+        x_label: "T = t sqrt(g/H)",
+        y_label: "P = p / (rho0 g H)",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
+    chart::save(&out.join("wall_pressure_P1.png"), &c, &series)?;
+    let pass = (finest.0 - exp.0).abs() <= 0.1 && (finest.2 / exp.2 - 1.0).abs() <= 0.25;
+    Ok(Verdict { case: "wall_pressure", pass, line: lines.join("; ") })
 }
 
 /// The least-squares slope of y on x (NaN for fewer than two points).

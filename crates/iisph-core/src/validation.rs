@@ -14,6 +14,36 @@ pub const FRONT_TABLES: &str = include_str!("../../../validation/martin_moyce_19
 pub const FRONT_FIGURE: &str = include_str!("../../../validation/martin_moyce_1952_front_a2.25in.csv");
 /// Martin & Moyce 1952: tau = t sqrt(g / a), H = residual height / (2 a).
 pub const RESIDUAL_HEIGHT: &str = include_str!("../../../validation/martin_moyce_1952_residual_height.csv");
+/// Buchner 2002, wall pressure sensor P1 (0.006 m above the floor, H = 0.6 m), as plotted by
+/// Marrone et al. 2011 and digitised by the TrixiParticles.jl authors: T = t sqrt(g / H),
+/// P = p / (rho0 g H).
+pub const WALL_PRESSURE_P1: &str = include_str!("../../../validation/buchner_2002_pressure_P1.csv");
+
+/// What [`probe_run`] measured.
+pub struct ProbeRun {
+    pub particles: usize,
+    /// (time, the probes' values in scene order) at every frame end.
+    pub samples: Vec<(f64, Vec<f64>)>,
+    pub wall_s: f64,
+}
+
+/// A run of `scene` to `t_end` seconds with its probes sampled at every frame end.
+pub fn probe_run(scene: &str, overrides: &[(&str, String)], t_end: f64, exec: Exec) -> Result<ProbeRun, Error> {
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let scene = Scene::load(scene, &o)?;
+    let probes = Probes::new(&scene);
+    let steps = scene.simulation.steps_per_frame as u64;
+    let mut sim = Simulation::new(scene, exec)?;
+    let started = Instant::now();
+    let mut samples = Vec::new();
+    while sim.time() < t_end {
+        sim.step()?;
+        if sim.steps() % steps == 0 {
+            samples.push((sim.time(), probes.sample(&sim.positions(), &sim.densities(), &sim.pressures())));
+        }
+    }
+    Ok(ProbeRun { particles: sim.fluid_count(), samples, wall_s: started.elapsed().as_secs_f64() })
+}
 
 /// The (x, y) rows of a two-column CSV with `#` comments and one header line.
 pub fn parse_xy(csv: &str) -> Vec<(f64, f64)> {
