@@ -77,6 +77,30 @@ fn bounds(series: &[Series], c: &Chart) -> Option<((f64, f64), (f64, f64))> {
     Some((span(&xs, c.log_x)?, span(&ys, c.log_y)?))
 }
 
+/// The corner of the plot whose legend box covers the fewest points of `series`: the box
+/// is 45 % of the width and as tall as the legend's rows, in the axes' own (log or linear)
+/// coordinates over `range`.
+fn legend_corner(series: &[Series], c: &Chart, range: ((f64, f64), (f64, f64))) -> SeriesLabelPosition {
+    let unit = |v: f64, (lo, hi): (f64, f64), log: bool| if log { (v.ln() - lo.ln()) / (hi.ln() - lo.ln()) } else { (v - lo) / (hi - lo) };
+    let rows = series.len() + c.hline.is_some() as usize;
+    let (w, h) = (0.45, ((rows as f64 + 1.0) * 22.0 / 440.0).min(0.95));
+    let corners = [
+        (SeriesLabelPosition::UpperRight, 1.0 - w, 1.0 - h),
+        (SeriesLabelPosition::UpperLeft, 0.0, 1.0 - h),
+        (SeriesLabelPosition::LowerRight, 1.0 - w, 0.0),
+        (SeriesLabelPosition::LowerLeft, 0.0, 0.0),
+    ];
+    let covered = |x0: f64, y0: f64| {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .map(|&(x, y)| (unit(x, range.0, c.log_x), unit(y, range.1, c.log_y)))
+            .filter(|&(u, v)| u >= x0 && u <= x0 + w && v >= y0 && v <= y0 + h)
+            .count()
+    };
+    corners.into_iter().min_by_key(|&(_, x0, y0)| covered(x0, y0)).map_or(SeriesLabelPosition::UpperRight, |c| c.0)
+}
+
 fn draw<X, Y>(path: &Path, c: &Chart, series: &[Series], x: X, y: Y) -> Result<(), Box<dyn std::error::Error>>
 where
     X: AsRangedCoord<Value = f64>,
@@ -116,7 +140,14 @@ where
             .label(name)
             .legend(move |(x, yy)| PathElement::new(vec![(x, yy), (x + 16, yy)], BLACK));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).label_font(("sans-serif", 14)).draw()?;
+    let range = ((chart.x_range().start, chart.x_range().end), (chart.y_range().start, chart.y_range().end));
+    chart
+        .configure_series_labels()
+        .position(legend_corner(series, c, range))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
     root.present()?;
     Ok(())
 }

@@ -165,6 +165,34 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         hline: None,
     };
     chart::save(&out.join("dam_break_height.png"), &c, &series)?;
+    // Cost against accuracy with the probe's error as the accuracy: one point per run,
+    // wall seconds per simulated second against the front's RMS error, a series per model.
+    let cost_series: Vec<Series> = ["2D, slip walls", "2D, friction", "3D slab, slip walls"]
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let pick = |r: &v::DamBreakRun| match k {
+                0 => planar(r) && r.friction == 0.0,
+                1 => planar(r) && r.friction > 0.0,
+                _ => !planar(r),
+            };
+            let pts = runs
+                .iter()
+                .filter(|(r, _, _)| pick(r))
+                .map(|(r, e, _)| (r.wall_s / (r.front.last().map_or(1.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt()), *e))
+                .collect();
+            Series::points(*name, pts)
+        })
+        .collect();
+    let c = Chart {
+        title: "Dam break: cost against the front's error (rayon, 2 cores)",
+        x_label: "wall seconds per simulated second",
+        y_label: "front RMS error against Martin & Moyce (Z = x / a)",
+        log_x: true,
+        log_y: false,
+        hline: None,
+    };
+    chart::save(&out.join("dam_break_cost.png"), &c, &cost_series)?;
     let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
     // Convergence of the 2D front errors: the slope of log(error) on log(spacing).
     let order = |friction: f32| {
@@ -262,16 +290,29 @@ fn slope(p: &[(f64, f64)]) -> f64 {
     }
 }
 
-fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let (spacing, t_end) = if quick { (0.1f32, 1.5f64) } else { (0.05, 4.5) };
-    let scene = load("hydrostatic", &[("simulation.spacing", spacing.to_string())])?;
+/// One settled tank of [`hydrostatic`].
+struct Tank {
+    /// (depth, the pressure's mean over the last 0.3 s) per particle.
+    pressure: Vec<(f64, f64)>,
+    surface: f64,
+    /// The least-squares fit of the interior pressure to rho0 g depth.
+    gain: f64,
+    /// (time, average density error %), (time, largest speed), (time, rms speed).
+    curves: [Vec<(f64, f64)>; 3],
+    last: iisph_core::StepStats,
+}
+
+/// `name` (the 3D or the 2D tank) at `spacing`, settled for `t_end` seconds; appends its
+/// rows to the time series `series` and the pressure table `csv`.
+fn settle_tank(name: &str, spacing: f32, t_end: f64, series: &mut String, csv: &mut String) -> Result<Tank, CliError> {
+    let scene = load(name, &[("simulation.spacing", spacing.to_string())])?;
+    let planar = scene.is_planar();
     let (rho0, g, dt) = (scene.simulation.rest_density, 9.81f32, scene.simulation.time_step as f64);
     let mut sim = Simulation::new(scene, Exec::Rayon)?;
     let steps = (t_end / dt).round() as u64;
     let average = (0.3 / dt).round() as u64;
     let mut p_mean = vec![0.0f32; sim.fluid_count()];
-    let mut series = String::from("time_s,avg_density_error,max_density_error,max_speed,rms_speed\n");
-    let (mut err_curve, mut speed_curve, mut rms_curve) = (Vec::new(), Vec::new(), Vec::new());
+    let mut curves: [Vec<(f64, f64)>; 3] = Default::default();
     for k in 1..=steps {
         let st = sim.step()?;
         if k > steps - average {
@@ -283,31 +324,47 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
             let vv = sim.velocities();
             let rms = (vv.iter().map(|q| q.length_squared() as f64).sum::<f64>() / vv.len() as f64).sqrt();
             let t = sim.time();
-            let _ = writeln!(series, "{t:.4},{:.6e},{:.6e},{:.5},{rms:.5}", st.avg_density_error, st.max_density_error, st.max_speed);
-            err_curve.push((t, 100.0 * st.avg_density_error as f64));
-            speed_curve.push((t, st.max_speed as f64));
-            rms_curve.push((t, rms));
+            let _ =
+                writeln!(series, "{name},{t:.4},{:.6e},{:.6e},{:.5},{rms:.5}", st.avg_density_error, st.max_density_error, st.max_speed);
+            curves[0].push((t, 100.0 * st.avg_density_error as f64));
+            curves[1].push((t, st.max_speed as f64));
+            curves[2].push((t, rms));
         }
     }
-    write_file(&out.join("hydrostatic_time.csv"), &series)?;
     let x = sim.positions();
-    let surface = x.len() as f32 * spacing.powi(3);
-    let mut csv = String::from("depth_m,pressure_pa,rho0_g_depth_pa\n");
-    let (mut pts, mut exact) = (Vec::new(), Vec::new());
-    let (mut num, mut den) = (0.0f64, 0.0f64);
+    // The surface where the water's volume puts it (1 m wide, and 1 m deep in 3D).
+    let surface = x.len() as f32 * if planar { spacing * spacing } else { spacing.powi(3) };
+    let (mut pressure, mut num, mut den) = (Vec::new(), 0.0f64, 0.0f64);
+    let inside = |c: f32| c > 2.0 * spacing && c < 1.0 - 2.0 * spacing;
     for (q, p) in x.iter().zip(&p_mean) {
         let depth = surface - q.y;
-        let _ = writeln!(csv, "{depth:.4},{p:.2},{:.2}", rho0 * g * depth);
-        pts.push((depth as f64, *p as f64));
-        let interior = q.x > 2.0 * spacing && q.z > 2.0 * spacing && q.x < 1.0 - 2.0 * spacing && q.z < 1.0 - 2.0 * spacing;
-        if interior && depth > 2.0 * spacing && q.y > 2.0 * spacing {
+        let _ = writeln!(csv, "{name},{depth:.4},{p:.2},{:.2}", rho0 * g * depth);
+        pressure.push((depth as f64, *p as f64));
+        if inside(q.x) && (planar || inside(q.z)) && depth > 2.0 * spacing && q.y > 2.0 * spacing {
             num += (*p * rho0 * g * depth) as f64;
             den += ((rho0 * g * depth) as f64).powi(2);
         }
     }
-    exact.push((0.0, 0.0));
-    exact.push((surface as f64, (rho0 * g * surface) as f64));
+    Ok(Tank { pressure, surface: surface as f64, gain: num / den.max(1e-30), curves, last: sim.last_stats() })
+}
+
+/// The hydrostatic tank in 3D and in 2D: the settled pressure against rho0 g depth and the
+/// settling in time. The verdict: both tanks' interior pressure within 5 % of rho0 g depth
+/// and their density error under eta at the end.
+fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let (spacing, t_end) = if quick { (0.1f32, 1.5f64) } else { (0.05, 4.5) };
+    let mut series = String::from("scene,time_s,avg_density_error,max_density_error,max_speed,rms_speed\n");
+    let mut csv = String::from("scene,depth_m,pressure_pa,rho0_g_depth_pa\n");
+    let tanks = [
+        ("3D", settle_tank("hydrostatic", spacing, t_end, &mut series, &mut csv)?),
+        ("2D", settle_tank("hydrostatic_2d", spacing, t_end, &mut series, &mut csv)?),
+    ];
+    write_file(&out.join("hydrostatic_time.csv"), &series)?;
     write_file(&out.join("hydrostatic_pressure.csv"), &csv)?;
+    let rho_g = 1000.0 * 9.81;
+    let surface = tanks.iter().map(|t| t.1.surface).fold(0.0, f64::max);
+    let mut chart_series: Vec<Series> = tanks.iter().map(|(d, t)| Series::points(format!("particles, {d}"), t.pressure.clone())).collect();
+    chart_series.push(Series::line("rho0 g depth", vec![(0.0, 0.0), (surface, rho_g * surface)]));
     let c = Chart {
         title: "Hydrostatic tank: pressure (mean of the last 0.3 s)",
         x_label: "depth (m)",
@@ -316,28 +373,27 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         log_y: false,
         hline: None,
     };
-    chart::save(&out.join("hydrostatic_pressure.png"), &c, &[Series::points("particles", pts), Series::line("rho0 g depth", exact)])?;
+    chart::save(&out.join("hydrostatic_pressure.png"), &c, &chart_series)?;
+    let names = ["average density error (%)", "largest speed (m/s)", "rms speed (m/s)"];
+    let time_series: Vec<Series> = tanks
+        .iter()
+        .flat_map(|(d, t)| t.curves.iter().zip(names).map(move |(c, n)| Series::line(format!("{n}, {d}"), c.clone())))
+        .collect();
     let c = Chart { title: "Hydrostatic tank: settling", x_label: "time (s)", y_label: "m/s, %", log_x: false, log_y: true, hline: None };
-    chart::save(
-        &out.join("hydrostatic_time.png"),
-        &c,
-        &[
-            Series::line("largest speed (m/s)", speed_curve),
-            Series::line("rms speed (m/s)", rms_curve),
-            Series::line("average density error (%)", err_curve),
-        ],
-    )?;
-    let gain = num / den.max(1e-30);
-    let last = sim.last_stats();
-    Ok(Verdict {
-        case: "hydrostatic",
-        pass: (gain - 1.0).abs() < 0.05 && last.avg_density_error <= 0.001,
-        line: format!(
-            "interior pressure {gain:.3} rho0 g depth, density error {:.3} %, largest speed {:.3} m/s at {t_end} s",
-            100.0 * last.avg_density_error,
-            last.max_speed
-        ),
-    })
+    chart::save(&out.join("hydrostatic_time.png"), &c, &time_series)?;
+    let pass = tanks.iter().all(|(_, t)| (t.gain - 1.0).abs() < 0.05 && t.last.avg_density_error <= 0.001);
+    let line: Vec<String> = tanks
+        .iter()
+        .map(|(d, t)| {
+            format!(
+                "{d}: interior pressure {:.3} rho0 g depth, density error {:.3} %, largest speed {:.3} m/s at {t_end} s",
+                t.gain,
+                100.0 * t.last.avg_density_error,
+                t.last.max_speed
+            )
+        })
+        .collect();
+    Ok(Verdict { case: "hydrostatic", pass, line: line.join("; ") })
 }
 
 /// Per-frame divergence of two position sets in scene order: (rms, max) in spacings.
