@@ -165,34 +165,40 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         hline: None,
     };
     chart::save(&out.join("dam_break_height.png"), &c, &series)?;
-    // Cost against accuracy with the probe's error as the accuracy: one point per run,
-    // wall seconds per simulated second against the front's RMS error, a series per model.
-    let cost_series: Vec<Series> = ["2D, slip walls", "2D, friction", "3D slab, slip walls"]
-        .iter()
-        .enumerate()
-        .map(|(k, name)| {
-            let pick = |r: &v::DamBreakRun| match k {
-                0 => planar(r) && r.friction == 0.0,
-                1 => planar(r) && r.friction > 0.0,
-                _ => !planar(r),
-            };
-            let pts = runs
-                .iter()
-                .filter(|(r, _, _)| pick(r))
-                .map(|(r, e, _)| (r.wall_s / (r.front.last().map_or(1.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt()), *e))
-                .collect();
-            Series::points(*name, pts)
-        })
-        .collect();
-    let c = Chart {
-        title: "Dam break: cost against the front's error (rayon, 2 cores)",
-        x_label: "wall seconds per simulated second",
-        y_label: "front RMS error against Martin & Moyce (Z = x / a)",
-        log_x: true,
-        log_y: false,
-        hline: None,
-    };
-    chart::save(&out.join("dam_break_cost.png"), &c, &cost_series)?;
+    // Cost against accuracy with the probes' errors as the accuracy: one point per run,
+    // wall seconds per simulated second against the front's (then the residual column's)
+    // RMS error, a series per model.
+    let charts = [
+        ("dam_break_cost.png", "Dam break: cost against the front's error (rayon, 2 cores)", "front RMS error (Z = x / a)"),
+        (
+            "dam_break_cost_level.png",
+            "Dam break: cost against the residual column's error (rayon, 2 cores)",
+            "residual height RMS error (H = h / 2a)",
+        ),
+    ];
+    for (k, (file, title, y_label)) in charts.into_iter().enumerate() {
+        let cost_series: Vec<Series> = ["2D, slip walls", "2D, friction", "3D slab, slip walls"]
+            .iter()
+            .enumerate()
+            .map(|(m, name)| {
+                let pick = |r: &v::DamBreakRun| match m {
+                    0 => planar(r) && r.friction == 0.0,
+                    1 => planar(r) && r.friction > 0.0,
+                    _ => !planar(r),
+                };
+                let pts = runs
+                    .iter()
+                    .filter(|(r, _, _)| pick(r))
+                    .map(|(r, e, h)| {
+                        (r.wall_s / (r.front.last().map_or(1.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt()), if k == 0 { *e } else { *h })
+                    })
+                    .collect();
+                Series::points(*name, pts)
+            })
+            .collect();
+        let c = Chart { title, x_label: "wall seconds per simulated second", y_label, log_x: true, log_y: false, hline: None };
+        chart::save(&out.join(file), &c, &cost_series)?;
+    }
     let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
     // Convergence of the 2D front errors: the slope of log(error) on log(spacing).
     let order = |friction: f32| {
