@@ -158,6 +158,9 @@ fn every_bundled_scene_runs_50_frames() {
         let small: &[(&str, &str)] = match *name {
             "hydrostatic" => &[("simulation.spacing", "0.1")],
             "dam_break_mm" => &[("simulation.spacing", "0.04"), ("simulation.time_step", "0.002"), ("simulation.steps_per_frame", "5")],
+            // Its probes' sensors are one spacing wide: a smaller scale would shrink them
+            // below a spacing, which is refused.
+            "dam_break_pressure_2d" => &[],
             _ => &[("simulation.scale", "0.55")],
         };
         let scene = load(name, small);
