@@ -36,6 +36,8 @@ pub struct FrameStats {
     pub dt: f32,
     /// Render time of the frame's PNG (None: not rendered).
     pub render_ms: Option<f64>,
+    /// Reconstruction and writing of the frame's surface mesh (None: no mesh).
+    pub mesh_ms: Option<f64>,
 }
 
 impl FrameStats {
@@ -63,7 +65,7 @@ impl FrameStats {
 /// `iterations_per_step` the mean over the frame's steps, `escaped` outside the box at the
 /// frame's end, `lost` removed so far.
 const HEADER: &str = "frame,sim_time_s,fluid_particles,steps,iterations_per_step,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step";
+max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step,mesh_ms";
 
 /// A new CSV file at `path` with its header line.
 fn create_csv(path: &Path, header: &str) -> Result<BufWriter<File>, Error> {
@@ -101,7 +103,7 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e}",
+            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e},{}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
@@ -115,7 +117,8 @@ impl StatsCsv {
             f.lost,
             f.physics_ms,
             f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
-            f.dt
+            f.dt,
+            f.mesh_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default()
         )
         .and_then(|_| self.w.flush())
         .map_err(|e| Error::io(&self.path, e))

@@ -4,6 +4,7 @@ use crate::output::{FrameStats, ProbesCsv, StatsCsv, Summary};
 use crate::CliError;
 use clap::Args;
 use iisph_core::checkpoint::Checkpoint;
+use iisph_core::mesh::MeshSettings;
 use iisph_core::probes::{Probes, Schedule};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Error, Scene};
@@ -61,6 +62,24 @@ pub struct RunArgs {
     /// Rendered image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "960x540", value_parser = parse_size)]
     pub image_size: (u32, u32),
+    /// Write frame_NNNNN.obj, the fluid's surface mesh (splashsurf_lib's marching cubes;
+    /// Blender and ParaView open it), every K frames and for the initial state; its time
+    /// goes to stats.csv's mesh_ms. 3D scenes only.
+    #[arg(long, value_name = "K", value_parser = every)]
+    pub mesh_every: Option<u32>,
+    /// Surface mesh: marching-cubes edge, m (default 0.75 particle radii = 0.375 spacings).
+    #[arg(long, value_name = "METRES")]
+    pub mesh_cube: Option<f32>,
+    /// Surface mesh: the reconstruction kernel's support radius, m (default the solver's,
+    /// 2 spacings).
+    #[arg(long, value_name = "METRES")]
+    pub mesh_support: Option<f32>,
+    /// Surface mesh: the particle radius, m (default half a spacing).
+    #[arg(long, value_name = "METRES")]
+    pub mesh_radius: Option<f32>,
+    /// Surface mesh: the iso value, a fraction of the rest density (default 0.6).
+    #[arg(long, value_name = "FRACTION")]
+    pub mesh_iso: Option<f32>,
     /// Write the whole state to DIR/checkpoint.iisph every K frames, atomically.
     #[arg(long, value_name = "K", value_parser = every)]
     pub checkpoint_every: Option<u32>,
@@ -273,6 +292,15 @@ struct Outputs {
     renderer: Option<FrameRenderer>,
     /// The scene's probes and probes.csv (None: the scene has none).
     probes: Option<(Probes, Schedule, ProbesCsv)>,
+    /// --mesh-every and the reconstruction's settings.
+    mesh: Option<(u32, MeshSettings)>,
+}
+
+/// What writing a frame's files took, ms: the PNG's render and the surface mesh.
+#[derive(Default)]
+struct FrameTimes {
+    render_ms: Option<f64>,
+    mesh_ms: Option<f64>,
 }
 
 /// Is `frame` one of every `every`?
@@ -307,6 +335,24 @@ impl Outputs {
         } else {
             StatsCsv::create(&csv_path)?
         };
+        let mesh = match args.mesh_every {
+            Some(k) => {
+                let d = MeshSettings::for_scene(sim.scene())?;
+                let s = MeshSettings {
+                    particle_radius: args.mesh_radius.unwrap_or(d.particle_radius),
+                    support_radius: args.mesh_support.unwrap_or(d.support_radius),
+                    cube_size: args.mesh_cube.unwrap_or(d.cube_size),
+                    iso: args.mesh_iso.unwrap_or(d.iso),
+                    ..d
+                };
+                s.validate()?;
+                Some((k, s))
+            }
+            None if args.mesh_cube.or(args.mesh_support).or(args.mesh_radius).or(args.mesh_iso).is_some() => {
+                return Err(CliError::Input("--mesh-cube, --mesh-support, --mesh-radius and --mesh-iso need --mesh-every".into()));
+            }
+            None => None,
+        };
         let probes = Probes::new(sim.scene());
         let probes = if probes.is_empty() {
             None
@@ -323,6 +369,7 @@ impl Outputs {
             dir,
             csv,
             probes,
+            mesh,
             ply_every: args.ply_every,
             vtk_every: args.vtk_every,
             png_every: args.png_every,
@@ -332,9 +379,16 @@ impl Outputs {
         })
     }
 
-    /// The files of `frame` (frame 0: the initial state); the render time, ms, if one
-    /// was rendered.
-    fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<Option<f64>, CliError> {
+    /// The files of `frame` (frame 0: the initial state), and what the render and the
+    /// mesh took.
+    fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<FrameTimes, CliError> {
+        let mut times = FrameTimes::default();
+        if let Some((_, settings)) = self.mesh.filter(|(k, _)| frame.is_multiple_of(*k)) {
+            let started = Instant::now();
+            let (x, ..) = sim.fields()?;
+            iisph_core::mesh::reconstruct(&x, &settings)?.write_obj(&self.dir.join(format!("frame_{frame:05}.obj")))?;
+            times.mesh_ms = Some(started.elapsed().as_secs_f64() * 1e3);
+        }
         if let Some((probes, schedule, csv)) = self.probes.as_mut() {
             let due = schedule.due(probes, sim.time());
             if due.iter().any(|&d| d) {
@@ -352,10 +406,10 @@ impl Outputs {
             self.vtk_series.push((sim.time(), name));
             iisph_core::io::write_pvd(&self.dir.join("series.pvd"), &self.vtk_series)?;
         }
-        match self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
-            Some(r) => Ok(Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?)),
-            None => Ok(None),
+        if let Some(r) = self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
+            times.render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
         }
+        Ok(times)
     }
 }
 
@@ -421,7 +475,8 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                     *s = ck;
                 }
             }
-            fs.render_ms = outputs.write_frame(sim, frame)?;
+            let times = outputs.write_frame(sim, frame)?;
+            (fs.render_ms, fs.mesh_ms) = (times.render_ms, times.mesh_ms);
             outputs.csv.row(&fs)?;
             summary.add_frame(&fs);
             bar.set_message(format!(

@@ -582,3 +582,45 @@ fn probes_go_to_probes_csv() {
     assert_eq!(times.len(), 13, "{csv}");
     assert!(times.windows(2).all(|w| w[0].parse::<f64>().unwrap() < w[1].parse::<f64>().unwrap()), "{csv}");
 }
+
+/// --mesh-every writes frame_NNNNN.obj (the initial state and every K frames) with a
+/// closed surface, and its time in stats.csv's mesh_ms; a 2D scene, a bad setting and a
+/// setting without --mesh-every are refused with one line and exit code 2.
+#[test]
+fn mesh_every_writes_obj_meshes_and_their_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("mesh");
+    let o = iisph(&[
+        "run",
+        "hydrostatic",
+        "--frames",
+        "2",
+        "--mesh-every",
+        "2",
+        "--set",
+        "simulation.spacing=0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["frame_00000.obj", "frame_00002.obj"] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        let faces = text.lines().filter(|l| l.starts_with("f ")).count();
+        assert!(faces > 100 && text.lines().any(|l| l.starts_with("v ")), "{f}: {faces} faces");
+    }
+    assert!(!out.join("frame_00001.obj").exists());
+    let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let k = header.iter().position(|c| *c == "mesh_ms").expect("a mesh_ms column");
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert!(rows[0][k].is_empty() && rows[1][k].parse::<f64>().unwrap() > 0.0, "{csv}");
+    for (args, want) in [
+        (vec!["run", "hydrostatic_2d", "--mesh-every", "1"], "is 2D"),
+        (vec!["run", "hydrostatic", "--mesh-every", "1", "--mesh-iso", "1.5"], "iso value"),
+        (vec!["run", "hydrostatic", "--mesh-cube", "0.01"], "need --mesh-every"),
+    ] {
+        let o = iisph(&[&args[..], &["--frames", "1", "--out", dir.path().join("bad").to_str().unwrap()]].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(error_line(&o).contains(want), "{args:?}: {}", error_line(&o));
+    }
+}

@@ -1,7 +1,7 @@
 """Implicit Incompressible SPH fluid simulation on the CPU and the GPU."""
 
 import os
-from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -73,6 +73,13 @@ class Simulation:
     @property
     def pressures(self) -> npt.NDArray[np.float32]:
         """Fluid pressures, (N,) float32, Pa."""
+    def surface_mesh(self, cube_size: Optional[float] = None, support_radius: Optional[float] = None,
+                     particle_radius: Optional[float] = None, iso: Optional[float] = None
+                     ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
+        """The fluid's surface mesh now (splashsurf_lib's marching cubes, as `iisph run
+        --mesh-every` writes it): (vertices float32 (V, 3), triangles uint32 (T, 3)), outward.
+        Defaults from the scene: particle radius half a spacing, support two spacings, cubes of
+        0.75 particle radii, iso 0.6. A 2D scene raises ValueError."""
     def probes(self) -> Dict[str, float]:
         """The scene's probes ([[probe]]) read off the current state, by name: metres for
         level and front, Pa for pressure (as probes.csv has them); empty without probes."""

@@ -322,3 +322,22 @@ def test_scene_name_cannot_break_ply_or_vtu_headers(tmp_path):
     comment = text[text.index("<!--") + 4 : text.index("-->")]
     assert "--" not in comment and "\n" not in comment and " step " in comment, comment
     assert len(meshio.read(out / "frame_00001.vtu").points) == sim.fluid_count
+
+
+def test_surface_mesh_shapes_and_obj_read_back(tmp_path):
+    """surface_mesh() gives float32 (V, 3) vertices and uint32 (T, 3) triangles indexing
+    them; `iisph run --mesh-every` writes the same reconstruction as an OBJ that meshio
+    reads back with the same counts; a 2D scene raises ValueError."""
+    import meshio
+    sim = iisph.Simulation("hydrostatic", backend="seq", overrides={"simulation.spacing": 0.1})
+    v, t = sim.surface_mesh()
+    assert v.dtype == np.float32 and v.ndim == 2 and v.shape[1] == 3 and len(v) > 0
+    assert t.dtype == np.uint32 and t.ndim == 2 and t.shape[1] == 3 and t.max() < len(v)
+    out = tmp_path / "run"
+    cli("run", "hydrostatic", "--backend", "seq", "--frames", "1", "--mesh-every", "1",
+        "--set", "simulation.spacing=0.1", "--out", str(out))
+    m = meshio.read(out / "frame_00000.obj")
+    assert m.points.shape == v.shape and m.cells_dict["triangle"].shape == t.shape
+    assert np.allclose(m.points, v, atol=1e-6)
+    with pytest.raises(ValueError, match="is 2D"):
+        iisph.Simulation("hydrostatic_2d", backend="seq").surface_mesh()

@@ -12,6 +12,7 @@ pub mod exec;
 pub mod grid;
 pub mod io;
 pub mod kernel;
+pub mod mesh;
 pub mod passes;
 pub mod probes;
 pub mod scene;

@@ -67,6 +67,9 @@ fn array_n3<'py>(py: Python<'py>, v: &[Vec3]) -> PyResult<Bound<'py, PyArray2<f3
     PyArray1::from_vec(py, flat).reshape([v.len(), 3])
 }
 
+/// `surface_mesh`'s (vertices, triangles).
+type Mesh<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray2<u32>>);
+
 /// A running simulation of one scene.
 ///
 /// ``Simulation(scene="breaking_dam", backend="auto", overrides=None)``: ``scene`` is a
@@ -249,6 +252,37 @@ impl Simulation {
             d.set_item(name, v)?;
         }
         Ok(d)
+    }
+
+    /// The fluid's surface mesh now (splashsurf_lib's marching cubes, as ``iisph run
+    /// --mesh-every`` writes it): ``(vertices, triangles)``, float32 (V, 3) in metres and
+    /// uint32 (T, 3) vertex indices, outward. The settings default from the scene (particle
+    /// radius half a spacing, support radius two spacings, cubes of 0.75 particle radii,
+    /// iso 0.6); a 2D scene raises ValueError.
+    #[pyo3(signature = (cube_size = None, support_radius = None, particle_radius = None, iso = None))]
+    fn surface_mesh<'py>(
+        &self,
+        py: Python<'py>,
+        cube_size: Option<f32>,
+        support_radius: Option<f32>,
+        particle_radius: Option<f32>,
+        iso: Option<f32>,
+    ) -> PyResult<Mesh<'py>> {
+        let core = |e: iisph_core::Error| py_err(e.into());
+        let d = iisph_core::mesh::MeshSettings::for_scene(self.solver.scene()).map_err(core)?;
+        let settings = iisph_core::mesh::MeshSettings {
+            cube_size: cube_size.unwrap_or(d.cube_size),
+            support_radius: support_radius.unwrap_or(d.support_radius),
+            particle_radius: particle_radius.unwrap_or(d.particle_radius),
+            iso: iso.unwrap_or(d.iso),
+            ..d
+        };
+        let x = self.fields()?.0;
+        let mesh = py.detach(|| iisph_core::mesh::reconstruct(&x, &settings)).map_err(core)?;
+        let (nv, nt) = (mesh.vertices.len(), mesh.triangles.len());
+        let vertices = PyArray1::from_vec(py, mesh.vertices.into_iter().flatten().collect()).reshape([nv, 3])?;
+        let triangles = PyArray1::from_vec(py, mesh.triangles.into_iter().flatten().collect()).reshape([nt, 3])?;
+        Ok((vertices, triangles))
     }
 
     /// Simulated time, s.
