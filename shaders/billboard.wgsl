@@ -98,3 +98,27 @@ fn fs_sphere(in: VsOut) -> FsOut {
     out.depth = clip.z / clip.w;
     return out;
 }
+
+// The container: the floor, walls and obstacles as shaded triangles (crates/iisph-gpu's
+// render.rs builds them from the scene's solid boxes), drawn before the particles when
+// opaque and after them, blended, when translucent (the walls of a 3D scene).
+struct SolidOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) normal: vec3<f32>,
+    @location(1) color: vec4<f32>,
+};
+
+@vertex
+fn vs_solid(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @location(2) color: vec4<f32>) -> SolidOut {
+    var o: SolidOut;
+    o.clip = cam.proj * cam.view * vec4<f32>(pos, 1.0);
+    o.normal = (cam.view * vec4<f32>(normal, 0.0)).xyz;
+    o.color = color;
+    return o;
+}
+
+@fragment
+fn fs_solid(i: SolidOut) -> @location(0) vec4<f32> {
+    let shade = 0.45 + 0.55 * abs(dot(normalize(i.normal), normalize(cam.light.xyz)));
+    return vec4<f32>(i.color.rgb * shade, i.color.a);
+}

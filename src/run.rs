@@ -59,6 +59,10 @@ pub struct RunArgs {
     /// Draw the boundary particles too (hidden by default).
     #[arg(long)]
     pub show_boundary: bool,
+    /// Leave the container out of the PNG frames (drawn by default: the floor and
+    /// obstacles solid, the walls of a 3D scene translucent).
+    #[arg(long)]
+    pub hide_container: bool,
     /// Rendered image size, WIDTHxHEIGHT.
     #[arg(long, default_value = "960x540", value_parser = parse_size)]
     pub image_size: (u32, u32),
@@ -321,6 +325,7 @@ impl Outputs {
                     color_by: args.color,
                     range: None,
                     show_boundary: args.show_boundary,
+                    show_container: !args.hide_container,
                     ..Default::default()
                 };
                 Some(FrameRenderer::new(sim, settings)?)

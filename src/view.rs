@@ -197,6 +197,7 @@ impl App {
                 self.recolour(|s| s.color_by = if s.color_by == ColorBy::Speed { ColorBy::Pressure } else { ColorBy::Speed })?
             }
             Key::Character("b") => self.recolour(|s| s.show_boundary = !s.show_boundary)?,
+            Key::Character("w") => self.recolour(|s| s.show_container = !s.show_container)?,
             _ => {}
         }
         Ok(false)

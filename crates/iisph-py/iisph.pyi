@@ -122,6 +122,7 @@ class Simulation:
         show_boundary: bool = False,
         width: int = 960,
         height: int = 540,
+        show_container: bool = True,
     ) -> float:
         """Renders the billboard image of iisph run --png-every to a PNG; returns the
         render time in ms."""

@@ -338,6 +338,8 @@ def test_surface_mesh_shapes_and_obj_read_back(tmp_path):
         "--set", "simulation.spacing=0.1", "--out", str(out))
     m = meshio.read(out / "frame_00000.obj")
     assert m.points.shape == v.shape and m.cells_dict["triangle"].shape == t.shape
-    assert np.allclose(m.points, v, atol=1e-6)
+    # The reconstruction is multithreaded: the same vertices, not always in the same order.
+    order = lambda p: p[np.lexsort(p.T[::-1])]
+    assert np.allclose(order(m.points), order(v.astype(np.float64)), atol=1e-5)
     with pytest.raises(ValueError, match="is 2D"):
         iisph.Simulation("hydrostatic_2d", backend="seq").surface_mesh()

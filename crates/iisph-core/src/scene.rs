@@ -520,6 +520,26 @@ impl Scene {
         SUPPORT_PER_SPACING * self.simulation.spacing
     }
 
+    /// The solids a picture shows, as boxes (min, max): the floor slab and the walls around
+    /// the domain (wall_layers spacings thick, up to the wall tops; no walls in z in 2D),
+    /// and the obstacles. In 2D the boxes are the particles' plane, one spacing deep.
+    pub fn solid_boxes(&self) -> (Vec<Aabb>, Vec<Aabb>) {
+        let (lo, hi, _) = self.snapped_domain();
+        let t = self.domain.wall_layers as f32 * self.simulation.spacing;
+        let (zlo, zhi) = if self.is_planar() { (lo.z, hi.z) } else { (lo.z - t, hi.z + t) };
+        let mut walls = vec![
+            (Vec3::new(lo.x - t, lo.y - t, zlo), Vec3::new(hi.x + t, lo.y, zhi)),
+            (Vec3::new(lo.x - t, lo.y, zlo), Vec3::new(lo.x, hi.y, zhi)),
+            (Vec3::new(hi.x, lo.y, zlo), Vec3::new(hi.x + t, hi.y, zhi)),
+        ];
+        if !self.is_planar() {
+            walls.push((Vec3::new(lo.x, lo.y, lo.z - t), Vec3::new(hi.x, hi.y, lo.z)));
+            walls.push((Vec3::new(lo.x, lo.y, hi.z), Vec3::new(hi.x, hi.y, hi.z + t)));
+        }
+        let obstacles = self.obstacles.iter().map(|o| self.extent(o.min, o.max)).collect();
+        (walls, obstacles)
+    }
+
     /// The wall friction (m^2/s) of boundary particle `x`: its obstacle's (the first
     /// whose box holds it), else the domain's.
     pub fn friction_at(&self, x: Vec3) -> f32 {
@@ -1234,6 +1254,9 @@ fn count_text(n: u64) -> String {
         n.to_string()
     }
 }
+
+/// A box by its lower and upper corners.
+pub type Aabb = (Vec3, Vec3);
 
 /// In a 2D scene (`simulation.dimensions = 2` in `table`), every vector of the file (an
 /// array of numbers, wherever it is) must have two components; each gets z = 0, so the

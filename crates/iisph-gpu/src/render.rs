@@ -42,13 +42,24 @@ pub struct RenderSettings {
     pub range: Option<(f32, f32)>,
     /// Draw the boundary particles too (grey); they are hidden by default.
     pub show_boundary: bool,
+    /// Draw the container: the floor and obstacles solid, the walls of a 3D scene
+    /// translucent (those of a 2D scene solid). On by default.
+    pub show_container: bool,
     /// The colour format drawn into (a window's surface format for the viewer).
     pub format: wgpu::TextureFormat,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        Self { width: 960, height: 540, color_by: ColorBy::Speed, range: None, show_boundary: false, format: COLOR_FORMAT }
+        Self {
+            width: 960,
+            height: 540,
+            color_by: ColorBy::Speed,
+            range: None,
+            show_boundary: false,
+            show_container: true,
+            format: COLOR_FORMAT,
+        }
     }
 }
 
@@ -82,6 +93,60 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// The clear colour, also what tests take for "no particle here".
 pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
 
+/// A vertex of the container's triangles (`vs_solid` in shaders/billboard.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+struct SolidVertex {
+    pos: [f32; 3],
+    normal: [f32; 3],
+    color: [f32; 4],
+}
+
+/// The colour of the floor and obstacles, and of the walls (alpha: their opacity in 3D).
+const SOLID_COLOR: [f32; 4] = [0.62, 0.60, 0.56, 1.0];
+const WALL_COLOR: [f32; 4] = [0.70, 0.78, 0.86, 0.22];
+
+/// The 12 triangles of the box `[lo, hi]`, outward.
+fn box_triangles(lo: Vec3, hi: Vec3, color: [f32; 4], out: &mut Vec<SolidVertex>) {
+    for axis in 0..3 {
+        for side in [0, 1] {
+            let mut n = Vec3::ZERO;
+            n[axis] = if side == 1 { 1.0 } else { -1.0 };
+            let (u, w) = ((axis + 1) % 3, (axis + 2) % 3);
+            let corner = |a: bool, b: bool| {
+                let mut p = lo;
+                p[axis] = if side == 1 { hi[axis] } else { lo[axis] };
+                p[u] = if a { hi[u] } else { lo[u] };
+                p[w] = if b { hi[w] } else { lo[w] };
+                SolidVertex { pos: p.to_array(), normal: n.to_array(), color }
+            };
+            let quad = [corner(false, false), corner(true, false), corner(true, true), corner(false, true)];
+            out.extend([quad[0], quad[1], quad[2], quad[0], quad[2], quad[3]]);
+        }
+    }
+}
+
+/// The container of `scene` as triangles: the solid ones (floor, obstacles, and the walls
+/// of a 2D scene), then the translucent ones (the walls of a 3D scene); with their counts.
+fn container_triangles(scene: &Scene) -> (Vec<SolidVertex>, u32, u32) {
+    let (walls, obstacles) = scene.solid_boxes();
+    let (mut solid, mut glass) = (Vec::new(), Vec::new());
+    for (k, (lo, hi)) in walls.into_iter().enumerate() {
+        // The floor (the first box) and every wall of a 2D scene are solid.
+        if k == 0 || scene.is_planar() {
+            box_triangles(lo, hi, SOLID_COLOR, &mut solid);
+        } else {
+            box_triangles(lo, hi, WALL_COLOR, &mut glass);
+        }
+    }
+    for (lo, hi) in obstacles {
+        box_triangles(lo, hi, SOLID_COLOR, &mut solid);
+    }
+    let (n_solid, n_glass) = (solid.len() as u32, glass.len() as u32);
+    solid.extend(glass);
+    (solid, n_solid, n_glass)
+}
+
 /// Uploaded CPU arrays, grown as needed.
 struct Uploads {
     x: wgpu::Buffer,
@@ -95,6 +160,12 @@ pub struct Renderer {
     settings: RenderSettings,
     fluid: wgpu::RenderPipeline,
     boundary: wgpu::RenderPipeline,
+    /// The container's opaque and translucent triangles.
+    solid: wgpu::RenderPipeline,
+    glass: wgpu::RenderPipeline,
+    /// The container's vertices (built from the scene at the first render) and how many of
+    /// them are solid, then translucent.
+    container: Option<(wgpu::Buffer, u32, u32)>,
     camera: wgpu::Buffer,
     group: wgpu::BindGroup,
     color: wgpu::Texture,
@@ -188,6 +259,43 @@ impl Renderer {
         };
         let fluid = pipeline("vs_fluid", &fluid_buffers);
         let boundary = pipeline("vs_boundary", &boundary_buffers);
+        let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
+        let solid_buffers =
+            [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
+        let solid_pipeline = |translucent: bool| {
+            dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(if translucent { "container walls" } else { "container solids" }),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_solid"),
+                    compilation_options: Default::default(),
+                    buffers: &solid_buffers,
+                },
+                primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(!translucent),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_solid"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: settings.format,
+                        blend: translucent.then_some(wgpu::BlendState::ALPHA_BLENDING),
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let (solid, glass) = (solid_pipeline(false), solid_pipeline(true));
         let camera = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
             size: std::mem::size_of::<CameraUniform>() as u64,
@@ -217,6 +325,9 @@ impl Renderer {
             settings,
             fluid,
             boundary,
+            solid,
+            glass,
+            container: None,
             camera,
             group,
             color_view: color.create_view(&Default::default()),
@@ -293,6 +404,17 @@ impl Renderer {
             }
             self.upload(ctx, x, v, p, boundary);
         }
+        if self.settings.show_container && self.container.is_none() {
+            use wgpu::util::DeviceExt;
+            let (vertices, n_solid, n_glass) = container_triangles(scene);
+            let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("container"),
+                contents: bytemuck::cast_slice(&vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+            self.container = Some((buffer, n_solid, n_glass));
+        }
+        let container = self.container.as_ref().filter(|_| self.settings.show_container);
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -321,6 +443,11 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.group, &[]);
+            if let Some((buffer, n_solid, _)) = container.filter(|c| c.1 > 0) {
+                pass.set_pipeline(&self.solid);
+                pass.set_vertex_buffer(0, buffer.slice(..));
+                pass.draw(0..*n_solid, 0..1);
+            }
             let (x, v, p, n, boundary) = match particles {
                 Particles::Gpu(sim) => {
                     let b = sim.render_buffers();
@@ -344,6 +471,11 @@ impl Renderer {
                     pass.set_vertex_buffer(0, b.slice(..16 * nb as u64));
                     pass.draw(0..4, 0..nb);
                 }
+            }
+            if let Some((buffer, n_solid, n_glass)) = container.filter(|c| c.2 > 0) {
+                pass.set_pipeline(&self.glass);
+                pass.set_vertex_buffer(0, buffer.slice(..));
+                pass.draw(*n_solid..n_solid + n_glass, 0..1);
             }
         }
         ctx.queue.submit([encoder.finish()]);

@@ -59,7 +59,7 @@ fn pixel(img: &image::RgbaImage, x: f32, y: f32) -> [u8; 4] {
 fn particles_appear_where_the_camera_projects_them() {
     let Some(ctx) = context() else { return };
     let scene = scene();
-    let settings = RenderSettings { width: 320, height: 200, ..Default::default() };
+    let settings = RenderSettings { width: 320, height: 200, show_container: false, ..Default::default() };
     let mut r = Renderer::new(&ctx, settings).unwrap();
     let x =
         [Vec3::new(0.5, 0.5, 0.5), Vec3::new(0.1, 0.2, 0.1), Vec3::new(0.9, 0.9, 0.2), Vec3::new(0.2, 1.0, 0.8), Vec3::new(0.85, 0.1, 0.9)];
@@ -89,7 +89,7 @@ fn particles_appear_where_the_camera_projects_them() {
 fn the_depth_test_decides_overlaps() {
     let Some(ctx) = context() else { return };
     let scene = scene();
-    let settings = RenderSettings { width: 160, height: 100, color_by: ColorBy::Speed, ..Default::default() };
+    let settings = RenderSettings { width: 160, height: 100, color_by: ColorBy::Speed, show_container: false, ..Default::default() };
     let mut r = Renderer::new(&ctx, settings).unwrap();
     let (eye, target) = scene.camera_eye_target();
     let dir = (target - eye).normalize();
@@ -143,7 +143,7 @@ fn lost_particles_are_not_drawn() {
     let Some(ctx) = context() else { return };
     let scene = scene();
     let bottom = scene.grid_geometry().unwrap().origin.y;
-    let settings = RenderSettings { width: 320, height: 200, ..Default::default() };
+    let settings = RenderSettings { width: 320, height: 200, show_container: false, ..Default::default() };
     let mut r = Renderer::new(&ctx, settings).unwrap();
     let radius = 0.5 * scene.simulation.spacing;
     for (y, drawn) in [(bottom + 0.01, true), (bottom - 0.01, false)] {
@@ -152,5 +152,38 @@ fn lost_particles_are_not_drawn() {
         let img = r.read_image(&ctx).unwrap();
         let (px, py, _) = project(&scene, &settings, x[0], radius);
         assert_eq!(pixel(&img, px, py) != BACKGROUND, drawn, "particle at y = {y} (grid bottom {bottom})");
+    }
+}
+
+/// The container is drawn where it projects (on by default): with it, the floor of
+/// breaking_dam's box far from the water (x = 5 m, the middle in z) and an obstacle of the
+/// gallery scene are not background; without it they are. In 2D the side walls are drawn
+/// beside the water.
+#[test]
+fn the_container_is_drawn_where_it_projects() {
+    let Some(ctx) = context() else { return };
+    let cases: [(&str, Vec3); 3] =
+        [("breaking_dam", Vec3::new(5.0, -0.02, 1.5)), ("gallery", Vec3::ZERO), ("dam_break_mm_2d", Vec3::new(-0.02, 0.6, 0.0))];
+    for (name, mut q) in cases {
+        let scene = Scene::load(name, &[]).unwrap();
+        if name == "gallery" {
+            // The top face's centre of the first obstacle.
+            let o = &scene.obstacles[0];
+            q = Vec3::new(0.5 * (o.min[0] + o.max[0]), o.max[1], 0.5 * (o.min[2] + o.max[2])) * scene.simulation.scale;
+        }
+        let setup = scene.build();
+        let (x, v) = (setup.fluid_x, setup.fluid_v);
+        let p = vec![0.0; x.len()];
+        let mut drawn = Vec::new();
+        for show_container in [true, false] {
+            let settings = RenderSettings { width: 320, height: 200, show_container, ..Default::default() };
+            let mut r = Renderer::new(&ctx, settings).unwrap();
+            r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
+            let img = r.read_image(&ctx).unwrap();
+            let (px, py, _) = project(&scene, &settings, q, 0.0);
+            assert!(px > 0.0 && py > 0.0 && px < 320.0 && py < 200.0, "{name}: {q} projects outside the image");
+            drawn.push(pixel(&img, px, py) != BACKGROUND);
+        }
+        assert_eq!(drawn, [true, false], "{name}: the container at {q} (drawn with it, without it)");
     }
 }

@@ -343,8 +343,10 @@ impl Simulation {
     }
 
     /// Renders the billboard image of the CLI's ``--png-every`` to a PNG file and returns
-    /// the render time in ms. ``color`` is ``"speed"`` or ``"pressure"``.
-    #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540))]
+    /// the render time in ms. ``color`` is ``"speed"`` or ``"pressure"``; the container
+    /// (floor, walls, obstacles) is drawn unless ``show_container=False``.
+    #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540, show_container = true))]
+    #[allow(clippy::too_many_arguments)] // the Python keyword arguments, one each
     fn render(
         &mut self,
         py: Python<'_>,
@@ -353,9 +355,10 @@ impl Simulation {
         show_boundary: bool,
         width: u32,
         height: u32,
+        show_container: bool,
     ) -> PyResult<f64> {
         let color_by: ColorBy = color.parse().map_err(PyValueError::new_err)?;
-        let settings = RenderSettings { width, height, color_by, range: None, show_boundary, ..Default::default() };
+        let settings = RenderSettings { width, height, color_by, range: None, show_boundary, show_container, ..Default::default() };
         if self.renderer.as_ref().is_none_or(|(s, _)| *s != settings) {
             self.renderer = Some((settings, FrameRenderer::new(&self.solver, settings).map_err(py_err)?));
         }
