@@ -233,46 +233,14 @@ impl Renderer {
         let a2 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 2 }];
         let fluid_buffers = [instance(16, &a0[..]), instance(12, &a1[..]), instance(4, &a2[..])];
         let boundary_buffers = [instance(16, &a0[..])];
-        let pipeline = |entry: &str, buffers: &[Option<wgpu::VertexBufferLayout>]| {
+        // Every pipeline of the renderer: its vertex entry and buffers, fragment entry,
+        // topology, and whether it is opaque (depth written, no blending) or translucent.
+        let pipeline = |vs: &str, buffers: &[Option<wgpu::VertexBufferLayout>], fs: &str, topology, translucent: bool| {
             dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(entry),
+                label: Some(vs),
                 layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState { module: &module, entry_point: Some(entry), compilation_options: Default::default(), buffers },
-                primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some("fs_sphere"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState { format: settings.format, blend: None, write_mask: wgpu::ColorWrites::ALL })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let fluid = pipeline("vs_fluid", &fluid_buffers);
-        let boundary = pipeline("vs_boundary", &boundary_buffers);
-        let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
-        let solid_buffers =
-            [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
-        let solid_pipeline = |translucent: bool| {
-            dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(if translucent { "container walls" } else { "container solids" }),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs_solid"),
-                    compilation_options: Default::default(),
-                    buffers: &solid_buffers,
-                },
-                primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
+                vertex: wgpu::VertexState { module: &module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
+                primitive: wgpu::PrimitiveState { topology, ..Default::default() },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
                     depth_write_enabled: Some(!translucent),
@@ -283,7 +251,7 @@ impl Renderer {
                 multisample: Default::default(),
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
-                    entry_point: Some("fs_solid"),
+                    entry_point: Some(fs),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: settings.format,
@@ -295,7 +263,15 @@ impl Renderer {
                 cache: None,
             })
         };
-        let (solid, glass) = (solid_pipeline(false), solid_pipeline(true));
+        let strip = wgpu::PrimitiveTopology::TriangleStrip;
+        let fluid = pipeline("vs_fluid", &fluid_buffers, "fs_sphere", strip, false);
+        let boundary = pipeline("vs_boundary", &boundary_buffers, "fs_sphere", strip, false);
+        let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
+        let solid_buffers =
+            [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
+        let list = wgpu::PrimitiveTopology::TriangleList;
+        let (solid, glass) =
+            (pipeline("vs_solid", &solid_buffers, "fs_solid", list, false), pipeline("vs_solid", &solid_buffers, "fs_solid", list, true));
         let camera = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
             size: std::mem::size_of::<CameraUniform>() as u64,
