@@ -361,9 +361,11 @@ fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let (spacing, t_end) = if quick { (0.1f32, 1.5f64) } else { (0.05, 4.5) };
     let mut series = String::from("scene,time_s,avg_density_error,max_density_error,max_speed,rms_speed\n");
     let mut csv = String::from("scene,depth_m,pressure_pa,rho0_g_depth_pa\n");
+    // The 2D tank always at 0.05 m (20 layers; 400 particles, a second): at the quick 3D
+    // spacing, 10 layers, its interior is two columns wide and its fit 1.054 (measured).
     let tanks = [
         ("3D", settle_tank("hydrostatic", spacing, t_end, &mut series, &mut csv)?),
-        ("2D", settle_tank("hydrostatic_2d", spacing, t_end, &mut series, &mut csv)?),
+        ("2D", settle_tank("hydrostatic_2d", 0.05, t_end, &mut series, &mut csv)?),
     ];
     write_file(&out.join("hydrostatic_time.csv"), &series)?;
     write_file(&out.join("hydrostatic_pressure.csv"), &csv)?;
