@@ -121,14 +121,22 @@ impl Neighbourhood<'_> {
         }
     }
 
-    /// `f(psi_b, gradW_ib)` for the boundary neighbours of `i` (as [`Self::fluid_grad`]).
+    /// `f(b, x_i - x_b, gradW_ib)` for the boundary neighbours of `i` (as
+    /// [`Self::fluid_grad`]).
     #[inline(always)]
-    pub fn boundary_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
+    pub fn boundary_pairs(&self, x: &[Vec3], i: usize, mut f: impl FnMut(usize, Vec3, Vec3)) {
         let xi = x[i];
         let (index, coef) = self.boundary.row(i);
         for (&b, &c) in index.iter().zip(coef) {
-            f(self.boundary_psi[b as usize], (xi - self.boundary_x[b as usize]) * c);
+            let r = xi - self.boundary_x[b as usize];
+            f(b as usize, r, r * c);
         }
+    }
+
+    /// `f(psi_b, gradW_ib)` for the boundary neighbours of `i`.
+    #[inline(always)]
+    pub fn boundary_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
+        self.boundary_pairs(x, i, |b, _, g| f(self.boundary_psi[b], g));
     }
 }
 
@@ -177,12 +185,9 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     }
     if k.wall_friction {
         let mut a = Vec3::ZERO;
-        let (index, coef) = nb.boundary.row(i);
-        for (&b, &c) in index.iter().zip(coef) {
-            let b = b as usize;
-            let r = x[i] - nb.boundary_x[b];
-            a += nb.boundary_friction[b] * nb.boundary_psi[b] * vi.dot(r) / (r.length_squared() + eps) * (r * c);
-        }
+        nb.boundary_pairs(x, i, |b, r, g| {
+            a += nb.boundary_friction[b] * nb.boundary_psi[b] * vi.dot(r) / (r.length_squared() + eps) * g;
+        });
         visc += k.viscosity_factor / rho[i] * a;
     }
     visc
