@@ -342,15 +342,8 @@ impl Outputs {
         };
         let mesh = match args.mesh_every {
             Some(k) => {
-                let d = MeshSettings::for_scene(sim.scene())?;
-                let s = MeshSettings {
-                    particle_radius: args.mesh_radius.unwrap_or(d.particle_radius),
-                    support_radius: args.mesh_support.unwrap_or(d.support_radius),
-                    cube_size: args.mesh_cube.unwrap_or(d.cube_size),
-                    iso: args.mesh_iso.unwrap_or(d.iso),
-                    ..d
-                };
-                s.validate()?;
+                let s =
+                    MeshSettings::for_scene(sim.scene())?.overridden(args.mesh_radius, args.mesh_support, args.mesh_cube, args.mesh_iso)?;
                 Some((k, s))
             }
             None if args.mesh_cube.or(args.mesh_support).or(args.mesh_radius).or(args.mesh_iso).is_some() => {
@@ -368,7 +361,8 @@ impl Outputs {
             } else {
                 ProbesCsv::create(&path, probes.names())?
             };
-            Some((probes.clone(), Schedule::new(&probes), out))
+            let schedule = Schedule::new(&probes);
+            Some((probes, schedule, out))
         };
         Ok(Self {
             dir,
@@ -388,17 +382,19 @@ impl Outputs {
     /// mesh took.
     fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<FrameTimes, CliError> {
         let mut times = FrameTimes::default();
-        if let Some((_, settings)) = self.mesh.filter(|(k, _)| frame.is_multiple_of(*k)) {
+        let mesh = self.mesh.filter(|(k, _)| due(Some(*k), frame));
+        let probes_due = self.probes.as_mut().map(|(probes, schedule, _)| schedule.due(probes, sim.time()));
+        let sample = probes_due.as_ref().is_some_and(|d| d.iter().any(|&d| d));
+        // Read once for the mesh and the probes (a GPU run copies its fields down).
+        let fields = if mesh.is_some() || sample { Some(sim.fields()?) } else { None };
+        if let (Some((_, settings)), Some((x, ..))) = (mesh, &fields) {
             let started = Instant::now();
-            let (x, ..) = sim.fields()?;
-            iisph_core::mesh::reconstruct(&x, &settings)?.write_obj(&self.dir.join(format!("frame_{frame:05}.obj")))?;
+            iisph_core::mesh::reconstruct(x, &settings)?.write_obj(&self.dir.join(format!("frame_{frame:05}.obj")))?;
             times.mesh_ms = Some(started.elapsed().as_secs_f64() * 1e3);
         }
-        if let Some((probes, schedule, csv)) = self.probes.as_mut() {
-            let due = schedule.due(probes, sim.time());
-            if due.iter().any(|&d| d) {
-                let (x, _, rho, p) = sim.fields()?;
-                let values = probes.sample(&x, &rho, &p);
+        if let (Some((probes, _, csv)), Some(due), Some((x, _, rho, p))) = (self.probes.as_mut(), probes_due, &fields) {
+            if sample {
+                let values = probes.sample(x, rho, p);
                 csv.row(sim.time(), &values.iter().zip(&due).map(|(v, &d)| d.then_some(*v)).collect::<Vec<_>>())?;
             }
         }

@@ -47,6 +47,26 @@ impl MeshSettings {
         })
     }
 
+    /// These settings with the values given replacing theirs, checked ([`Self::validate`]):
+    /// what `iisph run --mesh-*` and `Simulation.surface_mesh(...)` ask for.
+    pub fn overridden(
+        self,
+        particle_radius: Option<f32>,
+        support_radius: Option<f32>,
+        cube_size: Option<f32>,
+        iso: Option<f32>,
+    ) -> Result<Self, Error> {
+        let s = Self {
+            particle_radius: particle_radius.unwrap_or(self.particle_radius),
+            support_radius: support_radius.unwrap_or(self.support_radius),
+            cube_size: cube_size.unwrap_or(self.cube_size),
+            iso: iso.unwrap_or(self.iso),
+            ..self
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
     /// Checks overridden values: every length positive and finite, the iso value in (0, 1).
     pub fn validate(&self) -> Result<(), Error> {
         let lengths = [("particle radius", self.particle_radius), ("support radius", self.support_radius), ("cube size", self.cube_size)];

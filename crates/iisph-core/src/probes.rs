@@ -105,11 +105,6 @@ impl Probes {
         self.names.is_empty()
     }
 
-    /// Each probe's sampling interval in seconds (None: every frame).
-    pub fn intervals(&self) -> &[Option<f64>] {
-        &self.interval
-    }
-
     /// Every probe's value for the state `x` (positions), `rho` and `p` (densities and
     /// pressures), all in one order: metres for level and front, Pa for pressure.
     pub fn sample(&self, x: &[Vec3], rho: &[f32], p: &[f32]) -> Vec<f64> {

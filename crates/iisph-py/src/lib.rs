@@ -269,14 +269,9 @@ impl Simulation {
         iso: Option<f32>,
     ) -> PyResult<Mesh<'py>> {
         let core = |e: iisph_core::Error| py_err(e.into());
-        let d = iisph_core::mesh::MeshSettings::for_scene(self.solver.scene()).map_err(core)?;
-        let settings = iisph_core::mesh::MeshSettings {
-            cube_size: cube_size.unwrap_or(d.cube_size),
-            support_radius: support_radius.unwrap_or(d.support_radius),
-            particle_radius: particle_radius.unwrap_or(d.particle_radius),
-            iso: iso.unwrap_or(d.iso),
-            ..d
-        };
+        let settings = iisph_core::mesh::MeshSettings::for_scene(self.solver.scene())
+            .and_then(|d| d.overridden(particle_radius, support_radius, cube_size, iso))
+            .map_err(core)?;
         let x = self.fields()?.0;
         let mesh = py.detach(|| iisph_core::mesh::reconstruct(&x, &settings)).map_err(core)?;
         let (nv, nt) = (mesh.vertices.len(), mesh.triangles.len());
