@@ -126,9 +126,11 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
             }
             let (rms, max, n) = front_error(&run);
             let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
-            let sim_s = run.front.last().map_or(0.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt();
-            let _ =
-                writeln!(table, "{scene},{friction},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{sim_s:.3}", run.particles, run.wall_s);
+            let _ = writeln!(
+                table,
+                "{scene},{friction},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{:.3}",
+                run.particles, run.wall_s, run.sim_s
+            );
             runs.push((run, rms, hrms));
         }
     }
@@ -186,13 +188,8 @@ fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
                     1 => planar(r) && r.friction > 0.0,
                     _ => !planar(r),
                 };
-                let pts = runs
-                    .iter()
-                    .filter(|(r, _, _)| pick(r))
-                    .map(|(r, e, h)| {
-                        (r.wall_s / (r.front.last().map_or(1.0, |f| f.0) / (2.0 * 9.81f64 / 0.4).sqrt()), if k == 0 { *e } else { *h })
-                    })
-                    .collect();
+                let pts =
+                    runs.iter().filter(|(r, _, _)| pick(r)).map(|(r, e, h)| (r.wall_s / r.sim_s, if k == 0 { *e } else { *h })).collect();
                 Series::points(*name, pts)
             })
             .collect();
@@ -254,7 +251,8 @@ fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let mut finest = (f64::NAN, f64::NAN, f64::NAN);
     for &s in spacings {
         let o = [("simulation.spacing", s.to_string()), ("simulation.time_step", (s / 20.0).to_string())];
-        let v::ProbeRun { particles: n, samples, wall_s: wall } = v::probe_run("dam_break_pressure_2d", &o, 6.45 / t_scale, Exec::Rayon)?;
+        let scene = load("dam_break_pressure_2d", &o)?;
+        let v::ProbeRun { particles: n, samples, wall_s: wall } = v::probe_run(scene, 6.45 / t_scale, Exec::Rayon)?;
         let curve: Vec<(f64, f64)> = samples.iter().map(|(t, v)| (t * t_scale, v[0] / p_scale)).collect();
         for (t, p) in &curve {
             let _ = writeln!(csv, "{s},{n},{t:.4},{p:.4}");

@@ -22,24 +22,24 @@ pub const WALL_PRESSURE_P1: &str = include_str!("../../../validation/buchner_200
 /// What [`probe_run`] measured.
 pub struct ProbeRun {
     pub particles: usize,
-    /// (time, the probes' values in scene order) at every frame end.
+    /// (time, the probes' values in scene order) for the initial state and every frame end.
     pub samples: Vec<(f64, Vec<f64>)>,
     pub wall_s: f64,
 }
 
-/// A run of `scene` to `t_end` seconds with its probes sampled at every frame end.
-pub fn probe_run(scene: &str, overrides: &[(&str, String)], t_end: f64, exec: Exec) -> Result<ProbeRun, Error> {
-    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let scene = Scene::load(scene, &o)?;
+/// A run of `scene` to `t_end` seconds with its probes sampled, as `iisph run` writes
+/// probes.csv: the initial state, then every frame end (`steps_per_frame` steps).
+pub fn probe_run(scene: Scene, t_end: f64, exec: Exec) -> Result<ProbeRun, Error> {
     let probes = Probes::new(&scene);
     let steps = scene.simulation.steps_per_frame as u64;
     let mut sim = Simulation::new(scene, exec)?;
     let started = Instant::now();
-    let mut samples = Vec::new();
+    let sample = |sim: &Simulation| (sim.time(), probes.sample(&sim.positions(), &sim.densities(), &sim.pressures()));
+    let mut samples = vec![sample(&sim)];
     while sim.time() < t_end {
         sim.step()?;
         if sim.steps() % steps == 0 {
-            samples.push((sim.time(), probes.sample(&sim.positions(), &sim.densities(), &sim.pressures())));
+            samples.push(sample(&sim));
         }
     }
     Ok(ProbeRun { particles: sim.fluid_count(), samples, wall_s: started.elapsed().as_secs_f64() })
@@ -109,6 +109,8 @@ pub struct DamBreakRun {
     pub front: Vec<(f64, f64)>,
     pub height: Vec<(f64, f64)>,
     pub wall_s: f64,
+    /// Simulated seconds (the last sample's time).
+    pub sim_s: f64,
 }
 
 /// Runs `scene` (`dam_break_mm` or `dam_break_mm_2d`) at `spacing` (dt = spacing / 20 s,
@@ -126,7 +128,14 @@ pub fn dam_break_run(
     let dt = spacing / 20.0;
     let gauge = if scene.ends_with("_2d") { format!("[{}, 0.0]", 2.0 * spacing) } else { format!("[{}, 0.0, 0.1]", 2.0 * spacing) };
     let probes = format!(r#"[{{name = "front", kind = "front"}}, {{name = "column", kind = "level", position = {gauge}}}]"#);
-    let mut o = vec![("simulation.spacing", spacing.to_string()), ("simulation.time_step", dt.to_string()), ("probe", probes)];
+    // A frame of 10 ms: the probes are sampled at frame ends.
+    let every = (0.01 / dt as f64).round().max(1.0) as u64;
+    let mut o = vec![
+        ("simulation.spacing", spacing.to_string()),
+        ("simulation.time_step", dt.to_string()),
+        ("simulation.steps_per_frame", every.to_string()),
+        ("probe", probes),
+    ];
     o.extend(overrides.iter().cloned());
     let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
     let name = scene;
@@ -134,25 +143,12 @@ pub fn dam_break_run(
     let a = (scene.fluids[0].max[0] - scene.fluids[0].min[0]) as f64 * scene.simulation.scale as f64;
     let g = Vec3::from(scene.simulation.gravity).length() as f64;
     let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
-    let probes = Probes::new(&scene);
     let friction = scene.domain.friction;
-    let mut sim = Simulation::new(scene, exec)?;
-    let (mut front, mut height) = (Vec::new(), Vec::new());
-    let every = (0.01 / dt as f64).round().max(1.0) as u64;
-    let started = Instant::now();
-    loop {
-        let t = sim.time();
-        if sim.steps() % every == 0 {
-            let v = probes.sample(&sim.positions(), &sim.densities(), &sim.pressures());
-            front.push((t * t_scale, v[0] / a));
-            height.push((t * tau_scale, v[1] / (2.0 * a)));
-        }
-        if t * t_scale >= t_end {
-            break;
-        }
-        sim.step()?;
-    }
-    Ok(DamBreakRun { scene: name, spacing, friction, particles: sim.fluid_count(), front, height, wall_s: started.elapsed().as_secs_f64() })
+    let run = probe_run(scene, t_end / t_scale, exec)?;
+    let front = run.samples.iter().map(|(t, v)| (t * t_scale, v[0] / a)).collect();
+    let height = run.samples.iter().map(|(t, v)| (t * tau_scale, v[1] / (2.0 * a))).collect();
+    let sim_s = run.samples.last().map_or(0.0, |s| s.0);
+    Ok(DamBreakRun { scene: name, spacing, friction, particles: run.particles, front, height, wall_s: run.wall_s, sim_s })
 }
 
 /// RMS error of Z against Martin & Moyce's tables (T <= 3.33), and the largest.
