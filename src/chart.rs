@@ -128,7 +128,9 @@ where
         let color = Palette99::pick(k).to_rgba();
         let pts: Vec<(f64, f64)> = s.points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite()).collect();
         let drawn = match s.kind {
-            Kind::Line => chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?,
+            // Segment by segment: a polyline's mitred joins shoot far past a sharp spike
+            // (seen as lines below zero in the noisy wall-pressure curves).
+            Kind::Line => chart.draw_series(pts.windows(2).map(|w| PathElement::new(vec![w[0], w[1]], color.stroke_width(2))))?,
             Kind::Points => chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, color.filled())))?,
         };
         drawn.label(s.name.clone()).legend(move |(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], color.filled()));
