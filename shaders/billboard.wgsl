@@ -48,15 +48,30 @@ fn ramp(t: f32) -> vec3<f32> {
     return mix(yellow, red, 3.0 * s - 2.0);
 }
 
-fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
+// The square of half-side `radius` around `x`, facing the camera.
+fn billboard_of(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsOut {
     let uv = vec2<f32>(f32(corner & 1u) * 2.0 - 1.0, f32(corner >> 1u) * 2.0 - 1.0);
     let centre = (cam.view * vec4<f32>(x, 1.0)).xyz;
     var out: VsOut;
-    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * cam.radius, 0.0), 1.0);
+    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * radius, 0.0), 1.0);
     out.uv = uv;
     out.centre = centre;
     out.color = color;
     return out;
+}
+
+fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
+    return billboard_of(corner, x, color, cam.radius);
+}
+
+// Fluid particles below `hide_below` (the lost) are placed outside the clip volume at
+// every corner: no fragment.
+fn hide_lost(out: VsOut, x: vec4<f32>) -> VsOut {
+    var o = out;
+    if x.y < cam.hide_below {
+        o.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    }
+    return o;
 }
 
 @vertex
@@ -65,12 +80,7 @@ fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @loca
     if cam.color_by == 1u {
         value = p;
     }
-    var out = billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20)));
-    if x.y < cam.hide_below {
-        // Outside the clip volume at every corner: no fragment.
-        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
-    }
-    return out;
+    return hide_lost(billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20))), x);
 }
 
 @vertex

@@ -9,7 +9,7 @@ use iisph_core::probes::{Probes, Schedule};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Error, Scene};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
-use iisph_gpu::{ColorBy, RenderSettings};
+use iisph_gpu::{ColorBy, RenderSettings, Style};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// do).
     #[arg(long, value_name = "K", value_parser = every)]
     pub png_every: Option<u32>,
+    /// How the PNG frames draw the fluid: spheres (billboards coloured by --color) or
+    /// water (a smoothed, shaded free surface; --color does not apply).
+    #[arg(long, default_value = "spheres", value_parser = |s: &str| s.parse::<Style>())]
+    pub style: Style,
     /// Colour of the rendered fluid: speed (blue 0 to red sqrt(2 g H), H the domain
     /// height) or pressure (blue 0 to red rho0 g H).
     #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
@@ -322,6 +326,7 @@ impl Outputs {
                 let settings = RenderSettings {
                     width,
                     height,
+                    style: args.style,
                     color_by: args.color,
                     range: None,
                     show_boundary: args.show_boundary,

@@ -2,7 +2,8 @@
 //! backend) or from the CPU arrays uploaded each frame.
 //!
 //! Mouse: drag to orbit, wheel to zoom. Keys: space pause/run, S or the right arrow one
-//! step, R reset, C speed/pressure colour, B boundary, Esc quit. The title shows FPS,
+//! step, R reset, C speed/pressure colour, B boundary, W container, V spheres/water style,
+//! Esc quit. The title shows FPS,
 //! particles, iterations and the measured density error.
 
 use crate::CliError;
@@ -11,7 +12,7 @@ use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::Scene;
 use iisph_gpu::solver::{render_device, Backend, Solver, SolverError};
-use iisph_gpu::{ColorBy, GpuContext, Particles, RenderSettings, Renderer};
+use iisph_gpu::{ColorBy, GpuContext, Particles, RenderSettings, Renderer, Style};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -33,6 +34,9 @@ pub struct ViewArgs {
     /// speed or pressure.
     #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
     pub color: ColorBy,
+    /// spheres or water (the V key toggles it).
+    #[arg(long, default_value = "spheres", value_parser = |s: &str| s.parse::<Style>())]
+    pub style: Style,
     /// Simulation steps per drawn frame.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub steps_per_frame: u32,
@@ -55,6 +59,7 @@ struct App {
     scene: Scene,
     backend: Backend,
     color: ColorBy,
+    style: Style,
     steps_per_frame: u32,
     exit_after: u64,
     live: Option<Live>,
@@ -98,6 +103,7 @@ impl App {
         let settings = RenderSettings {
             width: config.width,
             height: config.height,
+            style: self.style,
             color_by: self.color,
             format: config.format,
             ..Default::default()
@@ -198,6 +204,7 @@ impl App {
             }
             Key::Character("b") => self.recolour(|s| s.show_boundary = !s.show_boundary)?,
             Key::Character("w") => self.recolour(|s| s.show_container = !s.show_container)?,
+            Key::Character("v") => self.recolour(|s| s.style = if s.style == Style::Spheres { Style::Water } else { Style::Spheres })?,
             _ => {}
         }
         Ok(false)
@@ -304,6 +311,7 @@ pub fn view(args: ViewArgs) -> Result<(), CliError> {
         scene,
         backend: args.backend,
         color: args.color,
+        style: args.style,
         steps_per_frame: args.steps_per_frame,
         exit_after: args.exit_after,
         live: None,

@@ -123,6 +123,7 @@ class Simulation:
         width: int = 960,
         height: int = 540,
         show_container: bool = True,
+        style: Literal["spheres", "water"] = "spheres",
     ) -> float:
-        """Renders the billboard image of iisph run --png-every to a PNG; returns the
-        render time in ms."""
+        """Renders the image of iisph run --png-every (spheres coloured by ``color``, or
+        the water style) to a PNG; returns the render time in ms."""

@@ -141,8 +141,14 @@ def test_render_writes_a_png(tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     assert struct.unpack(">II", data[16:24]) == (64, 48)
     assert ms > 0
+    # The water style draws the same state: a PNG of the same size, other pixels.
+    sim.render(tmp_path / "water.png", width=64, height=48, style="water")
+    water = (tmp_path / "water.png").read_bytes()
+    assert struct.unpack(">II", water[16:24]) == (64, 48) and water != data
     with pytest.raises(ValueError, match="unknown colouring"):
         sim.render(tmp_path / "x.png", color="vorticity")
+    with pytest.raises(ValueError, match="unknown style `glass`"):
+        sim.render(tmp_path / "x.png", style="glass")
 
 
 def test_positions_and_velocities_can_be_set():

@@ -1,10 +1,11 @@
 //! Times GpuSimulation steps on a bundled scene: `step_bench [SCENE] [STEPS] [KEY=VALUE...]`.
 //! Prints CSV: adapter, scene, fluid_particles, steps, loop_chunk (env LOOP_CHUNK), mean_step_ms, mean_iterations,
-//! worst_avg_density_error, gpu_memory_bytes, and mean_render_ms (10 billboard frames of
-//! 1920x1080 drawn from the solver's buffers after the steps), and the GPU time of each
-//! pass in the last step (timestamp queries).
+//! worst_avg_density_error, gpu_memory_bytes, mean_render_ms and mean_water_render_ms
+//! (10 frames of 1920x1080 in each style, spheres and water, interleaved, drawn from the
+//! solver's buffers after the steps; each is the wall time of one submitted frame up to
+//! the GPU's end of it), and the GPU time of each pass in the last step (timestamp queries).
 use iisph_core::Scene;
-use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
+use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer, Style};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -44,15 +45,24 @@ fn main() {
             eprintln!("step {k}: {:.2} ms, {} iterations", s.physics_ms, s.iterations);
         }
     }
-    let settings = RenderSettings { width: 1920, height: 1080, ..Default::default() };
-    let mut renderer = Renderer::new(sim.context(), settings).expect("renderer");
     let scene = sim.scene().clone();
-    renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
-    let render_ms: f64 = (0..10).map(|_| renderer.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render")).sum::<f64>() / 10.0;
+    let mut renderers = [Style::Spheres, Style::Water].map(|style| {
+        let settings = RenderSettings { width: 1920, height: 1080, style, ..Default::default() };
+        let mut r = Renderer::new(sim.context(), settings).expect("renderer");
+        r.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
+        r
+    });
+    let mut style_ms = [0.0f64; 2];
+    for _ in 0..10 {
+        for (r, ms) in renderers.iter_mut().zip(&mut style_ms) {
+            *ms += r.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render") / 10.0;
+        }
+    }
+    let [render_ms, water_ms] = style_ms;
     let passes: Vec<String> = sim.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.4}")).collect();
-    println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms,last_step_pass_ms");
+    println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms,mean_water_render_ms,last_step_pass_ms");
     println!(
-        "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3},{}",
+        "{},{name},{},{steps},{},{:.3},{:.2},{:.5},{},{render_ms:.3},{water_ms:.3},{}",
         sim.adapter_name(),
         sim.fluid_count(),
         if profile { "profile".into() } else { chunk.map(|k: u32| k.to_string()).unwrap_or_else(|| "adaptive".into()) },

@@ -7,7 +7,7 @@
 //! reflection (tests/pass_table.rs); a GPU LSD radix sort ([`RadixSort`]) and cell ranges
 //! ([`CellRangesGpu`]); [`GpuSimulation`], the IISPH step with a GPU-resident pressure
 //! loop, each pass equal to its iisph-core twin on the same input (tests/gpu.rs, on
-//! lavapipe); [`Renderer`], billboards drawn straight from the solver's buffers; and
+//! lavapipe); [`Renderer`], billboards or screen-space water drawn straight from the solver's buffers; and
 //! [`solver::Solver`], one interface over the CPU and GPU backends.
 
 mod buffers;
@@ -20,6 +20,7 @@ mod sim;
 pub mod solver;
 mod sort;
 mod timer;
+mod water;
 pub mod wgsl;
 
 pub use buffers::{Array, Counts, Elem, Len, ARRAYS};
@@ -27,10 +28,11 @@ pub use context::{default_xdg_runtime_dir, GpuContext};
 pub use params::{spread_table, GpuParams};
 pub use pass::{Access, Binding, Kind, Pass, PassDecl, COMMON, NEIGHBOURS};
 pub use passes::PASSES;
-pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, BACKGROUND};
+pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
 pub use sim::{bytes_per_fluid_particle, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
 pub use sort::{CellRangesGpu, RadixSort, RangeParams, ScanParams, SortParams, SortScratch};
 pub use timer::Timer;
+pub use water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};
 pub use wgsl::{shader_source, SHADERS};
 
 /// The GPU crate's errors; each displays as one line.

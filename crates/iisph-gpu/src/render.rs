@@ -1,10 +1,12 @@
-//! Offscreen billboard rendering of the particles (shaders/billboard.wgsl).
+//! Offscreen rendering of the particles: billboard spheres (shaders/billboard.wgsl) or
+//! screen-space water built on them (shaders/water.wgsl, crates/iisph-gpu/src/water.rs).
 //!
 //! The GPU backend is drawn from the solver's own position, velocity and pressure buffers
-//! (bound as instance vertex buffers: no copy, no CPU round trip); the CPU backends upload
-//! their arrays first. Each frame is drawn into an RGBA8 texture with a 32-bit depth
-//! buffer, and [`Renderer::read_image`] copies it back for a PNG.
+//! (bound as instance vertex buffers: no copy, no CPU round trip), in both styles; the CPU
+//! backends upload their arrays first. Each frame is drawn into an RGBA8 texture with a
+//! 32-bit depth buffer, and [`Renderer::read_image`] copies it back for a PNG.
 
+use crate::water::{begin, EyeDepth, Water, WaterUniform};
 use crate::{Error, GpuContext, GpuSimulation};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
@@ -32,11 +34,35 @@ impl std::str::FromStr for ColorBy {
     }
 }
 
+/// How the fluid is drawn.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Style {
+    /// Shaded sphere impostors coloured by speed or pressure (the thesis's picture, and
+    /// the debugging view).
+    #[default]
+    Spheres,
+    /// A smoothed free surface with refraction-like tint by thickness, Fresnel reflection
+    /// of a sky and a highlight (the colouring does not apply).
+    Water,
+}
+
+impl std::str::FromStr for Style {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "spheres" => Ok(Self::Spheres),
+            "water" => Ok(Self::Water),
+            _ => Err(format!("unknown style `{s}` (expected spheres or water)")),
+        }
+    }
+}
+
 /// Image size and what is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
     pub width: u32,
     pub height: u32,
+    pub style: Style,
     pub color_by: ColorBy,
     /// Colour range (speed in m/s or pressure in Pa); None: from the scene (see [`ColorBy`]).
     pub range: Option<(f32, f32)>,
@@ -54,6 +80,7 @@ impl Default for RenderSettings {
         Self {
             width: 960,
             height: 540,
+            style: Style::Spheres,
             color_by: ColorBy::Speed,
             range: None,
             show_boundary: false,
@@ -89,7 +116,57 @@ pub enum Particles<'a> {
 }
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// How a pipeline meets the depth buffer.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Depth {
+    /// Tested (less) and written: opaque surfaces.
+    Write,
+    /// Tested, not written: translucent surfaces, the water's thickness.
+    Test,
+    /// Written without a test (the water's composite writes its surface's depth).
+    Always,
+    /// No depth buffer in the pass (the water's smoothing).
+    None,
+}
+
+/// A render pipeline of the renderer: its vertex entry and buffers, fragment entry,
+/// topology, depth use, and target format and blending.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn pipeline(
+    dev: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    (vs, buffers): (&str, &[Option<wgpu::VertexBufferLayout>]),
+    fs: &str,
+    topology: wgpu::PrimitiveTopology,
+    depth: Depth,
+    (format, blend): (wgpu::TextureFormat, Option<wgpu::BlendState>),
+) -> wgpu::RenderPipeline {
+    dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(fs),
+        layout: Some(layout),
+        vertex: wgpu::VertexState { module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
+        primitive: wgpu::PrimitiveState { topology, ..Default::default() },
+        depth_stencil: (depth != Depth::None).then(|| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(matches!(depth, Depth::Write | Depth::Always)),
+            depth_compare: Some(if depth == Depth::Always { wgpu::CompareFunction::Always } else { wgpu::CompareFunction::Less }),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some(fs),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
 /// The clear colour, also what tests take for "no particle here".
 pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
 
@@ -173,6 +250,8 @@ pub struct Renderer {
     color_view: wgpu::TextureView,
     uploads: Option<Uploads>,
     cpu_boundary: Option<(wgpu::Buffer, u32)>,
+    /// The water style's targets and pipelines (None in the spheres style).
+    water: Option<Water>,
     /// Eye and target replacing the scene camera's (the viewer's orbit camera).
     camera_override: Option<(Vec3, Vec3)>,
 }
@@ -233,45 +312,18 @@ impl Renderer {
         let a2 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 2 }];
         let fluid_buffers = [instance(16, &a0[..]), instance(12, &a1[..]), instance(4, &a2[..])];
         let boundary_buffers = [instance(16, &a0[..])];
-        // Every pipeline of the renderer: its vertex entry and buffers, fragment entry,
-        // topology, and whether it is opaque (depth written, no blending) or translucent.
-        let pipeline = |vs: &str, buffers: &[Option<wgpu::VertexBufferLayout>], fs: &str, topology, translucent: bool| {
-            dev.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(vs),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState { module: &module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
-                primitive: wgpu::PrimitiveState { topology, ..Default::default() },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(!translucent),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: settings.format,
-                        blend: translucent.then_some(wgpu::BlendState::ALPHA_BLENDING),
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+        let draw = |vs, buffers, fs, topology, depth, blend| {
+            pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, depth, (settings.format, blend))
         };
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
-        let fluid = pipeline("vs_fluid", &fluid_buffers, "fs_sphere", strip, false);
-        let boundary = pipeline("vs_boundary", &boundary_buffers, "fs_sphere", strip, false);
+        let fluid = draw("vs_fluid", &fluid_buffers, "fs_sphere", strip, Depth::Write, None);
+        let boundary = draw("vs_boundary", &boundary_buffers, "fs_sphere", strip, Depth::Write, None);
         let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
         let solid_buffers =
             [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
         let list = wgpu::PrimitiveTopology::TriangleList;
-        let (solid, glass) =
-            (pipeline("vs_solid", &solid_buffers, "fs_solid", list, false), pipeline("vs_solid", &solid_buffers, "fs_solid", list, true));
+        let solid = draw("vs_solid", &solid_buffers, "fs_solid", list, Depth::Write, None);
+        let glass = draw("vs_solid", &solid_buffers, "fs_solid", list, Depth::Test, Some(wgpu::BlendState::ALPHA_BLENDING));
         let camera = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
             size: std::mem::size_of::<CameraUniform>() as u64,
@@ -297,6 +349,11 @@ impl Renderer {
         };
         let color = texture("frame", settings.format, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let depth = texture("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let water = (settings.style == Style::Water).then(|| {
+            let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
+            let size = (settings.width, settings.height);
+            Water::new(dev, &water_module, &layout, &pipeline_layout, &fluid_buffers, settings.format, size)
+        });
         Ok(Self {
             settings,
             fluid,
@@ -311,6 +368,7 @@ impl Renderer {
             color,
             uploads: None,
             cpu_boundary: None,
+            water,
             camera_override: None,
         })
     }
@@ -324,14 +382,19 @@ impl Renderer {
         self.camera_override = camera;
     }
 
+    /// The view and projection of this renderer's camera.
+    fn view_proj(&self, scene: &Scene) -> (Mat4, Mat4) {
+        let aspect = self.settings.width as f32 / self.settings.height as f32;
+        match self.camera_override {
+            Some((eye, target)) => look(scene, eye, target, aspect),
+            None => view_projection(scene, aspect),
+        }
+    }
+
     /// The uniform for `scene`'s camera and colouring.
     pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
         let s = &self.settings;
-        let aspect = s.width as f32 / s.height as f32;
-        let (view, proj) = match self.camera_override {
-            Some((eye, target)) => look(scene, eye, target, aspect),
-            None => view_projection(scene, aspect),
-        };
+        let (view, proj) = self.view_proj(scene);
         let g = Vec3::from(scene.simulation.gravity).length();
         let depth = scene.domain_height();
         let (lo, hi) = s.range.unwrap_or(match s.color_by {
@@ -390,56 +453,43 @@ impl Renderer {
             });
             self.container = Some((buffer, n_solid, n_glass));
         }
+        if let Some(water) = &self.water {
+            let (view, proj) = self.view_proj(scene);
+            water.write_uniform(&ctx.queue, &WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height));
+        }
         let container = self.container.as_ref().filter(|_| self.settings.show_container);
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("billboards"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target.unwrap_or(&self.color_view),
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: BACKGROUND[0] as f64 / 255.0,
-                            g: BACKGROUND[1] as f64 / 255.0,
-                            b: BACKGROUND[2] as f64 / 255.0,
-                            a: 1.0,
-                        }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth_view,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Store }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_bind_group(0, &self.group, &[]);
-            if let Some((buffer, n_solid, _)) = container.filter(|c| c.1 > 0) {
-                pass.set_pipeline(&self.solid);
-                pass.set_vertex_buffer(0, buffer.slice(..));
-                pass.draw(0..*n_solid, 0..1);
+        let (fluid, boundary) = match particles {
+            Particles::Gpu(sim) => {
+                let b = sim.render_buffers();
+                ((b.x, b.v, b.p, b.n), Some((b.boundary, b.n_boundary)))
             }
-            let (x, v, p, n, boundary) = match particles {
-                Particles::Gpu(sim) => {
-                    let b = sim.render_buffers();
-                    (b.x, b.v, b.p, b.n, Some((b.boundary, b.n_boundary)))
-                }
-                Particles::Cpu { x, .. } => {
-                    let u = self.uploads.as_ref().expect("uploaded");
-                    (&u.x, &u.v, &u.p, x.len() as u32, self.cpu_boundary.as_ref().map(|(b, n)| (b, *n)))
-                }
-            };
+            Particles::Cpu { x, .. } => {
+                let u = self.uploads.as_ref().expect("uploaded");
+                ((&u.x, &u.v, &u.p, x.len() as u32), self.cpu_boundary.as_ref().map(|(b, n)| (b, *n)))
+            }
+        };
+        let draw_fluid = |pass: &mut wgpu::RenderPass, pipeline: &wgpu::RenderPipeline| {
+            let (x, v, p, n) = fluid;
             if n > 0 {
-                pass.set_pipeline(&self.fluid);
+                pass.set_pipeline(pipeline);
                 pass.set_vertex_buffer(0, x.slice(..16 * n as u64));
                 pass.set_vertex_buffer(1, v.slice(..12 * n as u64));
                 pass.set_vertex_buffer(2, p.slice(..4 * n as u64));
                 pass.draw(0..4, 0..n);
+            }
+        };
+        let draw_glass = |pass: &mut wgpu::RenderPass| {
+            if let Some((buffer, n_solid, n_glass)) = container.filter(|c| c.2 > 0) {
+                pass.set_pipeline(&self.glass);
+                pass.set_vertex_buffer(0, buffer.slice(..));
+                pass.draw(*n_solid..n_solid + n_glass, 0..1);
+            }
+        };
+        let draw_opaque = |pass: &mut wgpu::RenderPass| {
+            if let Some((buffer, n_solid, _)) = container.filter(|c| c.1 > 0) {
+                pass.set_pipeline(&self.solid);
+                pass.set_vertex_buffer(0, buffer.slice(..));
+                pass.draw(0..*n_solid, 0..1);
             }
             if let (true, Some((b, nb))) = (self.settings.show_boundary, boundary) {
                 if nb > 0 {
@@ -448,11 +498,26 @@ impl Renderer {
                     pass.draw(0..4, 0..nb);
                 }
             }
-            if let Some((buffer, n_solid, n_glass)) = container.filter(|c| c.2 > 0) {
-                pass.set_pipeline(&self.glass);
-                pass.set_vertex_buffer(0, buffer.slice(..));
-                pass.draw(*n_solid..n_solid + n_glass, 0..1);
+        };
+        let frame = target.unwrap_or(&self.color_view);
+        let background =
+            wgpu::Color { r: BACKGROUND[0] as f64 / 255.0, g: BACKGROUND[1] as f64 / 255.0, b: BACKGROUND[2] as f64 / 255.0, a: 1.0 };
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
+        {
+            // The opaque scene with the spheres and the walls, into the frame; for water,
+            // the opaque scene alone, into what is seen through the water.
+            let opaque = self.water.as_ref().map_or(frame, |w| w.scene_view());
+            let mut pass =
+                begin(&mut encoder, "opaque", opaque, wgpu::LoadOp::Clear(background), Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))));
+            pass.set_bind_group(0, &self.group, &[]);
+            draw_opaque(&mut pass);
+            if self.water.is_none() {
+                draw_fluid(&mut pass, &self.fluid);
+                draw_glass(&mut pass);
             }
+        }
+        if let Some(water) = &self.water {
+            water.encode(&mut encoder, &self.group, (&self.depth_view, frame, background), draw_fluid, draw_opaque, draw_glass);
         }
         ctx.queue.submit([encoder.finish()]);
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
@@ -497,29 +562,43 @@ impl Renderer {
     /// The last offscreen frame, copied back from the GPU (RGBA8 settings only).
     pub fn read_image(&self, ctx: &GpuContext) -> Result<image::RgbaImage, Error> {
         let (w, h) = (self.settings.width, self.settings.height);
-        let row = padded_row(w);
-        let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("frame readback"),
-            size: row as u64 * h as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame readback") });
-        encoder.copy_texture_to_buffer(
-            self.color.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &staging,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
-            },
-            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        );
-        ctx.queue.submit([encoder.finish()]);
-        let bytes = ctx.map_read(&staging)?;
-        let mut pixels = Vec::with_capacity((4 * w * h) as usize);
-        for y in 0..h as usize {
-            let start = y * row as usize;
-            pixels.extend_from_slice(&bytes[start..start + 4 * w as usize]);
-        }
+        let pixels = read_texture(ctx, &self.color, (w, h))?;
         Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w x h RGBA pixels"))
     }
+
+    /// The water style's eye depth (m from the eye, 0 where no fluid) of the last frame,
+    /// row by row from the top; None in the spheres style.
+    pub fn read_eye_depth(&self, ctx: &GpuContext, which: EyeDepth) -> Result<Option<Vec<f32>>, Error> {
+        let Some(water) = &self.water else { return Ok(None) };
+        let bytes = read_texture(ctx, water.eye_depth(which), (self.settings.width, self.settings.height))?;
+        Ok(Some(bytemuck::pod_collect_to_vec(&bytes)))
+    }
+}
+
+/// A `width` x `height` texture of 4-byte texels copied back, rows unpadded.
+fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32)) -> Result<Vec<u8>, Error> {
+    let row = padded_row(w);
+    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("texture readback"),
+        size: row as u64 * h as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("texture readback") });
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &staging,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
+        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+    );
+    ctx.queue.submit([encoder.finish()]);
+    let bytes = ctx.map_read(&staging)?;
+    let mut out = Vec::with_capacity((4 * w * h) as usize);
+    for y in 0..h as usize {
+        let start = y * row as usize;
+        out.extend_from_slice(&bytes[start..start + 4 * w as usize]);
+    }
+    Ok(out)
 }

@@ -1,11 +1,12 @@
-//! The billboard renderer on whatever adapter is present (lavapipe in CI): particles land
-//! where the scene camera projects them, the depth test (not the draw order) decides
-//! overlaps, the colour follows the speed, and the GPU solver's buffers drawn in place
-//! give the same image as its state uploaded from the CPU.
+//! The renderer on whatever adapter is present (lavapipe in CI): particles land where the
+//! scene camera projects them, the depth test (not the draw order) decides overlaps, the
+//! colour follows the speed, the GPU solver's buffers drawn in place give the same image
+//! as its state uploaded from the CPU (both styles), the container is drawn (both
+//! styles), and the water style of a block at rest is one smooth, unbroken surface.
 
 use glam::{Vec3, Vec4Swizzles};
 use iisph_core::Scene;
-use iisph_gpu::{ColorBy, GpuSimulation, Particles, RenderSettings, Renderer, BACKGROUND};
+use iisph_gpu::{ColorBy, EyeDepth, GpuSimulation, Particles, RenderSettings, Renderer, Style, BACKGROUND};
 
 mod common;
 use common::{check_layout, context};
@@ -30,6 +31,23 @@ fn camera_uniform_matches_the_wgsl_layout() {
             ("pad0", offset_of!(C, pad)),
             ("pad1", offset_of!(C, pad) + 4),
             ("pad2", offset_of!(C, pad) + 8),
+        ],
+    );
+}
+
+#[test]
+fn water_uniform_matches_the_wgsl_layout() {
+    use iisph_gpu::WaterUniform as W;
+    use std::mem::offset_of;
+    check_layout(
+        "water.wgsl",
+        "Water",
+        std::mem::size_of::<W>(),
+        &[
+            ("screen", offset_of!(W, screen)),
+            ("up", offset_of!(W, up)),
+            ("smoothing", offset_of!(W, smoothing)),
+            ("limits", offset_of!(W, limits)),
         ],
     );
 }
@@ -109,7 +127,8 @@ fn the_depth_test_decides_overlaps() {
 }
 
 /// The GPU solver drawn from its own buffers equals its state read back and uploaded,
-/// pixel for pixel, with and without the boundary.
+/// pixel for pixel in the spheres style and to the last bit of colour in the water style,
+/// with and without the boundary.
 #[test]
 fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
     let Some(ctx) = context() else { return };
@@ -120,8 +139,8 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
     }
     let (x, v, _, p) = sim.fields().unwrap();
     let boundary = scene.build().boundary_x;
-    for show_boundary in [false, true] {
-        let settings = RenderSettings { width: 200, height: 120, show_boundary, ..Default::default() };
+    for (style, show_boundary) in [(Style::Spheres, false), (Style::Spheres, true), (Style::Water, false), (Style::Water, true)] {
+        let settings = RenderSettings { width: 200, height: 120, style, show_boundary, ..Default::default() };
         let ctx = sim.context();
         let mut r = Renderer::new(ctx, settings).unwrap();
         let ms = r.render(ctx, &scene, Particles::Gpu(&sim)).unwrap();
@@ -129,10 +148,19 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
         r.render(ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &boundary }).unwrap();
         let uploaded = r.read_image(ctx).unwrap();
         let drawn = in_place.pixels().filter(|p| p.0 != BACKGROUND).count();
-        eprintln!("boundary shown: {show_boundary}: {drawn} pixels drawn, render {ms:.2} ms");
+        eprintln!("{style:?}, boundary shown: {show_boundary}: {drawn} pixels drawn, render {ms:.2} ms");
         assert!(drawn > 1000, "only {drawn} pixels drawn");
+        // The uploaded state is in scene order, the GPU's buffers in sorted order: the
+        // spheres' depth test makes the order irrelevant, the water's thickness is an
+        // additive sum of half floats whose rounding depends on it, so a pixel of water
+        // may differ in its last colour bit (at most one level of 255), never more.
         let differing = in_place.pixels().zip(uploaded.pixels()).filter(|(a, b)| a != b).count();
-        assert_eq!(differing, 0, "{differing} pixels differ between in-place and uploaded draws");
+        let worst = in_place.pixels().zip(uploaded.pixels()).flat_map(|(a, b)| (0..4).map(move |c| a.0[c].abs_diff(b.0[c]))).max();
+        eprintln!("  {differing} pixels differ, by at most {worst:?} levels");
+        match style {
+            Style::Spheres => assert_eq!(differing, 0, "{differing} pixels differ between in-place and uploaded draws"),
+            Style::Water => assert!(worst <= Some(1), "in-place and uploaded water differ by {worst:?} levels"),
+        }
     }
 }
 
@@ -155,10 +183,10 @@ fn lost_particles_are_not_drawn() {
     }
 }
 
-/// The container is drawn where it projects (on by default): with it, the floor of
-/// breaking_dam's box far from the water (x = 5 m, the middle in z) and an obstacle of the
-/// gallery scene are not background; without it they are. In 2D the side walls are drawn
-/// beside the water.
+/// The container is drawn where it projects (on by default), in both styles: with it, the
+/// floor of breaking_dam's box far from the water (x = 5 m, the middle in z) and an
+/// obstacle of the gallery scene are not background; without it they are. In 2D the side
+/// walls are drawn beside the water.
 #[test]
 fn the_container_is_drawn_where_it_projects() {
     let Some(ctx) = context() else { return };
@@ -175,8 +203,8 @@ fn the_container_is_drawn_where_it_projects() {
         let (x, v) = (setup.fluid_x, setup.fluid_v);
         let p = vec![0.0; x.len()];
         let mut drawn = Vec::new();
-        for show_container in [true, false] {
-            let settings = RenderSettings { width: 320, height: 200, show_container, ..Default::default() };
+        for (style, show_container) in [(Style::Spheres, true), (Style::Spheres, false), (Style::Water, true), (Style::Water, false)] {
+            let settings = RenderSettings { width: 320, height: 200, style, show_container, ..Default::default() };
             let mut r = Renderer::new(&ctx, settings).unwrap();
             r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
             let img = r.read_image(&ctx).unwrap();
@@ -184,6 +212,72 @@ fn the_container_is_drawn_where_it_projects() {
             assert!(px > 0.0 && py > 0.0 && px < 320.0 && py < 200.0, "{name}: {q} projects outside the image");
             drawn.push(pixel(&img, px, py) != BACKGROUND);
         }
-        assert_eq!(drawn, [true, false], "{name}: the container at {q} (drawn with it, without it)");
+        assert_eq!(drawn, [true, false, true, false], "{name}: the container at {q} (spheres with it, without it; water with, without)");
     }
+}
+
+/// A block of fluid at rest in the water style: every pixel inside its projection (the
+/// spheres' coverage, two pixels in from its edge) is water, none is background, and the
+/// smoothed surface has lost the spheres' bumps: the second difference of the eye depth
+/// between neighbouring pixels, over the block's inside, is a fraction of what it is on
+/// the spheres. (The crease lines where two faces of the block meet keep a large second
+/// difference after any smoothing, so the comparison is of the median and the 90th
+/// percentile, not of the maximum.)
+#[test]
+fn water_style_of_a_block_at_rest_is_a_continuous_smooth_surface() {
+    let Some(ctx) = context() else { return };
+    let scene = scene();
+    let setup = scene.build();
+    let (x, v) = (setup.fluid_x, setup.fluid_v);
+    let p = vec![0.0; x.len()];
+    let (w, h) = (320usize, 200usize);
+    let draw = |style| {
+        let settings = RenderSettings { width: w as u32, height: h as u32, style, show_container: false, ..Default::default() };
+        let mut r = Renderer::new(&ctx, settings).unwrap();
+        r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
+        r
+    };
+    let spheres = draw(Style::Spheres).read_image(&ctx).unwrap();
+    let water = draw(Style::Water);
+    let image = water.read_image(&ctx).unwrap();
+    let raw = water.read_eye_depth(&ctx, EyeDepth::Spheres).unwrap().unwrap();
+    let smooth = water.read_eye_depth(&ctx, EyeDepth::Smoothed).unwrap().unwrap();
+    let covered = |i: usize, j: usize| spheres.get_pixel(i as u32, j as u32).0 != BACKGROUND;
+    // Inside: covered with all pixels within `margin` covered too.
+    let inside = |i: usize, j: usize, margin: usize| {
+        i >= margin && j >= margin && i + margin < w && j + margin < h && {
+            (j - margin..=j + margin).all(|b| (i - margin..=i + margin).all(|a| covered(a, b)))
+        }
+    };
+    let (mut n_inside, mut holes) = (0, 0);
+    let (mut d2_raw, mut d2_smooth) = (Vec::new(), Vec::new());
+    for j in 0..h {
+        for i in 0..w {
+            if !inside(i, j, 2) {
+                continue;
+            }
+            n_inside += 1;
+            if smooth[j * w + i] <= 0.0 || image.get_pixel(i as u32, j as u32).0 == BACKGROUND {
+                holes += 1;
+            }
+            for (di, dj) in [(1, 0), (0, 1)] {
+                let at = |z: &[f32], s: isize| z[(j as isize + s * dj) as usize * w + (i as isize + s * di) as usize];
+                d2_raw.push((at(&raw, 1) - 2.0 * at(&raw, 0) + at(&raw, -1)).abs());
+                d2_smooth.push((at(&smooth, 1) - 2.0 * at(&smooth, 0) + at(&smooth, -1)).abs());
+            }
+        }
+    }
+    assert!(n_inside > 5000, "test geometry: only {n_inside} pixels inside the block");
+    assert_eq!(holes, 0, "{holes} of {n_inside} pixels inside the block show no water");
+    let quantile = |v: &mut Vec<f32>, q: f64| {
+        v.sort_by(f32::total_cmp);
+        v[((v.len() - 1) as f64 * q) as usize]
+    };
+    let (raw50, raw90) = (quantile(&mut d2_raw, 0.5), quantile(&mut d2_raw, 0.9));
+    let (smooth50, smooth90) = (quantile(&mut d2_smooth, 0.5), quantile(&mut d2_smooth, 0.9));
+    eprintln!(
+        "|second difference| of eye depth (m): spheres median {raw50:.2e} p90 {raw90:.2e}, water median {smooth50:.2e} p90 {smooth90:.2e}"
+    );
+    assert!(raw90 > 1e-3, "test geometry: the spheres' surface is not bumpy at this size ({raw90} m)");
+    assert!(smooth50 < 0.25 * raw50 && smooth90 < 0.25 * raw90, "the water surface keeps the spheres' bumps");
 }

@@ -6,7 +6,7 @@ use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::scene::{Scene, BUNDLED};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver, SolverError};
-use iisph_gpu::{ColorBy, RenderSettings};
+use iisph_gpu::{ColorBy, RenderSettings, Style};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyException, PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -337,10 +337,11 @@ impl Simulation {
         self.solver.write_ply(&path).map_err(py_err)
     }
 
-    /// Renders the billboard image of the CLI's ``--png-every`` to a PNG file and returns
-    /// the render time in ms. ``color`` is ``"speed"`` or ``"pressure"``; the container
-    /// (floor, walls, obstacles) is drawn unless ``show_container=False``.
-    #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540, show_container = true))]
+    /// Renders the image of the CLI's ``--png-every`` to a PNG file and returns the render
+    /// time in ms. ``style`` is ``"spheres"`` (billboards coloured by ``color``,
+    /// ``"speed"`` or ``"pressure"``) or ``"water"`` (the shaded free surface); the
+    /// container (floor, walls, obstacles) is drawn unless ``show_container=False``.
+    #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540, show_container = true, style = "spheres"))]
     #[allow(clippy::too_many_arguments)] // the Python keyword arguments, one each
     fn render(
         &mut self,
@@ -351,9 +352,11 @@ impl Simulation {
         width: u32,
         height: u32,
         show_container: bool,
+        style: &str,
     ) -> PyResult<f64> {
         let color_by: ColorBy = color.parse().map_err(PyValueError::new_err)?;
-        let settings = RenderSettings { width, height, color_by, range: None, show_boundary, show_container, ..Default::default() };
+        let style: Style = style.parse().map_err(PyValueError::new_err)?;
+        let settings = RenderSettings { width, height, style, color_by, range: None, show_boundary, show_container, ..Default::default() };
         if self.renderer.as_ref().is_none_or(|(s, _)| *s != settings) {
             self.renderer = Some((settings, FrameRenderer::new(&self.solver, settings).map_err(py_err)?));
         }

@@ -1,0 +1,283 @@
+//! The water style of [`crate::Renderer`]: screen-space fluid rendering on the billboards
+//! (shaders/water.wgsl says what each pass computes). Its targets, pipelines and bind
+//! groups; the renderer records the passes in [`Water::encode`] between its opaque pass
+//! (into [`Water::scene_view`], not the frame) and its translucent one.
+
+use crate::render::{pipeline, Depth};
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Vec3};
+use iisph_core::Scene;
+
+/// Times the x and y smoothing passes run (Truong and Yuksel 2018 use a few).
+pub const SMOOTHING_ITERATIONS: usize = 2;
+/// The filter's Gaussian sigma and its narrow range, in particle spacings.
+const SIGMA_SPACINGS: f32 = 1.5;
+const RANGE_SPACINGS: f32 = 2.0;
+/// The largest filter radius in pixels (close-ups are smoothed less than SIGMA_SPACINGS
+/// says, for a bounded cost per pixel).
+const MAX_FILTER_RADIUS_PX: f32 = 24.0;
+
+const EYE_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+/// Blendable everywhere (R32Float blending is an optional feature).
+const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R16Float;
+
+/// The Rust twin of `Water` in shaders/water.wgsl (64 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct WaterUniform {
+    pub screen: [f32; 4],
+    pub up: [f32; 4],
+    pub smoothing: [f32; 4],
+    pub limits: [f32; 4],
+}
+
+impl WaterUniform {
+    /// For `scene` seen through `view` and `proj` in a `width` x `height` image. The
+    /// tint's length scale is the domain height in 3D and the spacing in 2D (one layer of
+    /// particles is all the thickness there is).
+    pub fn new(scene: &Scene, view: Mat4, proj: Mat4, width: u32, height: u32) -> Self {
+        let s = scene.simulation.spacing;
+        let length = if scene.is_planar() { 2.0 * s } else { scene.domain_height().max(s) };
+        let up = view.transform_vector3(Vec3::from(scene.camera.up).normalize_or(Vec3::Y));
+        let (w, h) = (width as f32, height as f32);
+        Self {
+            screen: [1.0 / proj.x_axis.x, 1.0 / proj.y_axis.y, w, h],
+            up: [up.x, up.y, up.z, 0.0],
+            smoothing: [SIGMA_SPACINGS * s, 0.5 * proj.y_axis.y * h, RANGE_SPACINGS * s, 4.0 / length],
+            limits: [MAX_FILTER_RADIUS_PX, 0.03 * h / length, proj.z_axis.z, proj.w_axis.z],
+        }
+    }
+}
+
+/// One offscreen target of the settings' size.
+fn target(dev: &wgpu::Device, label: &str, format: wgpu::TextureFormat, width: u32, height: u32) -> (wgpu::Texture, wgpu::TextureView) {
+    let texture = dev.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&Default::default());
+    (texture, view)
+}
+
+/// Which eye-depth image [`crate::Renderer::read_eye_depth`] copies back.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EyeDepth {
+    /// The nearest sphere surface (step 2).
+    Spheres,
+    /// After the smoothing (what the composite shades).
+    Smoothed,
+}
+
+pub(crate) struct Water {
+    uniform: wgpu::Buffer,
+    scene: wgpu::TextureView,
+    thickness: wgpu::TextureView,
+    raw: (wgpu::Texture, wgpu::TextureView),
+    temp: wgpu::TextureView,
+    smooth: (wgpu::Texture, wgpu::TextureView),
+    /// Group 1 with depth_in = raw, temp and smooth.
+    from_raw: wgpu::BindGroup,
+    from_temp: wgpu::BindGroup,
+    from_smooth: wgpu::BindGroup,
+    thickness_pipeline: wgpu::RenderPipeline,
+    depth_pipeline: wgpu::RenderPipeline,
+    smooth_x: wgpu::RenderPipeline,
+    smooth_y: wgpu::RenderPipeline,
+    composite: wgpu::RenderPipeline,
+}
+
+impl Water {
+    /// `camera_layout` is group 0 (the billboard camera) and `splat_layout` the pipeline
+    /// layout of that group alone (the splats bind no texture: they draw into two of
+    /// them); `fluid_buffers` the billboards' instance layout; `format` the frame's.
+    pub(crate) fn new(
+        dev: &wgpu::Device,
+        module: &wgpu::ShaderModule,
+        camera_layout: &wgpu::BindGroupLayout,
+        splat_layout: &wgpu::PipelineLayout,
+        fluid_buffers: &[Option<wgpu::VertexBufferLayout>],
+        format: wgpu::TextureFormat,
+        (width, height): (u32, u32),
+    ) -> Self {
+        let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("water"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                texture_entry(1),
+                texture_entry(2),
+                texture_entry(3),
+            ],
+        });
+        let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("water"),
+            bind_group_layouts: &[Some(camera_layout), Some(&layout)],
+            immediate_size: 0,
+        });
+        let uniform = dev.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("water"),
+            size: std::mem::size_of::<WaterUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let (_, scene) = target(dev, "water scene", format, width, height);
+        let (_, thickness) = target(dev, "water thickness", THICKNESS_FORMAT, width, height);
+        let raw = target(dev, "water depth", EYE_DEPTH_FORMAT, width, height);
+        let (_, temp) = target(dev, "water depth (x smoothed)", EYE_DEPTH_FORMAT, width, height);
+        let smooth = target(dev, "water depth (smoothed)", EYE_DEPTH_FORMAT, width, height);
+        let group = |depth: &wgpu::TextureView| {
+            dev.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("water"),
+                layout: &layout,
+                entries: &[
+                    wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(depth) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness) },
+                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
+                ],
+            })
+        };
+        let (from_raw, from_temp, from_smooth) = (group(&raw.1), group(&temp), group(&smooth.1));
+        let strip = wgpu::PrimitiveTopology::TriangleStrip;
+        let list = wgpu::PrimitiveTopology::TriangleList;
+        let additive = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent::REPLACE,
+        };
+        let splat =
+            |vs, fs, depth, format, blend| pipeline(dev, splat_layout, module, (vs, fluid_buffers), fs, strip, depth, (format, blend));
+        let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
+        Self {
+            thickness_pipeline: splat("vs_thickness", "fs_thickness", Depth::Test, THICKNESS_FORMAT, Some(additive)),
+            depth_pipeline: splat("vs_fluid", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
+            smooth_x: screen("fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
+            smooth_y: screen("fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
+            composite: screen("fs_composite", Depth::Always, format),
+            uniform,
+            scene,
+            thickness,
+            raw,
+            temp,
+            smooth,
+            from_raw,
+            from_temp,
+            from_smooth,
+        }
+    }
+
+    /// Where the renderer draws the opaque scene in this style.
+    pub(crate) fn scene_view(&self) -> &wgpu::TextureView {
+        &self.scene
+    }
+
+    pub(crate) fn eye_depth(&self, which: EyeDepth) -> &wgpu::Texture {
+        match which {
+            EyeDepth::Spheres => &self.raw.0,
+            EyeDepth::Smoothed => &self.smooth.0,
+        }
+    }
+
+    pub(crate) fn write_uniform(&self, queue: &wgpu::Queue, uniform: &WaterUniform) {
+        queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
+    }
+
+    /// Steps 1 to 3 after the opaque pass (which drew into [`Water::scene_view`] and left
+    /// its depth in `depth`), then the frame: cleared to `background`, the opaque scene
+    /// drawn again (`draw_opaque`), the composite over it (writing the smoothed surface's
+    /// depth), and the translucent walls tested against that (`draw_glass`).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn encode(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        camera: &wgpu::BindGroup,
+        (depth, frame, background): (&wgpu::TextureView, &wgpu::TextureView, wgpu::Color),
+        draw_fluid: impl Fn(&mut wgpu::RenderPass, &wgpu::RenderPipeline),
+        draw_opaque: impl FnOnce(&mut wgpu::RenderPass),
+        draw_glass: impl FnOnce(&mut wgpu::RenderPass),
+    ) {
+        let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+        for (label, view, fluid_pipeline) in
+            [("water thickness", &self.thickness, &self.thickness_pipeline), ("water depth", &self.raw.1, &self.depth_pipeline)]
+        {
+            let mut pass = begin(encoder, label, view, clear_zero, Some((depth, wgpu::LoadOp::Load)));
+            pass.set_bind_group(0, camera, &[]);
+            draw_fluid(&mut pass, fluid_pipeline);
+        }
+        let mut input = &self.from_raw;
+        for _ in 0..SMOOTHING_ITERATIONS {
+            for (pipeline, output, next) in
+                [(&self.smooth_x, &self.temp, &self.from_temp), (&self.smooth_y, &self.smooth.1, &self.from_smooth)]
+            {
+                let mut pass = begin(encoder, "water smoothing", output, clear_zero, None);
+                pass.set_bind_group(0, camera, &[]);
+                pass.set_bind_group(1, input, &[]);
+                pass.set_pipeline(pipeline);
+                pass.draw(0..3, 0..1);
+                input = next;
+            }
+        }
+        let mut pass = begin(encoder, "water composite", frame, wgpu::LoadOp::Clear(background), Some((depth, wgpu::LoadOp::Clear(1.0))));
+        pass.set_bind_group(0, camera, &[]);
+        draw_opaque(&mut pass);
+        pass.set_bind_group(1, &self.from_smooth, &[]);
+        pass.set_pipeline(&self.composite);
+        pass.draw(0..3, 0..1);
+        draw_glass(&mut pass);
+    }
+}
+
+/// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
+/// and kept) if given.
+pub(crate) fn begin<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    color: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+    depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>)>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: color,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+        })],
+        depth_stencil_attachment: depth.map(|(view, load)| wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}

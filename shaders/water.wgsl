@@ -1,0 +1,216 @@
+// requires: billboard.wgsl
+// The water style: screen-space fluid rendering (van der Laan, Green and Sainz 2009) on the
+// billboards of billboard.wgsl, drawn from the same instance buffers (crates/iisph-gpu's
+// water.rs runs the passes):
+//
+// 1. thickness: every particle adds the chord along the view ray of a sphere twice its
+//    radius, scaled to the particle's volume, into an R16Float target (additive
+//    blending), behind the opaque container's depth: metres of water along the ray;
+// 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
+//    fluid), with the depth test, so the front surface wins;
+// 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
+//    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
+//    the centre by more than the range are left out (another surface) and those in front
+//    of it by more are clamped to the range (a near edge does not pull a far surface
+//    forward), so silhouettes stay sharp while the bumps of the spheres go;
+// 4. composite: normals from the smoothed depth (the one-sided difference of smaller
+//    depth change, so edges do not average two surfaces), then Fresnel (Schlick, F0 =
+//    0.02) between a sky reflected in the surface and the scene behind, seen through the
+//    water displaced by the normal (refraction-like) and tinted by Beer-Lambert
+//    absorption over the thickness, plus a Blinn-Phong highlight of the light.
+
+// Rust twin: iisph_gpu::water::WaterUniform.
+struct Water {
+    // 1 / proj[0][0], 1 / proj[1][1], image width and height (pixels).
+    screen: vec4<f32>,
+    // The world's up direction in view space (w unused).
+    up: vec4<f32>,
+    // Filter sigma (m), pixels per metre at unit distance, narrow range (m), absorption
+    // per metre of thickness.
+    smoothing: vec4<f32>,
+    // Largest filter radius (pixels), refraction shift (pixels per metre of thickness),
+    // and proj[2][2], proj[3][2] (the depth buffer's value of an eye distance).
+    limits: vec4<f32>,
+};
+
+@group(1) @binding(0) var<uniform> water: Water;
+// The input depth of a smoothing pass, or the smoothed depth for the composite.
+@group(1) @binding(1) var depth_in: texture_2d<f32>;
+@group(1) @binding(2) var thickness_in: texture_2d<f32>;
+// The opaque scene (container, boundary particles) drawn before the water.
+@group(1) @binding(3) var scene_in: texture_2d<f32>;
+
+// Step 1: a sphere of radius THICKNESS_SPREAD r per particle, whose chords along the rays
+// are scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the
+// particle, so touching particles give an even thickness, not one dot each).
+const THICKNESS_SPREAD: f32 = 2.0;
+
+@vertex
+fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
+    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), THICKNESS_SPREAD * cam.radius), x);
+}
+
+@fragment
+fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
+    let r2 = dot(in.uv, in.uv);
+    if r2 > 1.0 {
+        discard;
+    }
+    // The sphere of radius R = THICKNESS_SPREAD r holds 4/3 pi R^3 of chord volume.
+    let spread = THICKNESS_SPREAD * cam.radius;
+    let volume = 8.0 * cam.radius * cam.radius * cam.radius;
+    let chord = 2.0 * spread * sqrt(1.0 - r2);
+    return vec4<f32>(chord * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread), 0.0, 0.0, 0.0);
+}
+
+struct DepthOut {
+    @location(0) eye_depth: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+// Step 2: the eye distance (-z in view space) of the sphere's front surface.
+@fragment
+fn fs_depth(in: VsOut) -> DepthOut {
+    let r2 = dot(in.uv, in.uv);
+    if r2 > 1.0 {
+        discard;
+    }
+    let surface = in.centre + vec3<f32>(in.uv, sqrt(1.0 - r2)) * cam.radius;
+    let clip = cam.proj * vec4<f32>(surface, 1.0);
+    var out: DepthOut;
+    out.eye_depth = vec4<f32>(-surface.z, 0.0, 0.0, 0.0);
+    out.depth = clip.z / clip.w;
+    return out;
+}
+
+// A triangle covering the screen (steps 3 and 4).
+@vertex
+fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+}
+
+fn depth_at(p: vec2<i32>) -> f32 {
+    let size = vec2<i32>(textureDimensions(depth_in));
+    if any(p < vec2<i32>(0)) || any(p >= size) {
+        return 0.0;
+    }
+    return textureLoad(depth_in, p, 0).r;
+}
+
+// Step 3: the narrow-range filter along `dir` at pixel `p`. The range is taken about the
+// plane through the centre with the depth's slope over the filter's width (from the
+// samples at both ends, where both are fluid), not about the centre's depth: a surface
+// seen at a grazing angle changes depth by more than the range within the filter, and a
+// flat range would cut it into terraces.
+fn narrow_range(p: vec2<i32>, dir: vec2<i32>) -> f32 {
+    let z0 = depth_at(p);
+    if z0 <= 0.0 {
+        return 0.0;
+    }
+    let sigma = water.smoothing.x * water.smoothing.y / z0;
+    let radius = i32(min(ceil(2.0 * sigma), water.limits.x));
+    if radius < 1 {
+        return z0;
+    }
+    let mu = water.smoothing.z;
+    let ends = vec2<f32>(depth_at(p + radius * dir), depth_at(p - radius * dir));
+    var slope = 0.0;
+    if all(ends > vec2<f32>(0.0)) && abs(ends.x - ends.y) < 2.0 * mu * f32(radius) {
+        slope = (ends.x - ends.y) / (2.0 * f32(radius));
+    }
+    var sum = 0.0;
+    var weights = 0.0;
+    for (var k = -radius; k <= radius; k++) {
+        let expected = z0 + slope * f32(k);
+        var z = depth_at(p + k * dir);
+        if z <= 0.0 || z > expected + mu {
+            continue;
+        }
+        z = max(z, expected - mu);
+        let w = exp(-f32(k * k) / (2.0 * sigma * sigma));
+        sum += w * z;
+        weights += w;
+    }
+    return sum / weights;
+}
+
+@fragment
+fn fs_smooth_x(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(narrow_range(vec2<i32>(pos.xy), vec2<i32>(1, 0)), 0.0, 0.0, 0.0);
+}
+
+@fragment
+fn fs_smooth_y(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    return vec4<f32>(narrow_range(vec2<i32>(pos.xy), vec2<i32>(0, 1)), 0.0, 0.0, 0.0);
+}
+
+// The view-space point seen at pixel `p` at eye distance `z`.
+fn view_point(p: vec2<i32>, z: f32) -> vec3<f32> {
+    let ndc = vec2<f32>((f32(p.x) + 0.5) / water.screen.z * 2.0 - 1.0, 1.0 - (f32(p.y) + 0.5) / water.screen.w * 2.0);
+    return vec3<f32>(ndc.x * z * water.screen.x, ndc.y * z * water.screen.y, -z);
+}
+
+// The surface's tangent along `d` at `p` (view point `c`): the one-sided difference with
+// the smaller depth change, the other side where one has no fluid.
+fn tangent(p: vec2<i32>, c: vec3<f32>, d: vec2<i32>) -> vec3<f32> {
+    let zf = depth_at(p + d);
+    let zb = depth_at(p - d);
+    let forward = view_point(p + d, zf) - c;
+    let backward = c - view_point(p - d, zb);
+    if zb <= 0.0 || (zf > 0.0 && abs(forward.z) < abs(backward.z)) {
+        if zf <= 0.0 {
+            return vec3<f32>(f32(d.x), -f32(d.y), 0.0);
+        }
+        return forward;
+    }
+    return backward;
+}
+
+fn sky(dir: vec3<f32>) -> vec3<f32> {
+    let s = dot(dir, water.up.xyz);
+    let horizon = vec3<f32>(0.78, 0.84, 0.90);
+    if s >= 0.0 {
+        return mix(horizon, vec3<f32>(0.30, 0.50, 0.80), sqrt(s));
+    }
+    return mix(horizon, vec3<f32>(0.28, 0.27, 0.25), min(-4.0 * s, 1.0));
+}
+
+struct CompositeOut {
+    @location(0) color: vec4<f32>,
+    @builtin(frag_depth) depth: f32,
+};
+
+// Step 4: the water's colour and its smoothed surface's depth (which the translucent walls
+// drawn next are tested against) where there is fluid; elsewhere nothing (the frame keeps
+// the opaque scene drawn into it first).
+@fragment
+fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
+    let p = vec2<i32>(pos.xy);
+    let z = depth_at(p);
+    if z <= 0.0 {
+        discard;
+    }
+    let c = view_point(p, z);
+    var n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
+    let v = normalize(-c);
+    if dot(n, v) < 0.0 {
+        n = -n;
+    }
+    let thickness = textureLoad(thickness_in, p, 0).r;
+    // The scene behind, shifted along the normal by the thickness, tinted by absorption.
+    let size = vec2<i32>(textureDimensions(scene_in));
+    let shift = vec2<i32>(vec2<f32>(n.x, -n.y) * thickness * water.limits.y);
+    let behind = textureLoad(scene_in, clamp(p + shift, vec2<i32>(0), size - 1), 0).rgb;
+    let transmitted = exp(-thickness * water.smoothing.w * vec3<f32>(1.0, 0.42, 0.24));
+    let deep = vec3<f32>(0.05, 0.28, 0.48);
+    let refracted = behind * transmitted + deep * (1.0 - transmitted);
+    let fresnel = 0.02 + 0.98 * pow(1.0 - max(dot(n, v), 0.0), 5.0);
+    let reflected = sky(reflect(-v, n));
+    let l = normalize(cam.light.xyz);
+    let highlight = 0.9 * pow(max(dot(n, normalize(l + v)), 0.0), 160.0);
+    var out: CompositeOut;
+    out.color = vec4<f32>(mix(refracted, reflected, fresnel) + vec3<f32>(highlight), 1.0);
+    out.depth = (water.limits.w - water.limits.z * z) / z;
+    return out;
+}
