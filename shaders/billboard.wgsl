@@ -19,9 +19,10 @@ struct Camera {
     hi: f32,
     // Fluid particles below this height (the lost, parked below the grid) are not drawn.
     hide_below: f32,
+    // The water style's depth splats, in radii (crates/iisph-gpu's CameraUniform).
+    depth_splat: f32,
     pad0: f32,
     pad1: f32,
-    pad2: f32,
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;

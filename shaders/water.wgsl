@@ -37,7 +37,8 @@ struct Water {
 // The input depth of a smoothing pass, or the smoothed depth for the composite.
 @group(1) @binding(1) var depth_in: texture_2d<f32>;
 @group(1) @binding(2) var thickness_in: texture_2d<f32>;
-// The opaque scene (container, boundary particles) drawn before the water.
+// The opaque scene (container, boundary particles) drawn before the water; alpha 0 where
+// nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
 // Step 1: a sphere of radius THICKNESS_SPREAD r per particle, whose chords along the rays
@@ -68,14 +69,20 @@ struct DepthOut {
     @builtin(frag_depth) depth: f32,
 };
 
-// Step 2: the eye distance (-z in view space) of the sphere's front surface.
+// Step 2: the eye distance (-z in view space) of the front surface of a sphere of
+// cam.depth_splat radii (1 in 3D; 1.5 in 2D, to close the gaps of one layer).
+@vertex
+fn vs_depth(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
+    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);
+}
+
 @fragment
 fn fs_depth(in: VsOut) -> DepthOut {
     let r2 = dot(in.uv, in.uv);
     if r2 > 1.0 {
         discard;
     }
-    let surface = in.centre + vec3<f32>(in.uv, sqrt(1.0 - r2)) * cam.radius;
+    let surface = in.centre + vec3<f32>(in.uv, sqrt(1.0 - r2)) * cam.depth_splat * cam.radius;
     let clip = cam.proj * vec4<f32>(surface, 1.0);
     var out: DepthOut;
     out.eye_depth = vec4<f32>(-surface.z, 0.0, 0.0, 0.0);
@@ -201,7 +208,10 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     // The scene behind, shifted along the normal by the thickness, tinted by absorption.
     let size = vec2<i32>(textureDimensions(scene_in));
     let shift = vec2<i32>(vec2<f32>(n.x, -n.y) * thickness * water.limits.y);
-    let behind = textureLoad(scene_in, clamp(p + shift, vec2<i32>(0), size - 1), 0).rgb;
+    let scene = textureLoad(scene_in, clamp(p + shift, vec2<i32>(0), size - 1), 0);
+    // Where nothing opaque is behind (alpha 0: the scene image's clear value), the sky
+    // along the refracted ray: water seen against the open background still shows.
+    let behind = select(sky(refract(-v, n, 1.0 / 1.33)), scene.rgb, scene.a > 0.0);
     let transmitted = exp(-thickness * water.smoothing.w * vec3<f32>(1.0, 0.42, 0.24));
     let deep = vec3<f32>(0.05, 0.28, 0.48);
     let refracted = behind * transmitted + deep * (1.0 - transmitted);

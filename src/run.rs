@@ -71,8 +71,9 @@ pub struct RunArgs {
     #[arg(long, default_value = "960x540", value_parser = parse_size)]
     pub image_size: (u32, u32),
     /// Write frame_NNNNN.obj, the fluid's surface mesh (splashsurf_lib's marching cubes;
-    /// Blender and ParaView open it), every K frames and for the initial state; its time
-    /// goes to stats.csv's mesh_ms. 3D scenes only.
+    /// Blender and ParaView open it), every K frames and for the initial state, each
+    /// reconstructed on a thread beside the following steps; its time goes to stats.csv's
+    /// mesh_ms. 3D scenes only.
     #[arg(long, value_name = "K", value_parser = every)]
     pub mesh_every: Option<u32>,
     /// Surface mesh: marching-cubes edge, m (default 0.75 particle radii = 0.375 spacings).
@@ -217,6 +218,9 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         outputs.write_frame(&sim, 0)?;
     }
     if let Err(e) = run_frames(&mut sim, &mut outputs, &mut summary, &mut snapshot) {
+        // The rows and the mesh still running are kept (a second failure of the mesh
+        // would repeat what the first error says).
+        let _ = outputs.flush_meshes();
         return Err(recover(&sim, snapshot, &outputs.dir, summary, started, e));
     }
     summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?);
@@ -302,13 +306,52 @@ struct Outputs {
     probes: Option<(Probes, Schedule, ProbesCsv)>,
     /// --mesh-every and the reconstruction's settings.
     mesh: Option<(u32, MeshSettings)>,
+    meshes: MeshJobs,
 }
 
-/// What writing a frame's files took, ms: the PNG's render and the surface mesh.
+/// Surface meshes reconstructed on a thread of their own while the simulation steps on
+/// (one at a time: a frame due for the next mesh first waits for the last), and the
+/// stats.csv rows held back from the running mesh's frame on, until its mesh_ms is known.
+#[derive(Default)]
+struct MeshJobs {
+    /// The frame of the running reconstruction, and the thread (its result: ms).
+    running: Option<(u32, std::thread::JoinHandle<Result<f64, iisph_core::Error>>)>,
+    held: Vec<FrameStats>,
+}
+
+impl MeshJobs {
+    fn start(&mut self, frame: u32, x: Vec<glam::Vec3>, settings: MeshSettings, path: PathBuf) {
+        let job = std::thread::spawn(move || {
+            let started = Instant::now();
+            iisph_core::mesh::reconstruct(&x, &settings)?.write_obj(&path)?;
+            Ok(started.elapsed().as_secs_f64() * 1e3)
+        });
+        self.running = Some((frame, job));
+    }
+
+    /// Waits for the running reconstruction, if any; returns the rows it held (its
+    /// frame's with its time) and whether it succeeded.
+    fn wait(&mut self) -> (Vec<FrameStats>, Result<(), CliError>) {
+        let mut rows = std::mem::take(&mut self.held);
+        let Some((frame, job)) = self.running.take() else { return (rows, Ok(())) };
+        let result = match job.join() {
+            Ok(Ok(ms)) => {
+                if let Some(row) = rows.iter_mut().find(|r| r.frame == frame) {
+                    row.mesh_ms = Some(ms);
+                }
+                Ok(())
+            }
+            Ok(Err(e)) => Err(e.into()),
+            Err(_) => Err(CliError::Input(format!("the surface mesh of frame {frame} failed (its thread panicked)"))),
+        };
+        (rows, result)
+    }
+}
+
+/// What writing a frame's files took, ms: the PNG's render.
 #[derive(Default)]
 struct FrameTimes {
     render_ms: Option<f64>,
-    mesh_ms: Option<f64>,
 }
 
 /// Is `frame` one of every `every`?
@@ -374,6 +417,7 @@ impl Outputs {
             csv,
             probes,
             mesh,
+            meshes: MeshJobs::default(),
             ply_every: args.ply_every,
             vtk_every: args.vtk_every,
             png_every: args.png_every,
@@ -383,8 +427,8 @@ impl Outputs {
         })
     }
 
-    /// The files of `frame` (frame 0: the initial state), and what the render and the
-    /// mesh took.
+    /// The files of `frame` (frame 0: the initial state), and what the render took; a
+    /// surface mesh is started on its thread ([`MeshJobs`]).
     fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<FrameTimes, CliError> {
         let mut times = FrameTimes::default();
         let mesh = self.mesh.filter(|(k, _)| due(Some(*k), frame));
@@ -393,9 +437,8 @@ impl Outputs {
         // Read once for the mesh and the probes (a GPU run copies its fields down).
         let fields = if mesh.is_some() || sample { Some(sim.fields()?) } else { None };
         if let (Some((_, settings)), Some((x, ..))) = (mesh, &fields) {
-            let started = Instant::now();
-            iisph_core::mesh::reconstruct(x, &settings)?.write_obj(&self.dir.join(format!("frame_{frame:05}.obj")))?;
-            times.mesh_ms = Some(started.elapsed().as_secs_f64() * 1e3);
+            self.flush_meshes()?;
+            self.meshes.start(frame, x.clone(), settings, self.dir.join(format!("frame_{frame:05}.obj")));
         }
         if let (Some((probes, _, csv)), Some(due), Some((x, _, rho, p))) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
@@ -416,6 +459,28 @@ impl Outputs {
             times.render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
         }
         Ok(times)
+    }
+
+    /// The stats.csv row of a frame: written now, or held while a mesh is running (after
+    /// the rows that a finished one held).
+    fn row(&mut self, fs: FrameStats) -> Result<(), CliError> {
+        if self.meshes.running.as_ref().is_some_and(|(_, job)| job.is_finished()) {
+            self.flush_meshes()?;
+        }
+        if self.meshes.running.is_some() {
+            self.meshes.held.push(fs);
+            return Ok(());
+        }
+        Ok(self.csv.row(&fs)?)
+    }
+
+    /// Waits for the running mesh and writes the rows it held (also when it failed).
+    fn flush_meshes(&mut self) -> Result<(), CliError> {
+        let (rows, result) = self.meshes.wait();
+        for row in rows {
+            self.csv.row(&row)?;
+        }
+        result
     }
 }
 
@@ -481,9 +546,7 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                     *s = ck;
                 }
             }
-            let times = outputs.write_frame(sim, frame)?;
-            (fs.render_ms, fs.mesh_ms) = (times.render_ms, times.mesh_ms);
-            outputs.csv.row(&fs)?;
+            fs.render_ms = outputs.write_frame(sim, frame)?.render_ms;
             summary.add_frame(&fs);
             bar.set_message(format!(
                 "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",
@@ -492,9 +555,10 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                 100.0 * fs.max_density_error,
                 fs.iterations_per_step()
             ));
+            outputs.row(fs)?;
             bar.inc(1);
         }
-        Ok(())
+        outputs.flush_meshes()
     };
     let result = frames_loop();
     bar.finish_and_clear();

@@ -584,8 +584,10 @@ fn probes_go_to_probes_csv() {
 }
 
 /// --mesh-every writes frame_NNNNN.obj (the initial state and every K frames) with a
-/// closed surface, and its time in stats.csv's mesh_ms; a 2D scene, a bad setting and a
-/// setting without --mesh-every are refused with one line and exit code 2.
+/// closed surface, and its time in stats.csv's mesh_ms, in the row of its frame (the
+/// meshes run on a thread beside the steps, the rows are held until their mesh is done:
+/// every frame's row, in order, the times where meshes were made); a 2D scene, a bad
+/// setting and a setting without --mesh-every are refused with one line and exit code 2.
 #[test]
 fn mesh_every_writes_obj_meshes_and_their_time() {
     let dir = tempfile::tempdir().unwrap();
@@ -594,7 +596,7 @@ fn mesh_every_writes_obj_meshes_and_their_time() {
         "run",
         "hydrostatic",
         "--frames",
-        "2",
+        "5",
         "--mesh-every",
         "2",
         "--set",
@@ -603,17 +605,22 @@ fn mesh_every_writes_obj_meshes_and_their_time() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in ["frame_00000.obj", "frame_00002.obj"] {
+    for f in ["frame_00000.obj", "frame_00002.obj", "frame_00004.obj"] {
         let text = std::fs::read_to_string(out.join(f)).unwrap();
         let faces = text.lines().filter(|l| l.starts_with("f ")).count();
         assert!(faces > 100 && text.lines().any(|l| l.starts_with("v ")), "{f}: {faces} faces");
     }
-    assert!(!out.join("frame_00001.obj").exists());
+    assert!(!out.join("frame_00001.obj").exists() && !out.join("frame_00005.obj").exists());
     let csv = std::fs::read_to_string(out.join("stats.csv")).unwrap();
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let k = header.iter().position(|c| *c == "mesh_ms").expect("a mesh_ms column");
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
-    assert!(rows[0][k].is_empty() && rows[1][k].parse::<f64>().unwrap() > 0.0, "{csv}");
+    let frames: Vec<&str> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(frames, ["1", "2", "3", "4", "5"], "{csv}");
+    for (row, meshed) in rows.iter().zip([false, true, false, true, false]) {
+        assert_eq!(row[k].parse::<f64>().is_ok_and(|ms| ms > 0.0), meshed, "frame {}: mesh_ms `{}`", row[0], row[k]);
+        assert!(meshed || row[k].is_empty(), "frame {}: mesh_ms `{}`", row[0], row[k]);
+    }
     for (args, want) in [
         (vec!["run", "hydrostatic_2d", "--mesh-every", "1"], "is 2D"),
         (vec!["run", "hydrostatic", "--mesh-every", "1", "--mesh-iso", "1.5"], "iso value"),

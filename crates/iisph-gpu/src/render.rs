@@ -104,7 +104,11 @@ pub struct CameraUniform {
     /// Fluid particles below this height are not drawn: the lost ones, parked below the
     /// bottom of the neighbour grid (`iisph_core::sim`).
     pub hide_below: f32,
-    pub pad: [f32; 3],
+    /// The water style's depth splats, in particle radii: 1 in 3D; 1.5 in a 2D scene,
+    /// whose one layer of particles on a square lattice leaves gaps between discs of
+    /// radius r (the diagonal half-gap is 0.71 spacings = 1.41 r).
+    pub depth_splat: f32,
+    pub pad: [f32; 2],
 }
 
 /// Where the particles to draw are.
@@ -411,7 +415,8 @@ impl Renderer {
             lo,
             hi,
             hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),
-            pad: [0.0; 3],
+            depth_splat: if scene.is_planar() { 1.5 } else { 1.0 },
+            pad: [0.0; 2],
         }
     }
 
@@ -506,9 +511,13 @@ impl Renderer {
         {
             // The opaque scene with the spheres and the walls, into the frame; for water,
             // the opaque scene alone, into what is seen through the water.
-            let opaque = self.water.as_ref().map_or(frame, |w| w.scene_view());
+            // (The water's scene image is cleared with alpha 0, which marks "nothing".)
+            let (opaque, clear) = match &self.water {
+                None => (frame, background),
+                Some(w) => (w.scene_view(), wgpu::Color { a: 0.0, ..background }),
+            };
             let mut pass =
-                begin(&mut encoder, "opaque", opaque, wgpu::LoadOp::Clear(background), Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))));
+                begin(&mut encoder, "opaque", opaque, wgpu::LoadOp::Clear(clear), Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))));
             pass.set_bind_group(0, &self.group, &[]);
             draw_opaque(&mut pass);
             if self.water.is_none() {

@@ -177,7 +177,7 @@ impl Water {
         let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
         Self {
             thickness_pipeline: splat("vs_thickness", "fs_thickness", Depth::Test, THICKNESS_FORMAT, Some(additive)),
-            depth_pipeline: splat("vs_fluid", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
+            depth_pipeline: splat("vs_depth", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
             smooth_x: screen("fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
             smooth_y: screen("fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
             composite: screen("fs_composite", Depth::Always, format),

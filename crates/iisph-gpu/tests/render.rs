@@ -28,9 +28,9 @@ fn camera_uniform_matches_the_wgsl_layout() {
             ("lo", offset_of!(C, lo)),
             ("hi", offset_of!(C, hi)),
             ("hide_below", offset_of!(C, hide_below)),
+            ("depth_splat", offset_of!(C, depth_splat)),
             ("pad0", offset_of!(C, pad)),
             ("pad1", offset_of!(C, pad) + 4),
-            ("pad2", offset_of!(C, pad) + 8),
         ],
     );
 }
