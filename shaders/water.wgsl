@@ -7,17 +7,22 @@
 //    radius, scaled to the particle's volume, into an R16Float target (additive
 //    blending), behind the opaque container's depth: metres of water along the ray;
 // 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
-//    fluid), with the depth test, so the front surface wins;
+//    fluid), with the depth test, so the front surface wins (spheres of 1.5 radii in a 2D
+//    scene, whose one layer of discs would leave gaps);
 // 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
 //    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
 //    the centre by more than the range are left out (another surface) and those in front
 //    of it by more are clamped to the range (a near edge does not pull a far surface
-//    forward), so silhouettes stay sharp while the bumps of the spheres go;
+//    forward), so silhouettes stay sharp while the bumps of the spheres go. The range is
+//    taken about the plane of the local depth slope (ours, not the paper's: a surface at
+//    a grazing angle would otherwise come out in terraces);
 // 4. composite: normals from the smoothed depth (the one-sided difference of smaller
 //    depth change, so edges do not average two surfaces), then Fresnel (Schlick, F0 =
-//    0.02) between a sky reflected in the surface and the scene behind, seen through the
+//    0.02) between a sky reflected in the surface and what is behind, seen through the
 //    water displaced by the normal (refraction-like) and tinted by Beer-Lambert
-//    absorption over the thickness, plus a Blinn-Phong highlight of the light.
+//    absorption over the thickness (behind: the opaque scene, or the sky along the
+//    refracted ray where there is none), plus a Blinn-Phong highlight of the light; the
+//    smoothed surface's depth goes to the depth buffer for the translucent walls.
 
 // Rust twin: iisph_gpu::water::WaterUniform.
 struct Water {
