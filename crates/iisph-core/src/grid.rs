@@ -184,8 +184,8 @@ impl Candidates {
             self.z.extend(ps.iter().map(|p| p.z));
             self.j.extend(cell.start as u32..cell.end as u32);
         });
-        // Padding to whole groups, never within reach.
-        let padded = self.j.len().next_multiple_of(LANES);
+        // Padding to whole groups (of the widest select), never within reach.
+        let padded = self.j.len().next_multiple_of(AVX2_LANES);
         for a in [&mut self.x, &mut self.y, &mut self.z] {
             a.resize(padded, f32::INFINITY);
         }
@@ -198,7 +198,13 @@ impl Candidates {
     /// Candidates go in groups of [`LANES`]: the distances of a group are one vector
     /// operation, its hits a bit mask, and only the hits (about one in seven) cost a store.
     #[inline(always)]
-    fn select(&self, p: Vec3, h2: f32, index: &mut Vec<u32>, d2_out: &mut Vec<f32>) {
+    fn select(&self, p: Vec3, h2: f32, avx2: bool, index: &mut Vec<u32>, d2_out: &mut Vec<f32>) {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: `avx2` is true only where the CPU has AVX2 (`has_avx2`).
+            return unsafe { self.select_avx2(p, h2, index, d2_out) };
+        }
+        let _ = avx2;
         let (px, py, pz, h2) = (Vec4::splat(p.x), Vec4::splat(p.y), Vec4::splat(p.z), Vec4::splat(h2));
         for g in (0..self.j.len()).step_by(LANES) {
             let lanes = |a: &[f32]| Vec4::from_slice(&a[g..g + LANES]);
@@ -215,8 +221,58 @@ impl Candidates {
     }
 }
 
-/// Candidates per distance-test group of [`Candidates::select`].
+/// Candidates per distance-test group of [`Candidates::select`]: 4 (SSE2, the baseline),
+/// or 8 where the CPU has AVX2 (`select_avx2`).
 const LANES: usize = 4;
+const AVX2_LANES: usize = 8;
+
+/// Whether [`Candidates::select`] may take its AVX2 path (detected once, at run time: the
+/// binary stays baseline x86-64).
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+impl Candidates {
+    /// [`Candidates::select`] on groups of 8 in AVX2 registers: the same squared
+    /// distances, `(dx dx + dy dy) + dz dz` as glam's `length_squared` sums them, so the
+    /// same hits in the same order.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn select_avx2(&self, p: Vec3, h2: f32, index: &mut Vec<u32>, d2_out: &mut Vec<f32>) {
+        use std::arch::x86_64::*;
+        let (px, py, pz, h2) = (_mm256_set1_ps(p.x), _mm256_set1_ps(p.y), _mm256_set1_ps(p.z), _mm256_set1_ps(h2));
+        let n = self.j.len();
+        debug_assert!(n % AVX2_LANES == 0 && self.x.len() == n && self.y.len() == n && self.z.len() == n);
+        let mut d2s = [0.0f32; AVX2_LANES];
+        for g in (0..n).step_by(AVX2_LANES) {
+            // SAFETY: g + 8 <= n, the length of x, y and z (padded to whole groups).
+            let (x, y, z) = unsafe {
+                (_mm256_loadu_ps(self.x.as_ptr().add(g)), _mm256_loadu_ps(self.y.as_ptr().add(g)), _mm256_loadu_ps(self.z.as_ptr().add(g)))
+            };
+            let (dx, dy, dz) = (_mm256_sub_ps(px, x), _mm256_sub_ps(py, y), _mm256_sub_ps(pz, z));
+            let d2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+            let mut hits = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d2, h2)) as u32;
+            if hits == 0 {
+                continue;
+            }
+            // SAFETY: d2s holds 8 floats.
+            unsafe { _mm256_storeu_ps(d2s.as_mut_ptr(), d2) };
+            while hits != 0 {
+                let l = hits.trailing_zeros() as usize;
+                index.push(self.j[g + l]);
+                d2_out.push(d2s[l]);
+                hits &= hits - 1;
+            }
+        }
+    }
+}
 
 /// `v.floor() as i32` without the library call that `floor` is on the baseline x86-64
 /// target (no SSE4.1): truncate, then step down where that rounded a negative value up.
@@ -320,6 +376,7 @@ impl Rows {
         self.index.clear();
         self.coef.clear();
         let mut candidates = Candidates::default();
+        let avx2 = has_avx2();
         for &p in query {
             candidates.gather(grid, ranges, set, grid.cell_coords(p));
             // Room for every candidate, so the row's pushes never reallocate; growth by an
@@ -327,7 +384,7 @@ impl Rows {
             let room = candidates.j.len();
             self.index.make_room(room);
             self.coef.make_room(room);
-            candidates.select(p, h2, &mut self.index, &mut self.coef);
+            candidates.select(p, h2, avx2, &mut self.index, &mut self.coef);
             self.start.push(self.index.len() as u32);
         }
         // The squared distances become coefficients in one loop over the block (vectorised).
@@ -510,6 +567,34 @@ mod tests {
             assert_eq!(lists.pairs(), pairs);
             assert!(pairs > 20 * query.len(), "{pairs}");
         }
+    }
+
+    /// The AVX2 select (where this CPU has it; the lists above then take it) and the SSE2
+    /// one give the same hits with the same squared distances, to the bit, in the same
+    /// order, so the lists do not depend on the CPU that builds them.
+    #[test]
+    fn both_selects_agree() {
+        let g = GridGeometry::new(Vec3::ZERO, Vec3::new(1.0, 0.6, 0.8), 0.1).unwrap();
+        let mut xs: Vec<Vec3> = (0..3000).map(|i| Vec3::new(1.0, 0.6, 0.8) * weyl(i)).collect();
+        let ranges = CellRanges::sort(&g, &mut xs);
+        if !has_avx2() {
+            eprintln!("this CPU has no AVX2: the SSE2 select alone is tested (lists_are_the_walk)");
+            return;
+        }
+        let mut c = Candidates::default();
+        let mut hits = 0;
+        for &p in &xs[..1000] {
+            c.gather(&g, &ranges, &xs, g.cell_coords(p));
+            let run = |avx2| {
+                let (mut index, mut d2) = (Vec::new(), Vec::new());
+                c.select(p, 0.01, avx2, &mut index, &mut d2);
+                (index, d2.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
+            };
+            let (sse, avx) = (run(false), run(true));
+            assert_eq!(sse, avx, "at {p}");
+            hits += sse.0.len();
+        }
+        assert!(hits > 10_000, "{hits}");
     }
 
     #[test]
