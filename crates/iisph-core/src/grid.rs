@@ -249,7 +249,7 @@ impl Candidates {
         use std::arch::x86_64::*;
         let (px, py, pz, h2) = (_mm256_set1_ps(p.x), _mm256_set1_ps(p.y), _mm256_set1_ps(p.z), _mm256_set1_ps(h2));
         let n = self.j.len();
-        debug_assert!(n % AVX2_LANES == 0 && self.x.len() == n && self.y.len() == n && self.z.len() == n);
+        debug_assert!(n.is_multiple_of(AVX2_LANES) && self.x.len() == n && self.y.len() == n && self.z.len() == n);
         let mut d2s = [0.0f32; AVX2_LANES];
         for g in (0..n).step_by(AVX2_LANES) {
             // SAFETY: g + 8 <= n, the length of x, y and z (padded to whole groups).
