@@ -329,6 +329,48 @@ impl CellRanges {
         self.first[next..].fill(count as u32);
     }
 
+    /// As [`CellRanges::build`], on `exec` over chunks of the `n` sorted keys (`key(i)`):
+    /// the chunk holding the first particle of key k or more writes `first[k]`, so each
+    /// chunk fills its own run of the table, from one past the key before it to its last
+    /// key (one sequential pass over n and the table was 1-3 ms at 1 M particles: the part
+    /// of a step that more threads do not shorten).
+    pub fn build_par(&mut self, exec: Exec, n: usize, key: impl Fn(usize) -> u32 + Sync) {
+        let keys = self.first.len() - 1;
+        // Keys past the grid (INVALID_KEY and the solver's own markers) sort last.
+        let (mut lo, mut hi) = (0, n);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if (key(mid) as usize) < keys {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        let in_grid = lo;
+        const CHUNK: usize = 4096;
+        let mut runs = Vec::new();
+        let mut rest = &mut self.first[..];
+        let mut table_at = 0;
+        for a in (0..in_grid).step_by(CHUNK) {
+            let b = (a + CHUNK).min(in_grid);
+            let end = key(b - 1) as usize + 1;
+            let (run, tail) = rest.split_at_mut(end - table_at);
+            runs.push((a..b, table_at, run));
+            (rest, table_at) = (tail, end);
+        }
+        rest.fill(in_grid as u32);
+        exec.for_each(runs, |(particles, start, run)| {
+            let mut next = start;
+            for i in particles {
+                let k = key(i) as usize;
+                if k >= next {
+                    run[next - start..=k - start].fill(i as u32);
+                    next = k + 1;
+                }
+            }
+        });
+    }
+
     /// The sorted-index range of the particles in cell `key`.
     #[inline(always)]
     pub fn cell(&self, key: usize) -> std::ops::Range<usize> {
@@ -595,6 +637,26 @@ mod tests {
             hits += sse.0.len();
         }
         assert!(hits > 10_000, "{hits}");
+    }
+
+    /// The parallel table equals the sequential one, on both policies: keys with repeats,
+    /// runs of empty cells, keys past the grid at the end, chunks that share one key.
+    #[test]
+    fn parallel_cell_ranges_equal_sequential() {
+        for (n, spread, past) in [(0, 1, 0), (5, 3, 2), (10_000, 1, 0), (20_000, 7, 300), (9_000, 0, 10)] {
+            let key_count = n * spread + 5;
+            let mut keys: Vec<u32> = (0..n).map(|i| ((i * spread) as f32 * (0.5 + 0.5 * weyl(i).x)) as u32).collect();
+            keys.sort();
+            keys.extend(std::iter::repeat_n(INVALID_KEY, past));
+            let mut sequential = CellRanges::new(key_count);
+            sequential.build(keys.iter().copied());
+            for exec in [Exec::Seq, Exec::Rayon] {
+                let mut parallel = CellRanges::new(key_count);
+                parallel.first.fill(u32::MAX);
+                parallel.build_par(exec, keys.len(), |i| keys[i]);
+                assert_eq!(parallel.first, sequential.first, "n {n}, spread {spread}, {past} past the grid, {exec:?}");
+            }
+        }
     }
 
     #[test]

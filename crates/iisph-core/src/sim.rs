@@ -378,9 +378,10 @@ impl Simulation {
         self.active = keys.partition_point(|k| k[0] < FLYING_KEY);
         self.moving = keys.partition_point(|k| k[0] < LOST_KEY);
         f.v[self.moving..].fill(Vec3::ZERO);
-        let (lo, hi) = (self.world.box_min, self.world.box_max);
-        self.outside = f.x[..self.moving].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count() as u32;
-        self.fluid_ranges.build(keys.iter().map(|k| k[0]));
+        let (lo, hi, x) = (self.world.box_min, self.world.box_max, &f.x);
+        let outside = exec.map_chunks(self.moving, |r| x[r].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count());
+        self.outside = outside.iter().sum::<usize>() as u32;
+        self.fluid_ranges.build_par(exec, n, |i| keys[i][0]);
         self.clock.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
@@ -558,8 +559,9 @@ impl Simulation {
         }
         let n = self.moving;
         let f = &mut self.f;
-        f.x[..n].copy_from_slice(&f.s[..n]);
-        f.v[..n].copy_from_slice(&f.d_ii[..n]);
+        // In parallel: one thread copies ~8 GB/s, 3 ms for 1 M particles.
+        let (s, d_ii) = (&f.s, &f.d_ii);
+        self.exec.fill2(&mut f.x[..n], &mut f.v[..n], |i| (s[i], d_ii[i]));
         Ok(())
     }
 
