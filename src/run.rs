@@ -348,12 +348,6 @@ impl MeshJobs {
     }
 }
 
-/// What writing a frame's files took, ms: the PNG's render.
-#[derive(Default)]
-struct FrameTimes {
-    render_ms: Option<f64>,
-}
-
 /// Is `frame` one of every `every`?
 fn due(every: Option<u32>, frame: u32) -> bool {
     every.is_some_and(|k| frame.is_multiple_of(k))
@@ -427,24 +421,25 @@ impl Outputs {
         })
     }
 
-    /// The files of `frame` (frame 0: the initial state), and what the render took; a
-    /// surface mesh is started on its thread ([`MeshJobs`]).
-    fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<FrameTimes, CliError> {
-        let mut times = FrameTimes::default();
+    /// The files of `frame` (frame 0: the initial state), and the PNG's render time, ms,
+    /// if one was rendered; a surface mesh is started on its thread ([`MeshJobs`]).
+    fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<Option<f64>, CliError> {
+        let mut render_ms = None;
         let mesh = self.mesh.filter(|(k, _)| due(Some(*k), frame));
         let probes_due = self.probes.as_mut().map(|(probes, schedule, _)| schedule.due(probes, sim.time()));
         let sample = probes_due.as_ref().is_some_and(|d| d.iter().any(|&d| d));
         // Read once for the mesh and the probes (a GPU run copies its fields down).
         let fields = if mesh.is_some() || sample { Some(sim.fields()?) } else { None };
-        if let (Some((_, settings)), Some((x, ..))) = (mesh, &fields) {
-            self.flush_meshes()?;
-            self.meshes.start(frame, x.clone(), settings, self.dir.join(format!("frame_{frame:05}.obj")));
-        }
         if let (Some((probes, _, csv)), Some(due), Some((x, _, rho, p))) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let values = probes.sample(x, rho, p);
                 csv.row(sim.time(), &values.iter().zip(&due).map(|(v, &d)| d.then_some(*v)).collect::<Vec<_>>())?;
             }
+        }
+        // The mesh thread takes the positions, read last.
+        if let (Some((_, settings)), Some((x, ..))) = (mesh, fields) {
+            self.flush_meshes()?;
+            self.meshes.start(frame, x, settings, self.dir.join(format!("frame_{frame:05}.obj")));
         }
         if due(self.ply_every, frame) {
             sim.write_ply(&self.dir.join(format!("frame_{frame:05}.ply")))?;
@@ -456,9 +451,9 @@ impl Outputs {
             iisph_core::io::write_pvd(&self.dir.join("series.pvd"), &self.vtk_series)?;
         }
         if let Some(r) = self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
-            times.render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
+            render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
         }
-        Ok(times)
+        Ok(render_ms)
     }
 
     /// The stats.csv row of a frame: written now, or held while a mesh is running (after
@@ -546,7 +541,7 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                     *s = ck;
                 }
             }
-            fs.render_ms = outputs.write_frame(sim, frame)?.render_ms;
+            fs.render_ms = outputs.write_frame(sim, frame)?;
             summary.add_frame(&fs);
             bar.set_message(format!(
                 "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",

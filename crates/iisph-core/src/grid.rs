@@ -304,37 +304,17 @@ impl CellRanges {
     pub fn sort(grid: &GridGeometry, x: &mut [Vec3]) -> Self {
         x.sort_by_cached_key(|&p| grid.key_of(p));
         let mut ranges = Self::new(grid.key_count);
-        ranges.build(x.iter().map(|&p| grid.key_of(p)));
+        ranges.build(Exec::Seq, x.len(), |i| grid.key_of(x[i]));
         ranges
     }
 
-    /// Rebuilds the ranges from keys in ascending order; [`INVALID_KEY`]s (which sort
-    /// last) end the scan.
-    pub fn build(&mut self, sorted_keys: impl Iterator<Item = u32>) {
-        let keys = self.first.len() - 1;
-        let mut next = 0;
-        let mut count = 0;
-        for (i, key) in sorted_keys.enumerate() {
-            // Keys past the grid (INVALID_KEY and the solver's own markers) sort last.
-            let key = key as usize;
-            if key >= keys {
-                break;
-            }
-            if key >= next {
-                self.first[next..=key].fill(i as u32);
-                next = key + 1;
-            }
-            count = i + 1;
-        }
-        self.first[next..].fill(count as u32);
-    }
-
-    /// As [`CellRanges::build`], on `exec` over chunks of the `n` sorted keys (`key(i)`):
-    /// the chunk holding the first particle of key k or more writes `first[k]`, so each
-    /// chunk fills its own run of the table, from one past the key before it to its last
-    /// key (one sequential pass over n and the table was 1-3 ms at 1 M particles: the part
-    /// of a step that more threads do not shorten).
-    pub fn build_par(&mut self, exec: Exec, n: usize, key: impl Fn(usize) -> u32 + Sync) {
+    /// Rebuilds the ranges from the `n` keys `key(i)` in ascending order (keys past the
+    /// grid, [`INVALID_KEY`] and the solver's markers, sort last and end the table), on
+    /// `exec` over chunks of them: the chunk holding the first particle of key k or more
+    /// writes `first[k]`, so each chunk fills its own run of the table, from one past the
+    /// key before it to its last key (one sequential pass over n and the table was 1-3 ms
+    /// at 1 M particles: the part of a step that more threads do not shorten).
+    pub fn build(&mut self, exec: Exec, n: usize, key: impl Fn(usize) -> u32 + Sync) {
         let keys = self.first.len() - 1;
         // Keys past the grid (INVALID_KEY and the solver's own markers) sort last.
         let (mut lo, mut hi) = (0, n);
@@ -639,22 +619,22 @@ mod tests {
         assert!(hits > 10_000, "{hits}");
     }
 
-    /// The parallel table equals the sequential one, on both policies: keys with repeats,
-    /// runs of empty cells, keys past the grid at the end, chunks that share one key.
+    /// The table is its definition, `first[k]` = the count of in-grid keys below k, on
+    /// both policies: keys with repeats, runs of empty cells, keys past the grid at the
+    /// end, chunks that share one key.
     #[test]
-    fn parallel_cell_ranges_equal_sequential() {
+    fn cell_ranges_are_counts_of_smaller_keys() {
         for (n, spread, past) in [(0, 1, 0), (5, 3, 2), (10_000, 1, 0), (20_000, 7, 300), (9_000, 0, 10)] {
             let key_count = n * spread + 5;
             let mut keys: Vec<u32> = (0..n).map(|i| ((i * spread) as f32 * (0.5 + 0.5 * weyl(i).x)) as u32).collect();
             keys.sort();
+            let expected: Vec<u32> = (0..=key_count as u32).map(|k| keys.partition_point(|&key| key < k) as u32).collect();
             keys.extend(std::iter::repeat_n(INVALID_KEY, past));
-            let mut sequential = CellRanges::new(key_count);
-            sequential.build(keys.iter().copied());
             for exec in [Exec::Seq, Exec::Rayon] {
-                let mut parallel = CellRanges::new(key_count);
-                parallel.first.fill(u32::MAX);
-                parallel.build_par(exec, keys.len(), |i| keys[i]);
-                assert_eq!(parallel.first, sequential.first, "n {n}, spread {spread}, {past} past the grid, {exec:?}");
+                let mut r = CellRanges::new(key_count);
+                r.first.fill(u32::MAX);
+                r.build(exec, keys.len(), |i| keys[i]);
+                assert_eq!(r.first, expected, "n {n}, spread {spread}, {past} past the grid, {exec:?}");
             }
         }
     }
@@ -662,10 +642,11 @@ mod tests {
     #[test]
     fn cell_ranges_cover_empty_cells_and_stop_at_invalid_keys() {
         let mut r = CellRanges::new(8);
-        r.build([1, 1, 3, 3, 3, 6, INVALID_KEY, INVALID_KEY].into_iter());
+        let keys = [1, 1, 3, 3, 3, 6, INVALID_KEY, INVALID_KEY];
+        r.build(Exec::Seq, keys.len(), |i| keys[i]);
         let cells: Vec<_> = (0..8).map(|k| r.cell(k)).collect();
         assert_eq!(cells, [0..0, 0..2, 2..2, 2..5, 5..5, 5..5, 5..6, 6..6]);
-        r.build([0, 7].into_iter());
+        r.build(Exec::Seq, 2, |i| [0, 7][i]);
         assert_eq!((r.cell(0), r.cell(3), r.cell(7)), (0..1, 1..1, 1..2));
         let (start, end) = r.start_end();
         assert_eq!((start.len(), &start[..2], &end[6..]), (8, &[0, 1][..], &[1, 2][..]));

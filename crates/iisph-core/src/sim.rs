@@ -381,7 +381,7 @@ impl Simulation {
         let (lo, hi, x) = (self.world.box_min, self.world.box_max, &f.x);
         let outside = exec.map_chunks(self.moving, |r| x[r].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count());
         self.outside = outside.iter().sum::<usize>() as u32;
-        self.fluid_ranges.build_par(exec, n, |i| keys[i][0]);
+        self.fluid_ranges.build(exec, n, |i| keys[i][0]);
         self.clock.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;

@@ -6,7 +6,7 @@
 //! backends upload their arrays first. Each frame is drawn into an RGBA8 texture with a
 //! 32-bit depth buffer, and [`Renderer::read_image`] copies it back for a PNG.
 
-use crate::water::{begin, EyeDepth, Water, WaterUniform};
+use crate::water::{EyeDepth, Water, WaterUniform};
 use crate::{Error, GpuContext, GpuSimulation};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
@@ -171,6 +171,54 @@ pub(crate) fn pipeline(
         cache: None,
     })
 }
+/// A 2D texture of `width` x `height` (the renderer's targets).
+pub(crate) fn texture(
+    dev: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    (width, height): (u32, u32),
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    dev.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
+/// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
+/// and kept) if given.
+pub(crate) fn begin<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    color: &wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+    depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>)>,
+) -> wgpu::RenderPass<'e> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: color,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
+        })],
+        depth_stencil_attachment: depth.map(|(view, load)| wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
 /// The clear colour, also what tests take for "no particle here".
 pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
 
@@ -339,23 +387,11 @@ impl Renderer {
             layout: &layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
         });
-        let texture = |label, format, usage| {
-            dev.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d { width: settings.width, height: settings.height, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let color = texture("frame", settings.format, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        let depth = texture("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let size = (settings.width, settings.height);
+        let color = texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let depth = texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT);
         let water = (settings.style == Style::Water).then(|| {
             let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
-            let size = (settings.width, settings.height);
             Water::new(dev, &water_module, &layout, &pipeline_layout, &fluid_buffers, settings.format, size)
         });
         Ok(Self {

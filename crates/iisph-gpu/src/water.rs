@@ -3,7 +3,7 @@
 //! groups; the renderer records the passes in [`Water::encode`] between its opaque pass
 //! (into [`Water::scene_view`], not the frame) and its translucent one.
 
-use crate::render::{pipeline, Depth};
+use crate::render::{begin, pipeline, texture, Depth};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use iisph_core::Scene;
@@ -49,18 +49,10 @@ impl WaterUniform {
     }
 }
 
-/// One offscreen target of the settings' size.
-fn target(dev: &wgpu::Device, label: &str, format: wgpu::TextureFormat, width: u32, height: u32) -> (wgpu::Texture, wgpu::TextureView) {
-    let texture = dev.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
+/// One offscreen target of the settings' size, drawn into and read by later passes.
+fn target(dev: &wgpu::Device, label: &str, format: wgpu::TextureFormat, size: (u32, u32)) -> (wgpu::Texture, wgpu::TextureView) {
+    let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC;
+    let texture = texture(dev, label, format, size, usage);
     let view = texture.create_view(&Default::default());
     (texture, view)
 }
@@ -103,7 +95,7 @@ impl Water {
         splat_layout: &wgpu::PipelineLayout,
         fluid_buffers: &[Option<wgpu::VertexBufferLayout>],
         format: wgpu::TextureFormat,
-        (width, height): (u32, u32),
+        size: (u32, u32),
     ) -> Self {
         let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
             binding,
@@ -144,11 +136,11 @@ impl Water {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let (_, scene) = target(dev, "water scene", format, width, height);
-        let (_, thickness) = target(dev, "water thickness", THICKNESS_FORMAT, width, height);
-        let raw = target(dev, "water depth", EYE_DEPTH_FORMAT, width, height);
-        let (_, temp) = target(dev, "water depth (x smoothed)", EYE_DEPTH_FORMAT, width, height);
-        let smooth = target(dev, "water depth (smoothed)", EYE_DEPTH_FORMAT, width, height);
+        let (_, scene) = target(dev, "water scene", format, size);
+        let (_, thickness) = target(dev, "water thickness", THICKNESS_FORMAT, size);
+        let raw = target(dev, "water depth", EYE_DEPTH_FORMAT, size);
+        let (_, temp) = target(dev, "water depth (x smoothed)", EYE_DEPTH_FORMAT, size);
+        let smooth = target(dev, "water depth (smoothed)", EYE_DEPTH_FORMAT, size);
         let group = |depth: &wgpu::TextureView| {
             dev.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("water"),
@@ -252,32 +244,4 @@ impl Water {
         pass.draw(0..3, 0..1);
         draw_glass(&mut pass);
     }
-}
-
-/// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
-/// and kept) if given.
-pub(crate) fn begin<'e>(
-    encoder: &'e mut wgpu::CommandEncoder,
-    label: &str,
-    color: &wgpu::TextureView,
-    load: wgpu::LoadOp<wgpu::Color>,
-    depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>)>,
-) -> wgpu::RenderPass<'e> {
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-        label: Some(label),
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: color,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations { load, store: wgpu::StoreOp::Store },
-        })],
-        depth_stencil_attachment: depth.map(|(view, load)| wgpu::RenderPassDepthStencilAttachment {
-            view,
-            depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
-            stencil_ops: None,
-        }),
-        timestamp_writes: None,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    })
 }

@@ -119,7 +119,7 @@ fn cell_ranges_equal_cpu() {
     let (start, end) = ranges.read(&ctx).unwrap();
     let (sorted, _) = cpu_sort(&k);
     let mut cpu = CellRanges::new(grid.key_count);
-    cpu.build(sorted.into_iter());
+    cpu.build(iisph_core::Exec::Seq, sorted.len(), |i| sorted[i]);
     // The same particles in every cell; the GPU marks an empty cell 0..0.
     for k in 0..grid.key_count {
         let (gpu, cpu) = (start[k] as usize..end[k] as usize, cpu.cell(k));
