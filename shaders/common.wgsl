@@ -35,7 +35,8 @@ struct Params {
     // 2 (d + 2) where a wall has friction (the boundary viscosity term), else 0.
     friction_coef: f32,
     box_max: vec3<f32>,
-    pad1: u32,
+    // The fraction of the existing compression the step removes (passes.rs Params::relax).
+    relax: f32,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).

@@ -55,7 +55,12 @@ fn compute_aii(@builtin(global_invocation_id) gid: vec3<u32>) {
     let dji_scale = params.dt * params.dt * params.mass / (rho[i] * rho[i]);
     var s = Sums(v_new_at(i), d_ii_at(i), dji_scale, 0.0, 0.0, 0.0, 0.0);
     walk_neighbours(x[i].xyz, &s);
-    rho_adv[i] = rho[i] + params.dt * (params.mass * s.div + s.bdiv);
+    // The existing compression kept for later steps (none at relax = 1: the paper's).
+    var kept = 0.0;
+    if (params.relax < 1.0) {
+        kept = (1.0 - params.relax) * max(rho[i] - params.rest_density, 0.0);
+    }
+    rho_adv[i] = rho[i] - kept + params.dt * (params.mass * s.div + s.bdiv);
     a_ii[i] = params.mass * s.aii + s.baii;
     p[i] = 0.5 * p[i];
 }

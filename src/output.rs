@@ -38,6 +38,9 @@ pub struct FrameStats {
     pub render_ms: Option<f64>,
     /// Reconstruction and writing of the frame's surface mesh (None: no mesh).
     pub mesh_ms: Option<f64>,
+    /// Step attempts rejected by the step checks and retaken with half the step
+    /// (iisph_core::timestep), summed over the frame.
+    pub rejected: u32,
 }
 
 impl FrameStats {
@@ -53,6 +56,7 @@ impl FrameStats {
         self.lost = s.lost;
         self.physics_ms += s.physics_ms;
         self.dt = s.dt;
+        self.rejected += s.rejected;
     }
 
     /// Mean pressure iterations per step.
@@ -61,11 +65,11 @@ impl FrameStats {
     }
 }
 
-/// The columns (README "Output" gives their units): `steps` per frame,
+/// The columns (README "Output" gives their units): `steps` per frame (accepted),
 /// `iterations_per_step` the mean over the frame's steps, `escaped` outside the box at the
-/// frame's end, `lost` removed so far.
+/// frame's end, `lost` removed so far, `rejected` the step attempts rejected and retaken.
 const HEADER: &str = "frame,sim_time_s,fluid_particles,steps,iterations_per_step,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step,mesh_ms";
+max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step,mesh_ms,rejected";
 
 /// A new CSV file at `path` with its header line.
 fn create_csv(path: &Path, header: &str) -> Result<BufWriter<File>, Error> {
@@ -103,7 +107,7 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e},{}",
+            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e},{},{}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
@@ -118,7 +122,8 @@ impl StatsCsv {
             f.physics_ms,
             f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
             f.dt,
-            f.mesh_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default()
+            f.mesh_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
+            f.rejected
         )
         .and_then(|_| self.w.flush())
         .map_err(|e| Error::io(&self.path, e))
@@ -170,9 +175,17 @@ pub struct Summary {
     pub spacing: f32,
     pub fluid_particles: usize,
     pub boundary_particles: usize,
+    /// Frames, steps and simulated time since the run's start at t = 0, a resumed run's
+    /// checkpointed part included; the means, worsts and counts below are over the steps
+    /// this invocation took (from `resumed_at_step` on).
     pub frames: u32,
     pub steps: u64,
     pub sim_time_s: f64,
+    /// The step and time a resumed run continued from (null for a new run).
+    pub resumed_at_step: Option<u64>,
+    pub resumed_at_time_s: Option<f64>,
+    /// Step attempts rejected by the step checks and retaken with half the step.
+    pub rejected_steps: u64,
     /// Mean physics time per frame, ms.
     pub mean_physics_ms: f64,
     /// Mean physics time per step, ms.
@@ -223,6 +236,9 @@ impl Summary {
             frames: 0,
             steps: 0,
             sim_time_s: 0.0,
+            resumed_at_step: (sim.steps() > 0).then(|| sim.steps()),
+            resumed_at_time_s: (sim.steps() > 0).then(|| sim.time()),
+            rejected_steps: 0,
             mean_physics_ms: 0.0,
             mean_step_ms: 0.0,
             iterations_per_step: 0.0,
@@ -246,6 +262,7 @@ impl Summary {
     /// One step's statistics and its pass times.
     pub fn add_step(&mut self, s: &iisph_core::StepStats, pass_ms: &[(&'static str, f64)]) {
         self.steps += 1;
+        self.rejected_steps += s.rejected as u64;
         self.iterations_per_step += s.iterations as f64;
         self.mean_step_ms += s.physics_ms;
         self.max_iteration_hits += s.hit_max_iterations as u64;
@@ -268,8 +285,8 @@ impl Summary {
     }
 
     /// Turns the sums into means; `state_hash` is the final state's (the last good one's
-    /// after a failure).
-    pub fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String) {
+    /// after a failure), `frames` the frames complete since t = 0.
+    pub fn finish(&mut self, sim: &Solver, wall: f64, state_hash: String, frames: u32) {
         let steps = self.steps.max(1) as f64;
         self.iterations_per_step /= steps;
         self.mean_step_ms /= steps;
@@ -281,6 +298,8 @@ impl Summary {
             passes.values_mut().for_each(|ms| *ms /= steps);
         }
         self.sim_time_s = sim.time();
+        self.steps = sim.steps();
+        self.frames = frames;
 
         self.memory_bytes = sim.memory_bytes();
         self.bytes_per_particle = self.memory_bytes as f64 / sim.fluid_count() as f64;

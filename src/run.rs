@@ -26,12 +26,12 @@ pub struct RunArgs {
     /// adapter; a software one such as lavapipe counts).
     #[arg(long, default_value = "auto", value_parser = |s: &str| s.parse::<Backend>())]
     pub backend: Backend,
-    /// Frames to simulate (overrides simulation.frames).
-    #[arg(long, conflicts_with = "until")]
+    /// Frames to simulate (overrides simulation.frames, and a scene's simulation.end_time).
+    #[arg(long, conflicts_with = "until", value_parser = whole_frames, allow_negative_numbers = true)]
     pub frames: Option<u32>,
     /// Simulated seconds to run (sets simulation.end_time): the last frame ends at exactly
     /// this time, with fixed and adaptive time steps.
-    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds, allow_negative_numbers = true)]
     pub until: Option<f64>,
     /// Override a scene value, e.g. --set simulation.time_step=0.002 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -77,17 +77,17 @@ pub struct RunArgs {
     #[arg(long, value_name = "K", value_parser = every)]
     pub mesh_every: Option<u32>,
     /// Surface mesh: marching-cubes edge, m (default 0.75 particle radii = 0.375 spacings).
-    #[arg(long, value_name = "METRES")]
+    #[arg(long, value_name = "METRES", allow_negative_numbers = true)]
     pub mesh_cube: Option<f32>,
     /// Surface mesh: the reconstruction kernel's support radius, m (default the solver's,
     /// 2 spacings).
-    #[arg(long, value_name = "METRES")]
+    #[arg(long, value_name = "METRES", allow_negative_numbers = true)]
     pub mesh_support: Option<f32>,
     /// Surface mesh: the particle radius, m (default half a spacing).
-    #[arg(long, value_name = "METRES")]
+    #[arg(long, value_name = "METRES", allow_negative_numbers = true)]
     pub mesh_radius: Option<f32>,
     /// Surface mesh: the iso value, a fraction of the rest density (default 0.6).
-    #[arg(long, value_name = "FRACTION")]
+    #[arg(long, value_name = "FRACTION", allow_negative_numbers = true)]
     pub mesh_iso: Option<f32>,
     /// Write the whole state to DIR/checkpoint.iisph every K frames, atomically.
     #[arg(long, value_name = "K", value_parser = every)]
@@ -96,6 +96,12 @@ pub struct RunArgs {
     /// the total length of the run).
     #[arg(long, value_name = "FILE")]
     pub resume: Option<PathBuf>,
+    /// Let a new run replace the results of an earlier run in the --out folder (its
+    /// stats, summary, frames, meshes and checkpoints are removed first; other files are
+    /// left). Without it such a folder is refused; the default folder (out/<scene>) is
+    /// always reused this way.
+    #[arg(long)]
+    pub overwrite: bool,
     /// Rayon threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -110,6 +116,14 @@ fn every(s: &str) -> Result<u32, String> {
     }
 }
 
+/// `--frames`: a whole number of frames, at least 1.
+fn whole_frames(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("`{s}` is not a whole number of frames of at least 1")),
+    }
+}
+
 /// `--until`: a positive, finite number of seconds.
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
@@ -118,39 +132,33 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Frames of `sim`'s run already complete (possibly more than the run has): by step
-/// count with a fixed time step (a frame is `steps_per_frame` steps), by simulated time
-/// with the adaptive one; a checkpoint written inside a frame (a `last_good.iisph`)
-/// continues that frame.
+/// Frames of `sim`'s run already complete (possibly more than the run has), by simulated
+/// time: frame f ends at `Scene::frame_end_time(f)`, with fixed and adaptive steps alike;
+/// a checkpoint written inside a frame (a `last_good.iisph`) continues that frame.
 fn frames_done(sim: &Solver) -> u64 {
     let scene = sim.scene();
     let total = scene.frame_count() as u64;
     if scene.simulation.end_time.is_some_and(|end| sim.time() >= end) {
         return total;
     }
-    if !scene.simulation.adaptive_time_step {
-        return sim.steps() / scene.simulation.steps_per_frame as u64;
-    }
     let mut f = (sim.time() / scene.frame_interval()).floor() as u64;
+    while f > 0 && scene.frame_end_time(f as u32) > sim.time() {
+        f -= 1;
+    }
     while f < total && scene.frame_end_time(f as u32 + 1) <= sim.time() {
         f += 1;
     }
     f
 }
 
-/// The next step of `frame`, as the time it must not pass (`Solver::step_until`), or None
-/// once the frame is complete: `steps_per_frame` steps with a fixed time step (the last
-/// frame of a run with an end time stops at exactly that time), or steps shortened to
-/// end at exactly the frame's time with the adaptive one.
+/// The time the next step of `frame` must not pass (`Solver::step_until`), or None once
+/// the frame is complete: every frame ends at exactly its `Scene::frame_end_time`, with
+/// fixed and adaptive steps alike (a fixed step's frame is `steps_per_frame` steps unless
+/// a step was retaken or the last frame is longer or shorter: the last two steps share
+/// what is left, `iisph_core::timestep::plan_step`).
 fn frame_step(sim: &Solver, frame: u32) -> Option<f64> {
-    let scene = sim.scene();
-    let t_end = scene.frame_end_time(frame);
-    if scene.simulation.adaptive_time_step {
-        return (sim.time() < t_end).then_some(t_end);
-    }
-    let ends_early = scene.simulation.end_time.is_some() && frame >= scene.frame_count();
-    let more = sim.steps() < frame as u64 * scene.simulation.steps_per_frame as u64 && !(ends_early && sim.time() >= t_end);
-    more.then_some(if ends_early { t_end } else { f64::INFINITY })
+    let t_end = sim.scene().frame_end_time(frame);
+    (sim.time() < t_end).then_some(t_end)
 }
 
 /// Fault injection for the tests: `IISPH_FAULT_NAN_VELOCITY=STEP:ID` sets the velocity of
@@ -223,7 +231,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         let _ = outputs.flush_meshes();
         return Err(recover(&sim, snapshot, &outputs.dir, summary, started, e));
     }
-    summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?);
+    summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?, frames_done(&sim) as u32);
     summary.write(&outputs.dir.join("summary.json"))?;
     eprintln!(
         "iisph: {} frames ({:.4} s simulated) in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} outside the box at the end, {} lost, state {}",
@@ -244,23 +252,69 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 /// A new run: the scene with the overrides, --frames and --until.
 fn start(args: &RunArgs) -> Result<(Solver, Option<String>), CliError> {
     let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
-    if let Some(frames) = args.frames {
-        overrides.push(("simulation.frames".into(), frames.to_string()));
-    }
     if let Some(t) = args.until {
         overrides.push(("simulation.end_time".into(), format!("{t:e}")));
     }
-    Ok(Solver::new(args.backend, Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?)?)
+    let mut scene = Scene::load(args.scene.as_deref().unwrap_or(DEFAULT_SCENE), &overrides)?;
+    // --frames wins over a scene's end_time (the run is that many frames).
+    if let Some(frames) = args.frames {
+        scene.simulation.frames = frames;
+        scene.simulation.end_time = None;
+        scene.validate()?;
+    }
+    Ok(Solver::new(args.backend, scene)?)
 }
 
-/// A resumed run: the checkpoint's scene, with --frames or --until as the new length.
+/// Settings a resumed run may change with `--set`: none that builds the particles (their
+/// number and places are the checkpoint's).
+const RESUMABLE_KEYS: &[&str] = &[
+    "simulation.time_step",
+    "simulation.adaptive_time_step",
+    "simulation.cfl",
+    "simulation.min_time_step",
+    "simulation.max_time_step",
+    "simulation.speed_limit",
+    "simulation.artificial_viscosity",
+    "simulation.laminar_viscosity",
+    "solver.",
+];
+
+/// A resumed run: the checkpoint's scene, with --frames or --until as the new length and
+/// the --set overrides that do not change the particles (a smaller time step, say, as a
+/// failure's advice has it). A new time step keeps the frames' times: `steps_per_frame`
+/// is scaled with it, and must come out whole.
 fn resume(args: &RunArgs, file: &Path) -> Result<(Solver, Option<String>), CliError> {
-    if args.scene.is_some() || !args.overrides.is_empty() {
-        return Err(CliError::Input(
-            "--resume takes the scene and its settings from the checkpoint: drop the SCENE argument and --set".into(),
-        ));
+    if args.scene.is_some() {
+        return Err(CliError::Input("--resume takes the scene from the checkpoint: drop the SCENE argument".into()));
+    }
+    let overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
+    if let Some((k, _)) = overrides.iter().find(|(k, _)| !RESUMABLE_KEYS.iter().any(|r| k == r || (r.ends_with('.') && k.starts_with(r)))) {
+        return Err(CliError::Input(format!(
+            "--resume --set {k}: a resumed run keeps the checkpoint's particles; it may change only the time step and solver settings ({})",
+            RESUMABLE_KEYS.join(", ").replace("solver.", "solver.*")
+        )));
     }
     let mut ck = Checkpoint::read(file)?;
+    if !overrides.is_empty() {
+        let interval = ck.scene.frame_interval();
+        let mut scene = Scene::from_toml(&ck.scene.name, &ck.scene.to_toml(), &overrides)?;
+        let steps = interval / scene.simulation.time_step as f64;
+        if (steps - steps.round()).abs() > 1e-6 * steps || steps.round() < 1.0 {
+            return Err(CliError::Input(format!(
+                "--resume: simulation.time_step = {} s does not divide the run's frame interval {interval} s into whole steps \
+                 (the frames keep their times)",
+                scene.simulation.time_step
+            )));
+        }
+        scene.simulation.steps_per_frame = steps.round() as u32;
+        // The run goes on with the new step from here (the checkpoint's wanted step was the old one's).
+        if scene.simulation.time_step != ck.scene.simulation.time_step
+            || scene.simulation.adaptive_time_step != ck.scene.simulation.adaptive_time_step
+        {
+            ck.dt = scene.simulation.time_step;
+        }
+        ck.scene = scene;
+    }
     if let Some(frames) = args.frames {
         ck.scene.simulation.frames = frames;
         ck.scene.simulation.end_time = None;
@@ -278,6 +332,39 @@ fn resume(args: &RunArgs, file: &Path) -> Result<(Solver, Option<String>), CliEr
         )));
     }
     Ok(resumed)
+}
+
+/// Whether `name` is a file `iisph run` writes.
+fn is_run_output(name: &str) -> bool {
+    const FILES: &[&str] =
+        &["stats.csv", "summary.json", "probes.csv", "series.pvd", "checkpoint.iisph", "last_good.iisph", "last_good.ply"];
+    let frame = name.strip_prefix("frame_").and_then(|r| r.split_once('.')).is_some_and(|(digits, ext)| {
+        digits.len() >= 5 && digits.bytes().all(|b| b.is_ascii_digit()) && ["ply", "vtu", "png", "obj"].contains(&ext)
+    });
+    frame || FILES.contains(&name)
+}
+
+/// An earlier run's files in `dir`: removed when `replace`, else refused (a shorter run
+/// would leave the earlier one's later frames beside its own).
+fn clear_earlier_run(dir: &Path, replace: bool) -> Result<(), CliError> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    let earlier: Vec<PathBuf> =
+        entries.filter_map(|e| e.ok()).filter(|e| e.file_name().to_str().is_some_and(is_run_output)).map(|e| e.path()).collect();
+    if earlier.is_empty() {
+        return Ok(());
+    }
+    if !replace {
+        return Err(CliError::Input(format!(
+            "{} holds another run's results ({} files, e.g. {}): give --overwrite to replace them, or another --out",
+            dir.display(),
+            earlier.len(),
+            earlier[0].file_name().and_then(|n| n.to_str()).unwrap_or("?")
+        )));
+    }
+    for path in &earlier {
+        std::fs::remove_file(path).map_err(|e| Error::io(path, e))?;
+    }
+    Ok(())
 }
 
 /// One line for the parts of the scene built smaller or larger than given: each part as
@@ -374,24 +461,30 @@ impl Outputs {
             }
             None => None,
         };
-        let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        let csv_path = dir.join("stats.csv");
-        let csv = if args.resume.is_some() && csv_path.exists() {
-            StatsCsv::resume(&csv_path, frames_done(sim) as u32)?
-        } else {
-            StatsCsv::create(&csv_path)?
-        };
+        // Everything is checked before the output folder is touched: a refused run leaves
+        // an earlier run's results as they were.
         let mesh = match args.mesh_every {
             Some(k) => {
                 let s =
                     MeshSettings::for_scene(sim.scene())?.overridden(args.mesh_radius, args.mesh_support, args.mesh_cube, args.mesh_iso)?;
+                s.check_memory(sim.fluid_count())?;
                 Some((k, s))
             }
             None if args.mesh_cube.or(args.mesh_support).or(args.mesh_radius).or(args.mesh_iso).is_some() => {
                 return Err(CliError::Input("--mesh-cube, --mesh-support, --mesh-radius and --mesh-iso need --mesh-every".into()));
             }
             None => None,
+        };
+        let dir = args.out.clone().unwrap_or_else(|| Path::new("out").join(&sim.scene().name));
+        if args.resume.is_none() {
+            clear_earlier_run(&dir, args.out.is_none() || args.overwrite)?;
+        }
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        let csv_path = dir.join("stats.csv");
+        let csv = if args.resume.is_some() && csv_path.exists() {
+            StatsCsv::resume(&csv_path, frames_done(sim) as u32)?
+        } else {
+            StatsCsv::create(&csv_path)?
         };
         let probes = Probes::new(sim.scene());
         let probes = if probes.is_empty() {
@@ -433,7 +526,15 @@ impl Outputs {
         if let (Some((probes, _, csv)), Some(due), Some((x, _, rho, p))) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let values = probes.sample(x, rho, p);
-                csv.row(sim.time(), &values.iter().zip(&due).map(|(v, &d)| d.then_some(*v)).collect::<Vec<_>>())?;
+                // Before the first step no pressure is solved: a pressure probe's cell is empty.
+                let solved = sim.steps() > 0;
+                let cells: Vec<Option<f64>> = values
+                    .iter()
+                    .zip(&due)
+                    .zip(probes.reads_pressure())
+                    .map(|((v, &d), pressure)| (d && (solved || !pressure)).then_some(*v))
+                    .collect();
+                csv.row(sim.time(), &cells)?;
             }
         }
         // The mesh thread takes the positions, read last.
@@ -569,11 +670,13 @@ fn recover(sim: &Solver, snapshot: Option<Checkpoint>, dir: &Path, mut summary: 
         summary.failure = Some(e.to_string());
         let last = dir.join("last_good.ply");
         let failed_at = sim.steps() + 1;
-        let (good, from) = match (sim, snapshot) {
-            // The CPU solver left the state of the last good step in place: keep it.
-            (Solver::Cpu(s), _) => (s.checkpoint(), "the step before the failure"),
-            (_, Some(ck)) => (ck, "the last host copy of the GPU state"),
-            (_, None) => unreachable!("a GPU run keeps a snapshot from its start"),
+        // A failed step leaves the last accepted state in place on every backend (the GPU
+        // restores its copy in device memory); a GPU that cannot be read any more falls
+        // back to its last host copy.
+        let (good, from) = match (sim.checkpoint(), snapshot) {
+            (Ok(ck), _) => (ck, "the last accepted step"),
+            (Err(_), Some(ck)) => (ck, "the last host copy of the GPU state"),
+            (Err(e), None) => return Err(e.into()),
         };
         let step = good.step;
         good.write(&dir.join("last_good.iisph"))?;
@@ -581,7 +684,7 @@ fn recover(sim: &Solver, snapshot: Option<Checkpoint>, dir: &Path, mut summary: 
         // GPU cannot be read any more.
         let good = Solver::Cpu(Box::new(iisph_core::Simulation::from_checkpoint(good, iisph_core::Exec::Rayon)?));
         good.write_ply(&last)?;
-        summary.finish(sim, started.elapsed().as_secs_f64(), good.state_hash()?);
+        summary.finish(sim, started.elapsed().as_secs_f64(), good.state_hash()?, frames_done(sim) as u32);
         eprintln!(
             "iisph: failed in step {failed_at}; last good state (step {step}, {from}) written to {} and last_good.iisph (resume it with --resume)",
             last.display()

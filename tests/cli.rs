@@ -169,7 +169,9 @@ fn a_mid_frame_checkpoint_resumes() {
     let o = iisph(&["run", "--resume", ck.to_str().unwrap(), "--frames", "5", "--backend", "seq", "--out", part.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(summary(&part)["state_hash"], summary(&whole)["state_hash"]);
-    assert_eq!(summary(&part)["steps"], 20 - 6);
+    // Steps since t = 0, the checkpointed six included; this invocation resumed at step 6.
+    assert_eq!(summary(&part)["steps"], 20);
+    assert_eq!(summary(&part)["resumed_at_step"], 6);
 
     let failed = dir.path().join("failed");
     let o = Command::new(env!("CARGO_BIN_EXE_iisph"))
@@ -179,17 +181,27 @@ fn a_mid_frame_checkpoint_resumes() {
         .unwrap();
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("last good state (step 6"), "{}", stderr(&o));
-    // That state holds the injected NaN, so --resume refuses it, for that reason and not
-    // for being off a frame boundary (the clean mid-frame checkpoint above resumed).
-    let o = iisph(&["run", "--resume", failed.join("last_good.iisph").to_str().unwrap(), "--out", failed.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(error_line(&o).contains("non-finite"), "{}", stderr(&o));
+    // That state is the one before the NaN was injected (until the accepted state was
+    // kept apart, it held the NaN and --resume refused it): resumed, it ends where the
+    // uninterrupted run does, as the failure's advice says.
+    let o = iisph(&[
+        "run",
+        "--resume",
+        failed.join("last_good.iisph").to_str().unwrap(),
+        "--backend",
+        "seq",
+        "--out",
+        failed.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&failed)["state_hash"], summary(&whole)["state_hash"]);
 }
 
 /// Failures are caught on every backend at the step they happen: a NaN injected into one
-/// velocity before step 5 exits 3 naming step 5 and that particle, and a time step too
-/// large for the support radius (a 0.2 s step moves a falling particle 0.39 m > h =
-/// 0.18 m) exits 3 in step 1; both write last_good.iisph.
+/// velocity before step 5 exits 3 naming step 5 and that particle (a NaN is not retaken),
+/// and a time step far too large (0.2 s: 57 times the scene's) is retaken with half the
+/// step five times each step and still fails within three steps, naming the step, the
+/// particle and the retakes; both write last_good.iisph.
 #[test]
 fn failures_exit_3_on_every_backend() {
     let dir = tempfile::tempdir().unwrap();
@@ -233,7 +245,8 @@ fn failures_exit_3_on_every_backend() {
         );
         assert_eq!(o.status.code(), Some(3), "{backend}: {}", stderr(&o));
         let line = error_line(&o);
-        assert!(line.contains("step 1: particle") && (line.contains("moved") || line.contains("non-finite")), "{backend}: {line}");
+        let step = ["step 1:", "step 2:", "step 3:"].iter().any(|s| line.contains(s));
+        assert!(step && line.contains("(particle ") && line.contains("after 5 retakes"), "{backend}: {line}");
         assert!(out.join("last_good.iisph").exists(), "{backend}");
     }
 }
@@ -306,14 +319,22 @@ fn bad_scenes_exit_2_with_a_clear_error() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-/// A simulation that blows up exits with code 3, names the step and particle, and
-/// writes the last good state and a summary that says it failed.
+/// A run whose steps cannot be made to hold (WCSPH at the IISPH step with a speed limit of
+/// 3 m/s, which the collapsing dam passes however short the step) exits with code 3,
+/// names the step and particle, and writes the last good state and a summary that says it
+/// failed. (Until the steps were checked and retaken, WCSPH at this step blew up by
+/// itself; retaken steps now carry it through.)
 #[test]
 fn blow_up_exits_3_and_keeps_the_last_good_state() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("wcsph");
     let o = iisph(
-        &[&["run", "breaking_dam", "--frames", "300", "--set", "solver.method=wcsph", "--out", out.to_str().unwrap()], &SMALL[..]].concat(),
+        &[
+            &["run", "breaking_dam", "--frames", "300", "--set", "solver.method=wcsph", "--set", "simulation.speed_limit=3"][..],
+            &["--out", out.to_str().unwrap()],
+            &SMALL[..],
+        ]
+        .concat(),
     );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let line = error_line(&o);
@@ -479,7 +500,9 @@ fn lost_gpu_device_exits_3_and_keeps_the_last_good_state() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(resumed.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["frames"], 20);
+    // Frames since t = 0: the 20 before the loss and the 20 resumed.
+    assert_eq!(summary["frames"], 40);
+    assert!(summary["resumed_at_step"].as_u64().is_some());
 }
 
 /// `iisph bench` writes its CSV files and charts for a tiny sweep, with one row per
@@ -560,9 +583,10 @@ fn probes_go_to_probes_csv() {
         let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
         assert_eq!(rows[0], ["time", "level", "floor", "front"]);
         assert_eq!(rows.len(), 1 + 11, "{csv}");
-        // 3 ms frames, 9.5 ms interval: the floor at 0, 12 and 24 ms.
+        // 3 ms frames, 9.5 ms interval: the floor due at 0, 12 and 24 ms, and empty at 0
+        // (no pressure has been solved before the first step; it read 0 Pa there).
         let floor_rows: Vec<&str> = rows[1..].iter().filter(|r| !r[2].is_empty()).map(|r| r[0]).collect();
-        assert_eq!(floor_rows, ["0.000000000", "0.012000000", "0.024000000"], "{csv}");
+        assert_eq!(floor_rows, ["0.012000000", "0.024000000"], "{csv}");
         let level: f64 = rows[1][1].parse().unwrap();
         assert!((level - 1.0).abs() < 1e-3, "the tank is 1 m deep at the start: {csv}");
         let finite = |c: &&str| c.is_empty() || c.parse::<f64>().is_ok_and(f64::is_finite);

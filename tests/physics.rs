@@ -174,7 +174,9 @@ fn every_bundled_scene_runs_50_frames() {
 }
 
 /// WCSPH on the same kernels: at a step well under its acoustic limit breaking_dam runs
-/// with bounded compression; at the thesis's IISPH step it blows up and says so.
+/// with bounded compression; at the thesis's IISPH step it blows up by itself and says so
+/// (the retakes of rejected steps off, `simulation.max_retakes = 0`, to see the method
+/// fail), and with the retakes on it is carried through by retaken steps.
 #[test]
 fn wcsph_is_stable_only_at_small_steps() {
     let mut stable = Simulation::new(
@@ -186,12 +188,18 @@ fn wcsph_is_stable_only_at_small_steps() {
         let st = stable.step().unwrap();
         assert!(st.avg_density_error < 0.02, "WCSPH compression {}", st.avg_density_error);
     }
-    let mut unstable =
-        Simulation::new(load("breaking_dam", &[("simulation.scale", "0.55"), ("solver.method", "wcsph")]), Exec::Rayon).unwrap();
+    let wcsph = |retakes: &str| {
+        let o = [("simulation.scale", "0.55"), ("solver.method", "wcsph"), ("simulation.max_retakes", retakes)];
+        Simulation::new(load("breaking_dam", &o), Exec::Rayon).unwrap()
+    };
+    let mut unstable = wcsph("0");
     let failure = (0..300).find_map(|_| unstable.step().err());
     let failure = failure.expect("WCSPH at dt = 3.5 ms should blow up");
     let msg = failure.to_string();
     assert!(msg.contains("step") && msg.contains("particle"), "{msg}");
+    let mut carried = wcsph("5");
+    let retaken: u32 = (0..300).map(|_| carried.step().unwrap_or_else(|e| panic!("with retakes: {e}")).rejected).sum();
+    assert!(retaken > 0, "WCSPH at dt = 3.5 ms held without a retaken step");
 }
 
 /// Pressures set in scene order come back in scene order after the internal sort, and

@@ -89,7 +89,8 @@ class Simulation:
         avg_density_error and max_density_error (measured), max_speed, escaped (particles
         outside the box now: above the wall tops or past the walls), lost (removed for
         good: fallen past the floor outside the walls), hit_max_iterations, physics_ms,
-        time_step (this step's, s)."""
+        time_step (this step's, s), rejected (attempts of this step rejected by the step
+        checks and retaken with half the step; a step that cannot be made to hold raises)."""
     @property
     def time(self) -> float:
         """Simulated time, s."""

@@ -51,6 +51,14 @@ pub enum SimulationFailure {
          reduce the time step"
     )]
     BlowUp { step: u64, particle: u32, distance: f32, support: f32, speed: f32 },
+    /// A step failed its checks ([`crate::timestep`]) however often it was retaken with
+    /// half the time step.
+    #[error(
+        "step {step}: {reason} (particle {particle}), still after {retakes} retakes with half the step down to \
+         {dt:.3e} s; the flow is too violent for this resolution and time step (resume last_good.iisph with \
+         --set simulation.time_step=... or a finer simulation.spacing in a new run)"
+    )]
+    Rejected { step: u64, particle: u32, reason: String, retakes: u32, dt: f32 },
 }
 
 impl SimulationFailure {

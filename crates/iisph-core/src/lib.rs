@@ -17,6 +17,7 @@ pub mod passes;
 pub mod probes;
 pub mod scene;
 pub mod sim;
+pub mod timestep;
 pub mod validation;
 
 pub use error::{Error, SimulationFailure};

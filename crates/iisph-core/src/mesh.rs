@@ -67,7 +67,10 @@ impl MeshSettings {
         Ok(s)
     }
 
-    /// Checks overridden values: every length positive and finite, the iso value in (0, 1).
+    /// Checks overridden values: every length positive and finite, the iso value in (0, 1),
+    /// a support radius of at least two particle radii (a shorter kernel sees no
+    /// neighbour and the surface vanishes) and a cube no larger than the support radius
+    /// (a coarser grid resolves nothing).
     pub fn validate(&self) -> Result<(), Error> {
         let lengths = [("particle radius", self.particle_radius), ("support radius", self.support_radius), ("cube size", self.cube_size)];
         for (what, v) in lengths {
@@ -78,9 +81,51 @@ impl MeshSettings {
         if !(self.iso > 0.0 && self.iso < 1.0) {
             return Err(Error::Scene(format!("surface mesh: the iso value is a fraction of the rest density in (0, 1), got {}", self.iso)));
         }
+        if self.support_radius < 2.0 * self.particle_radius {
+            return Err(Error::Scene(format!(
+                "surface mesh: the support radius {} m is below two particle radii ({} m): the kernel would see no neighbour",
+                self.support_radius,
+                2.0 * self.particle_radius
+            )));
+        }
+        if self.cube_size > self.support_radius {
+            return Err(Error::Scene(format!(
+                "surface mesh: the cube size {} m is larger than the support radius {} m: the grid would resolve nothing",
+                self.cube_size, self.support_radius
+            )));
+        }
+        Ok(())
+    }
+
+    /// An upper estimate of the reconstruction's memory for `particles` particles, bytes:
+    /// the marching-cubes grid points within a support radius of the fluid (a particle's
+    /// share: a spacing cubed plus the surface shell, in cubes), each with its density and
+    /// index (16 bytes), twice for splashsurf's subdomain margins.
+    pub fn memory_estimate(&self, particles: usize) -> f64 {
+        let per_particle = (2.0 * self.particle_radius as f64 / self.cube_size as f64).powi(3);
+        let shell = (self.support_radius as f64 / self.cube_size as f64).powi(2);
+        particles as f64 * (per_particle + shell) * 16.0 * 2.0
+    }
+
+    /// Refuses settings whose [`Self::memory_estimate`] for `particles` passes
+    /// [`MESH_MEMORY_LIMIT`].
+    pub fn check_memory(&self, particles: usize) -> Result<(), Error> {
+        let need = self.memory_estimate(particles);
+        if need > MESH_MEMORY_LIMIT as f64 {
+            return Err(Error::Scene(format!(
+                "surface mesh: a cube of {} m for {particles} particles needs about {:.1} GiB, more than the {} GiB allowed: \
+                 use a larger --mesh-cube (default 0.75 particle radii)",
+                self.cube_size,
+                need / (1u64 << 30) as f64,
+                MESH_MEMORY_LIMIT >> 30
+            )));
+        }
         Ok(())
     }
 }
+
+/// The most memory a surface reconstruction may need ([`MeshSettings::check_memory`]).
+pub const MESH_MEMORY_LIMIT: u64 = 8 << 30;
 
 /// A triangle mesh: vertex positions and counter-clockwise (outward) triangles.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -125,6 +170,7 @@ impl SurfaceMesh {
 /// The surface of the fluid at positions `x` (non-finite ones left out).
 pub fn reconstruct(x: &[Vec3], settings: &MeshSettings) -> Result<SurfaceMesh, Error> {
     settings.validate()?;
+    settings.check_memory(x.len())?;
     let positions: Vec<Vector3<f32>> = x.iter().filter(|p| p.is_finite()).map(|p| Vector3::new(p.x, p.y, p.z)).collect();
     if positions.is_empty() {
         return Ok(SurfaceMesh::default());

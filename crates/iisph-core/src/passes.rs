@@ -51,6 +51,15 @@ pub struct Params {
     pub tait_stiffness: f32,
     /// WCSPH Tait exponent gamma.
     pub tait_exponent: f32,
+    /// The fraction of a particle's existing compression `rho_i - rho0` the step's pressure
+    /// solve removes (in `rho_adv`, [`compute_aii`]): 1 for a step of the length the
+    /// controller wants, `dt / wanted` for a shorter one (a frame's last steps, a retaken
+    /// step). IISPH removes the existing compression within the step, so the pressure
+    /// impulse that does it scales as compression / dt: a step ten times shorter would
+    /// kick ten times harder (the frame-end slivers of 1e-7 s that threw particles at
+    /// 6 000 m/s). Removing the fraction `dt / wanted` keeps the correction's rate, and the
+    /// kick, independent of how the steps are cut. Our addition to Ihmsen et al. 2014.
+    pub relax: f32,
 }
 
 impl Params {
@@ -72,6 +81,7 @@ impl Params {
             omega: scene.solver.omega,
             tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
             tait_exponent: scene.solver.tait_exponent,
+            relax: 1.0,
         }
     }
 }
@@ -264,7 +274,9 @@ pub fn compute_aii(
             bdiv += psi * vi.dot(g);
             baii += psi * dii.dot(g);
         });
-        (rho[i] + k.dt * (k.mass * div + bdiv), k.mass * aii + baii)
+        // The existing compression kept for later steps (none at relax = 1: the paper's).
+        let kept = if k.relax < 1.0 { (1.0 - k.relax) * (rho[i] - k.rest_density).max(0.0) } else { 0.0 };
+        (rho[i] - kept + k.dt * (k.mass * div + bdiv), k.mass * aii + baii)
     });
 }
 
@@ -559,6 +571,7 @@ mod tests {
             omega: 0.5,
             tait_stiffness: 0.0,
             tait_exponent: 7.0,
+            relax: 1.0,
         }
     }
 

@@ -105,6 +105,12 @@ impl Probes {
         self.names.is_empty()
     }
 
+    /// Which probes read the pressure (in scene order): before the first step no pressure
+    /// has been solved (the state's pressures are all 0), so these have no value there.
+    pub fn reads_pressure(&self) -> Vec<bool> {
+        self.gauges.iter().map(|g| matches!(g, Gauge::Pressure { .. })).collect()
+    }
+
     /// Every probe's value for the state `x` (positions), `rho` and `p` (densities and
     /// pressures), all in one order: metres for level and front, Pa for pressure.
     pub fn sample(&self, x: &[Vec3], rho: &[f32], p: &[f32]) -> Vec<f64> {

@@ -111,17 +111,36 @@ pub struct SimulationSettings {
     /// it for a shear flow on the h = 2 spacings lattice (tested).
     #[serde(default)]
     pub laminar_viscosity: f32,
-    /// Adapt the time step every step (see [`crate::sim::adapt_time_step`]); `time_step`
-    /// is then the first and the largest step.
+    /// Adapt the time step every step (see [`crate::timestep::adapt_time_step`]);
+    /// `time_step` is then the first step, and the steps stay within `min_time_step` and
+    /// `max_time_step`.
     #[serde(default)]
     pub adaptive_time_step: bool,
     /// CFL number of the adaptive step: dt <= cfl * spacing / v_max (0.2 is
     /// SPlisHSPlasH's 0.5 * 0.4 of the particle diameter).
     #[serde(default = "default_cfl")]
     pub cfl: f32,
-    /// The smallest adaptive step, s.
+    /// The smallest adaptive step, s; no step is shorter, not even one retaken after a
+    /// rejection ([`crate::timestep`]; for a fixed step the floor of the retakes is the
+    /// smaller of this and `time_step / 16`).
     #[serde(default = "default_min_time_step")]
     pub min_time_step: f32,
+    /// The largest adaptive step, s (default: `time_step`); at most a frame
+    /// (`steps_per_frame * time_step`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_time_step: Option<f32>,
+    /// The largest fluid speed a step may produce, m/s; a step past it is rejected and
+    /// retaken with half the step ([`crate::timestep`]). Default: 10 times
+    /// `sqrt(2 |g| H)` plus the largest initial speed, `H` the domain's extent along
+    /// gravity, and at least 1 m/s: a net for garbage velocities (impact jets reach 1.5-4.2
+    /// `sqrt(2 |g| H)` in the bundled scenes, [`crate::timestep::SPEED_LIMIT_FACTOR`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_limit: Option<f32>,
+    /// How often a rejected step is retaken with half the step before the run fails
+    /// ([`crate::timestep`]); 0 fails at the first rejection (to see where a method fails
+    /// by itself, as the WCSPH stability test does). At most 20.
+    #[serde(default = "default_max_retakes")]
+    pub max_retakes: u32,
 }
 
 /// Which pressure solver.
@@ -353,6 +372,9 @@ fn default_rest_density() -> f32 {
 }
 fn default_cfl() -> f32 {
     0.2
+}
+fn default_max_retakes() -> u32 {
+    crate::timestep::MAX_RETAKES
 }
 fn default_min_time_step() -> f32 {
     1e-4
@@ -740,6 +762,27 @@ impl Scene {
         if sim.frames == 0 || sim.steps_per_frame == 0 {
             return bad("simulation.frames and simulation.steps_per_frame must be at least 1".into());
         }
+        if let Some(max) = sim.max_time_step {
+            let frame = self.frame_interval() as f32;
+            if !(max.is_finite() && max >= sim.time_step && max <= frame * (1.0 + 1e-6)) {
+                return bad(format!(
+                    "simulation.max_time_step must be at least simulation.time_step ({}) and at most a frame \
+                     (steps_per_frame * time_step = {frame} s), got {max}",
+                    sim.time_step
+                ));
+            }
+        }
+        if sim.max_retakes > 20 {
+            return bad(format!(
+                "simulation.max_retakes must be at most 20 (a step of a millionth of the wanted one), got {}",
+                sim.max_retakes
+            ));
+        }
+        if let Some(v) = sim.speed_limit {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("simulation.speed_limit must be a positive speed in m/s, got {v}"));
+            }
+        }
         if let Some(t) = sim.end_time {
             if !(t.is_finite() && t > 0.0) {
                 return bad(format!("simulation.end_time must be a positive number of seconds, got {t}"));
@@ -825,6 +868,15 @@ impl Scene {
             }
             if (0..3).any(|a| max[a] <= min[a]) {
                 return bad(format!("fluid block {i}: max {} must exceed min {} on every axis", self.show(&f.max), self.show(&f.min)));
+            }
+            let speed = Vec3::from(f.velocity).length();
+            if speed * sim.time_step > self.support_radius() {
+                return bad(format!(
+                    "fluid block {i}: its speed {speed} m/s moves a particle more than the support radius ({} m) in one time step \
+                     of {} s: lower the velocity or simulation.time_step",
+                    self.support_radius(),
+                    sim.time_step
+                ));
             }
             if !inside(min, max) {
                 return bad(format!(
@@ -1106,14 +1158,34 @@ impl Scene {
         self.simulation.steps_per_frame as f64 * self.simulation.time_step as f64
     }
 
-    /// Frames the run takes: `ceil(end_time / frame_interval)` with an end time (a
-    /// relative 1e-9 of slack, so that 0.3 s at 0.01 s per frame is 30 frames), else
+    /// Frames the run takes: with an end time, `end_time / frame_interval` rounded to the
+    /// nearest whole number, at least 1 (so the last frame, which ends at `end_time`, is
+    /// between half and one and a half frame intervals long: an end time just past a frame
+    /// end does not make a frame of a sliver, whose step could not be solved); else
     /// `frames`.
     pub fn frame_count(&self) -> u32 {
         match self.simulation.end_time {
-            Some(t) => ((t / self.frame_interval()) * (1.0 - 1e-9)).ceil().max(1.0).min(u32::MAX as f64) as u32,
+            Some(t) => ((t / self.frame_interval()) - 0.5).ceil().max(1.0).min(u32::MAX as f64) as u32,
             None => self.simulation.frames,
         }
+    }
+
+    /// The largest adaptive step: `simulation.max_time_step`, or `time_step`.
+    pub fn max_time_step(&self) -> f32 {
+        self.simulation.max_time_step.unwrap_or(self.simulation.time_step)
+    }
+
+    /// The largest fluid speed a step may produce (`simulation.speed_limit`, or its
+    /// default from gravity, the domain and the initial speeds).
+    pub fn speed_limit(&self) -> f32 {
+        if let Some(v) = self.simulation.speed_limit {
+            return v;
+        }
+        let g = Vec3::from(self.simulation.gravity);
+        let (lo, hi) = self.domain_box();
+        let height = (hi - lo).abs().dot(g.normalize_or_zero().abs());
+        let initial = self.fluids.iter().map(|f| Vec3::from(f.velocity).length()).fold(0.0, f32::max);
+        (crate::timestep::SPEED_LIMIT_FACTOR * ((2.0 * g.length() * height).sqrt() + initial)).max(1.0)
     }
 
     /// The simulated time at which frame `frame` (1-based) ends: `frame * frame_interval`,

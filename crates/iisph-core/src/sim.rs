@@ -30,6 +30,7 @@ use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::passes::{self, Motion, Neighbourhood, Params};
 use crate::scene::{Method, Scene};
+use crate::timestep::{self, Clock, Planned, Stepper};
 use crate::{Error, SimulationFailure};
 use glam::Vec3;
 use std::time::Instant;
@@ -75,48 +76,26 @@ pub fn sort_key(grid: &GridGeometry, p: Vec3) -> u32 {
     }
 }
 
-/// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the
-/// CFL bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the
-/// speed of sound), and the pressure solver's iteration feedback: the previous step
-/// times 0.9 when it needed more than 10 iterations, times 1.1 below 5; the smaller of
-/// the two, clamped to `[min_time_step, time_step]`.
-pub fn adapt_time_step(scene: &Scene, dt: f32, max_speed: f32, iterations: u32) -> f32 {
-    let sim = &scene.simulation;
-    let sound = if scene.solver.method == Method::Wcsph { scene.speed_of_sound() } else { 0.0 };
-    let cfl = sim.cfl * sim.spacing / (max_speed + sound).max(1e-6);
-    let feedback = match (scene.solver.method, iterations) {
-        (Method::Iisph, i) if i > 10 => 0.9 * dt,
-        (Method::Iisph, i) if i < 5 => 1.1 * dt,
-        (Method::Iisph, _) => dt,
-        (Method::Wcsph, _) => sim.time_step,
-    };
-    feedback.min(cfl).clamp(sim.min_time_step, sim.time_step)
-}
-
-/// The step to take from `time` with `dt` on offer, not past `t_end`: `(dt, None)` when
-/// it ends before `t_end`; `(dt, Some(t_end))` when it ends there within a millionth of
-/// `dt` (the clock is set to `t_end` exactly, the step is not changed); else the shortened
-/// `(t_end - time, Some(t_end))`.
-pub fn shortened_step(dt: f32, time: f64, t_end: f64) -> (f32, Option<f64>) {
-    let (left, dt64) = (t_end - time, dt as f64);
-    if left > dt64 * (1.0 + 1e-6) {
-        (dt, None)
-    } else if left >= dt64 * (1.0 - 1e-6) {
-        (dt, Some(t_end))
-    } else {
-        ((left as f32).max(f32::MIN_POSITIVE), Some(t_end))
+/// Checks a state set from outside (`set_state` on every backend): `n` positions and
+/// velocities, all finite, every position inside the neighbour grid (the box, its walls
+/// and the headroom above them; a particle placed outside it would fly or be lost at once).
+pub fn check_state(grid: &GridGeometry, n: usize, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
+    for (what, a) in [("positions", x), ("velocities", v)] {
+        if a.len() != n {
+            return Err(Error::Scene(format!("expected {n} {what}, got {}", a.len())));
+        }
+        if let Some(i) = a.iter().position(|p| !p.is_finite()) {
+            return Err(Error::Scene(format!("{what}[{i}] is not finite: {}", a[i])));
+        }
     }
-}
-
-/// The time step after a step with statistics `st`, from the one offered before it:
-/// [`adapt_time_step`] with the adaptive step, else `simulation.time_step`. Computed at the
-/// end of a step, so that a checkpoint holds it and a resumed run is bitwise the same.
-pub fn next_time_step(scene: &Scene, offered: f32, st: &StepStats) -> f32 {
-    if scene.simulation.adaptive_time_step {
-        adapt_time_step(scene, offered, st.max_speed, st.iterations)
-    } else {
-        scene.simulation.time_step
+    if let Some(i) = x.iter().position(|&p| grid.key_of(p) == crate::grid::INVALID_KEY) {
+        let hi = grid.origin + grid.cell_size * Vec3::new(grid.dims[0] as f32, grid.dims[1] as f32, grid.dims[2] as f32);
+        return Err(Error::Scene(format!(
+            "positions[{i}] = {} is outside the simulation's grid ({} to {}: the box, its walls and the headroom above)",
+            x[i], grid.origin, hi
+        )));
     }
+    Ok(())
 }
 
 /// Statistics of one time step.
@@ -145,9 +124,12 @@ pub struct StepStats {
     pub hit_max_iterations: bool,
     /// Wall-clock time of the step, ms.
     pub physics_ms: f64,
-    /// The step's time step, s (varies with `simulation.adaptive_time_step`, and the last
-    /// step of a frame may be shortened to end it on time).
+    /// The step's time step, s (varies with `simulation.adaptive_time_step`, the last two
+    /// steps of a frame share what is left of it, and a retaken step is halved).
     pub dt: f32,
+    /// Attempts of this step that were rejected and retaken with half the time step
+    /// ([`crate::timestep`]).
+    pub rejected: u32,
 }
 
 /// Fluid particle arrays, all in the current key-sorted order. Fields a step recomputes
@@ -209,8 +191,6 @@ pub struct Simulation {
     scene: Scene,
     exec: Exec,
     params: Params,
-    /// The pressure loop stops under this mean compression ([`next_solver_target`]).
-    solver_target: f32,
     world: World,
     fluid_ranges: CellRanges,
     lists: Lists,
@@ -221,14 +201,22 @@ pub struct Simulation {
     moving: usize,
     /// Particles outside the box (flying or above the walls) after the last search.
     outside: u32,
-    step: u64,
-    /// Simulated time, s (the sum of the steps taken).
-    time: f64,
-    /// The time step the next step takes unless it is shortened (the adaptive step's
-    /// state; `params.dt` is the step actually taken).
-    dt_next: f32,
-    last: StepStats,
-    clock: PassClock,
+    /// Steps, time, the wanted step, the solver target and the last step's statistics
+    /// (`params.dt` is the step actually taken).
+    clock: Clock,
+    /// The state after the last accepted step, which a rejected step goes back to.
+    good: Good,
+    timer: PassClock,
+}
+
+/// The persistent fields of the last accepted state, in its order
+/// ([`crate::timestep::Stepper::accept`]).
+#[derive(Clone, Debug, Default)]
+struct Good {
+    x: Vec<Vec3>,
+    v: Vec<Vec3>,
+    p: Vec<f32>,
+    id: Vec<u32>,
 }
 
 /// Wall-clock time of each pass of the last step, ms, in step order (the CPU twin of the
@@ -287,8 +275,8 @@ impl Simulation {
             v_adv: vec![Vec3::ZERO; n],
             p_next: vec![0.0; n],
         };
+        let clock = Clock { dt_next: params.dt, solver_target: ETA_SAFETY * scene.solver.eta, ..Default::default() };
         let mut s = Self {
-            solver_target: ETA_SAFETY * scene.solver.eta,
             scene,
             exec,
             params,
@@ -299,13 +287,12 @@ impl Simulation {
             active: n,
             moving: n,
             outside: 0,
-            step: 0,
-            time: 0.0,
-            dt_next: params.dt,
-            last: StepStats::default(),
-            clock: PassClock::new(),
+            clock,
+            good: Good::default(),
+            timer: PassClock::new(),
         };
         s.settle();
+        s.keep();
         Ok(s)
     }
 
@@ -319,17 +306,18 @@ impl Simulation {
 
     /// Steps completed.
     pub fn steps(&self) -> u64 {
-        self.step
+        self.clock.step
     }
 
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
-        self.time
+        self.clock.time
     }
 
-    /// The time step the next step takes unless it is shortened to end a frame.
+    /// The time step the controller wants next (a step near a frame end may be shorter,
+    /// see [`crate::timestep::plan_step`]).
     pub fn time_step(&self) -> f32 {
-        self.dt_next
+        self.clock.dt_next
     }
 
     pub fn fluid_count(&self) -> usize {
@@ -342,7 +330,7 @@ impl Simulation {
 
     /// Statistics of the last step (or of the initial state before any step).
     pub fn last_stats(&self) -> StepStats {
-        self.last
+        self.clock.last
     }
 
     fn lost(&self) -> u32 {
@@ -382,7 +370,7 @@ impl Simulation {
         let outside = exec.map_chunks(self.moving, |r| x[r].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count());
         self.outside = outside.iter().sum::<usize>() as u32;
         self.fluid_ranges.build(exec, n, |i| keys[i][0]);
-        self.clock.lap("neighbour_sort");
+        self.timer.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
         self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
@@ -397,51 +385,59 @@ impl Simulation {
         passes::compute_density(self.exec, &self.params, &nb, &self.f.x[..n], &mut self.f.rho[..n])
     }
 
-    /// Advances one time step. On failure the positions and velocities are left as they
-    /// were before the step (the last good state).
+    /// Advances one checked time step ([`crate::timestep::take_step`]). On failure the
+    /// state is the last good one (that of the last accepted step).
     pub fn step(&mut self) -> Result<StepStats, SimulationFailure> {
         self.step_until(f64::INFINITY)
     }
 
-    /// Advances one time step, shortened if it would pass simulated time `t_end` (then the
-    /// step ends at exactly `t_end`). The adaptive step's next suggestion does not shrink
+    /// Advances one checked time step, not past simulated time `t_end`: the last two steps
+    /// before it share what is left, and the last one ends at exactly `t_end`
+    /// ([`crate::timestep::plan_step`]). The adaptive step's wanted step does not shrink
     /// with a shortened step.
     pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SimulationFailure> {
+        match timestep::take_step(self, t_end) {
+            Ok(result) => result,
+            Err(never) => match never {},
+        }
+    }
+
+    /// One attempt at a step of `dt` ([`Stepper::attempt`]).
+    fn attempt_step(&mut self, dt: f32, ends_at: Option<f64>) -> Result<StepStats, SimulationFailure> {
         let start = Instant::now();
-        self.clock.start();
-        let (dt, ends_at) = shortened_step(self.dt_next, self.time, t_end);
+        self.timer.start();
         self.params.dt = dt;
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
             Method::Wcsph => {
                 let n = self.active;
                 passes::compute_pressure_tait(self.exec, &self.params, &self.f.rho[..n], &mut self.f.p[..n]);
-                self.clock.lap("compute_pressure_tait");
+                self.timer.lap("compute_pressure_tait");
                 (0, 0.0, false)
             }
         };
         let motion = self.integrate();
         self.commit(motion)?;
-        self.clock.lap("integrate");
-        self.step += 1;
-        self.time = ends_at.unwrap_or(self.time + dt as f64);
+        self.timer.lap("integrate");
+        let step = self.clock.step + 1;
+        self.clock.step = step;
+        self.clock.time = ends_at.unwrap_or(self.clock.time + dt as f64);
         self.neighbour_search();
-        self.clock.lap("neighbour_lists");
+        self.timer.lap("neighbour_lists");
         let err = self.compute_density();
-        self.clock.lap("compute_density");
+        self.timer.lap("compute_density");
         let measured = err.mean();
-        self.solver_target = next_solver_target(self.scene.solver.eta, self.solver_target, solver_error, measured);
+        self.clock.solver_target = next_solver_target(self.scene.solver.eta, self.clock.solver_target, solver_error, measured);
         if hit_max {
             log::warn!(
-                "step {}: pressure solve stopped at max_iterations = {} with estimated error {:.4} % > eta = {:.4} %",
-                self.step,
+                "step {step}: pressure solve stopped at max_iterations = {} with estimated error {:.4} % > eta = {:.4} %",
                 self.scene.solver.max_iterations,
                 100.0 * solver_error,
                 100.0 * self.scene.solver.eta
             );
         }
-        self.last = StepStats {
-            step: self.step,
+        self.clock.last = StepStats {
+            step,
             iterations,
             solver_error,
             avg_density_error: measured,
@@ -452,21 +448,34 @@ impl Simulation {
             hit_max_iterations: hit_max,
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
             dt,
+            rejected: 0,
         };
-        self.dt_next = next_time_step(&self.scene, self.dt_next, &self.last);
-        Ok(self.last)
+        Ok(self.clock.last)
+    }
+
+    /// Keeps the current state as the last good one (see [`Good`]).
+    fn keep(&mut self) {
+        let (f, g) = (&self.f, &mut self.good);
+        for (to, from) in [(&mut g.x, &f.x), (&mut g.v, &f.v)] {
+            to.resize(from.len(), Vec3::ZERO);
+            self.exec.fill(to, |i| from[i]);
+        }
+        g.p.resize(f.p.len(), 0.0);
+        self.exec.fill(&mut g.p, |i| f.p[i]);
+        g.id.resize(f.id.len(), 0);
+        self.exec.fill(&mut g.id, |i| f.id[i]);
     }
 
     /// Wall-clock ms of each pass of the last step, in step order (`predict_advection`,
     /// `compute_aii`, `pressure_solve` (the whole loop) or `compute_pressure_tait`,
     /// `integrate`, `neighbour_search`, `compute_density`).
     pub fn pass_ms(&self) -> &[(&'static str, f64)] {
-        &self.clock.passes
+        &self.timer.passes
     }
 
     /// The current stopping target of the pressure loop (see [`ETA_SAFETY`]).
     pub fn solver_target(&self) -> f32 {
-        self.solver_target
+        self.clock.solver_target
     }
 
     /// Advection prediction and the pressure loop. Returns (iterations, error, hit max).
@@ -478,14 +487,14 @@ impl Simulation {
         let f = &mut self.f;
         let (x, rho) = (&f.x[..n], &f.rho[..n]);
         passes::predict_advection(exec, &k, &nb, x, &f.v[..n], rho, &mut f.v_adv[..n], &mut f.d_ii[..n]);
-        self.clock.lap("predict_advection");
+        self.timer.lap("predict_advection");
         let (v_adv, d_ii) = (&f.v_adv[..n], &f.d_ii[..n]);
         passes::compute_aii(exec, &k, &nb, x, v_adv, rho, d_ii, &mut f.rho_adv[..n], &mut f.a_ii[..n]);
         // Warm start p_i = 0.5 p_i(t - dt).
         let p = &f.p;
         exec.fill(&mut f.p_next[..n], |i| 0.5 * p[i]);
         std::mem::swap(&mut f.p, &mut f.p_next);
-        self.clock.lap("compute_aii");
+        self.timer.lap("compute_aii");
 
         let settings = &self.scene.solver;
         let mut iterations = 0;
@@ -511,12 +520,12 @@ impl Simulation {
             std::mem::swap(&mut f.p, &mut f.p_next);
             iterations += 1;
             error = residual.mean();
-            if (error <= self.solver_target && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
+            if (error <= self.clock.solver_target && iterations >= settings.min_iterations) || iterations >= settings.max_iterations {
                 break;
             }
         }
-        self.clock.lap("pressure_solve");
-        (iterations, error, error > self.solver_target && iterations >= settings.max_iterations)
+        self.timer.lap("pressure_solve");
+        (iterations, error, error > self.clock.solver_target && iterations >= settings.max_iterations)
     }
 
     /// Writes the new positions to `s` and velocities to `d_ii` (both free now): the
@@ -541,7 +550,7 @@ impl Simulation {
 
     /// Accepts the integrated state, or refuses it and keeps the old one.
     fn commit(&mut self, m: Motion) -> Result<(), SimulationFailure> {
-        let step = self.step + 1;
+        let step = self.clock.step + 1;
         if let Some((i, field)) = m.non_finite {
             // Name the particle the NaN came from when it was already in the state (one
             // step spreads it through a neighbourhood), else the first one it reached.
@@ -551,7 +560,12 @@ impl Simulation {
                 Some(k) => (k as u32, if f.x[k].is_finite() { "velocity" } else { "position" }),
                 None => (i, field),
             };
-            return Err(SimulationFailure::NonFinite { step, particle: self.f.id[i as usize], field, max_speed: self.last.max_speed });
+            return Err(SimulationFailure::NonFinite {
+                step,
+                particle: self.f.id[i as usize],
+                field,
+                max_speed: self.clock.last.max_speed,
+            });
         }
         let fastest = || Ok::<u32, std::convert::Infallible>(self.f.id[m.fastest as usize]);
         if let Ok(Some(failure)) = SimulationFailure::check_motion(step, m.max_speed, self.params.dt, self.params.kernel.h, fastest) {
@@ -597,6 +611,7 @@ impl Simulation {
         for (slot, &id) in self.f.p.iter_mut().zip(&self.f.id) {
             *slot = p[id as usize];
         }
+        self.keep();
         Ok(())
     }
 
@@ -604,10 +619,10 @@ impl Simulation {
     pub fn checkpoint(&self) -> crate::checkpoint::Checkpoint {
         crate::checkpoint::Checkpoint {
             scene: self.scene.clone(),
-            step: self.step,
-            time: self.time,
-            dt: self.dt_next,
-            solver_target: self.solver_target,
+            step: self.clock.step,
+            time: self.clock.time,
+            dt: self.clock.dt_next,
+            solver_target: self.clock.solver_target,
             id: self.f.id.clone(),
             x: self.f.x.clone(),
             v: self.f.v.clone(),
@@ -627,12 +642,10 @@ impl Simulation {
         s.f.x = ck.x;
         s.f.v = ck.v;
         s.f.p = ck.p;
-        s.step = ck.step;
-        s.time = ck.time;
-        s.dt_next = ck.dt;
-        s.solver_target = ck.solver_target;
-        s.last = StepStats { step: s.step, ..Default::default() };
+        s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
+        s.clock.last.step = ck.step;
         s.settle();
+        s.keep();
         Ok(s)
     }
 
@@ -641,14 +654,7 @@ impl Simulation {
     /// pressures stay as the warm start. Fails on a length mismatch or a non-finite value.
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let n = self.f.x.len();
-        for (what, a) in [("positions", x), ("velocities", v)] {
-            if a.len() != n {
-                return Err(Error::Scene(format!("expected {n} {what}, got {}", a.len())));
-            }
-            if let Some(i) = a.iter().position(|p| !p.is_finite()) {
-                return Err(Error::Scene(format!("{what}[{i}] is not finite: {}", a[i])));
-            }
-        }
+        check_state(&self.world.grid, n, x, v)?;
         let f = &mut self.f;
         for k in 0..n {
             let id = f.id[k] as usize;
@@ -656,6 +662,7 @@ impl Simulation {
             f.v[k] = v[id];
         }
         self.settle();
+        self.keep();
         Ok(())
     }
 
@@ -664,10 +671,12 @@ impl Simulation {
     fn settle(&mut self) {
         self.neighbour_search();
         let err = self.compute_density();
-        self.last.avg_density_error = err.mean();
-        self.last.max_density_error = err.max;
-        self.last.escaped = self.outside;
-        self.last.lost = self.lost();
+        let lost = self.lost();
+        let last = &mut self.clock.last;
+        last.avg_density_error = err.mean();
+        last.max_density_error = err.max;
+        last.escaped = self.outside;
+        last.lost = lost;
     }
 
     /// Fault injection, for testing that failures are caught: sets the velocity of the
@@ -729,5 +738,58 @@ impl Simulation {
             ("boundary_psi", held(&w.boundary.psi)),
             ("grid_spread", w.grid.spread.iter().map(held).sum()),
         ]
+    }
+}
+
+impl Stepper for Simulation {
+    type Error = std::convert::Infallible;
+
+    fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    fn clock(&mut self) -> &mut Clock {
+        &mut self.clock
+    }
+
+    fn attempt(&mut self, step: Planned) -> Result<Result<StepStats, SimulationFailure>, Self::Error> {
+        self.params.relax = step.relax;
+        Ok(self.attempt_step(step.dt, step.ends_at))
+    }
+
+    /// The copy of the accepted state is the checks' only cost: it is timed as the pass
+    /// `keep_state` and counted in the step's `physics_ms`.
+    fn accept(&mut self) -> Result<(), Self::Error> {
+        let start = Instant::now();
+        self.keep();
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        self.timer.passes.push(("keep_state", ms));
+        self.clock.last.physics_ms += ms;
+        Ok(())
+    }
+
+    /// The kept arrays back, then the search and density of `settle`: the kept state is
+    /// key-sorted, so the stable sort leaves its order and the sums are those it had.
+    fn rewind(&mut self) -> Result<(), Self::Error> {
+        let (f, g) = (&mut self.f, &self.good);
+        for (to, from) in [(&mut f.x, &g.x), (&mut f.v, &g.v)] {
+            self.exec.fill(to, |i| from[i]);
+        }
+        self.exec.fill(&mut f.p, |i| g.p[i]);
+        self.exec.fill(&mut f.id, |i| g.id[i]);
+        self.settle();
+        Ok(())
+    }
+
+    fn fastest_particle(&self) -> Result<u32, Self::Error> {
+        let v = &self.f.v;
+        let k = (0..v.len()).fold(0, |best, k| if v[k].length_squared() > v[best].length_squared() { k } else { best });
+        Ok(self.f.id.get(k).copied().unwrap_or(0))
+    }
+
+    fn densest_particle(&self) -> Result<u32, Self::Error> {
+        let rho = &self.f.rho;
+        let k = (0..rho.len()).fold(0, |best, k| if rho[k] > rho[best] { k } else { best });
+        Ok(self.f.id.get(k).copied().unwrap_or(0))
     }
 }

@@ -241,4 +241,10 @@ arrays! {
     stats: [Stats; Fixed(1)];
     /// The pressure loop's indirect dispatch arguments (x, y, z).
     args: [U32; Fixed(3)] + INDIRECT;
+    /// The last accepted state (x, v, p, id as the step left them), which a rejected step
+    /// goes back to (iisph_core::timestep); copied at the start of the step after it.
+    x_good: [Vec4; Fluid];
+    v_good: [Vec3; Fluid];
+    p_good: [F32; Fluid];
+    id_good: [U32; Fluid];
 }

@@ -36,7 +36,8 @@ pub struct GpuParams {
     /// `2 (d + 2)` where a wall has friction (the boundary viscosity term), else 0.
     pub friction_coef: f32,
     pub box_max: [f32; 3],
-    pub pad1: u32,
+    /// The fraction of the existing compression the step removes (`Params::relax`).
+    pub relax: f32,
 }
 
 impl GpuParams {
@@ -66,7 +67,7 @@ impl GpuParams {
             box_min: box_min.to_array(),
             friction_coef: if k.wall_friction { k.viscosity_factor } else { 0.0 },
             box_max: box_max.to_array(),
-            pad1: 0,
+            relax: k.relax,
         }
     }
 }

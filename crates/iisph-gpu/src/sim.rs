@@ -26,7 +26,8 @@ use iisph_core::exec::Exec;
 use iisph_core::passes::{Boundary, Params};
 use iisph_core::scene::Method;
 use iisph_core::sim::{next_solver_target, ETA_SAFETY};
-use iisph_core::{Scene, StepStats};
+use iisph_core::timestep::{self, Clock, Planned, Stepper};
+use iisph_core::{Scene, SimulationFailure, StepStats};
 use std::mem::{offset_of, size_of};
 use std::time::Instant;
 
@@ -79,24 +80,23 @@ pub struct GpuSimulation {
     scene: Scene,
     n: u32,
     n_boundary: u32,
-    step: u64,
     max_iterations: u32,
     buffers: Buffers,
     sorter: RadixSort,
     ranges: CellRangesGpu,
     passes: Passes,
-    last: StepStats,
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64)>,
     loop_chunk: LoopChunk,
-    /// The uniform's contents (dt is the step being taken), simulated time, s, and the
-    /// step the next one takes unless shortened (iisph_core::sim::next_time_step).
+    /// The uniform's contents (dt is the step being taken).
     params: GpuParams,
-    time: f64,
-    dt_next: f32,
-    /// The pressure loop's stopping target for the next step, written into the stats
-    /// before it (the CPU's rule, `next_solver_target`).
-    solver_target: f32,
+    /// Steps, time, the wanted step, the pressure loop's stopping target for the next step
+    /// (written into the stats before it: the CPU's rule, `next_solver_target`) and the
+    /// last step's statistics.
+    clock: Clock,
+    /// The state was accepted and the `*_good` arrays are not yet its copy: the next step
+    /// copies it there first (in its own submission, so a kept state costs no extra one).
+    keep_due: bool,
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -224,23 +224,20 @@ impl GpuSimulation {
             scene,
             n,
             n_boundary: params.n_boundary,
-            step: 0,
             buffers,
             sorter,
             ranges,
             passes,
-            last: StepStats::default(),
             timer: None,
             pass_ms: Vec::new(),
             loop_chunk: LoopChunk::Adaptive,
-            dt_next: params.dt,
+            clock: Clock { dt_next: params.dt, solver_target, ..Default::default() },
             params,
-            time: 0.0,
-            solver_target,
+            keep_due: true,
         };
         // The initial neighbour search and density, as Simulation::new does.
         sim.upload_state(&setup.fluid_x, &setup.fluid_v, &vec![0.0; n as usize])?;
-        sim.last = sim.step_stats(&sim.read_stats()?, 0.0);
+        sim.clock.last = sim.step_stats(&sim.read_stats()?, 0.0);
         sim.timer = Timer::new(&sim.ctx);
         Ok(sim)
     }
@@ -254,7 +251,7 @@ impl GpuSimulation {
 
     /// The statistics of the last step (of the initial state before the first).
     pub fn last_stats(&self) -> StepStats {
-        self.last
+        self.clock.last
     }
 
     /// Sets the pressure loop's chunking (for measuring the alternatives; the default,
@@ -269,7 +266,7 @@ impl GpuSimulation {
 
     /// Wall-clock time of the last step, ms.
     pub fn last_physics_ms(&self) -> f64 {
-        self.last.physics_ms
+        self.clock.last.physics_ms
     }
 
     /// The adapter's name and backend.
@@ -287,7 +284,7 @@ impl GpuSimulation {
 
     /// Steps completed.
     pub fn steps(&self) -> u64 {
-        self.step
+        self.clock.step
     }
 
     /// Integration result (x_new, v_new) -> sort -> reorder into (x, v, p, id) -> ranges
@@ -321,7 +318,7 @@ impl GpuSimulation {
     /// initial state, as `Simulation::new` reports them).
     fn step_stats(&self, st: &SolveStats, physics_ms: f64) -> StepStats {
         StepStats {
-            step: self.step,
+            step: self.clock.step,
             iterations: st.iterations,
             solver_error: st.solver_error,
             avg_density_error: st.avg_density_error,
@@ -332,6 +329,7 @@ impl GpuSimulation {
             hit_max_iterations: st.done == 2,
             physics_ms,
             dt: self.params.dt,
+            rejected: 0,
         }
     }
 
@@ -340,7 +338,7 @@ impl GpuSimulation {
     /// step's sorted order, whose ids the search left in `id_unsorted`), then a blow-up by
     /// the core's rule on the step's largest speed (its particle read back).
     fn failure(&self, st: &SolveStats) -> Result<Option<iisph_core::SimulationFailure>, Error> {
-        let step = self.step;
+        let step = self.clock.step;
         if st.flags & FLAG_NON_FINITE != 0 {
             let (index, field) = match st.flags {
                 f if f & FLAG_SOURCE_POSITION != 0 => (st.source, "position"),
@@ -350,24 +348,31 @@ impl GpuSimulation {
             let offset = (!index as u64).min(self.n as u64 - 1) * 4;
             let bytes = self.ctx.read_buffer_range(&self.buffers.id_unsorted, offset, 4)?;
             let particle = u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
-            return Ok(Some(iisph_core::SimulationFailure::NonFinite { step, particle, field, max_speed: self.last.max_speed }));
+            return Ok(Some(iisph_core::SimulationFailure::NonFinite { step, particle, field, max_speed: self.clock.last.max_speed }));
         }
         let h = self.scene.support_radius();
-        iisph_core::SimulationFailure::check_motion(step, st.max_speed, self.params.dt, h, || self.fastest_particle())
+        iisph_core::SimulationFailure::check_motion(step, st.max_speed, self.params.dt, h, || self.fastest())
     }
 
-    /// The particle with the largest speed (scene order), from the sorted state.
-    fn fastest_particle(&self) -> Result<u32, Error> {
+    /// The particle (scene order) of the sorted state whose `words`-word element of
+    /// `buffer` is largest by `size`.
+    fn largest(&self, buffer: &wgpu::Buffer, words: usize, size: impl Fn(&[f32]) -> f32) -> Result<u32, Error> {
         let n = self.n as u64;
-        let v = self.ctx.read_buffer(&self.buffers.v, 12 * n)?;
+        let a = self.ctx.read_buffer(buffer, 4 * words as u64 * n)?;
         let id = self.ctx.read_buffer(&self.buffers.id, 4 * n)?;
-        let (v, id): (&[[f32; 3]], &[u32]) = (bytemuck::cast_slice(&v), bytemuck::cast_slice(&id));
-        let speed = |k: usize| Vec3::new(v[k][0], v[k][1], v[k][2]).length();
-        let k = (0..v.len()).fold(0, |best, k| if speed(k) > speed(best) { k } else { best });
+        let (a, id): (&[f32], &[u32]) = (bytemuck::cast_slice(&a), bytemuck::cast_slice(&id));
+        let at = |k: usize| size(&a[words * k..words * (k + 1)]);
+        let k = (0..id.len()).fold(0, |best, k| if at(k) > at(best) { k } else { best });
         Ok(id[k])
     }
 
-    /// Advances one time step and returns its statistics.
+    /// The particle with the largest speed (scene order), from the sorted state.
+    fn fastest(&self) -> Result<u32, Error> {
+        self.largest(&self.buffers.v, 3, |v| Vec3::new(v[0], v[1], v[2]).length())
+    }
+
+    /// Advances one checked time step ([`iisph_core::timestep::take_step`]) and returns its
+    /// statistics.
     ///
     /// The pressure loop is recorded in chunks of iterations whose dispatches are indirect:
     /// once the residual reduction finds the stopping rule met it empties the dispatch
@@ -380,21 +385,29 @@ impl GpuSimulation {
         self.step_until(f64::INFINITY)
     }
 
-    /// One step, shortened so as not to pass simulated time `t_end`
-    /// (`iisph_core::Simulation::step_until`). A step that fails the CPU's checks (a
-    /// non-finite state, a move of more than h) returns [`Error::Simulation`]; the GPU's
-    /// state is then past the last good one.
+    /// One checked step, not past simulated time `t_end`
+    /// (`iisph_core::Simulation::step_until`). A step that fails its checks however often
+    /// it is retaken returns [`Error::Simulation`], the GPU's state then the last accepted
+    /// one (restored from its copy in device memory).
     pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, Error> {
+        timestep::take_step(self, t_end)?.map_err(Error::Simulation)
+    }
+
+    /// One attempt at a step of `dt` ([`Stepper::attempt`]).
+    fn attempt_step(&mut self, step: Planned) -> Result<Result<StepStats, SimulationFailure>, Error> {
         self.ctx.check()?;
         let start = Instant::now();
-        let (dt, ends_at) = iisph_core::sim::shortened_step(self.dt_next, self.time, t_end);
-        self.set_dt(dt);
-        let ps = &self.passes;
+        let ends_at = step.ends_at;
+        self.set_step(step.dt, step.relax);
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+        if self.keep_due {
+            self.encode_keep(&mut encoder);
+        }
+        let ps = &self.passes;
         let events = size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
         encoder.clear_buffer(&self.buffers.stats, EVENTS_OFFSET, Some(events));
         let target = offset_of!(SolveStats, solver_target) as u64;
-        self.ctx.queue.write_buffer(&self.buffers.stats, target, bytemuck::bytes_of(&self.solver_target));
+        self.ctx.queue.write_buffer(&self.buffers.stats, target, bytemuck::bytes_of(&self.clock.solver_target));
         let t = self.timer.as_ref();
         ps.predict_advection.encode(&mut encoder, t);
         if self.scene.solver.method == Method::Wcsph {
@@ -408,7 +421,7 @@ impl GpuSimulation {
         ps.compute_aii.encode(&mut encoder, t);
         let mut recorded = 0u32;
         let mut chunk = match self.loop_chunk {
-            LoopChunk::Adaptive => (2 * self.last.iterations).max(4),
+            LoopChunk::Adaptive => (2 * self.clock.last.iterations).max(4),
             LoopChunk::Fixed(k) => k,
             LoopChunk::Profile => 1,
         };
@@ -470,8 +483,13 @@ impl GpuSimulation {
 
     /// Neighbour search and density after the integration, timestamps, statistics.
     /// `ends_at`: the time the step ends at when it was shortened to end there.
-    fn finish_step(&mut self, mut encoder: wgpu::CommandEncoder, start: Instant, ends_at: Option<f64>) -> Result<StepStats, Error> {
-        self.step += 1;
+    fn finish_step(
+        &mut self,
+        mut encoder: wgpu::CommandEncoder,
+        start: Instant,
+        ends_at: Option<f64>,
+    ) -> Result<Result<StepStats, SimulationFailure>, Error> {
+        self.clock.step += 1;
         self.encode_search_and_density(&mut encoder, false);
         if let Some(timer) = &self.timer {
             timer.resolve(&mut encoder);
@@ -482,14 +500,33 @@ impl GpuSimulation {
         }
         let st = self.read_stats()?;
         if let Some(failure) = self.failure(&st)? {
-            self.step -= 1;
-            return Err(Error::Simulation(failure));
+            return Ok(Err(failure));
         }
-        self.time = ends_at.unwrap_or(self.time + self.params.dt as f64);
-        self.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
-        self.solver_target = next_solver_target(self.scene.solver.eta, self.solver_target, st.solver_error, st.avg_density_error);
-        self.dt_next = iisph_core::sim::next_time_step(&self.scene, self.dt_next, &self.last);
-        Ok(self.last)
+        let c = &mut self.clock;
+        c.time = ends_at.unwrap_or(c.time + self.params.dt as f64);
+        c.solver_target = next_solver_target(self.scene.solver.eta, c.solver_target, st.solver_error, st.avg_density_error);
+        self.clock.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
+        Ok(Ok(self.clock.last))
+    }
+
+    /// Copies the state into the `*_good` arrays (see `keep_due`).
+    fn encode_keep(&mut self, encoder: &mut wgpu::CommandEncoder) {
+        let b = &self.buffers;
+        let n = self.n as u64;
+        for (from, to, bytes) in [(&b.x, &b.x_good, 16), (&b.v, &b.v_good, 12), (&b.p, &b.p_good, 4), (&b.id, &b.id_good, 4)] {
+            encoder.copy_buffer_to_buffer(from, 0, to, 0, bytes * n);
+        }
+        self.keep_due = false;
+    }
+
+    /// Makes the `*_good` arrays the current state's copy now (before the state is changed
+    /// outside a step).
+    fn keep_now(&mut self) {
+        if self.keep_due {
+            let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
+            self.encode_keep(&mut encoder);
+            self.ctx.queue.submit([encoder.finish()]);
+        }
     }
 
     /// Positions and velocities in scene order.
@@ -526,7 +563,9 @@ impl GpuSimulation {
     /// ([`crate::solver::Solver::set_state`] does).
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let (_, _, _, p) = self.fields()?;
-        self.upload_state(x, v, &p)
+        self.upload_state(x, v, &p)?;
+        self.keep_due = true;
+        Ok(())
     }
 
     /// The state for a checkpoint (scene order: the GPU's internal order is not kept, so a
@@ -536,10 +575,10 @@ impl GpuSimulation {
         let (x, v, _, p) = self.fields()?;
         Ok(iisph_core::checkpoint::Checkpoint {
             scene: self.scene.clone(),
-            step: self.step,
-            time: self.time,
-            dt: self.dt_next,
-            solver_target: self.solver_target,
+            step: self.clock.step,
+            time: self.clock.time,
+            dt: self.clock.dt_next,
+            solver_target: self.clock.solver_target,
             id: (0..self.n).collect(),
             x,
             v,
@@ -555,12 +594,13 @@ impl GpuSimulation {
             let e = format!("the checkpoint holds {} particles but its scene makes {}", x.len(), sim.n);
             return Err(Error::Input(iisph_core::Error::Scene(e)));
         }
-        sim.solver_target = ck.solver_target;
-        sim.step = ck.step;
-        sim.time = ck.time;
-        sim.dt_next = ck.dt;
+        sim.clock.solver_target = ck.solver_target;
+        sim.clock.step = ck.step;
+        sim.clock.time = ck.time;
+        sim.clock.dt_next = ck.dt;
         sim.upload_state(&x, &v, &p)?;
-        sim.last.step = sim.step;
+        sim.clock.last.step = ck.step;
+        sim.keep_due = true;
         Ok(sim)
     }
 
@@ -576,10 +616,11 @@ impl GpuSimulation {
         self.encode_search_and_density(&mut encoder, true);
         self.ctx.queue.submit([encoder.finish()]);
         let st = self.read_stats()?;
-        self.last.avg_density_error = st.avg_density_error;
-        self.last.max_density_error = st.max_density_error;
-        self.last.escaped = st.outside;
-        self.last.lost = st.lost;
+        let last = &mut self.clock.last;
+        last.avg_density_error = st.avg_density_error;
+        last.max_density_error = st.max_density_error;
+        last.escaped = st.outside;
+        last.lost = st.lost;
         Ok(())
     }
 
@@ -587,6 +628,7 @@ impl GpuSimulation {
     /// particle with scene-order index `id` to NaN (no-op for an unknown id).
     #[doc(hidden)]
     pub fn inject_nan_velocity(&mut self, id: u32) -> Result<(), Error> {
+        self.keep_now();
         let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
         let ids: &[u32] = bytemuck::cast_slice(&ids);
         if let Some(k) = ids.iter().position(|&i| i == id) {
@@ -618,18 +660,19 @@ impl GpuSimulation {
 
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
-        self.time
+        self.clock.time
     }
 
-    /// The time step the next step takes unless it is shortened.
+    /// The time step the controller wants next (see `Simulation::time_step`).
     pub fn time_step(&self) -> f32 {
-        self.dt_next
+        self.clock.dt_next
     }
 
-    /// Rewrites the uniform's time step (when it changed).
-    fn set_dt(&mut self, dt: f32) {
-        if dt != self.params.dt {
+    /// Rewrites the uniform's time step and relaxation (when they changed).
+    fn set_step(&mut self, dt: f32, relax: f32) {
+        if (dt, relax) != (self.params.dt, self.params.relax) {
             self.params.dt = dt;
+            self.params.relax = relax;
             self.ctx.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
         }
     }
@@ -637,5 +680,59 @@ impl GpuSimulation {
     /// Bytes of GPU memory the simulation allocated.
     pub fn memory_bytes(&self) -> u64 {
         self.buffers.bytes() + self.sorter.scratch_memory()
+    }
+}
+
+impl Stepper for GpuSimulation {
+    type Error = Error;
+
+    fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    fn clock(&mut self) -> &mut Clock {
+        &mut self.clock
+    }
+
+    fn attempt(&mut self, step: Planned) -> Result<Result<StepStats, SimulationFailure>, Error> {
+        self.attempt_step(step)
+    }
+
+    fn accept(&mut self) -> Result<(), Error> {
+        self.keep_due = true;
+        Ok(())
+    }
+
+    /// The kept copy back through the host (rare: only after a rejected step), uploaded as
+    /// a new state is: the particles' order may differ from the one they had, so the GPU's
+    /// retaken step matches the CPU's within the usual GPU-CPU tolerance, not bitwise.
+    fn rewind(&mut self) -> Result<(), Error> {
+        if self.keep_due {
+            return Ok(());
+        }
+        let n = self.n as usize;
+        let b = &self.buffers;
+        let read = |buffer: &wgpu::Buffer, words: usize| -> Result<Vec<f32>, Error> {
+            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(buffer, (n * words) as u64 * 4)?).to_vec())
+        };
+        let (x, v, p) = (read(&b.x_good, 4)?, read(&b.v_good, 3)?, read(&b.p_good, 1)?);
+        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_buffer(&b.id_good, n as u64 * 4)?).to_vec();
+        let (mut xs, mut vs, mut ps) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n]);
+        for (k, &i) in id.iter().enumerate() {
+            xs[i as usize] = Vec3::new(x[4 * k], x[4 * k + 1], x[4 * k + 2]);
+            vs[i as usize] = Vec3::new(v[3 * k], v[3 * k + 1], v[3 * k + 2]);
+            ps[i as usize] = p[k];
+        }
+        self.upload_state(&xs, &vs, &ps)?;
+        // The copy holds the same state (in the old order): it stays the one to go back to.
+        Ok(())
+    }
+
+    fn fastest_particle(&self) -> Result<u32, Error> {
+        self.fastest()
+    }
+
+    fn densest_particle(&self) -> Result<u32, Error> {
+        self.largest(&self.buffers.rho, 1, |r| r[0])
     }
 }

@@ -138,9 +138,9 @@ impl Solver {
         }
     }
 
-    /// One time step. Both backends check every step the same way (a non-finite state, a
-    /// particle moved more than h) and fail with `SolverError::Core(Error::Simulation)`;
-    /// the CPU solver keeps the last good state, the GPU's is past it.
+    /// One checked time step (`iisph_core::timestep::take_step`, the same rules on every
+    /// backend); a step that cannot be made to hold fails with
+    /// `SolverError::Core(Error::Simulation)`, the state then the last accepted one.
     pub fn step(&mut self) -> Result<StepStats, SolverError> {
         self.step_until(f64::INFINITY)
     }
@@ -263,15 +263,8 @@ impl Solver {
         match self {
             Solver::Cpu(s) => Ok(s.set_state(x, v)?),
             Solver::Gpu(s) => {
-                let n = s.fluid_count();
-                for (what, a) in [("positions", x), ("velocities", v)] {
-                    if a.len() != n {
-                        return Err(SolverError::Unsupported(format!("expected {n} {what}, got {}", a.len())));
-                    }
-                    if let Some(i) = a.iter().position(|p| !p.is_finite()) {
-                        return Err(SolverError::Unsupported(format!("{what}[{i}] is not finite: {}", a[i])));
-                    }
-                }
+                let grid = s.scene().grid_geometry()?;
+                iisph_core::sim::check_state(&grid, s.fluid_count(), x, v)?;
                 s.set_state(x, v).map_err(SolverError::from)
             }
         }

@@ -158,7 +158,7 @@ fn gpu_params_match_the_wgsl_layout() {
             ("box_min", offset_of!(GpuParams, box_min)),
             ("friction_coef", offset_of!(GpuParams, friction_coef)),
             ("box_max", offset_of!(GpuParams, box_max)),
-            ("pad1", offset_of!(GpuParams, pad1)),
+            ("relax", offset_of!(GpuParams, relax)),
         ],
     );
 }

@@ -219,7 +219,8 @@ impl Simulation {
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
     /// estimate), avg_density_error and max_density_error (measured), max_speed,
     /// escaped (outside the box now), lost (removed so far), hit_max_iterations,
-    /// physics_ms, time_step (the step's own).
+    /// physics_ms, time_step (the step's own), rejected (attempts of the step rejected by
+    /// the step checks and retaken with half the step).
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = self.solver.last_stats();
@@ -236,6 +237,7 @@ impl Simulation {
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;
         d.set_item("physics_ms", s.physics_ms)?;
         d.set_item("time_step", s.dt)?;
+        d.set_item("rejected", s.rejected)?;
         Ok(d)
     }
 

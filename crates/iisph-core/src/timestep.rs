@@ -1,0 +1,389 @@
+//! Time steps that hold, on every backend: the plan of the next step (frame ends reached
+//! without slivers), the adaptive controller, and the guarded step that checks every step
+//! it takes and retakes the ones that fail.
+//!
+//! Every backend steps through [`take_step`], which owns the rules; a backend only says how
+//! to attempt one step, how to keep the state it accepted and how to go back to it
+//! ([`Stepper`]). The rules:
+//!
+//! - **The plan** ([`plan_step`]): the step the controller wants, except near the end of a
+//!   frame, where what is left is spread over the last two steps in equal parts. No step is
+//!   shorter than half the wanted one (a frame end is never reached by a sliver: a step of
+//!   1e-7 s removes the existing compression within it, and the particles fly), and the
+//!   clock lands on the frame end exactly.
+//! - **The controller** ([`adapt_time_step`]): CFL on the largest speed plus
+//!   SPlisHSPlasH's iteration feedback, in `[min_time_step, max_time_step]`.
+//! - **The check** ([`Limits::judge`]): an IISPH step whose *measured* mean compression is
+//!   above [`REJECT_DENSITY`] times eta, or any step that moved its fastest particle more
+//!   than [`MAX_MOVE`] spacings, or whose largest speed is above the scene's speed limit
+//!   ([`Scene::speed_limit`], a net for garbage velocities), is rejected: the state before it is restored and the step retaken with half
+//!   the time step, up to `simulation.max_retakes` ([`MAX_RETAKES`]) times and not below
+//!   [`Limits::min_dt`]; then the
+//!   run fails ([`SimulationFailure::Rejected`]) with the last good state kept. A
+//!   non-finite state is not retaken (no step size cures a NaN already in the state): it
+//!   fails at once, the last good state kept.
+//! - A fixed step whose largest move passes [`CFL_WARNING`] spacings gets one warning.
+//!
+//! The checks use numbers every step computes anyway (the measured density error, the
+//! largest speed); what they cost is the copy of the accepted state (x, v, p and the
+//! order: 32 bytes per particle on the CPU, 36 on the GPU, in device memory).
+
+use crate::scene::{Method, Scene};
+use crate::sim::StepStats;
+use crate::SimulationFailure;
+
+/// A step whose measured mean compression is above this many times eta is retaken.
+pub const REJECT_DENSITY: f32 = 2.0;
+
+/// Retakes of one step (each with half the step of the one before) before the run fails:
+/// the default of `simulation.max_retakes`.
+pub const MAX_RETAKES: u32 = 5;
+
+/// A fixed time step warns once when a step moves the fastest particle more than this
+/// many spacings (the adaptive step's default CFL is 0.2).
+pub const CFL_WARNING: f32 = 0.5;
+
+/// A step that moves the fastest particle more than this many spacings is retaken (half
+/// the support radius: the neighbour search still follows it, but the step is far past
+/// any CFL bound; a shorter step always cures it, unlike a speed limit).
+pub const MAX_MOVE: f32 = 1.0;
+
+/// The default speed limit is this many times `sqrt(2 |g| H)` (see
+/// [`Scene::speed_limit`]): a net for garbage velocities, not a bound on physical jets.
+/// Impacts make thin jets well past the free-fall speed: measured at the scenes' own
+/// settings to 1.2 s, the largest speeds are 1.5 (dam_break_mm_2d, the run-up at the far
+/// wall) to 4.2 (simple, the flat block's bottom edges on landing) times `sqrt(2 |g| H)`
+/// (BENCHMARKS.md, "Time steps").
+pub const SPEED_LIMIT_FACTOR: f32 = 10.0;
+
+/// Relative slack within which a step that would end at a frame's end is taken as it is
+/// (the clock then set to the frame's end exactly): float sums of equal steps do not add up
+/// exactly.
+const SNAP: f64 = 1e-6;
+
+/// The step to take from `time` when the controller wants `dt`, not past `t_end`, and never
+/// shorter than `min_dt` where more than one step is left: `(dt, None)` when at least two
+/// wanted steps are left; the last two steps share what is left equally (`(left / 2,
+/// None)`), or, when that would be shorter than `min_dt`, one step takes it all; the last
+/// step is `(left, Some(t_end))`, the clock then set to `t_end` exactly (`dt` itself when
+/// it ends there within a millionth, so that equal fixed steps stay bitwise equal). So a
+/// step is never shorter than half the wanted one, except where the whole interval left
+/// from `time` is (a frame shorter than half a step: the scene's frame rules prevent it,
+/// see [`Scene::frame_count`]).
+pub fn plan_step(dt: f32, time: f64, t_end: f64, min_dt: f32) -> (f32, Option<f64>) {
+    let (left, d) = (t_end - time, dt as f64);
+    if left <= d * (1.0 + SNAP) {
+        let last = if left >= d * (1.0 - SNAP) { dt } else { (left as f32).max(f32::MIN_POSITIVE) };
+        return (last, Some(t_end));
+    }
+    if left >= 2.0 * d * (1.0 - SNAP) {
+        return (dt, None);
+    }
+    let half = 0.5 * left;
+    if half < min_dt as f64 {
+        return (left as f32, Some(t_end));
+    }
+    (half as f32, None)
+}
+
+/// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the CFL
+/// bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the speed
+/// of sound), and the pressure solver's iteration feedback: the previous step times 0.9
+/// when it needed more than 10 iterations, times 1.1 below 5; the smaller of the two,
+/// clamped to `[min_time_step, max_time_step]`.
+pub fn adapt_time_step(scene: &Scene, dt: f32, max_speed: f32, iterations: u32) -> f32 {
+    let sim = &scene.simulation;
+    let sound = if scene.solver.method == Method::Wcsph { scene.speed_of_sound() } else { 0.0 };
+    let cfl = sim.cfl * sim.spacing / (max_speed + sound).max(1e-6);
+    let feedback = match (scene.solver.method, iterations) {
+        (Method::Iisph, i) if i > 10 => 0.9 * dt,
+        (Method::Iisph, i) if i < 5 => 1.1 * dt,
+        (Method::Iisph, _) => dt,
+        (Method::Wcsph, _) => scene.max_time_step(),
+    };
+    feedback.min(cfl).clamp(sim.min_time_step, scene.max_time_step())
+}
+
+/// The time step the controller wants after a step with statistics `st` taken when it
+/// wanted `wanted`: [`adapt_time_step`] with the adaptive step, else
+/// `simulation.time_step`. Computed at the end of a step, so that a checkpoint holds it and
+/// a resumed run is bitwise the same.
+pub fn next_time_step(scene: &Scene, wanted: f32, st: &StepStats) -> f32 {
+    if scene.simulation.adaptive_time_step {
+        adapt_time_step(scene, wanted, st.max_speed, st.iterations)
+    } else {
+        scene.simulation.time_step
+    }
+}
+
+/// The scalar state a step changes, kept by every backend and restored with its arrays
+/// when a step is retaken.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Clock {
+    /// Steps completed.
+    pub step: u64,
+    /// Simulated time, s (the sum of the steps taken, frame ends set exactly).
+    pub time: f64,
+    /// The step the controller wants next (the adaptive step's state).
+    pub dt_next: f32,
+    /// The pressure loop's stopping target for the next step
+    /// ([`crate::sim::next_solver_target`]).
+    pub solver_target: f32,
+    /// Statistics of the last step (of the initial state before the first).
+    pub last: StepStats,
+    /// The fixed step's CFL warning was given.
+    pub cfl_warned: bool,
+}
+
+/// A step to attempt, as [`take_step`] planned it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Planned {
+    /// Its length, s.
+    pub dt: f32,
+    /// The time it ends at exactly (the clock set to it), when it ends a frame.
+    pub ends_at: Option<f64>,
+    /// The fraction of the existing compression the step's pressure solve removes:
+    /// `min(1, dt / wanted)`, 1 for a step of the wanted length ([`crate::passes::Params::relax`]).
+    pub relax: f32,
+}
+
+/// What a backend does for [`take_step`].
+pub trait Stepper {
+    /// Errors of the backend itself (a lost GPU), not of the simulation.
+    type Error;
+
+    fn scene(&self) -> &Scene;
+
+    fn clock(&mut self) -> &mut Clock;
+
+    /// Attempts the step `step`; on success the state has advanced and the clock with it
+    /// (`step + 1`, `time` to `ends_at` or `time + dt`, `last`, `solver_target`; not
+    /// `dt_next`, which [`take_step`] sets). A step the motion checks refuse (a non-finite
+    /// state, a move of more than the support radius) is `Ok(Err(failure))`; the state is
+    /// then undefined until [`Stepper::rewind`].
+    fn attempt(&mut self, step: Planned) -> Result<Result<StepStats, SimulationFailure>, Self::Error>;
+
+    /// Keeps the current state (positions, velocities, pressures, particle order) as the
+    /// one [`Stepper::rewind`] goes back to.
+    fn accept(&mut self) -> Result<(), Self::Error>;
+
+    /// Restores the state [`Stepper::accept`] kept and recomputes what follows from it
+    /// (neighbourhoods, densities); [`take_step`] restores the clock.
+    fn rewind(&mut self) -> Result<(), Self::Error>;
+
+    /// The fluid particle (scene order) with the largest speed in the current state.
+    fn fastest_particle(&self) -> Result<u32, Self::Error>;
+
+    /// The fluid particle (scene order) with the largest density in the current state.
+    fn densest_particle(&self) -> Result<u32, Self::Error>;
+}
+
+/// Why a step was rejected.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Rejection {
+    /// The measured mean compression above the limit.
+    Density { measured: f32, limit: f32 },
+    /// The largest speed above the scene's speed limit.
+    Speed { speed: f32, limit: f32 },
+    /// The fastest particle moved more than [`MAX_MOVE`] spacings.
+    Move { speed: f32, spacings: f32 },
+    /// A particle moved more than the support radius.
+    Motion(SimulationFailure),
+}
+
+impl Rejection {
+    /// One line for the failure message.
+    fn describe(&self) -> String {
+        match self {
+            Rejection::Density { measured, limit } => {
+                format!("the measured mean compression {:.3} % is above {REJECT_DENSITY} eta = {:.3} %", 100.0 * measured, 100.0 * limit)
+            }
+            Rejection::Speed { speed, limit } => {
+                format!("the largest speed {speed:.2} m/s is above the scene's speed limit {limit:.2} m/s (simulation.speed_limit)")
+            }
+            Rejection::Move { speed, spacings } => {
+                format!("the fastest particle ({speed:.2} m/s) moved {spacings:.2} spacings in the step, more than {MAX_MOVE}")
+            }
+            Rejection::Motion(SimulationFailure::BlowUp { distance, support, speed, .. }) => {
+                format!("a particle moved {distance:.4} m in one step, more than the support radius {support:.4} m ({speed:.2} m/s)")
+            }
+            Rejection::Motion(f) => f.to_string(),
+        }
+    }
+}
+
+/// The bounds a step is judged by, from the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Measured mean compression above which an IISPH step is rejected (None: WCSPH,
+    /// whose compression eta does not bound).
+    pub density: Option<f32>,
+    /// Largest speed, m/s ([`Scene::speed_limit`]).
+    pub speed: f32,
+    /// The particle spacing, m ([`MAX_MOVE`]).
+    pub spacing: f32,
+    /// No step, planned or retaken, is shorter (`min_time_step`, and at most a
+    /// sixteenth of a fixed `time_step`).
+    pub min_dt: f32,
+    /// Retakes of a step before the run fails (`simulation.max_retakes`).
+    pub retakes: u32,
+}
+
+impl Limits {
+    pub fn of(scene: &Scene) -> Self {
+        let sim = &scene.simulation;
+        let min_dt = if sim.adaptive_time_step { sim.min_time_step } else { sim.min_time_step.min(sim.time_step / 16.0) };
+        let density = (scene.solver.method == Method::Iisph).then_some(REJECT_DENSITY * scene.solver.eta);
+        Self { density, speed: scene.speed_limit(), spacing: sim.spacing, min_dt, retakes: sim.max_retakes }
+    }
+
+    /// Why the step with statistics `st` must be retaken, or None.
+    pub fn judge(&self, st: &StepStats) -> Option<Rejection> {
+        // NaN fails too (a NaN speed is caught before, as a non-finite state).
+        if st.max_speed > self.speed || st.max_speed.is_nan() {
+            return Some(Rejection::Speed { speed: st.max_speed, limit: self.speed });
+        }
+        let spacings = st.max_speed * st.dt / self.spacing;
+        if spacings > MAX_MOVE {
+            return Some(Rejection::Move { speed: st.max_speed, spacings });
+        }
+        match self.density {
+            Some(limit) if st.avg_density_error > limit || st.avg_density_error.is_nan() => {
+                Some(Rejection::Density { measured: st.avg_density_error, limit })
+            }
+            _ => None,
+        }
+    }
+}
+
+/// One checked step not past `t_end` (see the module's rules): the step planned from the
+/// wanted one, attempted, judged, and retaken with half the step while it is rejected. On
+/// success the returned statistics count the retakes ([`StepStats::rejected`]); on a
+/// failure (`Ok(Err(..))`) the state and clock are those of the last accepted step.
+pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, SimulationFailure>, S::Error> {
+    let before = *s.clock();
+    let limits = Limits::of(s.scene());
+    let mut wanted = before.dt_next;
+    let mut rejected = 0;
+    loop {
+        let (dt, ends_at) = plan_step(wanted, before.time, t_end, limits.min_dt);
+        let relax = if dt >= before.dt_next { 1.0 } else { dt / before.dt_next };
+        let attempt = match s.attempt(Planned { dt, ends_at, relax }) {
+            Ok(a) => a,
+            Err(e) => {
+                // A backend error (a lost GPU): the clock as it was, the state unknown.
+                *s.clock() = before;
+                return Err(e);
+            }
+        };
+        let rejection = match attempt {
+            Err(failure @ SimulationFailure::NonFinite { .. }) => {
+                s.rewind()?;
+                *s.clock() = before;
+                return Ok(Err(failure));
+            }
+            Err(failure) => Rejection::Motion(failure),
+            Ok(st) => match limits.judge(&st) {
+                None => {
+                    s.accept()?;
+                    let warn = !before.cfl_warned && fixed_step_too_large(s.scene(), &st);
+                    let next = next_time_step(s.scene(), wanted, &st);
+                    let clock = s.clock();
+                    clock.last.rejected = rejected;
+                    clock.dt_next = next;
+                    clock.cfl_warned |= warn;
+                    return Ok(Ok(clock.last));
+                }
+                Some(r) => r,
+            },
+        };
+        rejected += 1;
+        let retake = 0.5 * dt;
+        if rejected > limits.retakes || retake < limits.min_dt {
+            let particle = match &rejection {
+                Rejection::Density { .. } => s.densest_particle()?,
+                Rejection::Speed { .. } | Rejection::Move { .. } => s.fastest_particle()?,
+                Rejection::Motion(SimulationFailure::BlowUp { particle, .. }) => *particle,
+                Rejection::Motion(_) => s.fastest_particle()?,
+            };
+            s.rewind()?;
+            *s.clock() = before;
+            return Ok(Err(SimulationFailure::Rejected {
+                step: before.step + 1,
+                particle,
+                reason: rejection.describe(),
+                retakes: rejected - 1,
+                dt,
+            }));
+        }
+        log::debug!("step {}: retaken with dt = {retake:e} s: {}", before.step + 1, rejection.describe());
+        s.rewind()?;
+        *s.clock() = before;
+        wanted = retake;
+    }
+}
+
+/// Warns when a fixed step moved the fastest particle more than [`CFL_WARNING`]
+/// spacings; true when it did ([`Clock::cfl_warned`] keeps it to once a run).
+fn fixed_step_too_large(scene: &Scene, st: &StepStats) -> bool {
+    let sim = &scene.simulation;
+    let cfl = st.max_speed * st.dt / sim.spacing;
+    let too_large = !sim.adaptive_time_step && cfl > CFL_WARNING;
+    if too_large {
+        log::warn!(
+            "step {}: the fixed time step {} s moved the fastest particle ({:.2} m/s) {cfl:.2} spacings, more than {CFL_WARNING}: \
+             too large for this flow (the steps are still checked; simulation.adaptive_time_step = true adapts it)",
+            st.step,
+            sim.time_step,
+            st.max_speed
+        );
+    }
+    too_large
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Steps planned to a frame end: the clock lands on it, no step is shorter than half
+    /// the wanted one, and equal fixed steps stay the wanted step bit for bit.
+    #[test]
+    fn plans_reach_the_end_without_slivers() {
+        for (dt, t0, t_end) in
+            [(1e-3f32, 0.0, 0.2000001), (1e-3, 0.0, 0.2), (3.5e-3, 0.1, 0.1175), (1e-3, 0.0, 1.9999e-3), (0.01, 0.0, 0.0151)]
+        {
+            let (mut t, mut steps) = (t0, Vec::new());
+            loop {
+                let (step, ends) = plan_step(dt, t, t_end, 1e-6);
+                steps.push(step);
+                t = ends.unwrap_or(t + step as f64);
+                if ends.is_some() {
+                    break;
+                }
+                assert!(steps.len() < 1_000_000);
+            }
+            assert_eq!(t, t_end);
+            let shortest = steps.iter().cloned().fold(f32::INFINITY, f32::min);
+            assert!(shortest >= 0.5 * dt * (1.0 - 1e-6), "dt {dt} to {t_end}: a step of {shortest}");
+            assert!(steps.iter().all(|&s| s <= dt), "dt {dt} to {t_end}: {steps:?}");
+            let n = steps.len();
+            let equal_tail = steps[..n.saturating_sub(2)].iter().all(|&s| s == dt);
+            assert!(equal_tail, "dt {dt} to {t_end}: only the last two steps may differ from the wanted one");
+        }
+        // The bitwise case: 5 equal steps of 3.5 ms end a 17.5 ms frame at the wanted step.
+        let (mut t, dt) = (0.0f64, 3.5e-3f32);
+        for k in 0..5 {
+            let (step, ends) = plan_step(dt, t, 5.0 * dt as f64, 1e-4);
+            assert_eq!(step, dt, "step {k}");
+            t = ends.unwrap_or(t + step as f64);
+        }
+        assert_eq!(t, 5.0 * dt as f64);
+    }
+
+    /// Two steps that would share what is left below min_dt become one.
+    #[test]
+    fn the_last_two_steps_never_go_below_min_dt() {
+        let (step, ends) = plan_step(1e-4, 0.0, 1.5e-4, 1e-4);
+        assert_eq!((step, ends), (1.5e-4, Some(1.5e-4)));
+    }
+}

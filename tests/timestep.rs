@@ -1,0 +1,202 @@
+//! Time steps that hold (iisph_core::timestep): every bundled scene, on fixed and adaptive
+//! steps, on every backend, run to end times off the step grid, must exit cleanly with a
+//! state that passes checks made here from the particles themselves.
+
+use glam::Vec3;
+use iisph_core::scene::BUNDLED;
+use iisph_core::timestep::plan_step;
+use iisph_core::Scene;
+use iisph_gpu::solver::{Backend, Solver, SolverError};
+
+fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
+    let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    Scene::load(name, &o).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A small deterministic generator (xorshift64*), so that the "fuzzed" end times are the
+/// same on every run and a failure can be reproduced.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The planner, fuzzed: for random wanted steps, start times and end times, the steps it
+/// plans end exactly at the end time, none is longer than the wanted step, and none is
+/// shorter than half of it unless the whole interval is.
+#[test]
+fn planned_steps_end_exactly_and_are_never_slivers() {
+    let mut rng = Rng(0x1234_5678_9abc_def1);
+    for case in 0..20_000 {
+        let dt = (1e-5 + 1e-2 * rng.next()) as f32;
+        let t0 = 10.0 * rng.next();
+        let span = dt as f64 * (0.01 + 40.0 * rng.next());
+        let t_end = t0 + span;
+        let (mut t, mut steps) = (t0, 0u32);
+        loop {
+            let (step, ends) = plan_step(dt, t, t_end, 0.0);
+            assert!(step <= dt, "case {case}: a step of {step} > wanted {dt}");
+            if span >= dt as f64 * 0.999_999 {
+                assert!(step >= 0.5 * dt * (1.0 - 1e-5), "case {case}: dt {dt}, t {t0}..{t_end}: a step of {step}");
+            }
+            t = ends.unwrap_or(t + step as f64);
+            steps += 1;
+            if ends.is_some() {
+                break;
+            }
+            assert!(steps < 100, "case {case}: no end");
+        }
+        assert_eq!(t, t_end, "case {case}");
+    }
+}
+
+/// The scenes as the torture runs them: small (a few thousand particles, so that all of
+/// them on three backends fit the test budget) but with every impact of the full scene.
+fn small(name: &str) -> Vec<(&'static str, &'static str)> {
+    match name {
+        "hydrostatic" => vec![("simulation.spacing", "0.1")],
+        "dam_break_mm" => vec![("simulation.spacing", "0.04"), ("simulation.time_step", "0.002"), ("simulation.steps_per_frame", "5")],
+        // Its probes' sensors are one spacing wide: a smaller scale would shrink them
+        // below a spacing, which is refused.
+        "dam_break_pressure_2d" => vec![],
+        _ if name.ends_with("_2d") => vec![],
+        _ => vec![("simulation.scale", "0.4")],
+    }
+}
+
+/// What a run must satisfy at its end and at every step, checked from the particles and
+/// the statistics: exit without error at exactly the end time; the measured mean
+/// compression at most 2 eta at every step (IISPH); no particle faster than 5 sqrt(2 g H)
+/// plus the initial speeds (half the scene's default speed limit: a step checked only by
+/// the guard could reach that limit); no particle inside a wall (between the face the
+/// fluid touches, less half a spacing, and the outer layer of the wall, below its top).
+fn torture(name: &str, adaptive: bool, backend: Backend, until: f64) {
+    let mut overrides = small(name);
+    let a = if adaptive { "true" } else { "false" };
+    overrides.push(("simulation.adaptive_time_step", a));
+    let scene = load(name, &overrides);
+    let what = format!("{name} adaptive={adaptive} {backend:?} until {until}");
+    let eta = scene.solver.eta;
+    let iisph = scene.solver.method == iisph_core::Method::Iisph;
+    let g = Vec3::from(scene.simulation.gravity).length();
+    let (lo, hi) = scene.domain_box();
+    let v0 = scene.fluids.iter().map(|f| Vec3::from(f.velocity).length()).fold(0.0, f32::max);
+    let bound = 5.0 * (2.0 * g * (hi.y - lo.y)).sqrt() + v0;
+    let mut sim = match Solver::new(backend, scene.clone()) {
+        Ok((sim, _)) => sim,
+        Err(SolverError::NoGpu(e)) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
+            eprintln!("{what}: no GPU adapter here ({e})");
+            return;
+        }
+        Err(e) => panic!("{what}: {e}"),
+    };
+    let (mut worst, mut fastest, mut rejected) = (0.0f32, 0.0f32, 0);
+    while sim.time() < until {
+        let st = sim.step_until(until).unwrap_or_else(|e| panic!("{what}: {e}"));
+        worst = worst.max(st.avg_density_error);
+        fastest = fastest.max(st.max_speed);
+        rejected += st.rejected;
+        if iisph {
+            assert!(st.avg_density_error <= 2.0 * eta, "{what}: step {}: measured compression {}", st.step, st.avg_density_error);
+        }
+        assert!(st.max_speed <= bound, "{what}: step {}: {} m/s > {bound} m/s", st.step, st.max_speed);
+    }
+    assert_eq!(sim.time(), until, "{what}");
+    let (x, ..) = sim.fields().unwrap();
+    let s = scene.simulation.spacing;
+    let layers = scene.domain.wall_layers as f32;
+    let (face_lo, face_hi) = (lo, hi);
+    let planar = scene.is_planar();
+    let inside_wall = |p: &Vec3| {
+        let below_top = p.y <= hi.y;
+        let slab = |v: f32, face: f32, outward: f32| {
+            let d = (v - face) * outward;
+            d > 0.0 && d <= layers * s
+        };
+        let mut walls = vec![slab(p.y, face_lo.y, -1.0), slab(p.x, face_lo.x, -1.0), slab(p.x, face_hi.x, 1.0)];
+        if !planar {
+            walls.extend([slab(p.z, face_lo.z, -1.0), slab(p.z, face_hi.z, 1.0)]);
+        }
+        let within = |v: f32, a: f32, b: f32| v >= a - layers * s && v <= b + layers * s;
+        below_top && walls.iter().any(|&w| w) && within(p.x, lo.x, hi.x) && (planar || within(p.z, lo.z, hi.z))
+    };
+    let in_walls = x.iter().filter(|p| inside_wall(p)).count();
+    eprintln!(
+        "{what}: {} steps, worst compression {:.4} %, fastest {fastest:.2} m/s (bound {bound:.1}), {rejected} retaken, {in_walls} in walls",
+        sim.steps(),
+        100.0 * worst
+    );
+    assert_eq!(in_walls, 0, "{what}: {in_walls} particles inside a wall");
+}
+
+/// Every bundled scene on fixed and adaptive steps, on seq and rayon, to an end time off
+/// the step grid that passes each scene's first impact (drawn from 0.45-0.75 s).
+#[test]
+fn every_scene_holds_on_cpu_backends() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for (name, _) in BUNDLED {
+        for adaptive in [false, true] {
+            let until = 0.45 + 0.3 * rng.next();
+            for backend in [Backend::Seq, Backend::Rayon] {
+                torture(name, adaptive, backend, until);
+            }
+        }
+    }
+}
+
+/// The same on the GPU (lavapipe in CI), on the 2D scenes and two 3D ones, to shorter odd
+/// end times (lavapipe is slow).
+#[test]
+fn scenes_hold_on_the_gpu() {
+    let mut rng = Rng(0xdead_beef_cafe_f00d);
+    for name in ["hydrostatic_2d", "dam_break_mm_2d", "breaking_dam", "simple"] {
+        for adaptive in [false, true] {
+            let until = if name == "simple" { 0.33 + 0.1 * rng.next() } else { 0.05 + 0.2 * rng.next() };
+            torture(name, adaptive, Backend::Gpu, until);
+        }
+    }
+}
+
+/// A step that moves its fastest particle more than a spacing is rejected and retaken with
+/// half the step, on every backend, and the run goes on from the restored state: a block
+/// thrown at 6 m/s with a 20 ms step moves 0.12 m (1.3 spacings) in its first step, which
+/// is retaken as two of 10 ms. seq and rayon stay bitwise equal through the retake; the GPU
+/// (restored through the host, in a new particle order) stays within the GPU-CPU
+/// tolerance of the other tests (1e-3 spacings rms here).
+#[test]
+fn a_rejected_step_is_retaken_on_every_backend() {
+    let o = [("simulation.scale", "0.4"), ("simulation.time_step", "0.02"), ("fluid.0.velocity", "[6.0, 0.0, 0.0]")];
+    let scene = load("breaking_dam", &o);
+    let mut states = Vec::new();
+    for backend in [Backend::Seq, Backend::Rayon, Backend::Gpu] {
+        let mut sim = match Solver::new(backend, scene.clone()) {
+            Ok((sim, _)) => sim,
+            Err(SolverError::NoGpu(e)) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
+                eprintln!("no GPU adapter here ({e})");
+                continue;
+            }
+            Err(e) => panic!("{backend:?}: {e}"),
+        };
+        let first = sim.step().unwrap();
+        assert!(first.rejected >= 1, "{backend:?}: the 1.3-spacing step was not retaken: {first:?}");
+        assert!(first.dt <= 0.01, "{backend:?}: the retaken step is {} s", first.dt);
+        let mut t = first.dt as f64;
+        for _ in 0..4 {
+            t += sim.step().unwrap().dt as f64;
+        }
+        assert!((sim.time() - t).abs() < 1e-9, "{backend:?}: the clock {} is not the sum of the steps {t}", sim.time());
+        states.push((backend, sim.fields().unwrap().0, sim.state_hash().unwrap()));
+    }
+    assert_eq!(states[0].2, states[1].2, "seq and rayon differ after a retaken step");
+    if let Some((_, gpu, _)) = states.get(2) {
+        let s = scene.simulation.spacing as f64;
+        let rms = (states[0].1.iter().zip(gpu).map(|(a, b)| (*a - *b).length_squared() as f64).sum::<f64>() / gpu.len() as f64).sqrt();
+        eprintln!("GPU vs CPU after a retaken step: rms {:.2e} spacings", rms / s);
+        assert!(rms < 1e-3 * s, "GPU and CPU differ by {:.2e} spacings rms after a retaken step", rms / s);
+    }
+}
