@@ -13,6 +13,19 @@ fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
     Scene::load(name, &o).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// The scene on `backend`, or None where the GPU is asked for and there is none (unless
+/// IISPH_REQUIRE_GPU is set, as in CI).
+fn solver(backend: Backend, scene: &Scene, what: &str) -> Option<Solver> {
+    match Solver::new(backend, scene.clone()) {
+        Ok((sim, _)) => Some(sim),
+        Err(SolverError::NoGpu(e)) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
+            eprintln!("{what}: no GPU adapter here ({e})");
+            None
+        }
+        Err(e) => panic!("{what}: {e}"),
+    }
+}
+
 /// A small deterministic generator (xorshift64*), so that the "fuzzed" end times are the
 /// same on every run and a failure can be reproduced.
 struct Rng(u64);
@@ -87,14 +100,7 @@ fn torture(name: &str, adaptive: bool, backend: Backend, until: f64) {
     let (lo, hi) = scene.domain_box();
     let v0 = scene.fluids.iter().map(|f| Vec3::from(f.velocity).length()).fold(0.0, f32::max);
     let bound = 5.0 * (2.0 * g * (hi.y - lo.y)).sqrt() + v0;
-    let mut sim = match Solver::new(backend, scene.clone()) {
-        Ok((sim, _)) => sim,
-        Err(SolverError::NoGpu(e)) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
-            eprintln!("{what}: no GPU adapter here ({e})");
-            return;
-        }
-        Err(e) => panic!("{what}: {e}"),
-    };
+    let Some(mut sim) = solver(backend, &scene, &what) else { return };
     let (mut worst, mut fastest, mut rejected) = (0.0f32, 0.0f32, 0);
     while sim.time() < until {
         let st = sim.step_until(until).unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -174,14 +180,7 @@ fn a_rejected_step_is_retaken_on_every_backend() {
     let scene = load("breaking_dam", &o);
     let mut states = Vec::new();
     for backend in [Backend::Seq, Backend::Rayon, Backend::Gpu] {
-        let mut sim = match Solver::new(backend, scene.clone()) {
-            Ok((sim, _)) => sim,
-            Err(SolverError::NoGpu(e)) if std::env::var_os("IISPH_REQUIRE_GPU").is_none() => {
-                eprintln!("no GPU adapter here ({e})");
-                continue;
-            }
-            Err(e) => panic!("{backend:?}: {e}"),
-        };
+        let Some(mut sim) = solver(backend, &scene, &format!("{backend:?}")) else { continue };
         let first = sim.step().unwrap();
         assert!(first.rejected >= 1, "{backend:?}: the 1.3-spacing step was not retaken: {first:?}");
         assert!(first.dt <= 0.01, "{backend:?}: the retaken step is {} s", first.dt);

@@ -123,8 +123,11 @@ def test_gpu_backend_agrees_with_the_cpu():
 def test_advance_to_stops_at_the_time_asked_for():
     sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
     taken = sim.advance_to(0.01)
-    assert sim.time == 0.01 and taken == 3  # 3.5 + 3.5 + 3.0 ms
-    assert sim.stats["time_step"] == pytest.approx(0.003)
+    # 3.5 ms, then the 6.5 ms left shared by the last two steps (no step under half the
+    # wanted one): 3.5 + 3.25 + 3.25 ms.
+    assert sim.time == 0.01 and taken == 3
+    assert sim.stats["time_step"] == pytest.approx(0.00325)
+    assert sim.stats["rejected"] == 0
     with pytest.raises(ValueError, match="before the current time"):
         sim.advance_to(0.005)
 
@@ -199,10 +202,13 @@ def test_bad_input_raises_the_right_exception(tmp_path):
 
 
 def test_a_blow_up_raises_simulation_error_and_keeps_the_last_good_state():
-    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides={**SMALL, "solver.method": "wcsph"})
+    # WCSPH at the IISPH step blows up by itself with the retakes of rejected steps off.
+    overrides = {**SMALL, "solver.method": "wcsph", "simulation.max_retakes": 0}
+    sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=overrides)
     with pytest.raises(iisph.SimulationError, match="step"):
         sim.step(300)
     assert np.isfinite(sim.positions).all()
+    assert sim.stats["step"] == sim.steps
 
 
 def test_gpu_unavailable_raises_gpu_unavailable_error():

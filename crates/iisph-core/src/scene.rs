@@ -132,7 +132,7 @@ pub struct SimulationSettings {
     /// The largest fluid speed a step may produce, m/s; a step past it is rejected and
     /// retaken with half the step ([`crate::timestep`]). Default: 10 times
     /// `sqrt(2 |g| H)` plus the largest initial speed, `H` the domain's extent along
-    /// gravity, and at least 1 m/s: a net for garbage velocities (impact jets reach 1.5-4.2
+    /// gravity, and at least 1 m/s: a net for garbage velocities (impact jets reach 1.5-4.0
     /// `sqrt(2 |g| H)` in the bundled scenes, [`crate::timestep::SPEED_LIMIT_FACTOR`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f32>,
@@ -869,10 +869,10 @@ impl Scene {
             if (0..3).any(|a| max[a] <= min[a]) {
                 return bad(format!("fluid block {i}: max {} must exceed min {} on every axis", self.show(&f.max), self.show(&f.min)));
             }
-            let speed = Vec3::from(f.velocity).length();
+            let speed = f.velocity.iter().map(|&c| (c as f64).powi(2)).sum::<f64>().sqrt() as f32;
             if speed * sim.time_step > self.support_radius() {
                 return bad(format!(
-                    "fluid block {i}: its speed {speed} m/s moves a particle more than the support radius ({} m) in one time step \
+                    "fluid block {i}: its speed {speed:e} m/s moves a particle more than the support radius ({} m) in one time step \
                      of {} s: lower the velocity or simulation.time_step",
                     self.support_radius(),
                     sim.time_step

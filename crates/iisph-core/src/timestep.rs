@@ -52,7 +52,7 @@ pub const MAX_MOVE: f32 = 1.0;
 /// [`Scene::speed_limit`]): a net for garbage velocities, not a bound on physical jets.
 /// Impacts make thin jets well past the free-fall speed: measured at the scenes' own
 /// settings to 1.2 s, the largest speeds are 1.5 (dam_break_mm_2d, the run-up at the far
-/// wall) to 4.2 (simple, the flat block's bottom edges on landing) times `sqrt(2 |g| H)`
+/// wall) to 4.0 (simple, the flat block's bottom edges on landing) times `sqrt(2 |g| H)`
 /// (BENCHMARKS.md, "Time steps").
 pub const SPEED_LIMIT_FACTOR: f32 = 10.0;
 
