@@ -126,3 +126,56 @@ fn bad_probes_name_the_problem() {
         assert!(e.contains(want) && !e.contains('\n'), "{p}: {e}");
     }
 }
+
+/// The front rule's two robustness cases, on fixed states (no step): a chain of three
+/// particles sliding single file to 5 spacings ahead of a block is not the front (it was:
+/// every gap in it is under a support radius), and a slug cut off by a gap of two support
+/// radii that holds 10 % of the water is (it was not).
+#[test]
+fn front_ignores_a_single_file_chain_and_keeps_a_cut_off_slug() {
+    let base = scene("dam_break_mm_2d", &[("simulation.gravity", "[0.0, 0.0]")]);
+    let s = base.simulation.spacing;
+    let h = base.support_radius();
+    let probes = Probes::new(&scene("dam_break_mm_2d", &[("probe", r#"[{name = "front", kind = "front"}]"#)]));
+    // A 20 x 20 block from x = 0 to 20 s.
+    let block: Vec<glam::Vec3> =
+        (0..400).map(|k| glam::Vec3::new((k % 20) as f32 * s + 0.5 * s, (k / 20) as f32 * s + 0.5 * s, 0.0)).collect();
+    let edge = 20.0 * s;
+    let mut chain = block.clone();
+    // At 1.7, 3.4 and 5.1 spacings past the block's edge: gaps of 1.7 spacings < h.
+    chain.extend((1..=3).map(|k| glam::Vec3::new(edge - 0.5 * s + 1.7 * k as f32 * s, 0.5 * s, 0.0)));
+    let rho = vec![1000.0; chain.len()];
+    let front = probes.sample(&chain, &rho, &rho)[0];
+    assert!((front - edge as f64).abs() < 0.51 * s as f64, "the chain was taken for the front: {front} (block edge {edge})");
+    // A slug of 4 x 10 particles beyond a gap of 2 h.
+    let mut slug = block.clone();
+    let start = edge + 2.0 * h;
+    slug.extend((0..40).map(|k| glam::Vec3::new(start + (k % 4) as f32 * s + 0.5 * s, (k / 4) as f32 * s + 0.5 * s, 0.0)));
+    let rho = vec![1000.0; slug.len()];
+    let front = probes.sample(&slug, &rho, &rho)[0];
+    let far = (start + 4.0 * s) as f64;
+    assert!((front - far).abs() < 0.51 * s as f64, "the slug beyond a small gap was cut off: {front} (slug edge {far})");
+}
+
+/// A pressure probe next to an obstacle's convex edge is refused with one line that says
+/// why; one mid-face, and one in the concave corner where the obstacle meets the floor,
+/// are accepted.
+#[test]
+fn pressure_probes_at_a_convex_obstacle_edge_are_refused() {
+    let with = |probe: &str| {
+        let o = [
+            ("fluid".to_string(), "[{min = [0.0, 0.0], max = [0.25, 0.3]}]".to_string()),
+            ("obstacle".to_string(), "[{min = [0.4, 0.0], max = [0.9, 0.4]}]".to_string()),
+            ("probe".to_string(), probe.to_string()),
+        ];
+        Scene::load("hydrostatic_2d", &o)
+    };
+    // The obstacle's left face x = 0.4 from y = 0 (the floor: concave) to 0.4 (convex).
+    let near_top = with(r#"[{name = "p", kind = "pressure", position = [0.4, 0.36], size = 0.05}]"#).unwrap_err().to_string();
+    assert!(near_top.contains("convex edge") && !near_top.contains('\n'), "{near_top}");
+    let on_top = with(r#"[{name = "p", kind = "pressure", position = [0.42, 0.4], size = 0.05}]"#).unwrap_err().to_string();
+    assert!(on_top.contains("convex edge"), "{on_top}");
+    with(r#"[{name = "p", kind = "pressure", position = [0.4, 0.2], size = 0.05}]"#).unwrap();
+    with(r#"[{name = "p", kind = "pressure", position = [0.4, 0.03], size = 0.05}]"#).unwrap();
+    with(r#"[{name = "p", kind = "pressure", position = [0.65, 0.4], size = 0.05}]"#).unwrap();
+}

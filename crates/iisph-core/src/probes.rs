@@ -17,10 +17,13 @@
 //!   `F_b = m psi_b p_i / rho_i^2 gradW_ib` (Akinci et al. 2012's mirrored pressure, as the
 //!   solver integrates it), so at rest the floor carries the weight of the water above it.
 //!   In 2D forces and areas are per metre of depth; the value is Pa either way.
-//! - `front` along an axis: the leading edge of the fluid body, the largest coordinate
-//!   reached from the rearmost particle without a gap wider than one support radius in the
-//!   particles' projection on the axis, plus half a spacing (a droplet ahead of the body
-//!   is not the front).
+//! - `front` along an axis: the leading edge of the fluid body, plus half a spacing. In the
+//!   particles' projection on the axis, the body is what is reached from the rearmost
+//!   particle without a gap wider than one support radius h, and beyond such gaps of at
+//!   most 4 h every segment that holds at least 1 % of the particles (a slug cut off
+//!   after an impact is still the body; a droplet ahead of it is not); its leading edge is
+//!   the foremost particle with at least 4 particles within h / 2 of it along the axis (a
+//!   chain of 2-4 particles sliding single file ahead of the water is not the front).
 
 use crate::kernel::CubicSpline;
 use crate::passes::Boundary;
@@ -175,17 +178,51 @@ impl Probes {
         force / area as f64
     }
 
+    /// The front rule (module doc): the particles' coordinates along the axis, sorted, split
+    /// into segments at gaps wider than a support radius h; the body is the rearmost
+    /// segment and every later one reached across gaps of at most [`FRONT_GAP`] h that
+    /// holds at least [`FRONT_SLUG`] of the particles (a slug cut off by a small gap after
+    /// an impact); its leading edge is the foremost particle with at least
+    /// [`FRONT_LOCAL`] particles, itself included, within half a support radius of it
+    /// along the axis (a chain of particles sliding single file ahead of the water is not
+    /// the front).
     fn front(&self, x: &[Vec3], axis: usize) -> f64 {
-        let mut s: Vec<f32> = x.iter().map(|p| p.to_array()[axis]).filter(|c| c.is_finite()).collect();
-        if s.is_empty() {
+        let mut c: Vec<f32> = x.iter().map(|p| p.to_array()[axis]).filter(|c| c.is_finite()).collect();
+        if c.is_empty() {
             return f64::NAN;
         }
-        s.sort_by(f32::total_cmp);
-        let gap = s.windows(2).position(|w| w[1] - w[0] > self.kernel.h);
-        let edge = gap.map_or(s[s.len() - 1], |k| s[k]);
+        c.sort_by(f32::total_cmp);
+        let h = self.kernel.h;
+        let mut starts: Vec<usize> = vec![0];
+        starts.extend(c.windows(2).enumerate().filter(|(_, w)| w[1] - w[0] > h).map(|(k, _)| k + 1));
+        starts.push(c.len());
+        let slug = ((FRONT_SLUG * c.len() as f64).ceil() as usize).max(FRONT_LOCAL);
+        let mut end = starts[1];
+        for seg in starts[1..].windows(2) {
+            let (first, next) = (seg[0], seg[1]);
+            if c[first] - c[first - 1] > FRONT_GAP * h || next - first < slug {
+                break;
+            }
+            end = next;
+        }
+        let body = &c[..end];
+        // The foremost particle with FRONT_LOCAL particles (itself included) within half a
+        // support radius (a spacing) of its coordinate, on either side.
+        let local = |k: usize| {
+            let (lo, hi) = (body[k] - 0.5 * h, body[k] + 0.5 * h);
+            body.partition_point(|&v| v <= hi) - body.partition_point(|&v| v < lo)
+        };
+        let edge = (0..body.len()).rev().find(|&k| local(k) >= FRONT_LOCAL).map_or(body[body.len() - 1], |k| body[k]);
         (edge + 0.5 * self.spacing) as f64
     }
 }
+
+/// The front's leading edge needs this many particles within half a support radius of it.
+pub const FRONT_LOCAL: usize = 4;
+/// A segment of fluid beyond a gap of at most this many support radii counts as the body
+/// when it holds at least [`FRONT_SLUG`] of the particles.
+pub const FRONT_GAP: f32 = 4.0;
+pub const FRONT_SLUG: f64 = 0.01;
 
 /// When the probes sample: at frame ends, each probe when its interval has passed since
 /// its last sample (every frame without one). The CSV holds every probe's value at each

@@ -594,15 +594,16 @@ impl Scene {
         let planar = self.is_planar();
         let depth = self.domain.wall_layers as f32 * s;
         let (dmin, dmax, _) = self.snapped_domain();
-        // (point on the plane, normal into the fluid, the face's box) per candidate face.
-        let mut faces: Vec<(Vec3, Vec3, Vec3, Vec3)> = Vec::new();
+        // (point on the plane, normal into the fluid, the face's box, an obstacle's) per
+        // candidate face.
+        let mut faces: Vec<(Vec3, Vec3, Vec3, Vec3, bool)> = Vec::new();
         let top = Vec3::new(dmax.x, dmax.y, dmax.z);
-        faces.push((dmin, Vec3::Y, dmin, Vec3::new(dmax.x, dmin.y, dmax.z)));
-        faces.push((dmin, Vec3::X, dmin, Vec3::new(dmin.x, top.y, dmax.z)));
-        faces.push((dmax, -Vec3::X, Vec3::new(dmax.x, dmin.y, dmin.z), top));
+        faces.push((dmin, Vec3::Y, dmin, Vec3::new(dmax.x, dmin.y, dmax.z), false));
+        faces.push((dmin, Vec3::X, dmin, Vec3::new(dmin.x, top.y, dmax.z), false));
+        faces.push((dmax, -Vec3::X, Vec3::new(dmax.x, dmin.y, dmin.z), top, false));
         if !planar {
-            faces.push((dmin, Vec3::Z, dmin, Vec3::new(dmax.x, top.y, dmin.z)));
-            faces.push((dmax, -Vec3::Z, Vec3::new(dmin.x, dmin.y, dmax.z), top));
+            faces.push((dmin, Vec3::Z, dmin, Vec3::new(dmax.x, top.y, dmin.z), false));
+            faces.push((dmax, -Vec3::Z, Vec3::new(dmin.x, dmin.y, dmax.z), top, false));
         }
         for o in &self.obstacles {
             let (lo, hi) = self.extent(o.min, o.max);
@@ -612,22 +613,43 @@ impl Scene {
                 let n = Vec3::from_array(std::array::from_fn(|k| if k == a { 1.0 } else { 0.0 }));
                 let (mut flo, mut fhi) = (lo, hi);
                 fhi[a] = lo[a];
-                faces.push((lo, -n, flo, fhi));
+                faces.push((lo, -n, flo, fhi, true));
                 (flo[a], fhi[a]) = (hi[a], hi[a]);
-                faces.push((hi, n, flo, fhi));
+                faces.push((hi, n, flo, fhi, true));
             }
         }
         let tol = 1e-3 * s;
         let best = faces
             .into_iter()
-            .filter(|(_, n, lo, hi)| {
+            .filter(|(_, n, lo, hi, _)| {
                 // The position within the face's rectangle (any value along the normal).
                 let inside = |a: usize| n[a] != 0.0 || (q[a] >= lo[a] - tol && q[a] <= hi[a] + tol);
                 (0..3).all(|a| (planar && a == 2) || inside(a))
             })
-            .map(|(o, n, _, _)| ((q - o).dot(n).abs(), o, n))
+            .map(|(o, n, lo, hi, obstacle)| ((q - o).dot(n).abs(), o, n, obstacle.then_some((lo, hi))))
             .min_by(|a, b| a.0.total_cmp(&b.0));
-        match best {
+        if let Some((d, _, n, Some((lo, hi)))) = best {
+            // Next to an obstacle's convex edge (one not against the floor or a wall) the
+            // fluid fills half a neighbourhood and the mirrored boundary pressure reads
+            // about half the true value beside it and negative values on the top: refused.
+            let h = self.support_radius();
+            let axes = (0..3).filter(|&a| n[a] == 0.0 && !(planar && a == 2));
+            for a in axes {
+                let (low_free, high_free) = ((lo[a] - dmin[a]).abs() > tol, (dmax[a] - hi[a]).abs() > tol);
+                let near_low = low_free && q[a] - half - lo[a] < h - tol;
+                let near_high = high_free && hi[a] - (q[a] + half) < h - tol;
+                if d <= s && (near_low || near_high) {
+                    let edge = if near_low { lo[a] } else { hi[a] };
+                    return Err(format!(
+                        "its patch reaches within one support radius ({h} m) of an obstacle's convex edge at {} = {edge} m, where the \
+                         mirrored boundary pressure reads about half the true value (the fluid fills half a neighbourhood) and \
+                         negative values on the top: place it at least {h} m from the edge",
+                        ["x", "y", "z"][a]
+                    ));
+                }
+            }
+        }
+        match best.map(|(d, o, n, _)| (d, o, n)) {
             Some((d, o, n)) if d <= s => {
                 // The face's origin: the probe's position moved onto the plane.
                 let origin = q - (q - o).dot(n) * n;
