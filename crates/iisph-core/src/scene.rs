@@ -1277,7 +1277,8 @@ impl Scene {
 /// CPU bytes per fluid particle at the solver's peak, for [`Scene::check_cpu_memory`]
 /// (`Simulation::memory_bytes` counts the lasting part, `memory_by_array` each array):
 /// eleven particle arrays (x, v, d_ii, s, v_adv as 12-byte vectors; p, id, rho, a_ii,
-/// rho_adv, p_next as 4-byte words; the sort keys live in v_adv's buffer: 84 B); the fluid
+/// rho_adv, p_next as 4-byte words; the sort keys live in v_adv's buffer: 84 B), the kept
+/// last accepted state of the step checks (x, v, p, id: 32 B, [`crate::timestep`]); the fluid
 /// neighbour list (a start word and, per pair, an index and a gradient coefficient: 8 B
 /// times about 31-35 neighbours at h = 2 spacings: 250-290 B), built in place (no
 /// per-step copies since session 6); the boundary list and cell ranges: about 400 B, and

@@ -730,6 +730,7 @@ impl Simulation {
             ("rho", held(&f.rho)),
             ("a_ii", held(&f.a_ii)),
             ("rho_adv", held(&f.rho_adv)),
+            ("kept_state", held(&self.good.x) + held(&self.good.v) + held(&self.good.p) + held(&self.good.id)),
             ("fluid_lists", self.lists.fluid.memory_bytes()),
             ("boundary_lists", self.lists.boundary.memory_bytes()),
             ("fluid_ranges", self.fluid_ranges.memory_bytes()),
