@@ -578,14 +578,14 @@ fn stability(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         for (m, (method, dts)) in [("iisph", &iisph_dts[..]), ("wcsph", &wcsph_dts[..])].into_iter().enumerate() {
             let mut pts = Vec::new();
             for &dt in dts {
-                // Retakes off: the method's own stability, not the step checks' rescue.
+                // The step checks off: the method's own stability, not the checks' rescue.
                 let scene = load(
                     "breaking_dam",
                     &[
                         ("simulation.scale", scale.into()),
                         ("solver.method", method.into()),
                         ("simulation.time_step", dt.to_string()),
-                        ("simulation.max_retakes", "0".into()),
+                        ("simulation.check_steps", "false".into()),
                     ],
                 )?;
                 let t = trial(scene, Backend::Rayon, sim_time)?;

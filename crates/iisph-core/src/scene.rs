@@ -141,6 +141,11 @@ pub struct SimulationSettings {
     /// by itself, as the WCSPH stability test does). At most 20.
     #[serde(default = "default_max_retakes")]
     pub max_retakes: u32,
+    /// Judge every step ([`crate::timestep`]; default true). false leaves only the
+    /// failures a step cannot survive (a NaN, a move of more than the support radius) and
+    /// never retakes: the stability study's setting, which measures a method by itself.
+    #[serde(default = "yes")]
+    pub check_steps: bool,
 }
 
 /// Which pressure solver.
@@ -372,6 +377,9 @@ fn default_rest_density() -> f32 {
 }
 fn default_cfl() -> f32 {
     0.2
+}
+fn yes() -> bool {
+    true
 }
 fn default_max_retakes() -> u32 {
     crate::timestep::MAX_RETAKES

@@ -233,6 +233,10 @@ impl Limits {
     pub fn of(scene: &Scene) -> Self {
         let sim = &scene.simulation;
         let min_dt = if sim.adaptive_time_step { sim.min_time_step } else { sim.min_time_step.min(sim.time_step / 16.0) };
+        if !sim.check_steps {
+            // Only the failures no step survives, and no retake.
+            return Self { density: None, speed: f32::INFINITY, spacing: f32::INFINITY, min_dt, retakes: 0 };
+        }
         let density = (scene.solver.method == Method::Iisph).then_some(REJECT_DENSITY * scene.solver.eta);
         Self { density, speed: scene.speed_limit(), spacing: sim.spacing, min_dt, retakes: sim.max_retakes }
     }
