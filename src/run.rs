@@ -154,8 +154,8 @@ fn frames_done(sim: &Solver) -> u64 {
 /// The time the next step of `frame` must not pass (`Solver::step_until`), or None once
 /// the frame is complete: every frame ends at exactly its `Scene::frame_end_time`, with
 /// fixed and adaptive steps alike (a fixed step's frame is `steps_per_frame` steps unless
-/// a step was retaken or the last frame is longer or shorter: the last two steps share
-/// what is left, `iisph_core::timestep::plan_step`).
+/// a step was retaken or the last frame is longer or shorter; no step is shorter than half
+/// the wanted one, `iisph_core::timestep::plan_step`).
 fn frame_step(sim: &Solver, frame: u32) -> Option<f64> {
     let t_end = sim.scene().frame_end_time(frame);
     (sim.time() < t_end).then_some(t_end)

@@ -123,10 +123,9 @@ def test_gpu_backend_agrees_with_the_cpu():
 def test_advance_to_stops_at_the_time_asked_for():
     sim = iisph.Simulation("breaking_dam", backend="rayon", overrides=SMALL)
     taken = sim.advance_to(0.01)
-    # 3.5 ms, then the 6.5 ms left shared by the last two steps (no step under half the
-    # wanted one): 3.5 + 3.25 + 3.25 ms.
+    # 3.5 + 3.5 + 3.0 ms (a last step of at least half the wanted one is taken as it is).
     assert sim.time == 0.01 and taken == 3
-    assert sim.stats["time_step"] == pytest.approx(0.00325)
+    assert sim.stats["time_step"] == pytest.approx(0.003)
     assert sim.stats["rejected"] == 0
     with pytest.raises(ValueError, match="before the current time"):
         sim.advance_to(0.005)

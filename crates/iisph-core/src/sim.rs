@@ -124,8 +124,8 @@ pub struct StepStats {
     pub hit_max_iterations: bool,
     /// Wall-clock time of the step, ms.
     pub physics_ms: f64,
-    /// The step's time step, s (varies with `simulation.adaptive_time_step`, the last two
-    /// steps of a frame share what is left of it, and a retaken step is halved).
+    /// The step's time step, s (varies with `simulation.adaptive_time_step`, a frame's last
+    /// step or two may be shorter to end it on time, and a retaken step is halved).
     pub dt: f32,
     /// Attempts of this step that were rejected and retaken with half the time step
     /// ([`crate::timestep`]).
@@ -391,8 +391,8 @@ impl Simulation {
         self.step_until(f64::INFINITY)
     }
 
-    /// Advances one checked time step, not past simulated time `t_end`: the last two steps
-    /// before it share what is left, and the last one ends at exactly `t_end`
+    /// Advances one checked time step, not past simulated time `t_end`: no step shorter than
+    /// half the wanted one, and the last one ends at exactly `t_end`
     /// ([`crate::timestep::plan_step`]). The adaptive step's wanted step does not shrink
     /// with a shortened step.
     pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SimulationFailure> {

@@ -7,7 +7,8 @@
 //! ([`Stepper`]). The rules:
 //!
 //! - **The plan** ([`plan_step`]): the step the controller wants, except near the end of a
-//!   frame, where what is left is spread over the last two steps in equal parts. No step is
+//!   frame: when a full step would leave less than half a step, what is left is spread
+//!   over the last two steps in equal parts. No step is
 //!   shorter than half the wanted one (a frame end is never reached by a sliver: a step of
 //!   1e-7 s removes the existing compression within it, and the particles fly), and the
 //!   clock lands on the frame end exactly.
@@ -56,16 +57,20 @@ pub const MAX_MOVE: f32 = 1.0;
 /// (BENCHMARKS.md, "Time steps").
 pub const SPEED_LIMIT_FACTOR: f32 = 10.0;
 
+/// A step at least this fraction of the wanted one removes all the existing compression
+/// ([`Planned::relax`] = 1).
+const FULL_STEP: f32 = 0.999;
+
 /// Relative slack within which a step that would end at a frame's end is taken as it is
 /// (the clock then set to the frame's end exactly): float sums of equal steps do not add up
 /// exactly.
 const SNAP: f64 = 1e-6;
 
 /// The step to take from `time` when the controller wants `dt`, not past `t_end`, and never
-/// shorter than `min_dt` where more than one step is left: `(dt, None)` when at least two
-/// wanted steps are left; the last two steps share what is left equally (`(left / 2,
-/// None)`), or, when that would be shorter than `min_dt`, one step takes it all; the last
-/// step is `(left, Some(t_end))`, the clock then set to `t_end` exactly (`dt` itself when
+/// shorter than `min_dt` where more than one step is left: `(dt, None)` while a full step
+/// leaves at least half a step; when it would leave less, the last two steps share what is
+/// left equally (`(left / 2, None)`), or, when that would be shorter than `min_dt`, one
+/// step takes it all; the last step is `(left, Some(t_end))`, the clock then set to `t_end` exactly (`dt` itself when
 /// it ends there within a millionth, so that equal fixed steps stay bitwise equal). So a
 /// step is never shorter than half the wanted one, except where the whole interval left
 /// from `time` is (a frame shorter than half a step: the scene's frame rules prevent it,
@@ -76,7 +81,10 @@ pub fn plan_step(dt: f32, time: f64, t_end: f64, min_dt: f32) -> (f32, Option<f6
         let last = if left >= d * (1.0 - SNAP) { dt } else { (left as f32).max(f32::MIN_POSITIVE) };
         return (last, Some(t_end));
     }
-    if left >= 2.0 * d * (1.0 - SNAP) {
+    // A full step now leaves at least half a step for the last one: take it (so an end
+    // time off the step grid ends as it always did, with one shorter last step).
+    let rest = left - d;
+    if rest >= 0.5 * d && rest >= min_dt as f64 {
         return (dt, None);
     }
     let half = 0.5 * left;
@@ -143,7 +151,8 @@ pub struct Planned {
     /// The time it ends at exactly (the clock set to it), when it ends a frame.
     pub ends_at: Option<f64>,
     /// The fraction of the existing compression the step's pressure solve removes:
-    /// `min(1, dt / wanted)`, 1 for a step of the wanted length ([`crate::passes::Params::relax`]).
+    /// `dt / wanted`, 1 for a step within 0.1 % of the wanted length
+    /// ([`crate::passes::Params::relax`]).
     pub relax: f32,
 }
 
@@ -271,7 +280,9 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
     let mut rejected = 0;
     loop {
         let (dt, ends_at) = plan_step(wanted, before.time, t_end, limits.min_dt);
-        let relax = if dt >= before.dt_next { 1.0 } else { dt / before.dt_next };
+        // A step within 0.1 % of the wanted one counts as full (the last step of an end time
+        // off the f32 step grid, which ran as before).
+        let relax = if dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
         let attempt = match s.attempt(Planned { dt, ends_at, relax }) {
             Ok(a) => a,
             Err(e) => {
