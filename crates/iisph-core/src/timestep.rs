@@ -97,15 +97,18 @@ pub fn plan_step(dt: f32, time: f64, t_end: f64, min_dt: f32) -> (f32, Option<f6
 /// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the CFL
 /// bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the speed
 /// of sound), and the pressure solver's iteration feedback: the previous step times 0.9
-/// when it needed more than 10 iterations, times 1.1 below 5; the smaller of the two,
+/// when it needed more than 10 iterations, times 1.1 below 5 or when it stopped at
+/// `solver.min_iterations` (so that a floor of 5 or more, which SPlisHSPlasH's rule would
+/// never let grow the step again, does not ratchet it down); the smaller of the two,
 /// clamped to `[min_time_step, max_time_step]`.
 pub fn adapt_time_step(scene: &Scene, dt: f32, max_speed: f32, iterations: u32) -> f32 {
     let sim = &scene.simulation;
     let sound = if scene.solver.method == Method::Wcsph { scene.speed_of_sound() } else { 0.0 };
     let cfl = sim.cfl * sim.spacing / (max_speed + sound).max(1e-6);
+    let at_floor = iterations <= scene.solver.min_iterations;
     let feedback = match (scene.solver.method, iterations) {
-        (Method::Iisph, i) if i > 10 => 0.9 * dt,
-        (Method::Iisph, i) if i < 5 => 1.1 * dt,
+        (Method::Iisph, i) if i > 10 && !at_floor => 0.9 * dt,
+        (Method::Iisph, i) if i < 5 || at_floor => 1.1 * dt,
         (Method::Iisph, _) => dt,
         (Method::Wcsph, _) => scene.max_time_step(),
     };
@@ -393,6 +396,27 @@ mod tests {
             t = ends.unwrap_or(t + step as f64);
         }
         assert_eq!(t, 5.0 * dt as f64);
+    }
+
+    /// The iteration feedback: more than 10 iterations shrink the step, fewer than 5 grow
+    /// it, and so does a solve that stopped at `solver.min_iterations`, even one of 5 or
+    /// more (which would otherwise never grow the step back after a shrink).
+    #[test]
+    fn iteration_feedback_grows_the_step_at_the_iteration_floor() {
+        let mut scene = Scene::load("hydrostatic_2d", &[]).unwrap();
+        scene.simulation.adaptive_time_step = true;
+        scene.simulation.max_time_step = Some(0.01);
+        let dt = 2e-3;
+        let after = |scene: &Scene, iterations| adapt_time_step(scene, dt, 0.0, iterations) / dt;
+        assert!((after(&scene, 12) - 0.9).abs() < 1e-6);
+        assert!((after(&scene, 7) - 1.0).abs() < 1e-6);
+        assert!((after(&scene, 3) - 1.1).abs() < 1e-6);
+        scene.solver.min_iterations = 6;
+        assert!((after(&scene, 6) - 1.1).abs() < 1e-6, "a solve stopped at its floor of 6 grows the step");
+        assert!((after(&scene, 7) - 1.0).abs() < 1e-6);
+        scene.solver.min_iterations = 12;
+        assert!((after(&scene, 12) - 1.1).abs() < 1e-6, "at a floor above 10 the step grows, not shrinks");
+        assert!((after(&scene, 13) - 0.9).abs() < 1e-6);
     }
 
     /// Two steps that would share what is left below min_dt become one.
