@@ -37,6 +37,12 @@ struct Params {
     box_max: vec3<f32>,
     // The fraction of the existing compression the step removes (passes.rs Params::relax).
     relax: f32,
+    // 1 where the boundary samples have pressures of their own (boundary_p: the
+    // extrapolated boundary), 0 for the mirrored one.
+    own_boundary_pressure: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).

@@ -2,23 +2,29 @@
 // `compute_sum_dij_pj` (passes.rs), fused with the particle's own term:
 // t_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i, that is sum_j d_ij p_j (the CPU's
 // `s`) plus d_ii p_i, so that compute_pressure reads t_j once per neighbour instead of
-// d_jj, p_j and s_j.
+// d_jj, p_j and s_j. Where the boundary samples have pressures of their own
+// (params.own_boundary_pressure, the extrapolated boundary) t_i also holds the displacement
+// they cause, -dt^2 sum_b psi_b p_b / rho0^2 gradW_ib (passes.rs `boundary_displacement`).
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> d_ii: array<f32>;
 @group(0) @binding(10) var<storage, read> p: array<f32>;
 @group(0) @binding(11) var<storage, read_write> t: array<f32>;
+@group(0) @binding(12) var<storage, read> boundary_p: array<f32>;
 
 struct Sums {
     acc: vec3<f32>,
+    wall: vec3<f32>,
 }
 
 fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
     (*s).acc = (*s).acc + p[j] / (rho[j] * rho[j]) * kernel_grad_w(r);
 }
 
-// Not called: the sum is over fluid neighbours only (walk_fluid).
-fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {}
+// Called only where the boundary has pressures of its own.
+fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {
+    (*s).wall = (*s).wall + boundary[b].w * boundary_p[b] * kernel_grad_w(r);
+}
 
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -29,10 +35,12 @@ fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (escaped(i)) {
         return;
     }
-    var s = Sums(vec3<f32>(0.0));
-    walk_fluid(x[i].xyz, &s);
+    var s = Sums(vec3<f32>(0.0), vec3<f32>(0.0));
+    walk(x[i].xyz, &s, params.own_boundary_pressure != 0u);
     let w = at3(i);
-    let ti = -params.dt * params.dt * params.mass * s.acc + vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]) * p[i];
+    let dt2 = params.dt * params.dt;
+    let wall = -dt2 * s.wall / (params.rest_density * params.rest_density);
+    let ti = -dt2 * params.mass * s.acc + vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]) * p[i] + wall;
     t[w.x] = ti.x;
     t[w.y] = ti.y;
     t[w.z] = ti.z;

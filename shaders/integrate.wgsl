@@ -1,6 +1,8 @@
 // requires: neighbours.wgsl
 // `integrate` (passes.rs): v' = v_adv + dt a_p, x' = x + dt v', with
-// a_p = -m sum_j (p_i / rho_i^2 + p_j / rho_j^2) gradW_ij - sum_b psi_b p_i / rho_i^2 gradW_ib.
+// a_p = -m sum_j (p_i / rho_i^2 + p_j / rho_j^2) gradW_ij - sum_b psi_b p_i / rho_i^2 gradW_ib,
+// and, where the boundary samples have pressures of their own (the extrapolated boundary),
+// - sum_b psi_b p_b / rho0^2 gradW_ib (passes.rs `pressure_acceleration`).
 // v_adv lives in v_new (predict_advection writes it there): each particle reads its own
 // v_adv and overwrites it with v', and no particle reads another's. Flying particles
 // move ballistically (`integrate_ballistic`: v' = v + dt g), lost ones stay with v' = 0.
@@ -14,6 +16,7 @@
 @group(0) @binding(10) var<storage, read_write> x_new: array<f32>;
 @group(0) @binding(11) var<storage, read_write> v_new: array<f32>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read> boundary_p: array<f32>;
 
 var<workgroup> fastest: atomic<u32>;
 
@@ -21,6 +24,7 @@ struct Sums {
     pi_rho2: f32,
     fluid: vec3<f32>,
     solid: vec3<f32>,
+    own: vec3<f32>,
 }
 
 fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
@@ -28,13 +32,18 @@ fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
 }
 
 fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {
-    (*s).solid = (*s).solid + boundary[b].w * kernel_grad_w(r);
+    let g = boundary[b].w * kernel_grad_w(r);
+    (*s).solid = (*s).solid + g;
+    if (params.own_boundary_pressure != 0u) {
+        (*s).own = (*s).own + boundary_p[b] * g;
+    }
 }
 
 fn pressure_acceleration(i: u32) -> vec3<f32> {
-    var s = Sums(p[i] / (rho[i] * rho[i]), vec3<f32>(0.0), vec3<f32>(0.0));
+    var s = Sums(p[i] / (rho[i] * rho[i]), vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0));
     walk_neighbours(x[i].xyz, &s);
-    return -(params.mass * s.fluid + s.pi_rho2 * s.solid);
+    let own = s.own / (params.rest_density * params.rest_density);
+    return -(params.mass * s.fluid + s.pi_rho2 * s.solid + own);
 }
 
 // x_new and v_new of the particle at words w (both packed vec3).

@@ -184,6 +184,11 @@ impl BoundaryPressure {
             BoundaryPressure::Extrapolated => "extrapolated",
         }
     }
+
+    /// Whether the boundary pushes with the fluid's own pressure (no pressures of its own).
+    pub fn is_mirrored(self) -> bool {
+        self == BoundaryPressure::Mirrored
+    }
 }
 
 impl Method {

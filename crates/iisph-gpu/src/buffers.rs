@@ -45,6 +45,9 @@ pub enum Len {
     Fluid,
     /// One per boundary particle.
     Boundary,
+    /// One per boundary particle where the boundary has pressures of its own
+    /// (`solver.boundary_pressure = "extrapolated"`), else none.
+    OwnBoundary,
     /// One per grid cell key.
     Keys,
     /// The grid's per-axis key tables (dims.x + dims.y + dims.z).
@@ -62,13 +65,23 @@ pub enum Len {
 pub struct Counts {
     pub fluid: u64,
     pub boundary: u64,
+    /// Boundary particles with a pressure of their own: all of them or none.
+    pub own_boundary: u64,
     pub keys: u64,
     pub spread: u64,
 }
 
 impl Counts {
-    pub fn new(fluid: usize, boundary: usize, grid: &GridGeometry) -> Self {
-        Self { fluid: fluid as u64, boundary: boundary as u64, keys: grid.key_count as u64, spread: grid.dims.iter().sum::<u32>() as u64 }
+    /// The counts of a scene with `fluid` and `boundary` particles on `grid`, its boundary
+    /// with pressures of its own where `own_pressure`.
+    pub fn new(fluid: usize, boundary: usize, own_pressure: bool, grid: &GridGeometry) -> Self {
+        Self {
+            fluid: fluid as u64,
+            boundary: boundary as u64,
+            own_boundary: if own_pressure { boundary as u64 } else { 0 },
+            keys: grid.key_count as u64,
+            spread: grid.dims.iter().sum::<u32>() as u64,
+        }
     }
 }
 
@@ -89,6 +102,7 @@ impl Array {
         match self.len {
             Len::Fluid => c.fluid,
             Len::Boundary => c.boundary,
+            Len::OwnBoundary => c.own_boundary,
             Len::Keys => c.keys,
             Len::Spread => c.spread,
             Len::PerWorkgroup => c.fluid.div_ceil(WORKGROUP_SIZE as u64),
@@ -233,6 +247,9 @@ arrays! {
     boundary_friction: [F32; Boundary];
     boundary_start: [U32; Keys];
     boundary_end: [U32; Keys];
+    /// An extrapolated boundary's pressures p_b, Pa (extrapolate_boundary), in the
+    /// boundary's order; one word for a mirrored boundary.
+    boundary_p: [F32; OwnBoundary];
     /// compute_pressure's per-workgroup residual sums.
     residual_partials: [F32; PerWorkgroup];
     /// compute_density's per-workgroup (sum, max, active count, unused).

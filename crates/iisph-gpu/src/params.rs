@@ -38,6 +38,12 @@ pub struct GpuParams {
     pub box_max: [f32; 3],
     /// The fraction of the existing compression the step removes (`Params::relax`).
     pub relax: f32,
+    /// 1 where the boundary samples have pressures of their own (`boundary_p`, the
+    /// extrapolated boundary), 0 for the mirrored one.
+    pub own_boundary_pressure: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 impl GpuParams {
@@ -68,6 +74,10 @@ impl GpuParams {
             friction_coef: if k.wall_friction { k.viscosity_factor } else { 0.0 },
             box_max: box_max.to_array(),
             relax: k.relax,
+            own_boundary_pressure: k.own_boundary_pressure() as u32,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
         }
     }
 }

@@ -41,8 +41,11 @@ passes! {
     compute_aii: Walks "compute_aii.wgsl" [v_new: Read, rho: Read, d_ii: Read, rho_adv: ReadWrite, a_ii: ReadWrite, p: ReadWrite];
     /// Resets the loop's counters and arms its indirect dispatch.
     begin_solve: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
-    /// Loop: t = sum_j d_ij p_j + d_ii p_i.
-    compute_sum_dij_pj: Walks "compute_sum_dij_pj.wgsl" [rho: Read, d_ii: Read, p: Read, t: ReadWrite];
+    /// Loop, an extrapolated boundary only (also once after the loop): p_b from the fluid's
+    /// p; each thread of the fluid-sized dispatch takes every threads-th boundary sample.
+    extrapolate_boundary: Walks "extrapolate_boundary.wgsl" [rho: Read, p: Read, boundary_p: ReadWrite];
+    /// Loop: t = sum_j d_ij p_j + d_ii p_i (+ sum_b d_ib p_b where the boundary has its own).
+    compute_sum_dij_pj: Walks "compute_sum_dij_pj.wgsl" [rho: Read, d_ii: Read, p: Read, t: ReadWrite, boundary_p: Read];
     /// Loop: the Jacobi update into p_next and the per-workgroup residual sums.
     compute_pressure: Walks "compute_pressure.wgsl" [
         rho: Read, rho_adv: Read, d_ii: Read, a_ii: Read, t: Read, p: Read, p_next: ReadWrite, residual_partials: ReadWrite,
@@ -52,7 +55,7 @@ passes! {
     /// Loop: the mean residual and the stopping rule; empties the dispatch once it holds.
     reduce_residual: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
     /// x_new, v_new = v_adv + dt a_p (ballistic when flying), the checks and the top speed.
-    integrate: Walks "integrate.wgsl" [rho: Read, p: Read, x_new: ReadWrite, v_new: ReadWrite, stats: ReadWrite];
+    integrate: Walks "integrate.wgsl" [rho: Read, p: Read, x_new: ReadWrite, v_new: ReadWrite, stats: ReadWrite, boundary_p: Read];
     /// WCSPH: the Tait pressure from rho.
     compute_pressure_tait: Particles "compute_pressure_tait.wgsl" [rho: Read, p: ReadWrite];
     /// Sort keys of x_new and the flying, lost and outside counts.

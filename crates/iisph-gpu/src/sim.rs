@@ -120,7 +120,9 @@ pub enum LoopChunk {
 /// counts without building them: the declared arrays ([`crate::buffers::ARRAYS`]) and
 /// the sort's scan sums for the estimated counts, and 1 MiB for the small buffers.
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
-    let counts = Counts { fluid: scene.fluid_estimate(), boundary: scene.wall_estimate(), keys: key_count, spread: 0 };
+    let walls = scene.wall_estimate();
+    let own = if scene.solver.boundary_pressure.is_mirrored() { 0 } else { walls };
+    let counts = Counts { fluid: scene.fluid_estimate(), boundary: walls, own_boundary: own, keys: key_count, spread: 0 };
     let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
     declared_bytes(&counts).saturating_add(RadixSort::scan_bytes(fluid)).saturating_add(1 << 20)
 }
@@ -129,7 +131,7 @@ pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
 /// (the arrays of one element per fluid particle or workgroup; aliases count once).
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
-    let counts = Counts { fluid: n, boundary: 0, keys: 0, spread: 0 };
+    let counts = Counts { fluid: n, boundary: 0, own_boundary: 0, keys: 0, spread: 0 };
     let per_fluid = |a: &&crate::buffers::Array| matches!(a.len, Len::Fluid | Len::FluidWorkgroups | Len::PerWorkgroup);
     let fluid: u64 = ARRAYS.iter().filter(per_fluid).map(|a| a.allocated(&counts)).sum();
     (fluid + RadixSort::scan_bytes(n as u32)) as f64 / n as f64
@@ -181,11 +183,12 @@ fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<()
     Ok(())
 }
 
-/// Why `scene` runs on the CPU solvers only, if it does: a boundary pressure other than the
-/// mirrored one (solved or extrapolated: not ported to the GPU).
+/// Why `scene` runs on the CPU solvers only, if it does: a solved boundary pressure (Band
+/// et al. 2018's boundary rows are not ported to the GPU; the mirrored and extrapolated
+/// ones are).
 pub fn cpu_only(scene: &Scene) -> Option<String> {
     let b = scene.solver.boundary_pressure;
-    (b != iisph_core::BoundaryPressure::Mirrored).then(|| {
+    (b == iisph_core::BoundaryPressure::Solved).then(|| {
         format!("solver.boundary_pressure = \"{}\" runs on the CPU solvers (--backend seq or rayon) so far, not on the GPU", b.name())
     })
 }
@@ -204,7 +207,8 @@ impl GpuSimulation {
         check_memory(&ctx, &scene, grid.key_count as u64)?;
         let setup = scene.build();
         let boundary = Boundary::new(Exec::Rayon, &scene, &grid, setup.boundary_x);
-        let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), &grid);
+        let own_pressure = !scene.solver.boundary_pressure.is_mirrored();
+        let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), own_pressure, &grid);
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
         let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, &counts, groups_x);
@@ -431,6 +435,8 @@ impl GpuSimulation {
             return self.finish_step(encoder, start, ends_at);
         }
         ps.compute_aii.encode(&mut encoder, t);
+        // An extrapolated boundary's pressures, from each iterate before it is read.
+        let own = !self.scene.solver.boundary_pressure.is_mirrored();
         let mut recorded = 0u32;
         let mut chunk = match self.loop_chunk {
             LoopChunk::Adaptive => (2 * self.clock.last.iterations).max(4),
@@ -448,12 +454,14 @@ impl GpuSimulation {
                     first = false;
                 }
                 let args = &self.buffers.args;
-                for (pass, indirect) in [
+                let walls = own.then_some((&ps.extrapolate_boundary, true));
+                let body = [
                     (&ps.compute_sum_dij_pj, true),
                     (&ps.compute_pressure, true),
                     (&ps.accept_pressure, true),
                     (&ps.reduce_residual, false),
-                ] {
+                ];
+                for (pass, indirect) in walls.into_iter().chain(body) {
                     let timestamp_writes = t.and_then(|t| t.writes(pass.name));
                     let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(pass.name), timestamp_writes });
                     if indirect {
@@ -470,6 +478,9 @@ impl GpuSimulation {
                     first = false;
                 }
                 for _ in 0..k {
+                    if own {
+                        ps.extrapolate_boundary.dispatch_indirect(&mut cp, &self.buffers.args);
+                    }
                     ps.compute_sum_dij_pj.dispatch_indirect(&mut cp, &self.buffers.args);
                     ps.compute_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
                     ps.accept_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
@@ -488,6 +499,10 @@ impl GpuSimulation {
             if self.loop_chunk == LoopChunk::Adaptive {
                 chunk *= 2;
             }
+        }
+        if own {
+            // The boundary pressures of the final iterate, which integrate reads.
+            ps.extrapolate_boundary.encode(&mut encoder, t);
         }
         ps.integrate.encode(&mut encoder, t);
         self.finish_step(encoder, start, ends_at)
@@ -547,10 +562,14 @@ impl GpuSimulation {
         Ok((f.0, f.1))
     }
 
-    /// Each boundary particle's solved pressure: none, the GPU solver's boundary being the
-    /// mirrored one ([`GpuSimulation::new`] refuses a solved one).
+    /// Each boundary particle's own pressure, Pa, in the boundary's (key-sorted) order:
+    /// the extrapolated ones of the last step; none for a mirrored boundary.
     pub fn boundary_pressures(&self) -> Result<Vec<f32>, Error> {
-        Ok(Vec::new())
+        if self.scene.solver.boundary_pressure.is_mirrored() {
+            return Ok(Vec::new());
+        }
+        let bytes = self.ctx.read_buffer(&self.buffers.boundary_p, self.n_boundary as u64 * 4)?;
+        Ok(bytemuck::cast_slice(&bytes).to_vec())
     }
 
     /// Positions, velocities, densities and pressures in scene order.

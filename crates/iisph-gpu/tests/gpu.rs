@@ -159,6 +159,10 @@ fn gpu_params_match_the_wgsl_layout() {
             ("friction_coef", offset_of!(GpuParams, friction_coef)),
             ("box_max", offset_of!(GpuParams, box_max)),
             ("relax", offset_of!(GpuParams, relax)),
+            ("own_boundary_pressure", offset_of!(GpuParams, own_boundary_pressure)),
+            ("_pad0", offset_of!(GpuParams, _pad0)),
+            ("_pad1", offset_of!(GpuParams, _pad1)),
+            ("_pad2", offset_of!(GpuParams, _pad2)),
         ],
     );
 }
@@ -278,7 +282,7 @@ impl Case {
             ..Params::from_scene(&scene)
         };
         // groups_x = 7: a 2D dispatch.
-        let params = GpuParams::new(&k, &grid, &scene, &Counts::new(x.len(), bx.len(), &grid), 7);
+        let params = GpuParams::new(&k, &grid, &scene, &Counts::new(x.len(), bx.len(), false, &grid), 7);
         let params_buf = {
             use wgpu::util::DeviceExt;
             ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -457,9 +461,11 @@ fn every_pass_matches_cpu() {
     };
     passes::compute_sum_dij_pj(Exec::Seq, k, &nb, x, &p_rho2(&warm), &d_ii, &warm, &mut s);
     let wb = buffer(ctx, bytemuck::cast_slice(&warm));
+    // A mirrored boundary: no pressures of its own (extrapolated_boundary_gpu_run_tracks_the_cpu_run has them).
+    let no_pb = zeros(ctx, c.bx.len());
     let out = c.run(
         "compute_sum_dij_pj",
-        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 3 * n), Access::ReadWrite)],
+        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 3 * n), Access::ReadWrite), (&no_pb, Access::Read)],
         &[3],
     );
     check("compute_sum_dij_pj", &out[0], &packed(&s));
@@ -505,6 +511,7 @@ fn every_pass_matches_cpu() {
             (&zeros(ctx, 3 * n), Access::ReadWrite),
             (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
             (&events(), Access::ReadWrite),
+            (&no_pb, Access::Read),
         ],
         &[2, 3, 4],
     );
@@ -536,6 +543,7 @@ fn every_pass_matches_cpu() {
             (&zeros(ctx, 3 * n), Access::ReadWrite),
             (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
             (&events(), Access::ReadWrite),
+            (&no_pb, Access::Read),
         ],
         &[2, 3],
     );
@@ -777,20 +785,48 @@ fn gpu_time_advances_as_the_cpu_time() {
     }
 }
 
-/// The GPU solver's boundary is the mirrored one: a scene asking for a solved or
-/// extrapolated boundary pressure is CPU-only (`auto` takes rayon for it) and refused on
-/// the GPU as bad input, with one line saying where it runs.
+/// Band et al. 2018's solved boundary is not ported to the GPU: a scene asking for it is
+/// CPU-only (`auto` takes rayon for it) and refused on the GPU as bad input, with one line
+/// saying where it runs. The mirrored and extrapolated ones run there.
 #[test]
 fn a_solved_boundary_is_refused_on_the_gpu() {
     let model = |m: &str| Scene::load("hydrostatic_2d", &[("solver.boundary_pressure".into(), m.into())]).unwrap();
-    assert_eq!(iisph_gpu::cpu_only(&model("mirrored")), None);
-    for m in ["solved", "extrapolated"] {
-        assert!(iisph_gpu::cpu_only(&model(m)).is_some_and(|why| why.contains(m)), "{m}");
+    for m in ["mirrored", "extrapolated"] {
+        assert_eq!(iisph_gpu::cpu_only(&model(m)), None, "{m}");
     }
+    assert!(iisph_gpu::cpu_only(&model("solved")).is_some_and(|why| why.contains("solved")));
     let Some(ctx) = context() else { return };
     let scene = Scene::load("hydrostatic_2d", &[("solver.boundary_pressure".into(), "solved".into())]).unwrap();
     let e = iisph_gpu::GpuSimulation::new(ctx, scene).err().expect("refused");
     assert!(matches!(e, iisph_gpu::Error::Input(_)), "{e:?}");
     let line = e.to_string();
     assert!(line.contains("runs on the CPU solvers") && line.lines().count() == 1, "{line}");
+}
+
+/// The extrapolated boundary (Adami et al. 2012) on the GPU. Three steps of the 2D tank:
+/// every boundary sample's pressure and every fluid pressure equal the CPU's up to the
+/// rounding of a different summation order (a GPU that left p_b at 0, or integrated
+/// without it, would be off by the whole wall pressure). Then a breaking_dam run tracks
+/// the CPU run within the mirrored boundary's bounds.
+#[test]
+fn extrapolated_boundary_gpu_run_tracks_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let extrapolated = ("solver.boundary_pressure".to_string(), "extrapolated".to_string());
+    let scene = Scene::load("hydrostatic_2d", std::slice::from_ref(&extrapolated)).unwrap();
+    let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
+    let mut cpu = iisph_core::Simulation::new(scene, Exec::Rayon).unwrap();
+    for _ in 0..3 {
+        gpu.step().unwrap();
+        cpu.step().unwrap();
+    }
+    let (pg, pc) = (gpu.boundary_pressures().unwrap(), cpu.boundary_pressures().to_vec());
+    let wet = pc.iter().filter(|&&p| p > 0.0).count();
+    assert!(wet > 40, "{wet} boundary samples with a pressure");
+    let d = scaled_difference(&pg, &pc);
+    let fluid = scaled_difference(&gpu.fields().unwrap().3, &cpu.pressures());
+    eprintln!("extrapolated tank, 3 steps: GPU-CPU difference of p_b {d:e}, of the fluid's p {fluid:e} of the scale ({wet} wet samples)");
+    assert!(d < 1e-3 && fluid < 1e-3, "p_b {d}, p {fluid}");
+    let Some(ctx) = context() else { return };
+    let o = [("simulation.scale".to_string(), "0.55".to_string()), extrapolated];
+    gpu_run_tracks_the_cpu_run(ctx, Scene::load("breaking_dam", &o).unwrap());
 }
