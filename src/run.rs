@@ -523,10 +523,10 @@ impl Outputs {
         let sample = probes_due.as_ref().is_some_and(|d| d.iter().any(|&d| d));
         // Read once for the mesh and the probes (a GPU run copies its fields down).
         let fields = if mesh.is_some() || sample { Some(sim.fields()?) } else { None };
-        if let (Some((probes, _, csv)), Some(due), Some((x, v, rho, p))) = (self.probes.as_mut(), probes_due, &fields) {
+        if let (Some((probes, _, csv)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;
-                let values = probes.sample(&State { x, v, rho, p, boundary_p: &boundary_p });
+                let values = probes.sample(&State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
                 // Before the first step no pressure is solved: a pressure probe's cell is empty.
                 let solved = sim.steps() > 0;
                 let cells: Vec<Option<f64>> = values
@@ -539,7 +539,7 @@ impl Outputs {
             }
         }
         // The mesh thread takes the positions, read last.
-        if let (Some((_, settings)), Some((x, ..))) = (mesh, fields) {
+        if let (Some((_, settings)), Some(iisph_core::io::Fields { x, .. })) = (mesh, fields) {
             self.flush_meshes()?;
             self.meshes.start(frame, x, settings, self.dir.join(format!("frame_{frame:05}.obj")));
         }

@@ -36,7 +36,7 @@ fn splashes_fly_fall_back_and_the_lost_are_removed() {
             }
             Err(e) => panic!("{backend:?}: {e}"),
         };
-        let (mut x, mut v, _, _) = sim.fields().unwrap();
+        let iisph_core::io::Fields { mut x, mut v, .. } = sim.fields().unwrap();
         x[UP] = Vec3::new(0.1, y0, 0.15);
         v[UP] = Vec3::new(0.0, v0, 0.0);
         x[OVER] = Vec3::new(0.25, y0, 0.15);
@@ -45,7 +45,7 @@ fn splashes_fly_fall_back_and_the_lost_are_removed() {
         let (mut flew, mut escaped_seen, mut back_at) = (false, 0, None);
         for n in 1..=STEPS {
             let st = sim.step().unwrap();
-            let (x, v, rho, _) = sim.fields().unwrap();
+            let iisph_core::io::Fields { x, v, rho, .. } = sim.fields().unwrap();
             escaped_seen = escaped_seen.max(st.escaped);
             // Until it comes down to the walls' height it meets nothing: symplectic
             // Euler's parabola, y_n = y0 + n dt v0 + g dt^2 n (n + 1) / 2.
@@ -65,7 +65,7 @@ fn splashes_fly_fall_back_and_the_lost_are_removed() {
                 assert!(!(p.y > box_max.y && u.length() < 1e-4), "{backend:?} step {n}: particle {k} rests above the walls at {p}");
             }
         }
-        let (x, v, _, _) = sim.fields().unwrap();
+        let iisph_core::io::Fields { x, v, .. } = sim.fields().unwrap();
         let st = sim.last_stats();
         assert!(flew, "{backend:?}: the particle never left the grid");
         assert!(back_at.is_some(), "{backend:?}: the particle never came back below the wall tops");

@@ -113,7 +113,7 @@ fn torture(name: &str, adaptive: bool, backend: Backend, until: f64) {
         assert!(st.max_speed <= bound, "{what}: step {}: {} m/s > {bound} m/s", st.step, st.max_speed);
     }
     assert_eq!(sim.time(), until, "{what}");
-    let (x, ..) = sim.fields().unwrap();
+    let x = sim.fields().unwrap().x;
     let s = scene.simulation.spacing;
     let layers = scene.domain.wall_layers as f32;
     let (face_lo, face_hi) = (lo, hi);
@@ -189,7 +189,7 @@ fn a_rejected_step_is_retaken_on_every_backend() {
             t += sim.step().unwrap().dt as f64;
         }
         assert!((sim.time() - t).abs() < 1e-9, "{backend:?}: the clock {} is not the sum of the steps {t}", sim.time());
-        states.push((backend, sim.fields().unwrap().0, sim.state_hash().unwrap()));
+        states.push((backend, sim.fields().unwrap().x, sim.state_hash().unwrap()));
     }
     assert_eq!(states[0].2, states[1].2, "seq and rayon differ after a retaken step");
     if let Some((_, gpu, _)) = states.get(2) {

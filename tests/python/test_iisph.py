@@ -188,6 +188,31 @@ def test_positions_and_velocities_can_be_set():
         sim.velocities = [[0.0, 0.0, 0.0]]
 
 
+@pytest.mark.parametrize("backend", ["rayon", "gpu"])
+def test_each_setter_writes_only_its_field(backend):
+    """Setting the velocities leaves positions, densities and pressures as they were;
+    setting the positions keeps the velocities and pressures and recomputes the densities."""
+    sim = gpu_or_skip() if backend == "gpu" else iisph.Simulation("breaking_dam", backend=backend, overrides=SMALL)
+    sim.step(3)
+    x, rho, p = sim.positions, sim.densities, sim.pressures
+    assert p.max() > 0
+    v = np.zeros_like(x)
+    v[:, 2] = np.linspace(-0.2, 0.3, len(v), dtype=np.float32)
+    sim.velocities = v
+    assert np.array_equal(sim.velocities, v)
+    assert np.array_equal(sim.positions, x) and np.array_equal(sim.densities, rho) and np.array_equal(sim.pressures, p)
+    moved = x.copy()
+    moved[:, 0] += 0.002
+    sim.positions = moved
+    assert np.array_equal(sim.positions, moved) and np.array_equal(sim.velocities, v) and np.array_equal(sim.pressures, p)
+    assert not np.array_equal(sim.densities, rho), "the densities follow the new positions"
+    with pytest.raises(ValueError, match="not finite"):
+        bad = v.copy()
+        bad[7, 1] = np.inf
+        sim.velocities = bad
+    assert np.array_equal(sim.velocities, v)
+
+
 def test_bad_input_raises_the_right_exception(tmp_path):
     with pytest.raises(FileNotFoundError, match="does not exist"):
         iisph.Simulation(tmp_path / "missing.toml")

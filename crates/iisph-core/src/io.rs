@@ -6,8 +6,38 @@ use glam::Vec3;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-/// Positions, velocities, densities and pressures of the fluid, in scene order.
-pub type Fields = (Vec<Vec3>, Vec<Vec3>, Vec<f32>, Vec<f32>);
+/// Positions, velocities, densities and pressures of the fluid, in scene order. A
+/// read-back of some of them ([`Wanted`]) leaves the others empty.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Fields {
+    pub x: Vec<Vec3>,
+    pub v: Vec<Vec3>,
+    pub rho: Vec<f32>,
+    pub p: Vec<f32>,
+}
+
+/// Which of the fluid's [`Fields`] a read-back brings (a GPU solver copies only those).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Wanted {
+    pub x: bool,
+    pub v: bool,
+    pub rho: bool,
+    pub p: bool,
+}
+
+impl Wanted {
+    pub const ALL: Self = Self { x: true, v: true, rho: true, p: true };
+    pub const NONE: Self = Self { x: false, v: false, rho: false, p: false };
+    pub const X: Self = Self { x: true, ..Self::NONE };
+    pub const V: Self = Self { v: true, ..Self::NONE };
+    pub const RHO: Self = Self { rho: true, ..Self::NONE };
+    pub const P: Self = Self { p: true, ..Self::NONE };
+
+    /// These fields and `o`'s.
+    pub const fn and(self, o: Self) -> Self {
+        Self { x: self.x || o.x, v: self.v || o.v, rho: self.rho || o.rho, p: self.p || o.p }
+    }
+}
 
 /// Fluid particles in scene order (index = particle id), from any backend.
 pub struct Particles<'a> {

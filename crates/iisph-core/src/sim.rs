@@ -80,14 +80,28 @@ pub fn sort_key(grid: &GridGeometry, p: Vec3) -> u32 {
 /// velocities, all finite, every position inside the neighbour grid (the box, its walls
 /// and the headroom above them; a particle placed outside it would fly or be lost at once).
 pub fn check_state(grid: &GridGeometry, n: usize, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
-    for (what, a) in [("positions", x), ("velocities", v)] {
-        if a.len() != n {
-            return Err(Error::Scene(format!("expected {n} {what}, got {}", a.len())));
-        }
-        if let Some(i) = a.iter().position(|p| !p.is_finite()) {
-            return Err(Error::Scene(format!("{what}[{i}] is not finite: {}", a[i])));
-        }
+    check_positions(grid, n, x)?;
+    check_velocities(n, v)
+}
+
+/// What [`check_state`] checks of the velocities alone: `n` of them, all finite.
+pub fn check_velocities(n: usize, v: &[Vec3]) -> Result<(), Error> {
+    check_vectors("velocities", n, v)
+}
+
+fn check_vectors(what: &str, n: usize, a: &[Vec3]) -> Result<(), Error> {
+    if a.len() != n {
+        return Err(Error::Scene(format!("expected {n} {what}, got {}", a.len())));
     }
+    if let Some(i) = a.iter().position(|p| !p.is_finite()) {
+        return Err(Error::Scene(format!("{what}[{i}] is not finite: {}", a[i])));
+    }
+    Ok(())
+}
+
+/// What [`check_state`] checks of the positions alone: `n` of them, finite, in the grid.
+pub fn check_positions(grid: &GridGeometry, n: usize, x: &[Vec3]) -> Result<(), Error> {
+    check_vectors("positions", n, x)?;
     if let Some(i) = x.iter().position(|&p| grid.key_of(p) == crate::grid::INVALID_KEY) {
         let hi = grid.origin + grid.cell_size * Vec3::new(grid.dims[0] as f32, grid.dims[1] as f32, grid.dims[2] as f32);
         return Err(Error::Scene(format!(
@@ -734,6 +748,16 @@ impl Simulation {
         self.in_scene_order(&self.f.p)
     }
 
+    /// The `wanted` fields in scene order (the others empty).
+    pub fn fields_of(&self, wanted: crate::io::Wanted) -> crate::io::Fields {
+        crate::io::Fields {
+            x: if wanted.x { self.positions() } else { Vec::new() },
+            v: if wanted.v { self.velocities() } else { Vec::new() },
+            rho: if wanted.rho { self.densities() } else { Vec::new() },
+            p: if wanted.p { self.pressures() } else { Vec::new() },
+        }
+    }
+
     /// Sets the fluid pressures (scene order, Pa): the warm start of the next step's
     /// pressure solve. Fails on a length mismatch or a negative or non-finite value.
     pub fn set_pressures(&mut self, p: &[f32]) -> Result<(), Error> {
@@ -801,6 +825,19 @@ impl Simulation {
         Ok(())
     }
 
+    /// Replaces the fluid velocities alone (scene order): no particle moves, so nothing is
+    /// sorted or recomputed; the next step starts from them. Fails on a length mismatch or
+    /// a non-finite value.
+    pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), Error> {
+        check_velocities(self.f.v.len(), v)?;
+        let f = &mut self.f;
+        for (k, &id) in f.id.iter().enumerate() {
+            f.v[k] = v[id as usize];
+        }
+        self.keep();
+        Ok(())
+    }
+
     /// The neighbour search and density of a state set from outside (new, checkpoint,
     /// `set_state`), and the measured statistics of `last` from them.
     fn settle(&mut self) {
@@ -825,8 +862,8 @@ impl Simulation {
 
     /// The probes' values for the current state ([`crate::probes::Probes::sample`]).
     pub fn sample_probes(&self, probes: &crate::probes::Probes) -> Vec<f64> {
-        let (x, v, rho, p) = (self.positions(), self.velocities(), self.densities(), self.pressures());
-        probes.sample(&crate::probes::State { x: &x, v: &v, rho: &rho, p: &p, boundary_p: &self.walls.p })
+        let f = self.fields_of(crate::io::Wanted::ALL);
+        probes.sample(&crate::probes::State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &self.walls.p })
     }
 
     /// Each boundary particle's own pressure (Pa, in the order of [`Self::boundary`]);

@@ -23,6 +23,7 @@ use crate::{CellRangesGpu, Error, GpuContext, GpuParams, RadixSort, Timer};
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
 use iisph_core::exec::Exec;
+use iisph_core::io::{Fields, Wanted};
 use iisph_core::passes::{Boundary, Params};
 use iisph_core::scene::Method;
 use iisph_core::sim::{next_solver_target, ETA_SAFETY};
@@ -558,8 +559,8 @@ impl GpuSimulation {
 
     /// Positions and velocities in scene order.
     pub fn state(&self) -> Result<(Vec<Vec3>, Vec<Vec3>), Error> {
-        let f = self.fields()?;
-        Ok((f.0, f.1))
+        let f = self.fields_of(Wanted::X.and(Wanted::V))?;
+        Ok((f.x, f.v))
     }
 
     /// Each boundary particle's own pressure, Pa, in the boundary's (key-sorted) order:
@@ -573,25 +574,41 @@ impl GpuSimulation {
     }
 
     /// Positions, velocities, densities and pressures in scene order.
-    pub fn fields(&self) -> Result<iisph_core::io::Fields, Error> {
+    pub fn fields(&self) -> Result<Fields, Error> {
+        self.fields_of(Wanted::ALL)
+    }
+
+    /// The `wanted` fields in scene order (the others empty): each a copy of its buffer,
+    /// with the particles' ids to put them in scene order.
+    pub fn fields_of(&self, wanted: Wanted) -> Result<Fields, Error> {
         let n = self.n as usize;
-        let read = |b: &wgpu::Buffer, words: usize| -> Result<Vec<u32>, Error> {
+        let read = |b: &wgpu::Buffer, words: usize, want: bool| -> Result<Vec<u32>, Error> {
+            if !want {
+                return Ok(Vec::new());
+            }
             Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, (n * words) as u64 * 4)?).to_vec())
         };
         let b = &self.buffers;
-        let (x, v, id) = (read(&b.x, 4)?, read(&b.v, 3)?, read(&b.id, 1)?);
-        let (rho, p) = (read(&b.rho, 1)?, read(&b.p, 1)?);
+        let id = read(&b.id, 1, true)?;
+        let (x, v) = (read(&b.x, 4, wanted.x)?, read(&b.v, 3, wanted.v)?);
+        let (rho, p) = (read(&b.rho, 1, wanted.rho)?, read(&b.p, 1, wanted.p)?);
         // x is vec4, v a packed vec3.
-        let at = |a: &[u32], w: usize| Vec3::new(f32::from_bits(a[w]), f32::from_bits(a[w + 1]), f32::from_bits(a[w + 2]));
-        let (mut xs, mut vs, mut rs, mut pss) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n], vec![0.0; n]);
-        for k in 0..n {
-            let i = id[k] as usize;
-            xs[i] = at(&x, 4 * k);
-            vs[i] = at(&v, 3 * k);
-            rs[i] = f32::from_bits(rho[k]);
-            pss[i] = f32::from_bits(p[k]);
-        }
-        Ok((xs, vs, rs, pss))
+        let vec3s = |a: &[u32], stride: usize| -> Vec<Vec3> {
+            let mut out = vec![Vec3::ZERO; if a.is_empty() { 0 } else { n }];
+            for (k, &i) in id.iter().enumerate().take(out.len()) {
+                let w = stride * k;
+                out[i as usize] = Vec3::new(f32::from_bits(a[w]), f32::from_bits(a[w + 1]), f32::from_bits(a[w + 2]));
+            }
+            out
+        };
+        let floats = |a: &[u32]| -> Vec<f32> {
+            let mut out = vec![0.0; if a.is_empty() { 0 } else { n }];
+            for (k, &i) in id.iter().enumerate().take(out.len()) {
+                out[i as usize] = f32::from_bits(a[k]);
+            }
+            out
+        };
+        Ok(Fields { x: vec3s(&x, 4), v: vec3s(&v, 3), rho: floats(&rho), p: floats(&p) })
     }
 
     /// Replaces the fluid positions and velocities (scene order), then sorts and
@@ -599,8 +616,28 @@ impl GpuSimulation {
     /// stay as the warm start. The caller checks lengths and finiteness
     /// ([`crate::solver::Solver::set_state`] does).
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
-        let (_, _, _, p) = self.fields()?;
+        let p = self.fields_of(Wanted::P)?.p;
         self.upload_state(x, v, &p)?;
+        self.keep_due = true;
+        Ok(())
+    }
+
+    /// Replaces the fluid positions alone (scene order), keeping the velocities: as
+    /// [`Self::set_state`], with one read-back of v and p.
+    pub fn set_positions(&mut self, x: &[Vec3]) -> Result<(), Error> {
+        let f = self.fields_of(Wanted::V.and(Wanted::P))?;
+        self.upload_state(x, &f.v, &f.p)?;
+        self.keep_due = true;
+        Ok(())
+    }
+
+    /// Replaces the fluid velocities alone (scene order): written into the sorted order
+    /// (one read-back of the ids), nothing sorted or recomputed. The caller checks them
+    /// ([`crate::solver::Solver::set_velocities`] does).
+    pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), Error> {
+        let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
+        let sorted: Vec<Vec3> = bytemuck::cast_slice::<u8, u32>(&ids).iter().map(|&i| v[i as usize]).collect();
+        self.ctx.queue.write_buffer(&self.buffers.v, 0, bytemuck::cast_slice(&packed(&sorted)));
         self.keep_due = true;
         Ok(())
     }
@@ -609,7 +646,7 @@ impl GpuSimulation {
     /// resumed GPU run matches the uninterrupted one within the GPU-CPU tolerance, not
     /// bitwise).
     pub fn checkpoint(&self) -> Result<iisph_core::checkpoint::Checkpoint, Error> {
-        let (x, v, _, p) = self.fields()?;
+        let Fields { x, v, p, .. } = self.fields_of(Wanted::X.and(Wanted::V).and(Wanted::P))?;
         Ok(iisph_core::checkpoint::Checkpoint {
             scene: self.scene.clone(),
             step: self.clock.step,

@@ -4,7 +4,7 @@
 use crate::{Error, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
-use iisph_core::io::{state_hash, write_ply, Particles as PlyParticles};
+use iisph_core::io::{state_hash, write_ply, Fields, Particles as PlyParticles, Wanted};
 use iisph_core::{Exec, Scene, Simulation, StepStats};
 use std::path::Path;
 
@@ -254,10 +254,15 @@ impl Solver {
     }
 
     /// Positions, velocities, densities, pressures in scene order.
-    pub fn fields(&self) -> Result<iisph_core::io::Fields, SolverError> {
+    pub fn fields(&self) -> Result<Fields, SolverError> {
+        self.fields_of(Wanted::ALL)
+    }
+
+    /// The `wanted` fields in scene order, the others empty (the GPU copies only those).
+    pub fn fields_of(&self, wanted: Wanted) -> Result<Fields, SolverError> {
         match self {
-            Solver::Cpu(s) => Ok((s.positions(), s.velocities(), s.densities(), s.pressures())),
-            Solver::Gpu(s) => s.fields().map_err(SolverError::from),
+            Solver::Cpu(s) => Ok(s.fields_of(wanted)),
+            Solver::Gpu(s) => s.fields_of(wanted).map_err(SolverError::from),
         }
     }
 
@@ -282,9 +287,37 @@ impl Solver {
         }
     }
 
+    /// Replaces the positions alone, keeping the velocities (scene order; checked as
+    /// [`Self::set_state`] checks them).
+    pub fn set_positions(&mut self, x: &[Vec3]) -> Result<(), SolverError> {
+        match self {
+            Solver::Cpu(s) => {
+                let v = s.velocities();
+                Ok(s.set_state(x, &v)?)
+            }
+            Solver::Gpu(s) => {
+                let grid = s.scene().grid_geometry()?;
+                iisph_core::sim::check_positions(&grid, s.fluid_count(), x)?;
+                s.set_positions(x).map_err(SolverError::from)
+            }
+        }
+    }
+
+    /// Replaces the velocities alone (scene order; a length mismatch or a non-finite
+    /// value is refused): nothing moves, so nothing is sorted or recomputed.
+    pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), SolverError> {
+        match self {
+            Solver::Cpu(s) => Ok(s.set_velocities(v)?),
+            Solver::Gpu(s) => {
+                iisph_core::sim::check_velocities(s.fluid_count(), v)?;
+                s.set_velocities(v).map_err(SolverError::from)
+            }
+        }
+    }
+
     pub fn state_hash(&self) -> Result<String, SolverError> {
-        let (x, v, _, _) = self.fields()?;
-        Ok(state_hash(&x, &v))
+        let f = self.fields_of(Wanted::X.and(Wanted::V))?;
+        Ok(state_hash(&f.x, &f.v))
     }
 
     pub fn write_ply(&self, path: &Path) -> Result<(), SolverError> {
@@ -297,15 +330,15 @@ impl Solver {
     }
 
     fn write_with(&self, path: &Path, write: fn(&Path, &PlyParticles) -> Result<(), iisph_core::Error>) -> Result<(), SolverError> {
-        let (x, v, density, pressure) = self.fields()?;
+        let f = self.fields()?;
         let p = PlyParticles {
             scene: &self.scene().name,
             step: self.steps(),
             time: self.time(),
-            x: &x,
-            v: &v,
-            density: &density,
-            pressure: &pressure,
+            x: &f.x,
+            v: &f.v,
+            density: &f.rho,
+            pressure: &f.p,
         };
         Ok(write(path, &p)?)
     }

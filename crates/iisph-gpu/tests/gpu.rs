@@ -823,7 +823,7 @@ fn extrapolated_boundary_gpu_run_tracks_the_cpu_run() {
     let wet = pc.iter().filter(|&&p| p > 0.0).count();
     assert!(wet > 40, "{wet} boundary samples with a pressure");
     let d = scaled_difference(&pg, &pc);
-    let fluid = scaled_difference(&gpu.fields().unwrap().3, &cpu.pressures());
+    let fluid = scaled_difference(&gpu.fields().unwrap().p, &cpu.pressures());
     eprintln!("extrapolated tank, 3 steps: GPU-CPU difference of p_b {d:e}, of the fluid's p {fluid:e} of the scale ({wet} wet samples)");
     assert!(d < 1e-3 && fluid < 1e-3, "p_b {d}, p {fluid}");
     let Some(ctx) = context() else { return };

@@ -137,7 +137,7 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
     for _ in 0..5 {
         sim.step().unwrap();
     }
-    let (x, v, _, p) = sim.fields().unwrap();
+    let iisph_core::io::Fields { x, v, p, .. } = sim.fields().unwrap();
     let boundary = scene.build().boundary_x;
     for (style, show_boundary) in [(Style::Spheres, false), (Style::Spheres, true), (Style::Water, false), (Style::Water, true)] {
         let settings = RenderSettings { width: 200, height: 120, style, show_boundary, ..Default::default() };

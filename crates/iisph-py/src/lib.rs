@@ -4,6 +4,7 @@
 
 use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
+use iisph_core::io::{Fields, Wanted};
 use iisph_core::scene::{Scene, BUNDLED};
 use iisph_gpu::solver::{Backend, FrameRenderer, Solver, SolverError};
 use iisph_gpu::{ColorBy, RenderSettings, Style};
@@ -181,39 +182,40 @@ impl Simulation {
     /// Fluid positions, (N, 3) float32, m.
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        array_n3(py, &self.fields()?.0)
+        array_n3(py, &self.fields(Wanted::X)?.x)
     }
 
+    /// Setting the positions keeps the velocities (and the pressures, as the next step's
+    /// warm start); the particles are re-sorted and their densities recomputed.
     #[setter]
     fn set_positions(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let x = self.checked_n3("positions", value)?;
-        let v = self.fields()?.1;
-        self.solver.set_state(&x, &v).map_err(py_err)
+        self.solver.set_positions(&x).map_err(py_err)
     }
 
     /// Fluid velocities, (N, 3) float32, m/s.
     #[getter]
     fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        array_n3(py, &self.fields()?.1)
+        array_n3(py, &self.fields(Wanted::V)?.v)
     }
 
+    /// Setting the velocities writes them alone: nothing moves, nothing is recomputed.
     #[setter]
     fn set_velocities(&mut self, value: &Bound<'_, PyAny>) -> PyResult<()> {
         let v = self.checked_n3("velocities", value)?;
-        let x = self.fields()?.0;
-        self.solver.set_state(&x, &v).map_err(py_err)
+        self.solver.set_velocities(&v).map_err(py_err)
     }
 
     /// Fluid densities, (N,) float32, kg/m^3.
     #[getter]
     fn densities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        Ok(PyArray1::from_vec(py, self.fields()?.2))
+        Ok(PyArray1::from_vec(py, self.fields(Wanted::RHO)?.rho))
     }
 
     /// Fluid pressures, (N,) float32, Pa.
     #[getter]
     fn pressures<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        Ok(PyArray1::from_vec(py, self.fields()?.3))
+        Ok(PyArray1::from_vec(py, self.fields(Wanted::P)?.p))
     }
 
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
@@ -250,9 +252,9 @@ impl Simulation {
         if self.probes.is_empty() {
             return Ok(d);
         }
-        let (x, v, rho, p) = self.fields()?;
+        let f = self.fields(Wanted::ALL)?;
         let boundary_p = self.solver.boundary_pressures().map_err(py_err)?;
-        let state = iisph_core::probes::State { x: &x, v: &v, rho: &rho, p: &p, boundary_p: &boundary_p };
+        let state = iisph_core::probes::State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
         for (name, v) in self.probes.names().iter().zip(self.probes.sample(&state)) {
             d.set_item(name, v)?;
         }
@@ -277,7 +279,7 @@ impl Simulation {
         let settings = iisph_core::mesh::MeshSettings::for_scene(self.solver.scene())
             .and_then(|d| d.overridden(particle_radius, support_radius, cube_size, iso))
             .map_err(core)?;
-        let x = self.fields()?.0;
+        let x = self.fields(Wanted::X)?.x;
         let mesh = py.detach(|| iisph_core::mesh::reconstruct(&x, &settings)).map_err(core)?;
         let (nv, nt) = (mesh.vertices.len(), mesh.triangles.len());
         let vertices = PyArray1::from_vec(py, mesh.vertices.into_iter().flatten().collect()).reshape([nv, 3])?;
@@ -381,8 +383,8 @@ impl Simulation {
 }
 
 impl Simulation {
-    fn fields(&self) -> PyResult<iisph_core::io::Fields> {
-        self.solver.fields().map_err(py_err)
+    fn fields(&self, wanted: Wanted) -> PyResult<Fields> {
+        self.solver.fields_of(wanted).map_err(py_err)
     }
 
     /// A float32 (N, 3) array of this simulation's N, or a ValueError naming what is wrong.
