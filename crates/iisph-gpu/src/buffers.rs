@@ -3,9 +3,8 @@
 //! declaration, as data ([`ARRAYS`]), sizes the allocation, the memory estimate made
 //! before anything is allocated, and the type each pass-table binding is checked against.
 
-use crate::sim::SolveStats;
-use crate::wgsl::WORKGROUP_SIZE;
-use crate::{GpuContext, GpuParams};
+use crate::layout::{GpuParams, SolveStats, WORKGROUP_SIZE};
+use crate::GpuContext;
 use iisph_core::grid::GridGeometry;
 
 /// What one element of an array is.

@@ -12,7 +12,7 @@
 
 mod buffers;
 mod context;
-mod params;
+pub mod layout;
 mod pass;
 pub mod passes;
 mod render;
@@ -20,19 +20,18 @@ mod sim;
 pub mod solver;
 mod sort;
 mod timer;
-mod water;
 pub mod wgsl;
 
 pub use buffers::{Array, Counts, Elem, Len, ARRAYS};
 pub use context::{default_xdg_runtime_dir, GpuContext};
-pub use params::{spread_table, GpuParams};
+pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, SortParams};
 pub use pass::{Access, Binding, Kind, Pass, PassDecl, COMMON, NEIGHBOURS};
 pub use passes::PASSES;
+pub use render::water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
-pub use sim::{bytes_per_fluid_particle, cpu_only, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers, SolveStats};
-pub use sort::{CellRangesGpu, RadixSort, RangeParams, ScanParams, SortParams, SortScratch};
+pub use sim::{bytes_per_fluid_particle, cpu_only, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers};
+pub use sort::{CellRangesGpu, RadixSort, SortScratch};
 pub use timer::Timer;
-pub use water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};
 pub use wgsl::{shader_source, SHADERS};
 
 /// The GPU crate's errors; each displays as one line.

@@ -3,8 +3,9 @@
 //! data (the rows of the step's pass table, crates/iisph-gpu/src/passes.rs).
 
 use crate::buffers::Buffers;
-use crate::wgsl::{pass_module, WORKGROUP_SIZE};
-use crate::{GpuContext, GpuParams, Timer};
+use crate::layout::{GpuParams, WORKGROUP_SIZE};
+use crate::wgsl::pass_module;
+use crate::{GpuContext, Timer};
 
 /// How a pass uses a binding.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

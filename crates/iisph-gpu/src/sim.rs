@@ -16,11 +16,10 @@
 //! an error sits on the threshold.
 
 use crate::buffers::{declared_bytes, Buffers, Counts, Len, ARRAYS};
+use crate::layout::{spread_table, GpuParams, SolveStats, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
 use crate::passes::Passes;
 use crate::sort::SortScratch;
-use crate::wgsl::{FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
-use crate::{CellRangesGpu, Error, GpuContext, GpuParams, RadixSort, Timer};
-use bytemuck::{Pod, Zeroable};
+use crate::{CellRangesGpu, Error, GpuContext, RadixSort, Timer};
 use glam::Vec3;
 use iisph_core::exec::Exec;
 use iisph_core::io::{Fields, Wanted};
@@ -31,33 +30,6 @@ use iisph_core::timestep::{self, Clock, Planned, Stepper};
 use iisph_core::{Scene, SimulationFailure, StepStats};
 use std::mem::{offset_of, size_of};
 use std::time::Instant;
-
-/// The Rust twin of `SolveStats` in shaders/solve.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct SolveStats {
-    pub iterations: u32,
-    pub done: u32,
-    pub n_active: u32,
-    pub min_iterations: u32,
-    pub max_iterations: u32,
-    /// The loop stops under this mean compression; the CPU sets it before each step
-    /// (`iisph_core::sim::next_solver_target`).
-    pub solver_target: f32,
-    pub solver_error: f32,
-    pub avg_density_error: f32,
-    pub max_density_error: f32,
-    /// From here on written with atomics by the particle passes (the prelude's STAT_*
-    /// are these offsets) and cleared at the start of each step.
-    pub max_speed: f32,
-    pub flags: u32,
-    /// Failing particles' sorted indices, inverted (`!i`; 0: none).
-    pub non_finite: u32,
-    pub source: u32,
-    pub flying: u32,
-    pub lost: u32,
-    pub outside: u32,
-}
 
 /// Byte offset in [`SolveStats`] of `max_speed`, the first word the particle passes write.
 const EVENTS_OFFSET: u64 = offset_of!(SolveStats, max_speed) as u64;
@@ -212,11 +184,11 @@ impl GpuSimulation {
         let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), own_pressure, &grid);
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
-        let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, &counts, groups_x);
+        let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, setup.fluid_x.len(), boundary.x.len(), groups_x);
         let buffers = Buffers::new(&ctx, &counts);
         let q = &ctx.queue;
         q.write_buffer(&buffers.params, 0, bytemuck::bytes_of(&params));
-        q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&crate::spread_table(&grid)));
+        q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&spread_table(&grid)));
         let b4: Vec<[f32; 4]> = boundary.x.iter().zip(&boundary.psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
         q.write_buffer(&buffers.boundary, 0, bytemuck::cast_slice(&b4));
         q.write_buffer(&buffers.boundary_friction, 0, bytemuck::cast_slice(&boundary.friction));

@@ -7,43 +7,14 @@
 //! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
 //! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
 
-use crate::wgsl::{pass_module as module, RADIX_BITS, SORT_BLOCK as BLOCK, WORKGROUP_SIZE};
+use crate::layout::{RangeParams, ScanParams, SortParams, RADIX_BITS, SORT_BLOCK as BLOCK, WORKGROUP_SIZE};
+use crate::wgsl::pass_module as module;
 use crate::{Error, GpuContext, Timer};
-use bytemuck::{Pod, Zeroable};
+use bytemuck::Pod;
 use wgpu::util::DeviceExt;
 
 /// Radix passes over a 32-bit key.
 const PASSES: u32 = 32 / RADIX_BITS;
-
-/// The uniform of radix_sort.wgsl (`SortParams`; layout checked against naga's by a test).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct SortParams {
-    pub n: u32,
-    /// The digit's lowest bit in this pass.
-    pub shift: u32,
-    pub num_blocks: u32,
-    /// Workgroups along x of the 2D dispatch.
-    pub groups_x: u32,
-}
-
-/// The uniform of prefix_scan.wgsl (`ScanParams`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct ScanParams {
-    pub len: u32,
-    pub groups_x: u32,
-}
-
-/// The uniform of cell_ranges.wgsl (`RangeParams`).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct RangeParams {
-    pub n: u32,
-    pub key_count: u32,
-    pub groups_x: u32,
-    pub _pad: u32,
-}
 
 /// A storage buffer of `words` u32 (at least one).
 fn storage(ctx: &GpuContext, label: &str, words: u64) -> wgpu::Buffer {

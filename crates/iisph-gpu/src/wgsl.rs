@@ -3,7 +3,7 @@
 //!
 //! 1. a prelude of `const` declarations for every number Rust defines and the shaders use
 //!    ([`prelude`]: the workgroup and sort block sizes, the sort keys and formula
-//!    constants of iisph-core, the word indices of [`SolveStats`] and its flag bits), so
+//!    constants of iisph-core, the word indices of [`SolveStats`] and its flag bits, all from [`crate::layout`]), so
 //!    no number is written on both
 //!    sides of the Rust/WGSL line;
 //! 2. the files the shader asks for on its first line, `// requires: a.wgsl b.wgsl`,
@@ -15,25 +15,11 @@
 //! tests reflect, and naga_oil follows its own naga release (and renames what it imports),
 //! which would tie us to its pace on top of wgpu's.
 
-use crate::sim::SolveStats;
+use crate::layout::SolveStats;
+pub use crate::layout::{FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY, RADIX_BITS, SORT_BLOCK, WORKGROUP_SIZE};
 use crate::GpuContext;
 use std::fmt::Write;
 use std::mem::offset_of;
-
-/// Threads per workgroup of every particle pass and reduction.
-pub const WORKGROUP_SIZE: u32 = 256;
-/// Bits of the radix sort's digit: 256 digits, counted by a 256-thread block.
-pub const RADIX_BITS: u32 = 8;
-/// Elements per block of the radix sort and the prefix scan (one per thread; the
-/// histogram clears one digit's count per thread, so it is also the digit count).
-pub const SORT_BLOCK: u32 = 1 << RADIX_BITS;
-
-/// `SolveStats::flags` bits: a new position or velocity is not finite; a velocity or a
-/// position before the step was not finite. (A blow-up needs no flag: it is decided from
-/// the step's largest speed, by iisph-core's rule.)
-pub const FLAG_NON_FINITE: u32 = 1;
-pub const FLAG_SOURCE_VELOCITY: u32 = 2;
-pub const FLAG_SOURCE_POSITION: u32 = 4;
 
 /// Every WGSL file of shaders/, by file name, compiled into the crate (build.rs lists
 /// the folder, so a new shader needs no Rust edit).

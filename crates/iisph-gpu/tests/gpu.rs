@@ -7,7 +7,7 @@ use iisph_core::exec::Exec;
 use iisph_core::grid::{CellRanges, NeighbourList, INVALID_KEY};
 use iisph_core::passes::{self, Boundary, Neighbourhood, Params};
 use iisph_core::Scene;
-use iisph_gpu::{spread_table, Access, CellRangesGpu, Counts, GpuContext, GpuParams, Pass, RadixSort, SolveStats};
+use iisph_gpu::{spread_table, Access, CellRangesGpu, GpuContext, GpuParams, Pass, RadixSort, SolveStats};
 use std::mem::offset_of;
 
 mod common;
@@ -127,113 +127,41 @@ fn cell_ranges_equal_cpu() {
     }
 }
 
-/// GpuParams has exactly the size and field offsets naga computes for `Params` in
-/// shaders/common.wgsl.
+/// Every struct with a WGSL twin (`iisph_gpu::layout`) has exactly the size, fields and
+/// offsets naga computes for its twin, its field list generated from its declaration; and
+/// the prelude's STAT_* words are SolveStats' fields.
 #[test]
-fn gpu_params_match_the_wgsl_layout() {
-    use std::mem::offset_of;
-    check_layout(
-        "common.wgsl",
-        "Params",
-        std::mem::size_of::<GpuParams>(),
-        &[
-            ("origin", offset_of!(GpuParams, origin)),
-            ("inv_cell", offset_of!(GpuParams, inv_cell)),
-            ("dims", offset_of!(GpuParams, dims)),
-            ("n_fluid", offset_of!(GpuParams, n_fluid)),
-            ("h", offset_of!(GpuParams, h)),
-            ("h2", offset_of!(GpuParams, h2)),
-            ("sigma", offset_of!(GpuParams, sigma)),
-            ("grad_sigma", offset_of!(GpuParams, grad_sigma)),
-            ("mass", offset_of!(GpuParams, mass)),
-            ("rest_density", offset_of!(GpuParams, rest_density)),
-            ("dt", offset_of!(GpuParams, dt)),
-            ("n_boundary", offset_of!(GpuParams, n_boundary)),
-            ("groups_x", offset_of!(GpuParams, groups_x)),
-            ("omega", offset_of!(GpuParams, omega)),
-            ("viscosity_coef", offset_of!(GpuParams, viscosity_coef)),
-            ("tait_exponent", offset_of!(GpuParams, tait_exponent)),
-            ("gravity", offset_of!(GpuParams, gravity)),
-            ("tait_stiffness", offset_of!(GpuParams, tait_stiffness)),
-            ("box_min", offset_of!(GpuParams, box_min)),
-            ("friction_coef", offset_of!(GpuParams, friction_coef)),
-            ("box_max", offset_of!(GpuParams, box_max)),
-            ("relax", offset_of!(GpuParams, relax)),
-            ("own_boundary_pressure", offset_of!(GpuParams, own_boundary_pressure)),
-            ("_pad0", offset_of!(GpuParams, _pad0)),
-            ("_pad1", offset_of!(GpuParams, _pad1)),
-            ("_pad2", offset_of!(GpuParams, _pad2)),
-        ],
-    );
-}
-
-/// The solve statistics the CPU reads between chunks match shaders/solve.wgsl.
-#[test]
-fn solve_stats_match_the_wgsl_layout() {
-    use iisph_gpu::SolveStats as S;
-    use std::mem::offset_of;
-    check_layout(
-        "solve.wgsl",
-        "SolveStats",
-        std::mem::size_of::<S>(),
-        &[
-            ("iterations", offset_of!(S, iterations)),
-            ("done", offset_of!(S, done)),
-            ("n_active", offset_of!(S, n_active)),
-            ("min_iterations", offset_of!(S, min_iterations)),
-            ("max_iterations", offset_of!(S, max_iterations)),
-            ("solver_target", offset_of!(S, solver_target)),
-            ("solver_error", offset_of!(S, solver_error)),
-            ("avg_density_error", offset_of!(S, avg_density_error)),
-            ("max_density_error", offset_of!(S, max_density_error)),
-            ("max_speed", offset_of!(S, max_speed)),
-            ("flags", offset_of!(S, flags)),
-            ("non_finite", offset_of!(S, non_finite)),
-            ("source", offset_of!(S, source)),
-            ("flying", offset_of!(S, flying)),
-            ("lost", offset_of!(S, lost)),
-            ("outside", offset_of!(S, outside)),
-        ],
-    );
+fn layout_structs_match_their_wgsl_twins() {
+    use iisph_gpu::layout::{GpuParams, RangeParams, ScanParams, SolveStats, SortParams};
+    use std::mem::size_of;
+    check_layout("common.wgsl", "Params", size_of::<GpuParams>(), GpuParams::FIELDS);
+    check_layout("solve.wgsl", "SolveStats", size_of::<SolveStats>(), SolveStats::FIELDS);
+    check_layout("radix_sort.wgsl", "SortParams", size_of::<SortParams>(), SortParams::FIELDS);
+    check_layout("prefix_scan.wgsl", "ScanParams", size_of::<ScanParams>(), ScanParams::FIELDS);
+    check_layout("cell_ranges.wgsl", "RangeParams", size_of::<RangeParams>(), RangeParams::FIELDS);
+    assert_eq!(GpuParams::FIELDS.len(), 26, "the generated list holds every field");
     // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
     let prelude = iisph_gpu::wgsl::prelude();
-    assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(S, max_speed) / 4)), "{prelude}");
-    assert!(prelude.contains(&format!("const STAT_OUTSIDE: u32 = {}u;", offset_of!(S, outside) / 4)), "{prelude}");
+    assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(SolveStats, max_speed) / 4)), "{prelude}");
+    assert!(prelude.contains(&format!("const STAT_OUTSIDE: u32 = {}u;", offset_of!(SolveStats, outside) / 4)), "{prelude}");
 }
 
-/// The sort, scan and range uniforms match their WGSL structs.
+/// The layout check fails where the two sides disagree: a field missing, two fields
+/// swapped, a wrong size.
 #[test]
-fn sort_uniforms_match_the_wgsl_layout() {
-    use iisph_gpu::{RangeParams, ScanParams, SortParams};
-    use std::mem::{offset_of, size_of};
-    check_layout(
-        "radix_sort.wgsl",
-        "SortParams",
-        size_of::<SortParams>(),
-        &[
-            ("n", offset_of!(SortParams, n)),
-            ("shift", offset_of!(SortParams, shift)),
-            ("num_blocks", offset_of!(SortParams, num_blocks)),
-            ("groups_x", offset_of!(SortParams, groups_x)),
-        ],
-    );
-    check_layout(
-        "prefix_scan.wgsl",
-        "ScanParams",
-        size_of::<ScanParams>(),
-        &[("len", offset_of!(ScanParams, len)), ("groups_x", offset_of!(ScanParams, groups_x))],
-    );
-    check_layout(
-        "cell_ranges.wgsl",
-        "RangeParams",
-        size_of::<RangeParams>(),
-        &[
-            ("n", offset_of!(RangeParams, n)),
-            ("key_count", offset_of!(RangeParams, key_count)),
-            ("groups_x", offset_of!(RangeParams, groups_x)),
-            ("_pad", offset_of!(RangeParams, _pad)),
-        ],
-    );
+fn a_layout_that_disagrees_with_its_twin_is_caught() {
+    use iisph_gpu::layout::GpuParams;
+    let fields = GpuParams::FIELDS;
+    let size = std::mem::size_of::<GpuParams>();
+    let fails = |size: usize, list: Vec<(&'static str, usize)>| {
+        std::panic::catch_unwind(|| check_layout("common.wgsl", "Params", size, &list)).is_err()
+    };
+    assert!(!fails(size, fields.to_vec()), "the true list passes");
+    assert!(fails(size, fields[..fields.len() - 1].to_vec()), "a missing field");
+    let mut swapped = fields.to_vec();
+    swapped.swap(4, 5);
+    assert!(fails(size, swapped), "two fields swapped");
+    assert!(fails(size + 16, fields.to_vec()), "a wrong size");
 }
 
 /// A jittered, moving `breaking_dam` state with its boundary, its CPU neighbourhood and
@@ -282,7 +210,7 @@ impl Case {
             ..Params::from_scene(&scene)
         };
         // groups_x = 7: a 2D dispatch.
-        let params = GpuParams::new(&k, &grid, &scene, &Counts::new(x.len(), bx.len(), false, &grid), 7);
+        let params = GpuParams::new(&k, &grid, &scene, x.len(), bx.len(), 7);
         let params_buf = {
             use wgpu::util::DeviceExt;
             ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

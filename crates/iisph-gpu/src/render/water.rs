@@ -3,7 +3,7 @@
 //! groups; the renderer records the passes in [`Water::encode`] between its opaque pass
 //! (into [`Water::scene_view`], not the frame) and its translucent one.
 
-use crate::render::{begin, pipeline, texture, Depth};
+use super::shared::{begin, pipeline, texture, Depth};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use iisph_core::Scene;
