@@ -336,7 +336,7 @@ pub fn pressure_over_density2(exec: Exec, rho: &[f32], p: &[f32], out: &mut [f32
 /// `compute_sum_dij_pj` (Algorithm 1 line 14), stored fused with the particle's own
 /// term: `t_i = sum_j d_ij p_j + d_ii p_i = -dt^2 m sum_j p_j / rho_j^2 gradW_ij + d_ii p_i`
 /// (metres), plus the boundary samples' own pressures' `sum_b d_ib p_b` where they have
-/// them ([`boundary_displacement`]): `t_i` is then the whole displacement pressure causes.
+/// them (`boundary_displacement`): `t_i` is then the whole displacement pressure causes.
 /// `compute_pressure` needs `s_j + d_jj p_j` of every neighbour j, so storing the sum once
 /// per particle saves reading d_jj, p_j and s_j per pair (36 bytes on the GPU) for
 /// one vec4; `s_i` itself is `t_i - d_ii p_i` (the thesis stores s and recomputes d_jj p_j

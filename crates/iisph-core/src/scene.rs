@@ -133,7 +133,7 @@ pub struct SimulationSettings {
     /// retaken with half the step ([`crate::timestep`]). Default: 10 times
     /// `sqrt(2 |g| H)` plus the largest initial speed, `H` the domain's extent along
     /// gravity, and at least 1 m/s: a net for garbage velocities (impact jets reach 1.5-4.0
-    /// `sqrt(2 |g| H)` in the bundled scenes, [`crate::timestep::SPEED_LIMIT_FACTOR`]).
+    /// `sqrt(2 |g| H)` in the bundled scenes, [`SPEED_LIMIT_FACTOR`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f32>,
     /// How often a rejected step is retaken with half the step before the run fails
@@ -158,6 +158,18 @@ pub enum Method {
     /// Weakly compressible SPH with the Tait equation (Becker and Teschner 2007).
     Wcsph,
 }
+
+/// Retakes of one step (each with half the step of the one before) before the run fails:
+/// the default of `simulation.max_retakes`.
+pub const MAX_RETAKES: u32 = 5;
+
+/// The default speed limit is this many times `sqrt(2 |g| H)` (see
+/// [`Scene::speed_limit`]; the rule is [`crate::timestep`]'s): a net for garbage velocities, not a bound on physical jets.
+/// Impacts make thin jets well past the free-fall speed: measured at the scenes' own
+/// settings to 1.2 s, the largest speeds are 1.5 (dam_break_mm_2d, the run-up at the far
+/// wall) to 4.0 (simple, the flat block's bottom edges on landing) times `sqrt(2 |g| H)`
+/// (BENCHMARKS.md, "Time steps").
+pub const SPEED_LIMIT_FACTOR: f32 = 10.0;
 
 /// Where the boundary's pressure comes from in IISPH's pressure solve
 /// ([`crate::passes`]).
@@ -455,7 +467,7 @@ fn yes() -> bool {
     true
 }
 fn default_max_retakes() -> u32 {
-    crate::timestep::MAX_RETAKES
+    MAX_RETAKES
 }
 fn default_min_time_step() -> f32 {
     1e-4
@@ -1398,7 +1410,7 @@ impl Scene {
         let (lo, hi) = self.domain_box();
         let height = (hi - lo).abs().dot(g.normalize_or_zero().abs());
         let initial = self.fluids.iter().map(|f| Vec3::from(f.velocity).length()).fold(0.0, f32::max);
-        (crate::timestep::SPEED_LIMIT_FACTOR * ((2.0 * g.length() * height).sqrt() + initial)).max(1.0)
+        (SPEED_LIMIT_FACTOR * ((2.0 * g.length() * height).sqrt() + initial)).max(1.0)
     }
 
     /// The simulated time at which frame `frame` (1-based) ends: `frame * frame_interval`,

@@ -30,6 +30,7 @@ use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::passes::{self, BoundaryRows, Motion, Neighbourhood, Params};
 use crate::scene::{BoundaryPressure, Method, Scene};
+pub use crate::timestep::StepStats;
 use crate::timestep::{self, Clock, Planned, Stepper};
 use crate::{Error, SimulationFailure};
 use glam::Vec3;
@@ -110,40 +111,6 @@ pub fn check_positions(grid: &GridGeometry, n: usize, x: &[Vec3]) -> Result<(), 
         )));
     }
     Ok(())
-}
-
-/// Statistics of one time step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepStats {
-    /// Steps completed, this one included.
-    pub step: u64,
-    /// Pressure iterations (0 for WCSPH).
-    pub iterations: u32,
-    /// The solver's own estimate of the average compression at its last iteration.
-    /// It stops below a target under eta, see [`ETA_SAFETY`].
-    pub solver_error: f32,
-    /// Measured: mean over active fluid particles of max(rho / rho0 - 1, 0), at the new
-    /// positions.
-    pub avg_density_error: f32,
-    /// Measured: the largest max(rho / rho0 - 1, 0).
-    pub max_density_error: f32,
-    /// Largest particle speed after the step, m/s.
-    pub max_speed: f32,
-    /// Fluid particles outside the box (the domain up to the wall tops) after the step:
-    /// flying or splashing over the walls. They come back or are lost.
-    pub escaped: u32,
-    /// Fluid particles removed for good so far: fallen below the floor outside the walls.
-    pub lost: u32,
-    /// The pressure solve stopped at max_iterations without reaching eta.
-    pub hit_max_iterations: bool,
-    /// Wall-clock time of the step, ms.
-    pub physics_ms: f64,
-    /// The step's time step, s (varies with `simulation.adaptive_time_step`, a frame's last
-    /// step or two may be shorter to end it on time, and a retaken step is halved).
-    pub dt: f32,
-    /// Attempts of this step that were rejected and retaken with half the time step
-    /// ([`crate::timestep`]).
-    pub rejected: u32,
 }
 
 /// `to[index[a]] = from[a]` (the active samples' values into the whole boundary's).

@@ -30,15 +30,11 @@
 //! order: 32 bytes per particle on the CPU, 36 on the GPU, in device memory).
 
 use crate::scene::{Method, Scene};
-use crate::sim::StepStats;
+pub use crate::scene::{MAX_RETAKES, SPEED_LIMIT_FACTOR};
 use crate::SimulationFailure;
 
 /// A step whose measured mean compression is above this many times eta is retaken.
 pub const REJECT_DENSITY: f32 = 2.0;
-
-/// Retakes of one step (each with half the step of the one before) before the run fails:
-/// the default of `simulation.max_retakes`.
-pub const MAX_RETAKES: u32 = 5;
 
 /// A fixed time step warns once when a step moves the fastest particle more than this
 /// many spacings (the adaptive step's default CFL is 0.2).
@@ -49,13 +45,39 @@ pub const CFL_WARNING: f32 = 0.5;
 /// any CFL bound; a shorter step always cures it, unlike a speed limit).
 pub const MAX_MOVE: f32 = 1.0;
 
-/// The default speed limit is this many times `sqrt(2 |g| H)` (see
-/// [`Scene::speed_limit`]): a net for garbage velocities, not a bound on physical jets.
-/// Impacts make thin jets well past the free-fall speed: measured at the scenes' own
-/// settings to 1.2 s, the largest speeds are 1.5 (dam_break_mm_2d, the run-up at the far
-/// wall) to 4.0 (simple, the flat block's bottom edges on landing) times `sqrt(2 |g| H)`
-/// (BENCHMARKS.md, "Time steps").
-pub const SPEED_LIMIT_FACTOR: f32 = 10.0;
+/// Statistics of one time step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    /// Steps completed, this one included.
+    pub step: u64,
+    /// Pressure iterations (0 for WCSPH).
+    pub iterations: u32,
+    /// The solver's own estimate of the average compression at its last iteration.
+    /// It stops below a target under eta, see [`crate::sim::ETA_SAFETY`].
+    pub solver_error: f32,
+    /// Measured: mean over active fluid particles of max(rho / rho0 - 1, 0), at the new
+    /// positions.
+    pub avg_density_error: f32,
+    /// Measured: the largest max(rho / rho0 - 1, 0).
+    pub max_density_error: f32,
+    /// Largest particle speed after the step, m/s.
+    pub max_speed: f32,
+    /// Fluid particles outside the box (the domain up to the wall tops) after the step:
+    /// flying or splashing over the walls. They come back or are lost.
+    pub escaped: u32,
+    /// Fluid particles removed for good so far: fallen below the floor outside the walls.
+    pub lost: u32,
+    /// The pressure solve stopped at max_iterations without reaching eta.
+    pub hit_max_iterations: bool,
+    /// Wall-clock time of the step, ms.
+    pub physics_ms: f64,
+    /// The step's time step, s (varies with `simulation.adaptive_time_step`, a frame's last
+    /// step or two may be shorter to end it on time, and a retaken step is halved).
+    pub dt: f32,
+    /// Attempts of this step that were rejected and retaken with half the time step
+    /// (this module).
+    pub rejected: u32,
+}
 
 /// A step at least this fraction of the wanted one removes all the existing compression
 /// ([`Planned::relax`] = 1).
