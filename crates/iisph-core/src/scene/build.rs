@@ -1,0 +1,71 @@
+//! The particles a scene starts with: its fluid blocks on the lattice and the boundary
+//! (walls and obstacle shells).
+
+use super::Scene;
+use glam::Vec3;
+
+impl Scene {
+    /// Builds the particles: fluid in scene order (block by block, x fastest), then the
+    /// boundary (walls and obstacle shells).
+    pub fn build(&self) -> Setup {
+        let s = self.simulation.spacing;
+        let mut fluid_x = Vec::new();
+        let mut fluid_v = Vec::new();
+        for f in &self.fluids {
+            let (min, max) = self.extent(f.min, f.max);
+            let n = self.block_counts(min, max);
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        fluid_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        fluid_v.push(Vec3::from(f.velocity));
+                    }
+                }
+            }
+        }
+        let (dmin, dmax, dn) = self.snapped_domain();
+        let l = self.domain.wall_layers as i64;
+        // A 2D scene has no walls in z: its walls are the lines of the floor and the sides.
+        let lz = if self.is_planar() { 0 } else { l };
+        let dn = dn.map(|n| n as i64);
+        let mut boundary_x = Vec::new();
+        for k in -lz..dn[2] + lz {
+            for j in -l..dn[1] {
+                for i in -l..dn[0] + l {
+                    let inside = (0..dn[0]).contains(&i) && j >= 0 && (0..dn[2]).contains(&k);
+                    if !inside {
+                        boundary_x.push(dmin + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                    }
+                }
+            }
+        }
+        for o in &self.obstacles {
+            let (min, max) = self.extent(o.min, o.max);
+            let e = (max - min) / s;
+            let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
+            let shell = |c: i64, n: i64| c < l || c >= n - l;
+            let planar = self.is_planar();
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
+                            boundary_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        }
+                    }
+                }
+            }
+        }
+        Setup { fluid_x, fluid_v, boundary_x, domain_min: dmin, domain_max: dmax }
+    }
+}
+
+/// The particles a scene starts with.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub fluid_x: Vec<Vec3>,
+    pub fluid_v: Vec<Vec3>,
+    pub boundary_x: Vec<Vec3>,
+    /// The domain after snapping to whole spacings.
+    pub domain_min: Vec3,
+    pub domain_max: Vec3,
+}
