@@ -1,0 +1,142 @@
+//! `dam_break`: the surge front and residual column against Martin & Moyce 1952.
+
+use super::*;
+
+/// The wall friction (m^2/s) of the dam-break runs with friction, a model parameter, not
+/// water's: from a sweep at a/40 (VALIDATION.md), where the front error falls from 0.31 a
+/// (slip) to 0.16 a at 0.01 and little further above it (0.15 at 0.03, 0.14 at 0.1).
+const DAM_BREAK_FRICTION: f32 = 0.01;
+
+/// Martin & Moyce in 2D at three (quick: two) resolutions, with slip walls and with wall
+/// friction, and in the 3D slab beside them: the front and residual-column curves, their
+/// errors, the convergence order of each 2D front error against spacing (a least-squares
+/// slope of log error on log spacing), and the cost of each run per simulated second (2D
+/// against the 3D slab at equal spacing). The verdict: the finest 2D run with friction
+/// within a quarter of a column width (RMS) of the experiment's front.
+pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+    let (planar, slab): (&[f32], &[f32]) = if quick { (&[0.04, 0.02], &[0.04]) } else { (&[0.02, 0.01, 0.005], &[0.04, 0.02, 0.0133]) };
+    let models = [("dam_break_mm_2d", planar, 0.0), ("dam_break_mm_2d", planar, DAM_BREAK_FRICTION), ("dam_break_mm", slab, 0.0)];
+    let mut runs = Vec::new();
+    let mut csv = String::from("scene,friction,spacing,particles,T,Z,tau,H\n");
+    let mut table = String::from("scene,friction,spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s,sim_s\n");
+    for (scene, spacings, friction) in models {
+        for &s in spacings {
+            let run = dam_break_run(scene, s, 4.2, Exec::Rayon, &[("domain.friction", friction.to_string())])?;
+            for (f, h) in run.front.iter().zip(&run.height) {
+                let _ = writeln!(csv, "{scene},{friction},{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
+            }
+            let (rms, max, n) = front_error(&run);
+            let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
+            let _ = writeln!(
+                table,
+                "{scene},{friction},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{:.3}",
+                run.particles, run.wall_s, run.sim_s
+            );
+            runs.push((run, rms, hrms));
+        }
+    }
+    write_file(&out.join("dam_break.csv"), &csv)?;
+    write_file(&out.join("dam_break_error.csv"), &table)?;
+    let planar = |r: &v::DamBreakRun| r.scene.ends_with("_2d");
+    let label = |r: &v::DamBreakRun| {
+        let d = if planar(r) { "2D" } else { "3D slab" };
+        let walls = if r.friction > 0.0 { format!(", friction {}", r.friction) } else { String::new() };
+        format!("{d}{walls}, a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles)
+    };
+    let mut series = vec![
+        Series::points("Martin & Moyce 1952, tables", parse_xy(v::FRONT_TABLES)),
+        Series::points("Martin & Moyce 1952, Fig. 3", parse_xy(v::FRONT_FIGURE)),
+    ];
+    series.extend(runs.iter().map(|(r, _, _)| Series::line(label(r), r.front.clone())));
+    let c = Chart {
+        title: "Dam break: surge front",
+        x_label: "T = t sqrt(2g/a)",
+        y_label: "Z = x / a",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
+    chart::save(&out.join("dam_break_front.png"), &c, &series)?;
+    let mut series = vec![Series::points("Martin & Moyce 1952", parse_xy(v::RESIDUAL_HEIGHT))];
+    series.extend(runs.iter().map(|(r, _, _)| Series::line(label(r), r.height.clone())));
+    let c = Chart {
+        title: "Dam break: residual column height",
+        x_label: "tau = t sqrt(g/a)",
+        y_label: "H = h / 2a",
+        log_x: false,
+        log_y: false,
+        hline: None,
+    };
+    chart::save(&out.join("dam_break_height.png"), &c, &series)?;
+    // Cost against accuracy with the probes' errors as the accuracy: one point per run,
+    // wall seconds per simulated second against the front's (then the residual column's)
+    // RMS error, a series per model.
+    let charts = [
+        ("dam_break_cost.png", "Dam break: cost against the front's error (rayon, 2 cores)", "front RMS error (Z = x / a)"),
+        (
+            "dam_break_cost_level.png",
+            "Dam break: cost against the residual column's error (rayon, 2 cores)",
+            "residual height RMS error (H = h / 2a)",
+        ),
+    ];
+    for (k, (file, title, y_label)) in charts.into_iter().enumerate() {
+        let cost_series: Vec<Series> = ["2D, slip walls", "2D, friction", "3D slab, slip walls"]
+            .iter()
+            .enumerate()
+            .map(|(m, name)| {
+                let pick = |r: &v::DamBreakRun| match m {
+                    0 => planar(r) && r.friction == 0.0,
+                    1 => planar(r) && r.friction > 0.0,
+                    _ => !planar(r),
+                };
+                let pts =
+                    runs.iter().filter(|(r, _, _)| pick(r)).map(|(r, e, h)| (r.wall_s / r.sim_s, if k == 0 { *e } else { *h })).collect();
+                Series::points(*name, pts)
+            })
+            .collect();
+        let c = Chart { title, x_label: "wall seconds per simulated second", y_label, log_x: true, log_y: false, hline: None };
+        chart::save(&out.join(file), &c, &cost_series)?;
+    }
+    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
+    // Convergence of the 2D front errors: the slope of log(error) on log(spacing).
+    let order = |friction: f32| {
+        let pts: Vec<(f64, f64)> = runs
+            .iter()
+            .filter(|(r, _, _)| planar(r) && r.friction == friction)
+            .map(|(r, e, _)| ((r.spacing as f64).ln(), e.ln()))
+            .collect();
+        slope(&pts)
+    };
+    // Cost per simulated second, 2D over the 3D slab (both slip) at the spacings both ran.
+    let slip = |r: &&(v::DamBreakRun, f64, f64)| r.0.friction == 0.0;
+    let cost: Vec<String> = runs
+        .iter()
+        .filter(|r| slip(r) && planar(&r.0))
+        .filter_map(|(p, _, _)| {
+            let s = runs.iter().find(|q| slip(q) && !planar(&q.0) && q.0.spacing == p.spacing)?;
+            Some(format!("2D/3D cost at a/{:.0}: {:.3}", 0.4 / p.spacing, p.wall_s / s.0.wall_s))
+        })
+        .collect();
+    let finest = runs.iter().rfind(|(r, _, _)| planar(r) && r.friction > 0.0).map_or(f64::NAN, |r| r.1);
+    let line = format!(
+        "{}; 2D front error order {:.2} (slip), {:.2} (friction); {}",
+        errors.join("; "),
+        order(0.0),
+        order(DAM_BREAK_FRICTION),
+        cost.join(", ")
+    );
+    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line })
+}
+
+/// The least-squares slope of y on x (NaN for fewer than two points).
+fn slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let (mx, my) = (p.iter().map(|q| q.0).sum::<f64>() / n, p.iter().map(|q| q.1).sum::<f64>() / n);
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    if p.len() < 2 || sxx == 0.0 {
+        f64::NAN
+    } else {
+        sxy / sxx
+    }
+}
