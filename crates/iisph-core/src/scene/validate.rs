@@ -6,10 +6,30 @@ use super::*;
 impl Scene {
     /// Checks every value and the geometry; names the first problem found.
     pub fn validate(&self) -> Result<(), Error> {
-        let bad = |m: String| Err(Error::Scene(format!("scene `{}`: {m}", self.name)));
+        let bad = |m: String| Error::Scene(format!("scene `{}`: {m}", self.name));
+        self.check_simulation().and_then(|_| self.check_solver()).and_then(|_| self.check_domain()).map_err(bad)?;
+        // The walls before the blocks: a domain too large for the lattice's u32 counts or
+        // for f32 rounding would otherwise leave the blocks "outside the domain".
+        let walls = self.wall_estimate();
+        if walls > MAX_PARTICLES {
+            return Err(bad(self.too_many(self.fluid_estimate(), walls)));
+        }
+        self.check_fluids().and_then(|_| self.check_obstacles()).map_err(bad)?;
+        let fluid = self.fluid_estimate();
+        if fluid.saturating_add(walls) > MAX_PARTICLES {
+            return Err(bad(self.too_many(fluid, walls)));
+        }
+        self.check_camera().map_err(bad)?;
+        // The grid must be buildable.
+        self.grid_geometry()?;
+        self.validate_probes().map_or(Ok(()), |m| Err(bad(m)))
+    }
+
+    /// `[simulation]`: the numbers, the time steps and the end time.
+    fn check_simulation(&self) -> Result<(), String> {
         let sim = &self.simulation;
         if !(2..=3).contains(&sim.dimensions) {
-            return bad(format!("simulation.dimensions must be 2 or 3, got {}", sim.dimensions));
+            return Err(format!("simulation.dimensions must be 2 or 3, got {}", sim.dimensions));
         }
         let positive = [
             ("simulation.spacing", sim.spacing),
@@ -19,32 +39,32 @@ impl Scene {
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{key} must be a positive number, got {v}"));
+                return Err(format!("{key} must be a positive number, got {v}"));
             }
         }
         for (key, nu) in [("artificial_viscosity", sim.artificial_viscosity), ("laminar_viscosity", sim.laminar_viscosity)] {
             if !(nu.is_finite() && nu >= 0.0) {
-                return bad(format!("simulation.{key} must be zero or positive, got {nu}"));
+                return Err(format!("simulation.{key} must be zero or positive, got {nu}"));
             }
         }
         if !(sim.cfl > 0.0 && sim.cfl <= 1.0) {
-            return bad(format!("simulation.cfl must be in (0, 1], got {}", sim.cfl));
+            return Err(format!("simulation.cfl must be in (0, 1], got {}", sim.cfl));
         }
         // min_time_step bounds only the adaptive step: a fixed time_step below its default
         // (1e-4 s) is a valid scene.
         if sim.adaptive_time_step && !(sim.min_time_step > 0.0 && sim.min_time_step <= sim.time_step) {
-            return bad(format!(
+            return Err(format!(
                 "simulation.min_time_step must be positive and at most simulation.time_step ({}), got {}",
                 sim.time_step, sim.min_time_step
             ));
         }
         if sim.frames == 0 || sim.steps_per_frame == 0 {
-            return bad("simulation.frames and simulation.steps_per_frame must be at least 1".into());
+            return Err("simulation.frames and simulation.steps_per_frame must be at least 1".into());
         }
         if let Some(max) = sim.max_time_step {
             let frame = self.frame_interval() as f32;
             if !(max.is_finite() && max >= sim.time_step && max <= frame * (1.0 + 1e-6)) {
-                return bad(format!(
+                return Err(format!(
                     "simulation.max_time_step must be at least simulation.time_step ({}) and at most a frame \
                      (steps_per_frame * time_step = {frame} s), got {max}",
                     sim.time_step
@@ -52,72 +72,82 @@ impl Scene {
             }
         }
         if sim.max_retakes > 20 {
-            return bad(format!(
+            return Err(format!(
                 "simulation.max_retakes must be at most 20 (a step of a millionth of the wanted one), got {}",
                 sim.max_retakes
             ));
         }
         if let Some(v) = sim.speed_limit {
             if !(v.is_finite() && v > 0.0) {
-                return bad(format!("simulation.speed_limit must be a positive speed in m/s, got {v}"));
+                return Err(format!("simulation.speed_limit must be a positive speed in m/s, got {v}"));
             }
         }
         if let Some(t) = sim.end_time {
             if !(t.is_finite() && t > 0.0) {
-                return bad(format!("simulation.end_time must be a positive number of seconds, got {t}"));
+                return Err(format!("simulation.end_time must be a positive number of seconds, got {t}"));
             }
             if t / self.frame_interval() > u32::MAX as f64 {
-                return bad(format!("simulation.end_time {t} s is more than {} frames of {} s", u32::MAX, self.frame_interval()));
+                return Err(format!("simulation.end_time {t} s is more than {} frames of {} s", u32::MAX, self.frame_interval()));
             }
         }
         if sim.gravity.iter().any(|g| !g.is_finite()) {
-            return bad(format!("simulation.gravity must be finite, got {}", self.show(&sim.gravity)));
+            return Err(format!("simulation.gravity must be finite, got {}", self.show(&sim.gravity)));
         }
+        Ok(())
+    }
+
+    /// `[solver]`.
+    fn check_solver(&self) -> Result<(), String> {
         let sol = &self.solver;
         if !(sol.eta > 0.0 && sol.eta < 1.0) {
-            return bad(format!("solver.eta is a fraction in (0, 1) (0.001 = 0.1 %), got {}", sol.eta));
+            return Err(format!("solver.eta is a fraction in (0, 1) (0.001 = 0.1 %), got {}", sol.eta));
         }
         if sol.min_iterations == 0 || sol.max_iterations < sol.min_iterations {
-            return bad(format!(
+            return Err(format!(
                 "solver.min_iterations ({}) must be at least 1 and at most solver.max_iterations ({})",
                 sol.min_iterations, sol.max_iterations
             ));
         }
         if !(sol.omega > 0.0 && sol.omega <= 1.0) {
-            return bad(format!("solver.omega must be in (0, 1], got {}", sol.omega));
+            return Err(format!("solver.omega must be in (0, 1], got {}", sol.omega));
         }
         if sol.boundary_pressure != BoundaryPressure::Mirrored && sol.method == Method::Wcsph {
-            return bad(format!(
+            return Err(format!(
                 "solver.boundary_pressure = \"{}\" needs solver.method = \"iisph\" (WCSPH solves no pressure equation)",
                 sol.boundary_pressure.name()
             ));
         }
         if let Some(c) = sol.speed_of_sound {
             if !(c.is_finite() && c > 0.0) {
-                return bad(format!("solver.speed_of_sound must be a positive number, got {c}"));
+                return Err(format!("solver.speed_of_sound must be a positive number, got {c}"));
             }
         }
         if !(sol.tait_exponent.is_finite() && sol.tait_exponent >= 1.0) {
-            return bad(format!("solver.tait_exponent must be at least 1, got {}", sol.tait_exponent));
+            return Err(format!("solver.tait_exponent must be at least 1, got {}", sol.tait_exponent));
         }
-        let all_finite = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
+        Ok(())
+    }
+
+    /// `[domain]` and the walls' and obstacles' friction: a box of at least two spacings.
+    fn check_domain(&self) -> Result<(), String> {
+        let sim = &self.simulation;
         let d = &self.domain;
         if !(all_finite(&d.min) && all_finite(&d.max)) || self.axes().any(|a| d.max[a] <= d.min[a]) {
-            return bad(format!("domain.max {} must exceed domain.min {} on every axis", self.show(&d.max), self.show(&d.min)));
+            return Err(format!("domain.max {} must exceed domain.min {} on every axis", self.show(&d.max), self.show(&d.min)));
         }
         let frictions = std::iter::once(("domain.friction".to_string(), d.friction))
             .chain(self.obstacles.iter().enumerate().map(|(k, o)| (format!("obstacle.{k}.friction"), o.friction)));
         for (key, f) in frictions {
             if !(f.is_finite() && f >= 0.0) {
-                return bad(format!("{key} must be zero or positive (m^2/s), got {f}"));
+                return Err(format!("{key} must be zero or positive (m^2/s), got {f}"));
             }
         }
         if !(1..=4).contains(&d.wall_layers) {
-            return bad(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
+            return Err(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
         }
-        let (dmin, dmax, dn) = self.snapped_domain();
+        let (_, _, dn) = self.snapped_domain();
         if self.axes().any(|a| dn[a] < 2) {
-            return bad(format!(
+            return Err(format!(
                 "simulation.spacing {} m is too coarse for the domain (extent {:?} m at scale {}): \
                  it needs at least 2 spacings along every axis",
                 sim.spacing,
@@ -125,38 +155,49 @@ impl Scene {
                 sim.scale
             ));
         }
-        let too_many = |fluid: u64, walls: u64| {
-            bad(format!(
-                "{} fluid and {} wall particles at simulation.scale = {} and simulation.spacing = {} m \
-                 exceed the limit of {MAX_PARTICLES}: raise simulation.spacing or lower simulation.scale",
-                count_text(fluid),
-                count_text(walls),
-                sim.scale,
-                sim.spacing
-            ))
-        };
-        // The walls before the blocks: a domain too large for the lattice's u32 counts or
-        // for f32 rounding would otherwise leave the blocks "outside the domain".
-        let walls = self.wall_estimate();
-        if walls > MAX_PARTICLES {
-            return too_many(self.fluid_estimate(), walls);
-        }
+        Ok(())
+    }
+
+    /// The message for more particles than [`MAX_PARTICLES`].
+    fn too_many(&self, fluid: u64, walls: u64) -> String {
+        let sim = &self.simulation;
+        format!(
+            "{} fluid and {} wall particles at simulation.scale = {} and simulation.spacing = {} m \
+             exceed the limit of {MAX_PARTICLES}: raise simulation.spacing or lower simulation.scale",
+            count_text(fluid),
+            count_text(walls),
+            sim.scale,
+            sim.spacing
+        )
+    }
+
+    /// Whether the box `min`..`max` lies in the snapped domain, within a thousandth of a
+    /// spacing.
+    fn inside_domain(&self, min: Vec3, max: Vec3) -> bool {
+        let (dmin, dmax, _) = self.snapped_domain();
+        let tol = 1e-3 * self.simulation.spacing;
+        min.cmpge(dmin - tol).all() && max.cmple(dmax + tol).all()
+    }
+
+    /// The `[[fluid]]` blocks: at least one, each finite, in the domain, at least a spacing
+    /// thick, slow enough for the first step, overlapping no other block and no obstacle.
+    fn check_fluids(&self) -> Result<(), String> {
+        let (sim, d) = (&self.simulation, &self.domain);
+        let inside = |min: Vec3, max: Vec3| self.inside_domain(min, max);
         if self.fluids.is_empty() {
-            return bad("no fluid: add at least one [[fluid]] block".into());
+            return Err("no fluid: add at least one [[fluid]] block".into());
         }
-        let tol = 1e-3 * sim.spacing;
-        let inside = |min: Vec3, max: Vec3| min.cmpge(dmin - tol).all() && max.cmple(dmax + tol).all();
         for (i, f) in self.fluids.iter().enumerate() {
             let (min, max) = self.extent(f.min, f.max);
             if !(all_finite(&f.min) && all_finite(&f.max) && all_finite(&f.velocity)) {
-                return bad(format!("fluid block {i} has a non-finite coordinate or velocity"));
+                return Err(format!("fluid block {i} has a non-finite coordinate or velocity"));
             }
             if (0..3).any(|a| max[a] <= min[a]) {
-                return bad(format!("fluid block {i}: max {} must exceed min {} on every axis", self.show(&f.max), self.show(&f.min)));
+                return Err(format!("fluid block {i}: max {} must exceed min {} on every axis", self.show(&f.max), self.show(&f.min)));
             }
             let speed = f.velocity.iter().map(|&c| (c as f64).powi(2)).sum::<f64>().sqrt() as f32;
             if speed * sim.time_step > self.support_radius() {
-                return bad(format!(
+                return Err(format!(
                     "fluid block {i}: its speed {speed:e} m/s moves a particle more than the support radius ({} m) in one time step \
                      of {} s: lower the velocity or simulation.time_step",
                     self.support_radius(),
@@ -164,7 +205,7 @@ impl Scene {
                 ));
             }
             if !inside(min, max) {
-                return bad(format!(
+                return Err(format!(
                     "fluid block {i} [{}, {}] lies outside the domain [{}, {}]",
                     self.show(&f.min),
                     self.show(&f.max),
@@ -174,47 +215,53 @@ impl Scene {
             }
             let n = self.block_counts(min, max);
             if n.contains(&0) {
-                return bad(format!("fluid block {i} is thinner than one spacing ({} m) along some axis", sim.spacing));
+                return Err(format!("fluid block {i} is thinner than one spacing ({} m) along some axis", sim.spacing));
             }
             for (k, g) in self.fluids.iter().enumerate().take(i) {
                 let (gmin, gmax) = self.extent(g.min, g.max);
                 if boxes_overlap(min, max, gmin, gmax) {
-                    return bad(format!("fluid blocks {k} and {i} overlap"));
+                    return Err(format!("fluid blocks {k} and {i} overlap"));
                 }
             }
             for (k, o) in self.obstacles.iter().enumerate() {
                 let (omin, omax) = self.extent(o.min, o.max);
                 if boxes_overlap(min, max, omin, omax) {
-                    return bad(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside obstacles"));
+                    return Err(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside obstacles"));
                 }
             }
         }
+        Ok(())
+    }
+
+    /// The `[[obstacle]]` boxes: finite, in the domain, at least a spacing thick.
+    fn check_obstacles(&self) -> Result<(), String> {
+        let sim = &self.simulation;
+        let inside = |min: Vec3, max: Vec3| self.inside_domain(min, max);
         for (k, o) in self.obstacles.iter().enumerate() {
             let (min, max) = self.extent(o.min, o.max);
             if !(all_finite(&o.min) && all_finite(&o.max)) || (0..3).any(|a| max[a] <= min[a]) {
-                return bad(format!("obstacle {k}: max {} must exceed min {} on every axis", self.show(&o.max), self.show(&o.min)));
+                return Err(format!("obstacle {k}: max {} must exceed min {} on every axis", self.show(&o.max), self.show(&o.min)));
             }
             if !inside(min, max) {
-                return bad(format!("obstacle {k} [{}, {}] lies outside the domain", self.show(&o.min), self.show(&o.max)));
+                return Err(format!("obstacle {k} [{}, {}] lies outside the domain", self.show(&o.min), self.show(&o.max)));
             }
             if ((max - min) / sim.spacing).min_element() < 1.0 - 1e-3 {
-                return bad(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
+                return Err(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
             }
         }
-        let fluid = self.fluid_estimate();
-        if fluid.saturating_add(walls) > MAX_PARTICLES {
-            return too_many(fluid, walls);
-        }
+        Ok(())
+    }
+
+    /// `[camera]`.
+    fn check_camera(&self) -> Result<(), String> {
         let c = &self.camera;
         if !(all_finite(&c.eye) && all_finite(&c.target) && all_finite(&c.up))
             || (!self.is_planar() && Vec3::from(c.eye) == Vec3::from(c.target))
             || !(c.fov_deg > 1.0 && c.fov_deg < 179.0)
         {
-            return bad("camera: eye and target must differ (in 3D) and fov_deg must be in (1, 179)".into());
+            return Err("camera: eye and target must differ (in 3D) and fov_deg must be in (1, 179)".into());
         }
-        // The grid must be buildable.
-        self.grid_geometry()?;
-        self.validate_probes().map_or(Ok(()), bad)
+        Ok(())
     }
 
     /// The first problem of the `[[probe]]` sections, as a message.
@@ -496,6 +543,11 @@ pub(super) fn count_text(n: u64) -> String {
     } else {
         n.to_string()
     }
+}
+
+/// Whether every component is finite.
+fn all_finite(v: &[f32; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
 }
 
 fn boxes_overlap(amin: Vec3, amax: Vec3, bmin: Vec3, bmax: Vec3) -> bool {
