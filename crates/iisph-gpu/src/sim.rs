@@ -17,6 +17,7 @@
 
 use crate::buffers::{declared_bytes, Buffers, Counts, Len, ARRAYS};
 use crate::layout::{spread_table, GpuParams, SolveStats, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
+use crate::pass::Pass;
 use crate::passes::Passes;
 use crate::sort::SortScratch;
 use crate::{CellRangesGpu, Error, GpuContext, RadixSort, Timer};
@@ -408,58 +409,28 @@ impl GpuSimulation {
             return self.finish_step(encoder, start, ends_at);
         }
         ps.compute_aii.encode(&mut encoder, t);
-        // An extrapolated boundary's pressures, from each iterate before it is read.
-        let own = !self.scene.solver.boundary_pressure.is_mirrored();
+        let mut encoder = self.encode_pressure_loop(encoder)?;
+        let (ps, t) = (&self.passes, self.timer.as_ref());
+        if !self.scene.solver.boundary_pressure.is_mirrored() {
+            // The boundary pressures of the final iterate, which integrate reads.
+            ps.extrapolate_boundary.encode(&mut encoder, t);
+        }
+        ps.integrate.encode(&mut encoder, t);
+        self.finish_step(encoder, start, ends_at)
+    }
+
+    /// The pressure loop, recorded in chunks of iterations (see [`Self::step`]); returns
+    /// the encoder to record the rest of the step in.
+    fn encode_pressure_loop(&mut self, mut encoder: wgpu::CommandEncoder) -> Result<wgpu::CommandEncoder, Error> {
         let mut recorded = 0u32;
         let mut chunk = match self.loop_chunk {
             LoopChunk::Adaptive => (2 * self.clock.last.iterations).max(4),
             LoopChunk::Fixed(k) => k,
             LoopChunk::Profile => 1,
         };
-        let mut first = true;
         loop {
             let k = chunk.min(self.max_iterations - recorded);
-            if self.loop_chunk == LoopChunk::Profile {
-                if first {
-                    let mut cp =
-                        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("begin_solve"), timestamp_writes: None });
-                    ps.begin_solve.dispatch(&mut cp);
-                    first = false;
-                }
-                let args = &self.buffers.args;
-                let walls = own.then_some((&ps.extrapolate_boundary, true));
-                let body = [
-                    (&ps.compute_sum_dij_pj, true),
-                    (&ps.compute_pressure, true),
-                    (&ps.accept_pressure, true),
-                    (&ps.reduce_residual, false),
-                ];
-                for (pass, indirect) in walls.into_iter().chain(body) {
-                    let timestamp_writes = t.and_then(|t| t.writes(pass.name));
-                    let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(pass.name), timestamp_writes });
-                    if indirect {
-                        pass.dispatch_indirect(&mut cp, args);
-                    } else {
-                        pass.dispatch(&mut cp);
-                    }
-                }
-            } else {
-                let timestamp_writes = t.and_then(|t| t.writes("pressure_solve"));
-                let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes });
-                if first {
-                    ps.begin_solve.dispatch(&mut cp);
-                    first = false;
-                }
-                for _ in 0..k {
-                    if own {
-                        ps.extrapolate_boundary.dispatch_indirect(&mut cp, &self.buffers.args);
-                    }
-                    ps.compute_sum_dij_pj.dispatch_indirect(&mut cp, &self.buffers.args);
-                    ps.compute_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
-                    ps.accept_pressure.dispatch_indirect(&mut cp, &self.buffers.args);
-                    ps.reduce_residual.dispatch(&mut cp);
-                }
-            }
+            self.encode_iterations(&mut encoder, k, recorded == 0);
             recorded += k;
             if recorded >= self.max_iterations {
                 break;
@@ -473,12 +444,53 @@ impl GpuSimulation {
                 chunk *= 2;
             }
         }
-        if own {
-            // The boundary pressures of the final iterate, which integrate reads.
-            ps.extrapolate_boundary.encode(&mut encoder, t);
+        Ok(encoder)
+    }
+
+    /// The passes of one pressure iteration in order, each with whether it is dispatched
+    /// from the loop's indirect arguments (all but the residual reduction): an
+    /// extrapolated boundary's pressures first, from the iterate they are read with.
+    fn iteration(&self) -> impl Iterator<Item = (&Pass, bool)> {
+        let ps = &self.passes;
+        let walls = (!self.scene.solver.boundary_pressure.is_mirrored()).then_some((&ps.extrapolate_boundary, true));
+        let body =
+            [(&ps.compute_sum_dij_pj, true), (&ps.compute_pressure, true), (&ps.accept_pressure, true), (&ps.reduce_residual, false)];
+        walls.into_iter().chain(body)
+    }
+
+    /// Records `k` pressure iterations, after `begin_solve` where `first`: in one compute
+    /// pass timed as `pressure_solve`, or when profiling each pass in a compute pass of its
+    /// own with its timestamps.
+    fn encode_iterations(&self, encoder: &mut wgpu::CommandEncoder, k: u32, first: bool) {
+        let (ps, t, args) = (&self.passes, self.timer.as_ref(), &self.buffers.args);
+        let dispatch = |cp: &mut wgpu::ComputePass<'_>, pass: &Pass, indirect: bool| {
+            if indirect {
+                pass.dispatch_indirect(cp, args);
+            } else {
+                pass.dispatch(cp);
+            }
+        };
+        if self.loop_chunk == LoopChunk::Profile {
+            if first {
+                let mut cp =
+                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("begin_solve"), timestamp_writes: None });
+                ps.begin_solve.dispatch(&mut cp);
+            }
+            for (pass, indirect) in (0..k).flat_map(|_| self.iteration()) {
+                let timestamp_writes = t.and_then(|t| t.writes(pass.name));
+                let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(pass.name), timestamp_writes });
+                dispatch(&mut cp, pass, indirect);
+            }
+        } else {
+            let timestamp_writes = t.and_then(|t| t.writes("pressure_solve"));
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("pressure_solve"), timestamp_writes });
+            if first {
+                ps.begin_solve.dispatch(&mut cp);
+            }
+            for (pass, indirect) in (0..k).flat_map(|_| self.iteration()) {
+                dispatch(&mut cp, pass, indirect);
+            }
         }
-        ps.integrate.encode(&mut encoder, t);
-        self.finish_step(encoder, start, ends_at)
     }
 
     /// Neighbour search and density after the integration, timestamps, statistics.
