@@ -19,6 +19,7 @@ pub mod scene;
 pub mod sim;
 pub mod timestep;
 pub mod validation;
+pub mod world;
 
 pub use error::{Error, SimulationFailure};
 pub use exec::Exec;

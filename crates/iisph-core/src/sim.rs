@@ -32,6 +32,7 @@ use crate::passes::{self, BoundaryRows, Motion, Neighbourhood, Params};
 use crate::scene::{BoundaryPressure, Method, Scene};
 pub use crate::timestep::StepStats;
 use crate::timestep::{self, Clock, Planned, Stepper};
+use crate::world::{Start, World};
 use crate::{Error, SimulationFailure};
 use glam::Vec3;
 use std::time::Instant;
@@ -140,17 +141,6 @@ struct Fluid {
     /// the last good state intact.
     v_adv: Vec<Vec3>,
     p_next: Vec<f32>,
-}
-
-/// What does not move: the grid and the boundary particles, key-sorted once.
-#[derive(Clone, Debug)]
-struct World {
-    grid: GridGeometry,
-    boundary: passes::Boundary,
-    h2: f32,
-    /// The box of [`StepStats::escaped`].
-    box_min: Vec3,
-    box_max: Vec3,
 }
 
 /// The neighbour lists of the current step.
@@ -289,15 +279,8 @@ impl Simulation {
     pub fn new(scene: Scene, exec: Exec) -> Result<Self, Error> {
         scene.validate()?;
         scene.check_cpu_memory()?;
-        let setup = scene.build();
-        let grid = scene.grid_geometry()?;
-        let params = Params::from_scene(&scene);
-        // The boundary never moves: sort it and compute its volumes once.
-        let boundary = passes::Boundary::new(exec, &scene, &grid, setup.boundary_x);
-
-        let n = setup.fluid_x.len();
-        let (box_min, box_max) = scene.domain_box();
-        let (mut x, mut v) = (setup.fluid_x, setup.fluid_v);
+        let Start { world, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;
+        let n = x.len();
         x.shrink_to_fit();
         v.shrink_to_fit();
         let f = Fluid {
@@ -313,14 +296,13 @@ impl Simulation {
             v_adv: vec![Vec3::ZERO; n],
             p_next: vec![0.0; n],
         };
-        let clock = Clock { dt_next: params.dt, solver_target: ETA_SAFETY * scene.solver.eta, ..Default::default() };
         let mut s = Self {
             scene,
             exec,
-            params,
-            fluid_ranges: CellRanges::new(grid.key_count),
+            params: world.params,
+            fluid_ranges: CellRanges::new(world.grid.key_count),
             lists: Lists::default(),
-            world: World { grid, boundary, h2: params.kernel.h2(), box_min, box_max },
+            world,
             f,
             active: n,
             moving: n,
@@ -418,8 +400,8 @@ impl Simulation {
         self.timer.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
-        self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, w.h2, k);
-        self.lists.boundary.build(exec, &w.grid, &w.boundary.ranges, &w.boundary.x, x, w.h2, k);
+        self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, k.h2(), k);
+        self.lists.boundary.build(exec, &w.grid, &w.boundary.ranges, &w.boundary.x, x, k.h2(), k);
         if self.params.own_boundary_pressure() {
             self.find_walls();
         }
@@ -456,7 +438,7 @@ impl Simulation {
             v.resize(n, 0.0);
         }
         let world = &self.world;
-        a.fluid.build(self.exec, &world.grid, &self.fluid_ranges, &self.f.x, &a.x, world.h2, &self.params.kernel);
+        a.fluid.build(self.exec, &world.grid, &self.fluid_ranges, &self.f.x, &a.x, self.params.kernel.h2(), &self.params.kernel);
     }
 
     /// Density of the particles in the grid; the flying and lost have none (0).

@@ -24,10 +24,10 @@ use crate::{CellRangesGpu, Error, GpuContext, RadixSort, Timer};
 use glam::Vec3;
 use iisph_core::exec::Exec;
 use iisph_core::io::{Fields, Wanted};
-use iisph_core::passes::{Boundary, Params};
 use iisph_core::scene::Method;
-use iisph_core::sim::{next_solver_target, ETA_SAFETY};
+use iisph_core::sim::next_solver_target;
 use iisph_core::timestep::{self, Clock, Planned, Stepper};
+use iisph_core::world::{Start, World};
 use iisph_core::{Scene, SimulationFailure, StepStats};
 use std::mem::{offset_of, size_of};
 use std::time::Instant;
@@ -170,7 +170,8 @@ pub fn cpu_only(scene: &Scene) -> Option<String> {
 impl GpuSimulation {
     /// Sets a scene up on the GPU (IISPH or WCSPH): the declared arrays ([`crate::ARRAYS`]), the passes
     /// of the pass table ([`crate::passes`]), the static boundary (iisph-core's
-    /// [`Boundary`], uploaded once), then the initial neighbour search and density.
+    /// [`iisph_core::passes::Boundary`], uploaded once; both from [`Start`]), then the initial
+    /// neighbour search and density.
     pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
         scene.validate()?;
         if let Some(why) = cpu_only(&scene) {
@@ -179,26 +180,25 @@ impl GpuSimulation {
         let grid = scene.grid_geometry()?;
         // Said before anything is built or allocated.
         check_memory(&ctx, &scene, grid.key_count as u64)?;
-        let setup = scene.build();
-        let boundary = Boundary::new(Exec::Rayon, &scene, &grid, setup.boundary_x);
-        let own_pressure = !scene.solver.boundary_pressure.is_mirrored();
-        let counts = Counts::new(setup.fluid_x.len(), boundary.x.len(), own_pressure, &grid);
+        let Start { world, fluid_x, fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
+        let World { grid, boundary, params: k, .. } = &world;
+        let own_pressure = k.own_boundary_pressure();
+        let counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
-        let params = GpuParams::new(&Params::from_scene(&scene), &grid, &scene, setup.fluid_x.len(), boundary.x.len(), groups_x);
+        let params = GpuParams::new(k, grid, &scene, fluid_x.len(), boundary.x.len(), groups_x);
         let buffers = Buffers::new(&ctx, &counts);
         let q = &ctx.queue;
         q.write_buffer(&buffers.params, 0, bytemuck::bytes_of(&params));
-        q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&spread_table(&grid)));
+        q.write_buffer(&buffers.spread, 0, bytemuck::cast_slice(&spread_table(grid)));
         let b4: Vec<[f32; 4]> = boundary.x.iter().zip(&boundary.psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
         q.write_buffer(&buffers.boundary, 0, bytemuck::cast_slice(&b4));
         q.write_buffer(&buffers.boundary_friction, 0, bytemuck::cast_slice(&boundary.friction));
         let (start, end) = boundary.ranges.start_end();
         q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&start));
         q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&end));
-        let solver_target = ETA_SAFETY * scene.solver.eta;
         let (min_iterations, max_iterations) = (scene.solver.min_iterations, scene.solver.max_iterations);
-        let stats = SolveStats { min_iterations, max_iterations, solver_target, ..Default::default() };
+        let stats = SolveStats { min_iterations, max_iterations, solver_target: clock.solver_target, ..Default::default() };
         q.write_buffer(&buffers.stats, 0, bytemuck::bytes_of(&stats));
 
         let n = params.n_fluid;
@@ -221,12 +221,12 @@ impl GpuSimulation {
             timer: None,
             pass_ms: Vec::new(),
             loop_chunk: LoopChunk::Adaptive,
-            clock: Clock { dt_next: params.dt, solver_target, ..Default::default() },
+            clock,
             params,
             keep_due: true,
         };
         // The initial neighbour search and density, as Simulation::new does.
-        sim.upload_state(&setup.fluid_x, &setup.fluid_v, &vec![0.0; n as usize])?;
+        sim.upload_state(&fluid_x, &fluid_v, &vec![0.0; n as usize])?;
         sim.clock.last = sim.step_stats(&sim.read_stats()?, 0.0);
         sim.timer = Timer::new(&sim.ctx);
         Ok(sim)

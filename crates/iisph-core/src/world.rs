@@ -1,0 +1,50 @@
+//! What every backend builds from a scene before its first step, built once here: the
+//! grid, the boundary (key-sorted, with its volumes), the solver's constants, the box of
+//! the escaped count ([`World`]), and the initial fluid and clock ([`Start`]). The CPU
+//! solver keeps the world; the GPU solver uploads it.
+
+use crate::grid::GridGeometry;
+use crate::passes::{Boundary, Params};
+use crate::scene::Scene;
+use crate::sim::ETA_SAFETY;
+use crate::timestep::Clock;
+use crate::{Error, Exec};
+use glam::Vec3;
+
+/// What does not move: the grid and the boundary particles, key-sorted once, and the
+/// constants every pass reads.
+#[derive(Clone, Debug)]
+pub struct World {
+    pub grid: GridGeometry,
+    pub boundary: Boundary,
+    /// The solver's constants (`Params::from_scene`; the step loop sets `dt` and `relax`).
+    pub params: Params,
+    /// The box of [`crate::StepStats::escaped`].
+    pub box_min: Vec3,
+    pub box_max: Vec3,
+}
+
+/// A scene's world, its fluid in scene order and the clock before the first step.
+pub struct Start {
+    pub world: World,
+    pub fluid_x: Vec<Vec3>,
+    pub fluid_v: Vec<Vec3>,
+    /// Step 0 at time 0, wanting `simulation.time_step`, the pressure loop's target
+    /// `ETA_SAFETY * eta`.
+    pub clock: Clock,
+}
+
+impl Start {
+    /// Validates `scene` and builds its start: the particles (`Scene::build`), the grid
+    /// and the boundary's sort and volumes on `exec`.
+    pub fn new(scene: &Scene, exec: Exec) -> Result<Self, Error> {
+        scene.validate()?;
+        let setup = scene.build();
+        let grid = scene.grid_geometry()?;
+        let params = Params::from_scene(scene);
+        let boundary = Boundary::new(exec, scene, &grid, setup.boundary_x);
+        let (box_min, box_max) = scene.domain_box();
+        let clock = Clock { dt_next: params.dt, solver_target: ETA_SAFETY * scene.solver.eta, ..Default::default() };
+        Ok(Self { world: World { grid, boundary, params, box_min, box_max }, fluid_x: setup.fluid_x, fluid_v: setup.fluid_v, clock })
+    }
+}
