@@ -33,6 +33,29 @@ use crate::scene::{Method, Scene};
 pub use crate::scene::{MAX_RETAKES, SPEED_LIMIT_FACTOR};
 use crate::SimulationFailure;
 
+/// The pressure loop stops when the solver's *estimated* average compression is under a
+/// target below eta. The estimate is a linearisation of the density sum, and the
+/// compression measured at the new positions runs higher: by up to 10 % on `breaking_dam`
+/// at the thesis's time step and 20 % in the hydrostatic tank. So the target follows the
+/// last step's measured-to-estimated ratio, `target = ETA_SAFETY * eta / max(1, ratio)`,
+/// which keeps the *measured* mean under eta (the tests check the measured value).
+pub const ETA_SAFETY: f32 = 0.9;
+
+/// Bounds of the measured-to-estimated ratio the target follows.
+const RATIO_RANGE: (f32, f32) = (1.0, 2.0);
+
+/// The next step's stopping target (see [`ETA_SAFETY`]) after a step whose pressure solve
+/// estimated the mean compression `estimated` and whose density pass measured `measured`;
+/// `previous` where the step estimated none (WCSPH, or nothing compressed). Every backend
+/// calls this (the GPU after reading its step's statistics).
+pub fn next_solver_target(eta: f32, previous: f32, estimated: f32, measured: f32) -> f32 {
+    if estimated > 0.0 {
+        ETA_SAFETY * eta / (measured / estimated).clamp(RATIO_RANGE.0, RATIO_RANGE.1)
+    } else {
+        previous
+    }
+}
+
 /// A step whose measured mean compression is above this many times eta is retaken.
 pub const REJECT_DENSITY: f32 = 2.0;
 

@@ -6,8 +6,7 @@
 use crate::grid::GridGeometry;
 use crate::passes::{Boundary, Params};
 use crate::scene::Scene;
-use crate::sim::ETA_SAFETY;
-use crate::timestep::Clock;
+use crate::timestep::{Clock, ETA_SAFETY};
 use crate::{Error, Exec};
 use glam::Vec3;
 
