@@ -376,32 +376,7 @@ impl Renderer {
         target: Option<&wgpu::TextureView>,
     ) -> Result<f64, Error> {
         let start = Instant::now();
-        ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
-        if let Particles::Cpu { x, v, p, boundary } = particles {
-            if x.len() != v.len() || x.len() != p.len() {
-                return Err(Error::Input(iisph_core::Error::Scene(format!(
-                    "render: {} positions, {} velocities and {} pressures differ in length",
-                    x.len(),
-                    v.len(),
-                    p.len()
-                ))));
-            }
-            self.upload(ctx, x, v, p, boundary);
-        }
-        if self.settings.show_container && self.container.is_none() {
-            use wgpu::util::DeviceExt;
-            let (vertices, n_solid, n_glass) = container_triangles(scene);
-            let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("container"),
-                contents: bytemuck::cast_slice(&vertices),
-                usage: wgpu::BufferUsages::VERTEX,
-            });
-            self.container = Some((buffer, n_solid, n_glass));
-        }
-        if let Some(water) = &self.water {
-            let (view, proj) = self.view_proj(scene);
-            water.write_uniform(&ctx.queue, &WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height));
-        }
+        self.prepare(ctx, scene, &particles)?;
         let container = self.container.as_ref().filter(|_| self.settings.show_container);
         let (fluid, boundary) = match particles {
             Particles::Gpu(sim) => {
@@ -471,6 +446,39 @@ impl Renderer {
         ctx.queue.submit([encoder.finish()]);
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
         Ok(start.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// Everything a frame needs before it is drawn: the camera, a CPU solver's particles
+    /// uploaded (their lengths checked), the container's triangles (built once) and the
+    /// water's uniform.
+    fn prepare(&mut self, ctx: &GpuContext, scene: &Scene, particles: &Particles) -> Result<(), Error> {
+        ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
+        if let Particles::Cpu { x, v, p, boundary } = *particles {
+            if x.len() != v.len() || x.len() != p.len() {
+                return Err(Error::Input(iisph_core::Error::Scene(format!(
+                    "render: {} positions, {} velocities and {} pressures differ in length",
+                    x.len(),
+                    v.len(),
+                    p.len()
+                ))));
+            }
+            self.upload(ctx, x, v, p, boundary);
+        }
+        if self.settings.show_container && self.container.is_none() {
+            use wgpu::util::DeviceExt;
+            let (vertices, n_solid, n_glass) = container_triangles(scene);
+            let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("container"),
+                contents: bytemuck::cast_slice(&vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+            self.container = Some((buffer, n_solid, n_glass));
+        }
+        if let Some(water) = &self.water {
+            let (view, proj) = self.view_proj(scene);
+            water.write_uniform(&ctx.queue, &WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height));
+        }
+        Ok(())
     }
 
     fn upload(&mut self, ctx: &GpuContext, x: &[Vec3], v: &[Vec3], p: &[f32], boundary: &[Vec3]) {
