@@ -266,87 +266,90 @@ impl Scene {
 
     /// The first problem of the `[[probe]]` sections, as a message.
     fn validate_probes(&self) -> Option<String> {
-        let s = self.simulation.spacing;
         for (k, p) in self.probes.iter().enumerate() {
-            let name = &p.name;
-            let ok_name = !name.is_empty() && name != "time" && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
-            if !ok_name {
-                return Some(format!("probe {k}: name `{name}` must be letters, digits, `_`, `-` or `.` (and not `time`)"));
+            if let Err(m) = self.check_probe_name(k, p) {
+                return Some(m);
             }
-            if self.probes[..k].iter().any(|q| &q.name == name) {
-                return Some(format!("probe `{name}`: two probes have this name"));
+            if let Err(m) = self.check_probe(p) {
+                return Some(format!("probe `{}` ({}): {m}", p.name, p.kind.name()));
             }
-            if let Some(q) =
-                self.probes.iter().find(|q| q.kind == ProbeKind::Force && q.name != *name && self.probe_columns(q).contains(name))
-            {
-                return Some(format!("probe `{name}`: its name is a column of force probe `{}`", q.name));
+        }
+        None
+    }
+
+    /// Probe `k`'s name: a column name, unique, and no column of a force probe.
+    fn check_probe_name(&self, k: usize, p: &ProbeSpec) -> Result<(), String> {
+        let name = &p.name;
+        let ok_name = !name.is_empty() && name != "time" && name.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c));
+        if !ok_name {
+            return Err(format!("probe {k}: name `{name}` must be letters, digits, `_`, `-` or `.` (and not `time`)"));
+        }
+        if self.probes[..k].iter().any(|q| &q.name == name) {
+            return Err(format!("probe `{name}`: two probes have this name"));
+        }
+        if let Some(q) = self.probes.iter().find(|q| q.kind == ProbeKind::Force && q.name != *name && self.probe_columns(q).contains(name))
+        {
+            return Err(format!("probe `{name}`: its name is a column of force probe `{}`", q.name));
+        }
+        Ok(())
+    }
+
+    /// Probe `p`'s keys for its kind, and where it is.
+    fn check_probe(&self, p: &ProbeSpec) -> Result<(), String> {
+        let s = self.simulation.spacing;
+        if let Some(i) = p.interval {
+            if !(i.is_finite() && i > 0.0) {
+                return Err(format!("interval must be a positive number of seconds, got {i}"));
             }
-            let fail = |m: &str| Some(format!("probe `{name}` ({}): {m}", p.kind.name()));
-            if let Some(i) = p.interval {
-                if !(i.is_finite() && i > 0.0) {
-                    return fail(&format!("interval must be a positive number of seconds, got {i}"));
+        }
+        if p.position.is_some_and(|q| q.iter().any(|c| !c.is_finite())) || p.size.is_some_and(|z| !z.is_finite()) {
+            return Err("position and size must be finite".into());
+        }
+        let wanted: &[&str] = match p.kind {
+            ProbeKind::Level => &["position"],
+            ProbeKind::Pressure => &["position", "size"],
+            ProbeKind::Front => &[],
+            ProbeKind::Force => &["target"],
+        };
+        let given =
+            [("position", p.position.is_some()), ("size", p.size.is_some()), ("axis", p.axis.is_some()), ("target", p.target.is_some())];
+        for (key, given) in given {
+            let wants = wanted.contains(&key) || (key == "axis" && p.kind == ProbeKind::Front);
+            if given && !wants {
+                return Err(format!("{key} does not apply to this kind of probe"));
+            }
+            if !given && wanted.contains(&key) {
+                return Err(format!("needs a {key}"));
+            }
+        }
+        match p.kind {
+            ProbeKind::Level => {
+                let (min, max) = self.domain_box();
+                let q = self.probe_position(p);
+                let outside = q.x < min.x || q.x > max.x || (!self.is_planar() && (q.z < min.z || q.z > max.z));
+                if outside {
+                    return Err(format!("position {} is outside the domain (horizontally)", self.show(&p.position.unwrap_or_default())));
                 }
             }
-            if p.position.is_some_and(|q| q.iter().any(|c| !c.is_finite())) || p.size.is_some_and(|z| !z.is_finite()) {
-                return fail("position and size must be finite");
+            ProbeKind::Pressure => {
+                if p.size.unwrap_or(0.0) * self.simulation.scale < s {
+                    return Err(format!("size must be at least one spacing ({s} m)"));
+                }
+                self.probe_face(p)?;
             }
-            let wanted: &[&str] = match p.kind {
-                ProbeKind::Level => &["position"],
-                ProbeKind::Pressure => &["position", "size"],
-                ProbeKind::Front => &[],
-                ProbeKind::Force => &["target"],
-            };
-            let given = [
-                ("position", p.position.is_some()),
-                ("size", p.size.is_some()),
-                ("axis", p.axis.is_some()),
-                ("target", p.target.is_some()),
-            ];
-            for (key, given) in given {
-                let wants = wanted.contains(&key) || (key == "axis" && p.kind == ProbeKind::Front);
-                if given && !wants {
-                    return fail(&format!("{key} does not apply to this kind of probe"));
-                }
-                if !given && wanted.contains(&key) {
-                    return fail(&format!("needs a {key}"));
-                }
+            ProbeKind::Force => {
+                self.force_target(p)?;
             }
-            match p.kind {
-                ProbeKind::Level => {
-                    let (min, max) = self.domain_box();
-                    let q = self.probe_position(p);
-                    let outside = q.x < min.x || q.x > max.x || (!self.is_planar() && (q.z < min.z || q.z > max.z));
-                    if outside {
-                        return fail(&format!(
-                            "position {} is outside the domain (horizontally)",
-                            self.show(&p.position.unwrap_or_default())
-                        ));
-                    }
-                }
-                ProbeKind::Pressure => {
-                    if p.size.unwrap_or(0.0) * self.simulation.scale < s {
-                        return fail(&format!("size must be at least one spacing ({s} m)"));
-                    }
-                    if let Err(e) = self.probe_face(p) {
-                        return fail(&e);
-                    }
-                }
-                ProbeKind::Force => {
-                    if let Err(e) = self.force_target(p) {
-                        return fail(&e);
-                    }
-                }
-                ProbeKind::Front => {
-                    let axes: &[&str] = if self.is_planar() { &["x", "y"] } else { &["x", "y", "z"] };
-                    if let Some(a) = &p.axis {
-                        if !axes.contains(&a.as_str()) {
-                            return fail(&format!("axis must be one of {}, got `{a}`", axes.join(", ")));
-                        }
+            ProbeKind::Front => {
+                let axes: &[&str] = if self.is_planar() { &["x", "y"] } else { &["x", "y", "z"] };
+                if let Some(a) = &p.axis {
+                    if !axes.contains(&a.as_str()) {
+                        return Err(format!("axis must be one of {}, got `{a}`", axes.join(", ")));
                     }
                 }
             }
         }
-        None
+        Ok(())
     }
 
     /// The domain's wall particles, without building them (saturating: a count past u64 is
