@@ -244,15 +244,7 @@ impl Renderer {
         }
         let dev = &ctx.device;
         let module = crate::wgsl::pass_module(ctx, "billboard.wgsl");
-        let layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("billboard"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                count: None,
-            }],
-        });
+        let layout = camera_layout(dev);
         let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("billboard"),
             bind_group_layouts: &[Some(&layout)],
@@ -530,6 +522,20 @@ impl Renderer {
         let bytes = read_texture(ctx, water.eye_depth(which), (self.settings.width, self.settings.height))?;
         Ok(Some(bytemuck::pod_collect_to_vec(&bytes)))
     }
+}
+
+/// The layout of group 0 of every render pipeline: the camera uniform, read by the vertex
+/// and fragment stages.
+fn camera_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
+    dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("billboard"),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        }],
+    })
 }
 
 /// A `width` x `height` texture of 4-byte texels copied back, rows unpadded.
