@@ -14,8 +14,8 @@ const DAM_BREAK_FRICTION: f32 = 0.01;
 /// against the 3D slab at equal spacing). The verdict: the finest 2D run with friction
 /// within a quarter of a column width (RMS) of the experiment's front.
 pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let (planar, slab): (&[f32], &[f32]) = if quick { (&[0.04, 0.02], &[0.04]) } else { (&[0.02, 0.01, 0.005], &[0.04, 0.02, 0.0133]) };
-    let models = [("dam_break_mm_2d", planar, 0.0), ("dam_break_mm_2d", planar, DAM_BREAK_FRICTION), ("dam_break_mm", slab, 0.0)];
+    let (plane, slab): (&[f32], &[f32]) = if quick { (&[0.04, 0.02], &[0.04]) } else { (&[0.02, 0.01, 0.005], &[0.04, 0.02, 0.0133]) };
+    let models = [("dam_break_mm_2d", plane, 0.0), ("dam_break_mm_2d", plane, DAM_BREAK_FRICTION), ("dam_break_mm", slab, 0.0)];
     let mut runs = Vec::new();
     let mut csv = String::from("scene,friction,spacing,particles,T,Z,tau,H\n");
     let mut table = String::from("scene,friction,spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s,sim_s\n");
@@ -37,12 +37,54 @@ pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     }
     write_file(&out.join("dam_break.csv"), &csv)?;
     write_file(&out.join("dam_break_error.csv"), &table)?;
-    let planar = |r: &v::DamBreakRun| r.scene.ends_with("_2d");
-    let label = |r: &v::DamBreakRun| {
-        let d = if planar(r) { "2D" } else { "3D slab" };
-        let walls = if r.friction > 0.0 { format!(", friction {}", r.friction) } else { String::new() };
-        format!("{d}{walls}, a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles)
+    save_charts(out, &runs)?;
+    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
+    // Convergence of the 2D front errors: the slope of log(error) on log(spacing).
+    let order = |friction: f32| {
+        let pts: Vec<(f64, f64)> = runs
+            .iter()
+            .filter(|(r, _, _)| planar(r) && r.friction == friction)
+            .map(|(r, e, _)| ((r.spacing as f64).ln(), e.ln()))
+            .collect();
+        slope(&pts)
     };
+    // Cost per simulated second, 2D over the 3D slab (both slip) at the spacings both ran.
+    let slip = |r: &&(v::DamBreakRun, f64, f64)| r.0.friction == 0.0;
+    let cost: Vec<String> = runs
+        .iter()
+        .filter(|r| slip(r) && planar(&r.0))
+        .filter_map(|(p, _, _)| {
+            let s = runs.iter().find(|q| slip(q) && !planar(&q.0) && q.0.spacing == p.spacing)?;
+            Some(format!("2D/3D cost at a/{:.0}: {:.3}", 0.4 / p.spacing, p.wall_s / s.0.wall_s))
+        })
+        .collect();
+    let finest = runs.iter().rfind(|(r, _, _)| planar(r) && r.friction > 0.0).map_or(f64::NAN, |r| r.1);
+    let line = format!(
+        "{}; 2D front error order {:.2} (slip), {:.2} (friction); {}",
+        errors.join("; "),
+        order(0.0),
+        order(DAM_BREAK_FRICTION),
+        cost.join(", ")
+    );
+    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line })
+}
+
+/// Whether a dam-break run is one of the 2D column's.
+fn planar(r: &v::DamBreakRun) -> bool {
+    r.scene.ends_with("_2d")
+}
+
+/// A run's name in the charts and the verdict line.
+fn label(r: &v::DamBreakRun) -> String {
+    let d = if planar(r) { "2D" } else { "3D slab" };
+    let walls = if r.friction > 0.0 { format!(", friction {}", r.friction) } else { String::new() };
+    format!("{d}{walls}, a/{:.0} ({} particles)", 0.4 / r.spacing, r.particles)
+}
+
+/// The front and residual-column charts against the experiment, and cost against each
+/// error (one point per run, a series per model), of `runs` (each with its front and
+/// height RMS errors).
+fn save_charts(out: &Path, runs: &[(v::DamBreakRun, f64, f64)]) -> Result<(), CliError> {
     let mut series = vec![
         Series::points("Martin & Moyce 1952, tables", parse_xy(v::FRONT_TABLES)),
         Series::points("Martin & Moyce 1952, Fig. 3", parse_xy(v::FRONT_FIGURE)),
@@ -97,35 +139,7 @@ pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         let c = Chart { title, x_label: "wall seconds per simulated second", y_label, log_x: true, log_y: false, hline: None };
         chart::save(&out.join(file), &c, &cost_series)?;
     }
-    let errors: Vec<String> = runs.iter().map(|(r, e, h)| format!("{}: front RMS {e:.3} a, height RMS {h:.3}", label(r))).collect();
-    // Convergence of the 2D front errors: the slope of log(error) on log(spacing).
-    let order = |friction: f32| {
-        let pts: Vec<(f64, f64)> = runs
-            .iter()
-            .filter(|(r, _, _)| planar(r) && r.friction == friction)
-            .map(|(r, e, _)| ((r.spacing as f64).ln(), e.ln()))
-            .collect();
-        slope(&pts)
-    };
-    // Cost per simulated second, 2D over the 3D slab (both slip) at the spacings both ran.
-    let slip = |r: &&(v::DamBreakRun, f64, f64)| r.0.friction == 0.0;
-    let cost: Vec<String> = runs
-        .iter()
-        .filter(|r| slip(r) && planar(&r.0))
-        .filter_map(|(p, _, _)| {
-            let s = runs.iter().find(|q| slip(q) && !planar(&q.0) && q.0.spacing == p.spacing)?;
-            Some(format!("2D/3D cost at a/{:.0}: {:.3}", 0.4 / p.spacing, p.wall_s / s.0.wall_s))
-        })
-        .collect();
-    let finest = runs.iter().rfind(|(r, _, _)| planar(r) && r.friction > 0.0).map_or(f64::NAN, |r| r.1);
-    let line = format!(
-        "{}; 2D front error order {:.2} (slip), {:.2} (friction); {}",
-        errors.join("; "),
-        order(0.0),
-        order(DAM_BREAK_FRICTION),
-        cost.join(", ")
-    );
-    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line })
+    Ok(())
 }
 
 /// The least-squares slope of y on x (NaN for fewer than two points).

@@ -24,17 +24,7 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let adapter = ctx.adapter_name();
     let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_gpu::solver::SolverError::from)?;
     let mut cpu = Simulation::new(scene.clone(), Exec::Rayon)?;
-    // Two CPU runs whose initial positions differ by one ulp (up, down): how far rounding
-    // alone takes a run (one is not enough: see crates/iisph-gpu/tests/gpu.rs).
-    let mut ulps = Vec::new();
-    for up in [true, false] {
-        let mut sim = Simulation::new(scene.clone(), Exec::Rayon)?;
-        let nudge = |c: f32| if up { c.next_up() } else { c.next_down() };
-        let x0: Vec<Vec3> = sim.positions().iter().map(|p| Vec3::new(nudge(p.x), nudge(p.y), nudge(p.z))).collect();
-        let v0 = sim.velocities();
-        sim.set_state(&x0, &v0)?;
-        ulps.push(sim);
-    }
+    let mut ulps = ulp_runs(&scene)?;
     let settings = RenderSettings { width: 640, height: 360, ..Default::default() };
     let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_gpu::solver::SolverError::from)?;
     let spf = scene.simulation.steps_per_frame;
@@ -42,12 +32,6 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let mut psnr = String::from("frame,psnr_gpu_cpu_db,psnr_ulp_db,thesis_psnr_db\n");
     let (mut g_rms, mut u_rms, mut g_max, mut u_max) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut psnr_line = Vec::new();
-    let render = |r: &mut Renderer, s: &Simulation, gpu: &GpuSimulation| -> Result<Vec<u8>, CliError> {
-        let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
-        r.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] })
-            .map_err(iisph_gpu::solver::SolverError::from)?;
-        Ok(r.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::from)?.into_raw())
-    };
     for frame in 1..=150u32 {
         for _ in 0..spf {
             gpu.step().map_err(iisph_gpu::solver::SolverError::from)?;
@@ -67,12 +51,7 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         g_max.push((frame as f64, gm));
         u_max.push((frame as f64, um));
         if [50, 100, 150].contains(&frame) {
-            renderer.render(gpu.context(), gpu.scene(), Particles::Gpu(&gpu)).map_err(iisph_gpu::solver::SolverError::from)?;
-            let img_g = renderer.read_image(gpu.context()).map_err(iisph_gpu::solver::SolverError::from)?;
-            img_g.save(out.join(format!("gpu_cpu_frame{frame}_gpu.png"))).map_err(|e| crate::chart_io(out, e))?;
-            let img_c = render(&mut renderer, &cpu, &gpu)?;
-            let img_u = render(&mut renderer, &ulps[0], &gpu)?;
-            let (pg, pu) = (v::psnr(img_g.as_raw(), &img_c), v::psnr(&img_u, &img_c));
+            let (pg, pu) = compare_renders(out, frame, &mut renderer, &gpu, &cpu, &ulps[0])?;
             let thesis = match frame {
                 50 => "",
                 100 => "35.2",
@@ -109,4 +88,45 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         pass: gl <= 1.5 * ul,
         line: format!("{adapter}: frame 150 rms difference GPU {gl:.3e} vs 1-ulp CPU {ul:.3e} spacings; {}", psnr_line.join(", ")),
     })
+}
+
+/// Two CPU runs of `scene` whose initial positions differ from the scene's by one ulp (up,
+/// down): how far rounding alone takes a run (one is not enough: see
+/// crates/iisph-gpu/tests/gpu.rs).
+fn ulp_runs(scene: &Scene) -> Result<Vec<Simulation>, CliError> {
+    let mut ulps = Vec::new();
+    for up in [true, false] {
+        let mut sim = Simulation::new(scene.clone(), Exec::Rayon)?;
+        let nudge = |c: f32| if up { c.next_up() } else { c.next_down() };
+        let x0: Vec<Vec3> = sim.positions().iter().map(|p| Vec3::new(nudge(p.x), nudge(p.y), nudge(p.z))).collect();
+        let v0 = sim.velocities();
+        sim.set_state(&x0, &v0)?;
+        ulps.push(sim);
+    }
+    Ok(ulps)
+}
+
+/// Frame `frame` of the GPU run (saved as gpu_cpu_frameN_gpu.png), of the CPU run and of
+/// the 1-ulp run, rendered alike: the PSNR of the GPU's and of the 1-ulp run's image
+/// against the CPU's, dB.
+fn compare_renders(
+    out: &Path,
+    frame: u32,
+    renderer: &mut Renderer,
+    gpu: &GpuSimulation,
+    cpu: &Simulation,
+    ulp: &Simulation,
+) -> Result<(f64, f64), CliError> {
+    let e = iisph_gpu::solver::SolverError::from;
+    let mut render = |s: &Simulation| -> Result<Vec<u8>, CliError> {
+        let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
+        renderer.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] }).map_err(e)?;
+        Ok(renderer.read_image(gpu.context()).map_err(e)?.into_raw())
+    };
+    let img_c = render(cpu)?;
+    let img_u = render(ulp)?;
+    renderer.render(gpu.context(), gpu.scene(), Particles::Gpu(gpu)).map_err(e)?;
+    let img_g = renderer.read_image(gpu.context()).map_err(e)?;
+    img_g.save(out.join(format!("gpu_cpu_frame{frame}_gpu.png"))).map_err(|err| crate::chart_io(out, err))?;
+    Ok((v::psnr(img_g.as_raw(), &img_c), v::psnr(&img_u, &img_c)))
 }
