@@ -72,6 +72,15 @@ pub(super) fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         }
     }
     write_file(&out.join("pareto.csv"), &csv)?;
+    let on_front = save_charts(out, &points, iters)?;
+    let (pass, line) = pareto_verdict(&points, on_front);
+    Ok(Verdict { case: "pareto", pass, line })
+}
+
+/// The cost-accuracy chart of `points`, a series per configuration with the Pareto front
+/// (no other point both cheaper and more accurate) drawn through them, and the iterations
+/// against eta; returns how many points are on the front.
+fn save_charts(out: &Path, points: &[Point], iters: Vec<Series>) -> Result<usize, CliError> {
     // The Pareto front: no other point is both cheaper and more accurate.
     let mut front: Vec<(f64, f64)> = points
         .iter()
@@ -80,7 +89,7 @@ pub(super) fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         .collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut groups: Vec<Series> = Vec::new();
-    for p in &points {
+    for p in points {
         match groups.iter_mut().find(|s| s.name == p.label) {
             Some(s) => s.points.push((p.cost, p.error)),
             None => groups.push(Series::points(p.label.clone(), vec![(p.cost, p.error)])),
@@ -105,8 +114,7 @@ pub(super) fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         hline: None,
     };
     chart::save(&out.join("iterations_eta.png"), &c, &iters)?;
-    let (pass, line) = pareto_verdict(&points, front.len());
-    Ok(Verdict { case: "pareto", pass, line })
+    Ok(front.len())
 }
 
 /// One stable configuration of the cost-accuracy sweep.
