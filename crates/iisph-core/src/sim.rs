@@ -256,7 +256,7 @@ impl Simulation {
     pub fn new(scene: Scene, exec: Exec) -> Result<Self, Error> {
         scene.validate()?;
         scene.check_cpu_memory()?;
-        let Start { world, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;
+        let Start { world, params, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;
         let n = x.len();
         x.shrink_to_fit();
         v.shrink_to_fit();
@@ -276,7 +276,7 @@ impl Simulation {
         let mut s = Self {
             scene,
             exec,
-            params: world.params,
+            params,
             fluid_ranges: CellRanges::new(world.grid.key_count),
             lists: Lists::default(),
             world,

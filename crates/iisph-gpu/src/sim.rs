@@ -180,13 +180,13 @@ impl GpuSimulation {
         let grid = scene.grid_geometry()?;
         // Said before anything is built or allocated.
         check_memory(&ctx, &scene, grid.key_count as u64)?;
-        let Start { world, fluid_x, fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
-        let World { grid, boundary, params: k, .. } = &world;
+        let Start { world, params: k, fluid_x, fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
+        let World { grid, boundary, .. } = &world;
         let own_pressure = k.own_boundary_pressure();
         let counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
-        let params = GpuParams::new(k, grid, &scene, fluid_x.len(), boundary.x.len(), groups_x);
+        let params = GpuParams::new(&k, grid, &scene, fluid_x.len(), boundary.x.len(), groups_x);
         let buffers = Buffers::new(&ctx, &counts);
         let q = &ctx.queue;
         q.write_buffer(&buffers.params, 0, bytemuck::bytes_of(&params));
