@@ -14,8 +14,8 @@ use std::time::Instant;
 
 use glam::Vec3;
 use iisph_core::{Exec, Scene, Simulation};
-use iisph_gpu::solver::{Backend, FrameRenderer, Solver};
 use iisph_gpu::RenderSettings;
+use iisph_solver::{Backend, FrameRenderer, Solver};
 
 use crate::chart::{self, Chart, Series};
 use crate::output::write_file;

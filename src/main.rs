@@ -9,7 +9,7 @@ mod validate;
 mod view;
 
 use clap::{Parser, Subcommand};
-use iisph_gpu::solver::SolverError;
+use iisph_solver::SolverError;
 use std::process::ExitCode;
 
 /// Exit code for bad input (scene, flags, paths).

@@ -2,7 +2,7 @@
 //! interrupted run keeps every finished frame), `summary.json` and PLY files.
 
 use iisph_core::{Error, StepStats};
-use iisph_gpu::solver::Solver;
+use iisph_solver::Solver;
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};

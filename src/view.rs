@@ -11,8 +11,8 @@ use clap::Args;
 use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::Scene;
-use iisph_gpu::solver::{render_device, Backend, Solver, SolverError};
 use iisph_gpu::{ColorBy, GpuContext, Particles, RenderSettings, Renderer, Style};
+use iisph_solver::{render_device, Backend, Solver, SolverError};
 use std::sync::Arc;
 use std::time::Instant;
 use winit::application::ApplicationHandler;
@@ -93,7 +93,7 @@ impl App {
         let window = Arc::new(
             el.create_window(attrs).map_err(|e| CliError::Input(format!("iisph view: cannot open a window: {}", winit_reason(&e))))?,
         );
-        let (ctx, surface) = GpuContext::for_window(window.clone()).map_err(SolverError::NoGpu)?;
+        let (ctx, surface) = GpuContext::for_window(window.clone()).map_err(|e| SolverError::NoGpu(e.to_string()))?;
         let size = window.inner_size();
         let config = surface
             .get_default_config(&ctx.adapter, size.width.max(1), size.height.max(1))

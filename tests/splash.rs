@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 use iisph_core::Scene;
-use iisph_gpu::solver::{Backend, Solver, SolverError};
+use iisph_solver::{Backend, Solver, SolverError};
 
 /// A 216-particle tank (hydrostatic at scale 0.3: fluid 0.3 m deep, walls 0.45 m, grid top
 /// at 0.7 m) with two particles lifted out of the fluid into the air: one thrown straight

@@ -6,7 +6,7 @@ use glam::Vec3;
 use iisph_core::scene::BUNDLED;
 use iisph_core::timestep::plan_step;
 use iisph_core::Scene;
-use iisph_gpu::solver::{Backend, Solver, SolverError};
+use iisph_solver::{Backend, Solver, SolverError};
 
 fn load(name: &str, overrides: &[(&str, &str)]) -> Scene {
     let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();

@@ -22,11 +22,11 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         Err(e) => return Ok(Verdict { case: "gpu_cpu", pass: false, line: format!("not run: {e}") }),
     };
     let adapter = ctx.adapter_name();
-    let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_gpu::solver::SolverError::from)?;
+    let mut gpu = GpuSimulation::new(ctx, scene.clone()).map_err(iisph_solver::SolverError::from)?;
     let mut cpu = Simulation::new(scene.clone(), Exec::Rayon)?;
     let mut ulps = ulp_runs(&scene)?;
     let settings = RenderSettings { width: 640, height: 360, ..Default::default() };
-    let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_gpu::solver::SolverError::from)?;
+    let mut renderer = Renderer::new(gpu.context(), settings).map_err(iisph_solver::SolverError::from)?;
     let spf = scene.simulation.steps_per_frame;
     let mut csv = String::from("frame,gpu_cpu_rms,gpu_cpu_max,ulp_rms,ulp_max\n");
     let mut psnr = String::from("frame,psnr_gpu_cpu_db,psnr_ulp_db,thesis_psnr_db\n");
@@ -34,13 +34,13 @@ pub(super) fn gpu_cpu(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let mut psnr_line = Vec::new();
     for frame in 1..=150u32 {
         for _ in 0..spf {
-            gpu.step().map_err(iisph_gpu::solver::SolverError::from)?;
+            gpu.step().map_err(iisph_solver::SolverError::from)?;
             cpu.step()?;
             for u in &mut ulps {
                 u.step()?;
             }
         }
-        let (xg, _) = gpu.state().map_err(iisph_gpu::solver::SolverError::from)?;
+        let (xg, _) = gpu.state().map_err(iisph_solver::SolverError::from)?;
         let xc = cpu.positions();
         let (gr, gm) = divergence(&xg, &xc, spacing);
         let (ur, um) =
@@ -117,7 +117,7 @@ fn compare_renders(
     cpu: &Simulation,
     ulp: &Simulation,
 ) -> Result<(f64, f64), CliError> {
-    let e = iisph_gpu::solver::SolverError::from;
+    let e = iisph_solver::SolverError::from;
     let mut render = |s: &Simulation| -> Result<Vec<u8>, CliError> {
         let (x, vel, p) = (s.positions(), s.velocities(), s.pressures());
         renderer.render(gpu.context(), s.scene(), Particles::Cpu { x: &x, v: &vel, p: &p, boundary: &[] }).map_err(e)?;

@@ -7,8 +7,9 @@
 //! reflection (tests/pass_table.rs); a GPU LSD radix sort ([`RadixSort`]) and cell ranges
 //! ([`CellRangesGpu`]); [`GpuSimulation`], the IISPH step with a GPU-resident pressure
 //! loop, each pass equal to its iisph-core twin on the same input (tests/gpu.rs, on
-//! lavapipe); [`Renderer`], billboards or screen-space water drawn straight from the solver's buffers; and
-//! [`solver::Solver`], one interface over the CPU and GPU backends.
+//! lavapipe); and [`Renderer`], billboards or screen-space water drawn straight from the solver's
+//! buffers. The one interface over the CPU and GPU backends (`Solver`) is the iisph-solver
+//! crate's, which this crate does not know of.
 
 mod buffers;
 mod context;
@@ -17,7 +18,6 @@ mod pass;
 pub mod passes;
 mod render;
 mod sim;
-pub mod solver;
 mod sort;
 mod timer;
 pub mod wgsl;

@@ -598,7 +598,7 @@ impl GpuSimulation {
     /// Replaces the fluid positions and velocities (scene order), then sorts and
     /// recomputes the density on the GPU as [`GpuSimulation::new`] does; the pressures
     /// stay as the warm start. The caller checks lengths and finiteness
-    /// ([`crate::solver::Solver::set_state`] does).
+    /// (`iisph_solver::Solver::set_state` does).
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let p = self.fields_of(Wanted::P)?.p;
         self.upload_state(x, v, &p)?;
@@ -617,7 +617,7 @@ impl GpuSimulation {
 
     /// Replaces the fluid velocities alone (scene order): written into the sorted order
     /// (one read-back of the ids), nothing sorted or recomputed. The caller checks them
-    /// ([`crate::solver::Solver::set_velocities`] does).
+    /// (`iisph_solver::Solver::set_velocities` does).
     pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), Error> {
         let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
         let sorted: Vec<Vec3> = bytemuck::cast_slice::<u8, u32>(&ids).iter().map(|&i| v[i as usize]).collect();

@@ -6,8 +6,8 @@ use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::io::{Fields, Wanted};
 use iisph_core::scene::{Scene, BUNDLED};
-use iisph_gpu::solver::{Backend, FrameRenderer, Solver, SolverError};
-use iisph_gpu::{ColorBy, RenderSettings, Style};
+use iisph_solver::{Backend, FrameRenderer, Solver, SolverError};
+use iisph_solver::{ColorBy, RenderSettings, Style};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyException, PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -31,8 +31,8 @@ fn py_err(e: SolverError) -> PyErr {
     let msg = e.to_string();
     match e {
         SolverError::Core(iisph_core::Error::Simulation(_)) => SimulationError::new_err(msg),
-        SolverError::Gpu(iisph_gpu::Error::Readback(_)) => SimulationError::new_err(msg),
-        SolverError::NoGpu(_) | SolverError::Gpu(iisph_gpu::Error::NoAdapter(_) | iisph_gpu::Error::Device { .. }) => {
+        SolverError::Gpu(iisph_solver::gpu::Error::Readback(_)) => SimulationError::new_err(msg),
+        SolverError::NoGpu(_) | SolverError::Gpu(iisph_solver::gpu::Error::NoAdapter(_) | iisph_solver::gpu::Error::Device { .. }) => {
             GpuUnavailableError::new_err(msg)
         }
         SolverError::Core(iisph_core::Error::Io { .. }) => PyOSError::new_err(msg),
@@ -413,7 +413,7 @@ fn scenes() -> Vec<&'static str> {
 fn iisph(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // As the CLI does: no Mesa "XDG_RUNTIME_DIR is invalid" line on headless machines.
     // Import runs before this module has started any thread.
-    iisph_gpu::default_xdg_runtime_dir();
+    iisph_solver::gpu::default_xdg_runtime_dir();
     m.add_class::<Simulation>()?;
     m.add_function(wrap_pyfunction!(scenes, m)?)?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;

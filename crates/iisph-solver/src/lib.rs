@@ -1,12 +1,39 @@
-//! One interface over the CPU and GPU simulations, shared by the `iisph` command line and
-//! the Python package: choose a backend, step, read fields in scene order, render.
+//! # iisph-solver
+//!
+//! The facade the `iisph` command line and the Python package use: one [`Solver`] over the
+//! CPU simulation (iisph-core, seq or rayon) and the GPU one (iisph-gpu), chosen by
+//! [`Backend`]; stepping, fields in scene order, checkpoints and output files alike on
+//! each; and [`FrameRenderer`], which draws any backend's frames. The GPU is behind the
+//! `gpu` feature (on by default): without it nothing here links wgpu, `Backend::Gpu` is
+//! refused with one line and `auto` takes rayon. Neither iisph-core nor iisph-gpu knows of
+//! this crate.
 
-use crate::{Error, GpuContext, GpuSimulation, Particles, RenderSettings, Renderer};
 use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::io::{state_hash, write_ply, Fields, Particles as PlyParticles, Wanted};
 use iisph_core::{Exec, Scene, Simulation, StepStats};
+#[cfg(feature = "gpu")]
+use iisph_gpu::{Error, GpuContext, GpuSimulation, Particles, Renderer};
 use std::path::Path;
+
+pub use iisph_core as core;
+/// The GPU crate, for the GPU's own tools (the viewer, the GPU-CPU comparison).
+#[cfg(feature = "gpu")]
+pub use iisph_gpu as gpu;
+#[cfg(feature = "gpu")]
+pub use iisph_gpu::{ColorBy, RenderSettings, Style};
+
+/// `each!(self, s => expr)`: `expr` on the backend's simulation, whichever it is (the
+/// arms where both backends answer alike).
+macro_rules! each {
+    ($solver:expr, $s:ident => $e:expr) => {
+        match $solver {
+            Solver::Cpu($s) => $e,
+            #[cfg(feature = "gpu")]
+            Solver::Gpu($s) => $e,
+        }
+    };
+}
 
 /// Which solver implementation runs a scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -41,10 +68,11 @@ pub enum SolverError {
     /// A bad scene or argument.
     #[error("{0}")]
     Core(#[from] iisph_core::Error),
-    /// A GPU was demanded and there is none.
+    /// A GPU was demanded and there is none (or this build has no `gpu` feature).
     #[error("{0}")]
-    NoGpu(Error),
+    NoGpu(String),
     /// The GPU cannot hold the scene (`Error::ResourceLimit`) or failed.
+    #[cfg(feature = "gpu")]
     #[error("{0}")]
     Gpu(Error),
     /// An argument outside what the backend supports.
@@ -54,6 +82,7 @@ pub enum SolverError {
 
 /// A GPU error as the facade reports it: bad input and failed steps as the CPU backends
 /// report them (so the CLI and Python treat every backend alike), the rest as GPU errors.
+#[cfg(feature = "gpu")]
 impl From<Error> for SolverError {
     fn from(e: Error) -> Self {
         match e {
@@ -64,16 +93,33 @@ impl From<Error> for SolverError {
     }
 }
 
+/// The device context a backend is chosen on: a GPU's, or nothing in a build without one.
+#[cfg(feature = "gpu")]
+pub type Context = GpuContext;
+/// The device context a backend is chosen on: a GPU's, or nothing in a build without one.
+#[cfg(not(feature = "gpu"))]
+pub type Context = std::convert::Infallible;
+
 enum Choice {
     /// The CPU, and the context given (or made for `auto`), unused.
-    Cpu(Exec, Option<String>, Option<GpuContext>),
+    Cpu(Exec, Option<String>, Option<Context>),
+    #[cfg(feature = "gpu")]
     Gpu(GpuContext),
 }
 
 /// A simulation on one backend.
 pub enum Solver {
     Cpu(Box<Simulation>),
+    #[cfg(feature = "gpu")]
     Gpu(Box<GpuSimulation>),
+}
+
+/// Why `scene` cannot run on the GPU, if it cannot.
+fn cpu_only(scene: &Scene) -> Option<String> {
+    #[cfg(feature = "gpu")]
+    return iisph_gpu::cpu_only(scene);
+    #[cfg(not(feature = "gpu"))]
+    return Some(format!("scene `{}`: this build of iisph has no GPU backend (the `gpu` feature is off)", scene.name));
 }
 
 impl Solver {
@@ -90,10 +136,11 @@ impl Solver {
     pub fn on_context(
         backend: Backend,
         scene: Scene,
-        ctx: Option<GpuContext>,
-    ) -> Result<(Self, Option<GpuContext>, Option<String>), SolverError> {
-        match Self::choose(backend, ctx, crate::sim::cpu_only(&scene))? {
+        ctx: Option<Context>,
+    ) -> Result<(Self, Option<Context>, Option<String>), SolverError> {
+        match Self::choose(backend, ctx, cpu_only(&scene))? {
             Choice::Cpu(exec, note, ctx) => Ok((Solver::Cpu(Box::new(Simulation::new(scene, exec)?)), ctx, note)),
+            #[cfg(feature = "gpu")]
             Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::new(ctx, scene)?)), None, None)),
         }
     }
@@ -101,12 +148,13 @@ impl Solver {
     /// Where a scene runs on `backend`, on `ctx` if given; `cpu_only` says why the scene
     /// cannot run on the GPU, if it cannot (`auto` then takes rayon, `gpu` fails in
     /// `GpuSimulation::new` with that reason).
+    #[cfg(feature = "gpu")]
     fn choose(backend: Backend, ctx: Option<GpuContext>, cpu_only: Option<String>) -> Result<Choice, SolverError> {
         let context = |ctx: Option<GpuContext>| ctx.map_or_else(GpuContext::new, Ok);
         match backend {
             Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None, ctx)),
             Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None, ctx)),
-            Backend::Gpu => Ok(Choice::Gpu(context(ctx).map_err(SolverError::NoGpu)?)),
+            Backend::Gpu => Ok(Choice::Gpu(context(ctx).map_err(|e| SolverError::NoGpu(e.to_string()))?)),
             Backend::Auto if cpu_only.is_some() => Ok(Choice::Cpu(Exec::Rayon, cpu_only.map(|why| format!("{why}; using rayon")), ctx)),
             Backend::Auto => Ok(match context(ctx) {
                 Ok(ctx) if !ctx.is_software() => Choice::Gpu(ctx),
@@ -116,10 +164,22 @@ impl Solver {
         }
     }
 
+    /// Without the `gpu` feature: the CPU backends as asked, `auto` on rayon, `gpu` refused.
+    #[cfg(not(feature = "gpu"))]
+    fn choose(backend: Backend, _: Option<Context>, cpu_only: Option<String>) -> Result<Choice, SolverError> {
+        match backend {
+            Backend::Seq => Ok(Choice::Cpu(Exec::Seq, None, None)),
+            Backend::Rayon => Ok(Choice::Cpu(Exec::Rayon, None, None)),
+            Backend::Auto => Ok(Choice::Cpu(Exec::Rayon, cpu_only.map(|why| format!("{why}; using rayon")), None)),
+            Backend::Gpu => Err(SolverError::NoGpu(cpu_only.unwrap_or_default())),
+        }
+    }
+
     /// Resumes a checkpoint on `backend` (its scene decides `auto` as `new` would).
     pub fn from_checkpoint(backend: Backend, ck: Checkpoint) -> Result<(Self, Option<String>), SolverError> {
-        match Self::choose(backend, None, crate::sim::cpu_only(&ck.scene))? {
+        match Self::choose(backend, None, cpu_only(&ck.scene))? {
             Choice::Cpu(exec, note, _) => Ok((Solver::Cpu(Box::new(Simulation::from_checkpoint(ck, exec)?)), note)),
+            #[cfg(feature = "gpu")]
             Choice::Gpu(ctx) => Ok((Solver::Gpu(Box::new(GpuSimulation::from_checkpoint(ctx, ck)?)), None)),
         }
     }
@@ -128,6 +188,7 @@ impl Solver {
     pub fn checkpoint(&self) -> Result<Checkpoint, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.checkpoint()),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.checkpoint().map_err(SolverError::from),
         }
     }
@@ -137,6 +198,7 @@ impl Solver {
         match self {
             Solver::Cpu(s) if s.exec() == Exec::Seq => "seq",
             Solver::Cpu(_) => "rayon",
+            #[cfg(feature = "gpu")]
             Solver::Gpu(_) => "gpu",
         }
     }
@@ -152,6 +214,7 @@ impl Solver {
     pub fn step_until(&mut self, t_end: f64) -> Result<StepStats, SolverError> {
         match self {
             Solver::Cpu(s) => s.step_until(t_end).map_err(|e| SolverError::Core(iisph_core::Error::Simulation(e))),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.step_until(t_end).map_err(SolverError::from),
         }
     }
@@ -165,74 +228,52 @@ impl Solver {
                 s.inject_nan_velocity(id);
                 Ok(())
             }
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.inject_nan_velocity(id).map_err(SolverError::from),
         }
     }
 
     /// The time step the next step takes unless it is shortened.
     pub fn time_step(&self) -> f32 {
-        match self {
-            Solver::Cpu(s) => s.time_step(),
-            Solver::Gpu(s) => s.time_step(),
-        }
+        each!(self, s => s.time_step())
     }
 
     pub fn scene(&self) -> &Scene {
-        match self {
-            Solver::Cpu(s) => s.scene(),
-            Solver::Gpu(s) => s.scene(),
-        }
+        each!(self, s => s.scene())
     }
 
     pub fn fluid_count(&self) -> usize {
-        match self {
-            Solver::Cpu(s) => s.fluid_count(),
-            Solver::Gpu(s) => s.fluid_count(),
-        }
+        each!(self, s => s.fluid_count())
     }
 
     pub fn boundary_count(&self) -> usize {
-        match self {
-            Solver::Cpu(s) => s.boundary_count(),
-            Solver::Gpu(s) => s.boundary_count(),
-        }
+        each!(self, s => s.boundary_count())
     }
 
     pub fn steps(&self) -> u64 {
-        match self {
-            Solver::Cpu(s) => s.steps(),
-            Solver::Gpu(s) => s.steps(),
-        }
+        each!(self, s => s.steps())
     }
 
     pub fn time(&self) -> f64 {
-        match self {
-            Solver::Cpu(s) => s.time(),
-            Solver::Gpu(s) => s.time(),
-        }
+        each!(self, s => s.time())
     }
 
     /// The statistics of the last step (of the initial state before the first).
     pub fn last_stats(&self) -> StepStats {
-        match self {
-            Solver::Cpu(s) => s.last_stats(),
-            Solver::Gpu(s) => s.last_stats(),
-        }
+        each!(self, s => s.last_stats())
     }
 
     /// Time per pass of the last step, ms: wall clock on the CPU, GPU timestamps on the
     /// GPU (empty where the adapter has no timestamp queries).
     pub fn pass_ms(&self) -> Vec<(&'static str, f64)> {
-        match self {
-            Solver::Cpu(s) => s.pass_ms().to_vec(),
-            Solver::Gpu(s) => s.pass_ms().to_vec(),
-        }
+        each!(self, s => s.pass_ms().to_vec())
     }
 
     /// The GPU adapter, or None on the CPU.
     pub fn adapter(&self) -> Option<String> {
         match self {
             Solver::Cpu(_) => None,
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => Some(s.adapter_name()),
         }
     }
@@ -240,6 +281,7 @@ impl Solver {
     pub fn memory_bytes(&self) -> usize {
         match self {
             Solver::Cpu(s) => s.memory_bytes(),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.memory_bytes() as usize,
         }
     }
@@ -249,6 +291,7 @@ impl Solver {
     pub fn memory_by_array(&self) -> Option<Vec<(&'static str, usize)>> {
         match self {
             Solver::Cpu(s) => Some(s.memory_by_array()),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(_) => None,
         }
     }
@@ -262,6 +305,7 @@ impl Solver {
     pub fn fields_of(&self, wanted: Wanted) -> Result<Fields, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.fields_of(wanted)),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.fields_of(wanted).map_err(SolverError::from),
         }
     }
@@ -271,6 +315,7 @@ impl Solver {
     pub fn boundary_pressures(&self) -> Result<Vec<f32>, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.boundary_pressures().to_vec()),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => s.boundary_pressures().map_err(SolverError::from),
         }
     }
@@ -279,6 +324,7 @@ impl Solver {
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.set_state(x, v)?),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => {
                 let grid = s.scene().grid_geometry()?;
                 iisph_core::sim::check_state(&grid, s.fluid_count(), x, v)?;
@@ -295,6 +341,7 @@ impl Solver {
                 let v = s.velocities();
                 Ok(s.set_state(x, &v)?)
             }
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => {
                 let grid = s.scene().grid_geometry()?;
                 iisph_core::sim::check_positions(&grid, s.fluid_count(), x)?;
@@ -308,6 +355,7 @@ impl Solver {
     pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.set_velocities(v)?),
+            #[cfg(feature = "gpu")]
             Solver::Gpu(s) => {
                 iisph_core::sim::check_velocities(s.fluid_count(), v)?;
                 s.set_velocities(v).map_err(SolverError::from)
@@ -346,6 +394,7 @@ impl Solver {
 
 /// The device a solver's frames are drawn on: the GPU solver's own, or for a CPU solver
 /// `own`, the context it renders with (which it must have).
+#[cfg(feature = "gpu")]
 pub fn render_device<'a>(own: Option<&'a GpuContext>, sim: &'a Solver) -> &'a GpuContext {
     match (own, sim) {
         (Some(c), _) => c,
@@ -356,21 +405,26 @@ pub fn render_device<'a>(own: Option<&'a GpuContext>, sim: &'a Solver) -> &'a Gp
 
 /// Renders a [`Solver`]'s frames: in place from the GPU solver's buffers on its own
 /// device, or from the CPU arrays uploaded to a GPU adapter of its own (lavapipe will do).
+#[cfg(feature = "gpu")]
 pub struct FrameRenderer {
     /// The device for CPU backends (None: the GPU solver's).
     ctx: Option<GpuContext>,
     renderer: Renderer,
 }
 
+#[cfg(feature = "gpu")]
 impl FrameRenderer {
     pub fn new(sim: &Solver, settings: RenderSettings) -> Result<Self, SolverError> {
         let ctx = match sim {
             // The adapter's reason once, with the hint that NoAdapter's message adds.
             Solver::Cpu(_) => Some(GpuContext::new().map_err(|e| {
-                SolverError::NoGpu(match e {
-                    Error::NoAdapter(why) => Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {why}")),
-                    other => other,
-                })
+                SolverError::NoGpu(
+                    match e {
+                        Error::NoAdapter(why) => Error::NoAdapter(format!("rendering needs a GPU adapter even for CPU backends: {why}")),
+                        other => other,
+                    }
+                    .to_string(),
+                )
             })?),
             Solver::Gpu(_) => None,
         };
