@@ -40,9 +40,10 @@ struct Params {
     // 1 where the boundary samples have pressures of their own (boundary_p: the
     // extrapolated boundary), 0 for the mirrored one.
     own_boundary_pressure: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // The pressure loop's settings (solve.wgsl; the stats hold only its results).
+    min_iterations: u32,
+    max_iterations: u32,
+    solver_target: f32,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).
@@ -114,11 +115,21 @@ fn finite3(v: vec3<f32>) -> bool {
     return all((bitcast<vec3<u32>>(v) & vec3<u32>(0x7f800000u)) != vec3<u32>(0x7f800000u));
 }
 
-// Packed vec3 arrays (v, v_new, d_ii, x_new, t: 12 bytes a particle, `array<f32>`) hold
-// element k in words 3k, 3k + 1, 3k + 2; each pass reads and writes them through these
-// word offsets (WGSL cannot pass a storage array to a function).
-fn at3(k: u32) -> vec3<u32> {
-    return vec3<u32>(3u * k, 3u * k + 1u, 3u * k + 2u);
+// A packed vector (v, v_new, d_ii, x_new, t: 12 bytes a particle, `array<Packed3>`; a
+// `vec3<f32>` would take 16): its own type, so that the pass table's check tells these
+// arrays from the `array<f32>` ones.
+struct Packed3 {
+    x: f32,
+    y: f32,
+    z: f32,
+}
+
+fn unpack3(p: Packed3) -> vec3<f32> {
+    return vec3<f32>(p.x, p.y, p.z);
+}
+
+fn pack3(v: vec3<f32>) -> Packed3 {
+    return Packed3(v.x, v.y, v.z);
 }
 
 // Linear invocation index of a 2D dispatch of WORKGROUP_SIZE-wide workgroups.

@@ -3,21 +3,19 @@
 // a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib, and the warm
 // start p_i <- 0.5 p_i. v_new holds v_adv (predict_advection).
 
-@group(0) @binding(8) var<storage, read> v_new: array<f32>;
+@group(0) @binding(8) var<storage, read> v_new: array<Packed3>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read> d_ii: array<f32>;
+@group(0) @binding(10) var<storage, read> d_ii: array<Packed3>;
 @group(0) @binding(11) var<storage, read_write> rho_adv: array<f32>;
 @group(0) @binding(12) var<storage, read_write> a_ii: array<f32>;
 @group(0) @binding(13) var<storage, read_write> p: array<f32>;
 
 fn v_new_at(k: u32) -> vec3<f32> {
-    let w = at3(k);
-    return vec3<f32>(v_new[w.x], v_new[w.y], v_new[w.z]);
+    return unpack3(v_new[k]);
 }
 
 fn d_ii_at(k: u32) -> vec3<f32> {
-    let w = at3(k);
-    return vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]);
+    return unpack3(d_ii[k]);
 }
 
 struct Sums {

@@ -7,9 +7,9 @@
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> rho_adv: array<f32>;
-@group(0) @binding(10) var<storage, read> d_ii: array<f32>;
+@group(0) @binding(10) var<storage, read> d_ii: array<Packed3>;
 @group(0) @binding(11) var<storage, read> a_ii: array<f32>;
-@group(0) @binding(12) var<storage, read> t: array<f32>;
+@group(0) @binding(12) var<storage, read> t: array<Packed3>;
 @group(0) @binding(13) var<storage, read> p: array<f32>;
 @group(0) @binding(14) var<storage, read_write> p_next: array<f32>;
 @group(0) @binding(15) var<storage, read_write> residual_partials: array<f32>;
@@ -17,8 +17,7 @@
 var<workgroup> wg_sum: array<f32, WORKGROUP_SIZE>;
 
 fn t_at(k: u32) -> vec3<f32> {
-    let w = at3(k);
-    return vec3<f32>(t[w.x], t[w.y], t[w.z]);
+    return unpack3(t[k]);
 }
 
 struct Sums {
@@ -47,8 +46,7 @@ fn update(i: u32) -> f32 {
         return 0.0;
     }
     let pi = p[i];
-    let w = at3(i);
-    let si = t_at(i) - vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]) * pi;
+    let si = t_at(i) - unpack3(d_ii[i]) * pi;
     let dji_scale = params.dt * params.dt * params.mass / (rho[i] * rho[i]) * pi;
     var s = Sums(i, si, dji_scale, 0.0, 0.0);
     walk_neighbours(x[i].xyz, &s);

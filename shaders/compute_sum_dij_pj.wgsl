@@ -7,9 +7,9 @@
 // they cause, -dt^2 sum_b psi_b p_b / rho0^2 gradW_ib (passes.rs `boundary_displacement`).
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> d_ii: array<f32>;
+@group(0) @binding(9) var<storage, read> d_ii: array<Packed3>;
 @group(0) @binding(10) var<storage, read> p: array<f32>;
-@group(0) @binding(11) var<storage, read_write> t: array<f32>;
+@group(0) @binding(11) var<storage, read_write> t: array<Packed3>;
 @group(0) @binding(12) var<storage, read> boundary_p: array<f32>;
 
 struct Sums {
@@ -37,11 +37,8 @@ fn compute_sum_dij_pj(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     var s = Sums(vec3<f32>(0.0), vec3<f32>(0.0));
     walk(x[i].xyz, &s, params.own_boundary_pressure != 0u);
-    let w = at3(i);
     let dt2 = params.dt * params.dt;
     let wall = -dt2 * s.wall / (params.rest_density * params.rest_density);
-    let ti = -dt2 * params.mass * s.acc + vec3<f32>(d_ii[w.x], d_ii[w.y], d_ii[w.z]) * p[i] + wall;
-    t[w.x] = ti.x;
-    t[w.y] = ti.y;
-    t[w.z] = ti.z;
+    let ti = -dt2 * params.mass * s.acc + unpack3(d_ii[i]) * p[i] + wall;
+    t[i] = pack3(ti);
 }

@@ -13,8 +13,8 @@
 
 @group(0) @binding(8) var<storage, read> rho: array<f32>;
 @group(0) @binding(9) var<storage, read> p: array<f32>;
-@group(0) @binding(10) var<storage, read_write> x_new: array<f32>;
-@group(0) @binding(11) var<storage, read_write> v_new: array<f32>;
+@group(0) @binding(10) var<storage, read_write> x_new: array<Packed3>;
+@group(0) @binding(11) var<storage, read_write> v_new: array<Packed3>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 @group(0) @binding(13) var<storage, read> boundary_p: array<f32>;
 
@@ -46,14 +46,10 @@ fn pressure_acceleration(i: u32) -> vec3<f32> {
     return -(params.mass * s.fluid + s.pi_rho2 * s.solid + own);
 }
 
-// x_new and v_new of the particle at words w (both packed vec3).
-fn store(w: vec3<u32>, xn: vec3<f32>, vn: vec3<f32>) {
-    x_new[w.x] = xn.x;
-    x_new[w.y] = xn.y;
-    x_new[w.z] = xn.z;
-    v_new[w.x] = vn.x;
-    v_new[w.y] = vn.y;
-    v_new[w.z] = vn.z;
+// x_new and v_new of particle i (both packed).
+fn store(i: u32, xn: vec3<f32>, vn: vec3<f32>) {
+    x_new[i] = pack3(xn);
+    v_new[i] = pack3(vn);
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -65,11 +61,10 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
     workgroupBarrier();
     if (i < params.n_fluid) {
         let xi = x[i];
-        let w = at3(i);
         if (xi.w == LOST) {
-            store(w, xi.xyz, vec3<f32>(0.0));
+            store(i, xi.xyz, vec3<f32>(0.0));
         } else {
-            let v_adv = vec3<f32>(v_new[w.x], v_new[w.y], v_new[w.z]);
+            let v_adv = unpack3(v_new[i]);
             var vn: vec3<f32>;
             if (xi.w == FLYING) {
                 vn = v_adv + params.dt * params.gravity;
@@ -77,7 +72,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invoc
                 vn = v_adv + params.dt * pressure_acceleration(i);
             }
             let xn = xi.xyz + params.dt * vn;
-            store(w, xn, vn);
+            store(i, xn, vn);
             if (!finite3(vn) || !finite3(xn)) {
                 atomicOr(&stats[STAT_FLAGS], FLAG_NON_FINITE);
                 atomicMax(&stats[STAT_NON_FINITE], ~i);

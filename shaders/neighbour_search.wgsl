@@ -9,12 +9,12 @@
 
 @group(0) @binding(2) var<storage, read_write> keys: array<u32>;
 @group(0) @binding(3) var<storage, read_write> values: array<u32>;
-@group(0) @binding(4) var<storage, read> x_new: array<f32>;
-@group(0) @binding(5) var<storage, read> v_new: array<f32>;
+@group(0) @binding(4) var<storage, read> x_new: array<Packed3>;
+@group(0) @binding(5) var<storage, read> v_new: array<Packed3>;
 @group(0) @binding(6) var<storage, read> p_next: array<f32>;
 @group(0) @binding(7) var<storage, read> id_unsorted: array<u32>;
 @group(0) @binding(8) var<storage, read_write> x: array<vec4<f32>>;
-@group(0) @binding(9) var<storage, read_write> v: array<f32>;
+@group(0) @binding(9) var<storage, read_write> v: array<Packed3>;
 @group(0) @binding(10) var<storage, read_write> p: array<f32>;
 @group(0) @binding(11) var<storage, read_write> id: array<u32>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
@@ -25,8 +25,7 @@ fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
-    let w = at3(i);
-    let q = vec3<f32>(x_new[w.x], x_new[w.y], x_new[w.z]);
+    let q = unpack3(x_new[i]);
     // Its cell's key if it is in the grid (cell_coords of a NaN is some cell: unused).
     let cell = cell_key(cell_coords(q));
     var key = FLYING_KEY;
@@ -51,20 +50,17 @@ fn reorder(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= params.n_fluid) {
         return;
     }
-    let src = at3(values[i]);
+    let src = values[i];
     var mark = 0.0;
-    var u = vec3<f32>(v_new[src.x], v_new[src.y], v_new[src.z]);
+    var u = unpack3(v_new[src]);
     if (keys[i] == FLYING_KEY) {
         mark = FLYING;
     } else if (keys[i] == LOST_KEY) {
         mark = LOST;
         u = vec3<f32>(0.0);
     }
-    x[i] = vec4<f32>(x_new[src.x], x_new[src.y], x_new[src.z], mark);
-    let dst = at3(i);
-    v[dst.x] = u.x;
-    v[dst.y] = u.y;
-    v[dst.z] = u.z;
+    x[i] = vec4<f32>(unpack3(x_new[src]), mark);
+    v[i] = pack3(u);
     p[i] = p_next[values[i]];
     id[i] = id_unsorted[values[i]];
 }

@@ -3,25 +3,21 @@
 // d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2. v_adv is written to
 // v_new, which holds it until `integrate` turns it into v'.
 
-@group(0) @binding(8) var<storage, read> v: array<f32>;
+@group(0) @binding(8) var<storage, read> v: array<Packed3>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read_write> v_new: array<f32>;
-@group(0) @binding(11) var<storage, read_write> d_ii: array<f32>;
+@group(0) @binding(10) var<storage, read_write> v_new: array<Packed3>;
+@group(0) @binding(11) var<storage, read_write> d_ii: array<Packed3>;
 // The solve stats' event words (STAT_*).
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 // nu_b, each boundary particle's wall friction (read where params.friction_coef != 0).
 @group(0) @binding(13) var<storage, read> boundary_friction: array<f32>;
 
 fn v_at(k: u32) -> vec3<f32> {
-    let w = at3(k);
-    return vec3<f32>(v[w.x], v[w.y], v[w.z]);
+    return unpack3(v[k]);
 }
 
 fn store_v_new(k: u32, value: vec3<f32>) {
-    let w = at3(k);
-    v_new[w.x] = value.x;
-    v_new[w.y] = value.y;
-    v_new[w.z] = value.z;
+    v_new[k] = pack3(value);
 }
 
 struct Sums {
@@ -81,8 +77,5 @@ fn predict_advection(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     store_v_new(i, vi + params.dt * (params.gravity + a_visc));
     let d = -params.dt * params.dt / (rho[i] * rho[i]) * (params.mass * s.grad + s.bgrad);
-    let w = at3(i);
-    d_ii[w.x] = d.x;
-    d_ii[w.y] = d.y;
-    d_ii[w.z] = d.z;
+    d_ii[i] = pack3(d);
 }

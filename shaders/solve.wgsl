@@ -15,9 +15,6 @@ struct SolveStats {
     iterations: u32,
     done: u32,
     n_active: u32,
-    min_iterations: u32,
-    max_iterations: u32,
-    solver_target: f32,
     solver_error: f32,
     avg_density_error: f32,
     max_density_error: f32,
@@ -84,10 +81,10 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
         stats.iterations = iterations;
         let error = partial_sum[0] / f32(max(stats.n_active, 1u));
         stats.solver_error = error;
-        let converged = error <= stats.solver_target && iterations >= stats.min_iterations;
-        if (converged || iterations >= stats.max_iterations) {
+        let converged = error <= params.solver_target && iterations >= params.min_iterations;
+        if (converged || iterations >= params.max_iterations) {
             // 2: stopped at max_iterations above this step's target (hit_max_iterations).
-            stats.done = select(2u, 1u, converged || error <= stats.solver_target);
+            stats.done = select(2u, 1u, converged || error <= params.solver_target);
             args[0] = 0u;
             args[1] = 0u;
             args[2] = 0u;

@@ -3,7 +3,7 @@
 //! declaration, as data ([`ARRAYS`]), sizes the allocation, the memory estimate made
 //! before anything is allocated, and the type each pass-table binding is checked against.
 
-use crate::layout::{GpuParams, SolveStats, WORKGROUP_SIZE};
+use crate::layout::{sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, WORKGROUP_SIZE};
 use crate::GpuContext;
 use iisph_core::grid::GridGeometry;
 
@@ -12,8 +12,7 @@ use iisph_core::grid::GridGeometry;
 pub enum Elem {
     /// `vec4<f32>`: a position or vector (w: a mark or unused), 16 bytes.
     Vec4,
-    /// A packed vector, three `f32` words (`array<f32>`, element k at words 3k..3k+2;
-    /// common.wgsl `at3`), 12 bytes.
+    /// A packed vector, three `f32` words (`array<Packed3>`, common.wgsl), 12 bytes.
     Vec3,
     /// `f32`.
     F32,
@@ -23,6 +22,12 @@ pub enum Elem {
     Params,
     /// `SolveStats` ([`SolveStats`]; the particle passes bind it as `array<atomic<u32>>`).
     Stats,
+    /// The radix sort's uniform `SortParams`.
+    SortParams,
+    /// The prefix scan's uniform `ScanParams`.
+    ScanParams,
+    /// The cell ranges' uniform `RangeParams`.
+    RangeParams,
 }
 
 impl Elem {
@@ -33,6 +38,9 @@ impl Elem {
             Elem::F32 | Elem::U32 => 4,
             Elem::Params => std::mem::size_of::<GpuParams>() as u64,
             Elem::Stats => std::mem::size_of::<SolveStats>() as u64,
+            Elem::SortParams => std::mem::size_of::<SortParams>() as u64,
+            Elem::ScanParams => std::mem::size_of::<ScanParams>() as u64,
+            Elem::RangeParams => std::mem::size_of::<RangeParams>() as u64,
         }
     }
 }
@@ -55,6 +63,8 @@ pub enum Len {
     PerWorkgroup,
     /// One per fluid particle, rounded up to whole workgroups.
     FluidWorkgroups,
+    /// The radix sort's digit counts for the fluid: a word per digit per block.
+    SortCounts,
     /// A fixed count.
     Fixed(u64),
 }
@@ -106,6 +116,7 @@ impl Array {
             Len::Spread => c.spread,
             Len::PerWorkgroup => c.fluid.div_ceil(WORKGROUP_SIZE as u64),
             Len::FluidWorkgroups => c.fluid.div_ceil(WORKGROUP_SIZE as u64) * WORKGROUP_SIZE as u64,
+            Len::SortCounts => sort_counts_words(c.fluid as u32),
             Len::Fixed(k) => k,
         }
     }
@@ -139,6 +150,29 @@ impl Array {
 /// The declared array called `name`.
 pub fn array(name: &str) -> &'static Array {
     ARRAYS.iter().find(|a| a.name == name).unwrap_or_else(|| panic!("no GPU array `{name}`"))
+}
+
+/// What is wrong with the aliases among `arrays` for `counts`, one line each (empty:
+/// nothing): an alias of no declared array, of an alias, or larger than its owner.
+/// `Buffers::new` refuses to build on any, so a resized array cannot leave an alias
+/// writing past its owner's end.
+pub fn alias_problems(arrays: &[Array], counts: &Counts) -> Vec<String> {
+    let mut out = Vec::new();
+    for a in arrays {
+        let Some(owner) = a.alias_of else { continue };
+        match arrays.iter().find(|o| o.name == owner) {
+            None => out.push(format!("`{}` is an alias of `{owner}`, which is not declared", a.name)),
+            Some(o) if o.alias_of.is_some() => out.push(format!("`{}` is an alias of `{owner}`, itself an alias", a.name)),
+            Some(o) if a.bytes(counts) > o.bytes(counts) => out.push(format!(
+                "`{}` ({} bytes for {counts:?}) does not fit in `{owner}`'s buffer ({} bytes)",
+                a.name,
+                a.bytes(counts),
+                o.bytes(counts)
+            )),
+            Some(_) => {}
+        }
+    }
+    out
 }
 
 /// Total bytes the declared arrays allocate for `counts` (the sort's scan sums are apart:
@@ -175,6 +209,8 @@ macro_rules! arrays {
         impl Buffers {
             /// Every array, zeroed, sized for `counts`.
             pub(crate) fn new(ctx: &GpuContext, counts: &Counts) -> Self {
+                let problems = alias_problems(ARRAYS, counts);
+                assert!(problems.is_empty(), "{}", problems.join("; "));
                 // Every array that is no alias, then the aliases as clones of their buffer.
                 let own: Vec<(&str, wgpu::Buffer)> =
                     ARRAYS.iter().filter(|a| a.alias_of.is_none()).map(|a| (a.name, a.create(ctx, counts))).collect();
@@ -183,6 +219,24 @@ macro_rules! arrays {
                     own.iter().find(|(n, _)| *n == target).map(|(_, b)| b.clone()).unwrap()
                 };
                 Self { $( $name: buffer(stringify!($name)), )+ }
+            }
+
+            /// The buffer of array `name`.
+            pub(crate) fn by_name(&self, name: &str) -> &wgpu::Buffer {
+                match name {
+                    $( stringify!($name) => &self.$name, )+
+                    _ => panic!("no GPU array `{name}`"),
+                }
+            }
+
+            /// Array `name` read back whole as `counts` sizes it (its elements times its
+            /// element's words), as 32-bit words.
+            pub(crate) fn read(&self, ctx: &GpuContext, name: &str, counts: &Counts) -> Result<Vec<u32>, crate::Error> {
+                let bytes = array(name).elements(counts) * array(name).elem.bytes();
+                if bytes == 0 {
+                    return Ok(Vec::new());
+                }
+                Ok(bytemuck::cast_slice(&ctx.read_buffer(self.by_name(name), bytes)?).to_vec())
             }
 
             /// Bytes allocated (an alias's buffer counted once, under its owner).
@@ -213,13 +267,18 @@ arrays! {
     d_ii: [Vec3; Fluid];
     /// t_i = sum_j d_ij p_j + d_ii p_i (compute_sum_dij_pj; the CPU keeps sum_j d_ij p_j).
     /// Dead from integrate to the next loop: the sort's digit counts then (whole
-    /// workgroups: a word per digit per block).
+    /// workgroups, so that they fit).
     t: [Vec3; FluidWorkgroups];
     /// Density under the non-pressure forces. Dead from integrate to the next compute_aii:
     /// the sort's ping-pong keys then.
     rho_adv: [F32; Fluid];
     /// The diagonal a_ii. Dead like rho_adv: the sort's ping-pong values.
     a_ii: [F32; Fluid];
+    /// The radix sort's ping-pong keys, values and digit counts (`RadixSort::with_buffers`),
+    /// in the buffers of arrays dead while it runs.
+    sort_keys: [U32; Fluid] = rho_adv;
+    sort_values: [U32; Fluid] = a_ii;
+    sort_counts: [U32; SortCounts] = t;
     /// The next Jacobi pressure during the loop; the unsorted copy of p during the
     /// neighbour search's gather.
     p_next: [F32; Fluid];

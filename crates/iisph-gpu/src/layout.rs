@@ -18,6 +18,12 @@ pub const RADIX_BITS: u32 = 8;
 /// histogram clears one digit's count per thread, so it is also the digit count).
 pub const SORT_BLOCK: u32 = 1 << RADIX_BITS;
 
+/// Words of the radix sort's digit counts for `n` keys: one per digit per block.
+pub const fn sort_counts_words(n: u32) -> u64 {
+    let n = if n == 0 { 1 } else { n };
+    SORT_BLOCK as u64 * n.div_ceil(SORT_BLOCK) as u64
+}
+
 /// `SolveStats::flags` bits: a new position or velocity is not finite; a velocity or a
 /// position before the step was not finite. (A blow-up needs no flag: it is decided from
 /// the step's largest speed, by iisph-core's rule.)
@@ -76,9 +82,12 @@ pub struct GpuParams {
     /// 1 where the boundary samples have pressures of their own (`boundary_p`, the
     /// extrapolated boundary), 0 for the mirrored one.
     pub own_boundary_pressure: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
-    pub _pad2: u32,
+    /// The pressure loop's settings (`[solver]`): it stops under `solver_target`, the mean
+    /// compression the CPU sets before each step (`iisph_core::sim::next_solver_target`),
+    /// once `min_iterations` ran, or at `max_iterations`.
+    pub min_iterations: u32,
+    pub max_iterations: u32,
+    pub solver_target: f32,
 }
 
 /// The Rust twin of `SolveStats` in shaders/solve.wgsl.
@@ -86,11 +95,6 @@ pub struct SolveStats {
     pub iterations: u32,
     pub done: u32,
     pub n_active: u32,
-    pub min_iterations: u32,
-    pub max_iterations: u32,
-    /// The loop stops under this mean compression; the CPU sets it before each step
-    /// (`iisph_core::sim::next_solver_target`).
-    pub solver_target: f32,
     pub solver_error: f32,
     pub avg_density_error: f32,
     pub max_density_error: f32,
@@ -160,9 +164,10 @@ impl GpuParams {
             box_max: box_max.to_array(),
             relax: k.relax,
             own_boundary_pressure: k.own_boundary_pressure() as u32,
-            _pad0: 0,
-            _pad1: 0,
-            _pad2: 0,
+            min_iterations: scene.solver.min_iterations,
+            max_iterations: scene.solver.max_iterations,
+            // Set before each step (`GpuSimulation::set_step`).
+            solver_target: 0.0,
         }
     }
 }

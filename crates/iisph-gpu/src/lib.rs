@@ -22,11 +22,11 @@ mod sort;
 mod timer;
 pub mod wgsl;
 
-pub use buffers::{Array, Counts, Elem, Len, ARRAYS};
+pub use buffers::{alias_problems, Array, Counts, Elem, Len, ARRAYS};
 pub use context::{default_xdg_runtime_dir, GpuContext};
 pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, SortParams};
-pub use pass::{Access, Binding, Kind, Pass, PassDecl, COMMON, NEIGHBOURS};
-pub use passes::PASSES;
+pub use pass::{size_problems, Access, Binding, Kind, Pass, PassDecl, Pipeline, PipelineDecl, Slot, COMMON, NEIGHBOURS};
+pub use passes::{PASSES, PIPELINES};
 pub use render::water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};
 pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
 pub use sim::{bytes_per_fluid_particle, cpu_only, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers};

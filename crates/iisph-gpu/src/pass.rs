@@ -1,8 +1,11 @@
 //! One solver pass on the GPU: a WGSL entry point (composed by crate::wgsl) bound to
-//! buffers, dispatched over the fluid particles; and [`PassDecl`], a pass declared as
-//! data (the rows of the step's pass table, crates/iisph-gpu/src/passes.rs).
+//! buffers, dispatched over the fluid particles; [`PassDecl`], a pass declared as data
+//! (the rows of the step's pass table, crates/iisph-gpu/src/passes.rs); and
+//! [`PipelineDecl`] / [`Pipeline`], the sort's, scan's and cell ranges' entry points
+//! declared the same way, bound to their callers' buffers with every buffer's size
+//! checked against its slot.
 
-use crate::buffers::Buffers;
+use crate::buffers::{Buffers, Elem};
 use crate::layout::{GpuParams, WORKGROUP_SIZE};
 use crate::wgsl::pass_module;
 use crate::{GpuContext, Timer};
@@ -79,6 +82,116 @@ pub const NEIGHBOURS: &[Binding] = &[
     bind!(boundary_end, Read),
 ];
 
+/// One binding of a [`PipelineDecl`]: its WGSL name, access and element type. Its binding
+/// number is its place in the row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Slot {
+    pub name: &'static str,
+    pub access: Access,
+    pub elem: Elem,
+}
+
+/// An entry point of the sort, scan or cell ranges as data: a row of
+/// [`crate::passes::PIPELINES`]. Unlike a [`PassDecl`] it names no solver array: the
+/// caller binds its own buffers (ping-pong halves, scan levels), each checked against its
+/// slot's size.
+#[derive(Clone, Copy, Debug)]
+pub struct PipelineDecl {
+    pub entry: &'static str,
+    pub file: &'static str,
+    pub slots: &'static [Slot],
+}
+
+/// What is wrong with binding buffers of `sizes` bytes to `decl`'s slots, where slot k
+/// must hold `elements[k]` elements: one line each (empty: nothing).
+pub fn size_problems(decl: &PipelineDecl, sizes: &[u64], elements: &[u64]) -> Vec<String> {
+    if sizes.len() != decl.slots.len() || elements.len() != decl.slots.len() {
+        return vec![format!("{}: {} buffers for {} slots", decl.entry, sizes.len(), decl.slots.len())];
+    }
+    let mut out = Vec::new();
+    for (k, slot) in decl.slots.iter().enumerate() {
+        let need = elements[k].max(1) * slot.elem.bytes();
+        if sizes[k] < need {
+            out.push(format!(
+                "{}: binding {k} `{}` needs {} {:?} elements ({need} bytes), the buffer has {} bytes",
+                decl.entry, slot.name, elements[k], slot.elem, sizes[k]
+            ));
+        }
+    }
+    out
+}
+
+/// A [`PipelineDecl`] built: its pipeline and explicit bind-group layout.
+pub struct Pipeline {
+    pub decl: &'static PipelineDecl,
+    pub pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+}
+
+impl Pipeline {
+    pub fn new(ctx: &GpuContext, decl: &'static PipelineDecl) -> Self {
+        let accesses: Vec<Access> = decl.slots.iter().map(|s| s.access).collect();
+        let (layout, pipeline) = build(ctx, decl.file, decl.entry, &accesses);
+        Self { decl, pipeline, layout }
+    }
+
+    /// A bind group of `buffers` in slot order, slot k holding `elements[k]` elements.
+    /// A buffer too small for its slot is a bug of the caller's: it panics, naming it.
+    pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer], elements: &[u64]) -> wgpu::BindGroup {
+        let sizes: Vec<u64> = buffers.iter().map(|b| b.size()).collect();
+        let problems = size_problems(self.decl, &sizes, elements);
+        assert!(problems.is_empty(), "{}", problems.join("; "));
+        bind_group(ctx, self.decl.entry, &self.layout, buffers)
+    }
+}
+
+/// The explicit layout (binding k: `accesses[k]`) and the pipeline of entry point `entry`
+/// of shaders/`file`. Explicit, so a pass may leave a binding of its file unused.
+fn build(ctx: &GpuContext, file: &str, entry: &str, accesses: &[Access]) -> (wgpu::BindGroupLayout, wgpu::ComputePipeline) {
+    let module = pass_module(ctx, file);
+    let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = accesses
+        .iter()
+        .enumerate()
+        .map(|(i, access)| wgpu::BindGroupLayoutEntry {
+            binding: i as u32,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty: match access {
+                    Access::Uniform => wgpu::BufferBindingType::Uniform,
+                    Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                    Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        })
+        .collect();
+    let group_layout =
+        ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(entry), entries: &layout_entries });
+    let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(entry),
+        bind_group_layouts: &[Some(&group_layout)],
+        immediate_size: 0,
+    });
+    let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(entry),
+        layout: Some(&layout),
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    (group_layout, pipeline)
+}
+
+/// A bind group of `buffers` at bindings 0, 1, 2, ...
+fn bind_group(ctx: &GpuContext, label: &str, layout: &wgpu::BindGroupLayout, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> =
+        buffers.iter().enumerate().map(|(i, buf)| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() }).collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout, entries: &entries })
+}
+
 /// A compute pass over `n_fluid` particles, WORKGROUP_SIZE per workgroup, laid out in 2D
 /// under `params.groups_x`.
 pub struct Pass {
@@ -109,47 +222,10 @@ impl Pass {
 
     /// Entry point `name` of shaders/`file`.
     pub fn entry(ctx: &GpuContext, file: &str, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
-        let module = pass_module(ctx, file);
-        let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
-            .iter()
-            .enumerate()
-            .map(|(i, (_, access))| wgpu::BindGroupLayoutEntry {
-                binding: i as u32,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: match access {
-                        Access::Uniform => wgpu::BufferBindingType::Uniform,
-                        Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
-                        Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
-                    },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
-        let group_layout =
-            ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(name), entries: &layout_entries });
-        let layout = ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(name),
-            bind_group_layouts: &[Some(&group_layout)],
-            immediate_size: 0,
-        });
-        let pipeline = ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(name),
-            layout: Some(&layout),
-            module: &module,
-            entry_point: Some(name),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        let entries: Vec<wgpu::BindGroupEntry> = bindings
-            .iter()
-            .enumerate()
-            .map(|(i, (buf, _))| wgpu::BindGroupEntry { binding: i as u32, resource: buf.as_entire_binding() })
-            .collect();
-        let group =
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(name), layout: &group_layout, entries: &entries });
+        let accesses: Vec<Access> = bindings.iter().map(|(_, a)| *a).collect();
+        let (group_layout, pipeline) = build(ctx, file, name, &accesses);
+        let buffers: Vec<&wgpu::Buffer> = bindings.iter().map(|(b, _)| *b).collect();
+        let group = bind_group(ctx, name, &group_layout, &buffers);
         let blocks = params.n_fluid.div_ceil(WORKGROUP_SIZE).max(1);
         let x = params.groups_x.max(1);
         Self { name, pipeline, group, groups: (x.min(blocks), blocks.div_ceil(x)) }

@@ -8,9 +8,14 @@
 //!
 //! Adding a pass is one row here and one WGSL file (ARCHITECTURE.md has an example);
 //! `GpuSimulation::step` then records it where it belongs in the step.
+//!
+//! The sort's, scan's and cell ranges' entry points are [`PIPELINES`], rows of the same
+//! shape whose bindings carry their element types (their buffers are the caller's: the
+//! sort's ping-pong halves, the scan's levels). The same test checks them, and requires a
+//! row in one table or the other for every `@compute` entry point in shaders/.
 
-use crate::buffers::Buffers;
-use crate::pass::{bind, Kind, Pass, PassDecl};
+use crate::buffers::{Buffers, Elem};
+use crate::pass::{bind, Access, Kind, Pass, PassDecl, PipelineDecl, Slot};
 use crate::{GpuContext, GpuParams};
 
 macro_rules! passes {
@@ -72,4 +77,43 @@ passes! {
     compute_density: Walks "compute_density.wgsl" [rho: ReadWrite, density_partials: ReadWrite];
     /// The measured mean and largest compression and the active count.
     reduce_density: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
+}
+
+macro_rules! pipelines {
+    ($( $(#[doc = $doc:literal])+ $entry:ident: $file:literal [$( $name:ident: $access:ident $elem:ident ),* $(,)?]; )+) => {
+        /// The sort's, scan's and cell ranges' entry points.
+        pub const PIPELINES: &[PipelineDecl] = &[$(
+            PipelineDecl {
+                entry: stringify!($entry),
+                file: $file,
+                slots: &[$( Slot { name: stringify!($name), access: Access::$access, elem: Elem::$elem } ),*],
+            },
+        )+];
+    };
+}
+
+/// The row of [`PIPELINES`] for `entry`.
+pub fn pipeline(entry: &str) -> &'static PipelineDecl {
+    PIPELINES.iter().find(|p| p.entry == entry).unwrap_or_else(|| panic!("no pipeline `{entry}` in the table"))
+}
+
+pipelines! {
+    /// Each block's digit counts of the keys (bindings 2 to 4 bound, unused).
+    histogram: "radix_sort.wgsl" [
+        params: Uniform SortParams, keys_in: Read U32, values_in: Read U32, keys_out: ReadWrite U32, values_out: ReadWrite U32,
+        counts: ReadWrite U32,
+    ];
+    /// The stable scatter of keys and values to their digit's place.
+    scatter: "radix_sort.wgsl" [
+        params: Uniform SortParams, keys_in: Read U32, values_in: Read U32, keys_out: ReadWrite U32, values_out: ReadWrite U32,
+        counts: ReadWrite U32,
+    ];
+    /// One level of the exclusive scan: each block scanned, its total into sums.
+    scan_blocks: "prefix_scan.wgsl" [params: Uniform ScanParams, data: ReadWrite U32, sums: ReadWrite U32];
+    /// Adds each block's scanned total back into the level below.
+    add_sums: "prefix_scan.wgsl" [params: Uniform ScanParams, data: ReadWrite U32, sums: ReadWrite U32];
+    /// Every cell empty (sorted_keys bound, unused).
+    clear_ranges: "cell_ranges.wgsl" [params: Uniform RangeParams, sorted_keys: Read U32, cell_start: ReadWrite U32, cell_end: ReadWrite U32];
+    /// Each cell's start and end from the key-sorted keys.
+    find_ranges: "cell_ranges.wgsl" [params: Uniform RangeParams, sorted_keys: Read U32, cell_start: ReadWrite U32, cell_end: ReadWrite U32];
 }

@@ -54,6 +54,8 @@ pub struct GpuSimulation {
     scene: Scene,
     n: u32,
     n_boundary: u32,
+    /// The sizes the arrays were made for (and are read back at).
+    counts: Counts,
     max_iterations: u32,
     buffers: Buffers,
     sorter: RadixSort,
@@ -62,10 +64,10 @@ pub struct GpuSimulation {
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64)>,
     loop_chunk: LoopChunk,
-    /// The uniform's contents (dt is the step being taken).
+    /// The uniform's contents (dt, relax and the solver target are the step's being taken).
     params: GpuParams,
     /// Steps, time, the wanted step, the pressure loop's stopping target for the next step
-    /// (written into the stats before it: the CPU's rule, `next_solver_target`) and the
+    /// (written into the uniform before it: the CPU's rule, `next_solver_target`) and the
     /// last step's statistics.
     clock: Clock,
     /// The state was accepted and the `*_good` arrays are not yet its copy: the next step
@@ -197,13 +199,13 @@ impl GpuSimulation {
         let (start, end) = boundary.ranges.start_end();
         q.write_buffer(&buffers.boundary_start, 0, bytemuck::cast_slice(&start));
         q.write_buffer(&buffers.boundary_end, 0, bytemuck::cast_slice(&end));
-        let (min_iterations, max_iterations) = (scene.solver.min_iterations, scene.solver.max_iterations);
-        let stats = SolveStats { min_iterations, max_iterations, solver_target: clock.solver_target, ..Default::default() };
-        q.write_buffer(&buffers.stats, 0, bytemuck::bytes_of(&stats));
+        let max_iterations = scene.solver.max_iterations;
+        q.write_buffer(&buffers.stats, 0, bytemuck::bytes_of(&SolveStats::default()));
 
         let n = params.n_fluid;
         // The sort's scratch lives in arrays that are dead while it runs (buffers.rs).
-        let scratch = SortScratch { keys: buffers.rho_adv.clone(), values: buffers.a_ii.clone(), counts: buffers.t.clone() };
+        let scratch =
+            SortScratch { keys: buffers.sort_keys.clone(), values: buffers.sort_values.clone(), counts: buffers.sort_counts.clone() };
         let sorter = RadixSort::with_buffers(&ctx, buffers.keys.clone(), buffers.values.clone(), scratch, n, groups_x);
         let (start, end) = (buffers.fluid_start.clone(), buffers.fluid_end.clone());
         let ranges = CellRangesGpu::with_buffers(&ctx, &buffers.keys, start, end, n, grid.key_count as u32, groups_x);
@@ -214,6 +216,7 @@ impl GpuSimulation {
             scene,
             n,
             n_boundary: params.n_boundary,
+            counts,
             buffers,
             sorter,
             ranges,
@@ -344,13 +347,21 @@ impl GpuSimulation {
         iisph_core::SimulationFailure::check_motion(step, st.max_speed, self.params.dt, h, || self.fastest())
     }
 
+    /// Array `name` read back whole, as the declaration sizes it (buffers.rs).
+    fn read(&self, name: &str) -> Result<Vec<u32>, Error> {
+        self.buffers.read(&self.ctx, name, &self.counts)
+    }
+
+    /// Array `name` read back as f32.
+    fn read_f32(&self, name: &str) -> Result<Vec<f32>, Error> {
+        Ok(self.read(name)?.into_iter().map(f32::from_bits).collect())
+    }
+
     /// The particle (scene order) of the sorted state whose `words`-word element of
-    /// `buffer` is largest by `size`.
-    fn largest(&self, buffer: &wgpu::Buffer, words: usize, size: impl Fn(&[f32]) -> f32) -> Result<u32, Error> {
-        let n = self.n as u64;
-        let a = self.ctx.read_buffer(buffer, 4 * words as u64 * n)?;
-        let id = self.ctx.read_buffer(&self.buffers.id, 4 * n)?;
-        let (a, id): (&[f32], &[u32]) = (bytemuck::cast_slice(&a), bytemuck::cast_slice(&id));
+    /// array `name` is largest by `size`.
+    fn largest(&self, name: &str, size: impl Fn(&[f32]) -> f32) -> Result<u32, Error> {
+        let words = (crate::buffers::array(name).elem.bytes() / 4) as usize;
+        let (a, id) = (self.read_f32(name)?, self.read("id")?);
         let at = |k: usize| size(&a[words * k..words * (k + 1)]);
         let k = (0..id.len()).fold(0, |best, k| if at(k) > at(best) { k } else { best });
         Ok(id[k])
@@ -358,7 +369,7 @@ impl GpuSimulation {
 
     /// The particle with the largest speed (scene order), from the sorted state.
     fn fastest(&self) -> Result<u32, Error> {
-        self.largest(&self.buffers.v, 3, |v| Vec3::new(v[0], v[1], v[2]).length())
+        self.largest("v", |v| Vec3::new(v[0], v[1], v[2]).length())
     }
 
     /// Advances one checked time step ([`iisph_core::timestep::take_step`]) and returns its
@@ -388,7 +399,7 @@ impl GpuSimulation {
         self.ctx.check()?;
         let start = Instant::now();
         let ends_at = step.ends_at;
-        self.set_step(step.dt, step.relax);
+        self.set_step(step.dt, step.relax, self.clock.solver_target);
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         if self.keep_due {
             self.encode_keep(&mut encoder);
@@ -396,8 +407,6 @@ impl GpuSimulation {
         let ps = &self.passes;
         let events = size_of::<SolveStats>() as u64 - EVENTS_OFFSET;
         encoder.clear_buffer(&self.buffers.stats, EVENTS_OFFSET, Some(events));
-        let target = offset_of!(SolveStats, solver_target) as u64;
-        self.ctx.queue.write_buffer(&self.buffers.stats, target, bytemuck::bytes_of(&self.clock.solver_target));
         let t = self.timer.as_ref();
         ps.predict_advection.encode(&mut encoder, t);
         if self.scene.solver.method == Method::Wcsph {
@@ -553,8 +562,7 @@ impl GpuSimulation {
         if self.scene.solver.boundary_pressure.is_mirrored() {
             return Ok(Vec::new());
         }
-        let bytes = self.ctx.read_buffer(&self.buffers.boundary_p, self.n_boundary as u64 * 4)?;
-        Ok(bytemuck::cast_slice(&bytes).to_vec())
+        self.read_f32("boundary_p")
     }
 
     /// Positions, velocities, densities and pressures in scene order.
@@ -566,16 +574,10 @@ impl GpuSimulation {
     /// with the particles' ids to put them in scene order.
     pub fn fields_of(&self, wanted: Wanted) -> Result<Fields, Error> {
         let n = self.n as usize;
-        let read = |b: &wgpu::Buffer, words: usize, want: bool| -> Result<Vec<u32>, Error> {
-            if !want {
-                return Ok(Vec::new());
-            }
-            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(b, (n * words) as u64 * 4)?).to_vec())
-        };
-        let b = &self.buffers;
-        let id = read(&b.id, 1, true)?;
-        let (x, v) = (read(&b.x, 4, wanted.x)?, read(&b.v, 3, wanted.v)?);
-        let (rho, p) = (read(&b.rho, 1, wanted.rho)?, read(&b.p, 1, wanted.p)?);
+        let read = |name: &str, want: bool| if want { self.read(name) } else { Ok(Vec::new()) };
+        let id = self.read("id")?;
+        let (x, v) = (read("x", wanted.x)?, read("v", wanted.v)?);
+        let (rho, p) = (read("rho", wanted.rho)?, read("p", wanted.p)?);
         // x is vec4, v a packed vec3.
         let vec3s = |a: &[u32], stride: usize| -> Vec<Vec3> {
             let mut out = vec![Vec3::ZERO; if a.is_empty() { 0 } else { n }];
@@ -619,8 +621,7 @@ impl GpuSimulation {
     /// (one read-back of the ids), nothing sorted or recomputed. The caller checks them
     /// (`iisph_solver::Solver::set_velocities` does).
     pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), Error> {
-        let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
-        let sorted: Vec<Vec3> = bytemuck::cast_slice::<u8, u32>(&ids).iter().map(|&i| v[i as usize]).collect();
+        let sorted: Vec<Vec3> = self.read("id")?.iter().map(|&i| v[i as usize]).collect();
         self.ctx.queue.write_buffer(&self.buffers.v, 0, bytemuck::cast_slice(&packed(&sorted)));
         self.keep_due = true;
         Ok(())
@@ -687,9 +688,7 @@ impl GpuSimulation {
     #[doc(hidden)]
     pub fn inject_nan_velocity(&mut self, id: u32) -> Result<(), Error> {
         self.keep_now();
-        let ids = self.ctx.read_buffer(&self.buffers.id, self.n as u64 * 4)?;
-        let ids: &[u32] = bytemuck::cast_slice(&ids);
-        if let Some(k) = ids.iter().position(|&i| i == id) {
+        if let Some(k) = self.read("id")?.iter().position(|&i| i == id) {
             self.ctx.queue.write_buffer(&self.buffers.v, k as u64 * 12, bytemuck::cast_slice(&[f32::NAN; 3]));
         }
         Ok(())
@@ -727,10 +726,12 @@ impl GpuSimulation {
     }
 
     /// Rewrites the uniform's time step and relaxation (when they changed).
-    fn set_step(&mut self, dt: f32, relax: f32) {
-        if (dt, relax) != (self.params.dt, self.params.relax) {
+    fn set_step(&mut self, dt: f32, relax: f32, solver_target: f32) {
+        let p = &self.params;
+        if (dt, relax, solver_target) != (p.dt, p.relax, p.solver_target) {
             self.params.dt = dt;
             self.params.relax = relax;
+            self.params.solver_target = solver_target;
             self.ctx.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
         }
     }
@@ -769,12 +770,8 @@ impl Stepper for GpuSimulation {
             return Ok(());
         }
         let n = self.n as usize;
-        let b = &self.buffers;
-        let read = |buffer: &wgpu::Buffer, words: usize| -> Result<Vec<f32>, Error> {
-            Ok(bytemuck::cast_slice(&self.ctx.read_buffer(buffer, (n * words) as u64 * 4)?).to_vec())
-        };
-        let (x, v, p) = (read(&b.x_good, 4)?, read(&b.v_good, 3)?, read(&b.p_good, 1)?);
-        let id: Vec<u32> = bytemuck::cast_slice(&self.ctx.read_buffer(&b.id_good, n as u64 * 4)?).to_vec();
+        let (x, v, p) = (self.read_f32("x_good")?, self.read_f32("v_good")?, self.read_f32("p_good")?);
+        let id = self.read("id_good")?;
         let (mut xs, mut vs, mut ps) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n], vec![0.0; n]);
         for (k, &i) in id.iter().enumerate() {
             xs[i as usize] = Vec3::new(x[4 * k], x[4 * k + 1], x[4 * k + 2]);
@@ -791,6 +788,6 @@ impl Stepper for GpuSimulation {
     }
 
     fn densest_particle(&self) -> Result<u32, Error> {
-        self.largest(&self.buffers.rho, 1, |r| r[0])
+        self.largest("rho", |r| r[0])
     }
 }

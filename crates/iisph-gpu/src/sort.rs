@@ -5,10 +5,13 @@
 //! (`scan_blocks` / `add_sums`, recursively), and a stable scatter (`scatter`). Four
 //! passes sort full 32-bit keys, so the result equals a stable sort by key: with the
 //! particle index as value, the same order as iisph-core's sort of `key << 32 | index`.
-//! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D.
+//! Dispatches larger than the device's per-axis workgroup limit are laid out in 2D. Every
+//! entry point is a row of the pipeline table (`crate::passes::PIPELINES`), and every
+//! buffer bound to it is checked against its slot's size.
 
 use crate::layout::{RangeParams, ScanParams, SortParams, RADIX_BITS, SORT_BLOCK as BLOCK, WORKGROUP_SIZE};
-use crate::wgsl::pass_module as module;
+use crate::pass::Pipeline;
+use crate::passes::pipeline;
 use crate::{Error, GpuContext, Timer};
 use bytemuck::Pod;
 use wgpu::util::DeviceExt;
@@ -54,31 +57,6 @@ fn uniform<T: Pod>(ctx: &GpuContext, label: &str, value: &T) -> wgpu::Buffer {
     })
 }
 
-fn pipeline(ctx: &GpuContext, module: &wgpu::ShaderModule, entry: &str) -> wgpu::ComputePipeline {
-    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(entry),
-        layout: None,
-        module,
-        entry_point: Some(entry),
-        compilation_options: Default::default(),
-        cache: None,
-    })
-}
-
-/// A bind group for `buffers` at bindings 0, 1, 2, ...
-fn bind(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-    let numbered: Vec<(u32, &wgpu::Buffer)> = buffers.iter().enumerate().map(|(i, b)| (i as u32, *b)).collect();
-    bind_at(ctx, label, p, &numbered)
-}
-
-/// A bind group for (binding, buffer) pairs: for entry points whose derived layout has
-/// only some of the module's bindings.
-fn bind_at(ctx: &GpuContext, label: &str, p: &wgpu::ComputePipeline, buffers: &[(u32, &wgpu::Buffer)]) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> =
-        buffers.iter().map(|(i, b)| wgpu::BindGroupEntry { binding: *i, resource: b.as_entire_binding() }).collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &p.get_bind_group_layout(0), entries: &entries })
-}
-
 /// One level of the recursive exclusive scan.
 struct ScanLevel {
     groups: (u32, u32),
@@ -98,11 +76,11 @@ pub struct RadixSort {
     owns_scratch: bool,
     /// The scan's block sums, always its own.
     sums: Vec<wgpu::Buffer>,
-    histogram: wgpu::ComputePipeline,
-    scatter: wgpu::ComputePipeline,
-    scan_blocks: wgpu::ComputePipeline,
-    add_sums: wgpu::ComputePipeline,
-    /// Per pass: (bind group for the histogram and scatter).
+    histogram: Pipeline,
+    scatter: Pipeline,
+    scan_blocks: Pipeline,
+    add_sums: Pipeline,
+    /// Per pass: the bind groups of the scatter and of the histogram.
     passes: Vec<wgpu::BindGroup>,
     levels: Vec<ScanLevel>,
     _uniforms: Vec<wgpu::Buffer>,
@@ -119,7 +97,7 @@ pub struct SortScratch {
 impl SortScratch {
     /// Words of the digit counts for `n` pairs: one per digit per block.
     pub fn counts_words(n: u32) -> u64 {
-        BLOCK as u64 * n.max(1).div_ceil(BLOCK) as u64
+        crate::layout::sort_counts_words(n)
     }
 }
 
@@ -180,12 +158,10 @@ impl RadixSort {
         let counts_len = SortScratch::counts_words(n);
         let counts = scratch.counts.clone();
 
-        let sort_module = module(ctx, "radix_sort.wgsl");
-        let scan_module = module(ctx, "prefix_scan.wgsl");
-        let histogram = pipeline(ctx, &sort_module, "histogram");
-        let scatter = pipeline(ctx, &sort_module, "scatter");
-        let scan_blocks = pipeline(ctx, &scan_module, "scan_blocks");
-        let add_sums = pipeline(ctx, &scan_module, "add_sums");
+        let histogram = Pipeline::new(ctx, pipeline("histogram"));
+        let scatter = Pipeline::new(ctx, pipeline("scatter"));
+        let scan_blocks = Pipeline::new(ctx, pipeline("scan_blocks"));
+        let add_sums = Pipeline::new(ctx, pipeline("add_sums"));
 
         let mut buffers = Vec::new();
         let mut passes = Vec::new();
@@ -193,10 +169,10 @@ impl RadixSort {
             let params = uniform(ctx, "sort params", &SortParams { n, shift: RADIX_BITS * pass, num_blocks: blocks, groups_x: groups.0 });
             let (src_k, src_v, dst_k, dst_v) =
                 if pass % 2 == 0 { (&keys, &values, keys_tmp, values_tmp) } else { (keys_tmp, values_tmp, &keys, &values) };
-            // The layouts are derived from each entry point, and histogram reads only
-            // bindings 0, 1 and 5, so each entry point gets its own bind group.
-            passes.push(bind(ctx, "sort scatter", &scatter, &[&params, src_k, src_v, dst_k, dst_v, &counts]));
-            passes.push(bind_at(ctx, "sort histogram", &histogram, &[(0, &params), (1, src_k), (5, &counts)]));
+            let bound = [&params, src_k, src_v, dst_k, dst_v, &counts];
+            let elements = [1, n as u64, n as u64, n as u64, n as u64, counts_len];
+            passes.push(scatter.bind(ctx, &bound, &elements));
+            passes.push(histogram.bind(ctx, &bound, &elements));
             buffers.push(params);
         }
 
@@ -209,10 +185,11 @@ impl RadixSort {
             let g = grid_2d(level_blocks, max_x);
             let sums = storage(ctx, "scan sums", level_blocks as u64);
             let params = uniform(ctx, "scan params", &ScanParams { len, groups_x: g.0 });
+            let elements = [1, len as u64, level_blocks as u64];
             levels.push(ScanLevel {
                 groups: g,
-                scan: bind(ctx, "scan", &scan_blocks, &[&params, &data, &sums]),
-                add: bind(ctx, "scan add", &add_sums, &[&params, &data, &sums]),
+                scan: scan_blocks.bind(ctx, &[&params, &data, &sums], &elements),
+                add: add_sums.bind(ctx, &[&params, &data, &sums], &elements),
             });
             buffers.push(params);
             sums_held.push(sums.clone());
@@ -255,20 +232,20 @@ impl RadixSort {
         for pass in 0..PASSES as usize {
             let timestamp_writes = timer.and_then(|t| t.writes("radix_sort"));
             let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("radix_sort"), timestamp_writes });
-            cp.set_pipeline(&self.histogram);
+            cp.set_pipeline(&self.histogram.pipeline);
             cp.set_bind_group(0, &self.passes[2 * pass + 1], &[]);
             cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
             for level in &self.levels {
-                cp.set_pipeline(&self.scan_blocks);
+                cp.set_pipeline(&self.scan_blocks.pipeline);
                 cp.set_bind_group(0, &level.scan, &[]);
                 cp.dispatch_workgroups(level.groups.0, level.groups.1, 1);
             }
             for level in self.levels.iter().rev().skip(1) {
-                cp.set_pipeline(&self.add_sums);
+                cp.set_pipeline(&self.add_sums.pipeline);
                 cp.set_bind_group(0, &level.add, &[]);
                 cp.dispatch_workgroups(level.groups.0, level.groups.1, 1);
             }
-            cp.set_pipeline(&self.scatter);
+            cp.set_pipeline(&self.scatter.pipeline);
             cp.set_bind_group(0, &self.passes[2 * pass], &[]);
             cp.dispatch_workgroups(self.groups.0, self.groups.1, 1);
         }
@@ -303,8 +280,8 @@ pub struct CellRangesGpu {
     pub start: wgpu::Buffer,
     pub end: wgpu::Buffer,
     key_count: u32,
-    clear: (wgpu::ComputePipeline, wgpu::BindGroup, (u32, u32)),
-    find: (wgpu::ComputePipeline, wgpu::BindGroup, (u32, u32)),
+    clear: (Pipeline, wgpu::BindGroup, (u32, u32)),
+    find: (Pipeline, wgpu::BindGroup, (u32, u32)),
     _params: wgpu::Buffer,
 }
 
@@ -329,12 +306,12 @@ impl CellRangesGpu {
     ) -> Self {
         let max_x = max_groups_x.min(ctx.limits.max_compute_workgroups_per_dimension).max(1);
         let params = uniform(ctx, "range params", &RangeParams { n, key_count, ..Default::default() });
-        let m = module(ctx, "cell_ranges.wgsl");
-        let clear = pipeline(ctx, &m, "clear_ranges");
-        let find = pipeline(ctx, &m, "find_ranges");
-        // clear_ranges does not read the keys, so its derived layout has no binding 1.
-        let clear_group = bind_at(ctx, "clear ranges", &clear, &[(0, &params), (2, &start), (3, &end)]);
-        let find_group = bind(ctx, "find ranges", &find, &[&params, sorted_keys, &start, &end]);
+        let clear = Pipeline::new(ctx, pipeline("clear_ranges"));
+        let find = Pipeline::new(ctx, pipeline("find_ranges"));
+        let bound = [&params, sorted_keys, &start, &end];
+        let elements = [1, n as u64, key_count as u64, key_count as u64];
+        let clear_group = clear.bind(ctx, &bound, &elements);
+        let find_group = find.bind(ctx, &bound, &elements);
         let clear_groups = grid_2d(key_count.div_ceil(WORKGROUP_SIZE), max_x);
         let find_groups = grid_2d(n.div_ceil(WORKGROUP_SIZE), max_x);
         Self { start, end, key_count, clear: (clear, clear_group, clear_groups), find: (find, find_group, find_groups), _params: params }
@@ -345,7 +322,7 @@ impl CellRangesGpu {
         let timestamp_writes = timer.and_then(|t| t.writes("cell_ranges"));
         let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("cell_ranges"), timestamp_writes });
         for (p, g, groups) in [&self.clear, &self.find] {
-            cp.set_pipeline(p);
+            cp.set_pipeline(&p.pipeline);
             cp.set_bind_group(0, g, &[]);
             cp.dispatch_workgroups(groups.0, groups.1, 1);
         }

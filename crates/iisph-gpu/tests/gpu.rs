@@ -245,14 +245,21 @@ impl Case {
         }
     }
 
-    /// Runs pass `name` with the shared bindings its pass-table row has plus `own`, and
-    /// reads back `outputs` (indices into `own`) as f32 arrays.
-    fn run(&self, name: &'static str, own: &[(&wgpu::Buffer, Access)], outputs: &[usize]) -> Vec<Vec<f32>> {
+    /// Runs pass `name` with the shared bindings its pass-table row has plus `own`, bound
+    /// by name in the row's order with the row's access (every own binding of the row
+    /// given once), and reads back the `outputs` named as f32 arrays.
+    fn run(&self, name: &'static str, own: &[(&str, &wgpu::Buffer)], outputs: &[&str]) -> Vec<Vec<f32>> {
         let row = iisph_gpu::PASSES.iter().find(|p| p.entry == name).unwrap();
+        let mut given: Vec<&str> = own.iter().map(|(n, _)| *n).collect();
+        let mut declared: Vec<&str> = row.own.iter().map(|b| b.name).collect();
+        given.sort();
+        declared.sort();
+        assert_eq!(given, declared, "{name}: the test binds other arrays than its row declares");
+        let by_name = |n: &str| own.iter().find(|(m, _)| *m == n).unwrap().1;
         let shared = if row.kind == iisph_gpu::Kind::Walks { self.shared.len() } else { 2 };
         let mut bindings: Vec<(&wgpu::Buffer, Access)> = vec![(&self.shared[0], Access::Uniform)];
         bindings.extend(self.shared[1..shared].iter().map(|b| (b, Access::Read)));
-        bindings.extend_from_slice(own);
+        bindings.extend(row.own.iter().map(|b| (by_name(b.name), b.access)));
         let pass = Pass::new(&self.ctx, name, &self.params, &bindings);
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
         pass.encode(&mut encoder, None);
@@ -260,7 +267,7 @@ impl Case {
         outputs
             .iter()
             .map(|&o| {
-                let b = own[o].0;
+                let b = by_name(o);
                 bytemuck::cast_slice(&self.ctx.read_buffer(b, b.size()).unwrap()).to_vec()
             })
             .collect()
@@ -318,8 +325,11 @@ fn every_pass_matches_cpu() {
     let mut rho = vec![0.0f32; n];
     let err = passes::compute_density(Exec::Seq, k, &nb, x, &mut rho);
     let vb = buffer(ctx, bytemuck::cast_slice(&packed(&v)));
-    let out =
-        c.run("compute_density", &[(&zeros(ctx, n), Access::ReadWrite), (&zeros(ctx, 4 * n.div_ceil(256)), Access::ReadWrite)], &[0, 1]);
+    let out = c.run(
+        "compute_density",
+        &[("rho", &zeros(ctx, n)), ("density_partials", &zeros(ctx, 4 * n.div_ceil(256)))],
+        &["rho", "density_partials"],
+    );
     check("compute_density", &out[0], &rho);
     let parts: Vec<&[f32]> = out[1].chunks(4).collect();
     let sum: f64 = parts.iter().map(|q| q[0] as f64).sum();
@@ -344,14 +354,14 @@ fn every_pass_matches_cpu() {
     let out = c.run(
         "predict_advection",
         &[
-            (&vb, Access::Read),
-            (&rb, Access::Read),
-            (&zeros(ctx, 3 * n), Access::ReadWrite),
-            (&zeros(ctx, 3 * n), Access::ReadWrite),
-            (&events(), Access::ReadWrite),
-            (&buffer(ctx, bytemuck::cast_slice(&c.friction)), Access::Read),
+            ("v", &vb),
+            ("rho", &rb),
+            ("v_new", &zeros(ctx, 3 * n)),
+            ("d_ii", &zeros(ctx, 3 * n)),
+            ("stats", &events()),
+            ("boundary_friction", &buffer(ctx, bytemuck::cast_slice(&c.friction))),
         ],
-        &[2, 3, 4],
+        &["v_new", "d_ii", "stats"],
     );
     assert_eq!(out[2][flags_word].to_bits(), 0, "no failure flagged");
     check("predict_advection v_adv", &out[0], &packed(&v_adv));
@@ -365,15 +375,8 @@ fn every_pass_matches_cpu() {
     let pb = buffer(ctx, bytemuck::cast_slice(&p));
     let out = c.run(
         "compute_aii",
-        &[
-            (&vab, Access::Read),
-            (&rb, Access::Read),
-            (&dib, Access::Read),
-            (&zeros(ctx, n), Access::ReadWrite),
-            (&zeros(ctx, n), Access::ReadWrite),
-            (&pb, Access::ReadWrite),
-        ],
-        &[3, 4, 5],
+        &[("v_new", &vab), ("rho", &rb), ("d_ii", &dib), ("rho_adv", &zeros(ctx, n)), ("a_ii", &zeros(ctx, n)), ("p", &pb)],
+        &["rho_adv", "a_ii", "p"],
     );
     check("compute_aii rho_adv", &out[0], &rho_adv);
     check("compute_aii a_ii", &out[1], &a_ii);
@@ -391,11 +394,8 @@ fn every_pass_matches_cpu() {
     let wb = buffer(ctx, bytemuck::cast_slice(&warm));
     // A mirrored boundary: no pressures of its own (extrapolated_boundary_gpu_run_tracks_the_cpu_run has them).
     let no_pb = zeros(ctx, c.bx.len());
-    let out = c.run(
-        "compute_sum_dij_pj",
-        &[(&rb, Access::Read), (&dib, Access::Read), (&wb, Access::Read), (&zeros(ctx, 3 * n), Access::ReadWrite), (&no_pb, Access::Read)],
-        &[3],
-    );
+    let out =
+        c.run("compute_sum_dij_pj", &[("rho", &rb), ("d_ii", &dib), ("p", &wb), ("t", &zeros(ctx, 3 * n)), ("boundary_p", &no_pb)], &["t"]);
     check("compute_sum_dij_pj", &out[0], &packed(&s));
 
     // compute_pressure: the new pressures and the residual's sum.
@@ -409,16 +409,16 @@ fn every_pass_matches_cpu() {
     let out = c.run(
         "compute_pressure",
         &[
-            (&rb, Access::Read),
-            (&rab, Access::Read),
-            (&dib, Access::Read),
-            (&aib, Access::Read),
-            (&sb, Access::Read),
-            (&wb, Access::Read),
-            (&zeros(ctx, n), Access::ReadWrite),
-            (&zeros(ctx, n), Access::ReadWrite),
+            ("rho", &rb),
+            ("rho_adv", &rab),
+            ("d_ii", &dib),
+            ("a_ii", &aib),
+            ("t", &sb),
+            ("p", &wb),
+            ("p_next", &zeros(ctx, n)),
+            ("residual_partials", &zeros(ctx, n)),
         ],
-        &[6, 7],
+        &["p_next", "residual_partials"],
     );
     check("compute_pressure p", &out[0], &p_next);
     let gpu_residual: f64 = out[1].iter().map(|&r| r as f64).sum();
@@ -434,14 +434,14 @@ fn every_pass_matches_cpu() {
     let out = c.run(
         "integrate",
         &[
-            (&rb, Access::Read),
-            (&pnb, Access::Read),
-            (&zeros(ctx, 3 * n), Access::ReadWrite),
-            (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
-            (&events(), Access::ReadWrite),
-            (&no_pb, Access::Read),
+            ("rho", &rb),
+            ("p", &pnb),
+            ("x_new", &zeros(ctx, 3 * n)),
+            ("v_new", &buffer(ctx, bytemuck::cast_slice(&packed(&v_adv)))),
+            ("stats", &events()),
+            ("boundary_p", &no_pb),
         ],
-        &[2, 3, 4],
+        &["x_new", "v_new", "stats"],
     );
     check("integrate v", &out[1], &packed(&v_new));
     // Its largest speed is the CPU's, and nothing is flagged.
@@ -457,7 +457,7 @@ fn every_pass_matches_cpu() {
     let mut p_tait = vec![0.0f32; n];
     passes::compute_pressure_tait(Exec::Seq, k, &rho_c, &mut p_tait);
     let rcb = buffer(ctx, bytemuck::cast_slice(&rho_c));
-    let out = c.run("compute_pressure_tait", &[(&rcb, Access::Read), (&zeros(ctx, n), Access::ReadWrite)], &[1]);
+    let out = c.run("compute_pressure_tait", &[("rho", &rcb), ("p", &zeros(ctx, n))], &["p"]);
     assert!(p_tait.iter().filter(|&&q| q > 0.0).count() > n / 2, "the test state is compressed");
     check("compute_pressure_tait", &out[0], &p_tait);
     let (mut x_w, mut v_w) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
@@ -466,14 +466,14 @@ fn every_pass_matches_cpu() {
     let out = c.run(
         "integrate",
         &[
-            (&rb, Access::Read),
-            (&ptb, Access::Read),
-            (&zeros(ctx, 3 * n), Access::ReadWrite),
-            (&buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), Access::ReadWrite),
-            (&events(), Access::ReadWrite),
-            (&no_pb, Access::Read),
+            ("rho", &rb),
+            ("p", &ptb),
+            ("x_new", &zeros(ctx, 3 * n)),
+            ("v_new", &buffer(ctx, bytemuck::cast_slice(&packed(&v_adv)))),
+            ("stats", &events()),
+            ("boundary_p", &no_pb),
         ],
-        &[2, 3],
+        &["x_new", "v_new"],
     );
     check("integrate_wcsph v", &out[1], &packed(&v_w));
     check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&packed(&x_w)));
