@@ -1,4 +1,4 @@
-// requires: neighbours.wgsl
+// requires: neighbours.wgsl reduce.wgsl
 // `compute_density` (passes.rs): rho_i = m sum_j W_ij + sum_b psi_b W_ib. Each workgroup
 // also reduces its particles' measured compression max(rho/rho0 - 1, 0) (sum and max) and
 // its active count into `density_partials[w]` (x: sum, y: max, z: count, w unused),
@@ -8,7 +8,6 @@
 @group(0) @binding(8) var<storage, read_write> rho: array<f32>;
 @group(0) @binding(9) var<storage, read_write> density_partials: array<vec4<f32>>;
 
-var<workgroup> wg: array<vec4<f32>, WORKGROUP_SIZE>;
 
 struct Sums {
     fluid: f32,
@@ -30,8 +29,8 @@ fn compute_density(
     @builtin(workgroup_id) wid: vec3<u32>,
 ) {
     let i = invocation(gid);
-    // (compression, compression, active, unused) of this thread's particle.
-    var mine = vec4<f32>(0.0);
+    // This thread's particle: (compression, compression as the largest, active).
+    var mine = Partial(0.0, 0.0, 0u);
     if (i < params.n_fluid) {
         if (escaped(i)) {
             rho[i] = 0.0;
@@ -41,20 +40,12 @@ fn compute_density(
             let rho_i = params.mass * s.fluid + s.solid;
             rho[i] = rho_i;
             let e = max(rho_i / params.rest_density - 1.0, 0.0);
-            mine = vec4<f32>(e, e, 1.0, 0.0);
+            mine = Partial(e, e, 1u);
         }
     }
-    wg[t] = mine;
-    for (var offset = WORKGROUP_SIZE / 2u; offset > 0u; offset = offset / 2u) {
-        workgroupBarrier();
-        if (t < offset) {
-            let a = wg[t];
-            let b = wg[t + offset];
-            wg[t] = vec4<f32>(a.x + b.x, max(a.y, b.y), a.z + b.z, max(a.w, b.w));
-        }
-    }
+    let total = tree_reduce(t, mine);
     let w = workgroup_index(wid);
     if (t == 0u && w < arrayLength(&density_partials)) {
-        density_partials[w] = wg[0];
+        density_partials[w] = vec4<f32>(total.sum, total.largest, f32(total.count), 0.0);
     }
 }

@@ -1,4 +1,4 @@
-// requires: neighbours.wgsl
+// requires: neighbours.wgsl reduce.wgsl
 // `compute_pressure` (passes.rs): one relaxed Jacobi update of p and the predicted
 // compression max(rho'_i / rho0 - 1, 0) per particle, summed over each workgroup in
 // workgroup memory: `residual_partials[w]` holds workgroup w's sum, and
@@ -14,7 +14,6 @@
 @group(0) @binding(14) var<storage, read_write> p_next: array<f32>;
 @group(0) @binding(15) var<storage, read_write> residual_partials: array<f32>;
 
-var<workgroup> wg_sum: array<f32, WORKGROUP_SIZE>;
 
 fn t_at(k: u32) -> vec3<f32> {
     return unpack3(t[k]);
@@ -72,15 +71,9 @@ fn compute_pressure(
     if (i < params.n_fluid) {
         r = update(i);
     }
-    wg_sum[t_local] = r;
-    for (var offset = WORKGROUP_SIZE / 2u; offset > 0u; offset = offset / 2u) {
-        workgroupBarrier();
-        if (t_local < offset) {
-            wg_sum[t_local] = wg_sum[t_local] + wg_sum[t_local + offset];
-        }
-    }
+    let total = tree_reduce(t_local, Partial(r, 0.0, 0u));
     let w = workgroup_index(wid);
     if (t_local == 0u && w < arrayLength(&residual_partials)) {
-        residual_partials[w] = wg_sum[0];
+        residual_partials[w] = total.sum;
     }
 }

@@ -1,4 +1,4 @@
-// requires: common.wgsl
+// requires: common.wgsl reduce.wgsl
 // The GPU-resident pressure loop (crates/iisph-gpu/src/sim.rs). No CPU round trip per
 // iteration: every iteration's passes are dispatched indirectly from `args`, and
 // `reduce_residual` empties `args` once the loop's stopping rule holds, so the remaining
@@ -35,9 +35,6 @@ struct SolveStats {
 // compute_density's per-workgroup (sum, max, active count, unused).
 @group(0) @binding(5) var<storage, read> density_partials: array<vec4<f32>>;
 
-var<workgroup> partial_sum: array<f32, WORKGROUP_SIZE>;
-var<workgroup> partial_max: array<f32, WORKGROUP_SIZE>;
-var<workgroup> partial_count: array<u32, WORKGROUP_SIZE>;
 
 @compute @workgroup_size(1)
 fn begin_solve() {
@@ -50,19 +47,6 @@ fn begin_solve() {
     args[2] = 1u;
 }
 
-// Tree-reduces the per-thread partials in workgroup memory.
-fn reduce_partials(t: u32) {
-    for (var offset = WORKGROUP_SIZE / 2u; offset > 0u; offset = offset / 2u) {
-        workgroupBarrier();
-        if (t < offset) {
-            partial_sum[t] = partial_sum[t] + partial_sum[t + offset];
-            partial_max[t] = max(partial_max[t], partial_max[t + offset]);
-            partial_count[t] = partial_count[t] + partial_count[t + offset];
-        }
-    }
-    workgroupBarrier();
-}
-
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn reduce_residual(@builtin(local_invocation_index) t: u32) {
     if (stats.done != 0u) {
@@ -72,14 +56,11 @@ fn reduce_residual(@builtin(local_invocation_index) t: u32) {
     for (var i = t; i < arrayLength(&residual_partials); i = i + WORKGROUP_SIZE) {
         sum = sum + residual_partials[i];
     }
-    partial_sum[t] = sum;
-    partial_max[t] = 0.0;
-    partial_count[t] = 0u;
-    reduce_partials(t);
+    let total = tree_reduce(t, Partial(sum, 0.0, 0u));
     if (t == 0u) {
         let iterations = stats.iterations + 1u;
         stats.iterations = iterations;
-        let error = partial_sum[0] / f32(max(stats.n_active, 1u));
+        let error = total.sum / f32(max(stats.n_active, 1u));
         stats.solver_error = error;
         let converged = error <= params.solver_target && iterations >= params.min_iterations;
         if (converged || iterations >= params.max_iterations) {
@@ -105,13 +86,10 @@ fn reduce_density(@builtin(local_invocation_index) t: u32) {
         worst = max(worst, q.y);
         count = count + u32(q.z);
     }
-    partial_sum[t] = sum;
-    partial_max[t] = worst;
-    partial_count[t] = count;
-    reduce_partials(t);
+    let total = tree_reduce(t, Partial(sum, worst, count));
     if (t == 0u) {
-        stats.n_active = partial_count[0];
-        stats.avg_density_error = partial_sum[0] / f32(max(partial_count[0], 1u));
-        stats.max_density_error = partial_max[0];
+        stats.n_active = total.count;
+        stats.avg_density_error = total.sum / f32(max(total.count, 1u));
+        stats.max_density_error = total.largest;
     }
 }

@@ -330,11 +330,12 @@ fn distinct<T: PartialEq + Copy>(items: impl Iterator<Item = T>) -> Vec<T> {
     out
 }
 
-fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError> {
-    let backends = distinct(frames.iter().map(|f| f.backend));
+/// The frame-time chart of every scene (physics, and physics + render where rendered)
+/// and the per-pass charts of breaking_dam (or the first scene), one per backend.
+fn frame_charts(out: &Path, frames: &[Frames], backends: &[&'static str]) -> Result<(), CliError> {
     for scene in distinct(frames.iter().map(|f| f.scene.as_str())) {
         let mut series = Vec::new();
-        for &b in &backends {
+        for &b in backends {
             let runs: Vec<&Frames> = frames.iter().filter(|f| f.scene == scene && f.backend == b).collect();
             series.push(Series::line(format!("{b} physics"), runs.iter().map(|f| (f.fluid as f64, f.physics_ms)).collect()));
             if runs.iter().any(|f| f.render_ms.is_some()) {
@@ -356,7 +357,7 @@ fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError>
     // Per-pass breakdown: breaking_dam (or the first scene), one chart per backend.
     if let Some(scene) = frames.iter().map(|f| f.scene.as_str()).find(|&s| s == "breaking_dam").or(frames.first().map(|f| f.scene.as_str()))
     {
-        for &b in &backends {
+        for &b in backends {
             let runs: Vec<&Frames> = frames.iter().filter(|f| f.scene == scene && f.backend == b && !f.passes.is_empty()).collect();
             let names = distinct(runs.iter().flat_map(|f| f.passes.iter().map(|p| p.0)));
             if names.is_empty() {
@@ -374,6 +375,12 @@ fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError>
             chart::save(&out.join(format!("passes_{b}.png")), &c, &series)?;
         }
     }
+    Ok(())
+}
+
+fn charts(out: &Path, frames: &[Frames], costs: &[Cost]) -> Result<(), CliError> {
+    let backends = distinct(frames.iter().map(|f| f.backend));
+    frame_charts(out, frames, &backends)?;
     let memory: Vec<Series> = backends
         .iter()
         .map(|&b| {

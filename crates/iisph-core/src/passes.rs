@@ -590,8 +590,21 @@ pub fn integrate(
     x_new: &mut [Vec3],
     v_new: &mut [Vec3],
 ) -> Motion {
+    symplectic_euler(exec, k, x, x_new, v_new, |i| v_adv[i] + k.dt * pressure_acceleration(k, nb, x, p_rho2, i))
+}
+
+/// The last half of a symplectic Euler step, shared by [`integrate`] and
+/// [`integrate_wcsph`]: `v' = velocity(i)`, `x' = x + dt v'`, and the step's motion.
+fn symplectic_euler(
+    exec: Exec,
+    k: &Params,
+    x: &[Vec3],
+    x_new: &mut [Vec3],
+    v_new: &mut [Vec3],
+    velocity: impl Fn(usize) -> Vec3 + Sync,
+) -> Motion {
     exec.fill2_reduce(x_new, v_new, |i| {
-        let v = v_adv[i] + k.dt * pressure_acceleration(k, nb, x, p_rho2, i);
+        let v = velocity(i);
         let xn = x[i] + k.dt * v;
         (xn, v, motion(i, xn, v))
     })
@@ -617,11 +630,9 @@ pub fn integrate_wcsph(
     x_new: &mut [Vec3],
     v_new: &mut [Vec3],
 ) -> Motion {
-    exec.fill2_reduce(x_new, v_new, |i| {
+    symplectic_euler(exec, k, x, x_new, v_new, |i| {
         let a = k.gravity + viscous_acceleration(k, nb, x, v, rho, i) + pressure_acceleration(k, nb, x, p_rho2, i);
-        let vn = v[i] + k.dt * a;
-        let xn = x[i] + k.dt * vn;
-        (xn, vn, motion(i, xn, vn))
+        v[i] + k.dt * a
     })
 }
 
