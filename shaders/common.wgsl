@@ -44,6 +44,11 @@ struct Params {
     min_iterations: u32,
     max_iterations: u32,
     solver_target: f32,
+    // The fraction of the last pressure the solve starts from (compute_aii).
+    warm_start: f32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).

@@ -1,7 +1,7 @@
 // requires: neighbours.wgsl
 // `compute_aii` (passes.rs): rho_adv = rho_i + dt (m sum_j v_ij . gradW_ij + sum_b psi_b v_i . gradW_ib),
 // a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib, and the warm
-// start p_i <- 0.5 p_i. v_new holds v_adv (predict_advection).
+// start p_i <- warm_start p_i (0.5 by default). v_new holds v_adv (predict_advection).
 
 @group(0) @binding(8) var<storage, read> v_new: array<Packed3>;
 @group(0) @binding(9) var<storage, read> rho: array<f32>;
@@ -60,5 +60,5 @@ fn compute_aii(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     rho_adv[i] = rho[i] - kept + params.dt * (params.mass * s.div + s.bdiv);
     a_ii[i] = params.mass * s.aii + s.baii;
-    p[i] = 0.5 * p[i];
+    p[i] = params.warm_start * p[i];
 }

@@ -322,3 +322,34 @@ fn wall_friction_brakes_a_sliding_block_as_the_term_predicts() {
     // At least half of the first step's braking, kept over 50 steps.
     assert!(after < slip_after - 0.5 * 50.0 * dt * predicted.abs(), "the block does not keep slowing: {after} vs {slip_after}");
 }
+
+/// `solver.warm_start`: the fraction of the last pressure each solve starts from. On the
+/// settled 2D tank a solve started from half the last pressure (the default) needs fewer
+/// iterations than one started from zero, and keeping it all fewer still; every setting
+/// holds the compression under eta, and seq still equals rayon bitwise with it set.
+#[test]
+fn the_warm_start_sets_where_the_solve_starts() {
+    let run = |warm: &str, exec: Exec| {
+        let mut sim =
+            Simulation::new(load("hydrostatic_2d", &[("solver.warm_start", warm), ("solver.min_iterations", "1")]), exec).unwrap();
+        sim.step_until(0.3).unwrap();
+        let (mut iterations, mut worst) = (0, 0.0f32);
+        for _ in 0..20 {
+            let st = sim.step().unwrap();
+            iterations += st.iterations;
+            worst = worst.max(st.avg_density_error);
+        }
+        (iterations, worst, iisph_core::io::state_hash(&sim.positions(), &sim.velocities()))
+    };
+    let (cold, half, all) = (run("0", Exec::Rayon), run("0.5", Exec::Rayon), run("1", Exec::Rayon));
+    eprintln!(
+        "20 steps of the settled 2D tank: {} iterations from 0, {} from half, {} from all of the last pressure",
+        cold.0, half.0, all.0
+    );
+    assert!(cold.0 > half.0 && half.0 > all.0, "{} {} {}", cold.0, half.0, all.0);
+    let eta = load("hydrostatic_2d", &[]).solver.eta;
+    for (name, r) in [("0", &cold), ("0.5", &half), ("1", &all)] {
+        assert!(r.1 < 1.5 * eta, "warm_start {name}: mean compression {} over eta {eta}", r.1);
+    }
+    assert_eq!(run("0.3", Exec::Seq).2, run("0.3", Exec::Rayon).2);
+}

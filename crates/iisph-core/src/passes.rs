@@ -47,6 +47,8 @@ pub struct Params {
     pub wall_friction: bool,
     /// Relaxed Jacobi weight.
     pub omega: f32,
+    /// The fraction of the last step's pressure the solve starts from (`solver.warm_start`).
+    pub warm_start: f32,
     /// WCSPH Tait stiffness B = rho0 c^2 / gamma, Pa.
     pub tait_stiffness: f32,
     /// WCSPH Tait exponent gamma.
@@ -83,6 +85,7 @@ impl Params {
             viscosity_factor: viscosity_factor(sim.dimensions),
             wall_friction: scene.has_friction(),
             omega: scene.solver.omega,
+            warm_start: scene.solver.warm_start,
             tait_stiffness: sim.rest_density * c * c / scene.solver.tait_exponent,
             tait_exponent: scene.solver.tait_exponent,
             relax: 1.0,
@@ -812,6 +815,7 @@ mod tests {
             viscosity_factor: viscosity_factor(3),
             wall_friction: false,
             omega: 0.5,
+            warm_start: 0.5,
             tait_stiffness: 0.0,
             tait_exponent: 7.0,
             relax: 1.0,

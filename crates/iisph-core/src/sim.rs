@@ -4,7 +4,7 @@
 //! Step order (IISPH; ARCHITECTURE.md shows it with the GPU twin):
 //!
 //! 1. `predict_advection`   v_adv, d_ii          (uses rho from the end of the last step)
-//! 2. `compute_aii`         rho_adv, a_ii; p <- 0.5 p (warm start)
+//! 2. `compute_aii`         rho_adv, a_ii; p <- warm_start p (0.5)
 //! 3. pressure loop         `compute_sum_dij_pj`, `compute_pressure`, until the predicted
 //!    average compression is under eta (min..max iterations)
 //! 4. `integrate`           v, x (into spare arrays; committed only if finite)
@@ -536,7 +536,7 @@ impl Simulation {
         passes::compute_aii(exec, &k, &nb, x, v_adv, rho, d_ii, &mut f.rho_adv[..n], &mut f.a_ii[..n]);
         // Warm start p_i = 0.5 p_i(t - dt).
         let p = &f.p;
-        exec.fill(&mut f.p_next[..n], |i| 0.5 * p[i]);
+        exec.fill(&mut f.p_next[..n], |i| k.warm_start * p[i]);
         std::mem::swap(&mut f.p, &mut f.p_next);
         let w = &mut self.walls;
         let solved = k.boundary_pressure == BoundaryPressure::Solved;
@@ -545,7 +545,7 @@ impl Simulation {
             passes::compute_boundary_aii(exec, &k, &w.samples.rows(), x, v_adv, &mut w.rho_adv, &mut w.a_bb);
             // The same warm start; samples the fluid has left go back to 0.
             let (index, p_all) = (&w.samples.index, &w.p);
-            exec.fill(&mut w.p_now, |a| 0.5 * p_all[index[a] as usize]);
+            exec.fill(&mut w.p_now, |a| k.warm_start * p_all[index[a] as usize]);
             w.p.fill(0.0);
             scatter(&w.samples.index, &w.p_now, &mut w.p);
         } else if extrapolated {

@@ -88,6 +88,11 @@ pub struct GpuParams {
     pub min_iterations: u32,
     pub max_iterations: u32,
     pub solver_target: f32,
+    /// `solver.warm_start`: the fraction of the last pressure the solve starts from.
+    pub warm_start: f32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 /// The Rust twin of `SolveStats` in shaders/solve.wgsl.
@@ -168,6 +173,10 @@ impl GpuParams {
             max_iterations: scene.solver.max_iterations,
             // Set before each step (`GpuSimulation::set_step`).
             solver_target: 0.0,
+            warm_start: k.warm_start,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
         }
     }
 }

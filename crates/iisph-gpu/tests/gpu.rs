@@ -139,7 +139,7 @@ fn layout_structs_match_their_wgsl_twins() {
     check_layout("radix_sort.wgsl", "SortParams", size_of::<SortParams>(), SortParams::FIELDS);
     check_layout("prefix_scan.wgsl", "ScanParams", size_of::<ScanParams>(), ScanParams::FIELDS);
     check_layout("cell_ranges.wgsl", "RangeParams", size_of::<RangeParams>(), RangeParams::FIELDS);
-    assert_eq!(GpuParams::FIELDS.len(), 26, "the generated list holds every field");
+    assert_eq!(GpuParams::FIELDS.len(), 30, "the generated list holds every field");
     // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
     let prelude = iisph_gpu::wgsl::prelude();
     assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(SolveStats, max_speed) / 4)), "{prelude}");
@@ -205,6 +205,8 @@ impl Case {
         let k = Params {
             viscosity: 0.01,
             omega: 0.5,
+            // Not the default 0.5, so that compute_aii's warm start must read the uniform.
+            warm_start: 0.3,
             tait_stiffness: rho0 * scene.speed_of_sound().powi(2) / 7.0,
             tait_exponent: 7.0,
             ..Params::from_scene(&scene)
@@ -367,8 +369,11 @@ fn every_pass_matches_cpu() {
     check("predict_advection v_adv", &out[0], &packed(&v_adv));
     check("predict_advection d_ii", &out[1], &packed(&d_ii));
 
-    // compute_aii, with the warm start of a positive pressure field.
-    let p: Vec<f32> = x.iter().map(|q| 1000.0 * 9.81 * (3.0 - q.y).max(0.0) + 50.0 * (7.0 * q.x).sin().abs()).collect();
+    // compute_aii, with the warm start of a positive pressure field (scaled so that the
+    // warm-started field, which the later passes take, is about half of it whatever
+    // warm_start is: the field the tolerance was set on).
+    let p: Vec<f32> =
+        x.iter().map(|q| (1000.0 * 9.81 * (3.0 - q.y).max(0.0) + 50.0 * (7.0 * q.x).sin().abs()) * 0.5 / k.warm_start).collect();
     let (mut rho_adv, mut a_ii) = (vec![0.0f32; n], vec![0.0f32; n]);
     passes::compute_aii(Exec::Seq, k, &nb, x, &v_adv, &rho, &d_ii, &mut rho_adv, &mut a_ii);
     let (vab, dib) = (buffer(ctx, bytemuck::cast_slice(&packed(&v_adv))), buffer(ctx, bytemuck::cast_slice(&packed(&d_ii))));
@@ -380,7 +385,7 @@ fn every_pass_matches_cpu() {
     );
     check("compute_aii rho_adv", &out[0], &rho_adv);
     check("compute_aii a_ii", &out[1], &a_ii);
-    let warm: Vec<f32> = p.iter().map(|v| 0.5 * v).collect();
+    let warm: Vec<f32> = p.iter().map(|v| k.warm_start * v).collect();
     check("compute_aii warm start", &out[2], &warm);
 
     // compute_sum_dij_pj

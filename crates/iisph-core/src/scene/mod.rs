@@ -449,6 +449,9 @@ mod tests {
         assert!(err(o("fluid.7.velocity", "[0,0,0]")).contains("no index 7"));
         assert!(err(o("solver.method", "pcisph")).contains("unknown variant `pcisph`"));
         assert!(err(o("simulation.spacing", "3")).contains("too coarse"));
+        let e = err(o("solver.warm_start", "1.5"));
+        assert!(e.contains("solver.warm_start is the fraction of the last pressure kept, in [0, 1], got 1.5"), "{e}");
+        assert!(err(o("solver.warm_start", "-0.1")).contains("solver.warm_start"));
         let e = Scene::load("no_such_scene", &[]).unwrap_err().to_string();
         assert!(e.contains("neither a file nor a bundled scene"), "{e}");
         for msg in [err(o("simulation.viscosty", "0.1")), e] {

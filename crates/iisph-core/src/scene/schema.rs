@@ -225,6 +225,10 @@ pub struct SolverSettings {
     /// IISPH: relaxed Jacobi weight omega.
     #[serde(default = "default_omega")]
     pub omega: f32,
+    /// IISPH: the fraction of each particle's last pressure the next step's solve starts
+    /// from (Ihmsen et al. 2014 and SPlisHSPlasH: 0.5; 0: from zero, 1: all of it).
+    #[serde(default = "default_warm_start")]
+    pub warm_start: f32,
     /// IISPH: the boundary's pressure, `"mirrored"` (Akinci et al. 2012), `"solved"` (Band
     /// et al. 2018) or `"extrapolated"` (Adami et al. 2012).
     #[serde(default)]
@@ -246,6 +250,7 @@ impl Default for SolverSettings {
             min_iterations: default_min_iterations(),
             max_iterations: default_max_iterations(),
             omega: default_omega(),
+            warm_start: default_warm_start(),
             boundary_pressure: BoundaryPressure::default(),
             speed_of_sound: None,
             tait_exponent: default_tait_exponent(),
@@ -472,6 +477,10 @@ fn default_viscosity() -> f32 {
 fn default_eta() -> f32 {
     0.001
 }
+fn default_warm_start() -> f32 {
+    0.5
+}
+
 fn default_min_iterations() -> u32 {
     2
 }

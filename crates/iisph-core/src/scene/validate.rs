@@ -111,6 +111,9 @@ impl Scene {
         if !(sol.omega > 0.0 && sol.omega <= 1.0) {
             return Err(format!("solver.omega must be in (0, 1], got {}", sol.omega));
         }
+        if !(0.0..=1.0).contains(&sol.warm_start) {
+            return Err(format!("solver.warm_start is the fraction of the last pressure kept, in [0, 1], got {}", sol.warm_start));
+        }
         if sol.boundary_pressure != BoundaryPressure::Mirrored && sol.method == Method::Wcsph {
             return Err(format!(
                 "solver.boundary_pressure = \"{}\" needs solver.method = \"iisph\" (WCSPH solves no pressure equation)",
