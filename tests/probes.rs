@@ -127,6 +127,7 @@ fn bad_probes_name_the_problem() {
         (r#"[{name = "a", kind = "front", interval = 0.0}]"#, "interval must be a positive"),
         (r#"[{name = "a", kind = "level", position = [5.0, 0.0]}]"#, "outside the domain"),
         (r#"[{name = "a", kind = "gauge"}]"#, "unknown variant `gauge`"),
+        (r#"[{name = "a", kind = "kinetic", position = [0.5, 0.5]}]"#, "probe `a` (kinetic): position does not apply"),
     ];
     for (p, want) in cases {
         let e = err(p);
@@ -183,4 +184,28 @@ fn pressure_probes_at_a_convex_obstacle_edge_are_refused() {
     with(r#"[{name = "p", kind = "pressure", position = [0.4, 0.2], size = 0.05}]"#).unwrap();
     with(r#"[{name = "p", kind = "pressure", position = [0.4, 0.03], size = 0.05}]"#).unwrap();
     with(r#"[{name = "p", kind = "pressure", position = [0.65, 0.4], size = 0.05}]"#).unwrap();
+}
+
+/// A `kinetic` probe on a block in free fall (the `simple` scene, half size, before it
+/// lands): 0 at rest, then the block's `M (g t)^2 / 2` within 1 % (every particle falls
+/// at g t; the block's inner pressure moves its particles little), from the probe's own
+/// code and against a sum made here.
+#[test]
+fn kinetic_energy_of_a_falling_block() {
+    let probe = r#"[{ name = "energy", kind = "kinetic" }]"#;
+    let scene = scene("simple", &[("probe", probe), ("simulation.scale", "0.5")]);
+    let probes = Probes::new(&scene);
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    assert_eq!(probes.names(), ["energy"]);
+    assert_eq!(sim.sample_probes(&probes), [0.0], "at rest");
+    let t = 0.2;
+    sim.step_until(t).unwrap();
+    while sim.time() < t {
+        sim.step_until(t).unwrap();
+    }
+    let energy = sim.sample_probes(&probes)[0];
+    let mass = sim.scene().particle_mass() as f64 * sim.fluid_count() as f64;
+    let free_fall = 0.5 * mass * (9.81 * t).powi(2);
+    eprintln!("falling block at {t} s: kinetic energy {energy:.3} J, free fall {free_fall:.3} J");
+    assert!((energy / free_fall - 1.0).abs() < 0.01, "{energy} J against {free_fall} J");
 }

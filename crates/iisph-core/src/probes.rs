@@ -24,6 +24,8 @@
 //!   the wall-friction part apart (the reaction to the boundary viscosity term), and their
 //!   torques about the target's centre (`Scene::force_centre`). N and N m; in 2D N/m and
 //!   N m/m, forces in x and y and torques about z.
+//! - `kinetic`: the fluid's kinetic energy `sum_i m |v_i|^2 / 2`, J (2D: J/m), every
+//!   particle counted (flying ones too; the lost are at rest).
 //! - `front` along an axis: the leading edge of the fluid body, plus half a spacing. In the
 //!   particles' projection on the axis, the body is what is reached from the rearmost
 //!   particle without a gap wider than one support radius h, and beyond such gaps of at
@@ -72,6 +74,7 @@ enum Gauge {
         patch: Patch,
         centre: Vec3,
     },
+    Kinetic,
 }
 
 /// The boundary particles a pressure or force probe sums over, found once: their indices
@@ -150,6 +153,7 @@ impl Probes {
                     Gauge::Level { x: q.x, z: q.z }
                 }
                 ProbeKind::Front => Gauge::Front { axis: p.axis_index() },
+                ProbeKind::Kinetic => Gauge::Kinetic,
                 ProbeKind::Pressure => {
                     let face = scene.probe_face(p).expect("a validated pressure probe lies on a face");
                     let patch = patch(&|x| face.covers(x));
@@ -214,6 +218,7 @@ impl Probes {
             match g {
                 Gauge::Level { x: gx, z: gz } => out.push(self.level(state.x, *gx, *gz)),
                 Gauge::Front { axis } => out.push(self.front(state.x, *axis)),
+                Gauge::Kinetic => out.push(0.5 * self.mass as f64 * state.v.iter().map(|v| v.as_dvec3().length_squared()).sum::<f64>()),
                 Gauge::Pressure { normal, area, patch } => {
                     let push: f64 = self.boundary_forces(state, patch).iter().map(|(p, _)| -p.dot(normal.as_dvec3())).sum();
                     out.push(push / *area as f64);

@@ -312,6 +312,8 @@ pub enum ProbeKind {
     /// The force and torque the fluid exerts on an obstacle or a wall, pressure and
     /// friction apart: N and N m (2D: per metre of depth).
     Force,
+    /// The fluid's kinetic energy, J (2D: per metre of depth).
+    Kinetic,
 }
 
 impl ProbeKind {
@@ -321,6 +323,7 @@ impl ProbeKind {
             ProbeKind::Pressure => "pressure",
             ProbeKind::Front => "front",
             ProbeKind::Force => "force",
+            ProbeKind::Kinetic => "kinetic",
         }
     }
 }

@@ -313,6 +313,7 @@ impl Scene {
             ProbeKind::Pressure => &["position", "size"],
             ProbeKind::Front => &[],
             ProbeKind::Force => &["target"],
+            ProbeKind::Kinetic => &[],
         };
         let given =
             [("position", p.position.is_some()), ("size", p.size.is_some()), ("axis", p.axis.is_some()), ("target", p.target.is_some())];
@@ -343,6 +344,7 @@ impl Scene {
             ProbeKind::Force => {
                 self.force_target(p)?;
             }
+            ProbeKind::Kinetic => {}
             ProbeKind::Front => {
                 let axes: &[&str] = if self.is_planar() { &["x", "y"] } else { &["x", "y", "z"] };
                 if let Some(a) = &p.axis {
