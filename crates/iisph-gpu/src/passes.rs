@@ -6,7 +6,7 @@
 //! shader with naga and checks every row against it (name, binding number, access,
 //! type), so the table and the WGSL cannot drift apart unnoticed.
 //!
-//! Adding a pass is one row here and one WGSL file (ARCHITECTURE.md has an example);
+//! Adding a pass is one row here and one WGSL file (docs/extending.md has an example);
 //! `GpuSimulation::step` then records it where it belongs in the step.
 //!
 //! The sort's, scan's and cell ranges' entry points are [`PIPELINES`], rows of the same
