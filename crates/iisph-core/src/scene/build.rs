@@ -1,14 +1,16 @@
-//! The particles a scene starts with: its fluid blocks on the lattice and the boundary
-//! (walls and obstacle shells).
+//! The particles a scene starts with: its fluid blocks on the lattice (less what a curved
+//! obstacle holds) and the boundary (walls and obstacle shells).
 
 use super::Scene;
 use glam::Vec3;
 
 impl Scene {
-    /// Builds the particles: fluid in scene order (block by block, x fastest), then the
+    /// Builds the particles: fluid in scene order (block by block, x fastest; none inside
+    /// a sphere or cylinder obstacle or within half a spacing of its surface), then the
     /// boundary (walls and obstacle shells).
     pub fn build(&self) -> Setup {
         let s = self.simulation.spacing;
+        let curved = self.curved_solids();
         let mut fluid_x = Vec::new();
         let mut fluid_v = Vec::new();
         for f in &self.fluids {
@@ -17,8 +19,11 @@ impl Scene {
             for k in 0..n[2] {
                 for j in 0..n[1] {
                     for i in 0..n[0] {
-                        fluid_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
-                        fluid_v.push(Vec3::from(f.velocity));
+                        let x = min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s;
+                        if !curved.iter().any(|c| c.holds(x, 0.5 * s)) {
+                            fluid_x.push(x);
+                            fluid_v.push(Vec3::from(f.velocity));
+                        }
                     }
                 }
             }
@@ -40,6 +45,10 @@ impl Scene {
             }
         }
         for o in &self.obstacles {
+            if !o.shape.is_box() {
+                boundary_x.extend(self.solid(o).samples(s, self.domain.wall_layers));
+                continue;
+            }
             let (min, max) = self.extent(o.min, o.max);
             let e = (max - min) / s;
             let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));

@@ -8,11 +8,13 @@
 mod build;
 mod load;
 mod schema;
+mod shape;
 mod validate;
 
 pub use build::Setup;
 pub use load::parse_override;
 pub use schema::*;
+pub use shape::Solid;
 pub use validate::{available_memory, CPU_BYTES_FIXED, CPU_BYTES_PER_FLUID};
 
 use crate::grid::GridGeometry;
@@ -35,7 +37,8 @@ impl Scene {
 
     /// The solids a picture shows, as boxes (min, max): the floor slab and the walls around
     /// the domain (wall_layers spacings thick, up to the wall tops; no walls in z in 2D),
-    /// and the obstacles. In 2D the boxes are the particles' plane, one spacing deep.
+    /// and the box obstacles (the curved ones: [`Scene::curved_solids`]). In 2D the boxes
+    /// are the particles' plane, one spacing deep.
     pub fn solid_boxes(&self) -> (Vec<Aabb>, Vec<Aabb>) {
         let (lo, hi, _) = self.snapped_domain();
         let t = self.domain.wall_layers as f32 * self.simulation.spacing;
@@ -49,7 +52,7 @@ impl Scene {
             walls.push((Vec3::new(lo.x, lo.y, lo.z - t), Vec3::new(hi.x, hi.y, lo.z)));
             walls.push((Vec3::new(lo.x, lo.y, hi.z), Vec3::new(hi.x, hi.y, hi.z + t)));
         }
-        let obstacles = self.obstacles.iter().map(|o| self.extent(o.min, o.max)).collect();
+        let obstacles = self.obstacles.iter().filter(|o| o.shape.is_box()).map(|o| self.extent(o.min, o.max)).collect();
         (walls, obstacles)
     }
 
@@ -183,7 +186,8 @@ impl Scene {
             faces.push((dmin, Vec3::Z, dmin, Vec3::new(dmax.x, top.y, dmin.z), false));
             faces.push((dmax, -Vec3::Z, Vec3::new(dmin.x, dmin.y, dmax.z), top, false));
         }
-        for o in &self.obstacles {
+        // A pressure probe lies on a flat face: a box obstacle's, not a curved one's.
+        for o in self.obstacles.iter().filter(|o| o.shape.is_box()) {
             let (lo, hi) = self.extent(o.min, o.max);
             let e = ((hi - lo) / s).round() * s;
             let hi = lo + e;
@@ -624,7 +628,7 @@ mod tests {
         s.fluids[0].max[0] = 1e3;
         assert!(s.validate().unwrap_err().to_string().contains("outside the domain"));
         let mut s = base.clone();
-        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0 });
+        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0, shape: Shape::Box, axis: None });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;
         s.fluids.push(s.fluids[0].clone());

@@ -288,7 +288,8 @@ pub struct FluidBlock {
     pub velocity: [f32; 3],
 }
 
-/// `[[obstacle]]`: a box whose surface is lined with `wall_layers` of boundary particles.
+/// `[[obstacle]]`: a box, or the sphere or cylinder inscribed in it, whose surface is
+/// lined with `wall_layers` of boundary particles (`scene/shape.rs`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Obstacle {
@@ -297,6 +298,32 @@ pub struct Obstacle {
     /// Wall friction of the obstacle's faces, as `domain.friction`.
     #[serde(default)]
     pub friction: f32,
+    /// `"box"` (default), `"sphere"` (its box a cube; in 2D a disc, its box a square) or
+    /// `"cylinder"` (3D; its box square across `axis`).
+    #[serde(default, skip_serializing_if = "Shape::is_box")]
+    pub shape: Shape,
+    /// A cylinder's axis: `"x"`, `"y"` (default) or `"z"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<String>,
+}
+
+/// The shape of an `[[obstacle]]`, inscribed in its box.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    /// The box itself, lined on the fluid's lattice.
+    #[default]
+    Box,
+    /// The sphere inscribed in the box (2D: the disc).
+    Sphere,
+    /// The cylinder along `axis` inscribed in the box.
+    Cylinder,
+}
+
+impl Shape {
+    pub fn is_box(&self) -> bool {
+        *self == Shape::Box
+    }
 }
 
 /// What a probe measures.

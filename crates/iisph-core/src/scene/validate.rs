@@ -226,17 +226,29 @@ impl Scene {
                     return Err(format!("fluid blocks {k} and {i} overlap"));
                 }
             }
-            for (k, o) in self.obstacles.iter().enumerate() {
+            // A curved obstacle may sit in a block (Scene::build leaves its inside out), but
+            // not hold all of it.
+            let s = sim.spacing;
+            let corners = (0..8).map(|c| Vec3::new([min.x, max.x][c & 1], [min.y, max.y][(c >> 1) & 1], [min.z, max.z][c >> 2]));
+            if let Some(k) = self.obstacles.iter().position(|o| {
+                let solid = self.solid(o);
+                solid.is_curved() && corners.clone().all(|x| solid.holds(x, 0.5 * s))
+            }) {
+                return Err(format!("fluid block {i} lies inside obstacle {k}: none of its water would be left"));
+            }
+            // A curved obstacle may sit in a block (Scene::build leaves its inside out).
+            for (k, o) in self.obstacles.iter().enumerate().filter(|(_, o)| o.shape.is_box()) {
                 let (omin, omax) = self.extent(o.min, o.max);
                 if boxes_overlap(min, max, omin, omax) {
-                    return Err(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside obstacles"));
+                    return Err(format!("fluid block {i} overlaps obstacle {k}: fluid must start outside box obstacles"));
                 }
             }
         }
         Ok(())
     }
 
-    /// The `[[obstacle]]` boxes: finite, in the domain, at least a spacing thick.
+    /// The `[[obstacle]]` boxes: finite, in the domain, at least a spacing thick; their
+    /// shapes (`Scene::check_shape`).
     fn check_obstacles(&self) -> Result<(), String> {
         let sim = &self.simulation;
         let inside = |min: Vec3, max: Vec3| self.inside_domain(min, max);
@@ -251,6 +263,7 @@ impl Scene {
             if ((max - min) / sim.spacing).min_element() < 1.0 - 1e-3 {
                 return Err(format!("obstacle {k} is thinner than one spacing ({} m)", sim.spacing));
             }
+            self.check_shape(k, o)?;
         }
         Ok(())
     }
@@ -464,7 +477,8 @@ impl Scene {
             let (min, max) = self.extent(f.min, f.max);
             check(format!("fluid block {i}"), max - min, self.block_counts(min, max), "water");
         }
-        for (k, o) in self.obstacles.iter().enumerate() {
+        // A curved obstacle is sampled on its own surface, at its size.
+        for (k, o) in self.obstacles.iter().enumerate().filter(|(_, o)| o.shape.is_box()) {
             let (min, max) = self.extent(o.min, o.max);
             let e = max - min;
             let n = (e / s).to_array().map(|v| (v.round() as u32).max(1));

@@ -175,6 +175,10 @@ fn container_triangles(scene: &Scene) -> (Vec<SolidVertex>, u32, u32) {
     for (lo, hi) in obstacles {
         box_triangles(lo, hi, SOLID_COLOR, &mut solid);
     }
+    for curved in scene.curved_solids() {
+        let vertex = |(p, n): (Vec3, Vec3)| SolidVertex { pos: p.to_array(), normal: n.to_array(), color: SOLID_COLOR };
+        solid.extend(curved.triangles().into_iter().map(vertex));
+    }
     let (n_solid, n_glass) = (solid.len() as u32, glass.len() as u32);
     solid.extend(glass);
     (solid, n_solid, n_glass)

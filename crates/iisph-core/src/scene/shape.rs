@@ -1,0 +1,263 @@
+//! The shape of an `[[obstacle]]`: its box, or the sphere or cylinder inscribed in it.
+//!
+//! A box is lined on the fluid's lattice as it always was (`Scene::build`). A sphere or a
+//! cylinder (2D: a disc, a sphere in the plane) is sampled on its own surface instead:
+//! `wall_layers` shells at depths `(k + 1/2)` spacings under the surface, each with points
+//! about a spacing apart (a Fibonacci lattice on a sphere, rings on a cylinder and discs on
+//! its caps), so the water meets a smooth wall rather than a staircase; the Akinci volumes
+//! (`passes::compute_boundary_volume`) weigh the uneven sampling as they weigh corners.
+//! A curved obstacle may sit inside a fluid block: the block's particles closer than half a
+//! spacing to its surface, or inside it, are left out.
+
+use super::{Obstacle, Scene, Shape};
+use glam::{DVec3, Vec3};
+use std::f64::consts::PI;
+
+/// An obstacle's solid as the build, the checks, the probes and the pictures see it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solid {
+    pub shape: Shape,
+    /// Its box, scaled (`Scene::extent`; in 2D one spacing deep about z = 0).
+    pub lo: Vec3,
+    pub hi: Vec3,
+    /// The axis of a cylinder (0, 1, 2); a 2D sphere, a disc, is a cylinder along z.
+    pub axis: usize,
+}
+
+impl Solid {
+    pub fn centre(&self) -> Vec3 {
+        0.5 * (self.lo + self.hi)
+    }
+
+    /// Whether it is round across `axis` (a sphere, a cylinder, a disc).
+    pub fn is_curved(&self) -> bool {
+        self.shape != Shape::Box
+    }
+
+    /// The two axes across a cylinder's (or a disc's) axis.
+    fn across(&self) -> (usize, usize) {
+        ((self.axis + 1) % 3, (self.axis + 2) % 3)
+    }
+
+    /// The radius of a sphere or cylinder: half the box's side across the axis (the mean
+    /// of the sides, which the checks require equal).
+    pub fn radius(&self) -> f32 {
+        let e = self.hi - self.lo;
+        match self.shape {
+            Shape::Sphere if self.axis == 2 && e.z < e.x.min(e.y) => 0.25 * (e.x + e.y),
+            Shape::Sphere => (e.x + e.y + e.z) / 6.0,
+            _ => {
+                let (u, w) = self.across();
+                0.25 * (e[u] + e[w])
+            }
+        }
+    }
+
+    /// Whether a disc: a sphere of a 2D scene (its box one spacing deep).
+    fn is_disc(&self) -> bool {
+        self.shape == Shape::Sphere && self.axis == 2 && {
+            let e = self.hi - self.lo;
+            e.z < 0.5 * e.x.min(e.y)
+        }
+    }
+
+    /// Whether `x` lies inside the solid grown by `margin` (a box: inside the box grown).
+    pub fn holds(&self, x: Vec3, margin: f32) -> bool {
+        let c = self.centre();
+        let r = self.radius() + margin;
+        match self.shape {
+            Shape::Box => x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all(),
+            Shape::Sphere if !self.is_disc() => (x - c).length_squared() < r * r,
+            _ => {
+                let (u, w) = self.across();
+                let (du, dw) = (x[u] - c[u], x[w] - c[w]);
+                let half = 0.5 * (self.hi[self.axis] - self.lo[self.axis]) + margin;
+                du * du + dw * dw < r * r && (self.is_disc() || (x[self.axis] - c[self.axis]).abs() < half)
+            }
+        }
+    }
+
+    /// The boundary samples of a sphere, cylinder or disc: `layers` shells, spacing `s`
+    /// apart, the first half a spacing under the surface (a box: none; it is lined on the
+    /// lattice by `Scene::build`).
+    pub fn samples(&self, s: f32, layers: u32) -> Vec<Vec3> {
+        let (c, r, s) = (self.centre().as_dvec3(), self.radius() as f64, s as f64);
+        let mut out = Vec::new();
+        let depth = |k: u32| r - (k as f64 + 0.5) * s;
+        match self.shape {
+            Shape::Box => {}
+            Shape::Sphere if !self.is_disc() => {
+                for k in 0..layers {
+                    let rk = depth(k);
+                    if rk < 0.25 * s {
+                        out.push(c);
+                        break;
+                    }
+                    let n = ((4.0 * PI * rk * rk) / (s * s)).round().max(1.0) as usize;
+                    // The Fibonacci lattice: n points of equal area each.
+                    let golden = PI * (3.0 - 5f64.sqrt());
+                    out.extend((0..n).map(|i| {
+                        let y = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                        let (ring, phi) = ((1.0 - y * y).max(0.0).sqrt(), golden * i as f64);
+                        c + rk * DVec3::new(ring * phi.cos(), y, ring * phi.sin())
+                    }));
+                }
+            }
+            _ => {
+                let (a, (u, w)) = (self.axis, self.across());
+                // Stations along the axis: the disc's one plane, or a cylinder's rings.
+                let (lo, len) = (self.lo[a] as f64, (self.hi[a] - self.lo[a]) as f64);
+                let stations: Vec<f64> = if self.is_disc() {
+                    vec![c[a]]
+                } else {
+                    let m = (len / s).round().max(1.0) as usize;
+                    (0..m).map(|j| lo + (j as f64 + 0.5) * len / m as f64).collect()
+                };
+                let point = |t: f64, rho: f64, phi: f64| {
+                    let mut p = c;
+                    (p[a], p[u], p[w]) = (t, c[u] + rho * phi.cos(), c[w] + rho * phi.sin());
+                    p
+                };
+                let ring = |t: f64, rho: f64, stagger: f64, out: &mut Vec<DVec3>| {
+                    let n = (2.0 * PI * rho / s).round().max(1.0) as usize;
+                    let step = 2.0 * PI / n as f64;
+                    out.extend((0..n).map(|i| point(t, rho, (i as f64 + stagger) * step)));
+                };
+                for (j, &t) in stations.iter().enumerate() {
+                    for k in 0..layers {
+                        let rk = depth(k);
+                        if rk < 0.25 * s {
+                            out.push(point(t, 0.0, 0.0));
+                            break;
+                        }
+                        ring(t, rk, 0.5 * (j % 2) as f64, &mut out);
+                    }
+                }
+                if !self.is_disc() {
+                    // The caps, inside the side's shells: rings a spacing apart.
+                    let inner = r - layers as f64 * s;
+                    for k in 0..layers.min(((len / s).round() as u32).div_ceil(2)) {
+                        for t in [lo + (k as f64 + 0.5) * s, lo + len - (k as f64 + 0.5) * s] {
+                            out.push(point(t, 0.0, 0.0));
+                            let mut rho = s;
+                            while rho < inner + 0.25 * s {
+                                ring(t, rho, 0.0, &mut out);
+                                rho += s;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out.into_iter().map(|p| p.as_vec3()).collect()
+    }
+
+    /// The surface as triangles for pictures: `(position, outward normal)`, three per
+    /// triangle (a box: none; the renderer draws boxes itself).
+    pub fn triangles(&self) -> Vec<(Vec3, Vec3)> {
+        let (c, r) = (self.centre(), self.radius());
+        let mut out = Vec::new();
+        let mut tri = |p: [Vec3; 3], n: [Vec3; 3]| out.extend(p.into_iter().zip(n));
+        match self.shape {
+            Shape::Box => {}
+            Shape::Sphere if !self.is_disc() => {
+                let (slices, stacks) = (32, 16);
+                let at = |i: usize, j: usize| {
+                    let (theta, phi) = (PI * j as f64 / stacks as f64, 2.0 * PI * i as f64 / slices as f64);
+                    DVec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()).as_vec3()
+                };
+                for j in 0..stacks {
+                    for i in 0..slices {
+                        let [a, b, d, e] = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+                        tri([c + r * a, c + r * d, c + r * b], [a, d, b]);
+                        tri([c + r * a, c + r * e, c + r * d], [a, e, d]);
+                    }
+                }
+            }
+            _ => {
+                let (a, (u, w)) = (self.axis, self.across());
+                let segments = 48;
+                let dir = |i: usize| {
+                    let phi = 2.0 * PI * i as f64 / segments as f64;
+                    let mut d = Vec3::ZERO;
+                    (d[u], d[w]) = (phi.cos() as f32, phi.sin() as f32);
+                    d
+                };
+                let (mut bottom, mut top) = (c, c);
+                (bottom[a], top[a]) = (self.lo[a], self.hi[a]);
+                let mut axis = Vec3::ZERO;
+                axis[a] = 1.0;
+                for i in 0..segments {
+                    let (d0, d1) = (dir(i), dir(i + 1));
+                    let [p0, p1, q0, q1] = [bottom + r * d0, bottom + r * d1, top + r * d0, top + r * d1];
+                    tri([p0, p1, q1], [d0, d1, d1]);
+                    tri([p0, q1, q0], [d0, d1, d0]);
+                    tri([top, q0, q1], [axis; 3]);
+                    tri([bottom, p1, p0], [-axis; 3]);
+                }
+            }
+        }
+        out
+    }
+}
+
+impl Scene {
+    /// Obstacle `o`'s solid.
+    pub fn solid(&self, o: &Obstacle) -> Solid {
+        let (lo, hi) = self.extent(o.min, o.max);
+        let axis = match (o.shape, o.axis.as_deref()) {
+            (Shape::Sphere, _) if self.is_planar() => 2,
+            (_, Some("x")) => 0,
+            (_, Some("z")) => 2,
+            _ => 1,
+        };
+        Solid { shape: o.shape, lo, hi, axis }
+    }
+
+    /// The solids of the obstacles that are spheres, cylinders or discs.
+    pub fn curved_solids(&self) -> Vec<Solid> {
+        self.obstacles.iter().map(|o| self.solid(o)).filter(Solid::is_curved).collect()
+    }
+
+    /// What is wrong with obstacle `k`'s shape, if anything: a sphere in a box that is no
+    /// cube (2D: square), a cylinder whose box is not round across its axis or in a 2D
+    /// scene, an axis on anything but a cylinder, a diameter under two spacings.
+    pub(super) fn check_shape(&self, k: usize, o: &Obstacle) -> Result<(), String> {
+        let solid = self.solid(o);
+        let e = solid.hi - solid.lo;
+        let s = self.simulation.spacing;
+        let equal = |a: f32, b: f32| (a - b).abs() <= 1e-3 * a.max(b);
+        if o.axis.is_some() && o.shape != Shape::Cylinder {
+            return Err(format!("obstacle {k}: axis applies to a cylinder only"));
+        }
+        match o.shape {
+            Shape::Box => return Ok(()),
+            Shape::Sphere if self.is_planar() => {
+                if !equal(e.x, e.y) {
+                    return Err(format!("obstacle {k}: a sphere (a disc in 2D) needs a square box, not {} x {} m", e.x, e.y));
+                }
+            }
+            Shape::Sphere => {
+                if !(equal(e.x, e.y) && equal(e.y, e.z)) {
+                    return Err(format!("obstacle {k}: a sphere needs a cube box, not {} x {} x {} m", e.x, e.y, e.z));
+                }
+            }
+            Shape::Cylinder if self.is_planar() => {
+                return Err(format!("obstacle {k}: a cylinder needs a 3D scene (in 2D a disc is shape = \"sphere\")"));
+            }
+            Shape::Cylinder => {
+                if let Some(a) = o.axis.as_deref().filter(|a| !["x", "y", "z"].contains(a)) {
+                    return Err(format!("obstacle {k}: axis must be x, y or z, got `{a}`"));
+                }
+                let (u, w) = solid.across();
+                if !equal(e[u], e[w]) {
+                    return Err(format!("obstacle {k}: a cylinder needs a box square across its axis, not {} x {} m", e[u], e[w]));
+                }
+            }
+        }
+        if 2.0 * solid.radius() < 2.0 * s - 1e-3 * s {
+            return Err(format!("obstacle {k}: its diameter {} m is under two spacings ({} m)", 2.0 * solid.radius(), 2.0 * s));
+        }
+        Ok(())
+    }
+}
