@@ -1,5 +1,5 @@
 //! Peer comparison: the same dam break stepped by salva3d's IISPH (rayon) and by our
-//! sequential and rayon solvers, in one run. `cargo bench --bench peers`.
+//! sequential and rayon solvers, in one run. `cargo bench --manifest-path benches/peers/Cargo.toml`.
 //!
 //! What is the same for both: the fluid particles (positions and velocities of our
 //! `breaking_dam` at scale 0.93, about 19 000 particles, after 60 steps of our solver, so
@@ -25,7 +25,7 @@
 //! run with exactly `max_iterations` iterations, that is whether its own stop ever fired.
 //!
 //! Criterion times each configuration; the table printed at the end is made of
-//! criterion's medians, so one `cargo bench --bench peers` shows it. The ratios are also
+//! criterion's medians, so one `cargo bench --manifest-path benches/peers/Cargo.toml` shows it. The ratios are also
 //! measured from [`PAIRS`] interleaved pairs of runs (the VM's speed drifts between
 //! criterion's sample groups).
 
