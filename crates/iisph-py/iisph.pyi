@@ -84,7 +84,8 @@ class Simulation:
         """The scene's probes ([[probe]]) read off the current state, by column: metres for
         level and front, Pa for pressure, N and N m for the components of a force probe
         (NAME_pressure_x, ..., NAME_friction_x, ..., NAME_torque_pressure_x, ...; 2D: per
-        metre, x and y, torques about z), as probes.csv has them; empty without probes."""
+        metre, x and y, torques about z), J for kinetic (2D: J/m), as probes.csv has them;
+        empty without probes."""
     @property
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
