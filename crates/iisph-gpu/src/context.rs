@@ -1,5 +1,6 @@
 //! Device set-up: one adapter, one device with the adapter's real limits, one queue.
 
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use crate::Error;
@@ -28,6 +29,9 @@ pub struct GpuContext {
     /// The first device loss or uncaptured error, recorded by wgpu's callbacks (which
     /// would otherwise panic) and turned into [`Error::DeviceLost`] by [`Self::check`].
     fault: Arc<Mutex<Option<String>>>,
+    /// Each composed shader compiled once per device (`wgsl::pass_module`): several entry
+    /// points share a file (solve.wgsl three, radix_sort.wgsl two, ...).
+    modules: Mutex<HashMap<String, wgpu::ShaderModule>>,
 }
 
 impl GpuContext {
@@ -91,7 +95,13 @@ impl GpuContext {
             let line: Vec<&str> = text.split_whitespace().collect();
             uncaptured(line.join(" ").chars().take(300).collect())
         }));
-        Ok(Self { device, queue, info, limits, timestamps, adapter, fault })
+        Ok(Self { device, queue, info, limits, timestamps, adapter, fault, modules: Mutex::default() })
+    }
+
+    /// The shader module `name`, made by `make` the first time it is asked for.
+    pub(crate) fn module(&self, name: &str, make: impl FnOnce() -> wgpu::ShaderModule) -> wgpu::ShaderModule {
+        let mut modules = self.modules.lock().unwrap_or_else(|e| e.into_inner());
+        modules.entry(name.to_string()).or_insert_with(make).clone()
     }
 
     /// Fails once the device has been lost or reported an error.

@@ -89,10 +89,13 @@ fn append(name: &str, out: &mut String, done: &mut Vec<String>) {
     out.push_str(&format!("// ---- {name}\n{text}\n"));
 }
 
+/// The composed shader `name` as a module, compiled once per device (`GpuContext::module`).
 pub(crate) fn pass_module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
-    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
+    ctx.module(name, || {
+        ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
+        })
     })
 }
 
