@@ -20,7 +20,8 @@ pub struct Solid {
     /// Its box, scaled (`Scene::extent`; in 2D one spacing deep about z = 0).
     pub lo: Vec3,
     pub hi: Vec3,
-    /// The axis of a cylinder (0, 1, 2); a 2D sphere, a disc, is a cylinder along z.
+    /// The axis of a cylinder (0, 1, 2); a 2D sphere, a disc, is a cylinder along z (2),
+    /// a 3D sphere has 1.
     pub axis: usize,
 }
 
@@ -40,25 +41,19 @@ impl Solid {
     }
 
     /// The radius of a sphere or cylinder: half the box's side across the axis (the mean
-    /// of the sides, which the checks require equal).
+    /// of the sides, which the checks require equal; a 3D sphere's, of all three).
     pub fn radius(&self) -> f32 {
         let e = self.hi - self.lo;
-        match self.shape {
-            Shape::Sphere if self.axis == 2 && e.z < e.x.min(e.y) => 0.25 * (e.x + e.y),
-            Shape::Sphere => (e.x + e.y + e.z) / 6.0,
-            _ => {
-                let (u, w) = self.across();
-                0.25 * (e[u] + e[w])
-            }
+        if self.shape == Shape::Sphere && !self.is_disc() {
+            return (e.x + e.y + e.z) / 6.0;
         }
+        let (u, w) = self.across();
+        0.25 * (e[u] + e[w])
     }
 
-    /// Whether a disc: a sphere of a 2D scene (its box one spacing deep).
+    /// Whether a disc: a sphere of a 2D scene ([`Scene::solid`] gives it axis z).
     fn is_disc(&self) -> bool {
-        self.shape == Shape::Sphere && self.axis == 2 && {
-            let e = self.hi - self.lo;
-            e.z < 0.5 * e.x.min(e.y)
-        }
+        self.shape == Shape::Sphere && self.axis == 2
     }
 
     /// Whether `x` lies inside the solid grown by `margin` (a box: inside the box grown).
@@ -205,8 +200,10 @@ impl Scene {
     /// Obstacle `o`'s solid.
     pub fn solid(&self, o: &Obstacle) -> Solid {
         let (lo, hi) = self.extent(o.min, o.max);
+        // A sphere has no axis key: z in 2D (a disc), y in 3D.
         let axis = match (o.shape, o.axis.as_deref()) {
             (Shape::Sphere, _) if self.is_planar() => 2,
+            (Shape::Sphere, _) => 1,
             (_, Some("x")) => 0,
             (_, Some("z")) => 2,
             _ => 1,

@@ -236,7 +236,7 @@ impl Scene {
             }) {
                 return Err(format!("fluid block {i} lies inside obstacle {k}: none of its water would be left"));
             }
-            // A curved obstacle may sit in a block (Scene::build leaves its inside out).
+            // A box obstacle may not overlap a block at all.
             for (k, o) in self.obstacles.iter().enumerate().filter(|(_, o)| o.shape.is_box()) {
                 let (omin, omax) = self.extent(o.min, o.max);
                 if boxes_overlap(min, max, omin, omax) {
