@@ -52,7 +52,10 @@ struct Params {
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).
-@group(0) @binding(0) var<uniform> params: Params;
+// params is a storage buffer, not a uniform one, because it changes every step (dt, the
+// solver's target): lavapipe inlines uniform contents and compiled every pass again each
+// step, 8-15 MB of memory a step (`resident_memory_stays_flat_over_steps`).
+@group(0) @binding(0) var<storage, read> params: Params;
 // The per-axis key tables of grid.rs, concatenated: x (dims.x), then y, then z.
 @group(0) @binding(1) var<storage, read> spread: array<u32>;
 

@@ -137,7 +137,7 @@ impl Array {
 
     fn create(&self, ctx: &GpuContext, c: &Counts) -> wgpu::Buffer {
         use wgpu::BufferUsages as U;
-        let base = if self.elem == Elem::Params { U::UNIFORM | U::COPY_DST } else { U::STORAGE | U::COPY_SRC | U::COPY_DST };
+        let base = U::STORAGE | U::COPY_SRC | U::COPY_DST;
         ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(self.name),
             size: self.bytes(c),

@@ -17,7 +17,9 @@ pub fn default_xdg_runtime_dir() {
     }
 }
 
-/// The GPU device the solver runs on.
+/// The GPU device the solver runs on. A clone shares the device, its fault record and its
+/// compiled modules (wgpu's handles are reference-counted), for many runs on one device.
+#[derive(Clone)]
 pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
@@ -31,17 +33,26 @@ pub struct GpuContext {
     fault: Arc<Mutex<Option<String>>>,
     /// Each composed shader compiled once per device (`wgsl::pass_module`): several entry
     /// points share a file (solve.wgsl three, radix_sort.wgsl two, ...).
-    modules: Mutex<HashMap<String, wgpu::ShaderModule>>,
+    modules: Arc<Mutex<HashMap<String, wgpu::ShaderModule>>>,
 }
 
 impl GpuContext {
     /// The highest-performance adapter on any native backend, with a device that asks for
     /// the adapter's own limits (lavapipe allows 128 MiB storage bindings, discrete GPUs
     /// far more; the defaults would cap every scene at the WebGPU minimum).
+    ///
+    /// Every context of the process comes from one `wgpu::Instance`, made the first time:
+    /// an instance per context loads the Vulkan loader and driver again each time, and on
+    /// the H200 (driver 580) the 46th or so in one process failed with "vulkan
+    /// drivers/libraries could not be loaded" (`iisph bench`'s gallery runs).
     pub fn new() -> Result<Self, Error> {
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-        desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
-        Self::on(&wgpu::Instance::new(desc), None)
+        static INSTANCE: std::sync::OnceLock<wgpu::Instance> = std::sync::OnceLock::new();
+        let instance = INSTANCE.get_or_init(|| {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+            desc.backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::PRIMARY);
+            wgpu::Instance::new(desc)
+        });
+        Self::on(instance, None)
     }
 
     /// A context whose adapter can present to `window`, and the window's surface (the
@@ -95,7 +106,7 @@ impl GpuContext {
             let line: Vec<&str> = text.split_whitespace().collect();
             uncaptured(line.join(" ").chars().take(300).collect())
         }));
-        Ok(Self { device, queue, info, limits, timestamps, adapter, fault, modules: Mutex::default() })
+        Ok(Self { device, queue, info, limits, timestamps, adapter, fault, modules: Arc::default() })
     }
 
     /// The shader module `name`, made by `make` the first time it is asked for.

@@ -69,10 +69,10 @@ macro_rules! bind {
 pub(crate) use bind;
 
 /// Bindings 0 and 1 of every pass (shaders/common.wgsl).
-pub const COMMON: &[Binding] = &[bind!(params, Uniform), bind!(spread, Read)];
+pub const COMMON: &[Binding] = &[bind!(params, Read), bind!(spread, Read)];
 /// Bindings 0 to 7 of every pass that walks neighbours (common.wgsl, neighbours.wgsl).
 pub const NEIGHBOURS: &[Binding] = &[
-    bind!(params, Uniform),
+    bind!(params, Read),
     bind!(spread, Read),
     bind!(x, Read),
     bind!(fluid_start, Read),

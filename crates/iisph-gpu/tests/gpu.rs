@@ -213,18 +213,10 @@ impl Case {
         };
         // groups_x = 7: a 2D dispatch.
         let params = GpuParams::new(&k, &grid, &scene, x.len(), bx.len(), 7);
-        let params_buf = {
-            use wgpu::util::DeviceExt;
-            ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("params"),
-                contents: bytemuck::bytes_of(&params),
-                usage: wgpu::BufferUsages::UNIFORM,
-            })
-        };
         let b4: Vec<[f32; 4]> = bx.iter().zip(&psi).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
         let (fluid_ranges, boundary_ranges) = (fluid_ranges.start_end(), boundary_ranges.start_end());
         let shared = vec![
-            params_buf,
+            buffer(&ctx, bytemuck::bytes_of(&params)),
             buffer(&ctx, bytemuck::cast_slice(&spread_table(&grid))),
             buffer(&ctx, bytemuck::cast_slice(&vec4(&x))),
             buffer(&ctx, bytemuck::cast_slice(&fluid_ranges.0)),
@@ -259,8 +251,7 @@ impl Case {
         assert_eq!(given, declared, "{name}: the test binds other arrays than its row declares");
         let by_name = |n: &str| own.iter().find(|(m, _)| *m == n).unwrap().1;
         let shared = if row.kind == iisph_gpu::Kind::Walks { self.shared.len() } else { 2 };
-        let mut bindings: Vec<(&wgpu::Buffer, Access)> = vec![(&self.shared[0], Access::Uniform)];
-        bindings.extend(self.shared[1..shared].iter().map(|b| (b, Access::Read)));
+        let mut bindings: Vec<(&wgpu::Buffer, Access)> = self.shared[..shared].iter().map(|b| (b, Access::Read)).collect();
         bindings.extend(row.own.iter().map(|b| (by_name(b.name), b.access)));
         let pass = Pass::new(&self.ctx, name, &self.params, &bindings);
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
@@ -306,6 +297,26 @@ fn packed(v: &[Vec3]) -> Vec<f32> {
 /// freedom to fuse multiply-adds and its sqrt and division (a few ulp per term) over
 /// about 60 terms with cancellation. 1e-5 is about 100 ulp of the largest value.
 const PASS_TOLERANCE: f32 = 1e-5;
+
+/// The new positions against the CPU's: the displacement `x' - x` to [`PASS_TOLERANCE`] of
+/// its scale, plus the rounding of `x + dt v'` itself, which is half an ulp of `x'` on either
+/// side and which a fused multiply-add (the GPU may fuse, the CPU does not) rounds once
+/// instead of twice: one ulp of `x'` on the H200 (1.0126e-5 of the displacement's scale
+/// there, against 4.3e-7 on every other pass), so one ulp is allowed and no more.
+fn check_moved(name: &str, gpu: &[f32], cpu: &[f32], x0: &[f32]) {
+    let scale = cpu.iter().zip(x0).fold(0.0f32, |m, (c, o)| m.max((c - o).abs()));
+    let mut worst = 0.0f32;
+    for (i, ((g, c), o)) in gpu.iter().zip(cpu).zip(x0).enumerate() {
+        let ulp = f32::from_bits(c.abs().to_bits() + 1) - c.abs();
+        let excess = ((g - c).abs() - ulp).max(0.0) / scale;
+        assert!(
+            excess < PASS_TOLERANCE,
+            "{name}: word {i} is {g}, the CPU's {c} (from {o}): {excess} of the displacement's scale past one ulp"
+        );
+        worst = worst.max((g - c).abs() / scale);
+    }
+    eprintln!("{name}: GPU-CPU difference {worst:e} of the displacement's scale (one ulp of x allowed on top)");
+}
 
 /// Every ported IISPH pass equals its CPU twin on the same input, each run in isolation
 /// from the CPU's inputs.
@@ -453,8 +464,7 @@ fn every_pass_matches_cpu() {
     let (speed, flags) = (out[2][speed_word], out[2][flags_word].to_bits());
     eprintln!("integrate: largest speed {speed} (CPU {}), flags {flags}", motion.max_speed);
     assert!((speed - motion.max_speed).abs() <= 1e-5 * motion.max_speed && flags == 0);
-    let moved = |xs: &[f32]| -> Vec<f32> { xs.iter().zip(packed(x)).map(|(a, b)| a - b).collect() };
-    check("integrate x - x0", &moved(&out[0]), &moved(&packed(&x_new)));
+    check_moved("integrate x", &out[0], &packed(&x_new), &packed(x));
 
     // WCSPH: compute_pressure_tait on a compressed density, then the GPU's
     // integrate_wcsph (predict_advection's v_adv, then integrate) against the CPU's.
@@ -481,7 +491,7 @@ fn every_pass_matches_cpu() {
         &["x_new", "v_new"],
     );
     check("integrate_wcsph v", &out[1], &packed(&v_w));
-    check("integrate_wcsph x - x0", &moved(&out[0]), &moved(&packed(&x_w)));
+    check_moved("integrate_wcsph x", &out[0], &packed(&x_w), &packed(x));
 }
 
 /// A whole `breaking_dam` run (about 3 700 particles, 100 steps at the thesis's 3.5 ms)
@@ -649,6 +659,29 @@ fn memory_estimate_bounds_the_allocation() {
     }
 }
 
+/// One process makes and drops many devices, each running a few steps of a small scene
+/// (a sweep or a Python session that makes a simulation per run): the 60th still works and
+/// steps as the first did. On the H200 the 46th or so failed to load the driver while each
+/// context made an instance of its own.
+#[test]
+fn many_contexts_in_one_process() {
+    let Some(_) = context() else { return };
+    let scene = Scene::load("hydrostatic_2d", &[("simulation.scale".into(), "0.3".into())]).unwrap();
+    let mut first = None;
+    for i in 0..60 {
+        let ctx = iisph_gpu::GpuContext::new().unwrap_or_else(|e| panic!("context {i}: {e}"));
+        let mut sim = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap_or_else(|e| panic!("context {i}: {e}"));
+        for _ in 0..3 {
+            sim.step().unwrap_or_else(|e| panic!("context {i}: {e}"));
+        }
+        let x = sim.state().unwrap().0;
+        match &first {
+            None => first = Some(x),
+            Some(f) => assert_eq!(f, &x, "context {i} stepped differently from the first"),
+        }
+    }
+}
+
 /// A scene larger than the adapter's memory is refused before anything is built or
 /// allocated, with the numbers. Only checked where the adapter's memory is below what
 /// the particle limit can ask for (lavapipe: 2 GiB).
@@ -662,12 +695,12 @@ fn scene_too_large_for_gpu_memory_is_refused_before_allocating() {
     // The smallest power-of-two scale whose estimate exceeds 90 % of the memory.
     let mut scale = 1.0f32;
     let scene = loop {
-        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), scale.to_string())]).unwrap();
-        let fits_limits = scene.validate().is_ok() && scene.grid_geometry().is_ok();
-        if !fits_limits {
+        // Loading validates, so a scale past the particle or grid limits is an Err here.
+        let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), scale.to_string())]);
+        let Some(scene) = scene.ok().filter(|s| s.validate().is_ok() && s.grid_geometry().is_ok()) else {
             eprintln!("{} MiB is more than the particle and grid limits can ask for: nothing to check", total >> 20);
             return;
-        }
+        };
         let keys = scene.grid_geometry().unwrap().key_count as u64;
         if iisph_gpu::estimated_memory(&scene, keys) > total / 10 * 9 {
             break scene;
@@ -762,4 +795,35 @@ fn extrapolated_boundary_gpu_run_tracks_the_cpu_run() {
     let Some(ctx) = context() else { return };
     let o = [("simulation.scale".to_string(), "0.55".to_string()), extrapolated];
     gpu_run_tracks_the_cpu_run(ctx, Scene::load("breaking_dam", &o).unwrap());
+}
+
+/// Resident memory of this process in KiB (Linux), or None.
+fn rss_kib() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    s.lines().find(|l| l.starts_with("VmRSS:"))?.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// A run's memory stays flat from step to step. Lavapipe inlines uniform-buffer contents
+/// into its compiled shaders, so while the per-step parameters (dt, the solver's target)
+/// were a uniform buffer every pass was compiled again each step: 8-15 MB more resident
+/// memory a step on `hydrostatic_2d` (876 MB after 40 steps), and 3-4 times the step
+/// time. They are a storage buffer now. Measured where /proc/self/status is readable.
+#[test]
+fn resident_memory_stays_flat_over_steps() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("hydrostatic_2d", &[]).unwrap();
+    let mut sim = iisph_gpu::GpuSimulation::new(ctx, scene).unwrap();
+    for _ in 0..10 {
+        sim.step().unwrap();
+    }
+    let Some(before) = rss_kib() else {
+        eprintln!("no /proc/self/status: nothing to check");
+        return;
+    };
+    for _ in 0..30 {
+        sim.step().unwrap();
+    }
+    let growth_mib = rss_kib().unwrap().saturating_sub(before) as f64 / 1024.0;
+    eprintln!("resident memory grew {growth_mib:.1} MiB over 30 steps (from {} MiB)", before / 1024);
+    assert!(growth_mib < 30.0, "resident memory grew {growth_mib:.1} MiB over 30 GPU steps");
 }
