@@ -18,7 +18,7 @@ pub enum Elem {
     F32,
     /// `u32` (or `atomic<u32>`).
     U32,
-    /// The uniform `Params` ([`GpuParams`]).
+    /// The per-step `Params` ([`GpuParams`]), a read-only storage buffer (common.wgsl).
     Params,
     /// `SolveStats` ([`SolveStats`]; the particle passes bind it as `array<atomic<u32>>`).
     Stats,
@@ -248,7 +248,8 @@ macro_rules! arrays {
 }
 
 arrays! {
-    /// The uniform every pass reads (`GpuParams`; dt is the step being taken).
+    /// What every pass reads (`GpuParams`; dt is the step being taken): storage, not
+    /// uniform, since it changes every step (common.wgsl says why).
     params: [Params; Fixed(1)];
     /// The grid's per-axis key tables (`spread_table`).
     spread: [U32; Spread];
