@@ -5,6 +5,7 @@ mod bench;
 mod chart;
 mod output;
 mod run;
+mod sweep;
 mod validate;
 mod view;
 
@@ -36,6 +37,9 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Show the simulation live in a window (orbit camera, pause, step, reset).
     View(view::ViewArgs),
+    /// Run many variants of a scene on Dask (a LocalCluster, or --scheduler): one row
+    /// per run in DIR/results.parquet and .csv.
+    Sweep(sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,9 +53,11 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::validate(args),
         Command::View(args) => view::view(args),
         Command::Bench(args) => bench::bench(args),
+        Command::Sweep(args) => sweep::sweep(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Quiet(code)) => ExitCode::from(code),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
@@ -71,6 +77,9 @@ pub enum CliError {
     /// A validation case failed its verdict.
     #[error("{0}")]
     Validation(String),
+    /// A child process (the sweep engine) already said what went wrong; exit with its code.
+    #[error("exit code {0}")]
+    Quiet(u8),
 }
 
 impl From<iisph_core::SimulationFailure> for CliError {
@@ -100,6 +109,7 @@ impl CliError {
             CliError::Solver(SolverError::Gpu(iisph_gpu::Error::ResourceLimit(_))) => EXIT_INPUT,
             CliError::Solver(SolverError::Gpu(_)) => EXIT_SIMULATION,
             CliError::Validation(_) => EXIT_SIMULATION,
+            CliError::Quiet(code) => *code,
         }
     }
 }

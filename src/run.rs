@@ -105,6 +105,11 @@ pub struct RunArgs {
     /// Rayon threads (default: one per core).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Print the scene as it would run (the file with every --set, --frames and --until
+    /// applied, checked) as TOML on stdout, and run nothing. `iisph sweep` keys its runs
+    /// by a hash of this text.
+    #[arg(long, conflicts_with = "resume")]
+    pub print_scene: bool,
 }
 
 /// A `--*-every K`: a whole number of frames, at least 1.
@@ -196,6 +201,10 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         }
         rayon::ThreadPoolBuilder::new().num_threads(t).build_global().map_err(|e| CliError::Input(format!("--threads {t}: {e}")))?;
     }
+    if args.print_scene {
+        print!("{}", scene_of(&args)?.to_toml());
+        return Ok(());
+    }
     let (mut sim, note) = if let Some(file) = &args.resume { resume(&args, file)? } else { start(&args)? };
     if let Some(note) = note {
         eprintln!("iisph: --backend auto: {note}");
@@ -251,6 +260,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
 
 /// A new run: the scene with the overrides, --frames and --until.
 fn start(args: &RunArgs) -> Result<(Solver, Option<String>), CliError> {
+    Ok(Solver::new(args.backend, scene_of(args)?)?)
+}
+
+/// The scene a new run runs: the file with the overrides, --frames and --until, checked.
+fn scene_of(args: &RunArgs) -> Result<Scene, CliError> {
     let mut overrides = args.overrides.iter().map(|s| parse_override(s)).collect::<Result<Vec<_>, _>>()?;
     if let Some(t) = args.until {
         overrides.push(("simulation.end_time".into(), format!("{t:e}")));
@@ -262,7 +276,7 @@ fn start(args: &RunArgs) -> Result<(Solver, Option<String>), CliError> {
         scene.simulation.end_time = None;
         scene.validate()?;
     }
-    Ok(Solver::new(args.backend, scene)?)
+    Ok(scene)
 }
 
 /// Settings a resumed run may change with `--set`: none that builds the particles (their

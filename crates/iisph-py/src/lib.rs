@@ -408,9 +408,10 @@ fn scenes() -> Vec<&'static str> {
     BUNDLED.iter().map(|(n, _)| *n).collect()
 }
 
-/// Implicit Incompressible SPH fluid simulation on the CPU and the GPU.
+/// Implicit Incompressible SPH fluid simulation on the CPU and the GPU: the compiled
+/// part of the `iisph` package, which re-exports it (python/iisph/__init__.py).
 #[pymodule]
-fn iisph(m: &Bound<'_, PyModule>) -> PyResult<()> {
+fn _iisph(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // As the CLI does: no Mesa "XDG_RUNTIME_DIR is invalid" line on headless machines.
     // Import runs before this module has started any thread.
     iisph_solver::gpu::default_xdg_runtime_dir();
