@@ -131,3 +131,21 @@ class Simulation:
     ) -> float:
         """Renders the image of iisph run --png-every (spheres coloured by ``color``, or
         the water style) to a PNG; returns the render time in ms."""
+
+class SweepError(Exception):
+    """A sweep that cannot run (a bad sweep file or argument, a missing package or the
+    iisph binary): one line naming the problem, raised before any run starts."""
+
+def sweep(
+    spec: Union[str, "os.PathLike[str]", Mapping[str, Any]],
+    out: Union[str, "os.PathLike[str]"] = "sweep",
+    client: Any = None,
+    workers: Optional[int] = None,
+    retries: Optional[int] = None,
+    progress: bool = True,
+) -> List[Dict[str, Any]]:
+    """Runs a sweep (a sweep file, or a dict with its keys) on Dask into ``out`` and returns
+    one dict per run (the columns of ``out/results.parquet``). ``client``: a
+    ``distributed.Client`` (default: a LocalCluster of ``workers`` workers). Needs
+    ``pip install 'iisph[sweep]'`` and the iisph binary (IISPH_BIN or PATH). Failed runs
+    are rows with status "failed"; a bad sweep raises SweepError."""
