@@ -661,19 +661,20 @@ fn mesh_every_writes_obj_meshes_and_their_time() {
 /// one line and exit 2, and nothing runs.
 #[test]
 fn print_scene_round_trips_and_runs_nothing() {
-    for (name, sets) in [("hydrostatic_2d", ["solver.eta=0.002", "simulation.time_step=0.004"]), ("breaking_dam", ["solver.eta=0.003", "simulation.scale=0.55"])] {
+    for (name, sets) in [
+        ("hydrostatic_2d", ["solver.eta=0.002", "simulation.time_step=0.004"]),
+        ("breaking_dam", ["solver.eta=0.003", "simulation.scale=0.55"]),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("out");
-        let o = iisph(&["run", name, "--set", sets[0], "--set", sets[1], "--until", "0.25", "--print-scene", "--out", out.to_str().unwrap()]);
+        let o =
+            iisph(&["run", name, "--set", sets[0], "--set", sets[1], "--until", "0.25", "--print-scene", "--out", out.to_str().unwrap()]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(!out.exists(), "--print-scene ran the scene");
         let text = String::from_utf8(o.stdout).unwrap();
         let printed = iisph_core::Scene::from_toml("printed", &text, &[]).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
-        let overrides: Vec<(String, String)> = sets
-            .iter()
-            .chain(&["simulation.end_time=0.25"])
-            .map(|s| iisph_core::scene::parse_override(s).unwrap())
-            .collect();
+        let overrides: Vec<(String, String)> =
+            sets.iter().chain(&["simulation.end_time=0.25"]).map(|s| iisph_core::scene::parse_override(s).unwrap()).collect();
         assert_eq!(printed, iisph_core::Scene::load(name, &overrides).unwrap(), "{name}");
     }
     let o = iisph(&["run", "hydrostatic_2d", "--set", "solver.eta=-1", "--print-scene"]);
