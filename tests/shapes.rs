@@ -1,7 +1,8 @@
-//! Curved obstacles (`shape = "sphere"`, `"cylinder"`; a disc in 2D): sampled on their own
-//! surface about a spacing apart, carved out of the fluid blocks they sit in, refused with
-//! one line where their box does not fit the shape, and loaded as a submerged body should
-//! be: the buoyancy of a fixed disc in a tank at rest.
+//! Curved obstacles (`shape = "sphere"`, `"cylinder"`; a disc in 2D) and meshes (`shape =
+//! "mesh"`, OBJ or STL): sampled on their own surface about a spacing apart, carved out of
+//! the fluid blocks they sit in, refused with one line where their box does not fit the
+//! shape (or the mesh is not closed), and loaded as a submerged body should be: the
+//! buoyancy of a fixed disc in a tank at rest, and of a fixed mesh sphere.
 
 use glam::Vec3;
 use iisph_core::probes::Probes;
@@ -157,4 +158,233 @@ fn a_submerged_disc_feels_its_buoyancy() {
     );
     assert!((carried - 1.0).abs() < 0.01, "the boundary carries {carried} of the water's weight");
     assert!((buoyancy - 1.0).abs() < 0.05, "buoyancy {buoyancy} of rho0 g pi r^2");
+}
+
+/// An icosphere of radius 1 about the origin (the icosahedron split `levels` times, its
+/// vertices pushed onto the sphere): vertices and counter-clockwise triangles.
+fn icosphere(levels: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f32.sqrt()) / 2.0;
+    let mut v: Vec<Vec3> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vec3::from(*p).normalize())
+    .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid = std::collections::HashMap::new();
+        let mut split = |a: u32, b: u32, v: &mut Vec<Vec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
+                v.len() as u32 - 1
+            })
+        };
+        f = f
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (split(a, b, &mut v), split(b, c, &mut v), split(c, a, &mut v));
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    (v, f)
+}
+
+fn write_obj(path: &std::path::Path, v: &[Vec3], f: &[[u32; 3]]) {
+    let mut text = String::new();
+    v.iter().for_each(|p| text += &format!("v {} {} {}\n", p.x, p.y, p.z));
+    f.iter().for_each(|t| text += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+    std::fs::write(path, text).unwrap();
+}
+
+fn mesh_obstacle(path: &std::path::Path, lo: f32, hi: f32) -> String {
+    format!(r#"[{{min = [{lo}, {lo}, {lo}], max = [{hi}, {hi}, {hi}], shape = "mesh", mesh = "{}"}}]"#, path.display())
+}
+
+/// A sphere read from an OBJ (an icosphere of 1 280 triangles) in the box of the built-in
+/// sphere: its samples lie within the same shells, as many (within 10 %, and one per
+/// spacing squared on the outer layer within 10 %), none closer than 0.6 spacings and no
+/// point of the outer layer's sphere 0.9 spacings or more from a sample (measured 0.83:
+/// random sequential adsorption leaves larger holes than the built-in's Fibonacci lattice);
+/// it carves the same water out of the tank (within 1 % of the particles the built-in
+/// sphere leaves out); the same mesh as binary STL gives the same samples.
+#[test]
+fn a_mesh_sphere_is_sampled_and_carved_as_the_built_in_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v, f) = icosphere(3);
+    let obj = dir.path().join("sphere.obj");
+    write_obj(&obj, &v, &f);
+    let built_in = scene("hydrostatic", &[("obstacle", r#"[{min = [0.3, 0.3, 0.3], max = [0.7, 0.7, 0.7], shape = "sphere"}]"#)]);
+    let meshed = scene("hydrostatic", &[("obstacle", &mesh_obstacle(&obj, 0.3, 0.7))]);
+    let s = meshed.simulation.spacing;
+    let (pts, solid) = samples(&meshed, 0);
+    let (ref_pts, _) = samples(&built_in, 0);
+    let (c, r, layers) = (solid.centre(), 0.2f32, meshed.domain.wall_layers as f32);
+    assert_eq!(solid.shape, Shape::Mesh);
+    // The icosphere's faces lie up to r (1 - cos 4.6 deg) = 0.0007 m inside the sphere.
+    for p in &pts {
+        let d = p.distance(c);
+        assert!(d <= r - 0.5 * s + 1e-3 && d >= r - (layers - 0.5) * s - 1e-3, "a sample {d} m from the centre");
+    }
+    let outer: Vec<Vec3> = pts.iter().copied().filter(|p| p.distance(c) > r - s).collect();
+    let (mean, least) = spacing_of(&outer, s);
+    // Holes: the farthest any point of the outer layer's sphere is from a sample.
+    let shell = r - 0.5 * s;
+    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    let largest_hole = |layer: &[Vec3]| {
+        (0..4000)
+            .map(|i| {
+                let y = 1.0 - 2.0 * (i as f32 + 0.5) / 4000.0;
+                let ring = (1.0 - y * y).sqrt();
+                let q = c + shell * Vec3::new(ring * (golden * i as f32).cos(), y, ring * (golden * i as f32).sin());
+                layer.iter().map(|p| p.distance(q)).fold(f32::INFINITY, f32::min)
+            })
+            .fold(0.0f32, f32::max)
+            / s
+    };
+    let hole = largest_hole(&outer);
+    let ref_outer: Vec<Vec3> = ref_pts.iter().copied().filter(|p| p.distance(c) > r - s).collect();
+    let ref_hole = largest_hole(&ref_outer);
+    let density = outer.len() as f32 * s * s / (4.0 * std::f32::consts::PI * shell * shell);
+    let ratio = pts.len() as f32 / ref_pts.len() as f32;
+    eprintln!(
+        "mesh sphere: {} samples ({ratio:.3} of the built-in's {}), outer layer {} points ({density:.3} per s^2), nearest neighbour {mean:.3} s mean, {least:.3} s least, largest hole {hole:.3} s (the built-in's {ref_hole:.3} s)",
+        pts.len(),
+        ref_pts.len(),
+        outer.len()
+    );
+    assert!((ratio - 1.0).abs() < 0.1 && (density - 1.0).abs() < 0.1, "{} samples against {}, {density} per s^2", pts.len(), ref_pts.len());
+    assert!(least > 0.6 && hole < 0.9, "outer layer: {least} s least apart, a hole {hole} s from every sample");
+    let (n_mesh, n_ref) = (meshed.build().fluid_x.len() as f32, built_in.build().fluid_x.len() as f32);
+    let all = scene("hydrostatic", &[]).build().fluid_x.len() as f32;
+    eprintln!("carved: {} particles (built-in sphere {})", all - n_mesh, all - n_ref);
+    assert!(((all - n_mesh) / (all - n_ref) - 1.0).abs() < 0.01, "the mesh carves {} particles, the sphere {}", all - n_mesh, all - n_ref);
+    // The same triangles as binary STL: the same samples.
+    let stl = dir.path().join("sphere.stl");
+    let tris: Vec<stl_io::Triangle> = f
+        .iter()
+        .map(|t| {
+            let p = t.map(|i| v[i as usize]);
+            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+            stl_io::Triangle { normal: stl_io::Normal::new(n.to_array()), vertices: p.map(|q| stl_io::Vertex::new(q.to_array())) }
+        })
+        .collect();
+    stl_io::write_stl(&mut std::fs::File::create(&stl).unwrap(), tris.iter()).unwrap();
+    let (stl_pts, _) = samples(&scene("hydrostatic", &[("obstacle", &mesh_obstacle(&stl, 0.3, 0.7))]), 0);
+    assert_eq!(stl_pts.len(), pts.len());
+    assert!(stl_pts.iter().zip(&pts).all(|(a, b)| a.distance(*b) < 1e-5), "the STL's samples differ from the OBJ's");
+}
+
+/// A mesh that is not closed, wound inconsistently, missing, of another format, in a 2D
+/// scene, or a mesh key without shape = "mesh": one line each, naming the problem.
+#[test]
+fn bad_meshes_are_refused_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v, mut f) = icosphere(1);
+    let closed = dir.path().join("closed.obj");
+    write_obj(&closed, &v, &f);
+    let flipped = dir.path().join("flipped.obj");
+    f[3].swap(1, 2);
+    write_obj(&flipped, &v, &f);
+    let open = dir.path().join("open.obj");
+    write_obj(&open, &v, &f[4..]);
+    std::fs::write(dir.path().join("part.ply"), "ply\n").unwrap();
+    let err = |name: &str, o: String| Scene::load(name, &[("obstacle".into(), o)]).unwrap_err().to_string();
+    let cases = [
+        (mesh_obstacle(&open, 0.3, 0.7), "not closed"),
+        (mesh_obstacle(&flipped, 0.3, 0.7), "not wound consistently"),
+        (mesh_obstacle(&dir.path().join("nowhere.obj"), 0.3, 0.7), "nowhere.obj"),
+        (mesh_obstacle(&dir.path().join("part.ply"), 0.3, 0.7), "must be an .obj or .stl file"),
+        (r#"[{min = [0.3, 0.3, 0.3], max = [0.7, 0.7, 0.7], shape = "mesh"}]"#.to_string(), "go together"),
+        (format!(r#"[{{min = [0.3, 1.05, 0.3], max = [0.7, 1.35, 0.7], mesh = "{}"}}]"#, closed.display()), "go together"),
+        (mesh_obstacle(&closed, 0.3, 0.38), "at least two spacings"),
+    ];
+    for (o, want) in cases {
+        let e = err("hydrostatic", o.clone());
+        assert!(e.contains("obstacle 0") && e.contains(want) && !e.contains('\n'), "{o}: {e}");
+    }
+    let o = format!(r#"[{{min = [0.3, 0.3], max = [0.7, 0.7], shape = "mesh", mesh = "{}"}}]"#, closed.display());
+    let e = err("hydrostatic_2d", o);
+    assert!(e.contains("a mesh needs a 3D scene"), "{e}");
+    // A relative path is found beside the scene file.
+    let scene_file = dir.path().join("tank.toml");
+    let text = scene("hydrostatic", &[]).to_toml().replace("obstacle = []\n", "")
+        + "\n[[obstacle]]\nmin = [0.3, 0.3, 0.3]\nmax = [0.7, 0.7, 0.7]\nshape = \"mesh\"\nmesh = \"closed.obj\"\n";
+    std::fs::write(&scene_file, text).unwrap();
+    let loaded = Scene::load(scene_file.to_str().unwrap(), &[]).unwrap();
+    assert!(loaded.solid(&loaded.obstacles[0]).mesh.is_some());
+}
+
+/// A fixed sphere read from an OBJ, submerged in the 3D tank at rest (extrapolated
+/// boundary): pushed up with rho0 g V of the mesh's own volume within 3 % (issue 27's
+/// goal; measured 0.979), and within 3 % of what the built-in sphere in the same place
+/// reads (measured 2.4 % below it: the built-in reads 0.994 of its rho0 g V).
+#[test]
+fn a_submerged_mesh_sphere_feels_its_buoyancy() {
+    let dir = tempfile::tempdir().unwrap();
+    let (v, f) = icosphere(3);
+    let obj = dir.path().join("sphere.obj");
+    write_obj(&obj, &v, &f);
+    let volume: f64 =
+        f.iter().map(|t| (v[t[0] as usize].dot(v[t[1] as usize].cross(v[t[2] as usize])) as f64) / 6.0).sum::<f64>() * 0.2f64.powi(3);
+    let lift = |o: &str| {
+        let tank = scene(
+            "hydrostatic",
+            &[
+                ("solver.boundary_pressure", "extrapolated"),
+                ("obstacle", o),
+                ("probe", r#"[{name = "ball", kind = "force", target = "obstacle.0"}]"#),
+            ],
+        );
+        let probes = Probes::new(&tank);
+        let y = probes.names().iter().position(|x| x == "ball_pressure_y").unwrap();
+        let mut sim = Simulation::new(tank, Exec::Rayon).unwrap();
+        let (mut sum, mut n) = (0.0, 0);
+        while sim.time() < 2.0 - 1e-9 {
+            sim.step_until(2.0).unwrap();
+            if sim.time() > 1.5 {
+                sum += sim.sample_probes(&probes)[y];
+                n += 1;
+            }
+        }
+        sum / n as f64
+    };
+    let mesh = lift(&mesh_obstacle(&obj, 0.3, 0.7));
+    let sphere = lift(r#"[{min = [0.3, 0.3, 0.3], max = [0.7, 0.7, 0.7], shape = "sphere"}]"#);
+    let buoyancy = mesh / (1000.0 * 9.81 * volume);
+    eprintln!("mesh sphere: {mesh:.2} N up, {buoyancy:.4} of rho0 g V ({volume:.5} m^3); built-in sphere {sphere:.2} N");
+    assert!((buoyancy - 1.0).abs() < 0.03, "buoyancy {buoyancy} of rho0 g V");
+    assert!((mesh / sphere - 1.0).abs() < 0.03, "the mesh sphere reads {mesh} N, the built-in one {sphere} N");
 }

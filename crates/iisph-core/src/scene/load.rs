@@ -97,6 +97,15 @@ impl Scene {
         if scene.name.is_empty() {
             scene.name = origin.to_string();
         }
+        // Mesh files are found beside the scene file (origin is its path for a file).
+        let dir = Path::new(origin).parent().filter(|_| Path::new(origin).is_file());
+        for o in &mut scene.obstacles {
+            if let (Some(m), Some(dir)) = (o.mesh.as_mut(), dir) {
+                if Path::new(m).is_relative() {
+                    *m = dir.join(&*m).display().to_string();
+                }
+            }
+        }
         scene.validate()?;
         Ok(scene)
     }

@@ -7,6 +7,7 @@
 
 mod build;
 mod load;
+mod mesh;
 mod schema;
 mod shape;
 mod validate;
@@ -628,7 +629,7 @@ mod tests {
         s.fluids[0].max[0] = 1e3;
         assert!(s.validate().unwrap_err().to_string().contains("outside the domain"));
         let mut s = base.clone();
-        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0, shape: Shape::Box, axis: None });
+        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0, shape: Shape::Box, axis: None, mesh: None });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;
         s.fluids.push(s.fluids[0].clone());

@@ -288,7 +288,7 @@ pub struct FluidBlock {
     pub velocity: [f32; 3],
 }
 
-/// `[[obstacle]]`: a box, or the sphere or cylinder inscribed in it, whose surface is
+/// `[[obstacle]]`: a box, or the sphere, cylinder or mesh inscribed in it, whose surface is
 /// lined with `wall_layers` of boundary particles (`scene/shape.rs`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -298,13 +298,17 @@ pub struct Obstacle {
     /// Wall friction of the obstacle's faces, as `domain.friction`.
     #[serde(default)]
     pub friction: f32,
-    /// `"box"` (default), `"sphere"` (its box a cube; in 2D a disc, its box a square) or
-    /// `"cylinder"` (3D; its box square across `axis`).
+    /// `"box"` (default), `"sphere"` (its box a cube; in 2D a disc, its box a square),
+    /// `"cylinder"` (3D; its box square across `axis`) or `"mesh"` (3D; the file `mesh`).
     #[serde(default, skip_serializing_if = "Shape::is_box")]
     pub shape: Shape,
     /// A cylinder's axis: `"x"`, `"y"` (default) or `"z"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub axis: Option<String>,
+    /// A mesh obstacle's file, OBJ or STL (`shape = "mesh"`; relative to the scene file):
+    /// a closed triangle mesh, scaled to fill the box along each axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
 }
 
 /// The shape of an `[[obstacle]]`, inscribed in its box.
@@ -318,6 +322,8 @@ pub enum Shape {
     Sphere,
     /// The cylinder along `axis` inscribed in the box.
     Cylinder,
+    /// The closed triangle mesh of `mesh`, scaled to fill the box (3D).
+    Mesh,
 }
 
 impl Shape {

@@ -1,4 +1,4 @@
-//! The shape of an `[[obstacle]]`: its box, or the sphere or cylinder inscribed in it.
+//! The shape of an `[[obstacle]]`: its box, or the sphere, cylinder or mesh inscribed in it.
 //!
 //! A box is lined on the fluid's lattice as it always was (`Scene::build`). A sphere or a
 //! cylinder (2D: a disc, a sphere in the plane) is sampled on its own surface instead:
@@ -6,9 +6,12 @@
 //! about a spacing apart (a Fibonacci lattice on a sphere, rings on a cylinder and discs on
 //! its caps), so the water meets a smooth wall rather than a staircase; the Akinci volumes
 //! (`passes::compute_boundary_volume`) weigh the uneven sampling as they weigh corners.
-//! A curved obstacle may sit inside a fluid block: the block's particles closer than half a
-//! spacing to its surface, or inside it, are left out.
+//! A closed triangle mesh (`scene/mesh.rs`) is sampled the same way: points about a spacing
+//! apart on its triangles, moved inward by the layers' depths along their normals.
+//! A curved or mesh obstacle may sit inside a fluid block: the block's particles closer
+//! than half a spacing to its surface, or inside it, are left out.
 
+use super::mesh::{self, TriMesh};
 use super::{Obstacle, Scene, Shape};
 use glam::{DVec3, Vec3};
 use std::f64::consts::PI;
@@ -23,6 +26,9 @@ pub struct Solid {
     /// The axis of a cylinder (0, 1, 2); a 2D sphere, a disc, is a cylinder along z (2),
     /// a 3D sphere has 1.
     pub axis: usize,
+    /// A mesh obstacle's mesh (read once per file; None where it could not be read, which
+    /// the scene's checks refuse).
+    pub mesh: Option<&'static TriMesh>,
 }
 
 impl Solid {
@@ -30,7 +36,8 @@ impl Solid {
         0.5 * (self.lo + self.hi)
     }
 
-    /// Whether it is round across `axis` (a sphere, a cylinder, a disc).
+    /// Whether it is sampled on its own surface rather than on the lattice: round across
+    /// `axis` (a sphere, a cylinder, a disc) or a mesh.
     pub fn is_curved(&self) -> bool {
         self.shape != Shape::Box
     }
@@ -60,6 +67,15 @@ impl Solid {
     pub fn holds(&self, x: Vec3, margin: f32) -> bool {
         let c = self.centre();
         let r = self.radius() + margin;
+        if self.shape == Shape::Mesh {
+            let Some(m) = self.mesh else { return false };
+            if !(x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all()) {
+                return false;
+            }
+            let p = x.as_dvec3();
+            return mesh::winding(m.placed(self.lo, self.hi), p) > 0.5
+                || m.placed(self.lo, self.hi).any(|t| mesh::distance(&t, p) < margin as f64);
+        }
         match self.shape {
             Shape::Box => x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all(),
             Shape::Sphere if !self.is_disc() => (x - c).length_squared() < r * r,
@@ -81,6 +97,10 @@ impl Solid {
         let depth = |k: u32| r - (k as f64 + 0.5) * s;
         match self.shape {
             Shape::Box => {}
+            Shape::Mesh => {
+                let tris: Vec<[DVec3; 3]> = self.mesh.map_or(Vec::new(), |m| m.placed(self.lo, self.hi).collect());
+                out = mesh::samples(&tris, s, layers);
+            }
             Shape::Sphere if !self.is_disc() => {
                 for k in 0..layers {
                     let rk = depth(k);
@@ -155,6 +175,12 @@ impl Solid {
         let mut tri = |p: [Vec3; 3], n: [Vec3; 3]| out.extend(p.into_iter().zip(n));
         match self.shape {
             Shape::Box => {}
+            Shape::Mesh => {
+                for t in self.mesh.into_iter().flat_map(|m| m.placed(self.lo, self.hi)) {
+                    let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero().as_vec3();
+                    tri(t.map(|p| p.as_vec3()), [n; 3]);
+                }
+            }
             Shape::Sphere if !self.is_disc() => {
                 let (slices, stacks) = (32, 16);
                 let at = |i: usize, j: usize| {
@@ -208,7 +234,11 @@ impl Scene {
             (_, Some("z")) => 2,
             _ => 1,
         };
-        Solid { shape: o.shape, lo, hi, axis }
+        let mesh = match (o.shape, &o.mesh) {
+            (Shape::Mesh, Some(path)) => mesh::load(std::path::Path::new(path)).ok(),
+            _ => None,
+        };
+        Solid { shape: o.shape, lo, hi, axis, mesh }
     }
 
     /// The solids of the obstacles that are spheres, cylinders or discs.
@@ -227,8 +257,22 @@ impl Scene {
         if o.axis.is_some() && o.shape != Shape::Cylinder {
             return Err(format!("obstacle {k}: axis applies to a cylinder only"));
         }
+        if o.mesh.is_some() != (o.shape == Shape::Mesh) {
+            return Err(format!("obstacle {k}: shape = \"mesh\" and a mesh file go together (mesh = \"part.obj\")"));
+        }
         match o.shape {
             Shape::Box => return Ok(()),
+            Shape::Mesh if self.is_planar() => {
+                return Err(format!("obstacle {k}: a mesh needs a 3D scene (2D polygons are not supported yet)"));
+            }
+            Shape::Mesh => {
+                let path = o.mesh.as_deref().unwrap_or_default();
+                mesh::load(std::path::Path::new(path)).map_err(|e| format!("obstacle {k}: mesh {e}"))?;
+                if e.min_element() < 2.0 * s - 1e-3 * s {
+                    return Err(format!("obstacle {k}: a mesh's box must be at least two spacings ({} m) along every axis", 2.0 * s));
+                }
+                return Ok(());
+            }
             Shape::Sphere if self.is_planar() => {
                 if !equal(e.x, e.y) {
                     return Err(format!("obstacle {k}: a sphere (a disc in 2D) needs a square box, not {} x {} m", e.x, e.y));

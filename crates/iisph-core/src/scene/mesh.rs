@@ -1,0 +1,242 @@
+//! A closed triangle mesh for `shape = "mesh"` obstacles, read from OBJ (`tobj`) or STL
+//! (`stl_io`), welded, checked closed and turned outward, its vertices stored in the unit
+//! cube of its own bounding box (the obstacle's box gives its place and size).
+//!
+//! Meshes are read once per file (path, size and modification time) and kept for the
+//! process: a scene is plain data and asks for its obstacles' solids many times.
+
+use glam::{DVec3, Vec3};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// A welded, closed, outward triangle mesh in the unit cube of its bounding box.
+#[derive(Debug, PartialEq)]
+pub struct TriMesh {
+    /// Vertices, each coordinate in [0, 1] across the mesh's bounding box.
+    pub vertices: Vec<Vec3>,
+    /// Triangles, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
+    /// The bounding box's sides in the file's units (its proportions).
+    pub extent: Vec3,
+}
+
+type Key = (PathBuf, u64, Option<std::time::SystemTime>);
+
+/// The mesh in `path` (read on first use, then shared), or why it cannot be used.
+pub fn load(path: &Path) -> Result<&'static TriMesh, String> {
+    static CACHE: Mutex<Option<HashMap<Key, &'static TriMesh>>> = Mutex::new(None);
+    let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let key = (path.to_path_buf(), meta.len(), meta.modified().ok());
+    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(m) = cache.get_or_insert_with(HashMap::new).get(&key) {
+        return Ok(m);
+    }
+    let (positions, triangles) = read(path)?;
+    let mesh: &'static TriMesh = Box::leak(Box::new(build(&positions, &triangles).map_err(|e| format!("{}: {e}", path.display()))?));
+    cache.get_or_insert_with(HashMap::new).insert(key, mesh);
+    Ok(mesh)
+}
+
+/// Positions and triangles of an OBJ (every object in it) or an STL file, by extension.
+fn read(path: &Path) -> Result<(Vec<DVec3>, Vec<[u32; 3]>), String> {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    match ext.as_str() {
+        "obj" => {
+            let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+            let (models, _) = tobj::load_obj(path, &options).map_err(|e| fail(&e))?;
+            let (mut positions, mut triangles) = (Vec::new(), Vec::new());
+            for m in &models {
+                let base = positions.len() as u32;
+                positions.extend(m.mesh.positions.chunks_exact(3).map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)));
+                triangles.extend(m.mesh.indices.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]]));
+            }
+            Ok((positions, triangles))
+        }
+        "stl" => {
+            let mut file = std::fs::File::open(path).map_err(|e| fail(&e))?;
+            let stl = stl_io::read_stl(&mut file).map_err(|e| fail(&e))?;
+            let positions = stl.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)).collect();
+            let triangles = stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect();
+            Ok((positions, triangles))
+        }
+        _ => Err(format!("{}: a mesh must be an .obj or .stl file", path.display())),
+    }
+}
+
+/// Welds equal positions, drops degenerate triangles, checks that every edge joins
+/// exactly two triangles in opposite directions (closed and consistently wound) and turns
+/// the mesh outward (positive signed volume).
+fn build(positions: &[DVec3], triangles: &[[u32; 3]]) -> Result<TriMesh, String> {
+    if triangles.is_empty() {
+        return Err("the mesh has no triangles".into());
+    }
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i as usize >= positions.len())) {
+        return Err(format!("a triangle indexes vertex {} of {}", t.iter().max().unwrap(), positions.len()));
+    }
+    let (lo, hi) = positions.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let extent = hi - lo;
+    if !extent.is_finite() || extent.min_element() <= 0.0 {
+        return Err(format!("the mesh is flat or not finite (its box is {} x {} x {})", extent.x, extent.y, extent.z));
+    }
+    // Weld: positions equal to a millionth of the box's largest side are one vertex.
+    let quantum = 1e-6 * extent.max_element();
+    let mut index: HashMap<[i64; 3], u32> = HashMap::new();
+    let mut welded: Vec<DVec3> = Vec::new();
+    let remap: Vec<u32> = positions
+        .iter()
+        .map(|&p| {
+            let q = ((p - lo) / quantum).round();
+            *index.entry([q.x as i64, q.y as i64, q.z as i64]).or_insert_with(|| {
+                welded.push(p);
+                welded.len() as u32 - 1
+            })
+        })
+        .collect();
+    let mut tris: Vec<[u32; 3]> =
+        triangles.iter().map(|t| t.map(|i| remap[i as usize])).filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]).collect();
+    // Each directed edge once, and its reverse once.
+    let mut edges: HashMap<(u32, u32), u32> = HashMap::new();
+    for t in &tris {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            *edges.entry((a, b)).or_default() += 1;
+        }
+    }
+    let at = |i: u32| welded[i as usize];
+    for (&(a, b), &n) in &edges {
+        let back = edges.get(&(b, a)).copied().unwrap_or(0);
+        if n != 1 || back != 1 {
+            let (pa, pb) = (at(a), at(b));
+            let what = if n + back == 1 {
+                "belongs to one triangle only (the mesh is not closed)".to_string()
+            } else if back == 0 || n > 1 {
+                format!("is used {} times in one direction and {back} in the other (the triangles are not wound consistently, or more than two meet)", n)
+            } else {
+                "is not shared by exactly two triangles".into()
+            };
+            return Err(format!("the edge ({:.4}, {:.4}, {:.4}) - ({:.4}, {:.4}, {:.4}) {what}", pa.x, pa.y, pa.z, pb.x, pb.y, pb.z));
+        }
+    }
+    let volume: f64 = tris.iter().map(|t| at(t[0]).dot(at(t[1]).cross(at(t[2])))).sum::<f64>() / 6.0;
+    if volume < 0.0 {
+        tris.iter_mut().for_each(|t| t.swap(1, 2));
+    }
+    let vertices = welded.iter().map(|&p| ((p - lo) / extent).as_vec3()).collect();
+    Ok(TriMesh { vertices, triangles: tris, extent: extent.as_vec3() })
+}
+
+impl TriMesh {
+    /// The triangles placed in the box `lo`..`hi` (each axis scaled to fill it).
+    pub fn placed(&self, lo: Vec3, hi: Vec3) -> impl Iterator<Item = [DVec3; 3]> + '_ {
+        let (lo, e) = (lo.as_dvec3(), (hi - lo).as_dvec3());
+        self.triangles.iter().map(move |t| t.map(|i| lo + self.vertices[i as usize].as_dvec3() * e))
+    }
+}
+
+/// The winding number of the placed triangles about `x` (1 inside a closed outward mesh,
+/// 0 outside; van Oosterom and Strackee's solid angle per triangle).
+pub fn winding(tris: impl Iterator<Item = [DVec3; 3]>, x: DVec3) -> f64 {
+    let mut sum = 0.0;
+    for t in tris {
+        let [a, b, c] = t.map(|p| p - x);
+        let (la, lb, lc) = (a.length(), b.length(), c.length());
+        let num = a.dot(b.cross(c));
+        let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+        sum += 2.0 * num.atan2(den);
+    }
+    sum / (4.0 * std::f64::consts::PI)
+}
+
+/// The distance from `x` to triangle `t` (Ericson, Real-Time Collision Detection 5.1.5).
+pub fn distance(t: &[DVec3; 3], x: DVec3) -> f64 {
+    let [a, b, c] = *t;
+    let (ab, ac, ap) = (b - a, c - a, x - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length();
+    }
+    let bp = x - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return (x - (a + ab * (d1 / (d1 - d3)))).length();
+    }
+    let cp = x - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return (x - (a + ac * (d2 / (d2 - d6)))).length();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return (x - (b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))))).length();
+    }
+    let denom = 1.0 / (va + vb + vc);
+    (x - (a + ab * (vb * denom) + ac * (vc * denom))).length()
+}
+
+/// Points about `s` apart on the placed triangles, then `layers` copies moved inward by
+/// `(k + 1/2) s` along their triangle's normal, each layer thinned to points at least
+/// 0.78 s apart (random sequential adsorption from area-proportional candidates in a fixed
+/// low-discrepancy order: about one point per s^2, as the sphere's shells have; the Akinci
+/// volumes weigh what unevenness is left). Deterministic.
+pub fn samples(tris: &[[DVec3; 3]], s: f64, layers: u32) -> Vec<DVec3> {
+    let area: f64 = tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum();
+    // Ten candidates per wanted point, spread over the triangles by area.
+    let wanted = 10.0 * area / (s * s);
+    let mut candidates: Vec<(DVec3, DVec3)> = Vec::new();
+    let (mut carried, mut k) = (0.0, 0u64);
+    for t in tris {
+        let cross = (t[1] - t[0]).cross(t[2] - t[0]);
+        let a = 0.5 * cross.length();
+        if a <= 0.0 {
+            continue;
+        }
+        let n = cross / (2.0 * a);
+        carried += wanted * a / area;
+        while carried >= 1.0 {
+            carried -= 1.0;
+            k += 1;
+            // The R2 sequence (Roberts 2018), folded into the triangle.
+            let (g1, g2) = (0.754_877_666_246_692_7, 0.569_840_290_998_053_2);
+            let (mut u, mut v) = ((0.5 + g1 * k as f64).fract(), (0.5 + g2 * k as f64).fract());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            candidates.push((t[0] + u * (t[1] - t[0]) + v * (t[2] - t[0]), n));
+        }
+    }
+    let mut out = Vec::new();
+    for layer in 0..layers {
+        let depth = (layer as f64 + 0.5) * s;
+        out.extend(thin(candidates.iter().map(|&(p, n)| p - depth * n), 0.78 * s));
+    }
+    out
+}
+
+/// The points of `points`, in order, that are at least `d` from every point kept before.
+fn thin(points: impl Iterator<Item = DVec3>, d: f64) -> Vec<DVec3> {
+    let mut grid: HashMap<[i64; 3], Vec<DVec3>> = HashMap::new();
+    let cell = |p: DVec3| (p / d).floor().as_i64vec3().to_array();
+    let mut kept = Vec::new();
+    for p in points {
+        let c = cell(p);
+        let near = (-1..=1).any(|i| {
+            (-1..=1).any(|j| {
+                (-1..=1).any(|k| grid.get(&[c[0] + i, c[1] + j, c[2] + k]).is_some_and(|v| v.iter().any(|q| q.distance_squared(p) < d * d)))
+            })
+        });
+        if !near {
+            grid.entry(c).or_default().push(p);
+            kept.push(p);
+        }
+    }
+    kept
+}
