@@ -20,6 +20,23 @@ fn samples(s: &Scene, k: usize) -> (Vec<Vec3>, iisph_core::scene::Solid) {
     (b.into_iter().filter(|&x| s.boundary_part(x) == BoundaryPart::Obstacle(k)).collect(), s.solid(&s.obstacles[k]))
 }
 
+/// The mean of probe column `column` over the samples after `from` s of a run of `scene`
+/// to `to` s (rayon).
+fn mean_probe(scene: Scene, column: &str, from: f64, to: f64) -> f64 {
+    let probes = Probes::new(&scene);
+    let c = probes.names().iter().position(|x| x == column).unwrap_or_else(|| panic!("no probe column {column}"));
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let (mut sum, mut n) = (0.0, 0);
+    while sim.time() < to - 1e-9 {
+        sim.step_until(to).unwrap();
+        if sim.time() > from {
+            sum += sim.sample_probes(&probes)[c];
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
 /// Nearest-neighbour distances among `pts`, in units of `s`: (mean, smallest).
 fn spacing_of(pts: &[Vec3], s: f32) -> (f32, f32) {
     let d: Vec<f32> = pts
@@ -368,18 +385,7 @@ fn a_submerged_mesh_sphere_feels_its_buoyancy() {
                 ("probe", r#"[{name = "ball", kind = "force", target = "obstacle.0"}]"#),
             ],
         );
-        let probes = Probes::new(&tank);
-        let y = probes.names().iter().position(|x| x == "ball_pressure_y").unwrap();
-        let mut sim = Simulation::new(tank, Exec::Rayon).unwrap();
-        let (mut sum, mut n) = (0.0, 0);
-        while sim.time() < 2.0 - 1e-9 {
-            sim.step_until(2.0).unwrap();
-            if sim.time() > 1.5 {
-                sum += sim.sample_probes(&probes)[y];
-                n += 1;
-            }
-        }
-        sum / n as f64
+        mean_probe(tank, "ball_pressure_y", 1.5, 2.0)
     };
     let mesh = lift(&mesh_obstacle(&obj, 0.3, 0.7));
     let sphere = lift(r#"[{min = [0.3, 0.3, 0.3], max = [0.7, 0.7, 0.7], shape = "sphere"}]"#);
@@ -387,4 +393,117 @@ fn a_submerged_mesh_sphere_feels_its_buoyancy() {
     eprintln!("mesh sphere: {mesh:.2} N up, {buoyancy:.4} of rho0 g V ({volume:.5} m^3); built-in sphere {sphere:.2} N");
     assert!((buoyancy - 1.0).abs() < 0.03, "buoyancy {buoyancy} of rho0 g V");
     assert!((mesh / sphere - 1.0).abs() < 0.03, "the mesh sphere reads {mesh} N, the built-in one {sphere} N");
+}
+
+/// A regular 64-gon (a disc read as a polygon) in the 2D tank, in the disc's square: as
+/// many samples as the built-in disc's (within 10 %), all inside it and within its layers,
+/// the same water carved out (within 2 %), and its buoyancy with the extrapolated boundary
+/// within 5 % of rho0 g A (A the 64-gon's own area), as the disc's is.
+#[test]
+fn a_polygon_is_sampled_carved_and_buoyed_as_the_disc() {
+    let corners: Vec<String> = (0..64)
+        .map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / 64.0;
+            format!("[{}, {}]", a.cos(), a.sin())
+        })
+        .collect();
+    let polygon = format!(r#"[{{min = [0.3, 0.2], max = [0.7, 0.6], shape = "polygon", corners = [{}]}}]"#, corners.join(", "));
+    let disc = r#"[{min = [0.3, 0.2], max = [0.7, 0.6], shape = "sphere"}]"#;
+    let with_poly = scene("hydrostatic_2d", &[("obstacle", &polygon)]);
+    let with_disc = scene("hydrostatic_2d", &[("obstacle", disc)]);
+    let s = with_poly.simulation.spacing;
+    let (pts, solid) = samples(&with_poly, 0);
+    let (ref_pts, _) = samples(&with_disc, 0);
+    let (c, r, layers) = (solid.centre(), 0.2f32, with_poly.domain.wall_layers as f32);
+    assert_eq!(solid.shape, Shape::Polygon);
+    // The 64-gon's edges lie up to r (1 - cos(pi / 64)) = 0.00024 m inside the circle.
+    for p in &pts {
+        let d = p.distance(c);
+        assert!(p.z == 0.0 && d <= r - 0.5 * s + 1e-3 && d >= r - (layers - 0.5) * s - 1e-3, "a sample at {p}, {d} m from the centre");
+    }
+    let all = scene("hydrostatic_2d", &[]).build().fluid_x.len() as f32;
+    let (carved, ref_carved) = (all - with_poly.build().fluid_x.len() as f32, all - with_disc.build().fluid_x.len() as f32);
+    eprintln!("64-gon: {} samples (disc {}), carves {carved} particles (disc {ref_carved})", pts.len(), ref_pts.len());
+    assert!((pts.len() as f32 / ref_pts.len() as f32 - 1.0).abs() < 0.1, "{} samples against the disc's {}", pts.len(), ref_pts.len());
+    assert!((carved / ref_carved - 1.0).abs() < 0.02, "carves {carved}, the disc {ref_carved}");
+    let tank = scene(
+        "hydrostatic_2d",
+        &[
+            ("solver.boundary_pressure", "extrapolated"),
+            ("obstacle", &polygon),
+            ("probe", r#"[{name = "poly", kind = "force", target = "obstacle.0"}]"#),
+        ],
+    );
+    let up = mean_probe(tank, "poly_pressure_y", 3.0, 4.0);
+    let area = 0.5 * 64.0 * 0.2f64.powi(2) * (2.0 * std::f64::consts::PI / 64.0).sin();
+    let buoyancy = up / (1000.0 * 9.81 * area);
+    eprintln!("64-gon: {up:.2} N/m up, {buoyancy:.4} of rho0 g A");
+    assert!((buoyancy - 1.0).abs() < 0.05, "buoyancy {buoyancy} of rho0 g A");
+}
+
+/// An L-shaped (concave) polygon: every sample inside it and within its layers of an edge
+/// (depths 0.5 to 1.5 spacings with two layers, 0.25 to 1.5 where a concave corner's
+/// offset edges are clipped); no water inside it or closer than half a spacing to it.
+#[test]
+fn a_concave_polygon_holds_its_samples_and_no_water() {
+    let o = r#"[{min = [0.2, 0.2], max = [0.8, 0.8], shape = "polygon", corners = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]}]"#;
+    let with = scene("hydrostatic_2d", &[("obstacle", o)]);
+    let s = with.simulation.spacing;
+    let (pts, solid) = samples(&with, 0);
+    let layers = with.domain.wall_layers as f32;
+    let l = [[0.2, 0.2], [0.8, 0.2], [0.8, 0.4], [0.4, 0.4], [0.4, 0.8], [0.2, 0.8]].map(|c: [f32; 2]| Vec3::new(c[0], c[1], 0.0));
+    let to_edge = |p: Vec3| {
+        (0..6)
+            .map(|i| {
+                let (a, b) = (l[i], l[(i + 1) % 6]);
+                let t = ((p - a).dot(b - a) / (b - a).length_squared()).clamp(0.0, 1.0);
+                (p - a - t * (b - a)).length()
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    assert!(pts.len() > 20, "{} samples", pts.len());
+    for p in &pts {
+        let d = to_edge(*p);
+        assert!(
+            solid.holds(*p, 0.0) && d >= 0.25 * s - 1e-4 && d <= (layers - 0.5) * s + 1e-4,
+            "a sample at {p}, {d} m from the L's edges"
+        );
+    }
+    for x in with.build().fluid_x {
+        assert!(!solid.holds(x, 0.5 * s - 1e-4), "water at {x}, inside the L or within half a spacing of it");
+    }
+}
+
+/// Polygons that cannot be used: one line each, naming the problem.
+#[test]
+fn bad_polygons_are_refused_with_one_line() {
+    let err = |name: &str, o: &str| Scene::load(name, &[("obstacle".into(), o.into())]).unwrap_err().to_string();
+    let cases = [
+        (
+            "hydrostatic_2d",
+            r#"[{min = [0.3, 1.05], max = [0.7, 1.35], shape = "polygon", corners = [[0, 0], [1, 1], [1, 0], [0, 1]]}]"#,
+            "edges 0 and 2 of the polygon cross",
+        ),
+        (
+            "hydrostatic_2d",
+            r#"[{min = [0.3, 1.05], max = [0.7, 1.35], shape = "polygon", corners = [[0, 0], [1, 1]]}]"#,
+            "at least three corners",
+        ),
+        (
+            "hydrostatic_2d",
+            r#"[{min = [0.3, 1.05], max = [0.7, 1.35], shape = "polygon", corners = [[0, 0], [1, 0], [1, 0], [0, 1]]}]"#,
+            "are the same point",
+        ),
+        ("hydrostatic_2d", r#"[{min = [0.3, 1.05], max = [0.7, 1.35], shape = "polygon"}]"#, "go together"),
+        ("hydrostatic_2d", r#"[{min = [0.3, 1.05], max = [0.7, 1.35], corners = [[0, 0], [1, 0], [0, 1]]}]"#, "go together"),
+        (
+            "hydrostatic",
+            r#"[{min = [0.3, 1.05, 0.3], max = [0.7, 1.35, 0.7], shape = "polygon", corners = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]}]"#,
+            "a polygon needs a 2D scene",
+        ),
+    ];
+    for (name, o, want) in cases {
+        let e = err(name, o);
+        assert!(e.contains("obstacle 0") && e.contains(want) && !e.contains('\n'), "{o}: {e}");
+    }
 }

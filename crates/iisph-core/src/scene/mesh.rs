@@ -1,6 +1,7 @@
 //! A closed triangle mesh for `shape = "mesh"` obstacles, read from OBJ (`tobj`) or STL
 //! (`stl_io`), welded, checked closed and turned outward, its vertices stored in the unit
-//! cube of its own bounding box (the obstacle's box gives its place and size).
+//! cube of its own bounding box (the obstacle's box gives its place and size); and its 2D
+//! twin, the simple polygon of `shape = "polygon"`, checked and turned counter-clockwise.
 //!
 //! Meshes are read once per file (path, size and modification time) and kept for the
 //! process: a scene is plain data and asks for its obstacles' solids many times.
@@ -21,21 +22,33 @@ pub struct TriMesh {
     pub extent: Vec3,
 }
 
-type Key = (PathBuf, u64, Option<std::time::SystemTime>);
+/// Values made once per key and kept for the process.
+type Interned<K, T> = Mutex<Option<HashMap<K, &'static T>>>;
+
+/// The value of `key` in `cache`, made by `make` the first time (a failure is not kept).
+fn intern<K: std::hash::Hash + Eq, T>(
+    cache: &Interned<K, T>,
+    key: K,
+    make: impl FnOnce() -> Result<T, String>,
+) -> Result<&'static T, String> {
+    let mut cache = cache.lock().unwrap_or_else(|e| e.into_inner());
+    let map = cache.get_or_insert_with(HashMap::new);
+    if let Some(v) = map.get(&key) {
+        return Ok(v);
+    }
+    let v: &'static T = Box::leak(Box::new(make()?));
+    map.insert(key, v);
+    Ok(v)
+}
 
 /// The mesh in `path` (read on first use, then shared), or why it cannot be used.
 pub fn load(path: &Path) -> Result<&'static TriMesh, String> {
-    static CACHE: Mutex<Option<HashMap<Key, &'static TriMesh>>> = Mutex::new(None);
+    static CACHE: Interned<(PathBuf, u64, Option<std::time::SystemTime>), TriMesh> = Mutex::new(None);
     let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let key = (path.to_path_buf(), meta.len(), meta.modified().ok());
-    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(m) = cache.get_or_insert_with(HashMap::new).get(&key) {
-        return Ok(m);
-    }
-    let (positions, triangles) = read(path)?;
-    let mesh: &'static TriMesh = Box::leak(Box::new(build(&positions, &triangles).map_err(|e| format!("{}: {e}", path.display()))?));
-    cache.get_or_insert_with(HashMap::new).insert(key, mesh);
-    Ok(mesh)
+    intern(&CACHE, (path.to_path_buf(), meta.len(), meta.modified().ok()), || {
+        let (positions, triangles) = read(path)?;
+        build(&positions, &triangles).map_err(|e| format!("{}: {e}", path.display()))
+    })
 }
 
 /// Positions and triangles of an OBJ (every object in it) or an STL file, by extension.
@@ -239,4 +252,116 @@ fn thin(points: impl Iterator<Item = DVec3>, d: f64) -> Vec<DVec3> {
         }
     }
     kept
+}
+
+/// A simple polygon in the plane, counter-clockwise, its corners in the unit square of its
+/// own bounding box (z = 0).
+#[derive(Debug, PartialEq)]
+pub struct Polygon {
+    pub corners: Vec<Vec3>,
+}
+
+/// The polygon of `corners` (x and y used; read once per list, then shared), or what is
+/// wrong with it: fewer than three corners, two equal neighbours, edges that cross, or no
+/// area.
+pub fn polygon(corners: &[[f32; 3]]) -> Result<&'static Polygon, String> {
+    static CACHE: Interned<Vec<[u32; 2]>, Polygon> = Mutex::new(None);
+    intern(&CACHE, corners.iter().map(|c| [c[0].to_bits(), c[1].to_bits()]).collect(), || make_polygon(corners))
+}
+
+fn make_polygon(corners: &[[f32; 3]]) -> Result<Polygon, String> {
+    let n = corners.len();
+    if n < 3 {
+        return Err(format!("a polygon needs at least three corners, got {n}"));
+    }
+    let pts: Vec<DVec3> = corners.iter().map(|c| DVec3::new(c[0] as f64, c[1] as f64, 0.0)).collect();
+    let (lo, hi) = pts.iter().fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let e = hi - lo;
+    if !e.is_finite() || e.x <= 0.0 || e.y <= 0.0 {
+        return Err("the polygon's corners span no area".into());
+    }
+    let edge = |i: usize| (pts[i], pts[(i + 1) % n]);
+    if let Some(i) = (0..n).find(|&i| (edge(i).1 - edge(i).0).length() <= 1e-9 * e.max_element()) {
+        return Err(format!("corners {i} and {} of the polygon are the same point", (i + 1) % n));
+    }
+    for i in 0..n {
+        let (a, b) = edge(i);
+        // Edges that share no corner must not meet (adjacent ones meet at their corner).
+        for j in i + 2..n {
+            if i == 0 && j == n - 1 {
+                continue;
+            }
+            let (c, d) = edge(j);
+            if segments_meet(a, b, c, d) {
+                return Err(format!("edges {i} and {j} of the polygon cross (it must be simple)"));
+            }
+        }
+    }
+    let area: f64 = (0..n).map(|i| edge(i).0.x * edge(i).1.y - edge(i).1.x * edge(i).0.y).sum::<f64>() / 2.0;
+    let mut unit: Vec<Vec3> = pts.iter().map(|&p| (((p - lo) / DVec3::new(e.x, e.y, 1.0)) * DVec3::new(1.0, 1.0, 0.0)).as_vec3()).collect();
+    if area < 0.0 {
+        unit.reverse();
+    }
+    Ok(Polygon { corners: unit })
+}
+
+fn segments_meet(a: DVec3, b: DVec3, c: DVec3, d: DVec3) -> bool {
+    let cross = |o: DVec3, p: DVec3, q: DVec3| (p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x);
+    let (d1, d2, d3, d4) = (cross(c, d, a), cross(c, d, b), cross(a, b, c), cross(a, b, d));
+    if ((d1 > 0.0) != (d2 > 0.0)) && ((d3 > 0.0) != (d4 > 0.0)) && d1 != 0.0 && d2 != 0.0 && d3 != 0.0 && d4 != 0.0 {
+        return true;
+    }
+    let on = |p: DVec3, q: DVec3, r: DVec3| {
+        cross(p, q, r) == 0.0 && r.x >= p.x.min(q.x) && r.x <= p.x.max(q.x) && r.y >= p.y.min(q.y) && r.y <= p.y.max(q.y)
+    };
+    on(c, d, a) || on(c, d, b) || on(a, b, c) || on(a, b, d)
+}
+
+impl Polygon {
+    /// The edges placed in the box `lo`..`hi` (x and y scaled to fill it, z = 0),
+    /// counter-clockwise.
+    pub fn placed(&self, lo: Vec3, hi: Vec3) -> impl Iterator<Item = [DVec3; 2]> + '_ {
+        let (lo, e) = (lo.as_dvec3() * DVec3::new(1.0, 1.0, 0.0), (hi - lo).as_dvec3());
+        let at = move |c: Vec3| lo + c.as_dvec3() * e;
+        let n = self.corners.len();
+        (0..n).map(move |i| [at(self.corners[i]), at(self.corners[(i + 1) % n])])
+    }
+}
+
+/// Whether `x` is inside the placed edges (even-odd crossings of a ray along +x).
+pub fn inside_2d(edges: impl Iterator<Item = [DVec3; 2]>, x: DVec3) -> bool {
+    edges.fold(false, |inside, [a, b]| {
+        let crosses = (a.y > x.y) != (b.y > x.y) && x.x < a.x + (x.y - a.y) / (b.y - a.y) * (b.x - a.x);
+        inside != crosses
+    })
+}
+
+/// The distance from `x` to the segment `a`-`b` in the plane.
+pub fn distance_2d([a, b]: [DVec3; 2], x: DVec3) -> f64 {
+    let (ab, ax) = (b - a, x - a);
+    let t = (ax.dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+    (ax - t * ab).length()
+}
+
+/// The polygon's samples: for each of `layers` layers, each edge moved inward by
+/// `(k + 1/2) s` and points a spacing apart along it (as the disc's rings), those still
+/// inside the polygon and, at corners where two edges' points crowd, thinned to 0.78 s.
+pub fn samples_2d(edges: &[[DVec3; 2]], s: f64, layers: u32) -> Vec<DVec3> {
+    let mut out = Vec::new();
+    for layer in 0..layers {
+        let depth = (layer as f64 + 0.5) * s;
+        let mut pts = Vec::new();
+        for &[a, b] in edges {
+            let along = b - a;
+            let inward = DVec3::new(-along.y, along.x, 0.0).normalize();
+            let n = (along.length() / s).round().max(1.0) as usize;
+            pts.extend((0..n).map(|i| a + along * ((i as f64 + 0.5) / n as f64) + inward * depth));
+        }
+        let kept: Vec<DVec3> = pts
+            .into_iter()
+            .filter(|&p| inside_2d(edges.iter().copied(), p) && edges.iter().all(|&e| distance_2d(e, p) > 0.5 * depth))
+            .collect();
+        out.extend(thin(kept.into_iter(), 0.78 * s));
+    }
+    out
 }

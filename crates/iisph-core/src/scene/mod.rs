@@ -629,7 +629,15 @@ mod tests {
         s.fluids[0].max[0] = 1e3;
         assert!(s.validate().unwrap_err().to_string().contains("outside the domain"));
         let mut s = base.clone();
-        s.obstacles.push(Obstacle { min: s.fluids[0].min, max: s.fluids[0].max, friction: 0.0, shape: Shape::Box, axis: None, mesh: None });
+        s.obstacles.push(Obstacle {
+            min: s.fluids[0].min,
+            max: s.fluids[0].max,
+            friction: 0.0,
+            shape: Shape::Box,
+            axis: None,
+            mesh: None,
+            corners: None,
+        });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;
         s.fluids.push(s.fluids[0].clone());

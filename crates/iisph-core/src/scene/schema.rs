@@ -299,7 +299,8 @@ pub struct Obstacle {
     #[serde(default)]
     pub friction: f32,
     /// `"box"` (default), `"sphere"` (its box a cube; in 2D a disc, its box a square),
-    /// `"cylinder"` (3D; its box square across `axis`) or `"mesh"` (3D; the file `mesh`).
+    /// `"cylinder"` (3D; its box square across `axis`), `"mesh"` (3D; the file `mesh`) or
+    /// `"polygon"` (2D; its `corners`).
     #[serde(default, skip_serializing_if = "Shape::is_box")]
     pub shape: Shape,
     /// A cylinder's axis: `"x"`, `"y"` (default) or `"z"`.
@@ -309,6 +310,10 @@ pub struct Obstacle {
     /// a closed triangle mesh, scaled to fill the box along each axis.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mesh: Option<String>,
+    /// A polygon's corners, `[[x, y], ...]` (`shape = "polygon"`, 2D), in any units: their
+    /// bounding box is mapped onto the obstacle's box.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corners: Option<Vec<[f32; 3]>>,
 }
 
 /// The shape of an `[[obstacle]]`, inscribed in its box.
@@ -324,6 +329,8 @@ pub enum Shape {
     Cylinder,
     /// The closed triangle mesh of `mesh`, scaled to fill the box (3D).
     Mesh,
+    /// The simple polygon of `corners`, scaled to fill the box (2D).
+    Polygon,
 }
 
 impl Shape {

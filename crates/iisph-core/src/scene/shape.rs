@@ -11,7 +11,7 @@
 //! A curved or mesh obstacle may sit inside a fluid block: the block's particles closer
 //! than half a spacing to its surface, or inside it, are left out.
 
-use super::mesh::{self, TriMesh};
+use super::mesh::{self, Polygon, TriMesh};
 use super::{Obstacle, Scene, Shape};
 use glam::{DVec3, Vec3};
 use std::f64::consts::PI;
@@ -29,6 +29,8 @@ pub struct Solid {
     /// A mesh obstacle's mesh (read once per file; None where it could not be read, which
     /// the scene's checks refuse).
     pub mesh: Option<&'static TriMesh>,
+    /// A polygon obstacle's polygon (None where its corners are refused by the checks).
+    pub polygon: Option<&'static Polygon>,
 }
 
 impl Solid {
@@ -67,6 +69,15 @@ impl Solid {
     pub fn holds(&self, x: Vec3, margin: f32) -> bool {
         let c = self.centre();
         let r = self.radius() + margin;
+        if self.shape == Shape::Polygon {
+            let Some(poly) = self.polygon else { return false };
+            if !(x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all()) {
+                return false;
+            }
+            let p = DVec3::new(x.x as f64, x.y as f64, 0.0);
+            return mesh::inside_2d(poly.placed(self.lo, self.hi), p)
+                || poly.placed(self.lo, self.hi).any(|e| mesh::distance_2d(e, p) < margin as f64);
+        }
         if self.shape == Shape::Mesh {
             let Some(m) = self.mesh else { return false };
             if !(x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all()) {
@@ -100,6 +111,10 @@ impl Solid {
             Shape::Mesh => {
                 let tris: Vec<[DVec3; 3]> = self.mesh.map_or(Vec::new(), |m| m.placed(self.lo, self.hi).collect());
                 out = mesh::samples(&tris, s, layers);
+            }
+            Shape::Polygon => {
+                let edges: Vec<[DVec3; 2]> = self.polygon.map_or(Vec::new(), |p| p.placed(self.lo, self.hi).collect());
+                out = mesh::samples_2d(&edges, s, layers);
             }
             Shape::Sphere if !self.is_disc() => {
                 for k in 0..layers {
@@ -175,6 +190,23 @@ impl Solid {
         let mut tri = |p: [Vec3; 3], n: [Vec3; 3]| out.extend(p.into_iter().zip(n));
         match self.shape {
             Shape::Box => {}
+            Shape::Polygon => {
+                // The prism one spacing deep about z = 0 (as the 2D boxes are drawn): its
+                // sides, and its faces as fans from the corners' mean (exact for convex
+                // polygons; a concave one's front face may show fan triangles outside it).
+                let edges: Vec<[DVec3; 2]> = self.polygon.map_or(Vec::new(), |p| p.placed(self.lo, self.hi).collect());
+                let (z0, z1) = (self.lo.z, self.hi.z);
+                let at = |p: DVec3, z: f32| Vec3::new(p.x as f32, p.y as f32, z);
+                let mid = edges.iter().map(|e| e[0]).sum::<DVec3>() / edges.len().max(1) as f64;
+                for &[a, b] in &edges {
+                    let d = b - a;
+                    let n = Vec3::new(d.y as f32, -d.x as f32, 0.0).normalize_or_zero();
+                    tri([at(a, z0), at(b, z0), at(b, z1)], [n; 3]);
+                    tri([at(a, z0), at(b, z1), at(a, z1)], [n; 3]);
+                    tri([at(mid, z1), at(a, z1), at(b, z1)], [Vec3::Z; 3]);
+                    tri([at(mid, z0), at(b, z0), at(a, z0)], [-Vec3::Z; 3]);
+                }
+            }
             Shape::Mesh => {
                 for t in self.mesh.into_iter().flat_map(|m| m.placed(self.lo, self.hi)) {
                     let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero().as_vec3();
@@ -238,7 +270,11 @@ impl Scene {
             (Shape::Mesh, Some(path)) => mesh::load(std::path::Path::new(path)).ok(),
             _ => None,
         };
-        Solid { shape: o.shape, lo, hi, axis, mesh }
+        let polygon = match (o.shape, &o.corners) {
+            (Shape::Polygon, Some(c)) => mesh::polygon(c).ok(),
+            _ => None,
+        };
+        Solid { shape: o.shape, lo, hi, axis, mesh, polygon }
     }
 
     /// The solids of the obstacles that are spheres, cylinders or discs.
@@ -260,8 +296,21 @@ impl Scene {
         if o.mesh.is_some() != (o.shape == Shape::Mesh) {
             return Err(format!("obstacle {k}: shape = \"mesh\" and a mesh file go together (mesh = \"part.obj\")"));
         }
+        if o.corners.is_some() != (o.shape == Shape::Polygon) {
+            return Err(format!("obstacle {k}: shape = \"polygon\" and its corners go together (corners = [[0, 0], [1, 0], [0, 1]])"));
+        }
         match o.shape {
             Shape::Box => return Ok(()),
+            Shape::Polygon if !self.is_planar() => {
+                return Err(format!("obstacle {k}: a polygon needs a 2D scene (in 3D use shape = \"mesh\")"));
+            }
+            Shape::Polygon => {
+                mesh::polygon(o.corners.as_deref().unwrap_or_default()).map_err(|e| format!("obstacle {k}: {e}"))?;
+                if e.x.min(e.y) < 2.0 * s - 1e-3 * s {
+                    return Err(format!("obstacle {k}: a polygon's box must be at least two spacings ({} m) along x and y", 2.0 * s));
+                }
+                return Ok(());
+            }
             Shape::Mesh if self.is_planar() => {
                 return Err(format!("obstacle {k}: a mesh needs a 3D scene (2D polygons are not supported yet)"));
             }
