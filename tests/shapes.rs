@@ -251,10 +251,11 @@ fn mesh_obstacle(path: &std::path::Path, lo: f32, hi: f32) -> String {
 }
 
 /// A sphere read from an OBJ (an icosphere of 1 280 triangles) in the box of the built-in
-/// sphere: its samples lie within the same shells, as many (within 10 %, and one per
-/// spacing squared on the outer layer within 10 %), none closer than 0.6 spacings and no
-/// point of the outer layer's sphere 0.9 spacings or more from a sample (measured 0.83:
-/// random sequential adsorption leaves larger holes than the built-in's Fibonacci lattice);
+/// sphere: its samples lie within the same shells, at least as many and as dense (1 to 1.4
+/// per spacing squared on the outer layer, measured 1.22: random sequential adsorption
+/// needs more points than the built-in's Fibonacci lattice to leave no larger holes), none
+/// closer than 0.6 spacings and no point of the outer layer's sphere 0.85 spacings or more
+/// from a sample (measured 0.80, the lattice's 0.76);
 /// it carves the same water out of the tank (within 1 % of the particles the built-in
 /// sphere leaves out); the same mesh as binary STL gives the same samples.
 #[test]
@@ -302,8 +303,13 @@ fn a_mesh_sphere_is_sampled_and_carved_as_the_built_in_sphere() {
         ref_pts.len(),
         outer.len()
     );
-    assert!((ratio - 1.0).abs() < 0.1 && (density - 1.0).abs() < 0.1, "{} samples against {}, {density} per s^2", pts.len(), ref_pts.len());
-    assert!(least > 0.6 && hole < 0.9, "outer layer: {least} s least apart, a hole {hole} s from every sample");
+    assert!(
+        ratio > 1.0 && ratio < 1.4 && density > 1.0 && density < 1.4,
+        "{} samples against {}, {density} per s^2",
+        pts.len(),
+        ref_pts.len()
+    );
+    assert!(least > 0.6 && hole < 0.85, "outer layer: {least} s least apart, a hole {hole} s from every sample");
     let (n_mesh, n_ref) = (meshed.build().fluid_x.len() as f32, built_in.build().fluid_x.len() as f32);
     let all = scene("hydrostatic", &[]).build().fluid_x.len() as f32;
     eprintln!("carved: {} particles (built-in sphere {})", all - n_mesh, all - n_ref);
@@ -366,8 +372,8 @@ fn bad_meshes_are_refused_with_one_line() {
 
 /// A fixed sphere read from an OBJ, submerged in the 3D tank at rest (extrapolated
 /// boundary): pushed up with rho0 g V of the mesh's own volume within 3 % (issue 27's
-/// goal; measured 0.979), and within 3 % of what the built-in sphere in the same place
-/// reads (measured 2.4 % below it: the built-in reads 0.994 of its rho0 g V).
+/// goal), and with the same fraction of it as the built-in sphere in the same place is of
+/// its own, within 1 % (measured 0.9926 and 0.9941).
 #[test]
 fn a_submerged_mesh_sphere_feels_its_buoyancy() {
     let dir = tempfile::tempdir().unwrap();
@@ -390,15 +396,24 @@ fn a_submerged_mesh_sphere_feels_its_buoyancy() {
     let mesh = lift(&mesh_obstacle(&obj, 0.3, 0.7));
     let sphere = lift(r#"[{min = [0.3, 0.3, 0.3], max = [0.7, 0.7, 0.7], shape = "sphere"}]"#);
     let buoyancy = mesh / (1000.0 * 9.81 * volume);
-    eprintln!("mesh sphere: {mesh:.2} N up, {buoyancy:.4} of rho0 g V ({volume:.5} m^3); built-in sphere {sphere:.2} N");
+    let sphere_buoyancy = sphere / (1000.0 * 9.81 * 4.0 / 3.0 * std::f64::consts::PI * 0.2f64.powi(3));
+    eprintln!(
+        "mesh sphere: {mesh:.2} N up, {buoyancy:.4} of rho0 g V ({volume:.5} m^3); built-in sphere {sphere:.2} N, {sphere_buoyancy:.4}"
+    );
     assert!((buoyancy - 1.0).abs() < 0.03, "buoyancy {buoyancy} of rho0 g V");
-    assert!((mesh / sphere - 1.0).abs() < 0.03, "the mesh sphere reads {mesh} N, the built-in one {sphere} N");
+    assert!(
+        (buoyancy - sphere_buoyancy).abs() < 0.01,
+        "the mesh sphere reads {buoyancy} of its rho0 g V, the built-in one {sphere_buoyancy}"
+    );
 }
 
 /// A regular 64-gon (a disc read as a polygon) in the 2D tank, in the disc's square: as
-/// many samples as the built-in disc's (within 10 %), all inside it and within its layers,
-/// the same water carved out (within 2 %), and its buoyancy with the extrapolated boundary
-/// within 5 % of rho0 g A (A the 64-gon's own area), as the disc's is.
+/// many samples as the built-in disc's (within 10 %; measured 38 and 38), all inside it
+/// and within its layers, the same water carved out (within 2 %), and its buoyancy with
+/// the extrapolated boundary within 5 % of rho0 g A (A the 64-gon's own area), as the
+/// disc's is. Measured 0.951, and 0.971 with the 64-gon turned half an edge: at a radius
+/// of four spacings the reading moves a few per cent with the samples' arrangement (the
+/// disc reads 0.997).
 #[test]
 fn a_polygon_is_sampled_carved_and_buoyed_as_the_disc() {
     let corners: Vec<String> = (0..64)
@@ -442,8 +457,9 @@ fn a_polygon_is_sampled_carved_and_buoyed_as_the_disc() {
 }
 
 /// An L-shaped (concave) polygon: every sample inside it and within its layers of an edge
-/// (depths 0.5 to 1.5 spacings with two layers, 0.25 to 1.5 where a concave corner's
-/// offset edges are clipped); no water inside it or closer than half a spacing to it.
+/// (depths 0.25 to 1.5 spacings with two layers; up to 1.5 sqrt 2 at the concave corner,
+/// where the moved corner is a layer's depth from both edges' lines but farther from the
+/// corner itself); no water inside it or closer than half a spacing to it.
 #[test]
 fn a_concave_polygon_holds_its_samples_and_no_water() {
     let o = r#"[{min = [0.2, 0.2], max = [0.8, 0.8], shape = "polygon", corners = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]}]"#;
@@ -464,10 +480,8 @@ fn a_concave_polygon_holds_its_samples_and_no_water() {
     assert!(pts.len() > 20, "{} samples", pts.len());
     for p in &pts {
         let d = to_edge(*p);
-        assert!(
-            solid.holds(*p, 0.0) && d >= 0.25 * s - 1e-4 && d <= (layers - 0.5) * s + 1e-4,
-            "a sample at {p}, {d} m from the L's edges"
-        );
+        let most = (layers - 0.5) * s * if p.distance(Vec3::new(0.4, 0.4, 0.0)) < 2.5 * s { 2f32.sqrt() } else { 1.0 };
+        assert!(solid.holds(*p, 0.0) && d >= 0.25 * s - 1e-4 && d <= most + 1e-4, "a sample at {p}, {d} m from the L's edges");
     }
     for x in with.build().fluid_x {
         assert!(!solid.holds(x, 0.5 * s - 1e-4), "water at {x}, inside the L or within half a spacing of it");

@@ -197,9 +197,12 @@ pub fn distance(t: &[DVec3; 3], x: DVec3) -> f64 {
 
 /// Points about `s` apart on the placed triangles, then `layers` copies moved inward by
 /// `(k + 1/2) s` along their triangle's normal, each layer thinned to points at least
-/// 0.78 s apart (random sequential adsorption from area-proportional candidates in a fixed
-/// low-discrepancy order: about one point per s^2, as the sphere's shells have; the Akinci
-/// volumes weigh what unevenness is left). Deterministic.
+/// 0.70 s apart (random sequential adsorption from area-proportional candidates in a fixed
+/// low-discrepancy order). That is about 1.2 points per s^2, denser than the sphere's
+/// shells (1 per s^2): at 0.78 s (1 per s^2) the largest gaps were 0.83 s against the
+/// Fibonacci lattice's 0.76 and a submerged mesh sphere read 2.4 % less buoyancy than the
+/// built-in one; at 0.70 s both read 0.993-0.994 of their rho0 g V (tests/shapes.rs). The
+/// Akinci volumes weigh the denser sampling. Deterministic.
 pub fn samples(tris: &[[DVec3; 3]], s: f64, layers: u32) -> Vec<DVec3> {
     let area: f64 = tris.iter().map(|t| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length()).sum();
     // Ten candidates per wanted point, spread over the triangles by area.
@@ -229,7 +232,7 @@ pub fn samples(tris: &[[DVec3; 3]], s: f64, layers: u32) -> Vec<DVec3> {
     let mut out = Vec::new();
     for layer in 0..layers {
         let depth = (layer as f64 + 0.5) * s;
-        out.extend(thin(candidates.iter().map(|&(p, n)| p - depth * n), 0.78 * s));
+        out.extend(thin(candidates.iter().map(|&(p, n)| p - depth * n), 0.70 * s));
     }
     out
 }
@@ -343,25 +346,47 @@ pub fn distance_2d([a, b]: [DVec3; 2], x: DVec3) -> f64 {
     (ax - t * ab).length()
 }
 
-/// The polygon's samples: for each of `layers` layers, each edge moved inward by
-/// `(k + 1/2) s` and points a spacing apart along it (as the disc's rings), those still
-/// inside the polygon and, at corners where two edges' points crowd, thinned to 0.78 s.
+/// The polygon's samples: for each of `layers` layers, the polygon moved inward by
+/// `(k + 1/2) s` (each corner along its mitre, so each edge keeps its line), points a
+/// spacing apart by arc length around it (as the disc's rings are), those inside the
+/// polygon and at least half that depth from every edge kept (where the moved polygon
+/// folds over itself, at a feature narrower than the depth, it is dropped), thinned to
+/// 0.78 s.
 pub fn samples_2d(edges: &[[DVec3; 2]], s: f64, layers: u32) -> Vec<DVec3> {
+    let n = edges.len();
+    let inward: Vec<DVec3> = edges
+        .iter()
+        .map(|[a, b]| {
+            let d = *b - *a;
+            DVec3::new(-d.y, d.x, 0.0).normalize()
+        })
+        .collect();
     let mut out = Vec::new();
     for layer in 0..layers {
         let depth = (layer as f64 + 0.5) * s;
-        let mut pts = Vec::new();
-        for &[a, b] in edges {
-            let along = b - a;
-            let inward = DVec3::new(-along.y, along.x, 0.0).normalize();
-            let n = (along.length() / s).round().max(1.0) as usize;
-            pts.extend((0..n).map(|i| a + along * ((i as f64 + 0.5) / n as f64) + inward * depth));
-        }
-        let kept: Vec<DVec3> = pts
-            .into_iter()
-            .filter(|&p| inside_2d(edges.iter().copied(), p) && edges.iter().all(|&e| distance_2d(e, p) > 0.5 * depth))
+        // Corner i (the start of edge i) moved along the mitre of edges i - 1 and i.
+        let corners: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let (m, q) = (inward[(i + n - 1) % n], inward[i]);
+                edges[i][0] + depth * (m + q) / (1.0 + m.dot(q)).max(0.1)
+            })
             .collect();
-        out.extend(thin(kept.into_iter(), 0.78 * s));
+        let length: f64 = (0..n).map(|i| corners[i].distance(corners[(i + 1) % n])).sum();
+        let count = (length / s).round().max(1.0) as usize;
+        let step = length / count as f64;
+        let (mut placed, mut walked, mut next) = (Vec::new(), 0.0, 0.5 * step);
+        for i in 0..n {
+            let (a, b) = (corners[i], corners[(i + 1) % n]);
+            let d = a.distance(b);
+            while next < walked + d && placed.len() < count {
+                placed.push(a + (b - a) * ((next - walked) / d));
+                next += step;
+            }
+            walked += d;
+        }
+        let kept =
+            placed.into_iter().filter(|&p| inside_2d(edges.iter().copied(), p) && edges.iter().all(|&e| distance_2d(e, p) > 0.5 * depth));
+        out.extend(thin(kept, 0.78 * s));
     }
     out
 }
