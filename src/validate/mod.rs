@@ -62,6 +62,23 @@ pub struct ValidateArgs {
     /// Cases to run (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub cases: Vec<Case>,
+    /// Run the pareto study's configurations as `iisph run` processes on Dask through
+    /// `iisph sweep` (needs the Python package with its sweep extra) instead of in this
+    /// process.
+    #[arg(long)]
+    pub sweep: bool,
+    /// With --sweep: a running Dask scheduler (default: a LocalCluster here).
+    #[arg(long, requires = "sweep")]
+    pub scheduler: Option<String>,
+    /// With --sweep: the LocalCluster's workers.
+    #[arg(long, requires = "sweep")]
+    pub workers: Option<usize>,
+}
+
+/// Where `--sweep` runs the pareto study.
+pub struct SweepWith {
+    pub scheduler: Option<String>,
+    pub workers: Option<usize>,
 }
 
 /// One case's outcome.
@@ -88,7 +105,10 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
             Case::Hydrostatic => hydrostatic(&args.out, args.quick)?,
             Case::GpuCpu => gpu_cpu(&args.out, args.quick)?,
             Case::Stability => stability(&args.out, args.quick)?,
-            Case::Pareto => pareto(&args.out, args.quick)?,
+            Case::Pareto => {
+                let with = args.sweep.then(|| SweepWith { scheduler: args.scheduler.clone(), workers: args.workers });
+                pareto(&args.out, args.quick, with.as_ref())?
+            }
             Case::WallPressure => wall_pressure(&args.out, args.quick)?,
             Case::Steps => steps(&args.out, args.quick)?,
         };

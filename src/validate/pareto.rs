@@ -1,80 +1,173 @@
-//! `pareto`: cost per simulated second against accuracy over eta and the time step.
+//! `pareto`: cost per simulated second against accuracy over eta and the time step, run in
+//! this process or (`--sweep`) as `iisph run` processes on Dask through `iisph sweep`.
 
 use super::*;
 
-pub(super) fn pareto(out: &Path, quick: bool) -> Result<Verdict, CliError> {
-    let sim_time = if quick { 0.3 } else { 0.5 };
+/// One configuration of the study.
+struct Config {
+    /// `iisph` or `wcsph`.
+    method: &'static str,
+    /// Its backend's name in the table and chart: rayon, rayon adaptive, gpu.
+    name: &'static str,
+    backend: Backend,
+    adaptive: bool,
+    dt: f64,
+    /// IISPH's eta; None for WCSPH.
+    eta: Option<f64>,
+}
+
+impl Config {
+    /// Its scene's overrides of breaking_dam.
+    fn overrides(&self) -> Vec<(&'static str, String)> {
+        let mut o = vec![("simulation.scale", "0.55".to_string()), ("simulation.time_step", self.dt.to_string())];
+        match self.eta {
+            Some(eta) => o.extend([
+                ("solver.eta", eta.to_string()),
+                ("solver.max_iterations", "200".into()),
+                ("simulation.adaptive_time_step", self.adaptive.to_string()),
+            ]),
+            None => o.push(("solver.method", "wcsph".into())),
+        }
+        o
+    }
+
+    fn label(&self) -> String {
+        match (self.eta, self.adaptive) {
+            (None, _) => format!("WCSPH {} dt {:.1} ms", self.name, self.dt * 1e3),
+            (Some(_), true) => format!("IISPH {} (CFL 0.2, <= 10 ms)", self.name),
+            (Some(_), false) => format!("IISPH {} dt {:.1} ms", self.name, self.dt * 1e3),
+        }
+    }
+}
+
+/// The study's configurations: IISPH over five tolerances on rayon at fixed steps (one in
+/// `quick`, three otherwise) and adaptive, on the GPU at the thesis's 3.5 ms where there is
+/// an adapter (lavapipe, slow, runs that one only); WCSPH at two steps.
+fn configs(quick: bool, gpu: bool) -> Vec<Config> {
     let etas = [0.01, 0.003, 0.001, 0.0003, 0.0001];
     let dts = if quick { vec![0.0035] } else { vec![0.002, 0.0035, 0.005] };
-    // (name, backend, adaptive step); seq costs what rayon does times the core count and
-    // reaches the same accuracy bit for bit, so it is left out of the sweep.
+    // (name, backend, adaptive); seq costs what rayon does times the core count and
+    // reaches the same accuracy bit for bit, so it is left out.
     let mut backends = vec![("rayon", Backend::Rayon, false), ("rayon adaptive", Backend::Rayon, true)];
-    if GpuContext::new().is_ok() {
+    if gpu {
         backends.push(("gpu", Backend::Gpu, false));
     }
-    let mut csv = String::from("solver,backend,eta,time_step,stable,cost_s_per_sim_s,avg_density_error,mean_iterations,front_rms_error\n");
-    let mut points: Vec<Point> = Vec::new();
-    let mut iters = Vec::new();
-    for (name, backend, adaptive) in &backends {
-        // The adaptive step starts at, and never exceeds, 10 ms; the GPU (lavapipe, slow)
-        // runs the thesis's 3.5 ms only.
-        let dts: Vec<f64> = if *adaptive {
+    let mut out = Vec::new();
+    for (name, backend, adaptive) in backends {
+        // The adaptive step starts at, and never exceeds, 10 ms.
+        let dts = if adaptive {
             vec![0.01]
-        } else if *name == "gpu" {
+        } else if name == "gpu" {
             vec![0.0035]
         } else {
             dts.clone()
         };
-        for &dt in &dts {
-            let mut it_curve = Vec::new();
-            for &eta in &etas {
-                let scene = load(
-                    "breaking_dam",
-                    &[
-                        ("simulation.scale", "0.55".into()),
-                        ("solver.eta", eta.to_string()),
-                        ("simulation.time_step", dt.to_string()),
-                        ("solver.max_iterations", "200".into()),
-                        ("simulation.adaptive_time_step", adaptive.to_string()),
-                    ],
-                )?;
-                let t = trial(scene, *backend, sim_time)?;
-                let front = if *name == "rayon" && dt == 0.0035 && !adaptive {
-                    let run = dam_break_run("dam_break_mm", 0.04, 3.4, Exec::Rayon, &[("solver.eta", eta.to_string())])?;
-                    front_error(&run).0
-                } else {
-                    f64::NAN
-                };
-                let cost = t.wall_s / sim_time;
-                let _ =
-                    writeln!(csv, "iisph,{name},{eta},{dt},{},{cost:.4},{:.5e},{:.2},{front:.4}", t.stable, t.worst_avg, t.mean_iterations);
-                let label =
-                    if *adaptive { format!("IISPH {name} (CFL 0.2, <= 10 ms)") } else { format!("IISPH {name} dt {:.1} ms", dt * 1e3) };
-                if t.stable {
-                    points.push(Point { label: label.clone(), eta: Some(eta), cost, error: t.worst_avg as f64 * 100.0 });
-                    it_curve.push((eta * 100.0, t.mean_iterations));
-                }
-            }
-            let label = if *adaptive { name.to_string() } else { format!("{name}, dt {:.1} ms", dt * 1e3) };
-            iters.push(Series::line(label, it_curve));
+        for dt in dts {
+            out.extend(etas.iter().map(|&eta| Config { method: "iisph", name, backend, adaptive, dt, eta: Some(eta) }));
         }
     }
-    for dt in [0.0002, 0.0003] {
-        let scene = load(
-            "breaking_dam",
-            &[("simulation.scale", "0.55".into()), ("solver.method", "wcsph".into()), ("simulation.time_step", dt.to_string())],
-        )?;
-        let t = trial(scene, Backend::Rayon, sim_time)?;
+    out.extend([0.0002, 0.0003].map(|dt| Config {
+        method: "wcsph",
+        name: "rayon",
+        backend: Backend::Rayon,
+        adaptive: false,
+        dt,
+        eta: None,
+    }));
+    out
+}
+
+pub(super) fn pareto(out: &Path, quick: bool, sweep: Option<&SweepWith>) -> Result<Verdict, CliError> {
+    let sim_time = if quick { 0.3 } else { 0.5 };
+    let configs = configs(quick, GpuContext::new().is_ok());
+    let trials = match sweep {
+        Some(with) => trials_by_sweep(out, &configs, sim_time, with)?,
+        None => configs.iter().map(|c| trial(load("breaking_dam", &c.overrides())?, c.backend, sim_time)).collect::<Result<Vec<_>, _>>()?,
+    };
+    let mut csv = String::from("solver,backend,eta,time_step,stable,cost_s_per_sim_s,avg_density_error,mean_iterations,front_rms_error\n");
+    let mut points: Vec<Point> = Vec::new();
+    let mut iters: Vec<Series> = Vec::new();
+    for (c, t) in configs.iter().zip(&trials) {
+        // The front against Martin & Moyce for the thesis's step on rayon (in-process only).
+        let front = if sweep.is_none() && c.name == "rayon" && c.dt == 0.0035 && c.eta.is_some() {
+            let run = dam_break_run("dam_break_mm", 0.04, 3.4, Exec::Rayon, &[("solver.eta", c.eta.unwrap_or_default().to_string())])?;
+            front_error(&run).0
+        } else {
+            f64::NAN
+        };
         let cost = t.wall_s / sim_time;
-        let _ = writeln!(csv, "wcsph,rayon,,{dt},{},{cost:.4},{:.5e},0,", t.stable, t.worst_avg);
+        let eta = c.eta.map_or(String::new(), |e| e.to_string());
+        let _ = writeln!(
+            csv,
+            "{},{},{eta},{},{},{cost:.4},{:.5e},{:.2},{front:.4}",
+            c.method, c.name, c.dt, t.stable, t.worst_avg, t.mean_iterations
+        );
         if t.stable {
-            points.push(Point { label: format!("WCSPH rayon dt {:.1} ms", dt * 1e3), eta: None, cost, error: t.worst_avg as f64 * 100.0 });
+            points.push(Point { label: c.label(), eta: c.eta, cost, error: t.worst_avg as f64 * 100.0 });
+            if let Some(eta) = c.eta {
+                let series = if c.adaptive { c.name.to_string() } else { format!("{}, dt {:.1} ms", c.name, c.dt * 1e3) };
+                match iters.iter_mut().find(|s| s.name == series) {
+                    Some(s) => s.points.push((eta * 100.0, t.mean_iterations)),
+                    None => iters.push(Series::line(series, vec![(eta * 100.0, t.mean_iterations)])),
+                }
+            }
         }
     }
     write_file(&out.join("pareto.csv"), &csv)?;
     let on_front = save_charts(out, &points, iters)?;
     let (pass, line) = pareto_verdict(&points, on_front);
-    Ok(Verdict { case: "pareto", pass, line })
+    let how = if sweep.is_some() { " (as iisph run processes on Dask)" } else { "" };
+    Ok(Verdict { case: "pareto", pass, line: format!("{line}{how}") })
+}
+
+/// The configurations as one zipped sweep (`out/pareto_sweep.toml`, results in
+/// `out/pareto_sweep/`): each a `iisph run` of `sim_time` s, stable where it exits 0 (the
+/// run's own step checks, not `trial`'s), its cost the process's wall time (start-up and
+/// set-up included).
+fn trials_by_sweep(out: &Path, configs: &[Config], sim_time: f64, with: &SweepWith) -> Result<Vec<Trial>, CliError> {
+    let list = |f: &dyn Fn(&Config) -> String| configs.iter().map(f).collect::<Vec<_>>().join(", ");
+    let mut toml = format!(
+        "# Written by iisph validate --cases pareto --sweep: its configurations, zipped.\nscene = \"breaking_dam\"\nuntil = {sim_time}\ncombine = \"zip\"\nset = {{ \"simulation.scale\" = 0.55, \"solver.max_iterations\" = 200 }}\n"
+    );
+    let axes: [(&str, Box<dyn Fn(&Config) -> String>); 5] = [
+        ("backend", Box::new(|c| format!("\"{}\"", if c.backend == Backend::Gpu { "gpu" } else { "rayon" }))),
+        ("solver.method", Box::new(|c| format!("\"{}\"", c.method))),
+        ("solver.eta", Box::new(|c| c.eta.unwrap_or(0.001).to_string())),
+        ("simulation.time_step", Box::new(|c| c.dt.to_string())),
+        ("simulation.adaptive_time_step", Box::new(|c| c.adaptive.to_string())),
+    ];
+    for (key, f) in &axes {
+        let _ = write!(toml, "\n[[axis]]\nkey = \"{key}\"\nvalues = [{}]\n", list(f.as_ref()));
+    }
+    let file = out.join("pareto_sweep.toml");
+    write_file(&file, &toml)?;
+    let dir = out.join("pareto_sweep");
+    let args = crate::sweep::SweepArgs { file, out: dir.clone(), scheduler: with.scheduler.clone(), workers: with.workers, retries: None };
+    match crate::sweep::sweep(args) {
+        // Unstable configurations are runs that fail: part of the study.
+        Ok(()) | Err(CliError::Quiet(1)) => {}
+        Err(e) => return Err(e),
+    }
+    let path = dir.join("results.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| iisph_core::Error::io(&path, e))?;
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&text).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
+    if rows.len() != configs.len() {
+        return Err(CliError::Input(format!("{}: {} rows for {} configurations", path.display(), rows.len(), configs.len())));
+    }
+    Ok(rows
+        .iter()
+        .map(|r| {
+            let num = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            let stable = r["status"] == "ok";
+            Trial {
+                stable,
+                worst_avg: num("worst_avg_density_error") as f32,
+                mean_iterations: num("iterations_per_step"),
+                wall_s: num("wall_s") * sim_time / num("sim_time_s").max(1e-9),
+                why: r["error"].as_str().unwrap_or_default().to_string(),
+            }
+        })
+        .collect())
 }
 
 /// The cost-accuracy chart of `points`, a series per configuration with the Pareto front

@@ -421,6 +421,10 @@ class Table:
         table = pa.Table.from_pylist([{c: r[c] for c in self.columns} for r in _typed(rows, self.columns)])
         parquet.write_table(table, self.out / ".results.parquet.tmp")
         os.replace(self.out / ".results.parquet.tmp", self.out / "results.parquet")
+        # The same rows as JSON, for readers without Parquet (iisph validate --sweep).
+        with open(self.out / ".results.json.tmp", "w") as f:
+            json.dump(rows, f, default=str)
+        os.replace(self.out / ".results.json.tmp", self.out / "results.json")
 
 
 def _typed(rows: List[dict], columns: Sequence[str]) -> List[dict]:
