@@ -125,19 +125,20 @@ pub(super) fn pareto(out: &Path, quick: bool, sweep: Option<&SweepWith>) -> Resu
 /// run's own step checks, not `trial`'s), its cost the process's wall time (start-up and
 /// set-up included).
 fn trials_by_sweep(out: &Path, configs: &[Config], sim_time: f64, with: &SweepWith) -> Result<Vec<Trial>, CliError> {
-    let list = |f: &dyn Fn(&Config) -> String| configs.iter().map(f).collect::<Vec<_>>().join(", ");
+    let list = |f: fn(&Config) -> String| configs.iter().map(f).collect::<Vec<_>>().join(", ");
     let mut toml = format!(
         "# Written by iisph validate --cases pareto --sweep: its configurations, zipped.\nscene = \"breaking_dam\"\nuntil = {sim_time}\ncombine = \"zip\"\nset = {{ \"simulation.scale\" = 0.55, \"solver.max_iterations\" = 200 }}\n"
     );
-    let axes: [(&str, Box<dyn Fn(&Config) -> String>); 5] = [
-        ("backend", Box::new(|c| format!("\"{}\"", if c.backend == Backend::Gpu { "gpu" } else { "rayon" }))),
-        ("solver.method", Box::new(|c| format!("\"{}\"", c.method))),
-        ("solver.eta", Box::new(|c| c.eta.unwrap_or(0.001).to_string())),
-        ("simulation.time_step", Box::new(|c| c.dt.to_string())),
-        ("simulation.adaptive_time_step", Box::new(|c| c.adaptive.to_string())),
+    type Column = fn(&Config) -> String;
+    let axes: [(&str, Column); 5] = [
+        ("backend", |c| format!("\"{}\"", if c.backend == Backend::Gpu { "gpu" } else { "rayon" })),
+        ("solver.method", |c| format!("\"{}\"", c.method)),
+        ("solver.eta", |c| c.eta.unwrap_or(0.001).to_string()),
+        ("simulation.time_step", |c| c.dt.to_string()),
+        ("simulation.adaptive_time_step", |c| c.adaptive.to_string()),
     ];
-    for (key, f) in &axes {
-        let _ = write!(toml, "\n[[axis]]\nkey = \"{key}\"\nvalues = [{}]\n", list(f.as_ref()));
+    for (key, f) in axes {
+        let _ = write!(toml, "\n[[axis]]\nkey = \"{key}\"\nvalues = [{}]\n", list(f));
     }
     let file = out.join("pareto_sweep.toml");
     write_file(&file, &toml)?;

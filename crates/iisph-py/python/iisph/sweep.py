@@ -597,7 +597,8 @@ def _run_all(client, s: Sweep, exe: str, out: Path, todo, table: Table, keys, ba
         table.put(result)
         table.write(keys)
         try:
-            running = sum(len(t) for t in client.processing().values())
+            # A worker runs one run at a time (RUN = 1); more tasks may be queued on it.
+            running = sum(1 for t in client.processing().values() if t)
         except Exception:  # the count is for the progress line only
             running = 0
         bar.update(result["status"] == "ok", running)
