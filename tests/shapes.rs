@@ -37,6 +37,20 @@ fn mean_probe(scene: Scene, column: &str, from: f64, to: f64) -> f64 {
     sum / n as f64
 }
 
+/// Every sample within the shells of a round solid of radius `r` about `c`: from half a
+/// spacing under its surface to `layers - 1/2` spacings under it, give or take `tol`.
+fn assert_in_shells(pts: &[Vec3], c: Vec3, r: f32, s: f32, layers: f32, tol: f32) {
+    for p in pts {
+        let d = p.distance(c);
+        assert!(d <= r - 0.5 * s + tol && d >= r - (layers - 0.5) * s - tol, "a sample at {p}, {d} m from the centre, radius {r}");
+    }
+}
+
+/// The fluid particles `with` leaves out of the bundled scene `name` it was made from.
+fn carved(name: &str, with: &Scene) -> f32 {
+    (scene(name, &[]).build().fluid_x.len() - with.build().fluid_x.len()) as f32
+}
+
 /// Nearest-neighbour distances among `pts`, in units of `s`: (mean, smallest).
 fn spacing_of(pts: &[Vec3], s: f32) -> (f32, f32) {
     let d: Vec<f32> = pts
@@ -62,10 +76,7 @@ fn a_sphere_is_sampled_on_its_surface_and_carved_out_of_the_water() {
     let (c, r, layers) = (solid.centre(), solid.radius(), with.domain.wall_layers as f32);
     assert_eq!(solid.shape, Shape::Sphere);
     assert!((r - 0.2).abs() < 1e-5, "radius {r}");
-    for p in &pts {
-        let d = p.distance(c);
-        assert!(d <= r - 0.5 * s + 1e-4 && d >= r - (layers - 0.5) * s - 1e-4, "a sample {d} m from the centre, radius {r}");
-    }
+    assert_in_shells(&pts, c, r, s, layers, 1e-4);
     let outer: Vec<Vec3> = pts.iter().copied().filter(|p| (p.distance(c) - (r - 0.5 * s)).abs() < 1e-4).collect();
     let (mean, least) = spacing_of(&outer, s);
     eprintln!(
@@ -272,10 +283,7 @@ fn a_mesh_sphere_is_sampled_and_carved_as_the_built_in_sphere() {
     let (c, r, layers) = (solid.centre(), 0.2f32, meshed.domain.wall_layers as f32);
     assert_eq!(solid.shape, Shape::Mesh);
     // The icosphere's faces lie up to r (1 - cos 4.6 deg) = 0.0007 m inside the sphere.
-    for p in &pts {
-        let d = p.distance(c);
-        assert!(d <= r - 0.5 * s + 1e-3 && d >= r - (layers - 0.5) * s - 1e-3, "a sample {d} m from the centre");
-    }
+    assert_in_shells(&pts, c, r, s, layers, 1e-3);
     let outer: Vec<Vec3> = pts.iter().copied().filter(|p| p.distance(c) > r - s).collect();
     let (mean, least) = spacing_of(&outer, s);
     // Holes: the farthest any point of the outer layer's sphere is from a sample.
@@ -310,10 +318,9 @@ fn a_mesh_sphere_is_sampled_and_carved_as_the_built_in_sphere() {
         ref_pts.len()
     );
     assert!(least > 0.6 && hole < 0.85, "outer layer: {least} s least apart, a hole {hole} s from every sample");
-    let (n_mesh, n_ref) = (meshed.build().fluid_x.len() as f32, built_in.build().fluid_x.len() as f32);
-    let all = scene("hydrostatic", &[]).build().fluid_x.len() as f32;
-    eprintln!("carved: {} particles (built-in sphere {})", all - n_mesh, all - n_ref);
-    assert!(((all - n_mesh) / (all - n_ref) - 1.0).abs() < 0.01, "the mesh carves {} particles, the sphere {}", all - n_mesh, all - n_ref);
+    let (by_mesh, by_sphere) = (carved("hydrostatic", &meshed), carved("hydrostatic", &built_in));
+    eprintln!("carved: {by_mesh} particles (built-in sphere {by_sphere})");
+    assert!((by_mesh / by_sphere - 1.0).abs() < 0.01, "the mesh carves {by_mesh} particles, the sphere {by_sphere}");
     // The same triangles as binary STL: the same samples.
     let stl = dir.path().join("sphere.stl");
     let tris: Vec<stl_io::Triangle> = f
@@ -432,12 +439,9 @@ fn a_polygon_is_sampled_carved_and_buoyed_as_the_disc() {
     let (c, r, layers) = (solid.centre(), 0.2f32, with_poly.domain.wall_layers as f32);
     assert_eq!(solid.shape, Shape::Polygon);
     // The 64-gon's edges lie up to r (1 - cos(pi / 64)) = 0.00024 m inside the circle.
-    for p in &pts {
-        let d = p.distance(c);
-        assert!(p.z == 0.0 && d <= r - 0.5 * s + 1e-3 && d >= r - (layers - 0.5) * s - 1e-3, "a sample at {p}, {d} m from the centre");
-    }
-    let all = scene("hydrostatic_2d", &[]).build().fluid_x.len() as f32;
-    let (carved, ref_carved) = (all - with_poly.build().fluid_x.len() as f32, all - with_disc.build().fluid_x.len() as f32);
+    assert_in_shells(&pts, c, r, s, layers, 1e-3);
+    assert!(pts.iter().all(|p| p.z == 0.0), "a sample off the plane");
+    let (carved, ref_carved) = (carved("hydrostatic_2d", &with_poly), carved("hydrostatic_2d", &with_disc));
     eprintln!("64-gon: {} samples (disc {}), carves {carved} particles (disc {ref_carved})", pts.len(), ref_pts.len());
     assert!((pts.len() as f32 / ref_pts.len() as f32 - 1.0).abs() < 0.1, "{} samples against the disc's {}", pts.len(), ref_pts.len());
     assert!((carved / ref_carved - 1.0).abs() < 0.02, "carves {carved}, the disc {ref_carved}");

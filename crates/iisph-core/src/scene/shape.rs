@@ -39,7 +39,7 @@ impl Solid {
     }
 
     /// Whether it is sampled on its own surface rather than on the lattice: round across
-    /// `axis` (a sphere, a cylinder, a disc) or a mesh.
+    /// `axis` (a sphere, a cylinder, a disc), a mesh or a polygon.
     pub fn is_curved(&self) -> bool {
         self.shape != Shape::Box
     }
@@ -69,26 +69,22 @@ impl Solid {
     pub fn holds(&self, x: Vec3, margin: f32) -> bool {
         let c = self.centre();
         let r = self.radius() + margin;
-        if self.shape == Shape::Polygon {
-            let Some(poly) = self.polygon else { return false };
-            if !(x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all()) {
-                return false;
-            }
-            let p = DVec3::new(x.x as f64, x.y as f64, 0.0);
-            return mesh::inside_2d(poly.placed(self.lo, self.hi), p)
-                || poly.placed(self.lo, self.hi).any(|e| mesh::distance_2d(e, p) < margin as f64);
-        }
-        if self.shape == Shape::Mesh {
-            let Some(m) = self.mesh else { return false };
-            if !(x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all()) {
-                return false;
-            }
-            let p = x.as_dvec3();
-            return mesh::winding(m.placed(self.lo, self.hi), p) > 0.5
-                || m.placed(self.lo, self.hi).any(|t| mesh::distance(&t, p) < margin as f64);
-        }
+        // Every solid lies in its box: a box is it, a mesh or polygon is tested only inside.
+        let in_box = x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all();
         match self.shape {
-            Shape::Box => x.cmpge(self.lo - margin).all() && x.cmple(self.hi + margin).all(),
+            Shape::Box => in_box,
+            Shape::Polygon => self.polygon.is_some_and(|poly| {
+                let p = DVec3::new(x.x as f64, x.y as f64, 0.0);
+                in_box
+                    && (mesh::inside_2d(poly.placed(self.lo, self.hi), p)
+                        || poly.placed(self.lo, self.hi).any(|e| mesh::distance_2d(e, p) < margin as f64))
+            }),
+            Shape::Mesh => self.mesh.is_some_and(|m| {
+                let p = x.as_dvec3();
+                in_box
+                    && (mesh::winding(m.placed(self.lo, self.hi), p) > 0.5
+                        || m.placed(self.lo, self.hi).any(|t| mesh::distance(&t, p) < margin as f64))
+            }),
             Shape::Sphere if !self.is_disc() => (x - c).length_squared() < r * r,
             _ => {
                 let (u, w) = self.across();
@@ -99,9 +95,9 @@ impl Solid {
         }
     }
 
-    /// The boundary samples of a sphere, cylinder or disc: `layers` shells, spacing `s`
-    /// apart, the first half a spacing under the surface (a box: none; it is lined on the
-    /// lattice by `Scene::build`).
+    /// The boundary samples of a sphere, cylinder, disc, mesh or polygon: `layers` shells,
+    /// spacing `s` apart, the first half a spacing under the surface (a box: none; it is
+    /// lined on the lattice by `Scene::build`).
     pub fn samples(&self, s: f32, layers: u32) -> Vec<Vec3> {
         let (c, r, s) = (self.centre().as_dvec3(), self.radius() as f64, s as f64);
         let mut out = Vec::new();
@@ -277,7 +273,7 @@ impl Scene {
         Solid { shape: o.shape, lo, hi, axis, mesh, polygon }
     }
 
-    /// The solids of the obstacles that are spheres, cylinders or discs.
+    /// The solids of the obstacles sampled on their own surface (all but boxes).
     pub fn curved_solids(&self) -> Vec<Solid> {
         self.obstacles.iter().map(|o| self.solid(o)).filter(Solid::is_curved).collect()
     }

@@ -67,7 +67,8 @@ class Variant:
     overrides: List[Tuple[str, str]]
     backend: str
     key: str = ""
-    scene_error: Optional[str] = None
+    # (exit code, one-line error) where `iisph run --print-scene` refused the variant.
+    scene_error: Optional[Tuple[int, str]] = None
 
 
 @dataclass
@@ -301,7 +302,7 @@ def resolve(exe: str, s: Sweep, v: Variant) -> None:
     # A refused variant is keyed by what it asked for.
     text = p.stdout if p.returncode == 0 else json.dumps([s.scene, v.overrides])
     if p.returncode != 0:
-        v.scene_error = f"{p.returncode}\t{_last_error(p.stderr)}"
+        v.scene_error = (p.returncode, _last_error(p.stderr))
     h = hashlib.sha256()
     for part in (text, v.backend, json.dumps(s.args)):
         h.update(part.encode())
@@ -476,7 +477,12 @@ class Progress:
             print(file=sys.stderr)
 
 
-def _cluster(s: Sweep, variants: List[Variant], workers: Optional[int], retries: int):
+def _resources(backend: str) -> Dict[str, int]:
+    """What a run of `backend` holds on its worker: the worker (RUN), and a GPU for gpu."""
+    return {"RUN": 1, **({"GPU": 1} if backend == "gpu" else {})}
+
+
+def _cluster(variants: List[Variant], workers: Optional[int], retries: int):
     try:
         import dask
         from distributed import Client, LocalCluster
@@ -484,10 +490,8 @@ def _cluster(s: Sweep, variants: List[Variant], workers: Optional[int], retries:
         raise SweepError(f"iisph sweep needs Dask: pip install 'iisph[sweep]' ({e})") from None
     gpu = any(v.backend == "gpu" for v in variants)
     cores = os.cpu_count() or 1
-    n = workers or (_gpu_count() or 1 if gpu else max(1, cores // 2))
-    if n < 1:
-        raise SweepError(f"--workers must be at least 1, got {n}")
-    resources = {"RUN": 1, **({"GPU": 1} if gpu else {})}
+    n = workers or ((_gpu_count() or 1) if gpu else max(1, cores // 2))
+    resources = _resources("gpu" if gpu else "rayon")
     dask.config.set({"distributed.scheduler.allowed-failures": retries})
     cluster = LocalCluster(n_workers=n, threads_per_worker=max(1, cores // n), processes=True,
                            resources=resources, dashboard_address=None, silence_logs=40)
@@ -542,11 +546,11 @@ def sweep(spec: Union[str, os.PathLike, dict], out: Union[str, os.PathLike] = "s
     keys = [v.key for v in variants]
     todo = []
     for v in variants:
-        row = {**{k: val for k, val in v.values.items()}, "key": v.key, "backend": v.backend, "attempts": 0,
+        row = {**v.values, "key": v.key, "backend": v.backend, "attempts": 0,
                "status": None, "score": None}
         if v.scene_error is not None:
-            code, err = v.scene_error.split("\t", 1)
-            table.put({**row, "status": "failed", "exit_code": int(code), "error": err, "out": None})
+            code, err = v.scene_error
+            table.put({**row, "status": "failed", "exit_code": code, "error": err, "out": None})
         elif not table.finished(v.key):
             todo.append((v, row))
     table.write(keys)
@@ -555,7 +559,7 @@ def sweep(spec: Union[str, os.PathLike, dict], out: Union[str, os.PathLike] = "s
     own = client is None and bool(todo)
     cluster = None
     if own:
-        client, cluster = _cluster(s, [v for v, _ in todo], workers, s.retries)
+        client, cluster = _cluster([v for v, _ in todo], workers, s.retries)
     try:
         if todo:
             _check_workers(client, any(v.backend == "gpu" for v, _ in todo))
@@ -579,8 +583,7 @@ def _run_all(client, s: Sweep, exe: str, out: Path, todo, table: Table, keys, ba
             "command": _run_command(exe, s.scene, v, s), "backend": v.backend, "out": str((out / "runs" / v.key).resolve()),
             "timeout": s.timeout, "reference": s.reference, "row": row,
         }
-        resources = {"RUN": 1, **({"GPU": 1} if v.backend == "gpu" else {})}
-        f = client.submit(run_one, task, key=f"iisph-run-{v.key}-{uuid.uuid4().hex[:6]}", resources=resources, pure=False)
+        f = client.submit(run_one, task, key=f"iisph-run-{v.key}-{uuid.uuid4().hex[:6]}", resources=_resources(v.backend), pure=False)
         futures[f] = row
     for f in as_completed(futures):
         row = futures[f]
