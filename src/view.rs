@@ -134,6 +134,7 @@ impl App {
         };
         let view = texture.texture.create_view(&Default::default());
         live.renderer.set_camera(Some((eye, target)));
+        live.renderer.set_time(live.sim.time());
         match &live.sim {
             Solver::Gpu(s) => live.renderer.render_into(ctx, s.scene(), Particles::Gpu(s), Some(&view)),
             Solver::Cpu(s) => {

@@ -46,6 +46,7 @@ fn main() {
         boundary_psi: &boundary.psi,
         boundary_friction: &boundary.friction,
         boundary_p: &[],
+        boundary_v: &[],
     };
     let mut rho = vec![0.0; x.len()];
     let err = compute_density(Exec::Rayon, &params, &nb, &x, &mut rho);

@@ -167,8 +167,9 @@ struct Candidates {
 }
 
 impl Candidates {
-    /// Makes these the candidates of cell `c` of `grid` (kept if they already are).
-    fn gather(&mut self, grid: &GridGeometry, ranges: &CellRanges, set: &[Vec3], c: [i32; 3]) {
+    /// Makes these the candidates of cell `c` of `grid` among `sets`, set after set (kept if
+    /// they already are).
+    fn gather(&mut self, grid: &GridGeometry, sets: &[Set], c: [i32; 3]) {
         if self.cell == Some(c) {
             return;
         }
@@ -177,13 +178,15 @@ impl Candidates {
             a.clear();
         }
         self.j.clear();
-        grid.for_each_cell_range(ranges, c, |cell| {
-            let ps = &set[cell.clone()];
-            self.x.extend(ps.iter().map(|p| p.x));
-            self.y.extend(ps.iter().map(|p| p.y));
-            self.z.extend(ps.iter().map(|p| p.z));
-            self.j.extend(cell.start as u32..cell.end as u32);
-        });
+        for set in sets {
+            grid.for_each_cell_range(set.ranges, c, |cell| {
+                let ps = &set.x[cell.clone()];
+                self.x.extend(ps.iter().map(|p| p.x));
+                self.y.extend(ps.iter().map(|p| p.y));
+                self.z.extend(ps.iter().map(|p| p.z));
+                self.j.extend(set.offset + cell.start as u32..set.offset + cell.end as u32);
+            });
+        }
         // Padding to whole groups (of the widest select), never within reach.
         let padded = self.j.len().next_multiple_of(AVX2_LANES);
         for a in [&mut self.x, &mut self.y, &mut self.z] {
@@ -368,6 +371,15 @@ impl CellRanges {
     }
 }
 
+/// A key-sorted particle set with its cell ranges, whose indices count from `offset` in
+/// the lists built over it ([`NeighbourList::build_sets`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Set<'a> {
+    pub ranges: &'a CellRanges,
+    pub x: &'a [Vec3],
+    pub offset: u32,
+}
+
 /// Neighbour lists in compressed rows, in blocks of [`REDUCE_CHUNK`] query particles: the
 /// neighbours of query particle `i` are a row of its block, in the order of the 27-cell
 /// walk, each with its kernel-gradient coefficient (`grad W = c r`,
@@ -391,8 +403,8 @@ struct Rows {
 }
 
 impl Rows {
-    /// Rebuilds the rows of the `query` points among the key-sorted `set`.
-    fn build(&mut self, grid: &GridGeometry, ranges: &CellRanges, set: &[Vec3], query: &[Vec3], h2: f32, kernel: &CubicSpline) {
+    /// Rebuilds the rows of the `query` points among the key-sorted `sets`.
+    fn build(&mut self, grid: &GridGeometry, sets: &[Set], query: &[Vec3], h2: f32, kernel: &CubicSpline) {
         self.start.clear();
         self.start.push(0);
         self.index.clear();
@@ -400,7 +412,7 @@ impl Rows {
         let mut candidates = Candidates::default();
         let avx2 = has_avx2();
         for &p in query {
-            candidates.gather(grid, ranges, set, grid.cell_coords(p));
+            candidates.gather(grid, sets, grid.cell_coords(p));
             // Room for every candidate, so the row's pushes never reallocate; growth by an
             // eighth at a time, not doubling, since the capacity is kept.
             let room = candidates.j.len();
@@ -449,9 +461,15 @@ impl NeighbourList {
         h2: f32,
         kernel: &CubicSpline,
     ) {
+        self.build_sets(exec, grid, &[Set { ranges, x: set, offset: 0 }], query, h2, kernel);
+    }
+
+    /// [`Self::build`] among several key-sorted sets at once (the still and the moving
+    /// boundary): each row holds set after set, indices offset by each set's `offset`.
+    pub fn build_sets(&mut self, exec: Exec, grid: &GridGeometry, sets: &[Set], query: &[Vec3], h2: f32, kernel: &CubicSpline) {
         self.blocks.resize_with(query.len().div_ceil(REDUCE_CHUNK), Default::default);
         let jobs: Vec<_> = self.blocks.iter_mut().zip(query.chunks(REDUCE_CHUNK)).collect();
-        exec.for_each(jobs, |(rows, query)| rows.build(grid, ranges, set, query, h2, kernel));
+        exec.for_each(jobs, |(rows, query)| rows.build(grid, sets, query, h2, kernel));
     }
 
     /// The neighbours of query particle `i`.
@@ -606,7 +624,7 @@ mod tests {
         let mut c = Candidates::default();
         let mut hits = 0;
         for &p in &xs[..1000] {
-            c.gather(&g, &ranges, &xs, g.cell_coords(p));
+            c.gather(&g, &[Set { ranges: &ranges, x: &xs, offset: 0 }], g.cell_coords(p));
             let run = |avx2| {
                 let (mut index, mut d2) = (Vec::new(), Vec::new());
                 c.select(p, 0.01, avx2, &mut index, &mut d2);

@@ -113,6 +113,9 @@ pub struct Neighbourhood<'a> {
     /// p_b, each boundary particle's own pressure, Pa (read only where
     /// `Params::own_boundary_pressure`).
     pub boundary_p: &'a [f32],
+    /// v_b, each boundary particle's velocity over the step, m/s (`Boundary::v`; empty
+    /// where nothing moves: every v_b is then 0).
+    pub boundary_v: &'a [Vec3],
 }
 
 /// `f(j, x_q - x_j, grad W(x_q - x_j))` over row `q` of `list`, whose indices point into
@@ -161,6 +164,17 @@ impl Neighbourhood<'_> {
         row_pairs(self.boundary, i, x[i], self.boundary_x, f);
     }
 
+    /// `v - v_b`, the velocity `v` relative to boundary particle `b` (`v` itself where
+    /// nothing moves).
+    #[inline(always)]
+    pub fn relative_to(&self, b: usize, v: Vec3) -> Vec3 {
+        if self.boundary_v.is_empty() {
+            v
+        } else {
+            v - self.boundary_v[b]
+        }
+    }
+
     /// `f(psi_b, gradW_ib)` for the boundary neighbours of `i`.
     #[inline(always)]
     pub fn boundary_grad(&self, x: &[Vec3], i: usize, mut f: impl FnMut(f32, Vec3)) {
@@ -194,8 +208,9 @@ pub fn compute_density(exec: Exec, k: &Params, nb: &Neighbourhood, x: &[Vec3], r
 ///
 /// Wall friction, where a wall has it: the boundary viscosity of Akinci et al. 2012 in the
 /// form SPlisHSPlasH gives it (`Viscosity_Standard`), the same Laplacian against the
-/// static boundary (v_b = 0) with the wall's own viscosity nu_b and its mass psi_b over
-/// rho_i: `a += 2 (d + 2) sum_b nu_b (psi_b / rho_i) (v_i . r) / (|r|^2 + 0.01 h^2) gradW_ib`.
+/// boundary with the wall's own viscosity nu_b and its mass psi_b over rho_i:
+/// `a += 2 (d + 2) sum_b nu_b (psi_b / rho_i) ((v_i - v_b) . r) / (|r|^2 + 0.01 h^2) gradW_ib`
+/// (v_b = 0 but on a moving obstacle, which so drags the water).
 /// Without it (friction 0, the default) walls are slip.
 #[inline(always)]
 fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], rho: &[f32], i: usize) -> Vec3 {
@@ -213,7 +228,7 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
     }
     if k.wall_friction {
         let mut a = Vec3::ZERO;
-        nb.boundary_pairs(x, i, |b, r, g| a += wall_drag(nb.boundary_friction[b], nb.boundary_psi[b], vi, r, g, eps));
+        nb.boundary_pairs(x, i, |b, r, g| a += wall_drag(nb.boundary_friction[b], nb.boundary_psi[b], nb.relative_to(b, vi), r, g, eps));
         visc += k.viscosity_factor / rho[i] * a;
     }
     visc
@@ -293,9 +308,10 @@ pub fn predict_advection(
 }
 
 /// `compute_aii` (Algorithm 1 lines 7 and 9, eq. 4.5): the advected density
-/// `rho_adv = rho_i + dt (m sum_j (v_adv_i - v_adv_j) . gradW_ij + sum_b psi_b v_adv_i . gradW_ib)`
-/// and the diagonal `a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib`,
-/// with `d_ji = -dt^2 m / rho_i^2 gradW_ji` (the boundary does not move: d_bi = 0).
+/// `rho_adv = rho_i + dt (m sum_j (v_adv_i - v_adv_j) . gradW_ij + sum_b psi_b (v_adv_i - v_b) . gradW_ib)`
+/// (v_b = 0 but on a moving obstacle: the compression a wall moving in causes over the
+/// step) and the diagonal `a_ii = m sum_j (d_ii - d_ji) . gradW_ij + sum_b psi_b d_ii . gradW_ib`,
+/// with `d_ji = -dt^2 m / rho_i^2 gradW_ji` (pressure does not move the boundary: d_bi = 0).
 #[allow(clippy::too_many_arguments)]
 pub fn compute_aii(
     exec: Exec,
@@ -319,8 +335,9 @@ pub fn compute_aii(
             aii += (dii - dji_scale * g).dot(g);
         });
         let (mut bdiv, mut baii) = (0.0f32, 0.0f32);
-        nb.boundary_grad(x, i, |psi, g| {
-            bdiv += psi * vi.dot(g);
+        nb.boundary_pairs(x, i, |b, _, g| {
+            let psi = nb.boundary_psi[b];
+            bdiv += psi * nb.relative_to(b, vi).dot(g);
             baii += psi * dii.dot(g);
         });
         // The existing compression kept for later steps (none at relax = 1: the paper's).
@@ -689,31 +706,172 @@ pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32, dimensi
     (sum * (spacing as f64).powi(dimensions as i32)) as f32
 }
 
-/// The static boundary of a scene: its particles key-sorted once, their cell ranges and
+/// The boundary of a scene: its still particles key-sorted once, their cell ranges and
 /// their volumes `psi_b = rho0 V_b` ([`compute_boundary_volume`], calibrated by
-/// [`wall_calibration`]). Built once, the same way for the CPU solver, the GPU solver
-/// (which uploads it) and the tests.
+/// [`wall_calibration`]), then the moving obstacles' particles ([`MovingBoundary`]), placed
+/// and re-sorted each step among themselves. Built once, the same way for the CPU solver,
+/// the GPU solver (which uploads it) and the tests.
 #[derive(Clone, Debug)]
 pub struct Boundary {
+    /// The still particles (`0..still`), then the moving ones in their current key order.
     pub x: Vec<Vec3>,
     pub psi: Vec<f32>,
     /// nu_b, each particle's wall friction (m^2/s, `Scene::friction_at`).
     pub friction: Vec<f32>,
+    /// The still particles' cell ranges.
     pub ranges: CellRanges,
+    /// Each particle's velocity over the current step, m/s: empty where nothing moves
+    /// (then every v_b is 0).
+    pub v: Vec<Vec3>,
+    pub moving: Option<MovingBoundary>,
+}
+
+/// The particles of the moving obstacles (`scene/motion.rs`): where each was built, its
+/// obstacle's path, and the current key order of `Boundary::x[start..]`.
+#[derive(Clone, Debug)]
+pub struct MovingBoundary {
+    /// The first moving particle's index in the boundary's arrays.
+    pub start: usize,
+    /// Per particle in build order: position as built, its path (index into `paths`),
+    /// psi and friction.
+    rest: Vec<Vec3>,
+    part: Vec<u32>,
+    psi: Vec<f32>,
+    friction: Vec<f32>,
+    paths: Vec<crate::scene::Path>,
+    /// `x[start + i]` is the particle built `order[i]`-th.
+    order: Vec<u32>,
+    /// The moving particles' cell ranges (indices from `start`).
+    pub ranges: CellRanges,
+    /// The time the particles were last placed at, s.
+    pub placed_at: f64,
 }
 
 impl Boundary {
-    /// The boundary of `scene` from its particle positions (`Scene::build`).
+    /// The still boundary of `scene` from its particle positions (`Scene::build`).
     pub fn new(exec: Exec, scene: &Scene, grid: &GridGeometry, mut x: Vec<Vec3>) -> Self {
         let kernel = scene.kernel();
         let ranges = CellRanges::sort(grid, &mut x);
         let mut psi = vec![0.0; x.len()];
-        let sim = &scene.simulation;
-        let calibration = wall_calibration(&kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions);
-        compute_boundary_volume(exec, grid, &ranges, &kernel, sim.rest_density, calibration, &x, &mut psi);
+        let calibration = scene_calibration(scene, &kernel);
+        compute_boundary_volume(exec, grid, &ranges, &kernel, scene.simulation.rest_density, calibration, &x, &mut psi);
         let friction = x.iter().map(|&b| scene.friction_at(b)).collect();
-        Self { x, psi, friction, ranges }
+        Self { x, psi, friction, ranges, v: Vec::new(), moving: None }
     }
+
+    /// The whole boundary of `scene`: the still particles as [`Boundary::new`], then the
+    /// moving obstacles' (`setup.moving_x`), each obstacle's volumes from its own particles
+    /// alone (they move past the walls and each other: a wall's particles in their sums
+    /// would be wrong a step later), placed at time 0.
+    pub fn of_setup(exec: Exec, scene: &Scene, grid: &GridGeometry, setup: &crate::scene::Setup) -> Self {
+        let mut b = Self::new(exec, scene, grid, setup.boundary_x.clone());
+        if setup.moving_x.is_empty() {
+            return b;
+        }
+        let kernel = scene.kernel();
+        let calibration = scene_calibration(scene, &kernel);
+        let (rest, part) = (&setup.moving_x, &setup.moving_part);
+        let mut psi = vec![0.0; rest.len()];
+        let mut obstacles: Vec<u32> = part.clone();
+        obstacles.dedup();
+        for &k in &obstacles {
+            let index: Vec<usize> = (0..rest.len()).filter(|&j| part[j] == k).collect();
+            let mut own: Vec<Vec3> = index.iter().map(|&j| rest[j]).collect();
+            let mut order: Vec<usize> = (0..own.len()).collect();
+            order.sort_by_cached_key(|&j| grid.key_of(own[j]));
+            own = order.iter().map(|&j| own[j]).collect();
+            let mut ranges = CellRanges::new(grid.key_count);
+            ranges.build(Exec::Seq, own.len(), |i| grid.key_of(own[i]));
+            let mut own_psi = vec![0.0; own.len()];
+            compute_boundary_volume(exec, grid, &ranges, &kernel, scene.simulation.rest_density, calibration, &own, &mut own_psi);
+            for (slot, &j) in order.iter().enumerate() {
+                psi[index[j]] = own_psi[slot];
+            }
+        }
+        let paths: Vec<_> = obstacles.iter().map(|&k| scene.path_of(k as usize).expect("a moving obstacle has a path")).collect();
+        let part: Vec<u32> = part.iter().map(|k| obstacles.iter().position(|o| o == k).expect("listed") as u32).collect();
+        let friction = rest.iter().map(|&p| scene.friction_at(p)).collect();
+        let start = b.x.len();
+        let m = rest.len();
+        b.x.extend(rest);
+        b.psi.extend(&psi);
+        b.friction.extend(std::iter::repeat_n(0.0, m));
+        b.v = vec![Vec3::ZERO; start + m];
+        b.moving = Some(MovingBoundary {
+            start,
+            rest: rest.clone(),
+            part,
+            psi,
+            friction,
+            paths,
+            order: (0..m as u32).collect(),
+            ranges: CellRanges::new(grid.key_count),
+            placed_at: f64::NAN,
+        });
+        b.place(exec, grid, 0.0);
+        b
+    }
+
+    /// Places the moving particles at their paths' poses at time `t` and re-sorts them by
+    /// cell (their psi and friction with them); their velocities are zero until
+    /// [`Self::set_velocities`]. Nothing where nothing moves, or where they already are.
+    pub fn place(&mut self, exec: Exec, grid: &GridGeometry, t: f64) {
+        let Some(mv) = &mut self.moving else { return };
+        if mv.placed_at == t {
+            return;
+        }
+        let poses: Vec<_> = mv.paths.iter().map(|p| p.pose(t)).collect();
+        let at: Vec<Vec3> = mv.rest.iter().zip(&mv.part).map(|(&r, &k)| poses[k as usize].apply(r)).collect();
+        let mut keys: Vec<(u32, u32)> = at.iter().enumerate().map(|(j, &p)| (grid.key_of(p), j as u32)).collect();
+        keys.sort_unstable();
+        let start = mv.start;
+        for (i, &(_, j)) in keys.iter().enumerate() {
+            let j = j as usize;
+            self.x[start + i] = at[j];
+            self.psi[start + i] = mv.psi[j];
+            self.friction[start + i] = mv.friction[j];
+            mv.order[i] = j as u32;
+        }
+        self.v[start..].fill(Vec3::ZERO);
+        mv.ranges.build(exec, keys.len(), |i| keys[i].0);
+        mv.placed_at = t;
+    }
+
+    /// The moving particles' velocities over a step of `dt` from where they are placed:
+    /// `v_b = (x_b(t + dt) - x_b(t)) / dt` (a key frame's motion exactly; a sine's mean over
+    /// the step).
+    pub fn set_velocities(&mut self, dt: f32) {
+        let Some(mv) = &self.moving else { return };
+        let t = mv.placed_at;
+        let poses: Vec<_> = mv.paths.iter().map(|p| p.pose(t + dt as f64)).collect();
+        for (i, &j) in mv.order.iter().enumerate() {
+            let j = j as usize;
+            let b = mv.start + i;
+            self.v[b] = (poses[mv.part[j] as usize].apply(mv.rest[j]) - self.x[b]) / dt;
+        }
+    }
+
+    /// The still particles: those whose positions never change.
+    pub fn still(&self) -> usize {
+        self.moving.as_ref().map_or(self.x.len(), |m| m.start)
+    }
+
+    /// The key-sorted sets the fluid's boundary lists are built over: the still particles
+    /// with their ranges, then the moving ones with theirs (indices from their start).
+    pub fn sets(&self) -> Vec<crate::grid::Set<'_>> {
+        let n = self.still();
+        let mut sets = vec![crate::grid::Set { ranges: &self.ranges, x: &self.x[..n], offset: 0 }];
+        if let Some(mv) = &self.moving {
+            sets.push(crate::grid::Set { ranges: &mv.ranges, x: &self.x[n..], offset: n as u32 });
+        }
+        sets
+    }
+}
+
+/// [`wall_calibration`] for `scene`'s spacing, wall layers and dimensions.
+fn scene_calibration(scene: &Scene, kernel: &CubicSpline) -> f32 {
+    let sim = &scene.simulation;
+    wall_calibration(kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions)
 }
 
 /// What a solved boundary's rows read of every boundary particle besides its position and
@@ -801,7 +959,7 @@ mod tests {
 
     /// The neighbourhood of a fluid without boundary (`boundary`: empty rows).
     fn fluid_only<'a>(fluid: &'a NeighbourList, boundary: &'a NeighbourList) -> Neighbourhood<'a> {
-        Neighbourhood { fluid, boundary, boundary_x: &[], boundary_psi: &[], boundary_friction: &[], boundary_p: &[] }
+        Neighbourhood { fluid, boundary, boundary_x: &[], boundary_psi: &[], boundary_friction: &[], boundary_p: &[], boundary_v: &[] }
     }
 
     fn params(s: f32, h: f32, viscosity: f32) -> Params {

@@ -184,6 +184,7 @@ impl World {
             boundary_psi: &self.boundary.psi,
             boundary_friction: &self.boundary.friction,
             boundary_p,
+            boundary_v: &self.boundary.v,
         }
     }
 }
@@ -218,6 +219,8 @@ pub struct Simulation {
 /// ([`crate::timestep::Stepper::accept`]).
 #[derive(Clone, Debug, Default)]
 struct Good {
+    /// Its time, s (where the moving obstacles go back to).
+    time: f64,
     x: Vec<Vec3>,
     v: Vec<Vec3>,
     p: Vec<f32>,
@@ -347,6 +350,7 @@ impl Simulation {
     /// stop where they are.
     fn neighbour_search(&mut self) {
         let exec = self.exec;
+        self.world.boundary.place(exec, &self.world.grid, self.clock.time);
         let grid = &self.world.grid;
         let f = &mut self.f;
         let n = f.x.len();
@@ -378,7 +382,7 @@ impl Simulation {
         let (w, x) = (&self.world, &self.f.x[..self.active]);
         let k = &self.params.kernel;
         self.lists.fluid.build(exec, &w.grid, &self.fluid_ranges, &self.f.x, x, k.h2(), k);
-        self.lists.boundary.build(exec, &w.grid, &w.boundary.ranges, &w.boundary.x, x, k.h2(), k);
+        self.lists.boundary.build_sets(exec, &w.grid, &w.boundary.sets(), x, k.h2(), k);
         if self.params.own_boundary_pressure() {
             self.find_walls();
         }
@@ -448,6 +452,7 @@ impl Simulation {
         let start = Instant::now();
         self.timer.start();
         self.params.dt = dt;
+        self.world.boundary.set_velocities(dt);
         let target = self.clock.solver_target;
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
@@ -500,6 +505,7 @@ impl Simulation {
     /// Keeps the current state as the last good one (see [`Good`]).
     fn keep(&mut self) {
         let (f, g) = (&self.f, &mut self.good);
+        g.time = self.clock.time;
         for (to, from) in [(&mut g.x, &f.x), (&mut g.v, &f.v)] {
             to.resize(from.len(), Vec3::ZERO);
             self.exec.fill(to, |i| from[i]);
@@ -899,6 +905,8 @@ impl Stepper for Simulation {
         }
         self.exec.fill(&mut f.p, |i| g.p[i]);
         self.exec.fill(&mut f.id, |i| g.id[i]);
+        // The moving obstacles back to where they were (the caller restores the clock).
+        self.clock.time = g.time;
         self.settle();
         Ok(())
     }

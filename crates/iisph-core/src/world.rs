@@ -10,7 +10,8 @@ use crate::timestep::{Clock, ETA_SAFETY};
 use crate::{Error, Exec};
 use glam::Vec3;
 
-/// What does not move: the grid and the boundary particles, key-sorted once.
+/// The grid and the boundary particles (the still ones key-sorted once, the moving ones
+/// placed each step).
 #[derive(Clone, Debug)]
 pub struct World {
     pub grid: GridGeometry,
@@ -41,9 +42,35 @@ impl Start {
         let setup = scene.build();
         let grid = scene.grid_geometry()?;
         let params = Params::from_scene(scene);
-        let boundary = Boundary::new(exec, scene, &grid, setup.boundary_x);
+        let boundary = Boundary::of_setup(exec, scene, &grid, &setup);
+        check_moving_start(scene, &grid, &boundary, &setup.fluid_x)?;
         let (box_min, box_max) = scene.domain_box();
         let clock = Clock { dt_next: params.dt, solver_target: ETA_SAFETY * scene.solver.eta, ..Default::default() };
         Ok(Self { world: World { grid, boundary, box_min, box_max }, params, fluid_x: setup.fluid_x, fluid_v: setup.fluid_v, clock })
     }
+}
+
+/// Refuses a moving obstacle whose path does not start where it was built and so puts it
+/// onto the water at time 0 (a sine's phase, a first key frame's offset): the first step
+/// could not push that water out. Names the obstacle and how many particles it covers.
+fn check_moving_start(scene: &Scene, grid: &crate::grid::GridGeometry, b: &Boundary, fluid: &[Vec3]) -> Result<(), Error> {
+    let Some(mv) = &b.moving else { return Ok(()) };
+    let (s, start) = (scene.simulation.spacing, mv.start);
+    let reach = 0.5 * s;
+    let mut covered = 0usize;
+    for &p in fluid {
+        let mut hit = false;
+        grid.for_each_neighbour(&mv.ranges, &b.x[start..], p, reach * reach, |_, _| hit = true);
+        covered += hit as usize;
+    }
+    if covered == 0 {
+        return Ok(());
+    }
+    let k = (0..scene.obstacles.len())
+        .find(|&k| scene.path_of(k).is_some_and(|p| p.pose(0.0).offset != Vec3::ZERO || p.pose(0.0).rotation != glam::Quat::IDENTITY));
+    let which = k.map_or("a moving obstacle".to_string(), |k| format!("obstacle {k}"));
+    Err(Error::Scene(format!(
+        "{which} starts, at t = 0, within half a spacing of {covered} fluid particles: its motion must start where the obstacle \
+         is built (a sine's phase 0, a first key frame's offset and angle 0)"
+    )))
 }

@@ -164,6 +164,9 @@ fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<()
 /// ones are).
 pub fn cpu_only(scene: &Scene) -> Option<String> {
     let b = scene.solver.boundary_pressure;
+    if scene.has_moving_parts() {
+        return Some("moving obstacles ([obstacle.motion]) run on the CPU solvers (--backend seq or rayon) so far, not on the GPU".into());
+    }
     (b == iisph_core::BoundaryPressure::Solved).then(|| {
         format!("solver.boundary_pressure = \"{}\" runs on the CPU solvers (--backend seq or rayon) so far, not on the GPU", b.name())
     })

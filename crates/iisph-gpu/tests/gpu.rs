@@ -236,6 +236,7 @@ impl Case {
             boundary_psi: &self.psi,
             boundary_friction: &self.friction,
             boundary_p: &[],
+            boundary_v: &[],
         }
     }
 

@@ -435,6 +435,7 @@ impl FrameRenderer {
     /// Draws the current state; returns the render time in ms.
     pub fn render(&mut self, sim: &Solver) -> Result<f64, SolverError> {
         let ctx = render_device(self.ctx.as_ref(), sim);
+        self.renderer.set_time(sim.time());
         match sim {
             Solver::Gpu(s) => self.renderer.render(ctx, s.scene(), Particles::Gpu(s)),
             Solver::Cpu(s) => {

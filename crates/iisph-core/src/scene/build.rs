@@ -7,7 +7,7 @@ use glam::Vec3;
 impl Scene {
     /// Builds the particles: fluid in scene order (block by block, x fastest; none inside
     /// a sphere or cylinder obstacle or within half a spacing of its surface), then the
-    /// boundary (walls and obstacle shells).
+    /// boundary (walls and obstacle shells; the moving obstacles' apart).
     pub fn build(&self) -> Setup {
         let s = self.simulation.spacing;
         let curved = self.curved_solids();
@@ -44,27 +44,43 @@ impl Scene {
                 }
             }
         }
-        for o in &self.obstacles {
-            if !o.shape.is_box() {
-                boundary_x.extend(self.solid(o).samples(s, self.domain.wall_layers));
-                continue;
+        let (mut moving_x, mut moving_part) = (Vec::new(), Vec::new());
+        for (k, o) in self.obstacles.iter().enumerate() {
+            let samples = self.obstacle_samples(o);
+            if o.motion.is_some() {
+                moving_part.extend(std::iter::repeat_n(k as u32, samples.len()));
+                moving_x.extend(samples);
+            } else {
+                boundary_x.extend(samples);
             }
-            let (min, max) = self.extent(o.min, o.max);
-            let e = (max - min) / s;
-            let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
-            let shell = |c: i64, n: i64| c < l || c >= n - l;
-            let planar = self.is_planar();
-            for k in 0..n[2] {
-                for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
-                            boundary_x.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
-                        }
+        }
+        Setup { fluid_x, fluid_v, boundary_x, moving_x, moving_part, domain_min: dmin, domain_max: dmax }
+    }
+
+    /// The boundary particles of obstacle `o` where it was built: `wall_layers` on the
+    /// lattice inside a box's faces, or a curved solid's surface samples.
+    fn obstacle_samples(&self, o: &super::Obstacle) -> Vec<Vec3> {
+        let s = self.simulation.spacing;
+        let l = self.domain.wall_layers as i64;
+        if !o.shape.is_box() {
+            return self.solid(o).samples(s, self.domain.wall_layers);
+        }
+        let (min, max) = self.extent(o.min, o.max);
+        let e = (max - min) / s;
+        let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
+        let shell = |c: i64, n: i64| c < l || c >= n - l;
+        let planar = self.is_planar();
+        let mut out = Vec::new();
+        for k in 0..n[2] {
+            for j in 0..n[1] {
+                for i in 0..n[0] {
+                    if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
+                        out.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
                     }
                 }
             }
         }
-        Setup { fluid_x, fluid_v, boundary_x, domain_min: dmin, domain_max: dmax }
+        out
     }
 }
 
@@ -73,7 +89,12 @@ impl Scene {
 pub struct Setup {
     pub fluid_x: Vec<Vec3>,
     pub fluid_v: Vec<Vec3>,
+    /// The still boundary: walls and the obstacles that do not move.
     pub boundary_x: Vec<Vec3>,
+    /// The moving obstacles' particles where they were built, obstacle by obstacle, and
+    /// the obstacle (its index in the scene) of each.
+    pub moving_x: Vec<Vec3>,
+    pub moving_part: Vec<u32>,
     /// The domain after snapping to whole spacings.
     pub domain_min: Vec3,
     pub domain_max: Vec3,

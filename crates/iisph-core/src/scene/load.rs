@@ -141,7 +141,7 @@ impl Scene {
 }
 
 /// In a 2D scene (`simulation.dimensions = 2` in `table`), every vector of the file (an
-/// array of numbers, wherever it is) must have two components; each gets z = 0, so the
+/// array of numbers, wherever it is, but the lists of [`is_list`]) must have two components; each gets z = 0, so the
 /// rest of the code reads `[f32; 3]`. In 3D a two-component vector is refused with a hint.
 /// Returns whether the scene is 2D; the error names the key, as in `fluid.0.min`.
 fn lift_planar_vectors(table: &mut toml::Table) -> Result<bool, String> {
@@ -149,7 +149,7 @@ fn lift_planar_vectors(table: &mut toml::Table) -> Result<bool, String> {
     let planar = dims == Some(2);
     fn walk(v: &mut toml::Value, path: &str, planar: bool) -> Result<(), String> {
         match v {
-            toml::Value::Table(t) => t.iter_mut().try_for_each(|(k, v)| walk(v, &join(path, k), planar)),
+            toml::Value::Table(t) => t.iter_mut().filter(|(k, _)| !is_list(k)).try_for_each(|(k, v)| walk(v, &join(path, k), planar)),
             toml::Value::Array(items) if !items.is_empty() && items.iter().all(|i| i.is_integer() || i.is_float()) => {
                 match (planar, items.len()) {
                     (true, 2) => {
@@ -178,11 +178,17 @@ fn lift_planar_vectors(table: &mut toml::Table) -> Result<bool, String> {
     Ok(planar)
 }
 
+/// Whether the key `key` holds a list of numbers, not a vector (a motion's key-frame
+/// `times` and `angles`), which a 2D scene leaves as it is.
+fn is_list(key: &str) -> bool {
+    matches!(key, "times" | "angles")
+}
+
 /// The inverse of [`lift_planar_vectors`] for a 2D scene: every vector back to [x, y].
 fn drop_planar_z(table: &mut toml::Table) {
     fn walk(v: &mut toml::Value) {
         match v {
-            toml::Value::Table(t) => t.iter_mut().for_each(|(_, v)| walk(v)),
+            toml::Value::Table(t) => t.iter_mut().filter(|(k, _)| !is_list(k)).for_each(|(_, v)| walk(v)),
             toml::Value::Array(items) if items.len() == 3 && items.iter().all(|i| i.is_float()) => {
                 items.pop();
             }

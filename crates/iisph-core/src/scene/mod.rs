@@ -8,12 +8,14 @@
 mod build;
 mod load;
 mod mesh;
+mod motion;
 mod schema;
 mod shape;
 mod validate;
 
 pub use build::Setup;
 pub use load::parse_override;
+pub use motion::{Motion, MotionKind, Path, Pose};
 pub use schema::*;
 pub use shape::Solid;
 pub use validate::{available_memory, CPU_BYTES_FIXED, CPU_BYTES_PER_FLUID};
@@ -637,6 +639,7 @@ mod tests {
             axis: None,
             mesh: None,
             corners: None,
+            motion: None,
         });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;

@@ -314,6 +314,10 @@ pub struct Obstacle {
     /// bounding box is mapped onto the obstacle's box.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corners: Option<Vec<[f32; 3]>>,
+    /// A prescribed motion (`[obstacle.motion]`, `scene/motion.rs`); none: the obstacle
+    /// stays where it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<super::Motion>,
 }
 
 /// The shape of an `[[obstacle]]`, inscribed in its box.

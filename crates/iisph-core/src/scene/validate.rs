@@ -14,7 +14,7 @@ impl Scene {
         if walls > MAX_PARTICLES {
             return Err(bad(self.too_many(self.fluid_estimate(), walls)));
         }
-        self.check_fluids().and_then(|_| self.check_obstacles()).map_err(bad)?;
+        self.check_fluids().and_then(|_| self.check_obstacles()).and_then(|_| self.check_motions()).map_err(bad)?;
         let fluid = self.fluid_estimate();
         if fluid.saturating_add(walls) > MAX_PARTICLES {
             return Err(bad(self.too_many(fluid, walls)));
@@ -353,9 +353,21 @@ impl Scene {
                     return Err(format!("size must be at least one spacing ({s} m)"));
                 }
                 self.probe_face(p)?;
+                let q = self.probe_position(p);
+                let on = |o: &super::Obstacle| {
+                    let (lo, hi) = self.extent(o.min, o.max);
+                    q.cmpge(lo - Vec3::splat(s)).all() && q.cmple(hi + Vec3::splat(s)).all()
+                };
+                if let Some(k) = self.obstacles.iter().position(|o| o.motion.is_some() && on(o)) {
+                    return Err(format!("the sensor is on obstacle {k}, which moves: pressure on a moving obstacle is not measured yet"));
+                }
             }
             ProbeKind::Force => {
-                self.force_target(p)?;
+                if let super::ForceTarget::Part(super::BoundaryPart::Obstacle(k)) = self.force_target(p)? {
+                    if self.obstacles[k].motion.is_some() {
+                        return Err(format!("obstacle {k} moves: the force on a moving obstacle is not measured yet"));
+                    }
+                }
             }
             ProbeKind::Kinetic => {}
             ProbeKind::Front => {

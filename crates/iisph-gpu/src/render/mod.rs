@@ -161,8 +161,9 @@ fn box_triangles(lo: Vec3, hi: Vec3, color: [f32; 4], out: &mut Vec<SolidVertex>
 
 /// The container of `scene` as triangles: the solid ones (floor, obstacles, and the walls
 /// of a 2D scene), then the translucent ones (the walls of a 3D scene); with their counts.
-fn container_triangles(scene: &Scene) -> (Vec<SolidVertex>, u32, u32) {
-    let (walls, obstacles) = scene.solid_boxes();
+/// A moving obstacle is drawn where its path puts it at time `t`.
+fn container_triangles(scene: &Scene, t: f64) -> (Vec<SolidVertex>, u32, u32) {
+    let (walls, _) = scene.solid_boxes();
     let (mut solid, mut glass) = (Vec::new(), Vec::new());
     for (k, (lo, hi)) in walls.into_iter().enumerate() {
         // The floor (the first box) and every wall of a 2D scene are solid.
@@ -172,12 +173,22 @@ fn container_triangles(scene: &Scene) -> (Vec<SolidVertex>, u32, u32) {
             box_triangles(lo, hi, WALL_COLOR, &mut glass);
         }
     }
-    for (lo, hi) in obstacles {
-        box_triangles(lo, hi, SOLID_COLOR, &mut solid);
-    }
-    for curved in scene.curved_solids() {
-        let vertex = |(p, n): (Vec3, Vec3)| SolidVertex { pos: p.to_array(), normal: n.to_array(), color: SOLID_COLOR };
-        solid.extend(curved.triangles().into_iter().map(vertex));
+    for (k, o) in scene.obstacles.iter().enumerate() {
+        let shape = scene.solid(o);
+        let first = solid.len();
+        if o.shape.is_box() {
+            box_triangles(shape.lo, shape.hi, SOLID_COLOR, &mut solid);
+        } else {
+            let vertex = |(p, n): (Vec3, Vec3)| SolidVertex { pos: p.to_array(), normal: n.to_array(), color: SOLID_COLOR };
+            solid.extend(shape.triangles().into_iter().map(vertex));
+        }
+        if let Some(path) = scene.path_of(k) {
+            let pose = path.pose(t);
+            for v in &mut solid[first..] {
+                v.pos = pose.apply(Vec3::from(v.pos)).to_array();
+                v.normal = (pose.rotation * Vec3::from(v.normal)).to_array();
+            }
+        }
     }
     let (n_solid, n_glass) = (solid.len() as u32, glass.len() as u32);
     solid.extend(glass);
@@ -214,6 +225,9 @@ pub struct Renderer {
     water: Option<Water>,
     /// Eye and target replacing the scene camera's (the viewer's orbit camera).
     camera_override: Option<(Vec3, Vec3)>,
+    /// The simulated time of the next frame, s, where the moving obstacles are drawn
+    /// ([`Renderer::set_time`]).
+    time: f64,
 }
 
 /// Bytes per row of the readback, padded to wgpu's copy alignment.
@@ -310,7 +324,13 @@ impl Renderer {
             cpu_boundary: None,
             water,
             camera_override: None,
+            time: 0.0,
         })
+    }
+
+    /// Draws the next frames' moving obstacles where their paths put them at `t` (s).
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
     }
 
     pub fn settings(&self) -> &RenderSettings {
@@ -458,11 +478,12 @@ impl Renderer {
                     p.len()
                 ))));
             }
-            self.upload(ctx, x, v, p, boundary);
+            self.upload(ctx, x, v, p, boundary, scene.has_moving_parts());
         }
-        if self.settings.show_container && self.container.is_none() {
+        // A container with moving obstacles is built again for every frame.
+        if self.settings.show_container && (self.container.is_none() || scene.has_moving_parts()) {
             use wgpu::util::DeviceExt;
-            let (vertices, n_solid, n_glass) = container_triangles(scene);
+            let (vertices, n_solid, n_glass) = container_triangles(scene, self.time);
             let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("container"),
                 contents: bytemuck::cast_slice(&vertices),
@@ -477,7 +498,9 @@ impl Renderer {
         Ok(())
     }
 
-    fn upload(&mut self, ctx: &GpuContext, x: &[Vec3], v: &[Vec3], p: &[f32], boundary: &[Vec3]) {
+    /// Uploads a CPU solver's arrays; the boundary once, or every frame where it moves
+    /// (`moving`).
+    fn upload(&mut self, ctx: &GpuContext, x: &[Vec3], v: &[Vec3], p: &[f32], boundary: &[Vec3], moving: bool) {
         let n = x.len().max(1);
         if self.uploads.as_ref().is_none_or(|u| u.capacity < n) {
             let buffer = |label, bytes| {
@@ -501,7 +524,7 @@ impl Renderer {
         ctx.queue.write_buffer(&u.x, 0, bytemuck::cast_slice(&vec4(x)));
         ctx.queue.write_buffer(&u.v, 0, bytemuck::cast_slice(&crate::sim::packed(v)));
         ctx.queue.write_buffer(&u.p, 0, bytemuck::cast_slice(p));
-        if self.settings.show_boundary && self.cpu_boundary.is_none() && !boundary.is_empty() {
+        if self.settings.show_boundary && (self.cpu_boundary.is_none() || moving) && !boundary.is_empty() {
             use wgpu::util::DeviceExt;
             let b = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("boundary upload"),
