@@ -5,8 +5,8 @@
 // which `reduce_density` (solve.wgsl) adds up: no pass reads every particle in one
 // workgroup. The largest speed comes from `integrate`, which sees every moving particle.
 
-@group(0) @binding(8) var<storage, read_write> rho: array<f32>;
-@group(0) @binding(9) var<storage, read_write> density_partials: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read_write> rho: array<f32>;
+@group(0) @binding(10) var<storage, read_write> density_partials: array<vec4<f32>>;
 
 
 struct Sums {

@@ -5,14 +5,14 @@
 // `reduce_residual` (solve.wgsl) adds the partials. t = s + d_ii p from
 // compute_sum_dij_pj; s_i = t_i - d_ii p_i.
 
-@group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> rho_adv: array<f32>;
-@group(0) @binding(10) var<storage, read> d_ii: array<Packed3>;
-@group(0) @binding(11) var<storage, read> a_ii: array<f32>;
-@group(0) @binding(12) var<storage, read> t: array<Packed3>;
-@group(0) @binding(13) var<storage, read> p: array<f32>;
-@group(0) @binding(14) var<storage, read_write> p_next: array<f32>;
-@group(0) @binding(15) var<storage, read_write> residual_partials: array<f32>;
+@group(0) @binding(9) var<storage, read> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> rho_adv: array<f32>;
+@group(0) @binding(11) var<storage, read> d_ii: array<Packed3>;
+@group(0) @binding(12) var<storage, read> a_ii: array<f32>;
+@group(0) @binding(13) var<storage, read> t: array<Packed3>;
+@group(0) @binding(14) var<storage, read> p: array<f32>;
+@group(0) @binding(15) var<storage, read_write> p_next: array<f32>;
+@group(0) @binding(16) var<storage, read_write> residual_partials: array<f32>;
 
 
 fn t_at(k: u32) -> vec3<f32> {

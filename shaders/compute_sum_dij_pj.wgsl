@@ -6,11 +6,11 @@
 // (params.own_boundary_pressure, the extrapolated boundary) t_i also holds the displacement
 // they cause, -dt^2 sum_b psi_b p_b / rho0^2 gradW_ib (passes.rs `boundary_displacement`).
 
-@group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> d_ii: array<Packed3>;
-@group(0) @binding(10) var<storage, read> p: array<f32>;
-@group(0) @binding(11) var<storage, read_write> t: array<Packed3>;
-@group(0) @binding(12) var<storage, read> boundary_p: array<f32>;
+@group(0) @binding(9) var<storage, read> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> d_ii: array<Packed3>;
+@group(0) @binding(11) var<storage, read> p: array<f32>;
+@group(0) @binding(12) var<storage, read_write> t: array<Packed3>;
+@group(0) @binding(13) var<storage, read> boundary_p: array<f32>;
 
 struct Sums {
     acc: vec3<f32>,

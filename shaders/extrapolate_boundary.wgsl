@@ -8,9 +8,9 @@
 // so that the loop's one set of arguments serves it too. A sample with no fluid cell
 // around it costs the walk over 27 empty cell ranges.
 
-@group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> p: array<f32>;
-@group(0) @binding(10) var<storage, read_write> boundary_p: array<f32>;
+@group(0) @binding(9) var<storage, read> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> p: array<f32>;
+@group(0) @binding(11) var<storage, read_write> boundary_p: array<f32>;
 
 struct Sums {
     w: f32,

@@ -11,12 +11,12 @@
 // workgroup atomic, then one global atomic per workgroup), from which the CPU decides a
 // blow-up by the core's rule (SimulationFailure::check_motion).
 
-@group(0) @binding(8) var<storage, read> rho: array<f32>;
-@group(0) @binding(9) var<storage, read> p: array<f32>;
-@group(0) @binding(10) var<storage, read_write> x_new: array<Packed3>;
-@group(0) @binding(11) var<storage, read_write> v_new: array<Packed3>;
-@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
-@group(0) @binding(13) var<storage, read> boundary_p: array<f32>;
+@group(0) @binding(9) var<storage, read> rho: array<f32>;
+@group(0) @binding(10) var<storage, read> p: array<f32>;
+@group(0) @binding(11) var<storage, read_write> x_new: array<Packed3>;
+@group(0) @binding(12) var<storage, read_write> v_new: array<Packed3>;
+@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(14) var<storage, read> boundary_p: array<f32>;
 
 var<workgroup> fastest: atomic<u32>;
 

@@ -13,15 +13,19 @@
 // walk_fluid(x_i, &sums) where it sums over fluid neighbours only (its
 // boundary_neighbour is then never called, but must exist).
 
-// Bindings 2 to 7 of every walking pass: fluid positions in key-sorted order (w: 0 in the
+// Bindings 2 to 8 of every walking pass: fluid positions in key-sorted order (w: 0 in the
 // grid, FLYING, LOST) and their cell ranges; boundary positions with psi_b = rho0 V_b in w,
-// key-sorted, and their cell ranges.
+// the still ones key-sorted with their cell ranges, then the moving ones (`moving`).
 @group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> fluid_start: array<u32>;
 @group(0) @binding(4) var<storage, read> fluid_end: array<u32>;
 @group(0) @binding(5) var<storage, read> boundary: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read> boundary_start: array<u32>;
 @group(0) @binding(7) var<storage, read> boundary_end: array<u32>;
+// The moving boundary particles (buffers.rs `moving`): [count, still count, the box they
+// reach (lo xyz, hi xyz as f32 bits)], then their cell keys in order; they are
+// boundary[still .. still + count]. A count of 0 where nothing moves.
+@group(0) @binding(8) var<storage, read> moving: array<u32>;
 
 // Outside the grid (flying or lost): no neighbours, skipped by the walking passes.
 fn escaped(i: u32) -> bool {
@@ -51,9 +55,49 @@ fn neighbour_cell(c0: vec3<i32>, c: u32) -> u32 {
     return cell_key(c0 + vec3<i32>(i32(c % 3u) - 1, i32(c / 3u % 3u) - 1, i32(c / 9u) - 1));
 }
 
+// The moving boundary neighbours of xi, after the still ones (the CPU's lists hold them
+// so): nothing unless xi is in the box they reach; in each of the cells first..last
+// around c0, the run of its key in `moving`'s keys, found by binary search.
+fn walk_moving(s: ptr<function, Sums>, xi: vec3<f32>, c0: vec3<i32>, first: u32, last: u32) {
+    let m = moving[0];
+    if (m == 0u) {
+        return;
+    }
+    let lo = vec3<f32>(bitcast<f32>(moving[2]), bitcast<f32>(moving[3]), bitcast<f32>(moving[4]));
+    let hi = vec3<f32>(bitcast<f32>(moving[5]), bitcast<f32>(moving[6]), bitcast<f32>(moving[7]));
+    if (any(xi < lo) || any(xi > hi)) {
+        return;
+    }
+    let still = moving[1];
+    for (var c = first; c < last; c = c + 1u) {
+        let k = neighbour_cell(c0, c);
+        if (k == INVALID_KEY) {
+            continue;
+        }
+        var a = 0u;
+        var z = m;
+        while (a < z) {
+            let mid = (a + z) / 2u;
+            if (moving[MOVING_HEADER + mid] < k) {
+                a = mid + 1u;
+            } else {
+                z = mid;
+            }
+        }
+        for (var j = a; j < m && moving[MOVING_HEADER + j] == k; j = j + 1u) {
+            let b = still + j;
+            let r = xi - boundary[b].xyz;
+            if (dot(r, r) < params.h2) {
+                boundary_neighbour(s, b, r);
+            }
+        }
+    }
+}
+
 // The 27 cells around xi: in each, its fluid neighbours, then (with `boundary_too`) its
-// boundary neighbours. Each caller passes a constant, which the compiler folds. A grid
-// one cell deep (a 2D scene) walks its middle layer only, cells 9 to 17.
+// still boundary neighbours; then the moving ones. Each caller passes a constant, which
+// the compiler folds. A grid one cell deep (a 2D scene) walks its middle layer only,
+// cells 9 to 17.
 fn walk(xi: vec3<f32>, s: ptr<function, Sums>, boundary_too: bool) {
     let c0 = cell_coords(xi);
     let planar = params.dims.z == 1u;
@@ -67,6 +111,9 @@ fn walk(xi: vec3<f32>, s: ptr<function, Sums>, boundary_too: bool) {
                 walk_cell_boundary(s, k, xi);
             }
         }
+    }
+    if (boundary_too) {
+        walk_moving(s, xi, c0, first, last);
     }
 }
 

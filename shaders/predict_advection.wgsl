@@ -3,14 +3,24 @@
 // d_ii = -dt^2 (m sum_j gradW_ij + sum_b psi_b gradW_ib) / rho_i^2. v_adv is written to
 // v_new, which holds it until `integrate` turns it into v'.
 
-@group(0) @binding(8) var<storage, read> v: array<Packed3>;
-@group(0) @binding(9) var<storage, read> rho: array<f32>;
-@group(0) @binding(10) var<storage, read_write> v_new: array<Packed3>;
-@group(0) @binding(11) var<storage, read_write> d_ii: array<Packed3>;
+@group(0) @binding(9) var<storage, read> v: array<Packed3>;
+@group(0) @binding(10) var<storage, read> rho: array<f32>;
+@group(0) @binding(11) var<storage, read_write> v_new: array<Packed3>;
+@group(0) @binding(12) var<storage, read_write> d_ii: array<Packed3>;
 // The solve stats' event words (STAT_*).
-@group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read_write> stats: array<atomic<u32>>;
 // nu_b, each boundary particle's wall friction (read where params.friction_coef != 0).
-@group(0) @binding(13) var<storage, read> boundary_friction: array<f32>;
+@group(0) @binding(14) var<storage, read> boundary_friction: array<f32>;
+@group(0) @binding(15) var<storage, read> boundary_v: array<vec4<f32>>;
+
+// v_b, the velocity over the step of boundary particle b: 0 but on a moving obstacle (the
+// last moving[0] of the boundary, buffers.rs `boundary_v`).
+fn boundary_velocity(b: u32) -> vec3<f32> {
+    if (moving[0] == 0u || b < moving[1]) {
+        return vec3<f32>(0.0);
+    }
+    return boundary_v[b - moving[1]].xyz;
+}
 
 fn v_at(k: u32) -> vec3<f32> {
     return unpack3(v[k]);
@@ -38,13 +48,13 @@ fn fluid_neighbour(s: ptr<function, Sums>, j: u32, r: vec3<f32>) {
 }
 
 // The wall friction term (passes.rs `viscous_acceleration`): the Laplacian against the
-// static boundary with nu_b and psi_b.
+// boundary with nu_b and psi_b, of the velocity relative to it.
 fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {
     let g = kernel_grad_w(r);
     (*s).bgrad = (*s).bgrad + boundary[b].w * g;
     if (params.friction_coef != 0.0) {
         let eps = VISCOSITY_SOFTENING * params.h2;
-        (*s).bvisc = (*s).bvisc + boundary_friction[b] * boundary[b].w * dot((*s).vi, r) / (dot(r, r) + eps) * g;
+        (*s).bvisc = (*s).bvisc + boundary_friction[b] * boundary[b].w * dot((*s).vi - boundary_velocity(b), r) / (dot(r, r) + eps) * g;
     }
 }
 

@@ -18,7 +18,7 @@ use std::time::Instant;
 pub struct RunArgs {
     /// A scene file, or the name of a bundled scene (simple, breaking_dam, two_blocks,
     /// gallery, hydrostatic, dam_break_mm; 2D: dam_break_mm_2d, hydrostatic_2d,
-    /// dam_break_pressure_2d)
+    /// dam_break_pressure_2d, wave_flume_2d)
     /// [default: breaking_dam].
     pub scene: Option<String>,
     /// auto (a hardware GPU if there is one, else rayon, saying so), seq (one thread),

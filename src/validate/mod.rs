@@ -23,6 +23,7 @@ mod pareto;
 mod stability;
 mod steps;
 mod wall_pressure;
+mod wavemaker;
 
 use dam_break::dam_break;
 use gpu_cpu::gpu_cpu;
@@ -31,6 +32,7 @@ use pareto::pareto;
 use stability::stability;
 use steps::steps;
 use wall_pressure::wall_pressure;
+use wavemaker::wavemaker;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Case {
@@ -49,6 +51,8 @@ pub enum Case {
     /// Every bundled scene on fixed and adaptive steps to an end time off the step grid:
     /// the time stepping holds (iisph_core::timestep).
     Steps,
+    /// A piston wave maker's wave height against Biesel's transfer function.
+    Wavemaker,
 }
 
 #[derive(Args, Debug)]
@@ -95,7 +99,8 @@ fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
 
 pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out).map_err(|e| iisph_core::Error::io(&args.out, e))?;
-    let all = [Case::DamBreak, Case::WallPressure, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto, Case::Steps];
+    let all =
+        [Case::DamBreak, Case::WallPressure, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto, Case::Steps, Case::Wavemaker];
     let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
     let mut verdicts = Vec::new();
     for case in cases {
@@ -111,6 +116,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
             }
             Case::WallPressure => wall_pressure(&args.out, args.quick)?,
             Case::Steps => steps(&args.out, args.quick)?,
+            Case::Wavemaker => wavemaker(&args.out, args.quick)?,
         };
         let line = format!(
             "{}: {} ({:.0} s): {}",

@@ -741,8 +741,13 @@ pub struct MovingBoundary {
     paths: Vec<crate::scene::Path>,
     /// `x[start + i]` is the particle built `order[i]`-th.
     order: Vec<u32>,
-    /// The moving particles' cell ranges (indices from `start`).
+    /// The moving particles' cell ranges (indices from `start`), and their cell keys in
+    /// order (the GPU's binary search reads these instead of a table).
     pub ranges: CellRanges,
+    pub keys: Vec<u32>,
+    /// The box of the placed particles, grown by a support radius: no fluid particle
+    /// outside it has a moving neighbour.
+    pub reach: (Vec3, Vec3),
     /// The time the particles were last placed at, s.
     pub placed_at: f64,
 }
@@ -806,6 +811,8 @@ impl Boundary {
             paths,
             order: (0..m as u32).collect(),
             ranges: CellRanges::new(grid.key_count),
+            keys: vec![0; m],
+            reach: (Vec3::ZERO, Vec3::ZERO),
             placed_at: f64::NAN,
         });
         b.place(exec, grid, 0.0);
@@ -834,6 +841,12 @@ impl Boundary {
         }
         self.v[start..].fill(Vec3::ZERO);
         mv.ranges.build(exec, keys.len(), |i| keys[i].0);
+        for (to, k) in mv.keys.iter_mut().zip(&keys) {
+            *to = k.0;
+        }
+        let placed = &self.x[start..];
+        let (lo, hi) = placed.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        mv.reach = (lo - Vec3::splat(grid.cell_size), hi + Vec3::splat(grid.cell_size));
         mv.placed_at = t;
     }
 

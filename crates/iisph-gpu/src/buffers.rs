@@ -3,7 +3,7 @@
 //! declaration, as data ([`ARRAYS`]), sizes the allocation, the memory estimate made
 //! before anything is allocated, and the type each pass-table binding is checked against.
 
-use crate::layout::{sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, WORKGROUP_SIZE};
+use crate::layout::{sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, MOVING_HEADER, WORKGROUP_SIZE};
 use crate::GpuContext;
 use iisph_core::grid::GridGeometry;
 
@@ -57,6 +57,13 @@ pub enum Len {
     OwnBoundary,
     /// One per grid cell key.
     Keys,
+    /// One per moving boundary particle (`[obstacle.motion]`).
+    Moving,
+    /// The `moving` header ([`MOVING_HEADER`] words) and one key per moving particle.
+    MovingWords,
+    /// The staging of a step's placement: a position (4 words), a friction and a `moving`
+    /// word per moving particle, and the header.
+    MovingStage,
     /// The grid's per-axis key tables (dims.x + dims.y + dims.z).
     Spread,
     /// One per workgroup of a pass over the fluid.
@@ -74,6 +81,8 @@ pub enum Len {
 pub struct Counts {
     pub fluid: u64,
     pub boundary: u64,
+    /// Moving boundary particles (the last `moving` of `boundary`).
+    pub moving: u64,
     /// Boundary particles with a pressure of their own: all of them or none.
     pub own_boundary: u64,
     pub keys: u64,
@@ -87,6 +96,7 @@ impl Counts {
         Self {
             fluid: fluid as u64,
             boundary: boundary as u64,
+            moving: 0,
             own_boundary: if own_pressure { boundary as u64 } else { 0 },
             keys: grid.key_count as u64,
             spread: grid.dims.iter().sum::<u32>() as u64,
@@ -113,6 +123,9 @@ impl Array {
             Len::Boundary => c.boundary,
             Len::OwnBoundary => c.own_boundary,
             Len::Keys => c.keys,
+            Len::Moving => c.moving,
+            Len::MovingWords => MOVING_HEADER as u64 + c.moving,
+            Len::MovingStage => MOVING_HEADER as u64 + 6 * c.moving,
             Len::Spread => c.spread,
             Len::PerWorkgroup => c.fluid.div_ceil(WORKGROUP_SIZE as u64),
             Len::FluidWorkgroups => c.fluid.div_ceil(WORKGROUP_SIZE as u64) * WORKGROUP_SIZE as u64,
@@ -306,6 +319,16 @@ arrays! {
     boundary_friction: [F32; Boundary];
     boundary_start: [U32; Keys];
     boundary_end: [U32; Keys];
+    /// The moving boundary particles (the last of `boundary`, re-sorted each step): a
+    /// header ([`MOVING_HEADER`]: count 0 where nothing moves) and their cell keys in
+    /// order, which the walk searches (neighbours.wgsl `walk_moving`).
+    moving: [U32; MovingWords];
+    /// Their velocities over the step, m/s (xyz; in `moving`'s order).
+    boundary_v: [Vec4; Moving];
+    /// The next placement, written before the step and copied into `boundary`,
+    /// `boundary_friction` and `moving` after integrate (positions, frictions, then the
+    /// `moving` words).
+    moving_stage: [U32; MovingStage];
     /// An extrapolated boundary's pressures p_b, Pa (extrapolate_boundary), in the
     /// boundary's order; one word for a mirrored boundary.
     boundary_p: [F32; OwnBoundary];

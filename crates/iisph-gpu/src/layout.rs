@@ -10,6 +10,10 @@ use iisph_core::grid::GridGeometry;
 use iisph_core::passes::Params;
 use iisph_core::Scene;
 
+/// Words of the `moving` array (buffers.rs) before its keys: the moving count, the still
+/// count, the box the moving particles reach (lo x, y, z, hi x, y, z, as f32 bits).
+pub const MOVING_HEADER: u32 = 8;
+
 /// Threads per workgroup of every particle pass and reduction.
 pub const WORKGROUP_SIZE: u32 = 256;
 /// Bits of the radix sort's digit: 256 digits, counted by a 256-thread block.

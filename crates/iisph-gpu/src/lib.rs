@@ -24,7 +24,7 @@ pub mod wgsl;
 
 pub use buffers::{alias_problems, Array, Counts, Elem, Len, ARRAYS};
 pub use context::{default_xdg_runtime_dir, GpuContext};
-pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, SortParams};
+pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, MOVING_HEADER};
 pub use pass::{size_problems, Access, Binding, Kind, Pass, PassDecl, Pipeline, PipelineDecl, Slot, COMMON, NEIGHBOURS};
 pub use passes::{PASSES, PIPELINES};
 pub use render::water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};

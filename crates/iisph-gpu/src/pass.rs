@@ -30,8 +30,8 @@ pub struct Binding {
 /// Which shared bindings come first, and how the pass is dispatched.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Kind {
-    /// Walks neighbours (shaders/neighbours.wgsl): bindings 0 to 7 are [`NEIGHBOURS`],
-    /// its own start at 8; one thread per fluid particle.
+    /// Walks neighbours (shaders/neighbours.wgsl): bindings 0 to 8 are [`NEIGHBOURS`],
+    /// its own start at 9; one thread per fluid particle.
     Walks,
     /// One thread per fluid particle, no walk: bindings 0 and 1 are [`COMMON`], its own
     /// start at 2.
@@ -70,7 +70,7 @@ pub(crate) use bind;
 
 /// Bindings 0 and 1 of every pass (shaders/common.wgsl).
 pub const COMMON: &[Binding] = &[bind!(params, Read), bind!(spread, Read)];
-/// Bindings 0 to 7 of every pass that walks neighbours (common.wgsl, neighbours.wgsl).
+/// Bindings 0 to 8 of every pass that walks neighbours (common.wgsl, neighbours.wgsl).
 pub const NEIGHBOURS: &[Binding] = &[
     bind!(params, Read),
     bind!(spread, Read),
@@ -80,6 +80,7 @@ pub const NEIGHBOURS: &[Binding] = &[
     bind!(boundary, Read),
     bind!(boundary_start, Read),
     bind!(boundary_end, Read),
+    bind!(moving, Read),
 ];
 
 /// One binding of a [`PipelineDecl`]: its WGSL name, access and element type. Its binding

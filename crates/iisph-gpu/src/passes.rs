@@ -40,10 +40,12 @@ macro_rules! passes {
 passes! {
     /// v_new = v_adv = v + dt (g + a_visc), d_ii; flags a non-finite state it starts from.
     predict_advection: Walks "predict_advection.wgsl" [
-        v: Read, rho: Read, v_new: ReadWrite, d_ii: ReadWrite, stats: ReadWrite, boundary_friction: Read,
+        v: Read, rho: Read, v_new: ReadWrite, d_ii: ReadWrite, stats: ReadWrite, boundary_friction: Read, boundary_v: Read,
     ];
     /// rho_adv, a_ii, and the warm start p *= 0.5.
-    compute_aii: Walks "compute_aii.wgsl" [v_new: Read, rho: Read, d_ii: Read, rho_adv: ReadWrite, a_ii: ReadWrite, p: ReadWrite];
+    compute_aii: Walks "compute_aii.wgsl" [
+        v_new: Read, rho: Read, d_ii: Read, rho_adv: ReadWrite, a_ii: ReadWrite, p: ReadWrite, boundary_v: Read,
+    ];
     /// Resets the loop's counters and arms its indirect dispatch.
     begin_solve: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
     /// Loop, an extrapolated boundary only (also once after the loop): p_b from the fluid's

@@ -16,7 +16,7 @@
 //! an error sits on the threshold.
 
 use crate::buffers::{declared_bytes, Buffers, Counts, Len, ARRAYS};
-use crate::layout::{spread_table, GpuParams, SolveStats, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY};
+use crate::layout::{spread_table, GpuParams, SolveStats, FLAG_NON_FINITE, FLAG_SOURCE_POSITION, FLAG_SOURCE_VELOCITY, MOVING_HEADER};
 use crate::pass::Pass;
 use crate::passes::Passes;
 use crate::sort::SortScratch;
@@ -73,6 +73,35 @@ pub struct GpuSimulation {
     /// The state was accepted and the `*_good` arrays are not yet its copy: the next step
     /// copies it there first (in its own submission, so a kept state costs no extra one).
     keep_due: bool,
+    /// The moving obstacles' particles, placed on the CPU each step and uploaded (none
+    /// where nothing moves).
+    moving: Option<Moving>,
+}
+
+/// The CPU's copy of a boundary with moving obstacles ([`iisph_core::passes::Boundary`]):
+/// each step places them at the step's end on the CPU and stages the result, which the
+/// step copies into `boundary` and `moving` after integrate (the step itself runs against
+/// the placement at its start, whose velocities it uploads first).
+struct Moving {
+    boundary: iisph_core::passes::Boundary,
+    grid: iisph_core::grid::GridGeometry,
+    /// The time of the last accepted state, where a rewind puts the obstacles back.
+    good_time: f64,
+}
+
+impl Moving {
+    /// The moving particles' positions (with psi in w), frictions and the `moving` words:
+    /// header and keys (buffers.rs).
+    fn upload(&self) -> (Vec<[f32; 4]>, &[f32], Vec<u32>) {
+        let b = &self.boundary;
+        let mv = b.moving.as_ref().expect("a moving boundary");
+        let x4 = b.x[mv.start..].iter().zip(&b.psi[mv.start..]).map(|(p, &w)| [p.x, p.y, p.z, w]).collect();
+        let (lo, hi) = mv.reach;
+        let mut words = vec![mv.keys.len() as u32, mv.start as u32];
+        words.extend([lo.x, lo.y, lo.z, hi.x, hi.y, hi.z].map(f32::to_bits));
+        words.extend(&mv.keys);
+        (x4, &b.friction[mv.start..], words)
+    }
 }
 
 /// How many pressure iterations are recorded between the CPU's looks at the residual.
@@ -98,7 +127,7 @@ pub enum LoopChunk {
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
     let walls = scene.wall_estimate();
     let own = if scene.solver.boundary_pressure.is_mirrored() { 0 } else { walls };
-    let counts = Counts { fluid: scene.fluid_estimate(), boundary: walls, own_boundary: own, keys: key_count, spread: 0 };
+    let counts = Counts { fluid: scene.fluid_estimate(), boundary: walls, moving: 0, own_boundary: own, keys: key_count, spread: 0 };
     let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
     declared_bytes(&counts).saturating_add(RadixSort::scan_bytes(fluid)).saturating_add(1 << 20)
 }
@@ -107,7 +136,7 @@ pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
 /// (the arrays of one element per fluid particle or workgroup; aliases count once).
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
-    let counts = Counts { fluid: n, boundary: 0, own_boundary: 0, keys: 0, spread: 0 };
+    let counts = Counts { fluid: n, boundary: 0, moving: 0, own_boundary: 0, keys: 0, spread: 0 };
     let per_fluid = |a: &&crate::buffers::Array| matches!(a.len, Len::Fluid | Len::FluidWorkgroups | Len::PerWorkgroup);
     let fluid: u64 = ARRAYS.iter().filter(per_fluid).map(|a| a.allocated(&counts)).sum();
     (fluid + RadixSort::scan_bytes(n as u32)) as f64 / n as f64
@@ -164,9 +193,6 @@ fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<()
 /// ones are).
 pub fn cpu_only(scene: &Scene) -> Option<String> {
     let b = scene.solver.boundary_pressure;
-    if scene.has_moving_parts() {
-        return Some("moving obstacles ([obstacle.motion]) run on the CPU solvers (--backend seq or rayon) so far, not on the GPU".into());
-    }
     (b == iisph_core::BoundaryPressure::Solved).then(|| {
         format!("solver.boundary_pressure = \"{}\" runs on the CPU solvers (--backend seq or rayon) so far, not on the GPU", b.name())
     })
@@ -188,7 +214,8 @@ impl GpuSimulation {
         let Start { world, params: k, fluid_x, fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
         let World { grid, boundary, .. } = &world;
         let own_pressure = k.own_boundary_pressure();
-        let counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
+        let mut counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
+        counts.moving = boundary.moving.as_ref().map_or(0, |m| (boundary.x.len() - m.start) as u64);
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
         let params = GpuParams::new(&k, grid, &scene, fluid_x.len(), boundary.x.len(), groups_x);
@@ -230,7 +257,12 @@ impl GpuSimulation {
             clock,
             params,
             keep_due: true,
+            moving: None,
         };
+        if world.boundary.moving.is_some() {
+            sim.moving = Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0 });
+            sim.write_moving(false);
+        }
         // The initial neighbour search and density, as Simulation::new does.
         sim.upload_state(&fluid_x, &fluid_v, &vec![0.0; n as usize])?;
         sim.clock.last = sim.step_stats(&sim.read_stats()?, 0.0);
@@ -403,6 +435,17 @@ impl GpuSimulation {
         let start = Instant::now();
         let ends_at = step.ends_at;
         self.set_step(step.dt, step.relax, self.clock.solver_target);
+        if let Some(m) = &mut self.moving {
+            // This step's velocities of the placement it runs against, then the next
+            // placement, staged.
+            m.boundary.set_velocities(step.dt);
+            let mv = m.boundary.moving.as_ref().expect("a moving boundary");
+            let v4: Vec<[f32; 4]> = m.boundary.v[mv.start..].iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
+            self.ctx.queue.write_buffer(&self.buffers.boundary_v, 0, bytemuck::cast_slice(&v4));
+            let t_next = ends_at.unwrap_or(self.clock.time + step.dt as f64);
+            m.boundary.place(Exec::Rayon, &m.grid, t_next);
+            self.write_moving(true);
+        }
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         if self.keep_due {
             self.encode_keep(&mut encoder);
@@ -514,6 +557,15 @@ impl GpuSimulation {
         ends_at: Option<f64>,
     ) -> Result<Result<StepStats, SimulationFailure>, Error> {
         self.clock.step += 1;
+        if let Some(m) = &self.moving {
+            // The obstacles at the step's end, for the search and the density.
+            let still = m.boundary.moving.as_ref().expect("a moving boundary").start as u64;
+            let count = self.counts.moving;
+            let b = &self.buffers;
+            encoder.copy_buffer_to_buffer(&b.moving_stage, 0, &b.boundary, 16 * still, 16 * count);
+            encoder.copy_buffer_to_buffer(&b.moving_stage, 16 * count, &b.boundary_friction, 4 * still, 4 * count);
+            encoder.copy_buffer_to_buffer(&b.moving_stage, 20 * count, &b.moving, 0, 4 * (MOVING_HEADER as u64 + count));
+        }
         self.encode_search_and_density(&mut encoder, false);
         if let Some(timer) = &self.timer {
             timer.resolve(&mut encoder);
@@ -660,6 +712,11 @@ impl GpuSimulation {
         sim.clock.step = ck.step;
         sim.clock.time = ck.time;
         sim.clock.dt_next = ck.dt;
+        if let Some(m) = &mut sim.moving {
+            m.boundary.place(Exec::Rayon, &m.grid, ck.time);
+            m.good_time = ck.time;
+            sim.write_moving(false);
+        }
         sim.upload_state(&x, &v, &p)?;
         sim.clock.last.step = ck.step;
         sim.keep_due = true;
@@ -713,6 +770,12 @@ impl GpuSimulation {
         RenderBuffers { x: &b.x, v: &b.v, p: &b.p, n: self.n, boundary: &b.boundary, n_boundary: self.n_boundary }
     }
 
+    /// The boundary particles' positions as the GPU holds them (the still ones key-sorted,
+    /// then the moving ones where the last step left them).
+    pub fn read_boundary(&self) -> Result<Vec<Vec3>, Error> {
+        Ok(self.read_f32("boundary")?.chunks_exact(4).map(|p| Vec3::new(p[0], p[1], p[2])).collect())
+    }
+
     /// Boundary particles.
     pub fn boundary_count(&self) -> usize {
         self.n_boundary as usize
@@ -726,6 +789,26 @@ impl GpuSimulation {
     /// The time step the controller wants next (see `Simulation::time_step`).
     pub fn time_step(&self) -> f32 {
         self.clock.dt_next
+    }
+
+    /// Uploads the moving obstacles' placement on the CPU: into `moving_stage` (`staged`,
+    /// for the running step to copy after integrate), or straight into `boundary` and
+    /// `moving`.
+    fn write_moving(&self, staged: bool) {
+        let Some(m) = &self.moving else { return };
+        let (x4, friction, words) = m.upload();
+        let (q, b) = (&self.ctx.queue, &self.buffers);
+        let count = x4.len() as u64;
+        if staged {
+            q.write_buffer(&b.moving_stage, 0, bytemuck::cast_slice(&x4));
+            q.write_buffer(&b.moving_stage, 16 * count, bytemuck::cast_slice(friction));
+            q.write_buffer(&b.moving_stage, 20 * count, bytemuck::cast_slice(&words));
+        } else {
+            let still = m.boundary.moving.as_ref().expect("a moving boundary").start as u64;
+            q.write_buffer(&b.boundary, 16 * still, bytemuck::cast_slice(&x4));
+            q.write_buffer(&b.boundary_friction, 4 * still, bytemuck::cast_slice(friction));
+            q.write_buffer(&b.moving, 0, bytemuck::cast_slice(&words));
+        }
     }
 
     /// Rewrites the uniform's time step and relaxation (when they changed).
@@ -762,6 +845,9 @@ impl Stepper for GpuSimulation {
 
     fn accept(&mut self) -> Result<(), Error> {
         self.keep_due = true;
+        if let Some(m) = &mut self.moving {
+            m.good_time = self.clock.time;
+        }
         Ok(())
     }
 
@@ -771,6 +857,11 @@ impl Stepper for GpuSimulation {
     fn rewind(&mut self) -> Result<(), Error> {
         if self.keep_due {
             return Ok(());
+        }
+        // The obstacles back to where the kept state had them.
+        if let Some(m) = &mut self.moving {
+            m.boundary.place(Exec::Rayon, &m.grid, m.good_time);
+            self.write_moving(false);
         }
         let n = self.n as usize;
         let (x, v, p) = (self.read_f32("x_good")?, self.read_f32("v_good")?, self.read_f32("p_good")?);

@@ -41,6 +41,7 @@ pub fn prelude() -> String {
         ("FLAG_NON_FINITE", FLAG_NON_FINITE),
         ("FLAG_SOURCE_VELOCITY", FLAG_SOURCE_VELOCITY),
         ("FLAG_SOURCE_POSITION", FLAG_SOURCE_POSITION),
+        ("MOVING_HEADER", crate::layout::MOVING_HEADER),
     ];
     let word = |offset: usize| (offset / 4) as u32;
     let stats: &[(&str, u32)] = &[

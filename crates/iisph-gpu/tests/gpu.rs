@@ -224,6 +224,8 @@ impl Case {
             buffer(&ctx, bytemuck::cast_slice(&b4)),
             buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.0)),
             buffer(&ctx, bytemuck::cast_slice(&boundary_ranges.1)),
+            // Nothing moves: the `moving` header's count is 0.
+            buffer(&ctx, bytemuck::cast_slice(&[0u32; iisph_gpu::MOVING_HEADER as usize])),
         ];
         Case { ctx, params, k, x, bx, psi, friction, fl, bl, shared }
     }
@@ -374,6 +376,7 @@ fn every_pass_matches_cpu() {
             ("d_ii", &zeros(ctx, 3 * n)),
             ("stats", &events()),
             ("boundary_friction", &buffer(ctx, bytemuck::cast_slice(&c.friction))),
+            ("boundary_v", &zeros(ctx, 4)),
         ],
         &["v_new", "d_ii", "stats"],
     );
@@ -392,7 +395,15 @@ fn every_pass_matches_cpu() {
     let pb = buffer(ctx, bytemuck::cast_slice(&p));
     let out = c.run(
         "compute_aii",
-        &[("v_new", &vab), ("rho", &rb), ("d_ii", &dib), ("rho_adv", &zeros(ctx, n)), ("a_ii", &zeros(ctx, n)), ("p", &pb)],
+        &[
+            ("v_new", &vab),
+            ("rho", &rb),
+            ("d_ii", &dib),
+            ("rho_adv", &zeros(ctx, n)),
+            ("a_ii", &zeros(ctx, n)),
+            ("p", &pb),
+            ("boundary_v", &zeros(ctx, 4)),
+        ],
         &["rho_adv", "a_ii", "p"],
     );
     check("compute_aii rho_adv", &out[0], &rho_adv);
@@ -601,6 +612,38 @@ fn wcsph_gpu_run_tracks_the_cpu_run() {
 fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
     let Some(ctx) = context() else { return };
     let scene = Scene::load("breaking_dam", &[("simulation.scale".into(), "0.55".into())]).unwrap();
+    assert_within_rounding(ctx, scene, 200);
+}
+
+/// The same with a moving obstacle, whose particles the GPU searches apart from the still
+/// boundary (a binary search over their keys, `walk_moving`) and whose velocity its
+/// compute_aii and predict_advection read: a piston pushing into a 2D tank, its face with
+/// friction, 100 steps. Its particles are where the CPU run has them, to the bit (both
+/// place them with the same code on the host), and the densest particle of any step is as
+/// dense as the CPU's within 10 %.
+#[test]
+fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let (gpu, cpu, [densest_gpu, densest_cpu]) = assert_within_rounding(ctx, piston_tank(), 100);
+    eprintln!("densest particle: GPU {:.3} %, CPU {:.3} % over rho0", 100.0 * densest_gpu, 100.0 * densest_cpu);
+    // Without the piston's velocity in the GPU's source term its densest particle reached
+    // 5.0 % against the CPU's 1.6 % (measured on lavapipe); the rms bound above passed then.
+    assert!(densest_gpu <= 1.1 * densest_cpu, "the GPU compresses the water at the piston more: {densest_gpu} vs {densest_cpu}");
+    let m = cpu.scene().build().moving_x.len();
+    let bits = |x: &[Vec3]| {
+        let mut b: Vec<[u32; 3]> = x[x.len() - m..].iter().map(|p| p.to_array().map(f32::to_bits)).collect();
+        b.sort();
+        b
+    };
+    let boundary = gpu.read_boundary().unwrap();
+    assert_eq!(bits(&boundary), bits(cpu.boundary().0), "the GPU's piston is not where the CPU's is");
+}
+
+/// `steps` steps of `scene` on the GPU and the CPU (rayon) and four CPU runs from initial
+/// positions moved by one unit in the last place: the GPU run's rms distance from the CPU
+/// run is at most 1.5 times the largest of the four's (see the test above). Returns the
+/// GPU and CPU runs and the largest particle compression each measured over the steps.
+fn assert_within_rounding(ctx: GpuContext, scene: Scene, steps: u32) -> (iisph_gpu::GpuSimulation, iisph_core::Simulation, [f32; 2]) {
     let s = scene.simulation.spacing;
     let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
     let mut cpu = iisph_core::Simulation::new(scene.clone(), Exec::Rayon).unwrap();
@@ -620,10 +663,11 @@ fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
             sim
         })
         .collect();
-    let (mut flips_gpu, mut flips_cpu) = (0, vec![0; perturbed.len()]);
-    for _ in 0..200 {
+    let (mut flips_gpu, mut flips_cpu, mut densest) = (0, vec![0; perturbed.len()], [0.0f32; 2]);
+    for _ in 0..steps {
         let (g, c) = (gpu.step().unwrap(), cpu.step().unwrap());
         flips_gpu += (g.iterations != c.iterations) as u32;
+        densest = [densest[0].max(g.max_density_error), densest[1].max(c.max_density_error)];
         for (sim, flips) in perturbed.iter_mut().zip(&mut flips_cpu) {
             *flips += (sim.step().unwrap().iterations != c.iterations) as u32;
         }
@@ -635,9 +679,13 @@ fn gpu_cpu_divergence_is_bounded_by_rounding_sensitivity() {
     let g = rms(&gpu.state().unwrap().0, &xc);
     let u: Vec<f64> = perturbed.iter().map(|sim| rms(&sim.positions(), &xc)).collect();
     let worst = u.iter().cloned().fold(0.0, f64::max);
-    eprintln!("after 200 steps: GPU - CPU {g:.3e} spacings rms ({flips_gpu} iteration flips); 1-ulp CPU runs {u:?} ({flips_cpu:?} flips)");
+    eprintln!(
+        "{}: after {steps} steps: GPU - CPU {g:.3e} spacings rms ({flips_gpu} iteration flips); 1-ulp CPU runs {u:?} ({flips_cpu:?} flips)",
+        scene.name
+    );
     assert!(u.iter().all(|&d| d > 0.0), "the perturbed runs should differ");
     assert!(g <= 1.5 * worst, "GPU - CPU {g:e} exceeds the rounding sensitivity {worst:e} by more than 1.5x");
+    (gpu, cpu, densest)
 }
 
 /// The memory estimate said before allocating bounds what the simulation then allocates,
@@ -827,4 +875,34 @@ fn resident_memory_stays_flat_over_steps() {
     let growth_mib = rss_kib().unwrap().saturating_sub(before) as f64 / 1024.0;
     eprintln!("resident memory grew {growth_mib:.1} MiB over 30 steps (from {} MiB)", before / 1024);
     assert!(growth_mib < 30.0, "resident memory grew {growth_mib:.1} MiB over 30 GPU steps");
+}
+
+/// A 2D tank 1 m wide with 0.3 m of water beside a piston that pushes 0.1 m in 0.5 s
+/// (`0.05 (1 - cos(pi t / 0.5))`, in 5 linear pieces), its face with friction, at 0.01 m.
+fn piston_tank() -> Scene {
+    let text = r#"
+[simulation]
+dimensions = 2
+spacing = 0.01
+time_step = 0.002
+frames = 10
+
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 0.6]
+
+[[fluid]]
+min = [0.1, 0.0]
+max = [1.0, 0.3]
+
+[[obstacle]]
+min = [0.04, 0.0]
+max = [0.1, 0.55]
+friction = 0.01
+[obstacle.motion]
+type = "keyframes"
+times = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+offsets = [[0.0, 0.0], [0.0048, 0.0], [0.0345, 0.0], [0.0655, 0.0], [0.0952, 0.0], [0.1, 0.0]]
+"#;
+    Scene::from_toml("piston_tank", text, &[]).unwrap()
 }

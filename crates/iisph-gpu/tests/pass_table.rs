@@ -185,12 +185,12 @@ fn a_wrong_length_is_caught() {
     assert!(short.iter().any(|p| p.contains("`sorted_keys` needs 100 U32 elements (400 bytes), the buffer has 396")), "{short:?}");
     assert!(!size_problems(row, &[16, 400, 64], &[1, 100, 16]).is_empty());
     for fluid in [1, 2, 255, 256, 257, 1000, 65_537, 1_000_000] {
-        let counts = Counts { fluid, boundary: 10, own_boundary: 0, keys: 64, spread: 12 };
+        let counts = Counts { fluid, boundary: 10, moving: 0, own_boundary: 0, keys: 64, spread: 12 };
         let found = alias_problems(ARRAYS, &counts);
         assert!(found.is_empty(), "{fluid} particles: {found:?}");
     }
     let grown: Vec<Array> = ARRAYS.iter().map(|a| if a.name == "x_new" { Array { elem: Elem::Vec4, ..*a } } else { *a }).collect();
-    let counts = Counts { fluid: 1000, boundary: 10, own_boundary: 0, keys: 64, spread: 12 };
+    let counts = Counts { fluid: 1000, boundary: 10, moving: 0, own_boundary: 0, keys: 64, spread: 12 };
     let found = alias_problems(&grown, &counts);
     assert!(found.iter().any(|p| p.contains("`x_new` (16000 bytes") && p.contains("`d_ii`'s buffer (12000 bytes)")), "{found:?}");
     let counts_in_t = ARRAYS.iter().find(|a| a.name == "sort_counts").unwrap();
@@ -213,7 +213,7 @@ fn a_row_that_disagrees_with_its_shader_is_caught() {
     let swapped = PassDecl { own: Box::leak(own.into_boxed_slice()), ..row };
     let found = problems(&solver_rows(&[swapped], ARRAYS));
     eprintln!("{found:?}");
-    assert!(found.iter().any(|p| p.contains("binding 8 is `v_new` in the shader, `d_ii` in the table")), "{found:?}");
+    assert!(found.iter().any(|p| p.contains("binding 9 is `v_new` in the shader, `d_ii` in the table")), "{found:?}");
 }
 
 /// The prelude hands WGSL the numbers Rust defines, to the bit: each constant, as naga
@@ -247,6 +247,7 @@ fn prelude_constants_are_the_rust_values() {
         ("LOST_KEY", iisph_core::sim::LOST_KEY),
         ("STAT_MAX_SPEED", (std::mem::offset_of!(iisph_gpu::SolveStats, max_speed) / 4) as u32),
         ("STAT_OUTSIDE", (std::mem::offset_of!(iisph_gpu::SolveStats, outside) / 4) as u32),
+        ("MOVING_HEADER", iisph_gpu::MOVING_HEADER),
     ];
     for (name, rust) in u32s {
         assert_eq!(value(name), naga::Literal::U32(rust), "{name}");

@@ -15,6 +15,7 @@ pub const BUNDLED: &[(&str, &str)] = &[
     ("dam_break_mm_2d", include_str!("../../../../scenes/dam_break_mm_2d.toml")),
     ("hydrostatic_2d", include_str!("../../../../scenes/hydrostatic_2d.toml")),
     ("dam_break_pressure_2d", include_str!("../../../../scenes/dam_break_pressure_2d.toml")),
+    ("wave_flume_2d", include_str!("../../../../scenes/wave_flume_2d.toml")),
 ];
 
 /// The scene `iisph run` uses when none is named.
