@@ -137,6 +137,12 @@ impl GridGeometry {
     /// cell `c`, in z, y, x order: the walk's order.
     #[inline(always)]
     fn for_each_cell_range(&self, ranges: &CellRanges, c: [i32; 3], mut f: impl FnMut(std::ops::Range<usize>)) {
+        self.for_each_cell_key(c, |k| f(ranges.cell(k)));
+    }
+
+    /// Calls `f(key)` for each of the (up to) 27 cells around cell `c`, in z, y, x order.
+    #[inline(always)]
+    fn for_each_cell_key(&self, c: [i32; 3], mut f: impl FnMut(usize)) {
         let lo = c.map(|v| (v - 1).max(0));
         let hi = [0, 1, 2].map(|a| (c[a] + 1).min(self.dims[a] as i32 - 1));
         for z in lo[2]..=hi[2] {
@@ -144,11 +150,18 @@ impl GridGeometry {
             for y in lo[1]..=hi[1] {
                 let kyz = kz | self.spread[1][y as usize];
                 for x in lo[0]..=hi[0] {
-                    let k = (kyz | self.spread[0][x as usize]) as usize;
-                    f(ranges.cell(k));
+                    f((kyz | self.spread[0][x as usize]) as usize);
                 }
             }
         }
+    }
+
+    /// Whether the 27 cells around cell `c` reach into the box `lo`..`hi`.
+    #[inline(always)]
+    fn block_meets(&self, c: [i32; 3], lo: Vec3, hi: Vec3) -> bool {
+        let c = Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32);
+        let (a, b) = (self.origin + (c - 1.0) * self.cell_size, self.origin + (c + 2.0) * self.cell_size);
+        a.cmple(hi).all() && b.cmpge(lo).all()
     }
 }
 
@@ -179,13 +192,25 @@ impl Candidates {
         }
         self.j.clear();
         for set in sets {
-            grid.for_each_cell_range(set.ranges, c, |cell| {
+            let mut add = |cell: std::ops::Range<usize>| {
                 let ps = &set.x[cell.clone()];
                 self.x.extend(ps.iter().map(|p| p.x));
                 self.y.extend(ps.iter().map(|p| p.y));
                 self.z.extend(ps.iter().map(|p| p.z));
                 self.j.extend(set.offset + cell.start as u32..set.offset + cell.end as u32);
-            });
+            };
+            match set.cells {
+                Cells::Ranges(ranges) => grid.for_each_cell_range(ranges, c, add),
+                Cells::Sorted { keys, lo, hi } => {
+                    if grid.block_meets(c, lo, hi) {
+                        grid.for_each_cell_key(c, |k| {
+                            let first = keys.partition_point(|&key| (key as usize) < k);
+                            let end = first + keys[first..].partition_point(|&key| key as usize == k);
+                            add(first..end);
+                        });
+                    }
+                }
+            }
         }
         // Padding to whole groups (of the widest select), never within reach.
         let padded = self.j.len().next_multiple_of(AVX2_LANES);
@@ -371,13 +396,24 @@ impl CellRanges {
     }
 }
 
-/// A key-sorted particle set with its cell ranges, whose indices count from `offset` in
-/// the lists built over it ([`NeighbourList::build_sets`]).
+/// A key-sorted particle set and how its cells are found, whose indices count from
+/// `offset` in the lists built over it ([`NeighbourList::build_sets`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Set<'a> {
-    pub ranges: &'a CellRanges,
+    pub cells: Cells<'a>,
     pub x: &'a [Vec3],
     pub offset: u32,
+}
+
+/// How a [`Set`]'s cells are found.
+#[derive(Clone, Copy, Debug)]
+pub enum Cells<'a> {
+    /// Its cell ranges (a table over the key space).
+    Ranges(&'a CellRanges),
+    /// Its particles' keys in order, searched (a small set, re-sorted every step: the
+    /// moving boundary, whose table would cost a pass over the key space each step), and
+    /// the box its particles lie in: query cells whose 27 cells miss it search nothing.
+    Sorted { keys: &'a [u32], lo: Vec3, hi: Vec3 },
 }
 
 /// Neighbour lists in compressed rows, in blocks of [`REDUCE_CHUNK`] query particles: the
@@ -461,7 +497,7 @@ impl NeighbourList {
         h2: f32,
         kernel: &CubicSpline,
     ) {
-        self.build_sets(exec, grid, &[Set { ranges, x: set, offset: 0 }], query, h2, kernel);
+        self.build_sets(exec, grid, &[Set { cells: Cells::Ranges(ranges), x: set, offset: 0 }], query, h2, kernel);
     }
 
     /// [`Self::build`] among several key-sorted sets at once (the still and the moving
@@ -624,7 +660,7 @@ mod tests {
         let mut c = Candidates::default();
         let mut hits = 0;
         for &p in &xs[..1000] {
-            c.gather(&g, &[Set { ranges: &ranges, x: &xs, offset: 0 }], g.cell_coords(p));
+            c.gather(&g, &[Set { cells: Cells::Ranges(&ranges), x: &xs, offset: 0 }], g.cell_coords(p));
             let run = |avx2| {
                 let (mut index, mut d2) = (Vec::new(), Vec::new());
                 c.select(p, 0.01, avx2, &mut index, &mut d2);

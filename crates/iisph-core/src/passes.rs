@@ -741,9 +741,9 @@ pub struct MovingBoundary {
     paths: Vec<crate::scene::Path>,
     /// `x[start + i]` is the particle built `order[i]`-th.
     order: Vec<u32>,
-    /// The moving particles' cell ranges (indices from `start`), and their cell keys in
-    /// order (the GPU's binary search reads these instead of a table).
-    pub ranges: CellRanges,
+    /// The moving particles' cell keys in order, which the neighbour searches search (no
+    /// table over the key space: filling one each step would cost what a still scene's
+    /// whole step does at a million particles).
     pub keys: Vec<u32>,
     /// The box of the placed particles, grown by a support radius: no fluid particle
     /// outside it has a moving neighbour.
@@ -810,7 +810,6 @@ impl Boundary {
             friction,
             paths,
             order: (0..m as u32).collect(),
-            ranges: CellRanges::new(grid.key_count),
             keys: vec![0; m],
             reach: (Vec3::ZERO, Vec3::ZERO),
             placed_at: f64::NAN,
@@ -828,11 +827,15 @@ impl Boundary {
             return;
         }
         let poses: Vec<_> = mv.paths.iter().map(|p| p.pose(t)).collect();
-        let at: Vec<Vec3> = mv.rest.iter().zip(&mv.part).map(|(&r, &k)| poses[k as usize].apply(r)).collect();
-        let mut keys: Vec<(u32, u32)> = at.iter().enumerate().map(|(j, &p)| (grid.key_of(p), j as u32)).collect();
-        keys.sort_unstable();
+        let m = mv.rest.len();
+        let mut at = vec![Vec3::ZERO; m];
+        exec.fill(&mut at, |j| poses[mv.part[j] as usize].apply(mv.rest[j]));
+        // [key, build index]: distinct, so the unstable sort is deterministic.
+        let mut keys = vec![[0u32; 2]; m];
+        exec.fill(&mut keys, |j| [grid.key_of(at[j]), j as u32]);
+        exec.sort_distinct(&mut keys);
         let start = mv.start;
-        for (i, &(_, j)) in keys.iter().enumerate() {
+        for (i, &[_, j]) in keys.iter().enumerate() {
             let j = j as usize;
             self.x[start + i] = at[j];
             self.psi[start + i] = mv.psi[j];
@@ -840,9 +843,8 @@ impl Boundary {
             mv.order[i] = j as u32;
         }
         self.v[start..].fill(Vec3::ZERO);
-        mv.ranges.build(exec, keys.len(), |i| keys[i].0);
         for (to, k) in mv.keys.iter_mut().zip(&keys) {
-            *to = k.0;
+            *to = k[0];
         }
         let placed = &self.x[start..];
         let (lo, hi) = placed.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
@@ -870,12 +872,14 @@ impl Boundary {
     }
 
     /// The key-sorted sets the fluid's boundary lists are built over: the still particles
-    /// with their ranges, then the moving ones with theirs (indices from their start).
+    /// with their ranges, then the moving ones by their keys (indices from their start).
     pub fn sets(&self) -> Vec<crate::grid::Set<'_>> {
+        use crate::grid::{Cells, Set};
         let n = self.still();
-        let mut sets = vec![crate::grid::Set { ranges: &self.ranges, x: &self.x[..n], offset: 0 }];
+        let mut sets = vec![Set { cells: Cells::Ranges(&self.ranges), x: &self.x[..n], offset: 0 }];
         if let Some(mv) = &self.moving {
-            sets.push(crate::grid::Set { ranges: &mv.ranges, x: &self.x[n..], offset: n as u32 });
+            let (lo, hi) = mv.reach;
+            sets.push(Set { cells: Cells::Sorted { keys: &mv.keys, lo, hi }, x: &self.x[n..], offset: n as u32 });
         }
         sets
     }

@@ -57,10 +57,12 @@ fn check_moving_start(scene: &Scene, grid: &crate::grid::GridGeometry, b: &Bound
     let Some(mv) = &b.moving else { return Ok(()) };
     let (s, start) = (scene.simulation.spacing, mv.start);
     let reach = 0.5 * s;
+    let mut ranges = crate::grid::CellRanges::new(grid.key_count);
+    ranges.build(crate::Exec::Seq, mv.keys.len(), |i| mv.keys[i]);
     let mut covered = 0usize;
     for &p in fluid {
         let mut hit = false;
-        grid.for_each_neighbour(&mv.ranges, &b.x[start..], p, reach * reach, |_, _| hit = true);
+        grid.for_each_neighbour(&ranges, &b.x[start..], p, reach * reach, |_, _| hit = true);
         covered += hit as usize;
     }
     if covered == 0 {
