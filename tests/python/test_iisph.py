@@ -394,3 +394,24 @@ def test_surface_mesh_shapes_and_obj_read_back(tmp_path):
     assert np.allclose(m.points.min(axis=0), v.min(axis=0), atol=1e-5) and np.allclose(m.points.max(axis=0), v.max(axis=0), atol=1e-5)
     with pytest.raises(ValueError, match="is 2D"):
         iisph.Simulation("hydrostatic_2d", backend="seq").surface_mesh()
+
+
+def test_a_moving_obstacle_runs_from_python_and_matches_the_cli(tmp_path):
+    """wave_flume_2d's piston ([obstacle.motion]) from Python: the same state as `iisph run`
+    after the same steps, seq equal to rayon, the gauges by name; a bad motion raises
+    ValueError with the one-line reason."""
+    fast = {"obstacle.0.motion.frequency": "2.0", "obstacle.0.motion.ramp": "0.1"}
+    a = iisph.Simulation("wave_flume_2d", backend="seq", overrides=fast)
+    b = iisph.Simulation("wave_flume_2d", backend="rayon", overrides=fast)
+    a.advance_to(0.2)
+    b.advance_to(0.2)
+    assert np.array_equal(a.positions, b.positions)
+    out = tmp_path / "run"
+    cli("run", "wave_flume_2d", "--backend", "seq", "--until", "0.2", "--set", "obstacle.0.motion.frequency=2.0",
+        "--set", "obstacle.0.motion.ramp=0.1", "--out", str(out))
+    assert a.state_hash() == json.loads((out / "summary.json").read_text())["state_hash"]
+    assert set(a.probes()) == {"gauge_1m", "gauge_1.5m"}
+    assert abs(a.probes()["gauge_1m"] - 0.25) < 0.01
+    with pytest.raises(ValueError, match="strictly increasing"):
+        iisph.Simulation("wave_flume_2d", backend="seq",
+                         overrides={"obstacle.0.motion": '{type = "keyframes", times = [1.0, 0.5], offsets = [[0, 0], [0.1, 0]]}'})
