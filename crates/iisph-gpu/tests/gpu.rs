@@ -639,6 +639,34 @@ fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
     assert_eq!(bits(&boundary), bits(cpu.boundary().0), "the GPU's piston is not where the CPU's is");
 }
 
+/// A step the GPU retakes puts the moving obstacle back where the kept state had it: the
+/// piston tank at 0.02 m on a 10 ms step to 0.1 s (about ten of whose steps are retaken), the piston's particles
+/// where its path puts them at the simulation's time after every step (as sets, to the bit).
+#[test]
+fn a_retaken_step_puts_the_moving_obstacle_back_on_the_gpu() {
+    let Some(ctx) = context() else { return };
+    // At 0.02 m, as tests/motion.rs retakes it on the CPU (a tenth of the particles).
+    let o = [("simulation.spacing".to_string(), "0.02".to_string()), ("simulation.time_step".to_string(), "0.01".to_string())];
+    let scene = Scene::from_toml("piston_tank", &piston_tank().to_toml(), &o).unwrap();
+    let built = scene.build().moving_x;
+    let path = scene.path_of(0).unwrap();
+    let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene).unwrap();
+    let bits = |x: &[Vec3]| {
+        let mut b: Vec<[u32; 3]> = x.iter().map(|p| p.to_array().map(f32::to_bits)).collect();
+        b.sort();
+        b
+    };
+    let mut retaken = 0;
+    while gpu.time() < 0.1 - 1e-9 {
+        retaken += gpu.step_until(0.1).unwrap().rejected;
+        let pose = path.pose(gpu.time());
+        let want: Vec<Vec3> = built.iter().map(|&p| pose.apply(p)).collect();
+        let now = gpu.read_boundary().unwrap();
+        assert_eq!(bits(&now[now.len() - built.len()..]), bits(&want), "the piston is not at its pose of t = {}", gpu.time());
+    }
+    assert!(retaken > 0, "no step was retaken: the rewind was not tried");
+}
+
 /// `steps` steps of `scene` on the GPU and the CPU (rayon) and four CPU runs from initial
 /// positions moved by one unit in the last place: the GPU run's rms distance from the CPU
 /// run is at most 1.5 times the largest of the four's (see the test above). Returns the
