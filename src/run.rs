@@ -540,7 +540,7 @@ impl Outputs {
         if let (Some((probes, _, csv)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;
-                let values = probes.sample(&State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
+                let values = probes.sample(&State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
                 // Before the first step no pressure is solved: a pressure probe's cell is empty.
                 let solved = sim.steps() > 0;
                 let cells: Vec<Option<f64>> = values

@@ -2,8 +2,8 @@
 //! particles are where the path puts them after every step (retaken steps included), a
 //! piston pushes the water without compressing it (its velocity is in the source term), a
 //! spinning disc drags the water round only through its friction (its velocity is in the
-//! wall friction), seq and rayon stay bitwise equal, a checkpoint resumes bitwise, and bad
-//! motions are refused with one line.
+//! wall friction), seq and rayon stay bitwise equal, a checkpoint resumes bitwise, a force
+//! probe reads the moving obstacle, and bad motions are refused with one line.
 
 use glam::Vec3;
 use iisph_core::checkpoint::Checkpoint;
@@ -237,4 +237,45 @@ fn bad_motions_are_refused_with_one_line() {
     let onto = Scene::from_toml("bad", &text("type = \"sine\"\nfrequency = 1.0\namplitude = [0.02, 0.0]\nphase = 90.0"), &[]).unwrap();
     let line = Simulation::new(onto, Exec::Seq).err().expect("refused").to_string();
     assert!(line.contains("obstacle 0 starts, at t = 0, within half a spacing of") && line.lines().count() == 1, "{line}");
+}
+
+/// A force probe on a moving obstacle sums over its particles where its path has them: the
+/// piston held on its path (key frames that stay at 0) in the tank at rest carries the
+/// water's hydrostatic thrust, rho0 g L^2 / 2 per metre (L the level at the piston, by a
+/// gauge), within 3 %, as the same piston standing does; and one swinging at 1 Hz feels
+/// the water's push and pull (its pressure force's x swings both ways about the thrust).
+#[test]
+fn a_force_probe_reads_a_moving_obstacle() {
+    let probes = r#"[{name = "piston", kind = "force", target = "obstacle.0"}, {name = "level", kind = "level", position = [0.15, 0.0]}]"#;
+    let held = "type = \"keyframes\"\ntimes = [0.0, 10.0]\noffsets = [[0.0, 0.0], [0.0, 0.0]]";
+    let thrust = |motion: &str, still: bool| {
+        let mut scene = piston(motion, &[("probe", probes)]);
+        if still {
+            scene.obstacles[0].motion = None;
+        }
+        let probes = iisph_core::probes::Probes::new(&scene);
+        let names = probes.names().to_vec();
+        let (fx, level) = (names.iter().position(|n| n == "piston_pressure_x").unwrap(), names.iter().position(|n| n == "level").unwrap());
+        let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+        let (mut sum, mut lsum, mut n, mut lo, mut hi) = (0.0, 0.0, 0, f64::INFINITY, f64::NEG_INFINITY);
+        while sim.time() < 1.5 - 1e-9 {
+            sim.step_until(1.5).unwrap();
+            if sim.time() > 1.0 {
+                let v = sim.sample_probes(&probes);
+                (sum, lsum, n) = (sum + v[fx], lsum + v[level], n + 1);
+                (lo, hi) = (lo.min(v[fx]), hi.max(v[fx]));
+            }
+        }
+        (sum / n as f64, lsum / n as f64, lo, hi)
+    };
+    let (moving, level, _, _) = thrust(held, false);
+    let (standing, _, _, _) = thrust(held, true);
+    let expected = 1000.0 * 9.81 * level * level / 2.0;
+    eprintln!("piston thrust: held on its path {moving:.1} N/m, standing {standing:.1}, rho0 g L^2 / 2 = {expected:.1} (L = {level:.4} m)");
+    // The water pushes the piston towards -x.
+    assert!((-moving / expected - 1.0).abs() < 0.03, "held on its path: {moving} N/m against {expected}");
+    assert!((-standing / expected - 1.0).abs() < 0.03, "standing: {standing} N/m against {expected}");
+    let (mean, _, lo, hi) = thrust("type = \"sine\"\namplitude = [0.01, 0.0]\nfrequency = 1.0\nramp = 0.5", false);
+    eprintln!("swinging piston: pressure force x from {lo:.1} to {hi:.1} N/m, mean {mean:.1}");
+    assert!(lo < mean - 0.1 * expected && hi > mean + 0.1 * expected, "the swinging piston's force does not swing: {lo} to {hi}");
 }

@@ -739,6 +739,8 @@ pub struct MovingBoundary {
     psi: Vec<f32>,
     friction: Vec<f32>,
     paths: Vec<crate::scene::Path>,
+    /// The scene's index of each path's obstacle.
+    obstacles: Vec<u32>,
     /// `x[start + i]` is the particle built `order[i]`-th.
     order: Vec<u32>,
     /// The moving particles' cell keys in order, which the neighbour searches search (no
@@ -794,6 +796,7 @@ impl Boundary {
             }
         }
         let paths: Vec<_> = obstacles.iter().map(|&k| scene.path_of(k as usize).expect("a moving obstacle has a path")).collect();
+        let obstacles = obstacles.clone();
         let part: Vec<u32> = part.iter().map(|k| obstacles.iter().position(|o| o == k).expect("listed") as u32).collect();
         let friction = rest.iter().map(|&p| scene.friction_at(p)).collect();
         let start = b.x.len();
@@ -809,6 +812,7 @@ impl Boundary {
             psi,
             friction,
             paths,
+            obstacles,
             order: (0..m as u32).collect(),
             keys: vec![0; m],
             reach: (Vec3::ZERO, Vec3::ZERO),
@@ -889,6 +893,39 @@ impl Boundary {
 fn scene_calibration(scene: &Scene, kernel: &CubicSpline) -> f32 {
     let sim = &scene.simulation;
     wall_calibration(kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions)
+}
+
+/// A moving boundary particle at a time ([`MovingBoundary::at`]).
+#[derive(Clone, Copy, Debug)]
+pub struct MovingSample {
+    pub x: Vec3,
+    pub psi: f32,
+    pub friction: f32,
+    /// Its velocity then, m/s (the path's rate: `crate::scene::Path::velocity`).
+    pub v: Vec3,
+    /// The scene's index of its obstacle.
+    pub obstacle: usize,
+}
+
+impl MovingBoundary {
+    /// Its particles at time `t`, in build order, where their paths put them (what the
+    /// force probes sum over; the solver's placement is the same, key-sorted).
+    pub fn at(&self, t: f64) -> Vec<MovingSample> {
+        let poses: Vec<_> = self.paths.iter().map(|p| p.pose(t)).collect();
+        (0..self.rest.len())
+            .map(|j| {
+                let k = self.part[j] as usize;
+                let x = poses[k].apply(self.rest[j]);
+                MovingSample {
+                    x,
+                    psi: self.psi[j],
+                    friction: self.friction[j],
+                    v: self.paths[k].velocity(t, x),
+                    obstacle: self.obstacles[k] as usize,
+                }
+            })
+            .collect()
+    }
 }
 
 /// What a solved boundary's rows read of every boundary particle besides its position and

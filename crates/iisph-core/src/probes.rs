@@ -36,7 +36,7 @@
 
 use crate::kernel::CubicSpline;
 use crate::passes::{viscosity_factor, wall_drag, Boundary, VISCOSITY_SOFTENING};
-use crate::scene::{ProbeKind, Scene};
+use crate::scene::{BoundaryPart, ForceTarget, ProbeKind, Scene};
 use crate::Exec;
 use glam::{DVec3, IVec3, Vec3};
 use std::collections::HashMap;
@@ -46,6 +46,8 @@ use std::collections::HashMap;
 /// boundary's key-sorted order ([`Boundary`]; empty for a mirrored boundary).
 #[derive(Clone, Copy, Debug)]
 pub struct State<'a> {
+    /// The state's simulated time, s (where the moving obstacles are).
+    pub time: f64,
     pub x: &'a [Vec3],
     pub v: &'a [Vec3],
     pub rho: &'a [f32],
@@ -74,6 +76,13 @@ enum Gauge {
         patch: Patch,
         centre: Vec3,
     },
+    /// A moving obstacle's force: its particles where its path has them at the sample's
+    /// time, and the torque's centre as built (moved with the obstacle).
+    MovingForce {
+        obstacle: usize,
+        centre: Vec3,
+        path: crate::scene::Path,
+    },
     Kinetic,
 }
 
@@ -89,13 +98,13 @@ struct Patch {
 }
 
 impl Patch {
-    /// The particles of `boundary` at which `keep` holds.
-    fn new(boundary: &Boundary, h: f32, keep: impl Fn(Vec3) -> bool) -> Self {
-        let members: Vec<u32> = (0..boundary.x.len() as u32).filter(|&k| keep(boundary.x[k as usize])).collect();
+    /// The particles of `points` at which `keep` holds.
+    fn new(points: &[Vec3], h: f32, keep: impl Fn(Vec3) -> bool) -> Self {
+        let members: Vec<u32> = (0..points.len() as u32).filter(|&k| keep(points[k as usize])).collect();
         let mut cells: HashMap<IVec3, Vec<usize>> = HashMap::new();
         let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
         for (slot, &m) in members.iter().enumerate() {
-            let x = boundary.x[m as usize];
+            let x = points[m as usize];
             cells.entry(cell_of(x, h)).or_default().push(slot);
             (lo, hi) = (lo.min(x), hi.max(x));
         }
@@ -129,6 +138,17 @@ pub struct Probes {
     planar: bool,
     /// Built once if a pressure or force probe needs it.
     boundary: Option<Boundary>,
+    /// The moving obstacles' particles, if a force probe is on one.
+    moving: Option<crate::passes::MovingBoundary>,
+}
+
+/// The boundary particles a force sums over: positions, psi, friction, and velocities
+/// (none: at rest).
+struct Walls<'a> {
+    x: &'a [Vec3],
+    psi: &'a [f32],
+    friction: &'a [f32],
+    v: Option<&'a [Vec3]>,
 }
 
 impl Probes {
@@ -138,12 +158,21 @@ impl Probes {
         let sim = &scene.simulation;
         let (min, _) = scene.domain_box();
         let needs_boundary = scene.probes.iter().any(|p| matches!(p.kind, ProbeKind::Pressure | ProbeKind::Force));
-        let boundary = needs_boundary.then(|| {
+        let moving_target = |p: &crate::scene::ProbeSpec| {
+            p.kind == ProbeKind::Force
+                && matches!(scene.force_target(p), Ok(ForceTarget::Part(BoundaryPart::Obstacle(k))) if scene.obstacles[k].motion.is_some())
+        };
+        let (boundary, moving) = if needs_boundary {
             let grid = scene.grid_geometry().expect("a validated scene has a grid");
-            Boundary::new(Exec::Seq, scene, &grid, scene.build().boundary_x)
-        });
+            let setup = scene.build();
+            let moving =
+                scene.probes.iter().any(moving_target).then(|| Boundary::of_setup(Exec::Seq, scene, &grid, &setup).moving).flatten();
+            (Some(Boundary::new(Exec::Seq, scene, &grid, setup.boundary_x)), moving)
+        } else {
+            (None, None)
+        };
         let h = scene.support_radius();
-        let patch = |keep: &dyn Fn(Vec3) -> bool| Patch::new(boundary.as_ref().expect("built for this probe"), h, keep);
+        let patch = |keep: &dyn Fn(Vec3) -> bool| Patch::new(&boundary.as_ref().expect("built for this probe").x, h, keep);
         let gauges = scene
             .probes
             .iter()
@@ -166,7 +195,13 @@ impl Probes {
                 }
                 ProbeKind::Force => {
                     let target = scene.force_target(p).expect("a validated force probe names a target");
-                    Gauge::Force { patch: patch(&|x| target.holds(scene.boundary_part(x))), centre: scene.force_centre(target) }
+                    let centre = scene.force_centre(target);
+                    match target {
+                        ForceTarget::Part(BoundaryPart::Obstacle(k)) if moving_target(p) => {
+                            Gauge::MovingForce { obstacle: k, centre, path: scene.path_of(k).expect("it moves") }
+                        }
+                        _ => Gauge::Force { patch: patch(&|x| target.holds(scene.boundary_part(x))), centre },
+                    }
                 }
             })
             .collect();
@@ -191,6 +226,7 @@ impl Probes {
             floor: min.y + 0.5 * sim.spacing,
             planar: scene.is_planar(),
             boundary,
+            moving,
         }
     }
 
@@ -220,38 +256,57 @@ impl Probes {
                 Gauge::Front { axis } => out.push(self.front(state.x, *axis)),
                 Gauge::Kinetic => out.push(0.5 * self.mass as f64 * state.v.iter().map(|v| v.as_dvec3().length_squared()).sum::<f64>()),
                 Gauge::Pressure { normal, area, patch } => {
-                    let push: f64 = self.boundary_forces(state, patch).iter().map(|(p, _)| -p.dot(normal.as_dvec3())).sum();
+                    let push: f64 = self.boundary_forces(state, patch, &self.still()).iter().map(|(p, _)| -p.dot(normal.as_dvec3())).sum();
                     out.push(push / *area as f64);
                 }
-                Gauge::Force { patch, centre } => {
-                    let b = self.boundary.as_ref().expect("built for this probe");
-                    let (mut fp, mut ff, mut tp, mut tf) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-                    for (&k, (p, f)) in patch.members.iter().zip(self.boundary_forces(state, patch)) {
-                        let arm = (b.x[k as usize] - *centre).as_dvec3();
-                        fp += p;
-                        ff += f;
-                        tp += arm.cross(p);
-                        tf += arm.cross(f);
-                    }
-                    if self.planar {
-                        out.extend([fp.x, fp.y, ff.x, ff.y, tp.z, tf.z]);
-                    } else {
-                        out.extend(fp.to_array().into_iter().chain(ff.to_array()).chain(tp.to_array()).chain(tf.to_array()));
-                    }
+                Gauge::Force { patch, centre } => self.force(state, patch, &self.still(), *centre, &mut out),
+                Gauge::MovingForce { obstacle, centre, path } => {
+                    let mv = self.moving.as_ref().expect("built for this probe");
+                    let own: Vec<_> = mv.at(state.time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
+                    let x: Vec<Vec3> = own.iter().map(|m| m.x).collect();
+                    let (psi, friction): (Vec<f32>, Vec<f32>) = own.iter().map(|m| (m.psi, m.friction)).unzip();
+                    let v: Vec<Vec3> = own.iter().map(|m| m.v).collect();
+                    let walls = Walls { x: &x, psi: &psi, friction: &friction, v: Some(&v) };
+                    let patch = Patch::new(&x, self.kernel.h, |_| true);
+                    self.force(state, &patch, &walls, path.pose(state.time).apply(*centre), &mut out);
                 }
             }
         }
         out
     }
 
+    /// The still boundary the probes read.
+    fn still(&self) -> Walls<'_> {
+        let b = self.boundary.as_ref().expect("built for this probe");
+        Walls { x: &b.x, psi: &b.psi, friction: &b.friction, v: None }
+    }
+
+    /// A force probe's columns: the force on `patch` of `b`, pressure and friction apart,
+    /// and their torques about `centre`.
+    fn force(&self, state: &State, patch: &Patch, b: &Walls, centre: Vec3, out: &mut Vec<f64>) {
+        let (mut fp, mut ff, mut tp, mut tf) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+        for (&k, (p, f)) in patch.members.iter().zip(self.boundary_forces(state, patch, b)) {
+            let arm = (b.x[k as usize] - centre).as_dvec3();
+            fp += p;
+            ff += f;
+            tp += arm.cross(p);
+            tf += arm.cross(f);
+        }
+        if self.planar {
+            out.extend([fp.x, fp.y, ff.x, ff.y, tp.z, tf.z]);
+        } else {
+            out.extend(fp.to_array().into_iter().chain(ff.to_array()).chain(tp.to_array()).chain(tf.to_array()));
+        }
+    }
+
     /// The force the fluid exerts on each of the boundary particles of `patch`, pressure
     /// and friction apart: the reactions to the terms the solver gives the fluid
     /// (`crate::passes`), `F_b = m psi_b (p_i / rho_i^2 + p_b / rho0^2) gradW_ib` (p_b = 0
     /// for a mirrored boundary, whose term is the p_i one) and, where the wall has
-    /// friction, `F_b = -m 2 (d + 2) / rho_i` times the pair's `passes::wall_drag`.
-    /// Particles without a density (flying, lost) exert none.
-    fn boundary_forces(&self, st: &State, patch: &Patch) -> Vec<(DVec3, DVec3)> {
-        let b = self.boundary.as_ref().expect("built for this probe");
+    /// friction, `F_b = -m 2 (d + 2) / rho_i` times the pair's `passes::wall_drag` (of the
+    /// velocity relative to a moving wall's). Particles without a density (flying, lost)
+    /// exert none.
+    fn boundary_forces(&self, st: &State, patch: &Patch, b: &Walls) -> Vec<(DVec3, DVec3)> {
         let k = &self.kernel;
         let eps = VISCOSITY_SOFTENING * k.h2();
         let inv_rho0_2 = 1.0 / (self.rest_density * self.rest_density);
@@ -271,11 +326,12 @@ impl Probes {
                     continue;
                 }
                 let g = k.grad_w(r);
-                let pb = st.boundary_p.get(m).map_or(0.0, |p| p * inv_rho0_2);
+                let pb = if b.v.is_some() { 0.0 } else { st.boundary_p.get(m).map_or(0.0, |p| p * inv_rho0_2) };
                 forces[slot].0 += (self.mass * b.psi[m] * (pi_rho2 + pb) * g).as_dvec3();
                 let nu = b.friction[m];
                 if nu > 0.0 {
-                    let drag = -self.mass * self.viscosity_factor / rho * wall_drag(nu, b.psi[m], st.v[i], r, g, eps);
+                    let vi = b.v.map_or(st.v[i], |v| st.v[i] - v[m]);
+                    let drag = -self.mass * self.viscosity_factor / rho * wall_drag(nu, b.psi[m], vi, r, g, eps);
                     forces[slot].1 += drag.as_dvec3();
                 }
             }

@@ -795,7 +795,7 @@ impl Simulation {
     /// The probes' values for the current state ([`crate::probes::Probes::sample`]).
     pub fn sample_probes(&self, probes: &crate::probes::Probes) -> Vec<f64> {
         let f = self.fields_of(crate::io::Wanted::ALL);
-        probes.sample(&crate::probes::State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &self.walls.p })
+        probes.sample(&crate::probes::State { time: self.clock.time, x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &self.walls.p })
     }
 
     /// Each boundary particle's own pressure (Pa, in the order of [`Self::boundary`]);

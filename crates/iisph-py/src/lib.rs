@@ -254,7 +254,7 @@ impl Simulation {
         }
         let f = self.fields(Wanted::ALL)?;
         let boundary_p = self.solver.boundary_pressures().map_err(py_err)?;
-        let state = iisph_core::probes::State { x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
+        let state = iisph_core::probes::State { time: self.solver.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
         for (name, v) in self.probes.names().iter().zip(self.probes.sample(&state)) {
             d.set_item(name, v)?;
         }

@@ -104,6 +104,45 @@ impl Path {
         Pose { offset: offset * self.scale, rotation: Quat::from_axis_angle(self.axis, angle_deg.to_radians()), pivot: self.pivot }
     }
 
+    /// The velocity at `t` of the obstacle's point now at `x`, m/s: the translation's rate
+    /// plus `omega x (x - (pivot + offset))` (a key frame's segment rate, the one after a
+    /// key frame at one; a sine's derivative with its ramp).
+    pub fn velocity(&self, t: f64, x: Vec3) -> Vec3 {
+        let m = &self.motion;
+        let (rate, angle_rate) = match m.kind {
+            MotionKind::Sine => {
+                let f = m.frequency.unwrap_or(0.0) as f64;
+                let since = t - m.start as f64;
+                if since < 0.0 {
+                    (Vec3::ZERO, 0.0)
+                } else {
+                    let w = 2.0 * std::f64::consts::PI * f;
+                    let phi = w * since + (m.phase as f64).to_radians();
+                    let (ramp, ramp_rate) =
+                        if m.ramp > 0.0 && since < m.ramp as f64 { (since / m.ramp as f64, 1.0 / m.ramp as f64) } else { (1.0, 0.0) };
+                    let ds = ramp_rate * phi.sin() + ramp * w * phi.cos();
+                    let a = m.amplitude.map_or(Vec3::ZERO, Vec3::from);
+                    ((a.as_dvec3() * ds).as_vec3(), (m.angle.unwrap_or(0.0) as f64 * ds) as f32)
+                }
+            }
+            MotionKind::Keyframes => {
+                let times = m.times.as_deref().unwrap_or(&[]);
+                let k = times.partition_point(|&tk| (tk as f64) <= t);
+                if k == 0 || k == times.len() {
+                    (Vec3::ZERO, 0.0)
+                } else {
+                    let span = times[k] - times[k - 1];
+                    let offset = |j: usize| m.offsets.as_ref().map_or(Vec3::ZERO, |o| Vec3::from(o[j]));
+                    let angle = |j: usize| m.angles.as_ref().map_or(0.0, |a| a[j]);
+                    ((offset(k) - offset(k - 1)) / span, (angle(k) - angle(k - 1)) / span)
+                }
+            }
+        };
+        let pose = self.pose(t);
+        let omega = self.axis * angle_rate.to_radians();
+        rate * self.scale + omega.cross(x - pose.pivot - pose.offset)
+    }
+
     /// The translation (file units) and angle (degrees) at `t`, computed in f64.
     fn offset_angle(&self, t: f64) -> (Vec3, f32) {
         let m = &self.motion;
@@ -235,8 +274,8 @@ impl Scene {
 
     /// What is wrong with the obstacles' motions, if anything: a motion's own keys, its
     /// box's corners leaving the domain and its walls on the way, a boundary model other
-    /// than mirrored (its boundary pressures are not moved with the wall yet), a force or
-    /// pressure probe on a moving obstacle.
+    /// than mirrored (its boundary pressures are not moved with the wall yet). (A pressure
+    /// probe on a moving obstacle is refused with the probes.)
     pub(super) fn check_motions(&self) -> Result<(), String> {
         for k in (0..self.obstacles.len()).filter(|&k| self.obstacles[k].motion.is_some()) {
             let path = self.path_of(k).expect("moves");
@@ -299,6 +338,21 @@ mod tests {
         // A quarter period after the start: the full amplitude, scaled.
         assert!((p.pose(1.5).offset.x - 0.2).abs() < 1e-6);
         assert!((p.pose(2.5).offset.x + 0.2).abs() < 1e-6);
+    }
+
+    /// The velocity is the pose's rate: a central difference of the position of a point,
+    /// for a sine with translation, rotation and a ramp, and for key frames.
+    #[test]
+    fn the_velocity_is_the_rate_of_the_pose() {
+        let m = Motion { angle: Some(20.0), ramp: 0.5, pivot: Some([0.1, 0.2, 0.0]), ..sine() };
+        let p = Path::new(&m, 1.5, Vec3::ZERO);
+        let x0 = Vec3::new(0.4, -0.3, 0.0);
+        for t in [0.5, 1.2, 1.7, 2.9] {
+            let h = 1e-4;
+            let diff = (p.pose(t + h).apply(x0) - p.pose(t - h).apply(x0)) / (2.0 * h as f32);
+            let v = p.velocity(t, p.pose(t).apply(x0));
+            assert!((v - diff).length() < 2e-3 * diff.length().max(0.1), "t {t}: {v} against {diff}");
+        }
     }
 
     #[test]

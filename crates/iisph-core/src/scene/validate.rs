@@ -363,11 +363,7 @@ impl Scene {
                 }
             }
             ProbeKind::Force => {
-                if let super::ForceTarget::Part(super::BoundaryPart::Obstacle(k)) = self.force_target(p)? {
-                    if self.obstacles[k].motion.is_some() {
-                        return Err(format!("obstacle {k} moves: the force on a moving obstacle is not measured yet"));
-                    }
-                }
+                self.force_target(p)?;
             }
             ProbeKind::Kinetic => {}
             ProbeKind::Front => {
