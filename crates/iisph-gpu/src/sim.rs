@@ -87,6 +87,8 @@ struct Moving {
     grid: iisph_core::grid::GridGeometry,
     /// The time of the last accepted state, where a rewind puts the obstacles back.
     good_time: f64,
+    /// The running step's end, until its placement is staged.
+    next_placement: Option<f64>,
 }
 
 impl Moving {
@@ -260,7 +262,8 @@ impl GpuSimulation {
             moving: None,
         };
         if world.boundary.moving.is_some() {
-            sim.moving = Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0 });
+            sim.moving =
+                Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0, next_placement: None });
             sim.write_moving(false);
         }
         // The initial neighbour search and density, as Simulation::new does.
@@ -442,9 +445,9 @@ impl GpuSimulation {
             let mv = m.boundary.moving.as_ref().expect("a moving boundary");
             let v4: Vec<[f32; 4]> = m.boundary.v[mv.start..].iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
             self.ctx.queue.write_buffer(&self.buffers.boundary_v, 0, bytemuck::cast_slice(&v4));
-            let t_next = ends_at.unwrap_or(self.clock.time + step.dt as f64);
-            m.boundary.place(Exec::Rayon, &m.grid, t_next);
-            self.write_moving(true);
+            // The next placement is staged once the GPU has the step's first work
+            // (`stage_moving`), so the host places while the GPU runs.
+            m.next_placement = Some(ends_at.unwrap_or(self.clock.time + step.dt as f64));
         }
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         if self.keep_due {
@@ -492,6 +495,7 @@ impl GpuSimulation {
             }
             self.ctx.queue.submit([encoder.finish()]);
             encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
+            self.stage_moving();
             if self.read_stats()?.done != 0 {
                 break;
             }
@@ -557,6 +561,7 @@ impl GpuSimulation {
         ends_at: Option<f64>,
     ) -> Result<Result<StepStats, SimulationFailure>, Error> {
         self.clock.step += 1;
+        self.stage_moving();
         if let Some(m) = &self.moving {
             // The obstacles at the step's end, for the search and the density.
             let still = m.boundary.moving.as_ref().expect("a moving boundary").start as u64;
@@ -789,6 +794,15 @@ impl GpuSimulation {
     /// The time step the controller wants next (see `Simulation::time_step`).
     pub fn time_step(&self) -> f32 {
         self.clock.dt_next
+    }
+
+    /// Places the moving obstacles at the running step's end and stages them, if not yet
+    /// done (after the step's first submission, or before its copy at the latest).
+    fn stage_moving(&mut self) {
+        let Some(m) = &mut self.moving else { return };
+        let Some(t) = m.next_placement.take() else { return };
+        m.boundary.place(Exec::Rayon, &m.grid, t);
+        self.write_moving(true);
     }
 
     /// Uploads the moving obstacles' placement on the CPU: into `moving_stage` (`staged`,
