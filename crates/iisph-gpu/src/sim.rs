@@ -262,8 +262,7 @@ impl GpuSimulation {
             moving: None,
         };
         if world.boundary.moving.is_some() {
-            sim.moving =
-                Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0, next_placement: None });
+            sim.moving = Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0, next_placement: None });
             sim.write_moving(false);
         }
         // The initial neighbour search and density, as Simulation::new does.

@@ -46,6 +46,12 @@ fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value, seen: &s
                 t.insert(head.to_string(), value);
                 return Ok(());
             }
+            if !t.contains_key(*head) && rest[0].parse::<usize>().is_ok() {
+                return Err(format!(
+                    "the scene has no `{here}` entries, so `{here}.{}` names none: set the whole list, as in --set '{here}=[{{...}}]'",
+                    rest[0]
+                ));
+            }
             t.entry(head.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()))
         }
         toml::Value::Array(items) => {

@@ -454,6 +454,8 @@ mod tests {
         assert!(err(o("simulation.spacing", "-1")).contains("simulation.spacing must be a positive"));
         assert!(err(o("simulation.time_step", "\"fast\"")).contains("time_step"));
         assert!(err(o("fluid.7.velocity", "[0,0,0]")).contains("no index 7"));
+        // breaking_dam has no obstacles: an entry of the list cannot be named.
+        assert!(err(o("obstacle.0.friction", "0.1")).contains("the scene has no `obstacle` entries, so `obstacle.0` names none"));
         assert!(err(o("solver.method", "pcisph")).contains("unknown variant `pcisph`"));
         assert!(err(o("simulation.spacing", "3")).contains("too coarse"));
         let e = err(o("solver.warm_start", "1.5"));
