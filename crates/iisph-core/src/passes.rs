@@ -796,7 +796,6 @@ impl Boundary {
             }
         }
         let paths: Vec<_> = obstacles.iter().map(|&k| scene.path_of(k as usize).expect("a moving obstacle has a path")).collect();
-        let obstacles = obstacles.clone();
         let part: Vec<u32> = part.iter().map(|k| obstacles.iter().position(|o| o == k).expect("listed") as u32).collect();
         let friction = rest.iter().map(|&p| scene.friction_at(p)).collect();
         let start = b.x.len();

@@ -219,8 +219,6 @@ pub struct Simulation {
 /// ([`crate::timestep::Stepper::accept`]).
 #[derive(Clone, Debug, Default)]
 struct Good {
-    /// Its time, s (where the moving obstacles go back to).
-    time: f64,
     x: Vec<Vec3>,
     v: Vec<Vec3>,
     p: Vec<f32>,
@@ -505,7 +503,6 @@ impl Simulation {
     /// Keeps the current state as the last good one (see [`Good`]).
     fn keep(&mut self) {
         let (f, g) = (&self.f, &mut self.good);
-        g.time = self.clock.time;
         for (to, from) in [(&mut g.x, &f.x), (&mut g.v, &f.v)] {
             to.resize(from.len(), Vec3::ZERO);
             self.exec.fill(to, |i| from[i]);
@@ -905,8 +902,8 @@ impl Stepper for Simulation {
         }
         self.exec.fill(&mut f.p, |i| g.p[i]);
         self.exec.fill(&mut f.id, |i| g.id[i]);
-        // The moving obstacles back to where they were (the caller restores the clock).
-        self.clock.time = g.time;
+        // The clock is the kept state's (take_step): its search puts the moving obstacles
+        // back where they were.
         self.settle();
         Ok(())
     }

@@ -225,7 +225,9 @@ pub trait Stepper {
     fn accept(&mut self) -> Result<(), Self::Error>;
 
     /// Restores the state [`Stepper::accept`] kept and recomputes what follows from it
-    /// (neighbourhoods, densities); [`take_step`] restores the clock.
+    /// (neighbourhoods, densities, the moving obstacles' placement at the clock's time);
+    /// [`take_step`] calls it with the clock already back at that state's, and restores
+    /// the clock again after it.
     fn rewind(&mut self) -> Result<(), Self::Error>;
 
     /// The fluid particle (scene order) with the largest speed in the current state.
@@ -341,8 +343,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         };
         let rejection = match attempt {
             Err(failure @ SimulationFailure::NonFinite { .. }) => {
-                s.rewind()?;
-                *s.clock() = before;
+                rewind_to(s, before)?;
                 return Ok(Err(failure));
             }
             Err(failure) => Rejection::Motion(failure),
@@ -369,8 +370,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
                 Rejection::Motion(SimulationFailure::BlowUp { particle, .. }) => *particle,
                 Rejection::Motion(_) => s.fastest_particle()?,
             };
-            s.rewind()?;
-            *s.clock() = before;
+            rewind_to(s, before)?;
             return Ok(Err(SimulationFailure::Rejected {
                 step: before.step + 1,
                 particle,
@@ -380,10 +380,19 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
             }));
         }
         log::debug!("step {}: retaken with dt = {retake:e} s: {}", before.step + 1, rejection.describe());
-        s.rewind()?;
-        *s.clock() = before;
+        rewind_to(s, before)?;
         wanted = retake;
     }
+}
+
+/// Goes back to the last accepted state and its clock `before`: the clock first, so that
+/// what the rewind recomputes at the clock's time (the moving obstacles) is at that
+/// state's, then again, since the rewind's recomputed statistics are not the step's.
+fn rewind_to<S: Stepper>(s: &mut S, before: Clock) -> Result<(), S::Error> {
+    *s.clock() = before;
+    s.rewind()?;
+    *s.clock() = before;
+    Ok(())
 }
 
 /// Warns when a fixed step moved the fastest particle more than [`CFL_WARNING`]

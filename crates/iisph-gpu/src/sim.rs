@@ -85,8 +85,6 @@ pub struct GpuSimulation {
 struct Moving {
     boundary: iisph_core::passes::Boundary,
     grid: iisph_core::grid::GridGeometry,
-    /// The time of the last accepted state, where a rewind puts the obstacles back.
-    good_time: f64,
     /// The running step's end, until its placement is staged.
     next_placement: Option<f64>,
 }
@@ -262,7 +260,7 @@ impl GpuSimulation {
             moving: None,
         };
         if world.boundary.moving.is_some() {
-            sim.moving = Some(Moving { boundary: world.boundary.clone(), grid: world.grid.clone(), good_time: 0.0, next_placement: None });
+            sim.moving = Some(Moving { boundary: world.boundary, grid: world.grid, next_placement: None });
             sim.write_moving(false);
         }
         // The initial neighbour search and density, as Simulation::new does.
@@ -718,7 +716,6 @@ impl GpuSimulation {
         sim.clock.dt_next = ck.dt;
         if let Some(m) = &mut sim.moving {
             m.boundary.place(Exec::Rayon, &m.grid, ck.time);
-            m.good_time = ck.time;
             sim.write_moving(false);
         }
         sim.upload_state(&x, &v, &p)?;
@@ -858,9 +855,6 @@ impl Stepper for GpuSimulation {
 
     fn accept(&mut self) -> Result<(), Error> {
         self.keep_due = true;
-        if let Some(m) = &mut self.moving {
-            m.good_time = self.clock.time;
-        }
         Ok(())
     }
 
@@ -871,9 +865,10 @@ impl Stepper for GpuSimulation {
         if self.keep_due {
             return Ok(());
         }
-        // The obstacles back to where the kept state had them.
+        // The obstacles back to where the kept state had them (the clock is its:
+        // take_step).
         if let Some(m) = &mut self.moving {
-            m.boundary.place(Exec::Rayon, &m.grid, m.good_time);
+            m.boundary.place(Exec::Rayon, &m.grid, self.clock.time);
             self.write_moving(false);
         }
         let n = self.n as usize;
