@@ -142,12 +142,13 @@ pub struct Probes {
     moving: Option<crate::passes::MovingBoundary>,
 }
 
-/// The boundary particles a force sums over: positions, psi, friction, and velocities
-/// (none: at rest).
+/// The boundary particles a force sums over: positions, psi, friction, their own
+/// pressures (empty: mirrored) and velocities (none: at rest).
 struct Walls<'a> {
     x: &'a [Vec3],
     psi: &'a [f32],
     friction: &'a [f32],
+    p: &'a [f32],
     v: Option<&'a [Vec3]>,
 }
 
@@ -256,17 +257,19 @@ impl Probes {
                 Gauge::Front { axis } => out.push(self.front(state.x, *axis)),
                 Gauge::Kinetic => out.push(0.5 * self.mass as f64 * state.v.iter().map(|v| v.as_dvec3().length_squared()).sum::<f64>()),
                 Gauge::Pressure { normal, area, patch } => {
-                    let push: f64 = self.boundary_forces(state, patch, &self.still()).iter().map(|(p, _)| -p.dot(normal.as_dvec3())).sum();
+                    let push: f64 =
+                        self.boundary_forces(state, patch, &self.still(state)).iter().map(|(p, _)| -p.dot(normal.as_dvec3())).sum();
                     out.push(push / *area as f64);
                 }
-                Gauge::Force { patch, centre } => self.force(state, patch, &self.still(), *centre, &mut out),
+                Gauge::Force { patch, centre } => self.force(state, patch, &self.still(state), *centre, &mut out),
                 Gauge::MovingForce { obstacle, centre, path } => {
                     let mv = self.moving.as_ref().expect("built for this probe");
                     let own: Vec<_> = mv.at(state.time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
                     let x: Vec<Vec3> = own.iter().map(|m| m.x).collect();
                     let (psi, friction): (Vec<f32>, Vec<f32>) = own.iter().map(|m| (m.psi, m.friction)).unzip();
                     let v: Vec<Vec3> = own.iter().map(|m| m.v).collect();
-                    let walls = Walls { x: &x, psi: &psi, friction: &friction, v: Some(&v) };
+                    // A moving obstacle's boundary is mirrored: no pressures of its own.
+                    let walls = Walls { x: &x, psi: &psi, friction: &friction, p: &[], v: Some(&v) };
                     let patch = Patch::new(&x, self.kernel.h, |_| true);
                     self.force(state, &patch, &walls, path.pose(state.time).apply(*centre), &mut out);
                 }
@@ -275,10 +278,10 @@ impl Probes {
         out
     }
 
-    /// The still boundary the probes read.
-    fn still(&self) -> Walls<'_> {
+    /// The still boundary the probes read, with `state`'s boundary pressures.
+    fn still<'a>(&'a self, state: &State<'a>) -> Walls<'a> {
         let b = self.boundary.as_ref().expect("built for this probe");
-        Walls { x: &b.x, psi: &b.psi, friction: &b.friction, v: None }
+        Walls { x: &b.x, psi: &b.psi, friction: &b.friction, p: state.boundary_p, v: None }
     }
 
     /// A force probe's columns: the force on `patch` of `b`, pressure and friction apart,
@@ -326,7 +329,7 @@ impl Probes {
                     continue;
                 }
                 let g = k.grad_w(r);
-                let pb = if b.v.is_some() { 0.0 } else { st.boundary_p.get(m).map_or(0.0, |p| p * inv_rho0_2) };
+                let pb = b.p.get(m).map_or(0.0, |p| p * inv_rho0_2);
                 forces[slot].0 += (self.mass * b.psi[m] * (pi_rho2 + pb) * g).as_dvec3();
                 let nu = b.friction[m];
                 if nu > 0.0 {
