@@ -351,7 +351,7 @@ fn resume(args: &RunArgs, file: &Path) -> Result<(Solver, Option<String>), CliEr
 /// Whether `name` is a file `iisph run` writes.
 fn is_run_output(name: &str) -> bool {
     const FILES: &[&str] =
-        &["stats.csv", "summary.json", "probes.csv", "series.pvd", "checkpoint.iisph", "last_good.iisph", "last_good.ply"];
+        &["stats.csv", "summary.json", "probes.csv", "bodies.csv", "series.pvd", "checkpoint.iisph", "last_good.iisph", "last_good.ply"];
     let frame = name.strip_prefix("frame_").and_then(|r| r.split_once('.')).is_some_and(|(digits, ext)| {
         digits.len() >= 5 && digits.bytes().all(|b| b.is_ascii_digit()) && ["ply", "vtu", "png", "obj"].contains(&ext)
     });
@@ -405,6 +405,8 @@ struct Outputs {
     renderer: Option<FrameRenderer>,
     /// The scene's probes and probes.csv (None: the scene has none).
     probes: Option<(Probes, Schedule, ProbesCsv)>,
+    /// bodies.csv (None: the scene has no rigid bodies).
+    bodies: Option<ProbesCsv>,
     /// --mesh-every and the reconstruction's settings.
     mesh: Option<(u32, MeshSettings)>,
     meshes: MeshJobs,
@@ -513,10 +515,21 @@ impl Outputs {
             let schedule = Schedule::new(&probes);
             Some((probes, schedule, out))
         };
+        let bodies = if sim.scene().has_bodies() {
+            let path = dir.join("bodies.csv");
+            Some(if args.resume.is_some() && path.exists() {
+                ProbesCsv::resume(&path, sim.time())?
+            } else {
+                ProbesCsv::create(&path, &iisph_core::bodies::columns(sim.scene()))?
+            })
+        } else {
+            None
+        };
         Ok(Self {
             dir,
             csv,
             probes,
+            bodies,
             mesh,
             meshes: MeshJobs::default(),
             ply_every: args.ply_every,
@@ -551,6 +564,11 @@ impl Outputs {
                     .collect();
                 csv.row(sim.time(), &cells)?;
             }
+        }
+        if let Some(csv) = self.bodies.as_mut() {
+            let planar = sim.scene().is_planar();
+            let values: Vec<Option<f64>> = sim.bodies().iter().flat_map(|b| b.values(planar)).map(Some).collect();
+            csv.row(sim.time(), &values)?;
         }
         // The mesh thread takes the positions, read last.
         if let (Some((_, settings)), Some(iisph_core::io::Fields { x, .. })) = (mesh, fields) {

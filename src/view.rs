@@ -135,6 +135,7 @@ impl App {
         let view = texture.texture.create_view(&Default::default());
         live.renderer.set_camera(Some((eye, target)));
         live.renderer.set_time(live.sim.time());
+        live.renderer.set_bodies(live.sim.body_poses());
         match &live.sim {
             Solver::Gpu(s) => live.renderer.render_into(ctx, s.scene(), Particles::Gpu(s), Some(&view)),
             Solver::Cpu(s) => {

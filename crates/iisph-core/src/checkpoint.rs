@@ -15,7 +15,10 @@
 //! *internal* order (ids, positions, velocities, pressures): the order decides how ties
 //! between particles in one cell sort, and so the order of every neighbour sum, so keeping
 //! it is what makes a resumed seq or rayon run bitwise equal to an uninterrupted one. The
-//! pressures are the warm start of the next solve.
+//! pressures are the warm start of the next solve. Version 3 adds, after them, the rigid
+//! bodies (a count, then per body the translation of its pivot, its rotation as a
+//! quaternion x y z w, its velocity and angular velocity: 13 f32); version 2 files, which
+//! have none, are still read.
 //!
 //! Writing goes to `<file>.tmp` in the same folder, is flushed to disk, and is renamed over
 //! `<file>`: a crash leaves the previous checkpoint or the new one, never a torn file.
@@ -26,7 +29,10 @@ use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"IISPHCKP";
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
+/// A rigid body's saved state: translation, rotation, velocity, angular velocity
+/// (`crate::bodies::Bodies::save`).
+pub type BodySave = (Vec3, glam::Quat, Vec3, Vec3);
 
 /// A run's state.
 #[derive(Clone, Debug, PartialEq)]
@@ -43,6 +49,8 @@ pub struct Checkpoint {
     pub x: Vec<Vec3>,
     pub v: Vec<Vec3>,
     pub p: Vec<f32>,
+    /// The rigid bodies, in obstacle order (none without any).
+    pub bodies: Vec<BodySave>,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -96,6 +104,11 @@ impl Checkpoint {
             a.iter().flat_map(|q| q.to_array()).for_each(|c| p.extend(c.to_le_bytes()));
         }
         self.p.iter().for_each(|c| p.extend(c.to_le_bytes()));
+        p.extend((self.bodies.len() as u32).to_le_bytes());
+        for (t, q, v, w) in &self.bodies {
+            let all = [t.to_array(), [q.x, q.y, q.z], v.to_array(), w.to_array()].concat();
+            all.iter().chain([q.w].iter()).for_each(|c| p.extend(c.to_le_bytes()));
+        }
         Self::seal(&p)
     }
 
@@ -124,8 +137,8 @@ impl Checkpoint {
         }
         let mut r = Reader { bytes, at: 8 };
         let version = r.u32("the header")?;
-        if version != VERSION {
-            return Err(format!("format version {version}, this build reads version {VERSION}"));
+        if version != VERSION && version != 2 {
+            return Err(format!("format version {version}, this build reads versions 2 and {VERSION}"));
         }
         let len = r.u64("the header")?;
         let len = usize::try_from(len).map_err(|_| "payload length overflows".to_string())?;
@@ -157,6 +170,21 @@ impl Checkpoint {
         let x = vec3s(r.f32s(3 * n, "the positions")?);
         let v = vec3s(r.f32s(3 * n, "the velocities")?);
         let p = r.f32s(n, "the pressures")?;
+        let mut bodies = Vec::new();
+        if version >= 3 {
+            let count = r.u32("the body count")? as usize;
+            if count > scene.obstacles.len() {
+                return Err(format!("it claims {count} bodies, more than its scene's {} obstacles", scene.obstacles.len()));
+            }
+            for _ in 0..count {
+                let c = r.f32s(13, "the bodies")?;
+                if !c.iter().all(|v| v.is_finite()) {
+                    return Err("it holds a non-finite body state".into());
+                }
+                let q = glam::Quat::from_xyzw(c[3], c[4], c[5], c[12]);
+                bodies.push((Vec3::new(c[0], c[1], c[2]), q, Vec3::new(c[6], c[7], c[8]), Vec3::new(c[9], c[10], c[11])));
+            }
+        }
         if r.at != payload.len() {
             return Err(format!("{} unexplained bytes in the payload", payload.len() - r.at));
         }
@@ -172,7 +200,7 @@ impl Checkpoint {
         if !(solver_target.is_finite() && solver_target > 0.0) {
             return Err(format!("solver target {solver_target} is not a positive number"));
         }
-        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p })
+        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p, bodies })
     }
 
     /// Writes atomically: `<path>.tmp`, synced, then renamed over `path`.

@@ -6,6 +6,7 @@
 //! equal results, plus particle output ([`io`]) and checkpoints ([`checkpoint`]). No GPU code lives here; `iisph-gpu`
 //! ports the same passes and checks itself against this crate.
 
+pub mod bodies;
 pub mod checkpoint;
 pub mod error;
 pub mod exec;

@@ -13,6 +13,7 @@
 use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::kernel::CubicSpline;
+use crate::scene::Pose;
 use crate::{BoundaryPressure, Scene};
 use glam::Vec3;
 
@@ -240,6 +241,55 @@ fn viscous_acceleration(k: &Params, nb: &Neighbourhood, x: &[Vec3], v: &[Vec3], 
 #[inline(always)]
 pub(crate) fn wall_drag(nu: f32, psi: f32, v: Vec3, r: Vec3, g: Vec3, eps: f32) -> Vec3 {
     nu * psi * v.dot(r) / (r.length_squared() + eps) * g
+}
+
+/// The force fluid particle i exerts on boundary particle b, pressure and friction apart:
+/// the reactions to the terms i's integration takes from b, `m psi_b (p_i / rho_i^2 +
+/// p_b / rho0^2) gradW_ib` ([`pressure_acceleration`]; `p_term` is the bracket) and, where
+/// the wall has friction `nu_b`, `-m 2 (d + 2) / rho_i` times the pair's [`wall_drag`] of
+/// `v` (i's velocity relative to the wall's). `r = x_i - x_b`, `g = gradW(r)`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn wall_reaction(k: &Params, psi: f32, nu: f32, p_term: f32, rho: f32, v: Vec3, r: Vec3, g: Vec3) -> (Vec3, Vec3) {
+    let pressure = k.mass * psi * p_term * g;
+    if nu <= 0.0 {
+        return (pressure, Vec3::ZERO);
+    }
+    let eps = VISCOSITY_SOFTENING * k.kernel.h2();
+    (pressure, -k.mass * k.viscosity_factor / rho * wall_drag(nu, psi, v, r, g, eps))
+}
+
+/// The force the fluid exerts on each moving boundary particle (in the boundary's order
+/// from [`MovingBoundary::start`]), pressure and friction apart ([`wall_reaction`]), from
+/// the state the step integrates: positions `x` (key-sorted, `ranges` their cells; the
+/// flying and lost are in none), velocities `v`, densities `rho` and `p_rho2 = p / rho^2`.
+/// The sums over the fluid run in the walk's fixed order, so both paths agree bitwise.
+#[allow(clippy::too_many_arguments)]
+pub fn moving_forces(
+    exec: Exec,
+    k: &Params,
+    grid: &GridGeometry,
+    ranges: &CellRanges,
+    x: &[Vec3],
+    v: &[Vec3],
+    rho: &[f32],
+    p_rho2: &[f32],
+    b: &Boundary,
+    out: &mut [[Vec3; 2]],
+) {
+    let start = b.still();
+    exec.fill(out, |m| {
+        let j = start + m;
+        let (xb, vb, psi, nu) = (b.x[j], b.v[j], b.psi[j], b.friction[j]);
+        let (mut pressure, mut friction) = (Vec3::ZERO, Vec3::ZERO);
+        grid.for_each_neighbour(ranges, x, xb, k.kernel.h2(), |i, r_bi| {
+            let r = -r_bi;
+            let (p, f) = wall_reaction(k, psi, nu, p_rho2[i], rho[i], v[i] - vb, r, k.kernel.grad_w(r));
+            pressure += p;
+            friction += f;
+        });
+        [pressure, friction]
+    });
 }
 
 /// Pressure acceleration of `i` (m/s^2), momentum-conserving between fluid particles
@@ -732,13 +782,16 @@ pub struct Boundary {
 pub struct MovingBoundary {
     /// The first moving particle's index in the boundary's arrays.
     pub start: usize,
-    /// Per particle in build order: position as built, its path (index into `paths`),
+    /// Per particle in build order: position as built, its part (index into `drivers`),
     /// psi and friction.
     rest: Vec<Vec3>,
     part: Vec<u32>,
     psi: Vec<f32>,
     friction: Vec<f32>,
-    paths: Vec<crate::scene::Path>,
+    /// What moves each part: its path, or a rigid body of `bodies`.
+    drivers: Vec<Driver>,
+    /// The rigid bodies (`crate::bodies`), if any part is one.
+    pub bodies: Option<crate::bodies::Bodies>,
     /// The scene's index of each path's obstacle.
     obstacles: Vec<u32>,
     /// `x[start + i]` is the particle built `order[i]`-th.
@@ -750,8 +803,50 @@ pub struct MovingBoundary {
     /// The box of the placed particles, grown by a support radius: no fluid particle
     /// outside it has a moving neighbour.
     pub reach: (Vec3, Vec3),
-    /// The time the particles were last placed at, s.
+    /// The time the particles were last placed at, s, and the parts' poses then.
     pub placed_at: f64,
+    placed: Vec<Pose>,
+}
+
+/// What moves a part of the moving boundary.
+#[derive(Clone, Debug)]
+enum Driver {
+    Path(crate::scene::Path),
+    /// The index of a body in [`MovingBoundary::bodies`].
+    Body(usize),
+}
+
+impl MovingBoundary {
+    /// Each part's pose at time `t` (a body's: where it is now).
+    fn poses(&self, t: f64) -> Vec<Pose> {
+        self.drivers
+            .iter()
+            .map(|d| match d {
+                Driver::Path(p) => p.pose(t),
+                Driver::Body(k) => self.bodies.as_ref().expect("a body part has bodies").pose(*k),
+            })
+            .collect()
+    }
+
+    /// The velocity at time `t` of part `k`'s point at `x` (a body's: its rigid velocity now).
+    fn velocity(&self, k: usize, t: f64, x: Vec3) -> Vec3 {
+        match &self.drivers[k] {
+            Driver::Path(p) => p.velocity(t, x),
+            Driver::Body(b) => self.bodies.as_ref().expect("a body part has bodies").states()[*b].velocity_at(x),
+        }
+    }
+
+    /// The body (index into [`MovingBoundary::bodies`]) of each placed particle, key
+    /// order, or None for a particle on a path.
+    pub fn body_of_placed(&self) -> Vec<Option<u32>> {
+        self.order
+            .iter()
+            .map(|&j| match self.drivers[self.part[j as usize] as usize] {
+                Driver::Body(k) => Some(k as u32),
+                Driver::Path(_) => None,
+            })
+            .collect()
+    }
 }
 
 impl Boundary {
@@ -795,7 +890,19 @@ impl Boundary {
                 psi[index[j]] = own_psi[slot];
             }
         }
-        let paths: Vec<_> = obstacles.iter().map(|&k| scene.path_of(k as usize).expect("a moving obstacle has a path")).collect();
+        let bodies = crate::bodies::Bodies::new(scene);
+        let drivers: Vec<_> = obstacles
+            .iter()
+            .map(|&k| match scene.path_of(k as usize) {
+                Some(path) => Driver::Path(path),
+                None => Driver::Body(
+                    bodies
+                        .as_ref()
+                        .and_then(|b| b.obstacles().iter().position(|&o| o == k as usize))
+                        .expect("a moving obstacle without a path is a body"),
+                ),
+            })
+            .collect();
         let part: Vec<u32> = part.iter().map(|k| obstacles.iter().position(|o| o == k).expect("listed") as u32).collect();
         let friction = rest.iter().map(|&p| scene.friction_at(p)).collect();
         let start = b.x.len();
@@ -810,26 +917,29 @@ impl Boundary {
             part,
             psi,
             friction,
-            paths,
+            drivers,
+            bodies,
             obstacles,
             order: (0..m as u32).collect(),
             keys: vec![0; m],
             reach: (Vec3::ZERO, Vec3::ZERO),
             placed_at: f64::NAN,
+            placed: Vec::new(),
         });
         b.place(exec, grid, 0.0);
         b
     }
 
-    /// Places the moving particles at their paths' poses at time `t` and re-sorts them by
-    /// cell (their psi and friction with them); their velocities are zero until
-    /// [`Self::set_velocities`]. Nothing where nothing moves, or where they already are.
+    /// Places the moving particles at their parts' poses at time `t` (a path's then, a
+    /// body's now) and re-sorts them by cell (their psi and friction with them); their
+    /// velocities are zero until [`Self::set_velocities`]. Nothing where nothing moves, or
+    /// where they already are.
     pub fn place(&mut self, exec: Exec, grid: &GridGeometry, t: f64) {
         let Some(mv) = &mut self.moving else { return };
-        if mv.placed_at == t {
+        let poses = mv.poses(t);
+        if mv.placed_at == t && mv.placed == poses {
             return;
         }
-        let poses: Vec<_> = mv.paths.iter().map(|p| p.pose(t)).collect();
         let m = mv.rest.len();
         let mut at = vec![Vec3::ZERO; m];
         exec.fill(&mut at, |j| poses[mv.part[j] as usize].apply(mv.rest[j]));
@@ -853,19 +963,63 @@ impl Boundary {
         let (lo, hi) = placed.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         mv.reach = (lo - Vec3::splat(grid.cell_size), hi + Vec3::splat(grid.cell_size));
         mv.placed_at = t;
+        mv.placed = poses;
     }
 
     /// The moving particles' velocities over a step of `dt` from where they are placed:
-    /// `v_b = (x_b(t + dt) - x_b(t)) / dt` (a key frame's motion exactly; a sine's mean over
-    /// the step).
+    /// on a path `v_b = (x_b(t + dt) - x_b(t)) / dt` (a key frame's motion exactly; a sine's
+    /// mean over the step), on a body its rigid velocity at the step's start.
     pub fn set_velocities(&mut self, dt: f32) {
         let Some(mv) = &self.moving else { return };
         let t = mv.placed_at;
-        let poses: Vec<_> = mv.paths.iter().map(|p| p.pose(t + dt as f64)).collect();
+        let poses = mv.poses(t + dt as f64);
+        let rigid = mv.bodies.as_ref().map(|b| b.states()).unwrap_or_default();
         for (i, &j) in mv.order.iter().enumerate() {
             let j = j as usize;
             let b = mv.start + i;
-            self.v[b] = (poses[mv.part[j] as usize].apply(mv.rest[j]) - self.x[b]) / dt;
+            let k = mv.part[j] as usize;
+            self.v[b] = match mv.drivers[k] {
+                Driver::Path(_) => (poses[k].apply(mv.rest[j]) - self.x[b]) / dt,
+                Driver::Body(n) => rigid[n].velocity_at(self.x[b]),
+            };
+        }
+    }
+
+    /// The rigid bodies, if any.
+    pub fn bodies(&self) -> Option<&crate::bodies::Bodies> {
+        self.moving.as_ref().and_then(|m| m.bodies.as_ref())
+    }
+
+    /// Whether rigid bodies are among the moving parts.
+    pub fn has_bodies(&self) -> bool {
+        self.moving.as_ref().is_some_and(|m| m.bodies.is_some())
+    }
+
+    /// Advances the bodies over a step of `dt` under the fluid's forces on the moving
+    /// particles (`forces`, [`moving_forces`]).
+    pub fn advance_bodies(&mut self, dt: f32, forces: &[[Vec3; 2]]) {
+        let Some(mv) = &mut self.moving else { return };
+        let body = mv.body_of_placed();
+        let Some(bodies) = &mut mv.bodies else { return };
+        let wrench = bodies.wrenches(&self.x[mv.start..], &body, forces);
+        bodies.advance(dt, wrench);
+    }
+
+    /// Puts the bodies where a checkpoint has them ([`crate::bodies::Bodies::load`]).
+    pub fn load_bodies(&mut self, saved: &[crate::checkpoint::BodySave]) {
+        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
+            b.load(saved);
+        }
+    }
+
+    /// The bodies' kept state ([`crate::bodies::Bodies::keep`]), or back to it.
+    pub fn keep_bodies(&mut self, keep: bool) {
+        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
+            if keep {
+                b.keep()
+            } else {
+                b.restore()
+            }
         }
     }
 
@@ -910,7 +1064,7 @@ impl MovingBoundary {
     /// Its particles at time `t`, in build order, where their paths put them (what the
     /// force probes sum over; the solver's placement is the same, key-sorted).
     pub fn at(&self, t: f64) -> Vec<MovingSample> {
-        let poses: Vec<_> = self.paths.iter().map(|p| p.pose(t)).collect();
+        let poses = self.poses(t);
         (0..self.rest.len())
             .map(|j| {
                 let k = self.part[j] as usize;
@@ -919,7 +1073,7 @@ impl MovingBoundary {
                     x,
                     psi: self.psi[j],
                     friction: self.friction[j],
-                    v: self.paths[k].velocity(t, x),
+                    v: self.velocity(k, t, x),
                     obstacle: self.obstacles[k] as usize,
                 }
             })

@@ -35,7 +35,7 @@
 //!   chain of 2-4 particles sliding single file ahead of the water is not the front).
 
 use crate::kernel::CubicSpline;
-use crate::passes::{viscosity_factor, wall_drag, Boundary, VISCOSITY_SOFTENING};
+use crate::passes::{wall_reaction, Boundary, Params};
 use crate::scene::{BoundaryPart, ForceTarget, ProbeKind, Scene};
 use crate::Exec;
 use glam::{DVec3, IVec3, Vec3};
@@ -129,10 +129,11 @@ pub struct Probes {
     pressure_columns: Vec<bool>,
     gauges: Vec<Gauge>,
     kernel: CubicSpline,
+    /// The solver's constants (the pair forces are its terms' reactions).
+    params: Params,
     volume: f32,
     mass: f32,
     rest_density: f32,
-    viscosity_factor: f32,
     spacing: f32,
     floor: f32,
     planar: bool,
@@ -222,7 +223,7 @@ impl Probes {
             volume: scene.particle_mass() / sim.rest_density,
             mass: scene.particle_mass(),
             rest_density: sim.rest_density,
-            viscosity_factor: viscosity_factor(sim.dimensions),
+            params: Params::from_scene(scene),
             spacing: sim.spacing,
             floor: min.y + 0.5 * sim.spacing,
             planar: scene.is_planar(),
@@ -303,15 +304,12 @@ impl Probes {
     }
 
     /// The force the fluid exerts on each of the boundary particles of `patch`, pressure
-    /// and friction apart: the reactions to the terms the solver gives the fluid
-    /// (`crate::passes`), `F_b = m psi_b (p_i / rho_i^2 + p_b / rho0^2) gradW_ib` (p_b = 0
-    /// for a mirrored boundary, whose term is the p_i one) and, where the wall has
-    /// friction, `F_b = -m 2 (d + 2) / rho_i` times the pair's `passes::wall_drag` (of the
-    /// velocity relative to a moving wall's). Particles without a density (flying, lost)
-    /// exert none.
+    /// and friction apart: the reactions to the terms the solver gives the fluid,
+    /// `passes::wall_reaction` (p_b = 0 for a mirrored boundary, whose term is the p_i
+    /// one; the friction of the velocity relative to a moving wall's). Particles without a
+    /// density (flying, lost) exert none.
     fn boundary_forces(&self, st: &State, patch: &Patch, b: &Walls) -> Vec<(DVec3, DVec3)> {
         let k = &self.kernel;
-        let eps = VISCOSITY_SOFTENING * k.h2();
         let inv_rho0_2 = 1.0 / (self.rest_density * self.rest_density);
         let mut forces = vec![(DVec3::ZERO, DVec3::ZERO); patch.members.len()];
         for i in 0..st.x.len() {
@@ -328,15 +326,11 @@ impl Probes {
                 if r.length_squared() >= k.h2() {
                     continue;
                 }
-                let g = k.grad_w(r);
                 let pb = b.p.get(m).map_or(0.0, |p| p * inv_rho0_2);
-                forces[slot].0 += (self.mass * b.psi[m] * (pi_rho2 + pb) * g).as_dvec3();
-                let nu = b.friction[m];
-                if nu > 0.0 {
-                    let vi = b.v.map_or(st.v[i], |v| st.v[i] - v[m]);
-                    let drag = -self.mass * self.viscosity_factor / rho * wall_drag(nu, b.psi[m], vi, r, g, eps);
-                    forces[slot].1 += drag.as_dvec3();
-                }
+                let vi = b.v.map_or(st.v[i], |v| st.v[i] - v[m]);
+                let (p, f) = wall_reaction(&self.params, b.psi[m], b.friction[m], pi_rho2 + pb, rho, vi, r, k.grad_w(r));
+                forces[slot].0 += p.as_dvec3();
+                forces[slot].1 += f.as_dvec3();
             }
         }
         forces

@@ -511,6 +511,7 @@ impl Simulation {
         self.exec.fill(&mut g.p, |i| f.p[i]);
         g.id.resize(f.id.len(), 0);
         self.exec.fill(&mut g.id, |i| f.id[i]);
+        self.world.boundary.keep_bodies(true);
     }
 
     /// Wall-clock ms of each pass of the last step, in step order (`predict_advection`,
@@ -610,10 +611,19 @@ impl Simulation {
     /// fluid in the grid, then the flying particles ballistically.
     fn integrate(&mut self) -> Motion {
         let (n, m) = (self.active, self.moving);
-        let nb = self.world.with(&self.lists, &self.walls.p);
         let f = &mut self.f;
         // p / rho^2 in p_next, free after the pressure solve.
         passes::pressure_over_density2(self.exec, &f.rho[..n], &f.p[..n], &mut f.p_next[..n]);
+        if self.world.boundary.has_bodies() {
+            // The fluid's push on the bodies over this step, and their step under it.
+            let b = &self.world.boundary;
+            let mut forces = vec![[Vec3::ZERO; 2]; b.x.len() - b.still()];
+            let (p_rho2, g) = (&f.p_next[..n], &self.world.grid);
+            passes::moving_forces(self.exec, &self.params, g, &self.fluid_ranges, &f.x, &f.v[..n], &f.rho[..n], p_rho2, b, &mut forces);
+            self.world.boundary.advance_bodies(self.params.dt, &forces);
+            self.timer.lap("moving_forces");
+        }
+        let nb = self.world.with(&self.lists, &self.walls.p);
         let (x, rho, p_rho2) = (&f.x[..n], &f.rho[..n], &f.p_next[..n]);
         let (x_new, v_new) = (&mut f.s[..m], &mut f.d_ii[..m]);
         let (x_new, x_fly) = x_new.split_at_mut(n);
@@ -715,6 +725,7 @@ impl Simulation {
             x: self.f.x.clone(),
             v: self.f.v.clone(),
             p: self.f.p.clone(),
+            bodies: self.world.boundary.bodies().map_or_else(Vec::new, |b| b.save()),
         }
     }
 
@@ -730,6 +741,11 @@ impl Simulation {
         s.f.x = ck.x;
         s.f.v = ck.v;
         s.f.p = ck.p;
+        let bodies = s.world.boundary.bodies().map_or(0, |b| b.obstacles().len());
+        if ck.bodies.len() != bodies {
+            return Err(Error::Scene(format!("the checkpoint holds {} rigid bodies but its scene has {bodies}", ck.bodies.len())));
+        }
+        s.world.boundary.load_bodies(&ck.bodies);
         s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
         s.clock.last.step = ck.step;
         s.settle();
@@ -799,6 +815,16 @@ impl Simulation {
     /// empty for a mirrored boundary, whose particles have none of their own.
     pub fn boundary_pressures(&self) -> &[f32] {
         &self.walls.p
+    }
+
+    /// The rigid bodies now (`crate::bodies`), in obstacle order; none without any.
+    pub fn bodies(&self) -> Vec<crate::bodies::BodyState> {
+        self.world.boundary.bodies().map_or_else(Vec::new, |b| b.states())
+    }
+
+    /// Each rigid body's pose now (obstacle index, pose).
+    pub fn body_poses(&self) -> Vec<(usize, crate::scene::Pose)> {
+        self.world.boundary.bodies().map_or_else(Vec::new, |b| (0..b.obstacles().len()).map(|k| (b.obstacles()[k], b.pose(k))).collect())
     }
 
     /// Boundary particle positions (key order) and their psi = rho0 V_b.
@@ -902,6 +928,7 @@ impl Stepper for Simulation {
         }
         self.exec.fill(&mut f.p, |i| g.p[i]);
         self.exec.fill(&mut f.id, |i| g.id[i]);
+        self.world.boundary.keep_bodies(false);
         // The clock is the kept state's (take_step): its search puts the moving obstacles
         // back where they were.
         self.settle();

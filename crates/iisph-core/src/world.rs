@@ -70,6 +70,13 @@ fn check_moving_start(scene: &Scene, grid: &crate::grid::GridGeometry, b: &Bound
     }
     let k = (0..scene.obstacles.len())
         .find(|&k| scene.path_of(k).is_some_and(|p| p.pose(0.0).offset != Vec3::ZERO || p.pose(0.0).rotation != glam::Quat::IDENTITY));
+    let body = (0..scene.obstacles.len()).find(|&k| scene.obstacles[k].body.as_ref().is_some_and(|b| b.angle != 0.0));
+    if let (None, Some(k)) = (k, body) {
+        return Err(Error::Scene(format!(
+            "obstacle {k}, a body turned by its angle, starts within half a spacing of {covered} fluid particles: start it \
+             clear of the water"
+        )));
+    }
     let which = k.map_or("a moving obstacle".to_string(), |k| format!("obstacle {k}"));
     Err(Error::Scene(format!(
         "{which} starts, at t = 0, within half a spacing of {covered} fluid particles: its motion must start where the obstacle \

@@ -190,9 +190,14 @@ fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<()
 
 /// Why `scene` runs on the CPU solvers only, if it does: a solved boundary pressure (Band
 /// et al. 2018's boundary rows are not ported to the GPU; the mirrored and extrapolated
-/// ones are).
+/// ones are), or rigid bodies (the fluid's force on them is not summed on the GPU yet).
 pub fn cpu_only(scene: &Scene) -> Option<String> {
     let b = scene.solver.boundary_pressure;
+    if let Some(k) = scene.obstacles.iter().position(|o| o.body.is_some()) {
+        return Some(format!(
+            "obstacle {k} is a rigid body: bodies run on the CPU solvers (--backend seq or rayon) so far, not on the GPU"
+        ));
+    }
     (b == iisph_core::BoundaryPressure::Solved).then(|| {
         format!("solver.boundary_pressure = \"{}\" runs on the CPU solvers (--backend seq or rayon) so far, not on the GPU", b.name())
     })
@@ -699,6 +704,7 @@ impl GpuSimulation {
             x,
             v,
             p,
+            bodies: Vec::new(),
         })
     }
 

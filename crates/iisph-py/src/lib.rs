@@ -261,6 +261,21 @@ impl Simulation {
         Ok(d)
     }
 
+    /// The scene's rigid bodies (its ``[obstacle.body]`` tables) now, by column as ``iisph
+    /// run`` writes them to bodies.csv: ``obstacle.N.x`` ... the centre of mass (m), the
+    /// rotation (2D ``angle`` in degrees, 3D the quaternion ``qw qx qy qz``), the velocity
+    /// (m/s) and angular velocity (degrees/s), and the fluid's force (N; 2D N/m) and torque
+    /// about the centre of mass over the last step. Empty for a scene without bodies.
+    fn bodies<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let scene = self.solver.scene();
+        let values = self.solver.bodies().iter().flat_map(|b| b.values(scene.is_planar())).collect::<Vec<_>>();
+        for (name, v) in iisph_core::bodies::columns(scene).iter().zip(values) {
+            d.set_item(name, v)?;
+        }
+        Ok(d)
+    }
+
     /// The fluid's surface mesh now (splashsurf_lib's marching cubes, as ``iisph run
     /// --mesh-every`` writes it): ``(vertices, triangles)``, float32 (V, 3) in metres and
     /// uint32 (T, 3) vertex indices, outward. The settings default from the scene (particle

@@ -258,6 +258,25 @@ impl Solver {
         each!(self, s => s.time())
     }
 
+    /// The rigid bodies now, in obstacle order (`iisph_core::bodies`; bodies run on the
+    /// CPU backends).
+    pub fn bodies(&self) -> Vec<iisph_core::bodies::BodyState> {
+        match self {
+            Solver::Cpu(s) => s.bodies(),
+            #[cfg(feature = "gpu")]
+            Solver::Gpu(_) => Vec::new(),
+        }
+    }
+
+    /// Each body's pose now: where its obstacle as built is (obstacle index, pose).
+    pub fn body_poses(&self) -> Vec<(usize, iisph_core::scene::Pose)> {
+        match self {
+            Solver::Cpu(s) => s.body_poses(),
+            #[cfg(feature = "gpu")]
+            Solver::Gpu(_) => Vec::new(),
+        }
+    }
+
     /// The statistics of the last step (of the initial state before the first).
     pub fn last_stats(&self) -> StepStats {
         each!(self, s => s.last_stats())
@@ -436,6 +455,7 @@ impl FrameRenderer {
     pub fn render(&mut self, sim: &Solver) -> Result<f64, SolverError> {
         let ctx = render_device(self.ctx.as_ref(), sim);
         self.renderer.set_time(sim.time());
+        self.renderer.set_bodies(sim.body_poses());
         match sim {
             Solver::Gpu(s) => self.renderer.render(ctx, s.scene(), Particles::Gpu(s)),
             Solver::Cpu(s) => {

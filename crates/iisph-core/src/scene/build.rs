@@ -47,7 +47,7 @@ impl Scene {
         let (mut moving_x, mut moving_part) = (Vec::new(), Vec::new());
         for (k, o) in self.obstacles.iter().enumerate() {
             let samples = self.obstacle_samples(o);
-            if o.motion.is_some() {
+            if o.moves() {
                 moving_part.extend(std::iter::repeat_n(k as u32, samples.len()));
                 moving_x.extend(samples);
             } else {

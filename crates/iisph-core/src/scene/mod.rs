@@ -5,6 +5,7 @@
 //! A scene is data: lengths in metres, times in seconds, densities in kg/m^3. Unknown keys
 //! are refused, so a typo never silently falls back to a default.
 
+mod body;
 mod build;
 mod load;
 mod mesh;
@@ -13,6 +14,7 @@ mod schema;
 mod shape;
 mod validate;
 
+pub use body::BodySpec;
 pub use build::Setup;
 pub use load::parse_override;
 pub use motion::{Motion, MotionKind, Path, Pose};
@@ -318,7 +320,7 @@ impl Scene {
     }
 
     /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
-    fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
+    pub(crate) fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
         let s = self.simulation.spacing;
         let (min, max) = self.extent(self.domain.min, self.domain.max);
         let extent = max - min;
@@ -642,6 +644,7 @@ mod tests {
             mesh: None,
             corners: None,
             motion: None,
+            body: None,
         });
         assert!(s.validate().unwrap_err().to_string().contains("overlaps obstacle"));
         let mut s = base;

@@ -267,9 +267,9 @@ impl Scene {
         o.motion.as_ref().map(|m| Path::new(m, self.simulation.scale, 0.5 * (lo + hi)))
     }
 
-    /// Whether any obstacle moves.
+    /// Whether any obstacle moves (on a path or as a body).
     pub fn has_moving_parts(&self) -> bool {
-        self.obstacles.iter().any(|o| o.motion.is_some())
+        self.obstacles.iter().any(|o| o.moves())
     }
 
     /// What is wrong with the obstacles' motions, if anything: a motion's own keys, its

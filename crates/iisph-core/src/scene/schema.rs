@@ -16,6 +16,7 @@ pub const BUNDLED: &[(&str, &str)] = &[
     ("hydrostatic_2d", include_str!("../../../../scenes/hydrostatic_2d.toml")),
     ("dam_break_pressure_2d", include_str!("../../../../scenes/dam_break_pressure_2d.toml")),
     ("wave_flume_2d", include_str!("../../../../scenes/wave_flume_2d.toml")),
+    ("crate_dam_break_2d", include_str!("../../../../scenes/crate_dam_break_2d.toml")),
 ];
 
 /// The scene `iisph run` uses when none is named.
@@ -319,6 +320,17 @@ pub struct Obstacle {
     /// stays where it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motion: Option<super::Motion>,
+    /// A rigid body (`[obstacle.body]`, `scene/body.rs`): the obstacle moves by the forces
+    /// of the water, its weight and its contacts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub body: Option<super::BodySpec>,
+}
+
+impl Obstacle {
+    /// Whether it moves: on a path or as a body.
+    pub fn moves(&self) -> bool {
+        self.motion.is_some() || self.body.is_some()
+    }
 }
 
 /// The shape of an `[[obstacle]]`, inscribed in its box.

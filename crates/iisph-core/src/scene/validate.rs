@@ -14,7 +14,11 @@ impl Scene {
         if walls > MAX_PARTICLES {
             return Err(bad(self.too_many(self.fluid_estimate(), walls)));
         }
-        self.check_fluids().and_then(|_| self.check_obstacles()).and_then(|_| self.check_motions()).map_err(bad)?;
+        self.check_fluids()
+            .and_then(|_| self.check_obstacles())
+            .and_then(|_| self.check_motions())
+            .and_then(|_| (0..self.obstacles.len()).try_for_each(|k| self.check_body(k)))
+            .map_err(bad)?;
         let fluid = self.fluid_estimate();
         if fluid.saturating_add(walls) > MAX_PARTICLES {
             return Err(bad(self.too_many(fluid, walls)));
@@ -358,11 +362,16 @@ impl Scene {
                     let (lo, hi) = self.extent(o.min, o.max);
                     q.cmpge(lo - Vec3::splat(s)).all() && q.cmple(hi + Vec3::splat(s)).all()
                 };
-                if let Some(k) = self.obstacles.iter().position(|o| o.motion.is_some() && on(o)) {
+                if let Some(k) = self.obstacles.iter().position(|o| o.moves() && on(o)) {
                     return Err(format!("the sensor is on obstacle {k}, which moves: pressure on a moving obstacle is not measured yet"));
                 }
             }
             ProbeKind::Force => {
+                if let Ok(super::ForceTarget::Part(super::BoundaryPart::Obstacle(k))) = self.force_target(p) {
+                    if self.obstacles[k].body.is_some() {
+                        return Err(format!("obstacle {k} is a body: the force on it is written to bodies.csv, not probed"));
+                    }
+                }
                 self.force_target(p)?;
             }
             ProbeKind::Kinetic => {}

@@ -12,6 +12,7 @@ pub(crate) mod water;
 use crate::{Error, GpuContext, GpuSimulation};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
+use iisph_core::scene::Pose;
 use iisph_core::Scene;
 use shared::{begin, pipeline, texture, Depth, COLOR_FORMAT, DEPTH_FORMAT};
 use std::time::Instant;
@@ -161,8 +162,9 @@ fn box_triangles(lo: Vec3, hi: Vec3, color: [f32; 4], out: &mut Vec<SolidVertex>
 
 /// The container of `scene` as triangles: the solid ones (floor, obstacles, and the walls
 /// of a 2D scene), then the translucent ones (the walls of a 3D scene); with their counts.
-/// A moving obstacle is drawn where its path puts it at time `t`.
-fn container_triangles(scene: &Scene, t: f64) -> (Vec<SolidVertex>, u32, u32) {
+/// A moving obstacle is drawn where its path puts it at time `t`, a body at its pose in
+/// `bodies` (obstacle index, pose).
+fn container_triangles(scene: &Scene, t: f64, bodies: &[(usize, Pose)]) -> (Vec<SolidVertex>, u32, u32) {
     let (walls, _) = scene.solid_boxes();
     let (mut solid, mut glass) = (Vec::new(), Vec::new());
     for (k, (lo, hi)) in walls.into_iter().enumerate() {
@@ -182,8 +184,8 @@ fn container_triangles(scene: &Scene, t: f64) -> (Vec<SolidVertex>, u32, u32) {
             let vertex = |(p, n): (Vec3, Vec3)| SolidVertex { pos: p.to_array(), normal: n.to_array(), color: SOLID_COLOR };
             solid.extend(shape.triangles().into_iter().map(vertex));
         }
-        if let Some(path) = scene.path_of(k) {
-            let pose = path.pose(t);
+        let pose = scene.path_of(k).map(|p| p.pose(t)).or_else(|| bodies.iter().find(|b| b.0 == k).map(|b| b.1));
+        if let Some(pose) = pose {
             for v in &mut solid[first..] {
                 v.pos = pose.apply(Vec3::from(v.pos)).to_array();
                 v.normal = (pose.rotation * Vec3::from(v.normal)).to_array();
@@ -226,8 +228,9 @@ pub struct Renderer {
     /// Eye and target replacing the scene camera's (the viewer's orbit camera).
     camera_override: Option<(Vec3, Vec3)>,
     /// The simulated time of the next frame, s, where the moving obstacles are drawn
-    /// ([`Renderer::set_time`]).
+    /// ([`Renderer::set_time`]), and the rigid bodies' poses ([`Renderer::set_bodies`]).
     time: f64,
+    bodies: Vec<(usize, Pose)>,
 }
 
 /// Bytes per row of the readback, padded to wgpu's copy alignment.
@@ -325,12 +328,18 @@ impl Renderer {
             water,
             camera_override: None,
             time: 0.0,
+            bodies: Vec::new(),
         })
     }
 
     /// Draws the next frames' moving obstacles where their paths put them at `t` (s).
     pub fn set_time(&mut self, t: f64) {
         self.time = t;
+    }
+
+    /// Draws the next frames' rigid bodies at these poses (obstacle index, pose).
+    pub fn set_bodies(&mut self, poses: Vec<(usize, Pose)>) {
+        self.bodies = poses;
     }
 
     pub fn settings(&self) -> &RenderSettings {
@@ -483,7 +492,7 @@ impl Renderer {
         // A container with moving obstacles is built again for every frame.
         if self.settings.show_container && (self.container.is_none() || scene.has_moving_parts()) {
             use wgpu::util::DeviceExt;
-            let (vertices, n_solid, n_glass) = container_triangles(scene, self.time);
+            let (vertices, n_solid, n_glass) = container_triangles(scene, self.time, &self.bodies);
             let buffer = ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("container"),
                 contents: bytemuck::cast_slice(&vertices),

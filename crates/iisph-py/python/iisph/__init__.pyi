@@ -86,6 +86,12 @@ class Simulation:
         (NAME_pressure_x, ..., NAME_friction_x, ..., NAME_torque_pressure_x, ...; 2D: per
         metre, x and y, torques about z), J for kinetic (2D: J/m), as probes.csv has them;
         empty without probes."""
+    def bodies(self) -> Dict[str, float]:
+        """The rigid bodies ([obstacle.body]) now, by column as bodies.csv has them:
+        obstacle.N.x ... the centre of mass (m), the rotation (2D angle in degrees, 3D the
+        quaternion qw qx qy qz), velocity (m/s), angular velocity (degrees/s), and the
+        fluid's force (N; 2D N/m) and torque about the centre of mass over the last step;
+        empty without bodies."""
     @property
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
