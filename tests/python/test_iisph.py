@@ -419,10 +419,11 @@ def test_a_moving_obstacle_runs_from_python_and_matches_the_cli(tmp_path):
 
 def test_a_rigid_body_runs_from_python_and_matches_the_cli(tmp_path):
     """crate_dam_break_2d's crate ([obstacle.body]) from Python: bodies() by column, the
-    same values as the last row of `iisph run`'s bodies.csv after the same steps; the crate
-    starts on the pool's surface and settles into it; a bad body raises ValueError."""
-    short = {"simulation.end_time": "0.1", "simulation.steps_per_frame": "10"}
-    sim = iisph.Simulation("crate_dam_break_2d", backend="seq", overrides=short)
+    same state as `iisph run` after the same (fixed) steps and the values of the last row
+    of its bodies.csv; the crate starts on the pool's surface and settles into it; a bad
+    body raises ValueError."""
+    fixed = {"simulation.adaptive_time_step": "false"}
+    sim = iisph.Simulation("crate_dam_break_2d", backend="seq", overrides=fixed)
     cols = list(sim.bodies())
     assert cols[:4] == ["obstacle.0.x", "obstacle.0.y", "obstacle.0.angle", "obstacle.0.vx"]
     assert abs(sim.bodies()["obstacle.0.y"] - 0.16) < 1e-6
@@ -430,8 +431,9 @@ def test_a_rigid_body_runs_from_python_and_matches_the_cli(tmp_path):
     got = sim.bodies()
     assert 0.1 < got["obstacle.0.y"] < 0.16 and got["obstacle.0.vy"] < 0.0, got
     out = tmp_path / "run"
-    cli("run", "crate_dam_break_2d", "--backend", "seq", "--set", "simulation.end_time=0.1",
-        "--set", "simulation.steps_per_frame=10", "--out", str(out))
+    cli("run", "crate_dam_break_2d", "--backend", "seq", "--until", "0.1", "--set", "simulation.adaptive_time_step=false",
+        "--out", str(out))
+    assert sim.state_hash() == json.loads((out / "summary.json").read_text())["state_hash"]
     rows = (out / "bodies.csv").read_text().splitlines()
     assert rows[0].split(",") == ["time"] + cols
     last = [float(c) for c in rows[-1].split(",")]
