@@ -10,8 +10,9 @@
 //!    its rigid velocity there, `v + omega x (x - c)` (in the source term and the wall
 //!    friction, as an obstacle on a path);
 //! 2. after the pressure solve the fluid's force on each of its particles is the reaction to
-//!    the terms the fluid's integration takes from it (`crate::passes::moving_forces`),
-//!    summed in a fixed order into a force and a torque about the centre of mass;
+//!    the terms the fluid's integration takes from it (`crate::passes::moving_forces`; on
+//!    the GPU its twin `moving_forces.wgsl`, read back), summed in a fixed order on the
+//!    host into a force and a torque about the centre of mass;
 //! 3. rapier advances the body over the step with that force, its weight and its contacts
 //!    (semi-implicit Euler); the next step's placement reads the new pose.
 //!

@@ -990,6 +990,16 @@ impl Boundary {
         self.moving.as_ref().and_then(|m| m.bodies.as_ref())
     }
 
+    /// The rigid bodies' states now, in obstacle order (none without any).
+    pub fn body_states(&self) -> Vec<crate::bodies::BodyState> {
+        self.bodies().map_or_else(Vec::new, |b| b.states())
+    }
+
+    /// Each rigid body's pose now (obstacle index, pose).
+    pub fn body_poses(&self) -> Vec<(usize, Pose)> {
+        self.bodies().map_or_else(Vec::new, |b| (0..b.obstacles().len()).map(|k| (b.obstacles()[k], b.pose(k))).collect())
+    }
+
     /// Whether rigid bodies are among the moving parts.
     pub fn has_bodies(&self) -> bool {
         self.moving.as_ref().is_some_and(|m| m.bodies.is_some())

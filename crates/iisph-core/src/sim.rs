@@ -819,12 +819,12 @@ impl Simulation {
 
     /// The rigid bodies now (`crate::bodies`), in obstacle order; none without any.
     pub fn bodies(&self) -> Vec<crate::bodies::BodyState> {
-        self.world.boundary.bodies().map_or_else(Vec::new, |b| b.states())
+        self.world.boundary.body_states()
     }
 
     /// Each rigid body's pose now (obstacle index, pose).
     pub fn body_poses(&self) -> Vec<(usize, crate::scene::Pose)> {
-        self.world.boundary.bodies().map_or_else(Vec::new, |b| (0..b.obstacles().len()).map(|k| (b.obstacles()[k], b.pose(k))).collect())
+        self.world.boundary.body_poses()
     }
 
     /// Boundary particle positions (key order) and their psi = rho0 V_b.

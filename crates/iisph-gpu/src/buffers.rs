@@ -59,6 +59,8 @@ pub enum Len {
     Keys,
     /// One per moving boundary particle (`[obstacle.motion]`).
     Moving,
+    /// Two per moving boundary particle where rigid bodies are among them, else none.
+    BodyForces,
     /// The `moving` header ([`MOVING_HEADER`] words) and one key per moving particle.
     MovingWords,
     /// The staging of a step's placement: a position (4 words), a friction and a `moving`
@@ -83,6 +85,8 @@ pub struct Counts {
     pub boundary: u64,
     /// Moving boundary particles (the last `moving` of `boundary`).
     pub moving: u64,
+    /// Their force records where rigid bodies are among them (2 per particle), else 0.
+    pub body_forces: u64,
     /// Boundary particles with a pressure of their own: all of them or none.
     pub own_boundary: u64,
     pub keys: u64,
@@ -97,6 +101,7 @@ impl Counts {
             fluid: fluid as u64,
             boundary: boundary as u64,
             moving: 0,
+            body_forces: 0,
             own_boundary: if own_pressure { boundary as u64 } else { 0 },
             keys: grid.key_count as u64,
             spread: grid.dims.iter().sum::<u32>() as u64,
@@ -124,6 +129,7 @@ impl Array {
             Len::OwnBoundary => c.own_boundary,
             Len::Keys => c.keys,
             Len::Moving => c.moving,
+            Len::BodyForces => c.body_forces,
             Len::MovingWords => MOVING_HEADER as u64 + c.moving,
             Len::MovingStage => MOVING_HEADER as u64 + 6 * c.moving,
             Len::Spread => c.spread,
@@ -325,6 +331,9 @@ arrays! {
     moving: [U32; MovingWords];
     /// Their velocities over the step, m/s (xyz; in `moving`'s order).
     boundary_v: [Vec4; Moving];
+    /// Rigid bodies: the fluid's pressure and friction force on each moving particle
+    /// (moving_forces), read back each step; one element without bodies.
+    moving_force: [Vec4; BodyForces];
     /// The next placement, written before the step and copied into `boundary`,
     /// `boundary_friction` and `moving` after integrate (positions, frictions, then the
     /// `moving` words).

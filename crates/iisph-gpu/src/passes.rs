@@ -61,6 +61,11 @@ passes! {
     accept_pressure: Particles "accept_pressure.wgsl" [p_next: Read, p: ReadWrite];
     /// Loop: the mean residual and the stopping rule; empties the dispatch once it holds.
     reduce_residual: Single "solve.wgsl" [stats: ReadWrite, args: ReadWrite, residual_partials: Read, density_partials: Read];
+    /// Rigid bodies only, after the loop: the fluid's force on each moving particle, read
+    /// back and summed per body on the host (passes.rs `moving_forces`).
+    moving_forces: Walks "moving_forces.wgsl" [
+        v: Read, rho: Read, p: Read, boundary_friction: Read, boundary_v: Read, moving_force: ReadWrite,
+    ];
     /// x_new, v_new = v_adv + dt a_p (ballistic when flying), the checks and the top speed.
     integrate: Walks "integrate.wgsl" [rho: Read, p: Read, x_new: ReadWrite, v_new: ReadWrite, stats: ReadWrite, boundary_p: Read];
     /// WCSPH: the Tait pressure from rho.

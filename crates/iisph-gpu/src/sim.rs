@@ -127,7 +127,8 @@ pub enum LoopChunk {
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
     let walls = scene.wall_estimate();
     let own = if scene.solver.boundary_pressure.is_mirrored() { 0 } else { walls };
-    let counts = Counts { fluid: scene.fluid_estimate(), boundary: walls, moving: 0, own_boundary: own, keys: key_count, spread: 0 };
+    let counts =
+        Counts { fluid: scene.fluid_estimate(), boundary: walls, moving: 0, body_forces: 0, own_boundary: own, keys: key_count, spread: 0 };
     let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
     declared_bytes(&counts).saturating_add(RadixSort::scan_bytes(fluid)).saturating_add(1 << 20)
 }
@@ -136,7 +137,7 @@ pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
 /// (the arrays of one element per fluid particle or workgroup; aliases count once).
 pub fn bytes_per_fluid_particle() -> f64 {
     let n = 1 << 20;
-    let counts = Counts { fluid: n, boundary: 0, moving: 0, own_boundary: 0, keys: 0, spread: 0 };
+    let counts = Counts { fluid: n, boundary: 0, moving: 0, body_forces: 0, own_boundary: 0, keys: 0, spread: 0 };
     let per_fluid = |a: &&crate::buffers::Array| matches!(a.len, Len::Fluid | Len::FluidWorkgroups | Len::PerWorkgroup);
     let fluid: u64 = ARRAYS.iter().filter(per_fluid).map(|a| a.allocated(&counts)).sum();
     (fluid + RadixSort::scan_bytes(n as u32)) as f64 / n as f64
@@ -190,14 +191,9 @@ fn check_bindings(ctx: &GpuContext, scene: &Scene, counts: &Counts) -> Result<()
 
 /// Why `scene` runs on the CPU solvers only, if it does: a solved boundary pressure (Band
 /// et al. 2018's boundary rows are not ported to the GPU; the mirrored and extrapolated
-/// ones are), or rigid bodies (the fluid's force on them is not summed on the GPU yet).
+/// ones are).
 pub fn cpu_only(scene: &Scene) -> Option<String> {
     let b = scene.solver.boundary_pressure;
-    if let Some(k) = scene.obstacles.iter().position(|o| o.body.is_some()) {
-        return Some(format!(
-            "obstacle {k} is a rigid body: bodies run on the CPU solvers (--backend seq or rayon) so far, not on the GPU"
-        ));
-    }
     (b == iisph_core::BoundaryPressure::Solved).then(|| {
         format!("solver.boundary_pressure = \"{}\" runs on the CPU solvers (--backend seq or rayon) so far, not on the GPU", b.name())
     })
@@ -221,6 +217,7 @@ impl GpuSimulation {
         let own_pressure = k.own_boundary_pressure();
         let mut counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
         counts.moving = boundary.moving.as_ref().map_or(0, |m| (boundary.x.len() - m.start) as u64);
+        counts.body_forces = if boundary.has_bodies() { 2 * counts.moving } else { 0 };
         check_bindings(&ctx, &scene, &counts)?;
         let groups_x = ctx.limits.max_compute_workgroups_per_dimension.min(65_535);
         let params = GpuParams::new(&k, grid, &scene, fluid_x.len(), boundary.x.len(), groups_x);
@@ -309,6 +306,16 @@ impl GpuSimulation {
 
     pub fn fluid_count(&self) -> usize {
         self.n as usize
+    }
+
+    /// The rigid bodies now, in obstacle order (`iisph_core::bodies`; none without any).
+    pub fn bodies(&self) -> Vec<iisph_core::bodies::BodyState> {
+        self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.body_states())
+    }
+
+    /// Each rigid body's pose now (obstacle index, pose).
+    pub fn body_poses(&self) -> Vec<(usize, iisph_core::scene::Pose)> {
+        self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.body_poses())
     }
 
     pub fn scene(&self) -> &Scene {
@@ -448,8 +455,11 @@ impl GpuSimulation {
             let v4: Vec<[f32; 4]> = m.boundary.v[mv.start..].iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
             self.ctx.queue.write_buffer(&self.buffers.boundary_v, 0, bytemuck::cast_slice(&v4));
             // The next placement is staged once the GPU has the step's first work
-            // (`stage_moving`), so the host places while the GPU runs.
-            m.next_placement = Some(ends_at.unwrap_or(self.clock.time + step.dt as f64));
+            // (`stage_moving`), so the host places while the GPU runs; with rigid bodies
+            // once they have moved, after the pressure loop (`push_bodies`).
+            if !m.boundary.has_bodies() {
+                m.next_placement = Some(ends_at.unwrap_or(self.clock.time + step.dt as f64));
+            }
         }
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
         if self.keep_due {
@@ -475,8 +485,31 @@ impl GpuSimulation {
             // The boundary pressures of the final iterate, which integrate reads.
             ps.extrapolate_boundary.encode(&mut encoder, t);
         }
+        let encoder = self.push_bodies(encoder, ends_at.unwrap_or(self.clock.time + step.dt as f64))?;
+        let (ps, t) = (&self.passes, self.timer.as_ref());
+        let mut encoder = encoder;
         ps.integrate.encode(&mut encoder, t);
         self.finish_step(encoder, start, ends_at)
+    }
+
+    /// Rigid bodies (none: `encoder` back as it is): the fluid's force on the moving
+    /// particles (`moving_forces`), submitted with what `encoder` holds and read back,
+    /// advances the bodies on the host, and their placement at `step_end` is staged for
+    /// the step's copy after integrate. Returns the encoder for the rest of the step.
+    fn push_bodies(&mut self, mut encoder: wgpu::CommandEncoder, step_end: f64) -> Result<wgpu::CommandEncoder, Error> {
+        if !self.moving.as_ref().is_some_and(|m| m.boundary.has_bodies()) {
+            return Ok(encoder);
+        }
+        self.passes.moving_forces.encode(&mut encoder, self.timer.as_ref());
+        self.ctx.queue.submit([encoder.finish()]);
+        let bytes = self.ctx.read_buffer(&self.buffers.moving_force, 16 * self.counts.body_forces)?;
+        let words: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+        let forces: Vec<[Vec3; 2]> = words.chunks_exact(8).map(|q| [Vec3::new(q[0], q[1], q[2]), Vec3::new(q[4], q[5], q[6])]).collect();
+        let m = self.moving.as_mut().expect("bodies are moving parts");
+        m.boundary.advance_bodies(self.params.dt, &forces);
+        m.next_placement = Some(step_end);
+        self.stage_moving();
+        Ok(self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") }))
     }
 
     /// The pressure loop, recorded in chunks of iterations (see [`Self::step`]); returns
@@ -704,7 +737,7 @@ impl GpuSimulation {
             x,
             v,
             p,
-            bodies: Vec::new(),
+            bodies: self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.bodies().map_or_else(Vec::new, |b| b.save())),
         })
     }
 
@@ -720,7 +753,13 @@ impl GpuSimulation {
         sim.clock.step = ck.step;
         sim.clock.time = ck.time;
         sim.clock.dt_next = ck.dt;
+        let bodies = sim.moving.as_ref().and_then(|m| m.boundary.bodies()).map_or(0, |b| b.obstacles().len());
+        if ck.bodies.len() != bodies {
+            let e = format!("the checkpoint holds {} rigid bodies but its scene has {bodies}", ck.bodies.len());
+            return Err(Error::Input(iisph_core::Error::Scene(e)));
+        }
         if let Some(m) = &mut sim.moving {
+            m.boundary.load_bodies(&ck.bodies);
             m.boundary.place(Exec::Rayon, &m.grid, ck.time);
             sim.write_moving(false);
         }
@@ -861,6 +900,9 @@ impl Stepper for GpuSimulation {
 
     fn accept(&mut self) -> Result<(), Error> {
         self.keep_due = true;
+        if let Some(m) = &mut self.moving {
+            m.boundary.keep_bodies(true);
+        }
         Ok(())
     }
 
@@ -874,6 +916,7 @@ impl Stepper for GpuSimulation {
         // The obstacles back to where the kept state had them (the clock is its:
         // take_step).
         if let Some(m) = &mut self.moving {
+            m.boundary.keep_bodies(false);
             m.boundary.place(Exec::Rayon, &m.grid, self.clock.time);
             self.write_moving(false);
         }

@@ -639,6 +639,50 @@ fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
     assert_eq!(bits(&boundary), bits(cpu.boundary().0), "the GPU's piston is not where the CPU's is");
 }
 
+/// A rigid body on the GPU (`moving_forces`, read back each step, the body advanced on the
+/// host): a box of half water's density with friction dropped onto a 2D tank, 100 steps.
+/// The fluid is within rounding of the CPU run (as above); the body's position and spin
+/// differ from the CPU's by at most 1.5 times as much as those of the CPU runs started 1 ulp
+/// off do, the body having sunk into the water.
+#[test]
+fn a_floating_body_gpu_run_is_within_rounding_of_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let text = r#"
+[simulation]
+dimensions = 2
+spacing = 0.02
+time_step = 0.002
+frames = 10
+
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 0.6]
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [1.0, 0.3]
+
+[[obstacle]]
+min = [0.4, 0.3]
+max = [0.6, 0.4]
+friction = 0.01
+[obstacle.body]
+density = 500
+angle = 0.0
+angular_velocity = 20.0
+"#;
+    let scene = Scene::from_toml("floating_box", text, &[]).unwrap();
+    let (gpu, cpu, _, perturbed) = within_rounding(ctx, scene, 100);
+    let (g, c) = (gpu.bodies()[0], cpu.bodies()[0]);
+    let off = |b: &iisph_core::bodies::BodyState| ((b.centre - c.centre).length(), (b.omega - c.omega).length());
+    let (dx, dw) = off(&g);
+    let ulp: Vec<(f32, f32)> = perturbed.iter().map(|s| off(&s.bodies()[0])).collect();
+    let (ux, uw) = ulp.iter().fold((0.0f32, 0.0f32), |(a, b), &(x, w)| (a.max(x), b.max(w)));
+    eprintln!("body: GPU - CPU {dx:.3e} m, {dw:.3e} rad/s; 1-ulp CPU runs {ulp:?}");
+    assert!(c.centre.y < 0.345, "the CPU's body did not sink in: {}", c.centre.y);
+    assert!(dx <= 1.5 * ux && dw <= 1.5 * uw, "GPU body {dx:e} m, {dw:e} rad/s off the CPU's, 1-ulp runs {ux:e}, {uw:e}");
+}
+
 /// A step the GPU retakes puts the moving obstacle back where the kept state had it: the
 /// piston tank at 0.02 m on a 10 ms step to 0.1 s (about ten of whose steps are retaken), the piston's particles
 /// where its path puts them at the simulation's time after every step (as sets, to the bit).
@@ -670,8 +714,16 @@ fn a_retaken_step_puts_the_moving_obstacle_back_on_the_gpu() {
 /// `steps` steps of `scene` on the GPU and the CPU (rayon) and four CPU runs from initial
 /// positions moved by one unit in the last place: the GPU run's rms distance from the CPU
 /// run is at most 1.5 times the largest of the four's (see the test above). Returns the
-/// GPU and CPU runs and the largest particle compression each measured over the steps.
+/// GPU and CPU runs and the largest particle compression each measured over the steps
+/// ([`within_rounding`] returns the four perturbed runs too).
 fn assert_within_rounding(ctx: GpuContext, scene: Scene, steps: u32) -> (iisph_gpu::GpuSimulation, iisph_core::Simulation, [f32; 2]) {
+    let (gpu, cpu, densest, _) = within_rounding(ctx, scene, steps);
+    (gpu, cpu, densest)
+}
+
+type Runs = (iisph_gpu::GpuSimulation, iisph_core::Simulation, [f32; 2], Vec<iisph_core::Simulation>);
+
+fn within_rounding(ctx: GpuContext, scene: Scene, steps: u32) -> Runs {
     let s = scene.simulation.spacing;
     let mut gpu = iisph_gpu::GpuSimulation::new(ctx, scene.clone()).unwrap();
     let mut cpu = iisph_core::Simulation::new(scene.clone(), Exec::Rayon).unwrap();
@@ -713,7 +765,7 @@ fn assert_within_rounding(ctx: GpuContext, scene: Scene, steps: u32) -> (iisph_g
     );
     assert!(u.iter().all(|&d| d > 0.0), "the perturbed runs should differ");
     assert!(g <= 1.5 * worst, "GPU - CPU {g:e} exceeds the rounding sensitivity {worst:e} by more than 1.5x");
-    (gpu, cpu, densest)
+    (gpu, cpu, densest, perturbed)
 }
 
 /// The memory estimate said before allocating bounds what the simulation then allocates,

@@ -185,12 +185,12 @@ fn a_wrong_length_is_caught() {
     assert!(short.iter().any(|p| p.contains("`sorted_keys` needs 100 U32 elements (400 bytes), the buffer has 396")), "{short:?}");
     assert!(!size_problems(row, &[16, 400, 64], &[1, 100, 16]).is_empty());
     for fluid in [1, 2, 255, 256, 257, 1000, 65_537, 1_000_000] {
-        let counts = Counts { fluid, boundary: 10, moving: 0, own_boundary: 0, keys: 64, spread: 12 };
+        let counts = Counts { fluid, boundary: 10, moving: 0, body_forces: 0, own_boundary: 0, keys: 64, spread: 12 };
         let found = alias_problems(ARRAYS, &counts);
         assert!(found.is_empty(), "{fluid} particles: {found:?}");
     }
     let grown: Vec<Array> = ARRAYS.iter().map(|a| if a.name == "x_new" { Array { elem: Elem::Vec4, ..*a } } else { *a }).collect();
-    let counts = Counts { fluid: 1000, boundary: 10, moving: 0, own_boundary: 0, keys: 64, spread: 12 };
+    let counts = Counts { fluid: 1000, boundary: 10, moving: 0, body_forces: 0, own_boundary: 0, keys: 64, spread: 12 };
     let found = alias_problems(&grown, &counts);
     assert!(found.iter().any(|p| p.contains("`x_new` (16000 bytes") && p.contains("`d_ii`'s buffer (12000 bytes)")), "{found:?}");
     let counts_in_t = ARRAYS.iter().find(|a| a.name == "sort_counts").unwrap();

@@ -258,23 +258,14 @@ impl Solver {
         each!(self, s => s.time())
     }
 
-    /// The rigid bodies now, in obstacle order (`iisph_core::bodies`; bodies run on the
-    /// CPU backends).
+    /// The rigid bodies now, in obstacle order (`iisph_core::bodies`).
     pub fn bodies(&self) -> Vec<iisph_core::bodies::BodyState> {
-        match self {
-            Solver::Cpu(s) => s.bodies(),
-            #[cfg(feature = "gpu")]
-            Solver::Gpu(_) => Vec::new(),
-        }
+        each!(self, s => s.bodies())
     }
 
     /// Each body's pose now: where its obstacle as built is (obstacle index, pose).
     pub fn body_poses(&self) -> Vec<(usize, iisph_core::scene::Pose)> {
-        match self {
-            Solver::Cpu(s) => s.body_poses(),
-            #[cfg(feature = "gpu")]
-            Solver::Gpu(_) => Vec::new(),
-        }
+        each!(self, s => s.body_poses())
     }
 
     /// The statistics of the last step (of the initial state before the first).
