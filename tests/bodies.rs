@@ -232,3 +232,64 @@ fn bad_bodies_are_refused() {
     let err = Scene::from_toml("bad", &(tank_text("density = 500") + probe), &[]).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("bodies.csv"), "{err}");
 }
+
+/// The force on a fixed, fully submerged body is its buoyancy: a `force` probe on a still
+/// disc (2D, radius 0.1 m = 10 spacings) under 0.2 m of water reads rho0 g pi r^2 per metre
+/// upward within 3 %, the mean over 1.5-3 s at rest. (The step-to-step force scatters by
+/// more than the buoyancy itself, so only a long mean is the buoyancy. In 3D, a sphere of
+/// 5 spacings' radius at 0.02 m reads 3.9 % under; that case is not asserted here.)
+#[test]
+fn a_fixed_submerged_disc_carries_its_buoyancy() {
+    let (spacing, r) = (0.01f32, 0.1f32);
+    let text = format!(
+        r#"
+[simulation]
+dimensions = 2
+spacing = {spacing}
+time_step = 0.004
+adaptive_time_step = true
+end_time = 3.0
+frames = 30
+artificial_viscosity = 0.001
+
+[domain]
+min = [0.0, 0.0]
+max = [0.6, 0.8]
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.6, 0.5]
+
+[[obstacle]]
+shape = "sphere"
+min = [{lo}, {ylo}]
+max = [{hi}, {yhi}]
+
+[[probe]]
+name = "disc"
+kind = "force"
+target = "obstacle.0"
+"#,
+        lo = 0.3 - r,
+        hi = 0.3 + r,
+        ylo = 0.2 - r,
+        yhi = 0.2 + r,
+    );
+    let scene = load(&text, &[]);
+    let probes = Probes::new(&scene);
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let (mut fy, mut n) = (0.0, 0.0);
+    while sim.time() < 3.0 {
+        sim.step().unwrap_or_else(|e| panic!("{e}"));
+        if sim.time() > 1.5 {
+            // The pressure and friction parts' y components (x, y each).
+            let v = sim.sample_probes(&probes);
+            fy += v[1] + v[3];
+            n += 1.0;
+        }
+    }
+    let fy = fy / n;
+    let want = 1000.0 * 9.81 * std::f64::consts::PI * (r as f64).powi(2);
+    println!("the disc carries {fy:.2} N/m upward, buoyancy {want:.2} N/m ({:+.2} %)", 100.0 * (fy / want - 1.0));
+    assert!((fy / want - 1.0).abs() < 0.03, "{fy:.2} N/m upward, buoyancy {want:.2} N/m");
+}
