@@ -372,10 +372,10 @@ mod spatial {
 }
 
 /// Every collider's contact skin, in spacings: rapier keeps two colliders this far apart
-/// each, so a body stops a spacing short of a wall, an obstacle or another body. Flush
-/// against one, its boundary particles and the wall's would squeeze the water between
-/// them out through the wall (the crate of `crate_dam_break_2d` did, slammed into the far
-/// wall); a spacing leaves room for one layer of it.
+/// each, so a body stops a spacing short of a wall, an obstacle or another body, which
+/// leaves room for one layer of water between their boundary particles (flush, the two
+/// layers of samples would face each other half a spacing apart, with no room for the
+/// water caught between them).
 const SKIN: f32 = 0.5;
 
 #[derive(Clone)]
