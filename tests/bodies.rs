@@ -1,7 +1,9 @@
 //! Rigid bodies coupled both ways (`[obstacle.body]`, `iisph_core::bodies`): a box of half
 //! water's density floats half submerged (2D and 3D), one of 1.2 times sinks to the floor,
-//! one released tilted rights itself, seq and rayon stay bitwise equal with a body in the
-//! water, a checkpoint resumes it bitwise, and bad bodies are refused with one line.
+//! one released tilted rights itself (2D and 3D), seq and rayon stay bitwise equal with a
+//! body in the water, a checkpoint resumes it bitwise, bad bodies are refused with one
+//! line, and a fixed submerged disc carries its buoyancy (with the mirrored boundary;
+//! tests/shapes.rs has the extrapolated one's and the mesh sphere's).
 
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::probes::Probes;
@@ -292,4 +294,44 @@ target = "obstacle.0"
     let want = 1000.0 * 9.81 * std::f64::consts::PI * (r as f64).powi(2);
     println!("the disc carries {fy:.2} N/m upward, buoyancy {want:.2} N/m ({:+.2} %)", 100.0 * (fy / want - 1.0));
     assert!((fy / want - 1.0).abs() < 0.03, "{fy:.2} N/m upward, buoyancy {want:.2} N/m");
+}
+
+/// The same in 3D: a flat box (0.3 x 0.15 x 0.3 m) of half water's density released
+/// turned by 25 degrees about z, just clear of the water, floats level within 3 degrees
+/// after 3 s (its up axis within 3 degrees of y).
+#[test]
+fn a_box_released_tilted_rights_itself_3d() {
+    let text = r#"
+[simulation]
+spacing = 0.025
+time_step = 0.004
+adaptive_time_step = true
+end_time = 1.0
+frames = 20
+artificial_viscosity = 0.001
+
+[domain]
+min = [0.0, 0.0, 0.0]
+max = [0.9, 0.8, 0.9]
+
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.9, 0.3, 0.9]
+
+[[obstacle]]
+min = [0.3, 0.375, 0.3]
+max = [0.6, 0.525, 0.6]
+[obstacle.body]
+density = 500
+angle = 25
+"#;
+    let mut sim = Simulation::new(load(text, &[]), Exec::Rayon).unwrap();
+    while sim.time() < 3.0 {
+        sim.step_until(3.0).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let up = sim.bodies()[0].rotation * glam::Vec3::Y;
+    // A flat box is level with either face up.
+    let off = up.y.abs().clamp(0.0, 1.0).acos().to_degrees();
+    println!("3D righted: up axis {up:?}, {off:.2} degrees from vertical");
+    assert!(off < 3.0, "{off:.2} degrees from level after 3 s");
 }
