@@ -234,6 +234,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     if sim.steps() == 0 {
         outputs.write_frame(&sim, 0)?;
     }
+    sim.mark_bodies();
     if let Err(e) = run_frames(&mut sim, &mut outputs, &mut summary, &mut snapshot) {
         // The rows and the mesh still running are kept (a second failure of the mesh
         // would repeat what the first error says).
@@ -676,6 +677,8 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                 }
             }
             fs.render_ms = outputs.write_frame(sim, frame)?;
+            // bodies.csv's forces are each frame's mean.
+            sim.mark_bodies();
             summary.add_frame(&fs);
             bar.set_message(format!(
                 "t = {:.3} s, density error {:.3} % (max {:.1} %), {:.1} it/step",

@@ -206,6 +206,9 @@ fn seq_and_rayon_agree_and_a_checkpoint_resumes_with_a_body() {
         resumed.step().unwrap();
     }
     assert_eq!(par.state_hash(), resumed.state_hash());
+    // The running mean force is not in the checkpoint: compared from a fresh start.
+    par.mark_bodies();
+    resumed.mark_bodies();
     assert_eq!(par.bodies(), resumed.bodies());
 }
 

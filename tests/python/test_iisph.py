@@ -438,7 +438,13 @@ def test_a_rigid_body_runs_from_python_and_matches_the_cli(tmp_path):
     assert rows[0].split(",") == ["time"] + cols
     last = [float(c) for c in rows[-1].split(",")]
     assert abs(last[0] - sim.time) < 1e-9
+    # The pose and velocities; the forces are means over different spans (the CLI's over
+    # its last frame, Python's since the previous bodies() call).
     for name, value in zip(cols, last[1:]):
-        assert abs(value - got[name]) <= 1e-5 * max(1.0, abs(got[name])), name
+        if name.split(".")[-1][0] not in "ft":
+            assert abs(value - got[name]) <= 1e-5 * max(1.0, abs(got[name])), name
+    # Settling into the pool, the water's mean push over 0.1 s is upward and of the order of
+    # the crate's weight (0.24 x 0.16 m at 500 kg/m^3: 188 N/m).
+    assert 0.0 < got["obstacle.0.fy"] < 400.0, got["obstacle.0.fy"]
     with pytest.raises(ValueError, match="exactly one of density"):
         iisph.Simulation("crate_dam_break_2d", overrides={"obstacle.0.body.mass": "3.0"})

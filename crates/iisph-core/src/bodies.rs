@@ -49,13 +49,19 @@ pub struct BodyState {
     pub mass: f32,
     /// The fluid's force on it in the last step taken.
     pub wrench: Wrench,
+    /// The fluid's force on it averaged over the steps since [`Bodies::mark`] (each
+    /// weighted by its length: the impulse over the time), the last step's before any.
+    /// One step's force scatters widely, and a short step's (a frame's last) reads low:
+    /// this mean is what `bodies.csv` and Python report.
+    pub mean: Wrench,
 }
 
 /// The `bodies.csv` columns after `time` for `scene`'s bodies, obstacle by obstacle
 /// (`obstacle.N.` and): the centre of mass `x y [z]`; the rotation, `angle` in degrees in
 /// 2D, the quaternion `qw qx qy qz` in 3D; the velocity `vx vy [vz]`; the angular velocity
 /// in degrees/s, `wz` in 2D, `wx wy wz` in 3D; the fluid's force `fx fy [fz]` (pressure and
-/// friction together, N; 2D N/m) and its torque about the centre of mass `tz` or `tx ty tz`.
+/// friction together, N; 2D N/m) and its torque about the centre of mass `tz` or `tx ty tz`,
+/// both averaged over the steps since the last row ([`BodyState::mean`]).
 pub fn columns(scene: &Scene) -> Vec<String> {
     let planar = scene.is_planar();
     let (xyz, rot, w): (&[&str], &[&str], &[&str]) =
@@ -73,6 +79,24 @@ pub fn columns(scene: &Scene) -> Vec<String> {
     out
 }
 
+impl Wrench {
+    fn scaled(&self, s: f64) -> Self {
+        Self {
+            pressure: self.pressure * s,
+            friction: self.friction * s,
+            pressure_torque: self.pressure_torque * s,
+            friction_torque: self.friction_torque * s,
+        }
+    }
+
+    fn add(&mut self, o: &Self) {
+        self.pressure += o.pressure;
+        self.friction += o.friction;
+        self.pressure_torque += o.pressure_torque;
+        self.friction_torque += o.friction_torque;
+    }
+}
+
 impl BodyState {
     /// Its [`columns`]' values.
     pub fn values(&self, planar: bool) -> Vec<f64> {
@@ -85,7 +109,7 @@ impl BodyState {
         } else {
             vec![q.w as f64, q.x as f64, q.y as f64, q.z as f64]
         };
-        let w = &self.wrench;
+        let w = &self.mean;
         let (f, t) = (w.pressure + w.friction, w.pressure_torque + w.friction_torque);
         let t = if planar { vec![t.z] } else { t.to_array().to_vec() };
         [d(self.centre), rotation, d(self.velocity), a(self.omega), d(f.as_vec3()), t].concat()
@@ -256,6 +280,7 @@ macro_rules! rapier_world {
                     omega: unangular(b.angvel()),
                     mass: b.mass(),
                     wrench: Wrench::default(),
+                    mean: Wrench::default(),
                 };
                 (t, s)
             }
@@ -406,6 +431,10 @@ pub struct Bodies {
     /// The fluid's force on each body in the last attempted step, and as last kept.
     wrench: Vec<Wrench>,
     kept_wrench: Vec<Wrench>,
+    /// The impulse on each body since [`Bodies::mark`] and the time it is over, s; as
+    /// last kept.
+    impulse: (Vec<Wrench>, f64),
+    kept_impulse: (Vec<Wrench>, f64),
 }
 
 impl std::fmt::Debug for Bodies {
@@ -458,6 +487,8 @@ impl Bodies {
             pivots,
             wrench: vec![Wrench::default(); n],
             kept_wrench: vec![Wrench::default(); n],
+            impulse: (vec![Wrench::default(); n], 0.0),
+            kept_impulse: (vec![Wrench::default(); n], 0.0),
         })
     }
 
@@ -477,7 +508,9 @@ impl Bodies {
         (0..self.obstacles.len())
             .map(|k| {
                 let (_, s) = on_world!(&self.now, w => w.state(k));
-                BodyState { obstacle: self.obstacles[k], wrench: self.wrench[k], ..s }
+                let (impulse, span) = &self.impulse;
+                let mean = if *span > 0.0 { impulse[k].scaled(1.0 / span) } else { self.wrench[k] };
+                BodyState { obstacle: self.obstacles[k], wrench: self.wrench[k], mean, ..s }
             })
             .collect()
     }
@@ -508,19 +541,34 @@ impl Bodies {
     /// Advances the bodies over a step of `dt` under the fluid's forces `wrench`.
     pub fn advance(&mut self, dt: f32, wrench: Vec<Wrench>) {
         on_world!(&mut self.now, w => w.step(dt, &wrench));
+        for (sum, w) in self.impulse.0.iter_mut().zip(&wrench) {
+            sum.add(&w.scaled(dt as f64));
+        }
+        self.impulse.1 += dt as f64;
         self.wrench = wrench;
+    }
+
+    /// Starts the mean force ([`BodyState::mean`]) over again from the state now (kept
+    /// with it: call it after an accepted step).
+    pub fn mark(&mut self) {
+        for s in self.impulse.0.iter_mut().chain(self.kept_impulse.0.iter_mut()) {
+            *s = Wrench::default();
+        }
+        (self.impulse.1, self.kept_impulse.1) = (0.0, 0.0);
     }
 
     /// Keeps the state a retake goes back to.
     pub fn keep(&mut self) {
         self.kept = self.now.clone();
         self.kept_wrench.clone_from(&self.wrench);
+        self.kept_impulse.clone_from(&self.impulse);
     }
 
     /// Goes back to the kept state.
     pub fn restore(&mut self) {
         self.now = self.kept.clone();
         self.wrench.clone_from(&self.kept_wrench);
+        self.impulse.clone_from(&self.kept_impulse);
     }
 
     /// Each body's pose and velocities, for a checkpoint: translation of the pivot,

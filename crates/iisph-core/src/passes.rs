@@ -1015,6 +1015,13 @@ impl Boundary {
         bodies.advance(dt, wrench);
     }
 
+    /// Starts the bodies' mean force over again ([`crate::bodies::Bodies::mark`]).
+    pub fn mark_bodies(&mut self) {
+        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
+            b.mark();
+        }
+    }
+
     /// Puts the bodies where a checkpoint has them ([`crate::bodies::Bodies::load`]).
     pub fn load_bodies(&mut self, saved: &[crate::checkpoint::BodySave]) {
         if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {

@@ -822,6 +822,11 @@ impl Simulation {
         self.world.boundary.body_states()
     }
 
+    /// Starts the bodies' mean force ([`crate::bodies::BodyState::mean`]) over again.
+    pub fn mark_bodies(&mut self) {
+        self.world.boundary.mark_bodies();
+    }
+
     /// Each rigid body's pose now (obstacle index, pose).
     pub fn body_poses(&self) -> Vec<(usize, crate::scene::Pose)> {
         self.world.boundary.body_poses()

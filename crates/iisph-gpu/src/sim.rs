@@ -313,6 +313,13 @@ impl GpuSimulation {
         self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.body_states())
     }
 
+    /// Starts the bodies' mean force (`iisph_core::bodies::BodyState::mean`) over again.
+    pub fn mark_bodies(&mut self) {
+        if let Some(m) = &mut self.moving {
+            m.boundary.mark_bodies();
+        }
+    }
+
     /// Each rigid body's pose now (obstacle index, pose).
     pub fn body_poses(&self) -> Vec<(usize, iisph_core::scene::Pose)> {
         self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.body_poses())

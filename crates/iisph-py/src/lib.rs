@@ -265,14 +265,16 @@ impl Simulation {
     /// run`` writes them to bodies.csv: ``obstacle.N.x`` ... the centre of mass (m), the
     /// rotation (2D ``angle`` in degrees, 3D the quaternion ``qw qx qy qz``), the velocity
     /// (m/s) and angular velocity (degrees/s), and the fluid's force (N; 2D N/m) and torque
-    /// about the centre of mass over the last step. Empty for a scene without bodies.
-    fn bodies<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// about the centre of mass averaged over the steps since the previous ``bodies()``
+    /// call (each step weighted by its length). Empty for a scene without bodies.
+    fn bodies<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let scene = self.solver.scene();
         let values = self.solver.bodies().iter().flat_map(|b| b.values(scene.is_planar())).collect::<Vec<_>>();
         for (name, v) in iisph_core::bodies::columns(scene).iter().zip(values) {
             d.set_item(name, v)?;
         }
+        self.solver.mark_bodies();
         Ok(d)
     }
 

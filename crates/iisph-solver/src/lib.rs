@@ -263,6 +263,11 @@ impl Solver {
         each!(self, s => s.bodies())
     }
 
+    /// Starts the bodies' mean force over again (`iisph_core::bodies::BodyState::mean`).
+    pub fn mark_bodies(&mut self) {
+        each!(self, s => s.mark_bodies())
+    }
+
     /// Each body's pose now: where its obstacle as built is (obstacle index, pose).
     pub fn body_poses(&self) -> Vec<(usize, iisph_core::scene::Pose)> {
         each!(self, s => s.body_poses())

@@ -90,8 +90,9 @@ class Simulation:
         """The rigid bodies ([obstacle.body]) now, by column as bodies.csv has them:
         obstacle.N.x ... the centre of mass (m), the rotation (2D angle in degrees, 3D the
         quaternion qw qx qy qz), velocity (m/s), angular velocity (degrees/s), and the
-        fluid's force (N; 2D N/m) and torque about the centre of mass over the last step;
-        empty without bodies."""
+        fluid's force (N; 2D N/m) and torque about the centre of mass averaged over the steps
+        since the previous bodies() call (each weighted by its length); empty without
+        bodies."""
     @property
     def stats(self) -> Dict[str, Any]:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
