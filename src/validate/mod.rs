@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 mod dam_break;
+mod floating;
 mod gpu_cpu;
 mod hydrostatic;
 mod pareto;
@@ -26,6 +27,7 @@ mod wall_pressure;
 mod wavemaker;
 
 use dam_break::dam_break;
+use floating::floating;
 use gpu_cpu::gpu_cpu;
 use hydrostatic::hydrostatic;
 use pareto::pareto;
@@ -53,6 +55,8 @@ pub enum Case {
     Steps,
     /// A piston wave maker's wave height against Biesel's transfer function.
     Wavemaker,
+    /// Rigid bodies: a floating box's draft against Archimedes, a dense box sinking.
+    Floating,
 }
 
 #[derive(Args, Debug)]
@@ -99,8 +103,17 @@ fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
 
 pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&args.out).map_err(|e| iisph_core::Error::io(&args.out, e))?;
-    let all =
-        [Case::DamBreak, Case::WallPressure, Case::Hydrostatic, Case::GpuCpu, Case::Stability, Case::Pareto, Case::Steps, Case::Wavemaker];
+    let all = [
+        Case::DamBreak,
+        Case::WallPressure,
+        Case::Hydrostatic,
+        Case::GpuCpu,
+        Case::Stability,
+        Case::Pareto,
+        Case::Steps,
+        Case::Wavemaker,
+        Case::Floating,
+    ];
     let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
     let mut verdicts = Vec::new();
     for case in cases {
@@ -117,6 +130,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
             Case::WallPressure => wall_pressure(&args.out, args.quick)?,
             Case::Steps => steps(&args.out, args.quick)?,
             Case::Wavemaker => wavemaker(&args.out, args.quick)?,
+            Case::Floating => floating(&args.out, args.quick)?,
         };
         let line = format!(
             "{}: {} ({:.0} s): {}",
