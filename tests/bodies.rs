@@ -232,6 +232,11 @@ fn bad_bodies_are_refused() {
     let on_water = tank_2d("density = 500\nangle = 30", &[]);
     let err = Simulation::new(on_water, Exec::Seq).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("obstacle 0") && err.contains("clear of the water"), "{err}");
+    // Thrown at 100 m/s: its particles' speed is the step's largest, over the speed limit
+    // (the water alone would have let it run through the tank).
+    let mut thrown = Simulation::new(tank_2d("density = 500\nvelocity = [100.0, 0.0]", &[]), Exec::Seq).unwrap();
+    let err = thrown.step().map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("moving wall") && err.contains("100.00 m/s"), "{err}");
     // A force probe on a body.
     let probe = "\n[[probe]]\nname = \"f\"\nkind = \"force\"\ntarget = \"obstacle.0\"\n";
     let err = Scene::from_toml("bad", &(tank_text("density = 500") + probe), &[]).map(|_| ()).unwrap_err().to_string();

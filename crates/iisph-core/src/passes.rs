@@ -985,6 +985,13 @@ impl Boundary {
         }
     }
 
+    /// The largest speed of a moving boundary particle over the step, m/s (0 where nothing
+    /// moves): part of the step's largest speed, so that the adaptive step follows a fast
+    /// wall and the step checks refuse one that moves too far in a step.
+    pub fn moving_speed(&self) -> f32 {
+        self.v.get(self.still()..).unwrap_or(&[]).iter().fold(0.0, |m, v| m.max(v.length()))
+    }
+
     /// The rigid bodies, if any.
     pub fn bodies(&self) -> Option<&crate::bodies::Bodies> {
         self.moving.as_ref().and_then(|m| m.bodies.as_ref())

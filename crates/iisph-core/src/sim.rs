@@ -451,6 +451,8 @@ impl Simulation {
         self.timer.start();
         self.params.dt = dt;
         self.world.boundary.set_velocities(dt);
+        // Read now: the placement at the step's end zeroes them.
+        let wall_speed = self.world.boundary.moving_speed();
         let target = self.clock.solver_target;
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
@@ -489,7 +491,7 @@ impl Simulation {
             solver_error,
             avg_density_error: measured,
             max_density_error: err.max,
-            max_speed: motion.max_speed,
+            max_speed: motion.max_speed.max(wall_speed),
             escaped: self.outside,
             lost: self.lost(),
             hit_max_iterations: hit_max,

@@ -258,10 +258,15 @@ impl Rejection {
                 format!("the measured mean compression {:.3} % is above {REJECT_DENSITY} eta = {:.3} %", 100.0 * measured, 100.0 * limit)
             }
             Rejection::Speed { speed, limit } => {
-                format!("the largest speed {speed:.2} m/s is above the scene's speed limit {limit:.2} m/s (simulation.speed_limit)")
+                format!(
+                    "the largest speed {speed:.2} m/s (of the fluid or a moving wall) is above the scene's speed limit {limit:.2} m/s \
+                     (simulation.speed_limit)"
+                )
             }
             Rejection::Move { speed, spacings } => {
-                format!("the fastest particle ({speed:.2} m/s) moved {spacings:.2} spacings in the step, more than {MAX_MOVE}")
+                format!(
+                    "the fastest particle or moving wall ({speed:.2} m/s) moved {spacings:.2} spacings in the step, more than {MAX_MOVE}"
+                )
             }
             Rejection::Motion(SimulationFailure::BlowUp { distance, support, speed, .. }) => {
                 format!("a particle moved {distance:.4} m in one step, more than the support radius {support:.4} m ({speed:.2} m/s)")

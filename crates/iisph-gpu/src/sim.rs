@@ -87,6 +87,9 @@ struct Moving {
     grid: iisph_core::grid::GridGeometry,
     /// The running step's end, until its placement is staged.
     next_placement: Option<f64>,
+    /// The largest speed of a moving particle over the running step, m/s (read before
+    /// the placement at its end zeroes the velocities).
+    speed: f32,
 }
 
 impl Moving {
@@ -262,7 +265,7 @@ impl GpuSimulation {
             moving: None,
         };
         if world.boundary.moving.is_some() {
-            sim.moving = Some(Moving { boundary: world.boundary, grid: world.grid, next_placement: None });
+            sim.moving = Some(Moving { boundary: world.boundary, grid: world.grid, next_placement: None, speed: 0.0 });
             sim.write_moving(false);
         }
         // The initial neighbour search and density, as Simulation::new does.
@@ -370,7 +373,7 @@ impl GpuSimulation {
             solver_error: st.solver_error,
             avg_density_error: st.avg_density_error,
             max_density_error: st.max_density_error,
-            max_speed: st.max_speed,
+            max_speed: st.max_speed.max(self.moving.as_ref().map_or(0.0, |m| m.speed)),
             escaped: st.outside,
             lost: st.lost,
             hit_max_iterations: st.done == 2,
@@ -458,6 +461,7 @@ impl GpuSimulation {
             // This step's velocities of the placement it runs against, then the next
             // placement, staged.
             m.boundary.set_velocities(step.dt);
+            m.speed = m.boundary.moving_speed();
             let mv = m.boundary.moving.as_ref().expect("a moving boundary");
             let v4: Vec<[f32; 4]> = m.boundary.v[mv.start..].iter().map(|v| [v.x, v.y, v.z, 0.0]).collect();
             self.ctx.queue.write_buffer(&self.buffers.boundary_v, 0, bytemuck::cast_slice(&v4));
