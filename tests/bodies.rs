@@ -95,11 +95,12 @@ fn a_box_of_half_water_density_floats_half_submerged_2d() {
     assert!((draft - 0.1).abs() < 0.03 * 0.1, "draft {draft:.4} m, not 0.1 m within 3 %");
 }
 
-/// The same in 3D: a box 0.3 x 0.2 x 0.3 m of half water's density in a tank 0.9 m square,
-/// at a spacing of 0.025 m: draft 0.1 m within 3 %.
-#[test]
-fn a_box_of_half_water_density_floats_half_submerged_3d() {
-    let text = r#"
+/// A 3D tank 0.9 m square with 0.3 m of water at a spacing of 0.025 m and a box (its
+/// `body` table given) 0.3 x 0.2 x 0.3 m resting on the surface at the middle, level
+/// gauges near two corners.
+fn tank_3d(body: &str, overrides: &[(&str, &str)]) -> Scene {
+    let text = format!(
+        r#"
 [simulation]
 spacing = 0.025
 time_step = 0.004
@@ -120,7 +121,7 @@ max = [0.9, 0.3, 0.9]
 min = [0.3, 0.3, 0.3]
 max = [0.6, 0.5, 0.6]
 [obstacle.body]
-density = 500
+{body}
 
 [[probe]]
 name = "corner"
@@ -131,8 +132,16 @@ position = [0.125, 0.0, 0.125]
 name = "other_corner"
 kind = "level"
 position = [0.775, 0.0, 0.775]
-"#;
-    let (bottom, level) = mean_bottom_and_level(load(text, &[]), 0.1, 1.5, 4.0);
+"#
+    );
+    load(&text, overrides)
+}
+
+/// The same in 3D: a box 0.3 x 0.2 x 0.3 m of half water's density in a tank 0.9 m square,
+/// at a spacing of 0.025 m: draft 0.1 m within 3 %.
+#[test]
+fn a_box_of_half_water_density_floats_half_submerged_3d() {
+    let (bottom, level) = mean_bottom_and_level(tank_3d("density = 500", &[]), 0.1, 1.5, 4.0);
     let draft = level - bottom;
     println!("3D: bottom {bottom:.4} m, level {level:.4} m, draft {draft:.4} m (0.1)");
     assert!((draft - 0.1).abs() < 0.03 * 0.1, "draft {draft:.4} m, not 0.1 m within 3 %");
@@ -309,31 +318,8 @@ target = "obstacle.0"
 /// after 3 s (its up axis within 3 degrees of y).
 #[test]
 fn a_box_released_tilted_rights_itself_3d() {
-    let text = r#"
-[simulation]
-spacing = 0.025
-time_step = 0.004
-adaptive_time_step = true
-end_time = 1.0
-frames = 20
-artificial_viscosity = 0.001
-
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.9, 0.8, 0.9]
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.9, 0.3, 0.9]
-
-[[obstacle]]
-min = [0.3, 0.375, 0.3]
-max = [0.6, 0.525, 0.6]
-[obstacle.body]
-density = 500
-angle = 25
-"#;
-    let mut sim = Simulation::new(load(text, &[]), Exec::Rayon).unwrap();
+    let flat = [("obstacle.0.min", "[0.3, 0.375, 0.3]"), ("obstacle.0.max", "[0.6, 0.525, 0.6]")];
+    let mut sim = Simulation::new(tank_3d("density = 500\nangle = 25", &flat), Exec::Rayon).unwrap();
     while sim.time() < 3.0 {
         sim.step_until(3.0).unwrap_or_else(|e| panic!("{e}"));
     }
