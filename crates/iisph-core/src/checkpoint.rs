@@ -188,6 +188,10 @@ impl Checkpoint {
         if r.at != payload.len() {
             return Err(format!("{} unexplained bytes in the payload", payload.len() - r.at));
         }
+        let scene_bodies = scene.obstacles.iter().filter(|o| o.body.is_some()).count();
+        if bodies.len() != scene_bodies {
+            return Err(format!("it holds {} rigid bodies but its scene has {scene_bodies}", bodies.len()));
+        }
         let mut seen = vec![false; n];
         for &i in &id {
             if (i as usize) >= n || std::mem::replace(&mut seen[i as usize], true) {

@@ -828,14 +828,6 @@ impl MovingBoundary {
             .collect()
     }
 
-    /// The velocity at time `t` of part `k`'s point at `x` (a body's: its rigid velocity now).
-    fn velocity(&self, k: usize, t: f64, x: Vec3) -> Vec3 {
-        match &self.drivers[k] {
-            Driver::Path(p) => p.velocity(t, x),
-            Driver::Body(b) => self.bodies.as_ref().expect("a body part has bodies").states()[*b].velocity_at(x),
-        }
-    }
-
     /// The body (index into [`MovingBoundary::bodies`]) of each placed particle, key
     /// order, or None for a particle on a path.
     pub fn body_of_placed(&self) -> Vec<Option<u32>> {
@@ -1007,9 +999,13 @@ impl Boundary {
         self.bodies().map_or_else(Vec::new, |b| (0..b.obstacles().len()).map(|k| (b.obstacles()[k], b.pose(k))).collect())
     }
 
+    fn bodies_mut(&mut self) -> Option<&mut crate::bodies::Bodies> {
+        self.moving.as_mut().and_then(|m| m.bodies.as_mut())
+    }
+
     /// Whether rigid bodies are among the moving parts.
     pub fn has_bodies(&self) -> bool {
-        self.moving.as_ref().is_some_and(|m| m.bodies.is_some())
+        self.bodies().is_some()
     }
 
     /// Advances the bodies over a step of `dt` under the fluid's forces on the moving
@@ -1024,26 +1020,35 @@ impl Boundary {
 
     /// Starts the bodies' mean force over again ([`crate::bodies::Bodies::mark`]).
     pub fn mark_bodies(&mut self) {
-        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
+        if let Some(b) = self.bodies_mut() {
             b.mark();
         }
     }
 
-    /// Puts the bodies where a checkpoint has them ([`crate::bodies::Bodies::load`]).
+    /// The bodies' poses and velocities for a checkpoint ([`crate::bodies::Bodies::save`]).
+    pub fn save_bodies(&self) -> Vec<crate::checkpoint::BodySave> {
+        self.bodies().map_or_else(Vec::new, |b| b.save())
+    }
+
+    /// Puts the bodies where a checkpoint has them ([`crate::bodies::Bodies::load`]; the
+    /// checkpoint holds one state per body of its scene, `Checkpoint::from_bytes` checks).
     pub fn load_bodies(&mut self, saved: &[crate::checkpoint::BodySave]) {
-        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
+        if let Some(b) = self.bodies_mut() {
             b.load(saved);
         }
     }
 
-    /// The bodies' kept state ([`crate::bodies::Bodies::keep`]), or back to it.
-    pub fn keep_bodies(&mut self, keep: bool) {
-        if let Some(b) = self.moving.as_mut().and_then(|m| m.bodies.as_mut()) {
-            if keep {
-                b.keep()
-            } else {
-                b.restore()
-            }
+    /// Keeps the bodies' state a retake goes back to ([`crate::bodies::Bodies::keep`]).
+    pub fn keep_bodies(&mut self) {
+        if let Some(b) = self.bodies_mut() {
+            b.keep();
+        }
+    }
+
+    /// The bodies back to their kept state ([`crate::bodies::Bodies::restore`]).
+    pub fn restore_bodies(&mut self) {
+        if let Some(b) = self.bodies_mut() {
+            b.restore();
         }
     }
 
@@ -1089,17 +1094,16 @@ impl MovingBoundary {
     /// force probes sum over; the solver's placement is the same, key-sorted).
     pub fn at(&self, t: f64) -> Vec<MovingSample> {
         let poses = self.poses(t);
+        let rigid = self.bodies.as_ref().map(|b| b.states()).unwrap_or_default();
         (0..self.rest.len())
             .map(|j| {
                 let k = self.part[j] as usize;
                 let x = poses[k].apply(self.rest[j]);
-                MovingSample {
-                    x,
-                    psi: self.psi[j],
-                    friction: self.friction[j],
-                    v: self.velocity(k, t, x),
-                    obstacle: self.obstacles[k] as usize,
-                }
+                let v = match &self.drivers[k] {
+                    Driver::Path(p) => p.velocity(t, x),
+                    Driver::Body(b) => rigid[*b].velocity_at(x),
+                };
+                MovingSample { x, psi: self.psi[j], friction: self.friction[j], v, obstacle: self.obstacles[k] as usize }
             })
             .collect()
     }

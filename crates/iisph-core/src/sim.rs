@@ -513,7 +513,7 @@ impl Simulation {
         self.exec.fill(&mut g.p, |i| f.p[i]);
         g.id.resize(f.id.len(), 0);
         self.exec.fill(&mut g.id, |i| f.id[i]);
-        self.world.boundary.keep_bodies(true);
+        self.world.boundary.keep_bodies();
     }
 
     /// Wall-clock ms of each pass of the last step, in step order (`predict_advection`,
@@ -727,7 +727,7 @@ impl Simulation {
             x: self.f.x.clone(),
             v: self.f.v.clone(),
             p: self.f.p.clone(),
-            bodies: self.world.boundary.bodies().map_or_else(Vec::new, |b| b.save()),
+            bodies: self.world.boundary.save_bodies(),
         }
     }
 
@@ -743,10 +743,6 @@ impl Simulation {
         s.f.x = ck.x;
         s.f.v = ck.v;
         s.f.p = ck.p;
-        let bodies = s.world.boundary.bodies().map_or(0, |b| b.obstacles().len());
-        if ck.bodies.len() != bodies {
-            return Err(Error::Scene(format!("the checkpoint holds {} rigid bodies but its scene has {bodies}", ck.bodies.len())));
-        }
         s.world.boundary.load_bodies(&ck.bodies);
         s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
         s.clock.last.step = ck.step;
@@ -935,7 +931,7 @@ impl Stepper for Simulation {
         }
         self.exec.fill(&mut f.p, |i| g.p[i]);
         self.exec.fill(&mut f.id, |i| g.id[i]);
-        self.world.boundary.keep_bodies(false);
+        self.world.boundary.restore_bodies();
         // The clock is the kept state's (take_step): its search puts the moving obstacles
         // back where they were.
         self.settle();

@@ -456,6 +456,7 @@ impl GpuSimulation {
         self.ctx.check()?;
         let start = Instant::now();
         let ends_at = step.ends_at;
+        let step_end = ends_at.unwrap_or(self.clock.time + step.dt as f64);
         self.set_step(step.dt, step.relax, self.clock.solver_target);
         if let Some(m) = &mut self.moving {
             // This step's velocities of the placement it runs against, then the next
@@ -469,7 +470,7 @@ impl GpuSimulation {
             // (`stage_moving`), so the host places while the GPU runs; with rigid bodies
             // once they have moved, after the pressure loop (`push_bodies`).
             if !m.boundary.has_bodies() {
-                m.next_placement = Some(ends_at.unwrap_or(self.clock.time + step.dt as f64));
+                m.next_placement = Some(step_end);
             }
         }
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("step") });
@@ -496,9 +497,8 @@ impl GpuSimulation {
             // The boundary pressures of the final iterate, which integrate reads.
             ps.extrapolate_boundary.encode(&mut encoder, t);
         }
-        let encoder = self.push_bodies(encoder, ends_at.unwrap_or(self.clock.time + step.dt as f64))?;
+        let mut encoder = self.push_bodies(encoder, step_end)?;
         let (ps, t) = (&self.passes, self.timer.as_ref());
-        let mut encoder = encoder;
         ps.integrate.encode(&mut encoder, t);
         self.finish_step(encoder, start, ends_at)
     }
@@ -748,7 +748,7 @@ impl GpuSimulation {
             x,
             v,
             p,
-            bodies: self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.bodies().map_or_else(Vec::new, |b| b.save())),
+            bodies: self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.save_bodies()),
         })
     }
 
@@ -764,11 +764,6 @@ impl GpuSimulation {
         sim.clock.step = ck.step;
         sim.clock.time = ck.time;
         sim.clock.dt_next = ck.dt;
-        let bodies = sim.moving.as_ref().and_then(|m| m.boundary.bodies()).map_or(0, |b| b.obstacles().len());
-        if ck.bodies.len() != bodies {
-            let e = format!("the checkpoint holds {} rigid bodies but its scene has {bodies}", ck.bodies.len());
-            return Err(Error::Input(iisph_core::Error::Scene(e)));
-        }
         if let Some(m) = &mut sim.moving {
             m.boundary.load_bodies(&ck.bodies);
             m.boundary.place(Exec::Rayon, &m.grid, ck.time);
@@ -912,7 +907,7 @@ impl Stepper for GpuSimulation {
     fn accept(&mut self) -> Result<(), Error> {
         self.keep_due = true;
         if let Some(m) = &mut self.moving {
-            m.boundary.keep_bodies(true);
+            m.boundary.keep_bodies();
         }
         Ok(())
     }
@@ -927,7 +922,7 @@ impl Stepper for GpuSimulation {
         // The obstacles back to where the kept state had them (the clock is its:
         // take_step).
         if let Some(m) = &mut self.moving {
-            m.boundary.keep_bodies(false);
+            m.boundary.restore_bodies();
             m.boundary.place(Exec::Rayon, &m.grid, self.clock.time);
             self.write_moving(false);
         }
