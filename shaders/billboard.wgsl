@@ -17,7 +17,8 @@ struct Camera {
     color_by: u32,
     lo: f32,
     hi: f32,
-    // Fluid particles below this height (the lost, parked below the grid) are not drawn.
+    // Fluid particles below this height (the lost, parked below the grid) are not drawn,
+    // nor those marked removed (x.w = 2: drained; iisph-gpu's LOST mark).
     hide_below: f32,
     // The water style's depth splats, in radii (crates/iisph-gpu's CameraUniform).
     depth_splat: f32,
@@ -65,11 +66,11 @@ fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
     return billboard_of(corner, x, color, cam.radius);
 }
 
-// Fluid particles below `hide_below` (the lost) are placed outside the clip volume at
-// every corner: no fragment.
+// Fluid particles below `hide_below` (the lost) or marked removed (x.w = 2) are placed
+// outside the clip volume at every corner: no fragment.
 fn hide_lost(out: VsOut, x: vec4<f32>) -> VsOut {
     var o = out;
-    if x.y < cam.hide_below {
+    if x.y < cam.hide_below || x.w == 2.0 {
         o.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
     }
     return o;

@@ -1,6 +1,6 @@
 // Cell start/end ranges from key-sorted cell keys, equal to iisph-core's CellRanges:
 // particles start[k]..end[k] of the sorted order lie in cell k; empty cells have
-// start == end == 0, and INVALID_KEY (outside the grid) ends the ranges.
+// start == end == 0, and every key past the grid (INVALID_KEY and the solver's markers) ends the ranges.
 
 struct RangeParams {
     n: u32,
@@ -30,7 +30,9 @@ fn find_ranges(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         return;
     }
     let key = sorted_keys[i];
-    if (key == INVALID_KEY) {
+    // The solver's markers past the grid (flying, drained, lost, unborn) have no cell: a
+    // write at their key would land, clamped, in the last cell's range.
+    if (key >= params.key_count) {
         return;
     }
     if (i == 0u || sorted_keys[i - 1u] != key) {

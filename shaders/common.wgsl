@@ -46,9 +46,12 @@ struct Params {
     solver_target: f32,
     // The fraction of the last pressure the solve starts from (compute_aii).
     warm_start: f32,
-    _pad0: u32,
-    _pad1: u32,
+    // The particles born by the step's end (the rest are the emitters' unborn), and the
+    // drains' boxes (min, max pairs).
+    n_born: u32,
+    n_drains: u32,
     _pad2: u32,
+    drains: array<vec4<f32>, 16>,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).

@@ -1,11 +1,12 @@
 // requires: common.wgsl
 // `neighbour_search` on the GPU (sim.rs): `compute_keys` writes each particle's sort key
-// (iisph_core::sim::sort_key: its cell, FLYING_KEY outside the grid, LOST_KEY below it)
-// and its index for the radix sort, and counts the flying, the lost and those outside
-// the box; `reorder` gathers the persistent fields from their unsorted copies (x_new and
-// v_new from integrate, p_next and id_unsorted copied from p and id) into the sorted
-// order, and marks the flying with x.w = FLYING and the lost with x.w = LOST (and v = 0:
-// they stop where they are).
+// (iisph_core::sim::sort_key: its cell, FLYING_KEY outside the grid, LOST_KEY below it,
+// DRAINED_KEY in a drain; UNBORN_KEY from n_born on) and its index for the radix sort,
+// and counts the flying, the lost, the drained and those outside the box; `reorder`
+// gathers the persistent fields from their unsorted copies (x_new and v_new from
+// integrate, p_next and id_unsorted copied from p and id) into the sorted order, and marks
+// the flying with x.w = FLYING and the removed (drained, lost, unborn) with x.w = LOST
+// (and v = 0: they stop where they are).
 
 @group(0) @binding(2) var<storage, read_write> keys: array<u32>;
 @group(0) @binding(3) var<storage, read_write> values: array<u32>;
@@ -19,6 +20,16 @@
 @group(0) @binding(11) var<storage, read_write> id: array<u32>;
 @group(0) @binding(12) var<storage, read_write> stats: array<atomic<u32>>;
 
+// Whether `q` is inside one of the drains (Flow::drains).
+fn in_drain(q: vec3<f32>) -> bool {
+    for (var k = 0u; k < params.n_drains; k++) {
+        if (all(q >= params.drains[2u * k].xyz) && all(q <= params.drains[2u * k + 1u].xyz)) {
+            return true;
+        }
+    }
+    return false;
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
@@ -29,15 +40,20 @@ fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     // Its cell's key if it is in the grid (cell_coords of a NaN is some cell: unused).
     let cell = cell_key(cell_coords(q));
     var key = FLYING_KEY;
-    if (q.y < params.origin.y) {
+    if (i >= params.n_born) {
+        key = UNBORN_KEY;
+    } else if (q.y < params.origin.y) {
         key = LOST_KEY;
         atomicAdd(&stats[STAT_LOST], 1u);
+    } else if (in_drain(q)) {
+        key = DRAINED_KEY;
+        atomicAdd(&stats[STAT_DRAINED], 1u);
     } else if (finite3(q) && cell != INVALID_KEY) {
         key = cell;
     } else {
         atomicAdd(&stats[STAT_FLYING], 1u);
     }
-    if (key != LOST_KEY && !(all(q >= params.box_min) && all(q <= params.box_max))) {
+    if (key < DRAINED_KEY && !(all(q >= params.box_min) && all(q <= params.box_max))) {
         atomicAdd(&stats[STAT_OUTSIDE], 1u);
     }
     keys[i] = key;
@@ -55,7 +71,7 @@ fn reorder(@builtin(global_invocation_id) gid: vec3<u32>) {
     var u = unpack3(v_new[src]);
     if (keys[i] == FLYING_KEY) {
         mark = FLYING;
-    } else if (keys[i] == LOST_KEY) {
+    } else if (keys[i] >= DRAINED_KEY) {
         mark = LOST;
         u = vec3<f32>(0.0);
     }

@@ -26,6 +26,7 @@ struct SolveStats {
     flying: u32,
     lost: u32,
     outside: u32,
+    drained: u32,
 }
 
 @group(0) @binding(2) var<storage, read_write> stats: SolveStats;

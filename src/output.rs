@@ -31,6 +31,8 @@ pub struct FrameStats {
     /// Particles outside the box at the frame's end, and removed so far.
     pub escaped: u32,
     pub lost: u32,
+    /// Particles the drains removed so far.
+    pub drained: u32,
     pub physics_ms: f64,
     /// The last step's time step, s.
     pub dt: f32,
@@ -54,6 +56,7 @@ impl FrameStats {
         self.max_speed = self.max_speed.max(s.max_speed);
         self.escaped = s.escaped;
         self.lost = s.lost;
+        self.drained = s.drained;
         self.physics_ms += s.physics_ms;
         self.dt = s.dt;
         self.rejected += s.rejected;
@@ -67,9 +70,11 @@ impl FrameStats {
 
 /// The columns (README "Output" gives their units): `steps` per frame (accepted),
 /// `iterations_per_step` the mean over the frame's steps, `escaped` outside the box at the
-/// frame's end, `lost` removed so far, `rejected` the step attempts rejected and retaken.
+/// frame's end, `lost` removed so far, `rejected` the step attempts rejected and retaken,
+/// `drained` removed by the drains so far; `fluid_particles` those in the simulation at
+/// the frame's end (born, less the lost and drained).
 const HEADER: &str = "frame,sim_time_s,fluid_particles,steps,iterations_per_step,solver_error,avg_density_error,\
-max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step,mesh_ms,rejected";
+max_density_error,max_speed,escaped,lost,physics_ms,render_ms,time_step,mesh_ms,rejected,drained";
 
 /// A new CSV file at `path` with its header line.
 fn create_csv(path: &Path, header: &str) -> Result<BufWriter<File>, Error> {
@@ -107,7 +112,7 @@ impl StatsCsv {
     pub fn row(&mut self, f: &FrameStats) -> Result<(), Error> {
         writeln!(
             self.w,
-            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e},{},{}",
+            "{},{:.9},{},{},{:.3},{:.6e},{:.6e},{:.6e},{:.5},{},{},{:.3},{},{:.6e},{},{},{}",
             f.frame,
             f.sim_time_s,
             f.fluid_particles,
@@ -123,7 +128,8 @@ impl StatsCsv {
             f.render_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
             f.dt,
             f.mesh_ms.map(|ms| format!("{ms:.3}")).unwrap_or_default(),
-            f.rejected
+            f.rejected,
+            f.drained
         )
         .and_then(|_| self.w.flush())
         .map_err(|e| Error::io(&self.path, e))
@@ -200,6 +206,10 @@ pub struct Summary {
     /// Particles outside the box at the end of the run, and removed during it.
     pub escaped_particles: u32,
     pub lost_particles: u32,
+    /// Particles the emitters delivered since t = 0, and the drains removed (the arrays
+    /// hold `fluid_particles`, the capacity: the initial fluid and every emitted one).
+    pub emitted_particles: u64,
+    pub drained_particles: u32,
     pub memory_bytes: usize,
     /// memory_bytes / fluid_particles.
     pub bytes_per_particle: f64,
@@ -247,6 +257,8 @@ impl Summary {
             worst_max_density_error: 0.0,
             escaped_particles: 0,
             lost_particles: 0,
+            emitted_particles: 0,
+            drained_particles: 0,
             memory_bytes: 0,
             bytes_per_particle: 0.0,
             memory_by_array: None,
@@ -270,6 +282,7 @@ impl Summary {
         self.worst_max_density_error = self.worst_max_density_error.max(s.max_density_error);
         self.escaped_particles = s.escaped;
         self.lost_particles = s.lost;
+        self.drained_particles = s.drained;
         for (name, ms) in pass_ms {
             *self.pass_ms.get_or_insert_with(Default::default).entry(name.to_string()).or_default() += ms;
         }
@@ -299,6 +312,7 @@ impl Summary {
         }
         self.sim_time_s = sim.time();
         self.steps = sim.steps();
+        self.emitted_particles = (sim.born_count() as u64).saturating_sub(sim.flow().initial);
         self.frames = frames;
 
         self.memory_bytes = sim.memory_bytes();

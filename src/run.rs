@@ -146,24 +146,37 @@ fn frames_done(sim: &Solver) -> u64 {
     if scene.simulation.end_time.is_some_and(|end| sim.time() >= end) {
         return total;
     }
+    let now = sim.time() + frame_slack(scene, sim.time());
     let mut f = (sim.time() / scene.frame_interval()).floor() as u64;
-    while f > 0 && scene.frame_end_time(f as u32) > sim.time() {
+    while f > 0 && scene.frame_end_time(f as u32) > now {
         f -= 1;
     }
-    while f < total && scene.frame_end_time(f as u32 + 1) <= sim.time() {
+    while f < total && scene.frame_end_time(f as u32 + 1) <= now {
         f += 1;
     }
     f
 }
 
+/// How far short of a frame's end the clock may stop and the frame still count as done: a
+/// millionth of the time (the rounding of `frame * frame_interval`), at least a millionth
+/// and at most a thousandth of a frame. A run cut at `--until` ends its last frame at exactly that time,
+/// which the same frame of a longer run (resumed from its checkpoint) ends a float
+/// rounding later: without the slack the resumed run took that sliver as a step of 1e-8 s,
+/// whose pressure, kept as the next step's warm start, blew that step up.
+fn frame_slack(scene: &iisph_core::Scene, time: f64) -> f64 {
+    let frame = scene.frame_interval();
+    (1e-6 * time).clamp(1e-6 * frame, 1e-3 * frame)
+}
+
 /// The time the next step of `frame` must not pass (`Solver::step_until`), or None once
-/// the frame is complete: every frame ends at exactly its `Scene::frame_end_time`, with
-/// fixed and adaptive steps alike (a fixed step's frame is `steps_per_frame` steps unless
-/// a step was retaken or the last frame is longer or shorter; no step is shorter than half
-/// the wanted one, `iisph_core::timestep::plan_step`).
+/// the frame is complete (within [`frame_slack`]): every frame ends at exactly its
+/// `Scene::frame_end_time`, with fixed and adaptive steps alike (a fixed step's frame is
+/// `steps_per_frame` steps unless a step was retaken or the last frame is longer or
+/// shorter; no step is shorter than half the wanted one,
+/// `iisph_core::timestep::plan_step`).
 fn frame_step(sim: &Solver, frame: u32) -> Option<f64> {
     let t_end = sim.scene().frame_end_time(frame);
-    (sim.time() < t_end).then_some(t_end)
+    (sim.time() < t_end - frame_slack(sim.scene(), t_end)).then_some(t_end)
 }
 
 /// Fault injection for the tests: `IISPH_FAULT_NAN_VELOCITY=STEP:ID` sets the velocity of
@@ -226,6 +239,19 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         sim.adapter().unwrap_or_else(|| format!("{threads} threads")),
         outputs.dir.display()
     );
+    if !sim.scene().emitters.is_empty() {
+        let flow = sim.flow();
+        let rates: Vec<String> = flow.emitters.iter().map(|e| format!("{:.4} kg/s", e.mass_rate(sim.scene()))).collect();
+        eprintln!(
+            "iisph: capacity {} fluid particles: {} at the start, {} from {} emitter(s) ({}{})",
+            sim.fluid_count(),
+            flow.initial,
+            flow.capacity() - flow.initial,
+            flow.emitters.len(),
+            rates.join(", "),
+            if sim.scene().is_planar() { " per metre of depth" } else { "" }
+        );
+    }
     let started = Instant::now();
     let mut summary = Summary::new(&sim, backend, threads);
     // The GPU's state is only known good after a step has been checked, and a lost device
@@ -244,7 +270,7 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
     summary.finish(&sim, started.elapsed().as_secs_f64(), sim.state_hash()?, frames_done(&sim) as u32);
     summary.write(&outputs.dir.join("summary.json"))?;
     eprintln!(
-        "iisph: {} frames ({:.4} s simulated) in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} outside the box at the end, {} lost, state {}",
+        "iisph: {} frames ({:.4} s simulated) in {:.1} s, {:.2} ms/frame, {:.1} iterations/step, worst density error {:.3} % avg / {:.2} % max, {} outside the box at the end, {} lost{}, state {}",
         summary.frames,
         summary.sim_time_s,
         summary.wall_time_s,
@@ -254,6 +280,11 @@ pub fn run(args: RunArgs) -> Result<(), CliError> {
         100.0 * summary.worst_max_density_error,
         summary.escaped_particles,
         summary.lost_particles,
+        if sim.scene().emitters.is_empty() && sim.scene().drains.is_empty() {
+            String::new()
+        } else {
+            format!(", {} emitted, {} drained", summary.emitted_particles, summary.drained_particles)
+        },
         summary.state_hash
     );
     Ok(())
@@ -650,7 +681,7 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
     let faults = Faults::from_env();
     let mut frames_loop = || -> Result<(), CliError> {
         for frame in first_frame..=frames {
-            let mut fs = FrameStats { frame, fluid_particles: sim.fluid_count(), ..Default::default() };
+            let mut fs = FrameStats { frame, ..Default::default() };
             while let Some(t_end) = frame_step(sim, frame) {
                 faults.before_step(sim)?;
                 let s = sim.step_until(t_end)?;
@@ -666,6 +697,7 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
                 fs.add(&s);
             }
             fs.sim_time_s = sim.time();
+            fs.fluid_particles = sim.born_count() - (fs.lost + fs.drained) as usize;
             let checkpoint_now = due(outputs.checkpoint_every, frame);
             if checkpoint_now || (snapshot.is_some() && frame % GPU_SNAPSHOT_EVERY == 0) {
                 let ck = sim.checkpoint()?;

@@ -199,3 +199,29 @@ fn a_rejected_step_is_retaken_on_every_backend() {
         assert!(rms < 1e-3 * s, "GPU and CPU differ by {:.2e} spacings rms after a retaken step", rms / s);
     }
 }
+
+/// A sliver of a step asked for from outside (`step_until` 1e-8 s ahead, as a script that
+/// samples at its own times may; the run's own frames never make one) holds, and so do the
+/// full steps after it, on every backend: the sliver's pressure, about dt_wanted / dt_sliver
+/// times a full step's, is not the next step's warm start as it is (which blew that step
+/// up: `iisph_core::sim`'s warm start).
+#[test]
+fn a_sliver_step_asked_for_from_outside_holds() {
+    let scene = load("dam_break_mm_2d", &small("dam_break_mm_2d"));
+    let eta = scene.solver.eta;
+    for backend in [Backend::Seq, Backend::Rayon, Backend::Gpu] {
+        let what = format!("{backend:?}");
+        let Some(mut sim) = solver(backend, &scene, &what) else { continue };
+        for _ in 0..30 {
+            sim.step().unwrap_or_else(|e| panic!("{what}: {e}"));
+        }
+        let t = sim.time() + 1e-8;
+        let sliver = sim.step_until(t).unwrap_or_else(|e| panic!("{what}: the sliver: {e}"));
+        assert!(sliver.dt < 2e-8, "{what}: the sliver was {} s", sliver.dt);
+        for _ in 0..20 {
+            let st = sim.step().unwrap_or_else(|e| panic!("{what}: after the sliver: {e}"));
+            assert!(st.avg_density_error <= 2.0 * eta, "{what}: step {}: compression {}", st.step, st.avg_density_error);
+            assert!(st.max_speed < 5.0, "{what}: step {}: {} m/s after the sliver", st.step, st.max_speed);
+        }
+    }
+}

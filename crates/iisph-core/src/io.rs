@@ -39,11 +39,15 @@ impl Wanted {
     }
 }
 
-/// Fluid particles in scene order (index = particle id), from any backend.
+/// Fluid particles in scene order (index = particle id, unless `id` names them), from
+/// any backend.
 pub struct Particles<'a> {
     pub scene: &'a str,
     pub step: u64,
     pub time: f64,
+    /// Each particle's id where the arrays hold only some (the live ones of a scene with
+    /// emitters or drains); `None`: the index.
+    pub id: Option<&'a [u32]>,
     pub x: &'a [Vec3],
     pub v: &'a [Vec3],
     pub density: &'a [f32],
@@ -94,7 +98,7 @@ pub fn write_ply(path: &Path, p: &Particles) -> Result<(), Error> {
     let mut record = Vec::with_capacity(36);
     for i in 0..p.x.len() {
         record.clear();
-        record.extend_from_slice(&(i as u32).to_le_bytes());
+        record.extend_from_slice(&p.id.map_or(i as u32, |id| id[i]).to_le_bytes());
         for c in p.x[i].to_array().into_iter().chain(p.v[i].to_array()).chain([p.density[i], p.pressure[i]]) {
             record.extend_from_slice(&c.to_le_bytes());
         }
@@ -115,7 +119,7 @@ pub fn write_vtu(path: &Path, p: &Particles) -> Result<(), Error> {
     blocks.push(("connectivity", "Int64", 1, (0..n as i64).flat_map(|i| i.to_le_bytes()).collect()));
     blocks.push(("offsets", "Int64", 1, (1..=n as i64).flat_map(|i| i.to_le_bytes()).collect()));
     blocks.push(("types", "UInt8", 1, vec![1u8; n]));
-    blocks.push(("id", "UInt32", 1, (0..n as u32).flat_map(|i| i.to_le_bytes()).collect()));
+    blocks.push(("id", "UInt32", 1, (0..n).flat_map(|i| p.id.map_or(i as u32, |id| id[i]).to_le_bytes()).collect()));
     blocks.push(("velocity", "Float32", 3, f32s(&mut p.v.iter().flat_map(|q| q.to_array()))));
     blocks.push(("density", "Float32", 1, f32s(&mut p.density.iter().copied())));
     blocks.push(("pressure", "Float32", 1, f32s(&mut p.pressure.iter().copied())));
@@ -200,7 +204,7 @@ mod tests {
     fn issue_scene_name_cannot_break_ply_or_vtu_headers() {
         let name = "a\nb-->c\r--d";
         let (x, rho) = (vec![Vec3::new(0.1, 0.2, 0.3), Vec3::new(0.4, 0.5, 0.6)], vec![1000.0f32, 1001.0]);
-        let p = Particles { scene: name, step: 3, time: 0.5, x: &x, v: &x, density: &rho, pressure: &rho };
+        let p = Particles { scene: name, step: 3, time: 0.5, id: None, x: &x, v: &x, density: &rho, pressure: &rho };
         let dir = std::env::temp_dir().join(format!("iisph-io-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
 

@@ -29,7 +29,7 @@
 use crate::exec::{Exec, Reduce, SumMax};
 use crate::grid::{CellRanges, GridGeometry, NeighbourList};
 use crate::passes::{self, BoundaryRows, Motion, Neighbourhood, Params};
-use crate::scene::{BoundaryPressure, Method, Scene};
+use crate::scene::{BoundaryPressure, Flow, Method, Scene};
 use crate::timestep::{self, Clock, Planned, Stepper};
 pub use crate::timestep::{next_solver_target, StepStats, ETA_SAFETY};
 use crate::world::{Start, World};
@@ -38,16 +38,24 @@ use glam::Vec3;
 use std::time::Instant;
 
 /// Sort key of a flying particle (outside the grid): after every cell.
-pub const FLYING_KEY: u32 = u32::MAX - 1;
-/// Sort key of a lost particle (below the grid): after the flying ones.
-pub const LOST_KEY: u32 = u32::MAX;
+pub const FLYING_KEY: u32 = u32::MAX - 3;
+/// Sort key of a drained particle (inside a `[[drain]]`): after the flying ones.
+pub const DRAINED_KEY: u32 = u32::MAX - 2;
+/// Sort key of a lost particle (below the grid): after the drained ones.
+pub const LOST_KEY: u32 = u32::MAX - 1;
+/// Sort key of a particle not yet emitted (`scene/flow.rs`): last of all, so the unborn
+/// stay at the arrays' end in id order.
+pub const UNBORN_KEY: u32 = u32::MAX;
 
-/// The sort key of a particle at `p`: its cell, [`FLYING_KEY`] outside the grid, or
-/// [`LOST_KEY`] below its bottom (lost particles stay there, so they stay lost). The GPU's
-/// `compute_keys` is the twin.
-pub fn sort_key(grid: &GridGeometry, p: Vec3) -> u32 {
+/// The sort key of a born particle at `p`: its cell, [`FLYING_KEY`] outside the grid,
+/// [`LOST_KEY`] below its bottom or [`DRAINED_KEY`] in a drain (the removed stop where
+/// they are, so they stay removed). The GPU's `compute_keys` is the twin.
+pub fn sort_key(grid: &GridGeometry, flow: &Flow, p: Vec3) -> u32 {
     if p.y < grid.origin.y {
         return LOST_KEY;
+    }
+    if flow.drains(p) {
+        return DRAINED_KEY;
     }
     match grid.key_of(p) {
         crate::grid::INVALID_KEY => FLYING_KEY,
@@ -56,10 +64,12 @@ pub fn sort_key(grid: &GridGeometry, p: Vec3) -> u32 {
 }
 
 /// Checks a state set from outside (`set_state` on every backend): `n` positions and
-/// velocities, all finite, every position inside the neighbour grid (the box, its walls
-/// and the headroom above them; a particle placed outside it would fly or be lost at once).
-pub fn check_state(grid: &GridGeometry, n: usize, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
-    check_positions(grid, n, x)?;
+/// velocities, all finite, the position of each of the first `born` (the rest are the
+/// emitters' unborn, whose rows are not read) inside the neighbour grid (the box, its
+/// walls and the headroom above them; a particle placed outside it would fly or be lost
+/// at once).
+pub fn check_state(grid: &GridGeometry, n: usize, born: usize, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
+    check_positions(grid, n, born, x)?;
     check_velocities(n, v)
 }
 
@@ -78,10 +88,11 @@ fn check_vectors(what: &str, n: usize, a: &[Vec3]) -> Result<(), Error> {
     Ok(())
 }
 
-/// What [`check_state`] checks of the positions alone: `n` of them, finite, in the grid.
-pub fn check_positions(grid: &GridGeometry, n: usize, x: &[Vec3]) -> Result<(), Error> {
+/// What [`check_state`] checks of the positions alone: `n` of them, finite, the first
+/// `born` in the grid.
+pub fn check_positions(grid: &GridGeometry, n: usize, born: usize, x: &[Vec3]) -> Result<(), Error> {
     check_vectors("positions", n, x)?;
-    if let Some(i) = x.iter().position(|&p| grid.key_of(p) == crate::grid::INVALID_KEY) {
+    if let Some(i) = x[..born.min(n)].iter().position(|&p| grid.key_of(p) == crate::grid::INVALID_KEY) {
         let hi = grid.origin + grid.cell_size * Vec3::new(grid.dims[0] as f32, grid.dims[1] as f32, grid.dims[2] as f32);
         return Err(Error::Scene(format!(
             "positions[{i}] = {} is outside the simulation's grid ({} to {}: the box, its walls and the headroom above)",
@@ -201,9 +212,14 @@ pub struct Simulation {
     lists: Lists,
     f: Fluid,
     /// Fluid particles inside the grid occupy indices 0..active, flying ones
-    /// active..moving, lost ones moving..n.
+    /// active..moving, drained ones moving..drained, lost ones drained..born, the unborn
+    /// born..n.
     active: usize,
     moving: usize,
+    drained: usize,
+    born: usize,
+    /// The emitters and drains (`scene/flow.rs`).
+    flow: Flow,
     /// Particles outside the box (flying or above the walls) after the last search.
     outside: u32,
     /// Steps, time, the wanted step, the solver target and the last step's statistics
@@ -259,6 +275,7 @@ impl Simulation {
         scene.check_cpu_memory()?;
         let Start { world, params, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;
         let n = x.len();
+        let flow = Flow::of(&scene, n as u64 - scene.emitted_estimate());
         x.shrink_to_fit();
         v.shrink_to_fit();
         let f = Fluid {
@@ -284,6 +301,9 @@ impl Simulation {
             f,
             active: n,
             moving: n,
+            drained: n,
+            born: flow.initial as usize,
+            flow,
             outside: 0,
             clock,
             good: Good::default(),
@@ -296,6 +316,7 @@ impl Simulation {
         if s.params.boundary_pressure == BoundaryPressure::Solved {
             s.walls.densities = passes::RowDensities::new(exec, &s.scene, &s.world.grid, &s.world.boundary);
         }
+        s.emit();
         s.settle();
         s.keep();
         Ok(s)
@@ -325,8 +346,36 @@ impl Simulation {
         self.clock.dt_next
     }
 
+    /// The fluid particles the arrays hold: the capacity, every one the emitters will
+    /// deliver included ([`Self::born_count`] of them exist now).
     pub fn fluid_count(&self) -> usize {
         self.f.x.len()
+    }
+
+    /// The particles born so far: the initial fluid and those emitted (the removed
+    /// included).
+    pub fn born_count(&self) -> usize {
+        self.born
+    }
+
+    /// The emitters and drains.
+    pub fn flow(&self) -> &Flow {
+        &self.flow
+    }
+
+    /// The layers due by now into the unborn slots, at the clock's time.
+    fn emit(&mut self) {
+        let to = self.flow.born(self.clock.time);
+        if to > self.born {
+            let f = &mut self.f;
+            // The slots from `born` on are the unborn in id order: the next layers' ids.
+            self.flow.emit(self.born, self.clock.time, |slot, x, v| {
+                f.x[slot] = x;
+                f.v[slot] = v;
+                f.p[slot] = 0.0;
+            });
+            self.born = to;
+        }
     }
 
     pub fn boundary_count(&self) -> usize {
@@ -338,8 +387,12 @@ impl Simulation {
         self.clock.last
     }
 
+    fn drained(&self) -> u32 {
+        (self.drained - self.moving) as u32
+    }
+
     fn lost(&self) -> u32 {
-        (self.f.x.len() - self.moving) as u32
+        (self.born - self.drained) as u32
     }
 
     /// `neighbour_search`: cell keys, sort, reorder of the persistent fields (x, v, p, id)
@@ -355,8 +408,8 @@ impl Simulation {
         // The sort keys [cell key, index] live in v_adv's buffer, dead from integration to
         // the next step's predict_advection (2 of its 3 words per particle).
         let keys: &mut [[u32; 2]] = bytemuck::cast_slice_mut(&mut bytemuck::cast_slice_mut::<Vec3, u32>(&mut f.v_adv)[..2 * n]);
-        let x = &f.x;
-        exec.fill(keys, |i| [sort_key(grid, x[i]), i as u32]);
+        let (x, flow, born) = (&f.x, &self.flow, self.born);
+        exec.fill(keys, |i| [if i < born { sort_key(grid, flow, x[i]) } else { UNBORN_KEY }, i as u32]);
         exec.sort_distinct(keys);
         let src = |i: usize| keys[i][1] as usize;
         let (x, v, p, id) = (&f.x, &f.v, &f.p, &f.id);
@@ -370,7 +423,8 @@ impl Simulation {
         exec.map_in_place(keys, |&[cell, source]| [cell, id[source as usize]]);
         exec.fill(&mut f.id, |i| keys[i][1]);
         self.active = keys.partition_point(|k| k[0] < FLYING_KEY);
-        self.moving = keys.partition_point(|k| k[0] < LOST_KEY);
+        self.moving = keys.partition_point(|k| k[0] < DRAINED_KEY);
+        self.drained = keys.partition_point(|k| k[0] < LOST_KEY);
         f.v[self.moving..].fill(Vec3::ZERO);
         let (lo, hi, x) = (self.world.box_min, self.world.box_max, &f.x);
         let outside = exec.map_chunks(self.moving, |r| x[r].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count());
@@ -451,8 +505,9 @@ impl Simulation {
         self.timer.start();
         self.params.dt = dt;
         self.world.boundary.set_velocities(dt);
-        // Read now: the placement at the step's end zeroes them.
-        let wall_speed = self.world.boundary.moving_speed();
+        // Read now: the placement at the step's end zeroes them. A running emitter's speed
+        // counts before its water exists.
+        let wall_speed = self.world.boundary.moving_speed().max(self.flow.speed_at(self.clock.time));
         let target = self.clock.solver_target;
         let (iterations, solver_error, hit_max) = match self.scene.solver.method {
             Method::Iisph => self.pressure_solve_iisph(),
@@ -469,6 +524,7 @@ impl Simulation {
         let step = self.clock.step + 1;
         self.clock.step = step;
         self.clock.time = ends_at.unwrap_or(self.clock.time + dt as f64);
+        self.emit();
         self.neighbour_search();
         self.timer.lap("neighbour_lists");
         let err = self.compute_density();
@@ -494,6 +550,7 @@ impl Simulation {
             max_speed: motion.max_speed.max(wall_speed),
             escaped: self.outside,
             lost: self.lost(),
+            drained: self.drained(),
             hit_max_iterations: hit_max,
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
             dt,
@@ -744,6 +801,7 @@ impl Simulation {
         s.f.v = ck.v;
         s.f.p = ck.p;
         s.world.boundary.load_bodies(&ck.bodies);
+        s.born = s.flow.born(ck.time);
         s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
         s.clock.last.step = ck.step;
         s.settle();
@@ -754,11 +812,13 @@ impl Simulation {
     /// Replaces the fluid positions and velocities (scene order, as [`Self::positions`]
     /// returns them), then sorts and recomputes the density as a new step would; the
     /// pressures stay as the warm start. Fails on a length mismatch or a non-finite value.
+    /// The rows of the emitters' unborn (ids from [`Self::born_count`] on) are not read.
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let n = self.f.x.len();
-        check_state(&self.world.grid, n, x, v)?;
+        check_state(&self.world.grid, n, self.born, x, v)?;
         let f = &mut self.f;
-        for k in 0..n {
+        // The unborn (ids from `born` on) stay parked.
+        for k in 0..self.born {
             let id = f.id[k] as usize;
             f.x[k] = x[id];
             f.v[k] = v[id];
@@ -786,12 +846,13 @@ impl Simulation {
     fn settle(&mut self) {
         self.neighbour_search();
         let err = self.compute_density();
-        let lost = self.lost();
+        let (lost, drained) = (self.lost(), self.drained());
         let last = &mut self.clock.last;
         last.avg_density_error = err.mean();
         last.max_density_error = err.max;
         last.escaped = self.outside;
         last.lost = lost;
+        last.drained = drained;
     }
 
     /// Fault injection, for testing that failures are caught: sets the velocity of the
@@ -933,7 +994,8 @@ impl Stepper for Simulation {
         self.exec.fill(&mut f.id, |i| g.id[i]);
         self.world.boundary.restore_bodies();
         // The clock is the kept state's (take_step): its search puts the moving obstacles
-        // back where they were.
+        // back where they were, and the emitters' born count is its.
+        self.born = self.flow.born(self.clock.time);
         self.settle();
         Ok(())
     }

@@ -90,6 +90,8 @@ pub struct StepStats {
     pub escaped: u32,
     /// Fluid particles removed for good so far: fallen below the floor outside the walls.
     pub lost: u32,
+    /// Fluid particles removed by the drains so far (`[[drain]]`).
+    pub drained: u32,
     /// The pressure solve stopped at max_iterations without reaching eta.
     pub hit_max_iterations: bool,
     /// Wall-clock time of the step, ms.

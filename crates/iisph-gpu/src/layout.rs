@@ -94,9 +94,13 @@ pub struct GpuParams {
     pub solver_target: f32,
     /// `solver.warm_start`: the fraction of the last pressure the solve starts from.
     pub warm_start: f32,
-    pub _pad0: u32,
-    pub _pad1: u32,
+    /// The particles born by the step's end (`iisph_core::scene::Flow::born`): the search
+    /// gives the rest `UNBORN_KEY`.
+    pub n_born: u32,
+    /// The drains' boxes in `drains` (min, max as pairs; `[[drain]]`).
+    pub n_drains: u32,
     pub _pad2: u32,
+    pub drains: [[f32; 4]; 2 * iisph_core::scene::MAX_DRAINS],
 }
 
 /// The Rust twin of `SolveStats` in shaders/solve.wgsl.
@@ -117,6 +121,7 @@ pub struct SolveStats {
     pub flying: u32,
     pub lost: u32,
     pub outside: u32,
+    pub drained: u32,
 }
 
 /// The uniform of radix_sort.wgsl (`SortParams`; layout checked against naga's by a test).
@@ -178,9 +183,17 @@ impl GpuParams {
             // Set before each step (`GpuSimulation::set_step`).
             solver_target: 0.0,
             warm_start: k.warm_start,
-            _pad0: 0,
-            _pad1: 0,
+            n_born: n_fluid as u32,
+            n_drains: scene.drains.len() as u32,
             _pad2: 0,
+            drains: {
+                let mut boxes = [[0.0; 4]; 2 * iisph_core::scene::MAX_DRAINS];
+                for (k, (lo, hi)) in scene.drain_boxes().into_iter().enumerate() {
+                    boxes[2 * k] = lo.extend(0.0).to_array();
+                    boxes[2 * k + 1] = hi.extend(0.0).to_array();
+                }
+                boxes
+            },
         }
     }
 }

@@ -24,7 +24,7 @@ use crate::{CellRangesGpu, Error, GpuContext, RadixSort, Timer};
 use glam::Vec3;
 use iisph_core::exec::Exec;
 use iisph_core::io::{Fields, Wanted};
-use iisph_core::scene::Method;
+use iisph_core::scene::{Flow, Method};
 use iisph_core::sim::next_solver_target;
 use iisph_core::timestep::{self, Clock, Planned, Stepper};
 use iisph_core::world::{Start, World};
@@ -76,6 +76,13 @@ pub struct GpuSimulation {
     /// The moving obstacles' particles, placed on the CPU each step and uploaded (none
     /// where nothing moves).
     moving: Option<Moving>,
+    /// The emitters and drains, the particles born so far (those past it are unborn:
+    /// `iisph_core::scene::Flow`), the running emitters' speed of the step being taken,
+    /// and the staging buffer of a step's new layers (made at the first emission).
+    flow: Flow,
+    born: usize,
+    inflow_speed: f32,
+    emit_stage: Option<wgpu::Buffer>,
 }
 
 /// The CPU's copy of a boundary with moving obstacles ([`iisph_core::passes::Boundary`]):
@@ -130,8 +137,15 @@ pub enum LoopChunk {
 pub fn estimated_memory(scene: &Scene, key_count: u64) -> u64 {
     let walls = scene.wall_estimate();
     let own = if scene.solver.boundary_pressure.is_mirrored() { 0 } else { walls };
-    let counts =
-        Counts { fluid: scene.fluid_estimate(), boundary: walls, moving: 0, body_forces: 0, own_boundary: own, keys: key_count, spread: 0 };
+    let counts = Counts {
+        fluid: scene.capacity_estimate(),
+        boundary: walls,
+        moving: 0,
+        body_forces: 0,
+        own_boundary: own,
+        keys: key_count,
+        spread: 0,
+    };
     let fluid = u32::try_from(counts.fluid).unwrap_or(u32::MAX);
     declared_bytes(&counts).saturating_add(RadixSort::scan_bytes(fluid)).saturating_add(1 << 20)
 }
@@ -215,7 +229,10 @@ impl GpuSimulation {
         let grid = scene.grid_geometry()?;
         // Said before anything is built or allocated.
         check_memory(&ctx, &scene, grid.key_count as u64)?;
-        let Start { world, params: k, fluid_x, fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
+        let Start { world, params: k, mut fluid_x, mut fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
+        let flow = Flow::of(&scene, fluid_x.len() as u64 - scene.emitted_estimate());
+        // The layers due at time 0, as Simulation::new emits them.
+        flow.emit(flow.initial as usize, 0.0, |slot, x, v| (fluid_x[slot], fluid_v[slot]) = (x, v));
         let World { grid, boundary, .. } = &world;
         let own_pressure = k.own_boundary_pressure();
         let mut counts = Counts::new(fluid_x.len(), boundary.x.len(), own_pressure, grid);
@@ -263,6 +280,10 @@ impl GpuSimulation {
             params,
             keep_due: true,
             moving: None,
+            born: flow.initial as usize,
+            flow,
+            inflow_speed: 0.0,
+            emit_stage: None,
         };
         if world.boundary.moving.is_some() {
             sim.moving = Some(Moving { boundary: world.boundary, grid: world.grid, next_placement: None, speed: 0.0 });
@@ -307,6 +328,16 @@ impl GpuSimulation {
         self.ctx.adapter_name()
     }
 
+    /// The particles born so far (`iisph_core::Simulation::born_count`).
+    pub fn born_count(&self) -> usize {
+        self.born
+    }
+
+    /// The emitters and drains.
+    pub fn flow(&self) -> &Flow {
+        &self.flow
+    }
+
     pub fn fluid_count(&self) -> usize {
         self.n as usize
     }
@@ -342,7 +373,8 @@ impl GpuSimulation {
     /// Before the first search (and after `set_state`) the state was uploaded into x_new,
     /// v_new, p_next and id_unsorted in scene order, so the copies of p and id are skipped
     /// (`initial`).
-    fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool) {
+    /// `fresh`: the slots of the particles emitted this step, whose pressure starts at 0.
+    fn encode_search_and_density(&self, encoder: &mut wgpu::CommandEncoder, initial: bool, fresh: std::ops::Range<u64>) {
         let b = &self.buffers;
         let t = self.timer.as_ref();
         encoder.clear_buffer(&b.stats, COUNTS_OFFSET, Some(size_of::<SolveStats>() as u64 - COUNTS_OFFSET));
@@ -350,6 +382,9 @@ impl GpuSimulation {
             let words = self.n as u64 * 4;
             encoder.copy_buffer_to_buffer(&b.p, 0, &b.p_next, 0, words);
             encoder.copy_buffer_to_buffer(&b.id, 0, &b.id_unsorted, 0, words);
+        }
+        if !fresh.is_empty() {
+            encoder.clear_buffer(&b.p_next, 4 * fresh.start, Some(4 * (fresh.end - fresh.start)));
         }
         self.passes.compute_keys.encode(encoder, t);
         self.sorter.encode(encoder, t);
@@ -373,9 +408,10 @@ impl GpuSimulation {
             solver_error: st.solver_error,
             avg_density_error: st.avg_density_error,
             max_density_error: st.max_density_error,
-            max_speed: st.max_speed.max(self.moving.as_ref().map_or(0.0, |m| m.speed)),
+            max_speed: st.max_speed.max(self.moving.as_ref().map_or(0.0, |m| m.speed)).max(self.inflow_speed),
             escaped: st.outside,
             lost: st.lost,
+            drained: st.drained,
             hit_max_iterations: st.done == 2,
             physics_ms,
             dt: self.params.dt,
@@ -457,7 +493,8 @@ impl GpuSimulation {
         let start = Instant::now();
         let ends_at = step.ends_at;
         let step_end = ends_at.unwrap_or(self.clock.time + step.dt as f64);
-        self.set_step(step.dt, step.relax, self.clock.solver_target);
+        self.inflow_speed = self.flow.speed_at(self.clock.time);
+        self.set_step(step.dt, step.relax, self.clock.solver_target, self.flow.born(step_end) as u32);
         if let Some(m) = &mut self.moving {
             // This step's velocities of the placement it runs against, then the next
             // placement, staged.
@@ -617,7 +654,8 @@ impl GpuSimulation {
             encoder.copy_buffer_to_buffer(&b.moving_stage, 16 * count, &b.boundary_friction, 4 * still, 4 * count);
             encoder.copy_buffer_to_buffer(&b.moving_stage, 20 * count, &b.moving, 0, 4 * (MOVING_HEADER as u64 + count));
         }
-        self.encode_search_and_density(&mut encoder, false);
+        let fresh = self.stage_layers(&mut encoder, ends_at.unwrap_or(self.clock.time + self.params.dt as f64));
+        self.encode_search_and_density(&mut encoder, false, fresh);
         if let Some(timer) = &self.timer {
             timer.resolve(&mut encoder);
         }
@@ -634,6 +672,38 @@ impl GpuSimulation {
         c.solver_target = next_solver_target(self.scene.solver.eta, c.solver_target, st.solver_error, st.avg_density_error);
         self.clock.last = self.step_stats(&st, start.elapsed().as_secs_f64() * 1e3);
         Ok(Ok(self.clock.last))
+    }
+
+    /// The layers due by `step_end` that are not out yet, written on the host into the
+    /// staging buffer and copied over the integrated state of their (unborn) slots, so the
+    /// step's search sorts them in. Returns those slots.
+    fn stage_layers(&mut self, encoder: &mut wgpu::CommandEncoder, step_end: f64) -> std::ops::Range<u64> {
+        let (from, to) = (self.born, self.flow.born(step_end));
+        self.born = to.max(from);
+        if to <= from {
+            return 0..0;
+        }
+        let mut xv = vec![Vec3::ZERO; 2 * (to - from)];
+        let (xs, vs) = xv.split_at_mut(to - from);
+        self.flow.emit(from, step_end, |slot, x, v| (xs[slot - from], vs[slot - from]) = (x, v));
+        let bytes = 24 * (to - from) as u64;
+        if self.emit_stage.as_ref().is_none_or(|b| b.size() < bytes) {
+            // Sized for the most the longest step can emit; made again only if a step emits more.
+            let longest = self.scene.max_time_step().max(self.params.dt) as f64;
+            let most = self.flow.born(self.clock.time + 2.0 * longest).saturating_sub(from).max(to - from);
+            self.emit_stage = Some(self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("emit_stage"),
+                size: 24 * most as u64,
+                usage: wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }));
+        }
+        let stage = self.emit_stage.as_ref().expect("just made");
+        self.ctx.queue.write_buffer(stage, 0, bytemuck::cast_slice(&packed(&xv)));
+        let (b, half) = (&self.buffers, bytes / 2);
+        encoder.copy_buffer_to_buffer(stage, 0, &b.x_new, 12 * from as u64, half);
+        encoder.copy_buffer_to_buffer(stage, half, &b.v_new, 12 * from as u64, half);
+        from as u64..to as u64
     }
 
     /// Copies the state into the `*_good` arrays (see `keep_due`).
@@ -783,8 +853,14 @@ impl GpuSimulation {
         q.write_buffer(&b.p_next, 0, bytemuck::cast_slice(p));
         let ids: Vec<u32> = (0..self.n).collect();
         q.write_buffer(&b.id_unsorted, 0, bytemuck::cast_slice(&ids));
+        // In scene order the unborn are the ids past those born by now.
+        self.born = self.flow.born(self.clock.time);
+        if self.params.n_born != self.born as u32 {
+            self.params.n_born = self.born as u32;
+            q.write_buffer(&b.params, 0, bytemuck::bytes_of(&self.params));
+        }
         let mut encoder = self.ctx.device.create_command_encoder(&Default::default());
-        self.encode_search_and_density(&mut encoder, true);
+        self.encode_search_and_density(&mut encoder, true, 0..0);
         self.ctx.queue.submit([encoder.finish()]);
         let st = self.read_stats()?;
         let last = &mut self.clock.last;
@@ -792,6 +868,7 @@ impl GpuSimulation {
         last.max_density_error = st.max_density_error;
         last.escaped = st.outside;
         last.lost = st.lost;
+        last.drained = st.drained;
         Ok(())
     }
 
@@ -872,13 +949,15 @@ impl GpuSimulation {
         }
     }
 
-    /// Rewrites the uniform's time step and relaxation (when they changed).
-    fn set_step(&mut self, dt: f32, relax: f32, solver_target: f32) {
+    /// Rewrites the uniform's time step, relaxation, target and born count (when they
+    /// changed).
+    fn set_step(&mut self, dt: f32, relax: f32, solver_target: f32, n_born: u32) {
         let p = &self.params;
-        if (dt, relax, solver_target) != (p.dt, p.relax, p.solver_target) {
+        if (dt, relax, solver_target, n_born) != (p.dt, p.relax, p.solver_target, p.n_born) {
             self.params.dt = dt;
             self.params.relax = relax;
             self.params.solver_target = solver_target;
+            self.params.n_born = n_born;
             self.ctx.queue.write_buffer(&self.buffers.params, 0, bytemuck::bytes_of(&self.params));
         }
     }

@@ -38,6 +38,8 @@ pub fn prelude() -> String {
         ("INVALID_KEY", iisph_core::grid::INVALID_KEY),
         ("FLYING_KEY", iisph_core::sim::FLYING_KEY),
         ("LOST_KEY", iisph_core::sim::LOST_KEY),
+        ("DRAINED_KEY", iisph_core::sim::DRAINED_KEY),
+        ("UNBORN_KEY", iisph_core::sim::UNBORN_KEY),
         ("FLAG_NON_FINITE", FLAG_NON_FINITE),
         ("FLAG_SOURCE_VELOCITY", FLAG_SOURCE_VELOCITY),
         ("FLAG_SOURCE_POSITION", FLAG_SOURCE_POSITION),
@@ -52,6 +54,7 @@ pub fn prelude() -> String {
         ("STAT_FLYING", word(offset_of!(SolveStats, flying))),
         ("STAT_LOST", word(offset_of!(SolveStats, lost))),
         ("STAT_OUTSIDE", word(offset_of!(SolveStats, outside))),
+        ("STAT_DRAINED", word(offset_of!(SolveStats, drained))),
     ];
     for (name, value) in u32s.iter().chain(stats) {
         writeln!(s, "const {name}: u32 = {value}u;").unwrap();

@@ -139,7 +139,7 @@ fn layout_structs_match_their_wgsl_twins() {
     check_layout("radix_sort.wgsl", "SortParams", size_of::<SortParams>(), SortParams::FIELDS);
     check_layout("prefix_scan.wgsl", "ScanParams", size_of::<ScanParams>(), ScanParams::FIELDS);
     check_layout("cell_ranges.wgsl", "RangeParams", size_of::<RangeParams>(), RangeParams::FIELDS);
-    assert_eq!(GpuParams::FIELDS.len(), 30, "the generated list holds every field");
+    assert_eq!(GpuParams::FIELDS.len(), 31, "the generated list holds every field");
     // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
     let prelude = iisph_gpu::wgsl::prelude();
     assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(SolveStats, max_speed) / 4)), "{prelude}");
@@ -681,6 +681,48 @@ angular_velocity = 20.0
     eprintln!("body: GPU - CPU {dx:.3e} m, {dw:.3e} rad/s; 1-ulp CPU runs {ulp:?}");
     assert!(c.centre.y < 0.345, "the CPU's body did not sink in: {}", c.centre.y);
     assert!(dx <= 1.5 * ux && dw <= 1.5 * uw, "GPU body {dx:e} m, {dw:e} rad/s off the CPU's, 1-ulp runs {ux:e}, {uw:e}");
+}
+
+/// Water in and out on the GPU: a 2D jet into a tank with a drain on the floor, 150 steps
+/// (about 30 layers emitted, 0.3 s). The fluid is within rounding of the CPU run, the same
+/// particles are born (the count is the clock's), and the drained counts agree within 10 %
+/// of the CPU's (a particle near the drain's face goes in a step earlier or later).
+#[test]
+fn an_emitter_and_a_drain_gpu_run_is_within_rounding_of_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let text = r#"
+[simulation]
+dimensions = 2
+spacing = 0.02
+time_step = 0.002
+frames = 150
+
+[domain]
+min = [0.0, 0.0]
+max = [1.0, 0.6]
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [1.0, 0.1]
+
+[[emitter]]
+centre = [0.3, 0.3]
+direction = [1.0, -1.0]
+speed = 2.0
+width = 0.06
+
+[[drain]]
+min = [0.7, 0.0]
+max = [1.0, 0.04]
+"#;
+    let scene = Scene::from_toml("jet_and_drain", text, &[]).unwrap();
+    let (gpu, cpu, _, _) = within_rounding(ctx, scene, 150);
+    let (g, c) = (gpu.last_stats(), cpu.last_stats());
+    eprintln!("born GPU {} CPU {}; drained GPU {} CPU {}", gpu.born_count(), cpu.born_count(), g.drained, c.drained);
+    assert_eq!(gpu.born_count(), cpu.born_count());
+    assert!(gpu.born_count() > cpu.flow().initial as usize + 50, "the emitter ran");
+    assert!(c.drained > 20, "the CPU run drained {}", c.drained);
+    assert!((g.drained as f64 - c.drained as f64).abs() <= 0.1 * c.drained as f64, "drained GPU {} CPU {}", g.drained, c.drained);
 }
 
 /// A step the GPU retakes puts the moving obstacle back where the kept state had it: the

@@ -236,6 +236,7 @@ impl Simulation {
         d.set_item("max_speed", s.max_speed)?;
         d.set_item("escaped", s.escaped)?;
         d.set_item("lost", s.lost)?;
+        d.set_item("drained", s.drained)?;
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;
         d.set_item("physics_ms", s.physics_ms)?;
         d.set_item("time_step", s.dt)?;
@@ -316,9 +317,25 @@ impl Simulation {
         self.solver.steps()
     }
 
+    /// The particles the arrays hold (the capacity: the initial fluid and every particle
+    /// the scene's emitters will deliver).
     #[getter]
     fn fluid_count(&self) -> usize {
         self.solver.fluid_count()
+    }
+
+    /// The particles born so far: ids below it are (or were) fluid, the rest wait, unborn,
+    /// under the grid.
+    #[getter]
+    fn born_count(&self) -> usize {
+        self.solver.born_count()
+    }
+
+    /// Which particles are in the simulation now, (N,) bool: born, and neither lost nor
+    /// drained.
+    fn live<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray1<bool>>> {
+        let x = self.fields(Wanted::X)?.x;
+        Ok(numpy::PyArray1::from_vec(py, self.solver.live(&x).map_err(py_err)?))
     }
 
     #[getter]

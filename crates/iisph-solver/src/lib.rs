@@ -246,6 +246,27 @@ impl Solver {
         each!(self, s => s.fluid_count())
     }
 
+    /// The particles born so far (the initial fluid and those emitted; the removed
+    /// included): the ids below it are or were in the fluid, those from it on are the
+    /// emitters' unborn.
+    pub fn born_count(&self) -> usize {
+        each!(self, s => s.born_count())
+    }
+
+    /// Which particles (scene order) are in the simulation now: born, and neither lost
+    /// (below the grid) nor drained (in a drain).
+    pub fn live(&self, x: &[Vec3]) -> Result<Vec<bool>, SolverError> {
+        let scene = self.scene();
+        let bottom = scene.grid_geometry()?.origin.y;
+        let (born, drains) = (self.born_count(), iisph_core::scene::Flow::of_drains(scene));
+        Ok(x.iter().enumerate().map(|(i, p)| i < born && p.y >= bottom && !drains.drains(*p)).collect())
+    }
+
+    /// The emitters and drains (`iisph_core::scene::Flow`).
+    pub fn flow(&self) -> &iisph_core::scene::Flow {
+        each!(self, s => s.flow())
+    }
+
     pub fn boundary_count(&self) -> usize {
         each!(self, s => s.boundary_count())
     }
@@ -342,7 +363,7 @@ impl Solver {
             #[cfg(feature = "gpu")]
             Solver::Gpu(s) => {
                 let grid = s.scene().grid_geometry()?;
-                iisph_core::sim::check_state(&grid, s.fluid_count(), x, v)?;
+                iisph_core::sim::check_state(&grid, s.fluid_count(), s.born_count(), x, v)?;
                 s.set_state(x, v).map_err(SolverError::from)
             }
         }
@@ -359,7 +380,7 @@ impl Solver {
             #[cfg(feature = "gpu")]
             Solver::Gpu(s) => {
                 let grid = s.scene().grid_geometry()?;
-                iisph_core::sim::check_positions(&grid, s.fluid_count(), x)?;
+                iisph_core::sim::check_positions(&grid, s.fluid_count(), s.born_count(), x)?;
                 s.set_positions(x).map_err(SolverError::from)
             }
         }
@@ -393,11 +414,22 @@ impl Solver {
     }
 
     fn write_with(&self, path: &Path, write: fn(&Path, &PlyParticles) -> Result<(), iisph_core::Error>) -> Result<(), SolverError> {
-        let f = self.fields()?;
+        let mut f = self.fields()?;
+        // The live particles alone, by their ids.
+        let live = self.live(&f.x)?;
+        let id: Vec<u32> = (0..f.x.len() as u32).filter(|&i| live[i as usize]).collect();
+        let all = id.len() == f.x.len();
+        if !all {
+            f.x = id.iter().map(|&i| f.x[i as usize]).collect();
+            f.v = id.iter().map(|&i| f.v[i as usize]).collect();
+            f.rho = id.iter().map(|&i| f.rho[i as usize]).collect();
+            f.p = id.iter().map(|&i| f.p[i as usize]).collect();
+        }
         let p = PlyParticles {
             scene: &self.scene().name,
             step: self.steps(),
             time: self.time(),
+            id: (!all).then_some(&id[..]),
             x: &f.x,
             v: &f.v,
             density: &f.rho,

@@ -6,7 +6,8 @@ use glam::Vec3;
 
 impl Scene {
     /// Builds the particles: fluid in scene order (block by block, x fastest; none inside
-    /// a sphere or cylinder obstacle or within half a spacing of its surface), then the
+    /// a sphere or cylinder obstacle or within half a spacing of its surface; then the
+    /// emitters' unborn, parked under the grid), then the
     /// boundary (walls and obstacle shells; the moving obstacles' apart).
     pub fn build(&self) -> Setup {
         let s = self.simulation.spacing;
@@ -27,6 +28,13 @@ impl Scene {
                     }
                 }
             }
+        }
+        // The emitters' particles, unborn, parked under the grid (`flow.rs`).
+        let unborn = self.emitted_estimate() as usize;
+        if unborn > 0 {
+            let bottom = self.grid_geometry().map_or(0.0, |g| g.origin.y);
+            fluid_x.extend(std::iter::repeat_n(super::parking(self, bottom), unborn));
+            fluid_v.extend(std::iter::repeat_n(Vec3::ZERO, unborn));
         }
         let (dmin, dmax, dn) = self.snapped_domain();
         let l = self.domain.wall_layers as i64;

@@ -7,6 +7,7 @@
 
 mod body;
 mod build;
+mod flow;
 mod load;
 mod mesh;
 mod motion;
@@ -16,6 +17,7 @@ mod validate;
 
 pub use body::BodySpec;
 pub use build::Setup;
+pub use flow::{parking, DrainSpec, Emitter, EmitterSpec, Flow, MAX_DRAINS};
 pub use load::parse_override;
 pub use motion::{Motion, MotionKind, Path, Pose};
 pub use schema::*;

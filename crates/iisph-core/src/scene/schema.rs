@@ -52,6 +52,12 @@ pub struct Scene {
     /// Probes sampled into `probes.csv` (`[[probe]]`, see [`crate::probes`]).
     #[serde(default, rename = "probe", skip_serializing_if = "Vec::is_empty")]
     pub probes: Vec<ProbeSpec>,
+    /// Fluid sources (`[[emitter]]`, see `flow.rs`).
+    #[serde(default, rename = "emitter", skip_serializing_if = "Vec::is_empty")]
+    pub emitters: Vec<super::EmitterSpec>,
+    /// Boxes where the fluid leaves (`[[drain]]`).
+    #[serde(default, rename = "drain", skip_serializing_if = "Vec::is_empty")]
+    pub drains: Vec<super::DrainSpec>,
     #[serde(default)]
     pub camera: Camera,
 }

@@ -18,8 +18,9 @@ impl Scene {
             .and_then(|_| self.check_obstacles())
             .and_then(|_| self.check_motions())
             .and_then(|_| (0..self.obstacles.len()).try_for_each(|k| self.check_body(k)))
+            .and_then(|_| self.check_flow())
             .map_err(bad)?;
-        let fluid = self.fluid_estimate();
+        let fluid = self.capacity_estimate();
         if fluid.saturating_add(walls) > MAX_PARTICLES {
             return Err(bad(self.too_many(fluid, walls)));
         }
@@ -191,8 +192,8 @@ impl Scene {
     fn check_fluids(&self) -> Result<(), String> {
         let (sim, d) = (&self.simulation, &self.domain);
         let inside = |min: Vec3, max: Vec3| self.inside_domain(min, max);
-        if self.fluids.is_empty() {
-            return Err("no fluid: add at least one [[fluid]] block".into());
+        if self.fluids.is_empty() && self.emitters.is_empty() {
+            return Err("no fluid: add at least one [[fluid]] block or [[emitter]]".into());
         }
         for (i, f) in self.fluids.iter().enumerate() {
             let (min, max) = self.extent(f.min, f.max);
@@ -408,7 +409,7 @@ impl Scene {
     /// The fluid and wall particles the scene makes, without building them (saturating;
     /// obstacle shells not counted).
     pub fn particle_estimate(&self) -> u64 {
-        self.fluid_estimate().saturating_add(self.wall_estimate())
+        self.capacity_estimate().saturating_add(self.wall_estimate())
     }
 
     /// The fluid particles the scene makes, without building them (saturating).
@@ -424,13 +425,19 @@ impl Scene {
         })
     }
 
+    /// The fluid particles the arrays hold: the blocks' and every one the emitters will
+    /// deliver ([`super::Flow::capacity`]); the emitters' keys must have been checked.
+    pub fn capacity_estimate(&self) -> u64 {
+        self.fluid_estimate().saturating_add(self.emitted_estimate())
+    }
+
     /// An upper-ish estimate of the CPU solver's peak memory, bytes, from the particle
     /// counts without building them: [`CPU_BYTES_PER_FLUID`] per fluid particle, 16 per
     /// wall particle (position and psi), 16 per cell key (fluid and boundary start and end
     /// tables) and [`CPU_BYTES_FIXED`] for the rest.
     pub fn cpu_memory_estimate(&self, key_count: u64) -> u64 {
         CPU_BYTES_PER_FLUID
-            .saturating_mul(self.fluid_estimate())
+            .saturating_mul(self.capacity_estimate())
             .saturating_add(16u64.saturating_mul(self.wall_estimate()))
             .saturating_add(16u64.saturating_mul(key_count))
             .saturating_add(CPU_BYTES_FIXED)
@@ -457,7 +464,7 @@ impl Scene {
              raise simulation.spacing or lower simulation.scale",
             self.name,
             need.div_ceil(1 << 20),
-            count_text(self.fluid_estimate()),
+            count_text(self.capacity_estimate()),
             count_text(self.wall_estimate()),
             available >> 20
         )))

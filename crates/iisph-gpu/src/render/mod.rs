@@ -487,7 +487,8 @@ impl Renderer {
                     p.len()
                 ))));
             }
-            self.upload(ctx, x, v, p, boundary, scene.has_moving_parts());
+            let drains = iisph_core::scene::Flow::of_drains(scene);
+            self.upload(ctx, x, v, p, boundary, scene.has_moving_parts(), &drains);
         }
         // A container with moving obstacles is built again for every frame.
         if self.settings.show_container && (self.container.is_none() || scene.has_moving_parts()) {
@@ -509,7 +510,19 @@ impl Renderer {
 
     /// Uploads a CPU solver's arrays; the boundary once, or every frame where it moves
     /// (`moving`).
-    fn upload(&mut self, ctx: &GpuContext, x: &[Vec3], v: &[Vec3], p: &[f32], boundary: &[Vec3], moving: bool) {
+    /// The fluid in a drain is marked removed (w = 2, as the GPU solver's `reorder` marks
+    /// it), so the shaders hide it.
+    #[allow(clippy::too_many_arguments)]
+    fn upload(
+        &mut self,
+        ctx: &GpuContext,
+        x: &[Vec3],
+        v: &[Vec3],
+        p: &[f32],
+        boundary: &[Vec3],
+        moving: bool,
+        drains: &iisph_core::scene::Flow,
+    ) {
         let n = x.len().max(1);
         if self.uploads.as_ref().is_none_or(|u| u.capacity < n) {
             let buffer = |label, bytes| {
@@ -530,7 +543,8 @@ impl Renderer {
         }
         let u = self.uploads.as_ref().expect("just made");
         let vec4 = |a: &[Vec3]| a.iter().map(|q| [q.x, q.y, q.z, 0.0]).collect::<Vec<[f32; 4]>>();
-        ctx.queue.write_buffer(&u.x, 0, bytemuck::cast_slice(&vec4(x)));
+        let marked: Vec<[f32; 4]> = x.iter().map(|q| [q.x, q.y, q.z, if drains.drains(*q) { 2.0 } else { 0.0 }]).collect();
+        ctx.queue.write_buffer(&u.x, 0, bytemuck::cast_slice(&marked));
         ctx.queue.write_buffer(&u.v, 0, bytemuck::cast_slice(&crate::sim::packed(v)));
         ctx.queue.write_buffer(&u.p, 0, bytemuck::cast_slice(p));
         if self.settings.show_boundary && (self.cpu_boundary.is_none() || moving) && !boundary.is_empty() {
