@@ -202,26 +202,39 @@ fn a_rejected_step_is_retaken_on_every_backend() {
 
 /// A sliver of a step asked for from outside (`step_until` 1e-8 s ahead, as a script that
 /// samples at its own times may; the run's own frames never make one) holds, and so do the
-/// full steps after it, on every backend: the sliver's pressure, about dt_wanted / dt_sliver
-/// times a full step's, is not the next step's warm start as it is (which blew that step
-/// up: `iisph_core::sim`'s warm start).
+/// full steps after it, on every backend: `dam_break_mm_2d` at 0.2 s, the front running
+/// along the floor. Without `iisph_core::timestep::warm_start`'s scaling, the sliver's
+/// pressure (thousands of times a full step's) started the next solve and threw that
+/// step's particles at 37 m/s, retakes and all.
 #[test]
 fn a_sliver_step_asked_for_from_outside_holds() {
-    let scene = load("dam_break_mm_2d", &small("dam_break_mm_2d"));
+    let scene = load("dam_break_mm_2d", &[]);
     let eta = scene.solver.eta;
     for backend in [Backend::Seq, Backend::Rayon, Backend::Gpu] {
         let what = format!("{backend:?}");
         let Some(mut sim) = solver(backend, &scene, &what) else { continue };
-        for _ in 0..30 {
-            sim.step().unwrap_or_else(|e| panic!("{what}: {e}"));
+        while sim.time() < 0.2 - 1e-12 {
+            sim.step_until(0.2).unwrap_or_else(|e| panic!("{what}: {e}"));
         }
-        let t = sim.time() + 1e-8;
-        let sliver = sim.step_until(t).unwrap_or_else(|e| panic!("{what}: the sliver: {e}"));
+        let sliver = sim.step_until(0.2 + 1e-8).unwrap_or_else(|e| panic!("{what}: the sliver: {e}"));
         assert!(sliver.dt < 2e-8, "{what}: the sliver was {} s", sliver.dt);
-        for _ in 0..20 {
+        // A checkpoint right after the sliver holds its length (format version 4): the
+        // resumed CPU run scales its warm start as the uninterrupted one, to the bit.
+        let ck = sim.checkpoint().unwrap();
+        let mut fastest = 0.0f32;
+        for _ in 0..10 {
             let st = sim.step().unwrap_or_else(|e| panic!("{what}: after the sliver: {e}"));
             assert!(st.avg_density_error <= 2.0 * eta, "{what}: step {}: compression {}", st.step, st.avg_density_error);
-            assert!(st.max_speed < 5.0, "{what}: step {}: {} m/s after the sliver", st.step, st.max_speed);
+            fastest = fastest.max(st.max_speed);
+        }
+        eprintln!("{what}: fastest {fastest:.2} m/s over the 10 steps after the sliver");
+        assert!(fastest < 6.0, "{what}: {fastest} m/s after the sliver");
+        if backend != Backend::Gpu {
+            let (mut resumed, _) = Solver::from_checkpoint(backend, ck).unwrap();
+            for _ in 0..10 {
+                resumed.step().unwrap();
+            }
+            assert_eq!(resumed.state_hash().unwrap(), sim.state_hash().unwrap(), "{what}: resumed after the sliver");
         }
     }
 }

@@ -18,7 +18,9 @@
 //! pressures are the warm start of the next solve. Version 3 adds, after them, the rigid
 //! bodies (a count, then per body the translation of its pivot, its rotation as a
 //! quaternion x y z w, its velocity and angular velocity: 13 f32); version 2 files, which
-//! have none, are still read.
+//! have none, are still read. Version 4 adds, after the solver target, the length of the
+//! last accepted step (its pressure's warm start depends on it:
+//! [`crate::timestep::warm_start`]); version 2 and 3 files read it as the current step.
 //!
 //! Writing goes to `<file>.tmp` in the same folder, is flushed to disk, and is renamed over
 //! `<file>`: a crash leaves the previous checkpoint or the new one, never a torn file.
@@ -29,7 +31,7 @@ use std::io::Write;
 use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"IISPHCKP";
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 /// A rigid body's saved state: translation, rotation, velocity, angular velocity
 /// (`crate::bodies::Bodies::save`).
 pub type BodySave = (Vec3, glam::Quat, Vec3, Vec3);
@@ -51,6 +53,8 @@ pub struct Checkpoint {
     pub p: Vec<f32>,
     /// The rigid bodies, in obstacle order (none without any).
     pub bodies: Vec<BodySave>,
+    /// The last accepted step's length, s (0 before the first).
+    pub last_dt: f32,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -98,6 +102,7 @@ impl Checkpoint {
         p.extend(self.time.to_le_bytes());
         p.extend(self.dt.to_le_bytes());
         p.extend(self.solver_target.to_le_bytes());
+        p.extend(self.last_dt.to_le_bytes());
         p.extend((n as u32).to_le_bytes());
         self.id.iter().for_each(|i| p.extend(i.to_le_bytes()));
         for a in [&self.x, &self.v] {
@@ -137,8 +142,8 @@ impl Checkpoint {
         }
         let mut r = Reader { bytes, at: 8 };
         let version = r.u32("the header")?;
-        if version != VERSION && version != 2 {
-            return Err(format!("format version {version}, this build reads versions 2 and {VERSION}"));
+        if !(2..=VERSION).contains(&version) {
+            return Err(format!("format version {version}, this build reads versions 2 to {VERSION}"));
         }
         let len = r.u64("the header")?;
         let len = usize::try_from(len).map_err(|_| "payload length overflows".to_string())?;
@@ -162,6 +167,10 @@ impl Checkpoint {
             return Err(format!("time {time} s or time step {dt} s is not valid"));
         }
         let solver_target = f32::from_bits(r.u32("the solver target")?);
+        let last_dt = if version >= 4 { f32::from_bits(r.u32("the last step")?) } else { dt };
+        if !(last_dt.is_finite() && last_dt >= 0.0) {
+            return Err(format!("last step {last_dt} s is not valid"));
+        }
         let n = r.u32("the particle count")? as usize;
         if n.checked_mul(32).is_none_or(|b| b > payload.len()) {
             return Err(format!("it claims {n} particles, more than its {} bytes hold", payload.len()));
@@ -204,7 +213,7 @@ impl Checkpoint {
         if !(solver_target.is_finite() && solver_target > 0.0) {
             return Err(format!("solver target {solver_target} is not a positive number"));
         }
-        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p, bodies })
+        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p, bodies, last_dt })
     }
 
     /// Writes atomically: `<path>.tmp`, synced, then renamed over `path`.

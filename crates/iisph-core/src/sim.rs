@@ -785,6 +785,7 @@ impl Simulation {
             v: self.f.v.clone(),
             p: self.f.p.clone(),
             bodies: self.world.boundary.save_bodies(),
+            last_dt: self.clock.last.dt,
         }
     }
 
@@ -804,6 +805,7 @@ impl Simulation {
         s.born = s.flow.born(ck.time);
         s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
         s.clock.last.step = ck.step;
+        s.clock.last.dt = ck.last_dt;
         s.settle();
         s.keep();
         Ok(s)
@@ -969,6 +971,7 @@ impl Stepper for Simulation {
 
     fn attempt(&mut self, step: Planned) -> Result<Result<StepStats, SimulationFailure>, Self::Error> {
         self.params.relax = step.relax;
+        self.params.warm_start = step.warm;
         Ok(self.attempt_step(step.dt, step.ends_at))
     }
 

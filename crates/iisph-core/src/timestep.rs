@@ -204,6 +204,26 @@ pub struct Planned {
     /// `dt / wanted`, 1 for a step within 0.1 % of the wanted length
     /// ([`crate::passes::Params::relax`]).
     pub relax: f32,
+    /// The fraction of the last accepted step's pressure the solve starts from:
+    /// `solver.warm_start`, times `(dt_last / dt)^2` after a step under half this one's
+    /// length ([`warm_start`]).
+    pub warm: f32,
+}
+
+/// The warm start of a step of `dt` after an accepted one of `last` (0: none yet):
+/// `solver.warm_start`, times `(last / dt)^2` where `last < dt / 2`. The pressure that
+/// removes a compression grows as 1 / dt^2, so a sliver's (a step of 1e-8 s asked for by
+/// `step_until`, or the last of an interval shorter than half a step) is thousands of
+/// times a full step's, and started from as it is it threw the next step's particles at
+/// 40-80 m/s on every scene tried. Steps that grow by the adaptive controller's 10 % keep
+/// the warm start as it is, as SPlisHSPlasH's do.
+pub fn warm_start(scene: &Scene, last: f32, dt: f32) -> f32 {
+    let w = scene.solver.warm_start;
+    if last > 0.0 && last < 0.5 * dt {
+        w * (last / dt).powi(2)
+    } else {
+        w
+    }
 }
 
 /// What a backend does for [`take_step`].
@@ -340,7 +360,8 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         // A step within 0.1 % of the wanted one counts as full (the last step of an end time
         // off the f32 step grid, which ran as before).
         let relax = if dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
-        let attempt = match s.attempt(Planned { dt, ends_at, relax }) {
+        let warm = warm_start(s.scene(), before.last.dt, dt);
+        let attempt = match s.attempt(Planned { dt, ends_at, relax, warm }) {
             Ok(a) => a,
             Err(e) => {
                 // A backend error (a lost GPU): the clock as it was, the state unknown.

@@ -494,7 +494,7 @@ impl GpuSimulation {
         let ends_at = step.ends_at;
         let step_end = ends_at.unwrap_or(self.clock.time + step.dt as f64);
         self.inflow_speed = self.flow.speed_at(self.clock.time);
-        self.set_step(step.dt, step.relax, self.clock.solver_target, self.flow.born(step_end) as u32);
+        self.set_step(step.dt, step.relax, self.clock.solver_target, self.flow.born(step_end) as u32, step.warm);
         if let Some(m) = &mut self.moving {
             // This step's velocities of the placement it runs against, then the next
             // placement, staged.
@@ -819,6 +819,7 @@ impl GpuSimulation {
             v,
             p,
             bodies: self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.save_bodies()),
+            last_dt: self.clock.last.dt,
         })
     }
 
@@ -841,6 +842,7 @@ impl GpuSimulation {
         }
         sim.upload_state(&x, &v, &p)?;
         sim.clock.last.step = ck.step;
+        sim.clock.last.dt = ck.last_dt;
         sim.keep_due = true;
         Ok(sim)
     }
@@ -951,9 +953,10 @@ impl GpuSimulation {
 
     /// Rewrites the uniform's time step, relaxation, target and born count (when they
     /// changed).
-    fn set_step(&mut self, dt: f32, relax: f32, solver_target: f32, n_born: u32) {
+    fn set_step(&mut self, dt: f32, relax: f32, solver_target: f32, n_born: u32, warm_start: f32) {
         let p = &self.params;
-        if (dt, relax, solver_target, n_born) != (p.dt, p.relax, p.solver_target, p.n_born) {
+        if (dt, relax, solver_target, n_born, warm_start) != (p.dt, p.relax, p.solver_target, p.n_born, p.warm_start) {
+            self.params.warm_start = warm_start;
             self.params.dt = dt;
             self.params.relax = relax;
             self.params.solver_target = solver_target;
