@@ -6,8 +6,7 @@
 //! ids, and bad emitters and drains are refused with one line.
 
 use iisph_core::checkpoint::Checkpoint;
-use iisph_core::probes::Probes;
-use iisph_core::{Exec, Scene, Simulation};
+use iisph_core::{validation, Exec, Scene, Simulation};
 
 fn load(text: &str, overrides: &[(&str, &str)]) -> Scene {
     let o: Vec<(String, String)> = overrides.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
@@ -50,69 +49,29 @@ fn run_to(sim: &mut Simulation, t: f64) {
     }
 }
 
-/// The fluid's mass below the height `y` now (the born, not removed), kg.
-fn mass_below(sim: &Simulation, y: f32) -> f64 {
-    let bottom = sim.scene().grid_geometry().unwrap().origin.y;
-    let x = sim.positions();
-    let n = x[..sim.born_count()].iter().filter(|p| p.y < y && p.y >= bottom).count();
-    n as f64 * sim.scene().particle_mass() as f64
-}
-
-/// The mass per second that crosses the plane `y` downward over `from..to`: the growth of
-/// the mass below it (water that has crossed stays below: the pool is far under it).
-fn flux_through(mut sim: Simulation, y: f32, from: f64, to: f64) -> f64 {
-    run_to(&mut sim, from);
-    let m0 = mass_below(&sim, y);
-    run_to(&mut sim, to);
-    (mass_below(&sim, y) - m0) / (to - from)
-}
-
-/// A 2D jet 0.1 m wide leaving downward at 1 m/s from 0.6 m up: 0.12 m under the nozzle,
-/// over 0.3-0.8 s, the mass crossing per second (per metre of depth) is rho0 A v = 100
-/// kg/s within 2 %. Each layer is one spacing behind the last whatever the step, so the
-/// jet holds its density: a layer placed short of that would be pushed back, one placed
-/// past it would leave a gap.
+/// `validation/inflow/jet_2d.toml`: a 2D jet 0.1 m wide leaving downward at 1 m/s from 0.6
+/// m up: 0.12 m under the nozzle, over 0.3-0.8 s, the mass crossing per second (per metre
+/// of depth) is rho0 A v = 100 kg/s within 2 %. Each layer is one spacing behind the last
+/// whatever the step, so the jet holds its density: a layer placed short of that would be
+/// pushed back, one placed past it would leave a gap.
 #[test]
 fn an_emitter_delivers_rho0_a_v_2d() {
-    let scene = load(&tank_2d("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1", ""), &[]);
-    let sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    let scene = load(validation::JET_2D, &[]);
+    let sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
     let rate = sim.flow().emitters[0].mass_rate(sim.scene());
     assert!((rate - 100.0).abs() < 1e-3, "the emitter's own rate {rate}");
-    let flux = flux_through(sim, 0.48, 0.3, 0.8);
+    let flux = validation::mass_flux(scene, 0.48, 0.3, 0.8, Exec::Rayon).unwrap();
     println!("2D jet: {flux:.2} kg/s/m through the plane, rho0 A v = 100");
     assert!((flux / 100.0 - 1.0).abs() < 0.02, "{flux:.2} kg/s/m, not 100 within 2 %");
 }
 
-/// A 3D jet from a disc of radius 0.1 m (5 spacings at 0.02 m) leaving downward at 1 m/s:
-/// the mass crossing 0.15 m under it per second is rho0 pi r^2 v = 31.4 kg/s within 2 %.
+/// `validation/inflow/disc_3d.toml`: a 3D jet from a disc of radius 0.1 m (5 spacings at
+/// 0.02 m) leaving downward at 1 m/s: the mass crossing 0.15 m under it per second is rho0
+/// pi r^2 v = 31.4 kg/s within 2 %.
 #[test]
 fn an_emitter_delivers_rho0_a_v_3d() {
-    let text = r#"
-[simulation]
-spacing = 0.02
-time_step = 0.002
-adaptive_time_step = true
-max_time_step = 0.004
-end_time = 1.0
-steps_per_frame = 10
-
-[domain]
-min = [0.0, 0.0, 0.0]
-max = [0.6, 0.8, 0.6]
-
-[[fluid]]
-min = [0.0, 0.0, 0.0]
-max = [0.6, 0.04, 0.6]
-
-[[emitter]]
-centre = [0.3, 0.6, 0.3]
-direction = [0.0, -1.0, 0.0]
-speed = 1.0
-radius = 0.1
-"#;
-    let sim = Simulation::new(load(text, &[]), Exec::Rayon).unwrap();
     let nominal = 1000.0 * std::f64::consts::PI * 0.01;
-    let flux = flux_through(sim, 0.45, 0.3, 0.7);
+    let flux = validation::mass_flux(load(validation::DISC_3D, &[]), 0.45, 0.3, 0.7, Exec::Rayon).unwrap();
     println!("3D disc jet: {flux:.2} kg/s through the plane, rho0 pi r^2 v = {nominal:.2}");
     assert!((flux / nominal - 1.0).abs() < 0.02, "{flux:.2} kg/s, not {nominal:.2} within 2 %");
 }
@@ -158,43 +117,17 @@ max = [0.5, 0.05]
     assert!(still >= mid, "{still} of the {mid} drained by 0.2 s stayed where they entered");
 }
 
-/// A tank fed by a jet and drained over a weir (a drain along the right wall above 0.2 m)
-/// keeps its level: the mean level over 2-3.5 s and over 3.5-5 s agree within half a
-/// spacing, and over 2-5 s the particles drained are those emitted within 5 %.
+/// `validation/inflow/weir_2d.toml`: a tank fed by a jet and drained over a weir (a drain
+/// along the right wall above 0.2 m) keeps its level: the mean level over 2-3.5 s and over
+/// 3.5-5 s agree within half a spacing, and over 2-5 s the particles drained are those
+/// emitted within 5 % (without the drain the level would rise 4.5 mm a second).
 #[test]
 fn a_tank_fed_and_drained_at_the_same_rate_keeps_its_level() {
-    let rest = r#"
-[[drain]]
-min = [0.95, 0.2]
-max = [1.0, 0.8]
-
-[[probe]]
-name = "level"
-kind = "level"
-position = [0.6, 0.0]
-"#;
-    let text = tank_2d("centre = [0.2, 0.4]\ndirection = [0.0, -1.0]\nspeed = 0.5\nwidth = 0.03", rest);
-    let scene = load(&text, &[("fluid.0.max", "[1.0, 0.2]"), ("simulation.end_time", "5.0")]);
-    let probes = Probes::new(&scene);
-    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
-    // The mean level over `from..to`, sampled every 10 ms.
-    let mean_level = |sim: &mut Simulation, from: f64, to: f64| {
-        let (mut sum, mut n, mut t) = (0.0, 0.0, from);
-        while t < to - 1e-9 {
-            t += 0.01;
-            run_to(sim, t);
-            sum += sim.sample_probes(&probes)[0];
-            n += 1.0;
-        }
-        sum / n
-    };
-    let first = mean_level(&mut sim, 0.0, 2.0);
-    let (born0, drained0) = (sim.born_count(), sim.last_stats().drained);
-    let (a, b) = (mean_level(&mut sim, 2.0, 3.5), mean_level(&mut sim, 3.5, 5.0));
-    let (emitted, drained) = ((sim.born_count() - born0) as f64, (sim.last_stats().drained - drained0) as f64);
-    println!("mean level {first:.4} (0-2 s), {a:.4} (2-3.5 s), {b:.4} m (3.5-5 s); over 2-5 s {emitted} emitted, {drained} drained");
+    let run = validation::weir_run(load(validation::WEIR_2D, &[]), 2.0, 5.0, Exec::Rayon).unwrap();
+    let (a, b, e, d) = (run.mean_first, run.mean_second, run.emitted as f64, run.drained as f64);
+    println!("mean level {a:.4} (2-3.5 s), {b:.4} m (3.5-5 s); over 2-5 s {e} emitted, {d} drained");
     assert!((a - b).abs() < 0.005, "the level moved: {a:.4} m, then {b:.4} m");
-    assert!((drained / emitted - 1.0).abs() < 0.05, "drained {drained} vs emitted {emitted}");
+    assert!((d / e - 1.0).abs() < 0.05, "drained {d} vs emitted {e}");
 }
 
 /// Seq and rayon take the same steps while an emitter fills and a drain empties, bitwise;

@@ -20,6 +20,7 @@ mod dam_break;
 mod floating;
 mod gpu_cpu;
 mod hydrostatic;
+mod inflow;
 mod pareto;
 mod stability;
 mod steps;
@@ -30,6 +31,7 @@ use dam_break::dam_break;
 use floating::floating;
 use gpu_cpu::gpu_cpu;
 use hydrostatic::hydrostatic;
+use inflow::inflow;
 use pareto::pareto;
 use stability::stability;
 use steps::steps;
@@ -57,6 +59,8 @@ pub enum Case {
     Wavemaker,
     /// Rigid bodies: a floating box's draft against Archimedes, a dense box sinking.
     Floating,
+    /// Emitters and drains: jets' mass flux against rho0 A v, a fed and drained tank's level.
+    Inflow,
 }
 
 #[derive(Args, Debug)]
@@ -113,6 +117,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
         Case::Steps,
         Case::Wavemaker,
         Case::Floating,
+        Case::Inflow,
     ];
     let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
     let mut verdicts = Vec::new();
@@ -131,6 +136,7 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
             Case::Steps => steps(&args.out, args.quick)?,
             Case::Wavemaker => wavemaker(&args.out, args.quick)?,
             Case::Floating => floating(&args.out, args.quick)?,
+            Case::Inflow => inflow(&args.out, args.quick)?,
         };
         let line = format!(
             "{}: {} ({:.0} s): {}",

@@ -205,3 +205,74 @@ mod tests {
         assert!((psnr(&a, &b) - 10.0 * (255.0f64 * 255.0 * 12.0).log10()).abs() < 1e-9);
     }
 }
+
+/// The emitter cases (`validation/inflow/`): a 2D line jet, a 3D disc jet and a 2D tank fed
+/// by a jet and drained over a weir.
+pub const JET_2D: &str = include_str!("../../../validation/inflow/jet_2d.toml");
+pub const DISC_3D: &str = include_str!("../../../validation/inflow/disc_3d.toml");
+pub const WEIR_2D: &str = include_str!("../../../validation/inflow/weir_2d.toml");
+
+/// Runs `sim` to time `t` (steps that end on it exactly).
+fn run_to(sim: &mut Simulation, t: f64) -> Result<(), Error> {
+    while sim.time() < t - 1e-12 {
+        sim.step_until(t)?;
+    }
+    Ok(())
+}
+
+/// The fluid's mass below the height `y` now (born, not removed), kg (2D: per metre).
+fn mass_below(sim: &Simulation, y: f32) -> Result<f64, Error> {
+    let bottom = sim.scene().grid_geometry()?.origin.y;
+    let x = sim.positions();
+    let n = x[..sim.born_count()].iter().filter(|p| p.y < y && p.y >= bottom).count();
+    Ok(n as f64 * sim.scene().particle_mass() as f64)
+}
+
+/// The mass per second that crosses the plane `y` downward over `from..to` (kg/s; 2D: per
+/// metre): the growth of the mass below it, which the water that crossed stays in (a jet
+/// falling into a pool far under the plane). Against an emitter's rho0 A v it shows the
+/// layers neither lost nor piled up nor pushed back.
+pub fn mass_flux(scene: Scene, y: f32, from: f64, to: f64, exec: Exec) -> Result<f64, Error> {
+    let mut sim = Simulation::new(scene, exec)?;
+    run_to(&mut sim, from)?;
+    let m0 = mass_below(&sim, y)?;
+    run_to(&mut sim, to)?;
+    Ok((mass_below(&sim, y)? - m0) / (to - from))
+}
+
+/// What [`weir_run`] measured: the level probe every 10 ms, the mean levels over the two
+/// halves of the window, and the particles emitted and drained over the window.
+pub struct WeirRun {
+    pub levels: Vec<(f64, f64)>,
+    pub mean_first: f64,
+    pub mean_second: f64,
+    pub emitted: u64,
+    pub drained: u64,
+}
+
+/// A tank fed by an emitter and drained (the scene's first probe a level gauge), run to
+/// `to`: the levels every 10 ms, their means over `from..mid` and `mid..to`, and the
+/// particles emitted and drained over `from..to`.
+pub fn weir_run(scene: Scene, from: f64, to: f64, exec: Exec) -> Result<WeirRun, Error> {
+    let probes = Probes::new(&scene);
+    let mut sim = Simulation::new(scene, exec)?;
+    let mid = 0.5 * (from + to);
+    let (mut levels, mut t) = (Vec::new(), 0.0);
+    let (mut born0, mut drained0) = (0, 0);
+    while t < to - 1e-9 {
+        if (t - from).abs() < 1e-9 {
+            (born0, drained0) = (sim.born_count(), sim.last_stats().drained);
+        }
+        t += 0.01;
+        run_to(&mut sim, t)?;
+        levels.push((t, sim.sample_probes(&probes)[0]));
+    }
+    let mean = |a: f64, b: f64| {
+        let v: Vec<f64> = levels.iter().filter(|(t, _)| *t > a + 1e-9 && *t <= b + 1e-9).map(|l| l.1).collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let (mean_first, mean_second) = (mean(from, mid), mean(mid, to));
+    let emitted = (sim.born_count() - born0) as u64;
+    let drained = (sim.last_stats().drained - drained0) as u64;
+    Ok(WeirRun { levels, mean_first, mean_second, emitted, drained })
+}
