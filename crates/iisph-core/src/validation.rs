@@ -171,41 +171,6 @@ pub fn front_error(run: &DamBreakRun) -> (f64, f64, usize) {
     curve_error(&run.front, &parse_xy(FRONT_TABLES))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_data_parses() {
-        let t = parse_xy(FRONT_TABLES);
-        assert!(t.len() == 15 && t[0] == (0.41, 1.11));
-        assert!(t.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1), "the front only advances");
-        assert!(parse_xy(FRONT_FIGURE).len() > 10);
-        let h = parse_xy(RESIDUAL_HEIGHT);
-        assert!(h.windows(2).all(|w| w[1].1 <= w[0].1), "the column only falls");
-    }
-
-    #[test]
-    fn interpolation_and_error() {
-        let c = [(0.0, 0.0), (1.0, 2.0), (2.0, 2.0)];
-        assert_eq!(interpolate(&c, 0.5), Some(1.0));
-        assert_eq!(interpolate(&c, 0.0), Some(0.0));
-        assert_eq!(interpolate(&c, 2.5), None);
-        let (rms, max, n) = curve_error(&c, &[(0.5, 1.5), (1.5, 2.0), (3.0, 9.0)]);
-        assert_eq!((n, max), (2, 0.5));
-        assert!((rms - (0.125f64).sqrt()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn psnr_of_images() {
-        let a = vec![10u8; 16];
-        let mut b = a.clone();
-        assert!(psnr(&a, &b).is_infinite());
-        b[0] = 11;
-        assert!((psnr(&a, &b) - 10.0 * (255.0f64 * 255.0 * 12.0).log10()).abs() < 1e-9);
-    }
-}
-
 /// The emitter cases (`validation/inflow/`): a 2D line jet, a 3D disc jet and a 2D tank fed
 /// by a jet and drained over a weir.
 pub const JET_2D: &str = include_str!("../../../validation/inflow/jet_2d.toml");
@@ -275,4 +240,39 @@ pub fn weir_run(scene: Scene, from: f64, to: f64, exec: Exec) -> Result<WeirRun,
     let emitted = (sim.born_count() - born0) as u64;
     let drained = (sim.last_stats().drained - drained0) as u64;
     Ok(WeirRun { levels, mean_first, mean_second, emitted, drained })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_data_parses() {
+        let t = parse_xy(FRONT_TABLES);
+        assert!(t.len() == 15 && t[0] == (0.41, 1.11));
+        assert!(t.windows(2).all(|w| w[1].0 > w[0].0 && w[1].1 >= w[0].1), "the front only advances");
+        assert!(parse_xy(FRONT_FIGURE).len() > 10);
+        let h = parse_xy(RESIDUAL_HEIGHT);
+        assert!(h.windows(2).all(|w| w[1].1 <= w[0].1), "the column only falls");
+    }
+
+    #[test]
+    fn interpolation_and_error() {
+        let c = [(0.0, 0.0), (1.0, 2.0), (2.0, 2.0)];
+        assert_eq!(interpolate(&c, 0.5), Some(1.0));
+        assert_eq!(interpolate(&c, 0.0), Some(0.0));
+        assert_eq!(interpolate(&c, 2.5), None);
+        let (rms, max, n) = curve_error(&c, &[(0.5, 1.5), (1.5, 2.0), (3.0, 9.0)]);
+        assert_eq!((n, max), (2, 0.5));
+        assert!((rms - (0.125f64).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn psnr_of_images() {
+        let a = vec![10u8; 16];
+        let mut b = a.clone();
+        assert!(psnr(&a, &b).is_infinite());
+        b[0] = 11;
+        assert!((psnr(&a, &b) - 10.0 * (255.0f64 * 255.0 * 12.0).log10()).abs() < 1e-9);
+    }
 }
