@@ -198,11 +198,10 @@ fn bad_emitters_and_drains_are_refused() {
     let cases: &[(&str, &str, &str)] = &[
         ("centre = [0.3, 0.6]\ndirection = [0.0, 0.0]\nspeed = 1.0\nwidth = 0.1", "", "direction a non-zero vector"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 0.0\nwidth = 0.1", "", "speed must be a positive"),
-        ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.105", "", "whole number of spacings"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nheight = 0.1", "", "a 2D emitter is a line"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0", "", "give width (a line) or radius"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nradius = 0.05", "", "give width"),
-        ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nradius = 0.004", "", "whole number of spacings"),
+        ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nradius = 0.004", "", "at least half a spacing"),
         ("centre = [0.98, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1", "", "outside the domain"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nstart = 1.0\nend = 0.5", "", "start < end"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nspeed_x = 1.0", "", "speed_x"),
@@ -213,6 +212,12 @@ fn bad_emitters_and_drains_are_refused() {
         let err = Scene::from_toml("bad", &tank_2d(emitter, rest), &[]).map(|_| ()).unwrap_err().to_string();
         assert!(err.contains(want) && !err.contains('\n'), "{emitter} / {rest}: {err}");
     }
+    // A size off the lattice is built as whole spacings, with a warning that says so.
+    let off =
+        Scene::from_toml("off", &tank_2d("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.104", ""), &[]).unwrap();
+    let w = off.geometry_warnings().join("; ");
+    assert!(w.contains("emitter 0: width 0.104 m is built as 0.1 m (10 spacings), 3.85 % less flow"), "{w}");
+    assert_eq!(Simulation::new(off, Exec::Seq).unwrap().flow().emitters[0].points.len(), 10);
     let nine = "[[drain]]\nmin = [0.0, 0.0]\nmax = [0.05, 0.05]\n".repeat(9);
     let err = Scene::from_toml("bad", &tank_2d(ok, &nine), &[]).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("at most 8"), "{err}");

@@ -34,14 +34,15 @@ pub struct EmitterSpec {
     pub direction: [f32; 3],
     /// m/s along `direction`.
     pub speed: f32,
-    /// A rectangle's sides, m, whole numbers of spacings: `width` across the direction
+    /// A rectangle's sides, m (built as whole numbers of spacings, with a warning where
+    /// that changes them: `Scene::geometry_warnings`): `width` across the direction
     /// (horizontal; along x for a vertical jet), `height` the other way (3D only; a 2D
     /// emitter is a line `width` long). Its layer is the square lattice of the spacing.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub width: Option<f32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub height: Option<f32>,
-    /// A disc's radius, m, a whole number of spacings, instead of `width` and `height`
+    /// A disc's radius, m (built as a whole number of spacings), instead of `width` and `height`
     /// (in 2D: a line 2 radius long). Its layer is rings half a spacing apart, whose
     /// points cover pi radius^2 to rounding.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -284,9 +285,10 @@ impl Scene {
                 {
                     for (key, len) in [("width", w), ("height", h), ("radius", r)] {
                         let Some(len) = len else { continue };
+                        // Built as the nearest whole number of spacings (geometry_warnings).
                         let n = len * self.simulation.scale / s;
-                        if !(n.is_finite() && n >= 1.0 - 1e-3 && (n - n.round()).abs() < 1e-3) {
-                            return Err(format!("{name}: {key} {len} must be a whole number of spacings ({s} m), is {n:.3}"));
+                        if !(n.is_finite() && n.round() >= 1.0) {
+                            return Err(format!("{name}: {key} {len} m must be at least half a spacing ({} m)", 0.5 * s));
                         }
                     }
                 }

@@ -17,6 +17,7 @@ pub const BUNDLED: &[(&str, &str)] = &[
     ("dam_break_pressure_2d", include_str!("../../../../scenes/dam_break_pressure_2d.toml")),
     ("wave_flume_2d", include_str!("../../../../scenes/wave_flume_2d.toml")),
     ("crate_dam_break_2d", include_str!("../../../../scenes/crate_dam_break_2d.toml")),
+    ("fountain_2d", include_str!("../../../../scenes/fountain_2d.toml")),
 ];
 
 /// The scene `iisph run` uses when none is named.

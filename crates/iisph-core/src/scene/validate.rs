@@ -511,6 +511,26 @@ impl Scene {
         let (_, _, dn) = self.snapped_domain();
         let (min, max) = self.extent(self.domain.min, self.domain.max);
         check("domain".into(), max - min, dn, "volume");
+        // An emitter's sizes are built as whole spacings: its flow changes with them (a
+        // disc's as the radius squared).
+        for (k, e) in self.emitters.iter().enumerate() {
+            let height = e.height.filter(|_| !self.is_planar());
+            for (key, len, power) in [("width", e.width, 1), ("height", height, 1), ("radius", e.radius, 2)] {
+                let Some(len) = len.map(|l| l * self.simulation.scale) else { continue };
+                // Rounded as `Scene::emitter` builds it, in f32.
+                let (asked, n) = (len as f64, (len / s).round().max(1.0) as f64);
+                let built = n * s as f64;
+                if (asked - built).abs() > 1e-3 * s as f64 {
+                    let change = 100.0 * ((built / asked).powi(power) - 1.0);
+                    let (more, pct) = if change < 0.0 { ("less", -change) } else { ("more", change) };
+                    out.push(format!(
+                        "emitter {k}: {key} {} m is built as {} m ({n} spacings), {pct:.2} % {more} flow: {fix}",
+                        metres(asked),
+                        metres(built)
+                    ));
+                }
+            }
+        }
         out
     }
 }
