@@ -448,3 +448,27 @@ def test_a_rigid_body_runs_from_python_and_matches_the_cli(tmp_path):
     assert 0.0 < got["obstacle.0.fy"] < 400.0, got["obstacle.0.fy"]
     with pytest.raises(ValueError, match="exactly one of density"):
         iisph.Simulation("crate_dam_break_2d", overrides={"obstacle.0.body.mass": "3.0"})
+
+
+def test_an_emitter_and_a_drain_run_from_python_and_match_the_cli(tmp_path):
+    """fountain_2d's jet ([[emitter]]) and weir ([[drain]]) from Python: the arrays hold
+    the capacity from the start, born_count grows as the jet emits, live() leaves out the
+    unborn and the drained, stats counts the drained, and the state is the CLI's after the
+    same (fixed) steps, whose PLY holds the live particles alone."""
+    fixed = {"simulation.adaptive_time_step": "false"}
+    sim = iisph.Simulation("fountain_2d", backend="rayon", overrides=fixed)
+    n, born0 = sim.fluid_count, sim.born_count
+    assert born0 == 6000 + 6 and n > born0  # the pool and the jet's first layer
+    sim.advance_to(1.6)
+    live = sim.live()
+    assert live.shape == (n,) and live.dtype == np.bool_
+    assert sim.born_count > born0 and sim.stats["drained"] > 0
+    assert live.sum() == sim.born_count - sim.stats["drained"] - sim.stats["lost"]
+    assert not live[sim.born_count:].any()
+    out = tmp_path / "run"
+    cli("run", "fountain_2d", "--backend", "rayon", "--until", "1.6", "--ply-every", "80",
+        "--set", "simulation.adaptive_time_step=false", "--out", str(out))
+    assert sim.state_hash() == json.loads((out / "summary.json").read_text())["state_hash"]
+    ids, x = read_ply(out / "frame_00080.ply")
+    assert list(ids) == list(np.flatnonzero(live))
+    assert np.array_equal(x, sim.positions[live])

@@ -98,7 +98,8 @@ class Simulation:
         """The last step: step, time, iterations, solver_error (the solver's estimate),
         avg_density_error and max_density_error (measured), max_speed, escaped (particles
         outside the box now: above the wall tops or past the walls), lost (removed for
-        good: fallen past the floor outside the walls), hit_max_iterations, physics_ms,
+        good: fallen past the floor outside the walls), drained (removed by the scene's
+        [[drain]] boxes so far), hit_max_iterations, physics_ms,
         time_step (this step's, s), rejected (attempts of this step rejected by the step
         checks and retaken with half the step; a step that cannot be made to hold raises)."""
     @property
@@ -108,7 +109,15 @@ class Simulation:
     def steps(self) -> int:
         """Steps completed."""
     @property
-    def fluid_count(self) -> int: ...
+    def fluid_count(self) -> int:
+        """The particles the arrays hold: the capacity, the initial fluid and every one the
+        scene's emitters will deliver."""
+    @property
+    def born_count(self) -> int:
+        """The particles born so far: ids below it are (or were) fluid, the rest wait,
+        unborn, under the grid."""
+    def live(self) -> npt.NDArray[np.bool_]:
+        """(N,) bool: born, and neither lost nor drained (what PLY and VTK files hold)."""
     @property
     def boundary_count(self) -> int: ...
     @property
