@@ -429,9 +429,12 @@ mod tests {
             let setup = s.build();
             assert!(!setup.fluid_x.is_empty() && !setup.boundary_x.is_empty());
             let g = s.grid_geometry().unwrap();
-            for &p in setup.fluid_x.iter().chain(&setup.boundary_x) {
+            // The emitters' unborn, at the end of the fluid, wait under the grid.
+            let born = setup.fluid_x.len() - s.emitted_estimate() as usize;
+            for &p in setup.fluid_x[..born].iter().chain(&setup.boundary_x) {
                 assert!(g.contains(p), "{name}: particle {p} outside the grid");
             }
+            assert!(setup.fluid_x[born..].iter().all(|p| p.y < g.origin.y), "{name}: an unborn particle in the grid");
         }
     }
 
