@@ -186,12 +186,16 @@ fn lost_particles_are_not_drawn() {
 /// The container is drawn where it projects (on by default), in both styles: with it, the
 /// floor of breaking_dam's box far from the water (x = 5 m, the middle in z) and an
 /// obstacle of the gallery scene are not background; without it they are. In 2D the side
-/// walls are drawn beside the water.
+/// walls are drawn beside the water, and fountain_2d's drain (translucent) above its weir.
 #[test]
 fn the_container_is_drawn_where_it_projects() {
     let Some(ctx) = context() else { return };
-    let cases: [(&str, Vec3); 3] =
-        [("breaking_dam", Vec3::new(5.0, -0.02, 1.5)), ("gallery", Vec3::ZERO), ("dam_break_mm_2d", Vec3::new(-0.02, 0.6, 0.0))];
+    let cases: [(&str, Vec3); 4] = [
+        ("breaking_dam", Vec3::new(5.0, -0.02, 1.5)),
+        ("gallery", Vec3::ZERO),
+        ("dam_break_mm_2d", Vec3::new(-0.02, 0.6, 0.0)),
+        ("fountain_2d", Vec3::new(1.96, 0.9, 0.0)),
+    ];
     for (name, mut q) in cases {
         let scene = Scene::load(name, &[]).unwrap();
         if name == "gallery" {

@@ -229,7 +229,7 @@ impl Scene {
 
     /// An emitter's axes across its direction `d`: `width`'s (horizontal: x for a vertical
     /// jet) and `height`'s.
-    fn emitter_axes(&self, d: Vec3) -> (Vec3, Vec3) {
+    pub fn emitter_axes(&self, d: Vec3) -> (Vec3, Vec3) {
         if self.is_planar() {
             return (Vec3::new(-d.y, d.x, 0.0), Vec3::Z);
         }

@@ -139,6 +139,8 @@ struct SolidVertex {
 /// The colour of the floor and obstacles, and of the walls (alpha: their opacity in 3D).
 const SOLID_COLOR: [f32; 4] = [0.62, 0.60, 0.56, 1.0];
 const WALL_COLOR: [f32; 4] = [0.70, 0.78, 0.86, 0.22];
+/// A drain's box: translucent, darker than the walls.
+const DRAIN_COLOR: [f32; 4] = [0.30, 0.34, 0.40, 0.35];
 
 /// The 12 triangles of the box `[lo, hi]`, outward.
 fn box_triangles(lo: Vec3, hi: Vec3, color: [f32; 4], out: &mut Vec<SolidVertex>) {
@@ -192,9 +194,39 @@ fn container_triangles(scene: &Scene, t: f64, bodies: &[(usize, Pose)]) -> (Vec<
             }
         }
     }
+    flow_triangles(scene, &mut solid, &mut glass);
     let (n_solid, n_glass) = (solid.len() as u32, glass.len() as u32);
     solid.extend(glass);
     (solid, n_solid, n_glass)
+}
+
+/// The drains, translucent (`glass`), and each emitter's nozzle, a solid plate three spacings
+/// thick just behind its layer, turned with its direction (`solid`). In 2D both are one
+/// spacing deep around the particles' plane.
+fn flow_triangles(scene: &Scene, solid: &mut Vec<SolidVertex>, glass: &mut Vec<SolidVertex>) {
+    let s = scene.simulation.spacing;
+    for (lo, hi) in scene.drain_boxes() {
+        let (lo, hi) = if scene.is_planar() { (lo.with_z(-0.5 * s), hi.with_z(0.5 * s)) } else { (lo, hi) };
+        box_triangles(lo, hi, DRAIN_COLOR, glass);
+    }
+    for k in 0..scene.emitters.len() {
+        let e = scene.emitter(k);
+        let d = e.velocity.normalize();
+        let across = scene.emitter_axes(d).0;
+        // Columns across, along, and their cross product: a proper rotation.
+        let turn = glam::Mat3::from_cols(across, d, across.cross(d));
+        let (lo, hi) = e.points.iter().fold((Vec3::MAX, Vec3::MIN), |(lo, hi), &q| {
+            let l = turn.transpose() * q;
+            (lo.min(l), hi.max(l))
+        });
+        let plate = (Vec3::new(lo.x - 0.5 * s, -3.5 * s, lo.z - 0.5 * s), Vec3::new(hi.x + 0.5 * s, -0.5 * s, hi.z + 0.5 * s));
+        let first = solid.len();
+        box_triangles(plate.0, plate.1, SOLID_COLOR, solid);
+        for v in &mut solid[first..] {
+            v.pos = (e.centre + turn * Vec3::from(v.pos)).to_array();
+            v.normal = (turn * Vec3::from(v.normal)).to_array();
+        }
+    }
 }
 
 /// Uploaded CPU arrays, grown as needed.
