@@ -206,6 +206,12 @@ fn bad_emitters_and_drains_are_refused() {
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nstart = 1.0\nend = 0.5", "", "start < end"),
         ("centre = [0.3, 0.6]\ndirection = [0.0, -1.0]\nspeed = 1.0\nwidth = 0.1\nspeed_x = 1.0", "", "speed_x"),
         (ok, "[[drain]]\nmin = [0.2, 0.5]\nmax = [0.4, 0.7]", "inside a drain"),
+        (
+            "centre = [0.02, 0.03]\ndirection = [1.0, 0.0]\nspeed = 0.5\nwidth = 0.02",
+            "",
+            "lies in fluid block 0: an emitter must leave into air",
+        ),
+        (ok, "[[obstacle]]\nmin = [0.2, 0.55]\nmax = [0.4, 0.65]", "lies in obstacle 0"),
         (ok, "[[drain]]\nmin = [0.5, 0.5]\nmax = [0.4, 0.7]", "drain 0: max"),
     ];
     for (emitter, rest, want) in cases {

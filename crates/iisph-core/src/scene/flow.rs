@@ -319,8 +319,28 @@ impl Scene {
                 ));
             }
             let flow = Flow::of_drains(self);
-            if let Some(q) = em.points.iter().map(|&q| em.centre + q).find(|&p| flow.drains(p)) {
+            let layer: Vec<Vec3> = em.points.iter().map(|&q| em.centre + q).collect();
+            if let Some(q) = layer.iter().find(|&&p| flow.drains(p)) {
                 return Err(format!("{name}: its layer at {} is inside a drain, which would remove it at once", self.show(&q.to_array())));
+            }
+            // A layer must leave into air: one placed onto water (a submerged inlet) or into
+            // a solid cannot make room for itself, and its first step would fail.
+            let half = 0.5 * s;
+            for (b, f) in self.fluids.iter().enumerate() {
+                let (lo, hi) = self.extent(f.min, f.max);
+                if let Some(q) = layer.iter().find(|p| p.cmpge(lo - half).all() && p.cmple(hi + half).all()) {
+                    return Err(format!(
+                        "{name}: its layer at {} lies in fluid block {b}: an emitter must leave into air (a nozzle under water \
+                         pushes its layers into the water, which has no room for them), so move it above the water",
+                        self.show(&q.to_array())
+                    ));
+                }
+            }
+            for (k, o) in self.obstacles.iter().enumerate() {
+                let solid = self.solid(o);
+                if let Some(q) = layer.iter().find(|&&p| solid.holds(p, half)) {
+                    return Err(format!("{name}: its layer at {} lies in obstacle {k}", self.show(&q.to_array())));
+                }
             }
         }
         if self.drains.len() > MAX_DRAINS {
