@@ -401,7 +401,9 @@ impl Scene {
         let g = Vec3::from(self.simulation.gravity);
         let (lo, hi) = self.domain_box();
         let height = (hi - lo).abs().dot(g.normalize_or_zero().abs());
-        let initial = self.fluids.iter().map(|f| Vec3::from(f.velocity).length()).fold(0.0, f32::max);
+        // The fastest water the scene starts or feeds: its blocks' and its emitters'.
+        let blocks = self.fluids.iter().map(|f| Vec3::from(f.velocity).length());
+        let initial = blocks.chain(self.emitters.iter().map(|e| e.speed)).fold(0.0, f32::max);
         (SPEED_LIMIT_FACTOR * ((2.0 * g.length() * height).sqrt() + initial)).max(1.0)
     }
 

@@ -134,7 +134,7 @@ pub struct SimulationSettings {
     pub max_time_step: Option<f32>,
     /// The largest fluid speed a step may produce, m/s; a step past it is rejected and
     /// retaken with half the step ([`crate::timestep`]). Default: 10 times
-    /// `sqrt(2 |g| H)` plus the largest initial speed, `H` the domain's extent along
+    /// `sqrt(2 |g| H)` plus the largest initial or emitter speed, `H` the domain's extent along
     /// gravity, and at least 1 m/s: a net for garbage velocities (impact jets reach 1.5-4.0
     /// `sqrt(2 |g| H)` in the bundled scenes, [`SPEED_LIMIT_FACTOR`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
