@@ -580,8 +580,9 @@ impl Outputs {
         let mesh = self.mesh.filter(|(k, _)| due(Some(*k), frame));
         let probes_due = self.probes.as_mut().map(|(probes, schedule, _)| schedule.due(probes, sim.time()));
         let sample = probes_due.as_ref().is_some_and(|d| d.iter().any(|&d| d));
-        // Read once for the mesh and the probes (a GPU run copies its fields down).
-        let fields = if mesh.is_some() || sample { Some(sim.fields()?) } else { None };
+        // Read once for the mesh and the probes (a GPU run copies its fields down): the
+        // particles in the simulation, not the emitters' unborn nor the drained or lost.
+        let fields = if mesh.is_some() || sample { Some(sim.live_fields()?.0) } else { None };
         if let (Some((probes, _, csv)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;

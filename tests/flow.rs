@@ -78,7 +78,7 @@ fn an_emitter_delivers_rho0_a_v_3d() {
 
 /// A block of water dropped onto a drain that covers the floor: by 0.6 s every particle has
 /// reached it and been removed, counted as drained (not lost), none is left in the drain
-/// box as fluid, and a drained particle stays where it entered.
+/// box as fluid, a drained particle stays where it entered, and the probes no longer see it.
 #[test]
 fn a_drain_removes_what_reaches_it() {
     let text = r#"
@@ -100,8 +100,13 @@ max = [0.4, 0.3]
 [[drain]]
 min = [0.0, 0.0]
 max = [0.5, 0.05]
+
+[[probe]]
+name = "front"
+kind = "front"
 "#;
     let scene = load(text, &[]);
+    let probes = iisph_core::probes::Probes::new(&scene);
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
     let n = sim.fluid_count() as u32;
     run_to(&mut sim, 0.2);
@@ -115,6 +120,10 @@ max = [0.5, 0.05]
     let now = sim.positions();
     let still = at_mid.iter().zip(&now).filter(|(a, b)| a.y < 0.05 && a == b).count() as u32;
     assert!(still >= mid, "{still} of the {mid} drained by 0.2 s stayed where they entered");
+    // The drained are out of the probes' sight: with no water left there is no front (NaN),
+    // not one at the edge of the row they left in the drain.
+    let front = sim.sample_probes(&probes)[0];
+    assert!(front.is_nan(), "the front reads {front} m of drained particles");
 }
 
 /// `validation/inflow/weir_2d.toml`: a tank fed by a jet and drained over a weir (a drain

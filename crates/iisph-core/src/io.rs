@@ -39,6 +39,24 @@ impl Wanted {
     }
 }
 
+impl Fields {
+    /// Keeps the particles `live` marks (scene order), in order, and returns their ids;
+    /// every field that was read is cut alike.
+    pub fn keep(&mut self, live: &[bool]) -> Vec<u32> {
+        let id: Vec<u32> = (0..live.len() as u32).filter(|&i| live[i as usize]).collect();
+        fn cut<T: Copy>(a: &mut Vec<T>, id: &[u32]) {
+            if !a.is_empty() {
+                *a = id.iter().map(|&i| a[i as usize]).collect();
+            }
+        }
+        cut(&mut self.x, &id);
+        cut(&mut self.v, &id);
+        cut(&mut self.rho, &id);
+        cut(&mut self.p, &id);
+        id
+    }
+}
+
 /// Fluid particles in scene order (index = particle id, unless `id` names them), from
 /// any backend.
 pub struct Particles<'a> {

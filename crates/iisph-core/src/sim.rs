@@ -868,7 +868,9 @@ impl Simulation {
 
     /// The probes' values for the current state ([`crate::probes::Probes::sample`]).
     pub fn sample_probes(&self, probes: &crate::probes::Probes) -> Vec<f64> {
-        let f = self.fields_of(crate::io::Wanted::ALL);
+        let mut f = self.fields_of(crate::io::Wanted::ALL);
+        // The particles in the simulation (born, neither lost nor drained), as the CLI's.
+        f.keep(&self.flow.live(self.born, self.world.grid.origin.y, &f.x));
         probes.sample(&crate::probes::State { time: self.clock.time, x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &self.walls.p })
     }
 

@@ -253,7 +253,8 @@ impl Simulation {
         if self.probes.is_empty() {
             return Ok(d);
         }
-        let f = self.fields(Wanted::ALL)?;
+        // The particles in the simulation (as iisph run samples them).
+        let (f, _) = self.solver.live_fields().map_err(py_err)?;
         let boundary_p = self.solver.boundary_pressures().map_err(py_err)?;
         let state = iisph_core::probes::State { time: self.solver.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
         for (name, v) in self.probes.names().iter().zip(self.probes.sample(&state)) {

@@ -256,15 +256,23 @@ impl Solver {
     /// Which particles (scene order) are in the simulation now: born, and neither lost
     /// (below the grid) nor drained (in a drain).
     pub fn live(&self, x: &[Vec3]) -> Result<Vec<bool>, SolverError> {
-        let scene = self.scene();
-        let bottom = scene.grid_geometry()?.origin.y;
-        let (born, drains) = (self.born_count(), iisph_core::scene::Flow::of_drains(scene));
-        Ok(x.iter().enumerate().map(|(i, p)| i < born && p.y >= bottom && !drains.drains(*p)).collect())
+        let bottom = self.scene().grid_geometry()?.origin.y;
+        Ok(self.flow().live(self.born_count(), bottom, x))
     }
 
     /// The emitters and drains (`iisph_core::scene::Flow`).
     pub fn flow(&self) -> &iisph_core::scene::Flow {
         each!(self, s => s.flow())
+    }
+
+    /// The fields of the particles in the simulation now ([`Self::live`]), and their ids:
+    /// what the files, the probes and the surface mesh read (not the unborn, parked under
+    /// the grid, nor the drained and lost, which stay where they were removed).
+    pub fn live_fields(&self) -> Result<(Fields, Vec<u32>), SolverError> {
+        let mut f = self.fields()?;
+        let live = self.live(&f.x)?;
+        let id = f.keep(&live);
+        Ok((f, id))
     }
 
     pub fn boundary_count(&self) -> usize {
@@ -414,17 +422,9 @@ impl Solver {
     }
 
     fn write_with(&self, path: &Path, write: fn(&Path, &PlyParticles) -> Result<(), iisph_core::Error>) -> Result<(), SolverError> {
-        let mut f = self.fields()?;
         // The live particles alone, by their ids.
-        let live = self.live(&f.x)?;
-        let id: Vec<u32> = (0..f.x.len() as u32).filter(|&i| live[i as usize]).collect();
-        let all = id.len() == f.x.len();
-        if !all {
-            f.x = id.iter().map(|&i| f.x[i as usize]).collect();
-            f.v = id.iter().map(|&i| f.v[i as usize]).collect();
-            f.rho = id.iter().map(|&i| f.rho[i as usize]).collect();
-            f.p = id.iter().map(|&i| f.p[i as usize]).collect();
-        }
+        let (f, id) = self.live_fields()?;
+        let all = id.len() == self.fluid_count();
         let p = PlyParticles {
             scene: &self.scene().name,
             step: self.steps(),

@@ -171,6 +171,12 @@ impl Flow {
         self.emitters.iter().filter(|e| e.start <= t && t <= e.end).map(|e| e.velocity.length()).fold(0.0, f32::max)
     }
 
+    /// Which of the particles at `x` (scene order) are in the simulation when `born` are
+    /// born: born, not below the grid's `bottom` (lost), not in a drain (drained).
+    pub fn live(&self, born: usize, bottom: f32, x: &[Vec3]) -> Vec<bool> {
+        x.iter().enumerate().map(|(i, p)| i < born && p.y >= bottom && !self.drains(*p)).collect()
+    }
+
     /// Whether `p` is inside a drain.
     pub fn drains(&self, p: Vec3) -> bool {
         self.drains.iter().any(|(lo, hi)| p.cmpge(*lo).all() && p.cmple(*hi).all())
