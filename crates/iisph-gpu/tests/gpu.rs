@@ -639,6 +639,16 @@ fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
     assert_eq!(bits(&boundary), bits(cpu.boundary().0), "the GPU's piston is not where the CPU's is");
 }
 
+/// A 2D tank 1 m wide and 0.6 m tall at 0.02 m, water up to `water` m, a 2 ms step for
+/// `frames` frames, and `rest` (obstacles, emitters, drains) appended.
+fn tank_2d(name: &str, water: f32, frames: u32, rest: &str) -> Scene {
+    let text = format!(
+        "[simulation]\ndimensions = 2\nspacing = 0.02\ntime_step = 0.002\nframes = {frames}\n\n\
+         [domain]\nmin = [0.0, 0.0]\nmax = [1.0, 0.6]\n\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, {water}]\n\n{rest}"
+    );
+    Scene::from_toml(name, &text, &[]).unwrap()
+}
+
 /// A rigid body on the GPU (`moving_forces`, read back each step, the body advanced on the
 /// host): a box of half water's density with friction dropped onto a 2D tank, 100 steps.
 /// The fluid is within rounding of the CPU run (as above); the body's position and spin
@@ -647,31 +657,9 @@ fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
 #[test]
 fn a_floating_body_gpu_run_is_within_rounding_of_the_cpu_run() {
     let Some(ctx) = context() else { return };
-    let text = r#"
-[simulation]
-dimensions = 2
-spacing = 0.02
-time_step = 0.002
-frames = 10
-
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 0.6]
-
-[[fluid]]
-min = [0.0, 0.0]
-max = [1.0, 0.3]
-
-[[obstacle]]
-min = [0.4, 0.3]
-max = [0.6, 0.4]
-friction = 0.01
-[obstacle.body]
-density = 500
-angle = 0.0
-angular_velocity = 20.0
-"#;
-    let scene = Scene::from_toml("floating_box", text, &[]).unwrap();
+    let rest = "[[obstacle]]\nmin = [0.4, 0.3]\nmax = [0.6, 0.4]\nfriction = 0.01\n\
+                [obstacle.body]\ndensity = 500\nangle = 0.0\nangular_velocity = 20.0\n";
+    let scene = tank_2d("floating_box", 0.3, 10, rest);
     let (gpu, cpu, _, perturbed) = within_rounding(ctx, scene, 100);
     let (g, c) = (gpu.bodies()[0], cpu.bodies()[0]);
     let off = |b: &iisph_core::bodies::BodyState| ((b.centre - c.centre).length(), (b.omega - c.omega).length());
@@ -690,21 +678,7 @@ angular_velocity = 20.0
 #[test]
 fn an_emitter_and_a_drain_gpu_run_is_within_rounding_of_the_cpu_run() {
     let Some(ctx) = context() else { return };
-    let text = r#"
-[simulation]
-dimensions = 2
-spacing = 0.02
-time_step = 0.002
-frames = 150
-
-[domain]
-min = [0.0, 0.0]
-max = [1.0, 0.6]
-
-[[fluid]]
-min = [0.0, 0.0]
-max = [1.0, 0.1]
-
+    let rest = r#"
 [[emitter]]
 centre = [0.3, 0.3]
 direction = [1.0, -1.0]
@@ -715,7 +689,7 @@ width = 0.06
 min = [0.7, 0.0]
 max = [1.0, 0.04]
 "#;
-    let scene = Scene::from_toml("jet_and_drain", text, &[]).unwrap();
+    let scene = tank_2d("jet_and_drain", 0.1, 150, rest);
     let (gpu, cpu, _, _) = within_rounding(ctx, scene, 150);
     let (g, c) = (gpu.last_stats(), cpu.last_stats());
     eprintln!("born GPU {} CPU {}; drained GPU {} CPU {}", gpu.born_count(), cpu.born_count(), g.drained, c.drained);
