@@ -237,3 +237,41 @@ fn bad_emitters_and_drains_are_refused() {
     let err = Scene::from_toml("bad", &tank_2d(ok, &nine), &[]).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("at most 8"), "{err}");
 }
+
+/// A nozzle the rising water covers (0.1 m^2/s into a tank 0.3 m wide, 3 cm over the
+/// water) fails when its layers land on water, with a message that names the emitter's
+/// particle as the cause, not the flow alone.
+#[test]
+fn a_covered_nozzle_fails_naming_the_emitter() {
+    let text = r#"
+[simulation]
+dimensions = 2
+spacing = 0.01
+time_step = 0.001
+adaptive_time_step = true
+end_time = 1.0
+
+[domain]
+min = [0.0, 0.0]
+max = [0.3, 0.6]
+
+[[fluid]]
+min = [0.0, 0.0]
+max = [0.3, 0.1]
+
+[[emitter]]
+centre = [0.15, 0.13]
+direction = [0.0, -1.0]
+speed = 1.0
+width = 0.1
+"#;
+    let mut sim = Simulation::new(load(text, &[]), Exec::Rayon).unwrap();
+    let err = loop {
+        match sim.step() {
+            Ok(_) if sim.time() < 1.0 => continue,
+            Ok(_) => panic!("the covered nozzle ran to the end"),
+            Err(e) => break e.to_string(),
+        }
+    };
+    assert!(err.contains("an emitter placed: has the water covered its nozzle?") && !err.contains('\n'), "{err}");
+}

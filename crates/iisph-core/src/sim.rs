@@ -1016,4 +1016,8 @@ impl Stepper for Simulation {
         let k = (0..rho.len()).fold(0, |best, k| if rho[k] > rho[best] { k } else { best });
         Ok(self.f.id.get(k).copied().unwrap_or(0))
     }
+
+    fn first_emitted(&self) -> Option<u32> {
+        (!self.flow.emitters.is_empty()).then_some(self.flow.initial as u32)
+    }
 }

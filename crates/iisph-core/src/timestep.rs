@@ -257,6 +257,12 @@ pub trait Stepper {
 
     /// The fluid particle (scene order) with the largest density in the current state.
     fn densest_particle(&self) -> Result<u32, Self::Error>;
+
+    /// The first id the emitters give (`scene::Flow::initial`), None without emitters: a
+    /// failure at a particle from it on names the emitter as the likely cause.
+    fn first_emitted(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// Why a step was rejected.
@@ -398,14 +404,15 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
                 Rejection::Motion(SimulationFailure::BlowUp { particle, .. }) => *particle,
                 Rejection::Motion(_) => s.fastest_particle()?,
             };
+            let mut reason = rejection.describe();
+            if matches!(rejection, Rejection::Density { .. }) && s.first_emitted().is_some_and(|first| particle >= first) {
+                reason.push_str(
+                    " at a particle an emitter placed: has the water covered its nozzle? (a layer placed onto water has no \
+                     room: keep the nozzle above the water's reach)",
+                );
+            }
             rewind_to(s, before)?;
-            return Ok(Err(SimulationFailure::Rejected {
-                step: before.step + 1,
-                particle,
-                reason: rejection.describe(),
-                retakes: rejected - 1,
-                dt,
-            }));
+            return Ok(Err(SimulationFailure::Rejected { step: before.step + 1, particle, reason, retakes: rejected - 1, dt }));
         }
         log::debug!("step {}: retaken with dt = {retake:e} s: {}", before.step + 1, rejection.describe());
         rewind_to(s, before)?;

@@ -1029,4 +1029,8 @@ impl Stepper for GpuSimulation {
     fn densest_particle(&self) -> Result<u32, Error> {
         self.largest("rho", |r| r[0])
     }
+
+    fn first_emitted(&self) -> Option<u32> {
+        (!self.flow.emitters.is_empty()).then_some(self.flow.initial as u32)
+    }
 }
