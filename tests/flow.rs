@@ -140,7 +140,7 @@ fn a_tank_fed_and_drained_at_the_same_rate_keeps_its_level() {
 }
 
 /// Seq and rayon take the same steps while an emitter fills and a drain empties, bitwise;
-/// a checkpoint taken mid-emission resumes bitwise.
+/// a checkpoint taken mid-emission resumes bitwise, and resumes for longer than its run.
 #[test]
 fn seq_and_rayon_agree_and_a_checkpoint_resumes_while_emitting() {
     let rest = "[[drain]]\nmin = [0.8, 0.0]\nmax = [1.0, 0.03]\n";
@@ -163,6 +163,12 @@ fn seq_and_rayon_agree_and_a_checkpoint_resumes_while_emitting() {
     assert_eq!((par.born_count(), par.last_stats().drained), (resumed.born_count(), resumed.last_stats().drained));
     assert!(par.last_stats().drained > 0, "nothing drained by 0.5 s");
     assert_eq!(par.state_hash(), resumed.state_hash());
+    // Resumed for longer (as `--resume --until` sets the end time): the emitter's default
+    // end was written into the scene at the start, so the capacity is the same.
+    let mut longer = par.checkpoint();
+    longer.scene.simulation.end_time = Some(4.0);
+    let again = Simulation::from_checkpoint(longer, Exec::Rayon).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((again.fluid_count(), again.born_count()), (par.fluid_count(), par.born_count()));
 }
 
 /// The PLY and VTK files of a scene with an emitter and a drain hold the live particles

@@ -270,7 +270,8 @@ impl PassClock {
 impl Simulation {
     /// Sets up a scene: builds the particles, the grid and the boundary volumes, sorts the
     /// fluid and computes its density.
-    pub fn new(scene: Scene, exec: Exec) -> Result<Self, Error> {
+    pub fn new(mut scene: Scene, exec: Exec) -> Result<Self, Error> {
+        scene.fix_emitter_ends();
         scene.validate()?;
         scene.check_cpu_memory()?;
         let Start { world, params, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;

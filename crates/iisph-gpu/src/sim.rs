@@ -221,7 +221,9 @@ impl GpuSimulation {
     /// of the pass table ([`crate::passes`]), the static boundary (iisph-core's
     /// [`iisph_core::passes::Boundary`], uploaded once; both from [`Start`]), then the initial
     /// neighbour search and density.
-    pub fn new(ctx: GpuContext, scene: Scene) -> Result<Self, Error> {
+    pub fn new(ctx: GpuContext, mut scene: Scene) -> Result<Self, Error> {
+        // As Simulation::new: the emitters' default end kept in the scene.
+        scene.fix_emitter_ends();
         scene.validate()?;
         if let Some(why) = cpu_only(&scene) {
             return Err(Error::Input(iisph_core::Error::Scene(format!("scene `{}`: {why}", scene.name))));

@@ -51,7 +51,8 @@ pub struct EmitterSpec {
     #[serde(default)]
     pub start: f64,
     /// When the emitter stops, s; default the run's end (`simulation.end_time`, or the
-    /// last frame's end).
+    /// last frame's end), written into the scene when a simulation starts
+    /// ([`Scene::fix_emitter_ends`]), so a resumed run keeps it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end: Option<f64>,
 }
@@ -190,6 +191,16 @@ pub fn parking(scene: &Scene, grid_bottom: f32) -> Vec3 {
 }
 
 impl Scene {
+    /// Writes each emitter's default end, the end of the run it starts in, into the scene,
+    /// so that a checkpoint keeps it: a run resumed for longer (`--resume --until`) keeps
+    /// the capacity it was built with, and the emitter stops where the first run ended.
+    pub fn fix_emitter_ends(&mut self) {
+        let end = self.frame_end_time(self.frame_count());
+        for e in &mut self.emitters {
+            e.end.get_or_insert(end);
+        }
+    }
+
     /// Emitter `k` resolved (its keys already checked).
     pub fn emitter(&self, k: usize) -> Emitter {
         let e = &self.emitters[k];
