@@ -159,13 +159,14 @@ fn frames_done(sim: &Solver) -> u64 {
 
 /// How far short of a frame's end the clock may stop and the frame still count as done: a
 /// millionth of the time (the rounding of `frame * frame_interval`), at least a millionth
-/// and at most a thousandth of a frame. A run cut at `--until` ends its last frame at exactly that time,
+/// and at most a thousandth of a frame, and under a quarter of the smallest step (a frame's
+/// last step leaves at least half of one: none is skipped). A run cut at `--until` ends its last frame at exactly that time,
 /// which the same frame of a longer run (resumed from its checkpoint) ends a float
 /// rounding later: without the slack the resumed run took that sliver as a step of 1e-8 s,
 /// whose pressure, kept as the next step's warm start, blew that step up.
 fn frame_slack(scene: &iisph_core::Scene, time: f64) -> f64 {
     let frame = scene.frame_interval();
-    (1e-6 * time).clamp(1e-6 * frame, 1e-3 * frame)
+    (1e-6 * time).clamp(1e-6 * frame, 1e-3 * frame).min(0.25 * scene.simulation.min_time_step as f64)
 }
 
 /// The time the next step of `frame` must not pass (`Solver::step_until`), or None once

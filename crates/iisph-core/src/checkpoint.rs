@@ -19,8 +19,9 @@
 //! bodies (a count, then per body the translation of its pivot, its rotation as a
 //! quaternion x y z w, its velocity and angular velocity: 13 f32); version 2 files, which
 //! have none, are still read. Version 4 adds, after the solver target, the length of the
-//! last accepted step (its pressure's warm start depends on it:
-//! [`crate::timestep::warm_start`]); version 2 and 3 files read it as the current step.
+//! last accepted step and the fraction of the compression it removed (the next step's
+//! warm start depends on them: [`crate::timestep::warm_start`]); version 2 and 3 files
+//! read them as a full step of the current length.
 //!
 //! Writing goes to `<file>.tmp` in the same folder, is flushed to disk, and is renamed over
 //! `<file>`: a crash leaves the previous checkpoint or the new one, never a torn file.
@@ -53,8 +54,9 @@ pub struct Checkpoint {
     pub p: Vec<f32>,
     /// The rigid bodies, in obstacle order (none without any).
     pub bodies: Vec<BodySave>,
-    /// The last accepted step's length, s (0 before the first).
+    /// The last accepted step's length, s, and its relaxation (both 0 before the first).
     pub last_dt: f32,
+    pub last_relax: f32,
 }
 
 fn fnv(bytes: &[u8]) -> u64 {
@@ -103,6 +105,7 @@ impl Checkpoint {
         p.extend(self.dt.to_le_bytes());
         p.extend(self.solver_target.to_le_bytes());
         p.extend(self.last_dt.to_le_bytes());
+        p.extend(self.last_relax.to_le_bytes());
         p.extend((n as u32).to_le_bytes());
         self.id.iter().for_each(|i| p.extend(i.to_le_bytes()));
         for a in [&self.x, &self.v] {
@@ -167,9 +170,10 @@ impl Checkpoint {
             return Err(format!("time {time} s or time step {dt} s is not valid"));
         }
         let solver_target = f32::from_bits(r.u32("the solver target")?);
-        let last_dt = if version >= 4 { f32::from_bits(r.u32("the last step")?) } else { dt };
-        if !(last_dt.is_finite() && last_dt >= 0.0) {
-            return Err(format!("last step {last_dt} s is not valid"));
+        let (last_dt, last_relax) =
+            if version >= 4 { (f32::from_bits(r.u32("the last step")?), f32::from_bits(r.u32("the last step")?)) } else { (dt, 1.0) };
+        if !(last_dt.is_finite() && last_dt >= 0.0 && (0.0..=1.0).contains(&last_relax)) {
+            return Err(format!("last step {last_dt} s (relaxation {last_relax}) is not valid"));
         }
         let n = r.u32("the particle count")? as usize;
         if n.checked_mul(32).is_none_or(|b| b > payload.len()) {
@@ -213,7 +217,7 @@ impl Checkpoint {
         if !(solver_target.is_finite() && solver_target > 0.0) {
             return Err(format!("solver target {solver_target} is not a positive number"));
         }
-        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p, bodies, last_dt })
+        Ok(Self { scene, step, time, dt, solver_target, id, x, v, p, bodies, last_dt, last_relax })
     }
 
     /// Writes atomically: `<path>.tmp`, synced, then renamed over `path`.

@@ -556,6 +556,7 @@ impl Simulation {
             physics_ms: start.elapsed().as_secs_f64() * 1e3,
             dt,
             rejected: 0,
+            relax: self.params.relax,
         };
         Ok(self.clock.last)
     }
@@ -787,6 +788,7 @@ impl Simulation {
             p: self.f.p.clone(),
             bodies: self.world.boundary.save_bodies(),
             last_dt: self.clock.last.dt,
+            last_relax: self.clock.last.relax,
         }
     }
 
@@ -806,7 +808,7 @@ impl Simulation {
         s.born = s.flow.born(ck.time);
         s.clock = Clock { step: ck.step, time: ck.time, dt_next: ck.dt, solver_target: ck.solver_target, ..Default::default() };
         s.clock.last.step = ck.step;
-        s.clock.last.dt = ck.last_dt;
+        (s.clock.last.dt, s.clock.last.relax) = (ck.last_dt, ck.last_relax);
         s.settle();
         s.keep();
         Ok(s)

@@ -102,6 +102,9 @@ pub struct StepStats {
     /// Attempts of this step that were rejected and retaken with half the time step
     /// (this module).
     pub rejected: u32,
+    /// The fraction of the existing compression the step removed ([`Planned::relax`]; 0
+    /// before the first step).
+    pub relax: f32,
 }
 
 /// A step at least this fraction of the wanted one removes all the existing compression
@@ -205,22 +208,24 @@ pub struct Planned {
     /// ([`crate::passes::Params::relax`]).
     pub relax: f32,
     /// The fraction of the last accepted step's pressure the solve starts from:
-    /// `solver.warm_start`, times `(dt_last / dt)^2` after a step under half this one's
-    /// length ([`warm_start`]).
+    /// `solver.warm_start`, scaled down after a sliver ([`warm_start`]).
     pub warm: f32,
 }
 
-/// The warm start of a step of `dt` after an accepted one of `last` (0: none yet):
-/// `solver.warm_start`, times `(last / dt)^2` where `last < dt / 2`. The pressure that
-/// removes a compression grows as 1 / dt^2, so a sliver's (a step of 1e-8 s asked for by
-/// `step_until`, or the last of an interval shorter than half a step) is thousands of
-/// times a full step's, and started from as it is it threw the next step's particles at
-/// 40-80 m/s on every scene tried. Steps that grow by the adaptive controller's 10 % keep
-/// the warm start as it is, as SPlisHSPlasH's do.
-pub fn warm_start(scene: &Scene, last: f32, dt: f32) -> f32 {
+/// The warm start of a step of `dt` after an accepted one of `last` s that removed the
+/// fraction `relax` of the compression (0: no step yet). A step's pressure is `relax C /
+/// last^2` for the compression `C` it removes, so the one this step needs is that times
+/// `last^2 / (relax dt^2)`. A sliver's (a step of 1e-8 s asked for by `step_until`, or a
+/// step retaken twice) is thousands of times a full step's, and started from as it is it
+/// threw the next step's particles at 40-80 m/s on every scene tried: after a step with
+/// `relax` under 1/2, shorter than any the planner makes for a frame's end
+/// ([`plan_step`]), `solver.warm_start` is scaled by that factor (at most 1). Every other
+/// step keeps the warm start as it is, as SPlisHSPlasH's do, so a run without slivers
+/// computes what it did before the rule.
+pub fn warm_start(scene: &Scene, last: f32, relax: f32, dt: f32) -> f32 {
     let w = scene.solver.warm_start;
-    if last > 0.0 && last < 0.5 * dt {
-        w * (last / dt).powi(2)
+    if relax > 0.0 && relax < 0.5 {
+        w * (last * last / (relax * dt * dt)).min(1.0)
     } else {
         w
     }
@@ -366,7 +371,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         // A step within 0.1 % of the wanted one counts as full (the last step of an end time
         // off the f32 step grid, which ran as before).
         let relax = if dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
-        let warm = warm_start(s.scene(), before.last.dt, dt);
+        let warm = warm_start(s.scene(), before.last.dt, before.last.relax, dt);
         let attempt = match s.attempt(Planned { dt, ends_at, relax, warm }) {
             Ok(a) => a,
             Err(e) => {

@@ -418,6 +418,7 @@ impl GpuSimulation {
             physics_ms,
             dt: self.params.dt,
             rejected: 0,
+            relax: self.params.relax,
         }
     }
 
@@ -781,16 +782,27 @@ impl GpuSimulation {
     /// (`iisph_solver::Solver::set_state` does).
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
         let p = self.fields_of(Wanted::P)?.p;
-        self.upload_state(x, v, &p)?;
+        let x = self.parked(x);
+        self.upload_state(&x, v, &p)?;
         self.keep_due = true;
         Ok(())
+    }
+
+    /// `x` with the emitters' unborn rows (ids from `born` on) back at their parking place,
+    /// as the CPU's `set_state` leaves them.
+    fn parked(&self, x: &[Vec3]) -> Vec<Vec3> {
+        let mut x = x.to_vec();
+        let at = iisph_core::scene::parking(&self.scene, self.params.origin[1]);
+        x.iter_mut().skip(self.born).for_each(|p| *p = at);
+        x
     }
 
     /// Replaces the fluid positions alone (scene order), keeping the velocities: as
     /// [`Self::set_state`], with one read-back of v and p.
     pub fn set_positions(&mut self, x: &[Vec3]) -> Result<(), Error> {
         let f = self.fields_of(Wanted::V.and(Wanted::P))?;
-        self.upload_state(x, &f.v, &f.p)?;
+        let x = self.parked(x);
+        self.upload_state(&x, &f.v, &f.p)?;
         self.keep_due = true;
         Ok(())
     }
@@ -822,6 +834,7 @@ impl GpuSimulation {
             p,
             bodies: self.moving.as_ref().map_or_else(Vec::new, |m| m.boundary.save_bodies()),
             last_dt: self.clock.last.dt,
+            last_relax: self.clock.last.relax,
         })
     }
 
@@ -844,7 +857,7 @@ impl GpuSimulation {
         }
         sim.upload_state(&x, &v, &p)?;
         sim.clock.last.step = ck.step;
-        sim.clock.last.dt = ck.last_dt;
+        (sim.clock.last.dt, sim.clock.last.relax) = (ck.last_dt, ck.last_relax);
         sim.keep_due = true;
         Ok(sim)
     }

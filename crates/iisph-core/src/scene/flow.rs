@@ -250,7 +250,8 @@ impl Scene {
         if self.is_planar() {
             return (Vec3::new(-d.y, d.x, 0.0), Vec3::Z);
         }
-        let across = if d.y.abs() > 0.999 { Vec3::X } else { Vec3::Y.cross(d).normalize() };
+        // Near vertical, x made square to the direction.
+        let across = if d.y.abs() > 0.999 { (Vec3::X - Vec3::X.dot(d) * d).normalize() } else { Vec3::Y.cross(d).normalize() };
         (across, d.cross(across))
     }
 
