@@ -42,6 +42,15 @@ max = [1.0, 0.05]
     )
 }
 
+/// A 2D tank `width` m wide and 0.6 m tall at 0.01 m on adaptive steps to 1 s, one fluid
+/// block from `lo` to `hi`, and `rest` (emitters, drains, probes) appended.
+fn small_tank(width: f32, lo: [f32; 2], hi: [f32; 2], rest: &str) -> String {
+    format!(
+        "[simulation]\ndimensions = 2\nspacing = 0.01\ntime_step = 0.001\nadaptive_time_step = true\nend_time = 1.0\n\n\
+         [domain]\nmin = [0.0, 0.0]\nmax = [{width}, 0.6]\n\n[[fluid]]\nmin = {lo:?}\nmax = {hi:?}\n{rest}"
+    )
+}
+
 /// Runs `sim` to time `t` (steps that end on it exactly).
 fn run_to(sim: &mut Simulation, t: f64) {
     while sim.time() < t - 1e-12 {
@@ -81,22 +90,11 @@ fn an_emitter_delivers_rho0_a_v_3d() {
 /// box as fluid, a drained particle stays where it entered, and the probes no longer see it.
 #[test]
 fn a_drain_removes_what_reaches_it() {
-    let text = r#"
-[simulation]
-dimensions = 2
-spacing = 0.01
-time_step = 0.001
-adaptive_time_step = true
-end_time = 1.0
-
-[domain]
-min = [0.0, 0.0]
-max = [0.5, 0.6]
-
-[[fluid]]
-min = [0.1, 0.2]
-max = [0.4, 0.3]
-
+    let text = small_tank(
+        0.5,
+        [0.1, 0.2],
+        [0.4, 0.3],
+        r#"
 [[drain]]
 min = [0.0, 0.0]
 max = [0.5, 0.05]
@@ -104,8 +102,9 @@ max = [0.5, 0.05]
 [[probe]]
 name = "front"
 kind = "front"
-"#;
-    let scene = load(text, &[]);
+"#,
+    );
+    let scene = load(&text, &[]);
     let probes = iisph_core::probes::Probes::new(&scene);
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
     let n = sim.fluid_count() as u32;
@@ -249,29 +248,19 @@ fn bad_emitters_and_drains_are_refused() {
 /// particle as the cause, not the flow alone.
 #[test]
 fn a_covered_nozzle_fails_naming_the_emitter() {
-    let text = r#"
-[simulation]
-dimensions = 2
-spacing = 0.01
-time_step = 0.001
-adaptive_time_step = true
-end_time = 1.0
-
-[domain]
-min = [0.0, 0.0]
-max = [0.3, 0.6]
-
-[[fluid]]
-min = [0.0, 0.0]
-max = [0.3, 0.1]
-
+    let text = small_tank(
+        0.3,
+        [0.0, 0.0],
+        [0.3, 0.1],
+        r#"
 [[emitter]]
 centre = [0.15, 0.13]
 direction = [0.0, -1.0]
 speed = 1.0
 width = 0.1
-"#;
-    let mut sim = Simulation::new(load(text, &[]), Exec::Rayon).unwrap();
+"#,
+    );
+    let mut sim = Simulation::new(load(&text, &[]), Exec::Rayon).unwrap();
     let err = loop {
         match sim.step() {
             Ok(_) if sim.time() < 1.0 => continue,
