@@ -21,6 +21,7 @@ pub(super) fn inflow(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let s2 = jet.simulation.spacing;
     let flux_2d = v::mass_flux(jet, 0.48, 0.3, 0.8, Exec::Rayon)?;
     let disc = scene(v::DISC_3D, "disc_3d")?;
+    let s3 = disc.simulation.spacing;
     let flux_3d = v::mass_flux(disc, 0.45, 0.3, 0.7, Exec::Rayon)?;
     let weir = scene(v::WEIR_2D, "weir_2d")?;
     let run = v::weir_run(weir, 2.0, 5.0, Exec::Rayon)?;
@@ -36,8 +37,7 @@ pub(super) fn inflow(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     }
     write_file(&out.join("inflow_weir.csv"), &csv)?;
     let flux_csv = format!(
-        "case,spacing_m,measured_kg_per_s,rho0_a_v_kg_per_s\njet_2d,{s2},{flux_2d:.4},{want_2d:.4}\ndisc_3d,{},{flux_3d:.4},{want_3d:.4}\n",
-        2.0 * s2
+        "case,spacing_m,measured_kg_per_s,rho0_a_v_kg_per_s\njet_2d,{s2},{flux_2d:.4},{want_2d:.4}\ndisc_3d,{s3},{flux_3d:.4},{want_3d:.4}\n"
     );
     write_file(&out.join("inflow_flux.csv"), &flux_csv)?;
     let c = Chart {

@@ -276,7 +276,7 @@ impl Simulation {
         scene.check_cpu_memory()?;
         let Start { world, params, fluid_x: mut x, fluid_v: mut v, clock } = Start::new(&scene, exec)?;
         let n = x.len();
-        let flow = Flow::of(&scene, n as u64 - scene.emitted_estimate());
+        let flow = Flow::of(&scene, n);
         x.shrink_to_fit();
         v.shrink_to_fit();
         let f = Fluid {

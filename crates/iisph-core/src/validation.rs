@@ -223,15 +223,17 @@ pub fn weir_run(scene: Scene, from: f64, to: f64, exec: Exec) -> Result<WeirRun,
     let mut sim = Simulation::new(scene, exec)?;
     let mid = 0.5 * (from + to);
     let (mut levels, mut t) = (Vec::new(), 0.0);
-    let (mut born0, mut drained0) = (0, 0);
-    while t < to - 1e-9 {
-        if (t - from).abs() < 1e-9 {
-            (born0, drained0) = (sim.born_count(), sim.last_stats().drained);
+    let mut sample_to = |sim: &mut Simulation, until: f64| -> Result<(), Error> {
+        while t < until - 1e-9 {
+            t += 0.01;
+            run_to(sim, t)?;
+            levels.push((t, sim.sample_probes(&probes)[0]));
         }
-        t += 0.01;
-        run_to(&mut sim, t)?;
-        levels.push((t, sim.sample_probes(&probes)[0]));
-    }
+        Ok(())
+    };
+    sample_to(&mut sim, from)?;
+    let (born0, drained0) = (sim.born_count(), sim.last_stats().drained);
+    sample_to(&mut sim, to)?;
     let mean = |a: f64, b: f64| {
         let v: Vec<f64> = levels.iter().filter(|(t, _)| *t > a + 1e-9 && *t <= b + 1e-9).map(|l| l.1).collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64

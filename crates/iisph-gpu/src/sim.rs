@@ -232,7 +232,7 @@ impl GpuSimulation {
         // Said before anything is built or allocated.
         check_memory(&ctx, &scene, grid.key_count as u64)?;
         let Start { world, params: k, mut fluid_x, mut fluid_v, clock } = Start::new(&scene, Exec::Rayon)?;
-        let flow = Flow::of(&scene, fluid_x.len() as u64 - scene.emitted_estimate());
+        let flow = Flow::of(&scene, fluid_x.len());
         // The layers due at time 0, as Simulation::new emits them.
         flow.emit(flow.initial as usize, 0.0, |slot, x, v| (fluid_x[slot], fluid_v[slot]) = (x, v));
         let World { grid, boundary, .. } = &world;

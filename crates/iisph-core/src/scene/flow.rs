@@ -103,9 +103,12 @@ pub struct Flow {
 }
 
 impl Flow {
-    /// `scene`'s flow (the scene already validated), with `initial` fluid particles built.
-    pub fn of(scene: &Scene, initial: u64) -> Self {
+    /// `scene`'s flow (the scene already validated), its fluid arrays built with
+    /// `capacity` particles (`Scene::build`: the blocks', then the unborn).
+    pub fn of(scene: &Scene, capacity: usize) -> Self {
         let emitters: Vec<Emitter> = (0..scene.emitters.len()).map(|k| scene.emitter(k)).collect();
+        let emitted: u64 = emitters.iter().map(|e| e.points.len() as u64 * e.layers).sum();
+        let initial = capacity as u64 - emitted;
         let mut layers: Vec<(f64, u32)> = emitters
             .iter()
             .enumerate()
