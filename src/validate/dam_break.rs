@@ -13,27 +13,35 @@ const DAM_BREAK_FRICTION: f32 = 0.01;
 /// slope of log error on log spacing), and the cost of each run per simulated second (2D
 /// against the 3D slab at equal spacing). The verdict: the finest 2D run with friction
 /// within a quarter of a column width (RMS) of the experiment's front.
-pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
+pub(super) fn dam_break(out: &Path, quick: bool, sweep: Option<&SweepWith>) -> Result<Verdict, CliError> {
     let (plane, slab): (&[f32], &[f32]) = if quick { (&[0.04, 0.02], &[0.04]) } else { (&[0.02, 0.01, 0.005], &[0.04, 0.02, 0.0133]) };
     let models = [("dam_break_mm_2d", plane, 0.0), ("dam_break_mm_2d", plane, DAM_BREAK_FRICTION), ("dam_break_mm", slab, 0.0)];
+    let mut setups = Vec::new();
+    for (scene, spacings, friction) in models {
+        for &s in spacings {
+            setups.push(v::DamBreakSetup::new(scene, s, 4.2, &[("domain.friction", friction.to_string())])?);
+        }
+    }
+    let measured = match sweep {
+        Some(with) => runs_by_sweep(out, &setups, with)?,
+        None => setups
+            .iter()
+            .map(|s| Ok(s.run(v::probe_run(Scene::load(s.scene, &s.overrides)?, s.until, Exec::Rayon)?)))
+            .collect::<Result<Vec<_>, CliError>>()?,
+    };
     let mut runs = Vec::new();
     let mut csv = String::from("scene,friction,spacing,particles,T,Z,tau,H\n");
     let mut table = String::from("scene,friction,spacing,particles,front_rms_error,front_max_error,points,height_rms_error,wall_s,sim_s\n");
-    for (scene, spacings, friction) in models {
-        for &s in spacings {
-            let run = dam_break_run(scene, s, 4.2, Exec::Rayon, &[("domain.friction", friction.to_string())])?;
-            for (f, h) in run.front.iter().zip(&run.height) {
-                let _ = writeln!(csv, "{scene},{friction},{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
-            }
-            let (rms, max, n) = front_error(&run);
-            let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
-            let _ = writeln!(
-                table,
-                "{scene},{friction},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{:.3}",
-                run.particles, run.wall_s, run.sim_s
-            );
-            runs.push((run, rms, hrms));
+    for run in measured {
+        let (scene, s, friction) = (run.scene, run.spacing, run.friction);
+        for (f, h) in run.front.iter().zip(&run.height) {
+            let _ = writeln!(csv, "{scene},{friction},{s},{},{:.4},{:.4},{:.4},{:.4}", run.particles, f.0, f.1, h.0, h.1);
         }
+        let (rms, max, n) = front_error(&run);
+        let (hrms, _, _) = curve_error(&run.height, &parse_xy(v::RESIDUAL_HEIGHT));
+        let _ =
+            writeln!(table, "{scene},{friction},{s},{},{rms:.4},{max:.4},{n},{hrms:.4},{:.2},{:.3}", run.particles, run.wall_s, run.sim_s);
+        runs.push((run, rms, hrms));
     }
     write_file(&out.join("dam_break.csv"), &csv)?;
     write_file(&out.join("dam_break_error.csv"), &table)?;
@@ -66,7 +74,46 @@ pub(super) fn dam_break(out: &Path, quick: bool) -> Result<Verdict, CliError> {
         order(DAM_BREAK_FRICTION),
         cost.join(", ")
     );
-    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line })
+    let how = if sweep.is_some() { " (as iisph run processes on Dask)" } else { "" };
+    Ok(Verdict { case: "dam_break", pass: finest < 0.25, line: format!("{line}{how}") })
+}
+
+/// The runs as one zipped sweep (`out/dam_break_sweep.toml`, its runs in
+/// `out/dam_break_sweep/`): each `iisph run` takes its setup's overrides and writes the
+/// same probes, read back from its probes.csv; its cost is the process's wall time
+/// (start-up and set-up included). A run that fails fails the case.
+fn runs_by_sweep(out: &Path, setups: &[v::DamBreakSetup], with: &SweepWith) -> Result<Vec<v::DamBreakRun>, CliError> {
+    let until = setups[0].until;
+    let keys: Vec<&str> = setups[0].overrides.iter().map(|(k, _)| k.as_str()).collect();
+    let same = |s: &v::DamBreakSetup| s.until == until && s.overrides.iter().map(|(k, _)| k.as_str()).eq(keys.iter().copied());
+    if !setups.iter().all(same) {
+        return Err(CliError::Input("the dam-break runs differ in end time or overridden keys: they cannot be one zipped sweep".into()));
+    }
+    let list = |f: &dyn Fn(&v::DamBreakSetup) -> String| setups.iter().map(f).collect::<Vec<_>>().join(", ");
+    let mut toml = format!(
+        "# Written by iisph validate --cases dam-break --sweep: its runs, zipped.\nuntil = {until}\ncombine = \"zip\"\nbackend = \"rayon\"\n\n[[axis]]\nkey = \"scene\"\nvalues = [{}]\n",
+        list(&|s| format!("\"{}\"", s.scene))
+    );
+    for (i, key) in keys.iter().enumerate() {
+        let _ = write!(toml, "\n[[axis]]\nkey = \"{key}\"\nvalues = [{}]\n", list(&|s| s.overrides[i].1.clone()));
+    }
+    let file = out.join("dam_break_sweep.toml");
+    write_file(&file, &toml)?;
+    let dir = out.join("dam_break_sweep");
+    let args = crate::sweep::SweepArgs { file, out: dir.clone(), scheduler: with.scheduler.clone(), workers: with.workers, retries: None };
+    crate::sweep::sweep(args)?;
+    let rows = sweep_rows(&dir, setups.len())?;
+    setups
+        .iter()
+        .zip(&rows)
+        .map(|(setup, r)| {
+            let num = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            let probes = Path::new(r["out"].as_str().unwrap_or_default()).join("probes.csv");
+            let samples = read_probes(&probes)?;
+            let run = v::ProbeRun { particles: num("fluid_particles") as usize, samples, wall_s: num("wall_s") };
+            Ok(setup.run(run))
+        })
+        .collect()
 }
 
 /// Whether a dam-break run is one of the 2D column's.

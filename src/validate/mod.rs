@@ -74,7 +74,7 @@ pub struct ValidateArgs {
     /// Cases to run (default: all).
     #[arg(long, value_enum, value_delimiter = ',')]
     pub cases: Vec<Case>,
-    /// Run the pareto study's configurations as `iisph run` processes on Dask through
+    /// Run the dam-break and pareto studies' runs as `iisph run` processes on Dask through
     /// `iisph sweep` (needs the Python package with its sweep extra) instead of in this
     /// process.
     #[arg(long)]
@@ -87,7 +87,7 @@ pub struct ValidateArgs {
     pub workers: Option<usize>,
 }
 
-/// Where `--sweep` runs the pareto study.
+/// Where `--sweep` runs the dam-break and pareto studies.
 pub struct SweepWith {
     pub scheduler: Option<String>,
     pub workers: Option<usize>,
@@ -98,6 +98,33 @@ struct Verdict {
     case: &'static str,
     pass: bool,
     line: String,
+}
+
+/// The rows of a finished sweep in `dir` (its results.json), in the sweep's order: one per
+/// run, `n` in all.
+fn sweep_rows(dir: &Path, n: usize) -> Result<Vec<serde_json::Value>, CliError> {
+    let path = dir.join("results.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| iisph_core::Error::io(&path, e))?;
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&text).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
+    if rows.len() != n {
+        return Err(CliError::Input(format!("{}: {} rows for {n} runs", path.display(), rows.len())));
+    }
+    Ok(rows)
+}
+
+/// A probes.csv as (time, the probes' values in column order) per row.
+fn read_probes(path: &Path) -> Result<Vec<(f64, Vec<f64>)>, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| iisph_core::Error::io(path, e))?;
+    let bad = |line: usize| CliError::Input(format!("{}: line {line} is not a row of numbers", path.display()));
+    text.lines()
+        .enumerate()
+        .skip(1)
+        .map(|(i, l)| {
+            let values: Vec<f64> = l.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().map_err(|_| bad(i + 1))?;
+            let (t, rest) = values.split_first().ok_or_else(|| bad(i + 1))?;
+            Ok((*t, rest.to_vec()))
+        })
+        .collect()
 }
 
 fn load(name: &str, o: &[(&str, String)]) -> Result<Scene, CliError> {
@@ -120,18 +147,16 @@ pub fn validate(args: ValidateArgs) -> Result<(), CliError> {
         Case::Inflow,
     ];
     let cases = if args.cases.is_empty() { all.to_vec() } else { args.cases.clone() };
+    let with = args.sweep.then(|| SweepWith { scheduler: args.scheduler.clone(), workers: args.workers });
     let mut verdicts = Vec::new();
     for case in cases {
         let started = Instant::now();
         let verdict = match case {
-            Case::DamBreak => dam_break(&args.out, args.quick)?,
+            Case::DamBreak => dam_break(&args.out, args.quick, with.as_ref())?,
             Case::Hydrostatic => hydrostatic(&args.out, args.quick)?,
             Case::GpuCpu => gpu_cpu(&args.out, args.quick)?,
             Case::Stability => stability(&args.out, args.quick)?,
-            Case::Pareto => {
-                let with = args.sweep.then(|| SweepWith { scheduler: args.scheduler.clone(), workers: args.workers });
-                pareto(&args.out, args.quick, with.as_ref())?
-            }
+            Case::Pareto => pareto(&args.out, args.quick, with.as_ref())?,
             Case::WallPressure => wall_pressure(&args.out, args.quick)?,
             Case::Steps => steps(&args.out, args.quick)?,
             Case::Wavemaker => wavemaker(&args.out, args.quick)?,

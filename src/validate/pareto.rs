@@ -149,13 +149,7 @@ fn trials_by_sweep(out: &Path, configs: &[Config], sim_time: f64, with: &SweepWi
         Ok(()) | Err(CliError::Quiet(1)) => {}
         Err(e) => return Err(e),
     }
-    let path = dir.join("results.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| iisph_core::Error::io(&path, e))?;
-    let rows: Vec<serde_json::Value> = serde_json::from_str(&text).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))?;
-    if rows.len() != configs.len() {
-        return Err(CliError::Input(format!("{}: {} rows for {} configurations", path.display(), rows.len(), configs.len())));
-    }
-    Ok(rows
+    Ok(sweep_rows(&dir, configs.len())?
         .iter()
         .map(|r| {
             let num = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);

@@ -201,6 +201,41 @@ def test_a_reference_scores_each_run(tmp_path):
         assert r["score"] == pytest.approx(expected, rel=1e-9) and r["score"] > 0
 
 
+def test_a_scene_axis_runs_each_scene_with_the_other_axes(tmp_path):
+    # Two bundled scenes, zipped with a probe list each (inline tables in an axis value).
+    probes = [[{"name": "level", "kind": "level", "position": [0.5, 0.0]}],
+              [{"name": "level", "kind": "level", "position": [0.5, 0.0, 0.5]}]]
+    spec = {"combine": "zip", "frames": 2, "axis": [{"key": "scene", "values": ["hydrostatic_2d", "hydrostatic"]},
+                                                     {"key": "probe", "values": probes}]}
+    rows = iisph.sweep(spec, tmp_path / "out", workers=2, progress=False)
+    assert [r["status"] for r in rows] == ["ok", "ok"], rows
+    assert [r["fluid_particles"] for r in rows] == [400, 8000]
+    assert rows[0]["state_hash"] == alone(tmp_path, "alone2d", frames=2)
+    for r in rows:
+        with open(Path(r["out"]) / "probes.csv", newline="") as f:
+            levels = [float(x["level"]) for x in csv.DictReader(f)]
+        assert len(levels) == 3 and all(0.95 < h < 1.1 for h in levels), levels
+    with pytest.raises(iisph.SweepError, match="not both"):
+        iisph.sweep(dict(spec, scene="hydrostatic_2d"), tmp_path / "out2", workers=1, progress=False)
+    with pytest.raises(iisph.SweepError, match="no_such_scene"):
+        iisph.sweep({"axis": [{"key": "scene", "values": ["hydrostatic_2d", "no_such_scene"]}]}, tmp_path / "out3", workers=1, progress=False)
+
+
+def test_validate_runs_the_dam_break_study_as_a_sweep_with_the_same_results(tmp_path):
+    # The same five runs in one process and as `iisph run` processes on Dask: seq ==
+    # rayon bitwise on any thread count, so every error is the same number.
+    env = dict(os.environ, IISPH_PYTHON=sys.executable, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR", "/tmp"))
+    tables = []
+    for name, extra in (("in_process", []), ("sweep", ["--sweep", "--workers", "2"])):
+        cmd = [BIN, "validate", "--cases", "dam-break", "--quick", "--out", str(tmp_path / name), *extra]
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        assert done.returncode == 0, done.stderr
+        with open(tmp_path / name / "dam_break_error.csv", newline="") as f:
+            tables.append([{k: v for k, v in r.items() if k not in ("wall_s", "sim_s")} for r in csv.DictReader(f)])
+    assert len(tables[0]) == 5 and tables[0] == tables[1]
+    assert len(list((tmp_path / "sweep" / "dam_break_sweep" / "runs").iterdir())) == 5
+
+
 def test_pareto_front():
     pts = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (0.5, 9.0), (4.0, 0.5)]
     assert pareto(pts) == [4, 0, 1, 5]

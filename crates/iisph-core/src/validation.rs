@@ -140,30 +140,70 @@ pub fn dam_break_run(
     exec: Exec,
     overrides: &[(&str, String)],
 ) -> Result<DamBreakRun, Error> {
-    let dt = spacing / 20.0;
-    let gauge = if scene.ends_with("_2d") { format!("[{}, 0.0]", 2.0 * spacing) } else { format!("[{}, 0.0, 0.1]", 2.0 * spacing) };
-    let probes = format!(r#"[{{name = "front", kind = "front"}}, {{name = "column", kind = "level", position = {gauge}}}]"#);
-    // A frame of 10 ms: the probes are sampled at frame ends.
-    let every = (0.01 / dt as f64).round().max(1.0) as u64;
-    let mut o = vec![
-        ("simulation.spacing", spacing.to_string()),
-        ("simulation.time_step", dt.to_string()),
-        ("simulation.steps_per_frame", every.to_string()),
-        ("probe", probes),
-    ];
-    o.extend(overrides.iter().cloned());
-    let o: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let name = scene;
-    let scene = Scene::load(name, &o)?;
-    let a = (scene.fluids[0].max[0] - scene.fluids[0].min[0]) as f64 * scene.simulation.scale as f64;
-    let g = Vec3::from(scene.simulation.gravity).length() as f64;
-    let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
-    let friction = scene.domain.friction;
-    let run = probe_run(scene, t_end / t_scale, exec)?;
-    let front = run.samples.iter().map(|(t, v)| (t * t_scale, v[0] / a)).collect();
-    let height = run.samples.iter().map(|(t, v)| (t * tau_scale, v[1] / (2.0 * a))).collect();
-    let sim_s = run.samples.last().map_or(0.0, |s| s.0);
-    Ok(DamBreakRun { scene: name, spacing, friction, particles: run.particles, front, height, wall_s: run.wall_s, sim_s })
+    let setup = DamBreakSetup::new(scene, spacing, t_end, overrides)?;
+    let run = probe_run(Scene::load(scene, &setup.overrides)?, setup.until, exec)?;
+    Ok(setup.run(run))
+}
+
+/// What a dam-break run is, apart from running it: the scene's overrides (spacing, time
+/// step, a frame of 10 ms, the two probes) and the scales of its curves. `iisph validate
+/// --sweep` hands the overrides to `iisph run` processes and reads their probes.csv back
+/// through [`DamBreakSetup::run`], so both paths measure the same runs.
+pub struct DamBreakSetup {
+    pub scene: &'static str,
+    pub spacing: f32,
+    pub friction: f32,
+    /// Every override, as `iisph run --set KEY=VALUE` takes them.
+    pub overrides: Vec<(String, String)>,
+    /// The simulated seconds that reach T = `t_end`.
+    pub until: f64,
+    /// T per second (sqrt(2 g / a)) and tau per second (sqrt(g / a)).
+    t_scale: f64,
+    tau_scale: f64,
+    /// The column's width a, m.
+    a: f64,
+}
+
+impl DamBreakSetup {
+    pub fn new(scene: &'static str, spacing: f32, t_end: f64, overrides: &[(&str, String)]) -> Result<Self, Error> {
+        let dt = spacing / 20.0;
+        let gauge = if scene.ends_with("_2d") { format!("[{}, 0.0]", 2.0 * spacing) } else { format!("[{}, 0.0, 0.1]", 2.0 * spacing) };
+        let probes = format!(r#"[{{name = "front", kind = "front"}}, {{name = "column", kind = "level", position = {gauge}}}]"#);
+        // A frame of 10 ms: the probes are sampled at frame ends.
+        let every = (0.01 / dt as f64).round().max(1.0) as u64;
+        let mut o = vec![
+            ("simulation.spacing", spacing.to_string()),
+            ("simulation.time_step", dt.to_string()),
+            ("simulation.steps_per_frame", every.to_string()),
+            ("probe", probes),
+        ];
+        o.extend(overrides.iter().cloned());
+        let overrides: Vec<(String, String)> = o.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        let loaded = Scene::load(scene, &overrides)?;
+        let a = (loaded.fluids[0].max[0] - loaded.fluids[0].min[0]) as f64 * loaded.simulation.scale as f64;
+        let g = Vec3::from(loaded.simulation.gravity).length() as f64;
+        let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
+        let friction = loaded.domain.friction;
+        Ok(DamBreakSetup { scene, spacing, friction, overrides, until: t_end / t_scale, t_scale, tau_scale, a })
+    }
+
+    /// The curves of a run of this setup: `samples` are its probes (front, column), as
+    /// probes.csv has them.
+    pub fn run(&self, run: ProbeRun) -> DamBreakRun {
+        let front = run.samples.iter().map(|(t, v)| (t * self.t_scale, v[0] / self.a)).collect();
+        let height = run.samples.iter().map(|(t, v)| (t * self.tau_scale, v[1] / (2.0 * self.a))).collect();
+        let sim_s = run.samples.last().map_or(0.0, |s| s.0);
+        DamBreakRun {
+            scene: self.scene,
+            spacing: self.spacing,
+            friction: self.friction,
+            particles: run.particles,
+            front,
+            height,
+            wall_s: run.wall_s,
+            sim_s,
+        }
+    }
 }
 
 /// RMS error of Z against Martin & Moyce's tables (T <= 3.33), and the largest.

@@ -1,6 +1,7 @@
 """Many runs of one scene on Dask: ``iisph.sweep(...)`` and ``iisph sweep FILE --out DIR``.
 
-A sweep file (TOML) names a base scene and axes; every combination (``combine =
+A sweep file (TOML) names a base scene and axes (an axis may also pick the backend or the
+scene itself: ``key = "backend"``, ``key = "scene"``); every combination (``combine =
 "product"``, the default) or the axes side by side (``"zip"``) is one run of ``iisph run``
 on a Dask worker. Each run is keyed by a hash of its full scene (``iisph run
 --print-scene``: the file with every override applied), its backend and its extra
@@ -41,6 +42,8 @@ TOP_KEYS = {"scene", "set", "backend", "combine", "until", "frames", "args", "re
 AXIS_KEYS = {"key", "values"}
 REFERENCE_KEYS = {"probe", "csv", "time_column", "value_column", "time_scale", "value_scale"}
 BACKENDS = ("seq", "rayon", "gpu", "auto")
+# Axis keys that are not scene keys: they pick the run's backend and its base scene.
+SPECIAL_AXES = ("backend", "scene")
 # `iisph run` flags the sweep sets itself.
 MANAGED_FLAGS = ("--out", "--set", "--backend", "--until", "--frames", "--threads", "--resume", "--print-scene", "--overwrite")
 # Columns after the axis values, in order.
@@ -66,6 +69,7 @@ class Variant:
     values: Dict[str, Value]
     overrides: List[Tuple[str, str]]
     backend: str
+    scene: str = ""
     key: str = ""
     # (exit code, one-line error) where `iisph run --print-scene` refused the variant.
     scene_error: Optional[Tuple[int, str]] = None
@@ -73,9 +77,10 @@ class Variant:
 
 @dataclass
 class Sweep:
-    """A checked sweep file."""
+    """A checked sweep file. ``scene`` is the base scene, or None where an axis has the key
+    ``scene`` (each value a bundled name or a file, resolved like ``scene``)."""
 
-    scene: str
+    scene: Optional[str]
     fixed: List[Tuple[str, str]] = field(default_factory=list)
     backend: str = "rayon"
     combine: str = "product"
@@ -95,9 +100,15 @@ class Sweep:
         for combo in combos:
             values = dict(zip(keys, combo))
             backend = str(values.get("backend", self.backend))
-            overrides = self.fixed + [(k, toml_literal(v)) for k, v in values.items() if k != "backend"]
-            out.append(Variant(values, overrides, backend))
-        return out or [Variant({}, [], self.backend)]
+            scene = str(values.get("scene", self.scene))
+            overrides = self.fixed + [(k, toml_literal(v)) for k, v in values.items() if k not in SPECIAL_AXES]
+            out.append(Variant(values, overrides, backend, scene))
+        return out or [Variant({}, [], self.backend, str(self.scene))]
+
+    def scenes(self) -> List[str]:
+        """Every scene a run starts from, each once, in axis order."""
+        axis = dict(self.axes).get("scene")
+        return list(dict.fromkeys(axis)) if axis is not None else [str(self.scene)]
 
 
 def toml_literal(v: Value) -> str:
@@ -110,6 +121,8 @@ def toml_literal(v: Value) -> str:
         return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
     if isinstance(v, str):
         return json.dumps(v)
+    if isinstance(v, dict):  # an inline table, e.g. in a list of probes
+        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_literal(x)}" for k, x in v.items()) + "}"
     return "[" + ", ".join(toml_literal(x) for x in v) + "]"
 
 
@@ -142,12 +155,17 @@ def load(spec: Union[str, os.PathLike, dict]) -> Tuple[Sweep, Path]:
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise bad(f"unknown key `{unknown[0]}` (a sweep has {', '.join(sorted(TOP_KEYS))})")
+    def scene_path(scene: str) -> str:
+        return str((base / scene).resolve()) if (base / scene).is_file() else scene
+
+    axes = data.get("axis", [])
+    scene_axis = isinstance(axes, list) and any(isinstance(a, dict) and a.get("key") == "scene" for a in axes)
     scene = data.get("scene")
-    if not isinstance(scene, str) or not scene:
+    if scene_axis and scene is not None:
+        raise bad("give `scene` or an axis with key = \"scene\", not both")
+    if not scene_axis and (not isinstance(scene, str) or not scene):
         raise bad("`scene` must name a scene file or a bundled scene")
-    if (base / scene).is_file():
-        scene = str((base / scene).resolve())
-    s = Sweep(scene=scene)
+    s = Sweep(scene=None if scene_axis else scene_path(scene))
     fixed = data.get("set", {})
     if not isinstance(fixed, dict) or any(isinstance(v, dict) for v in fixed.values()):
         raise bad('`set` must be a table of scene keys and values, e.g. set = { "simulation.spacing" = 0.025 }')
@@ -185,7 +203,6 @@ def load(spec: Union[str, os.PathLike, dict]) -> Tuple[Sweep, Path]:
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0:
             raise bad(f"`timeout` must be a positive number of seconds, got {t!r}")
         s.timeout = float(t)
-    axes = data.get("axis", [])
     if not isinstance(axes, list):
         raise bad("`axis` must be a list of tables ([[axis]] key = ..., values = [...])")
     for i, a in enumerate(axes):
@@ -197,13 +214,17 @@ def load(spec: Union[str, os.PathLike, dict]) -> Tuple[Sweep, Path]:
             raise bad(f"{where}: unknown key `{extra[0]}` (an axis has key and values)")
         key, values = a.get("key"), a.get("values")
         if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
-            raise bad(f"{where}: `key` must be a scene key such as solver.eta, or backend")
+            raise bad(f"{where}: `key` must be a scene key such as solver.eta, or backend, or scene")
         if not isinstance(values, list) or not values:
             raise bad(f"{where} ({key}): `values` must be a non-empty list")
         if any(isinstance(v, dict) for v in values):
             raise bad(f"{where} ({key}): a value must be a number, string, boolean or list, not a table")
         if key == "backend" and any(v not in BACKENDS for v in values):
             raise bad(f"{where}: backend values must be among {', '.join(BACKENDS)}")
+        if key == "scene":
+            if any(not isinstance(v, str) or not v for v in values):
+                raise bad(f"{where}: scene values must name scene files or bundled scenes")
+            values = [scene_path(v) for v in values]
         if key in (k for k, _ in s.axes) or key in fixed:
             raise bad(f"{where}: `{key}` is already an axis or in `set`")
         s.axes.append((key, values))
@@ -276,8 +297,8 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         pass
 
 
-def _run_command(exe: str, scene: str, v: Variant, s: Sweep) -> List[str]:
-    cmd = [exe, "run", scene, "--backend", v.backend]
+def _run_command(exe: str, v: Variant, s: Sweep) -> List[str]:
+    cmd = [exe, "run", v.scene, "--backend", v.backend]
     for k, val in v.overrides:
         cmd += ["--set", f"{k}={val}"]
     if s.until is not None:
@@ -297,10 +318,10 @@ def _last_error(stderr: str) -> str:
 def resolve(exe: str, s: Sweep, v: Variant) -> None:
     """Sets the variant's key (a hash of its full scene, backend and arguments), or its
     scene error where `iisph run --print-scene` refuses it."""
-    cmd = _run_command(exe, s.scene, v, s) + ["--print-scene"]
+    cmd = _run_command(exe, v, s) + ["--print-scene"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     # A refused variant is keyed by what it asked for.
-    text = p.stdout if p.returncode == 0 else json.dumps([s.scene, v.overrides])
+    text = p.stdout if p.returncode == 0 else json.dumps([v.scene, v.overrides])
     if p.returncode != 0:
         v.scene_error = (p.returncode, _last_error(p.stderr))
     h = hashlib.sha256()
@@ -532,9 +553,10 @@ def sweep(spec: Union[str, os.PathLike, dict], out: Union[str, os.PathLike] = "s
     if workers is not None and workers < 1:
         raise SweepError(f"workers must be at least 1, got {workers}")
     exe = iisph_binary()
-    base = subprocess.run([exe, "run", s.scene, "--print-scene"], capture_output=True, text=True)
-    if base.returncode != 0:
-        raise SweepError(f"scene {s.scene}: {_last_error(base.stderr)}")
+    for scene in s.scenes():
+        base = subprocess.run([exe, "run", scene, "--print-scene"], capture_output=True, text=True)
+        if base.returncode != 0:
+            raise SweepError(f"scene {scene}: {_last_error(base.stderr)}")
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     variants = s.variants()
@@ -580,7 +602,7 @@ def _run_all(client, s: Sweep, exe: str, out: Path, todo, table: Table, keys, ba
     futures = {}
     for v, row in todo:
         task = {
-            "command": _run_command(exe, s.scene, v, s), "backend": v.backend, "out": str((out / "runs" / v.key).resolve()),
+            "command": _run_command(exe, v, s), "backend": v.backend, "out": str((out / "runs" / v.key).resolve()),
             "timeout": s.timeout, "reference": s.reference, "row": row,
         }
         f = client.submit(run_one, task, key=f"iisph-run-{v.key}-{uuid.uuid4().hex[:6]}", resources=_resources(v.backend), pure=False)
