@@ -236,6 +236,23 @@ def test_validate_runs_the_dam_break_study_as_a_sweep_with_the_same_results(tmp_
     assert len(list((tmp_path / "sweep" / "dam_break_sweep" / "runs").iterdir())) == 5
 
 
+def test_gpu_runs_hold_the_gpu_resource_and_a_cluster_without_it_is_refused(tmp_path):
+    # The GPU run on whatever adapter wgpu finds (lavapipe in CI) beside a rayon run.
+    spec = {"scene": "hydrostatic_2d", "frames": 3, "axis": [{"key": "backend", "values": ["gpu", "rayon"]}]}
+    rows = iisph.sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert [r["status"] for r in rows] == ["ok", "ok"], rows
+    assert [r["backend"] for r in rows] == ["gpu", "rayon"]
+    assert rows[0]["adapter"] and rows[1]["adapter"] in (None, "")
+    assert all(r["steps"] == 3 and r["worst_avg_density_error"] < 0.2 for r in rows), rows
+    # A cluster whose workers hold no GPU cannot take a GPU run.
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, resources={"RUN": 1}, dashboard_address=None) as cluster:
+        with Client(cluster) as client:
+            with pytest.raises(iisph.SweepError, match="needs a GPU"):
+                iisph.sweep(spec, tmp_path / "out2", client=client, progress=False)
+
+
 def test_pareto_front():
     pts = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (0.5, 9.0), (4.0, 0.5)]
     assert pareto(pts) == [4, 0, 1, 5]
