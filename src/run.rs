@@ -5,7 +5,7 @@ use crate::CliError;
 use clap::Args;
 use iisph_core::checkpoint::Checkpoint;
 use iisph_core::mesh::MeshSettings;
-use iisph_core::probes::{Probes, Schedule, State};
+use iisph_core::probes::{Average, Probes, Schedule, State};
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::{Error, Scene};
 use iisph_gpu::{ColorBy, RenderSettings, Style};
@@ -436,8 +436,9 @@ struct Outputs {
     checkpoint_every: Option<u32>,
     vtk_series: Vec<(f64, String)>,
     renderer: Option<FrameRenderer>,
-    /// The scene's probes and probes.csv (None: the scene has none).
-    probes: Option<(Probes, Schedule, ProbesCsv)>,
+    /// The scene's probes and probes.csv (None: the scene has none), with the running
+    /// means of the averaged columns.
+    probes: Option<(Probes, Schedule, ProbesCsv, Average)>,
     /// bodies.csv (None: the scene has no rigid bodies).
     bodies: Option<ProbesCsv>,
     /// --mesh-every and the reconstruction's settings.
@@ -546,7 +547,13 @@ impl Outputs {
                 ProbesCsv::create(&path, probes.names())?
             };
             let schedule = Schedule::new(&probes);
-            Some((probes, schedule, out))
+            if matches!(sim, Solver::Gpu(_)) && probes.averaged().iter().any(|&a| a) {
+                eprintln!(
+                    "iisph: the force probes (and pressure probes with average = true) are means over every step: the GPU copies its fields down after each one (average = false samples the frame ends alone)"
+                );
+            }
+            let average = Average::new(&probes);
+            Some((probes, schedule, out, average))
         };
         let bodies = if sim.scene().has_bodies() {
             let path = dir.join("bodies.csv");
@@ -579,22 +586,29 @@ impl Outputs {
     fn write_frame(&mut self, sim: &Solver, frame: u32) -> Result<Option<f64>, CliError> {
         let mut render_ms = None;
         let mesh = self.mesh.filter(|(k, _)| due(Some(*k), frame));
-        let probes_due = self.probes.as_mut().map(|(probes, schedule, _)| schedule.due(probes, sim.time()));
+        let probes_due = self.probes.as_mut().map(|(probes, schedule, _, _)| schedule.due(probes, sim.time()));
         let sample = probes_due.as_ref().is_some_and(|d| d.iter().any(|&d| d));
         // Read once for the mesh and the probes (a GPU run copies its fields down): the
         // particles in the simulation, not the emitters' unborn nor the drained or lost.
         let fields = if mesh.is_some() || sample { Some(sim.live_fields()?.0) } else { None };
-        if let (Some((probes, _, csv)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
+        if let (Some((probes, _, csv, average)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;
                 let values = probes.sample(&State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
                 // Before the first step no pressure is solved: a pressure probe's cell is empty.
                 let solved = sim.steps() > 0;
+                // An averaged column due now is its mean since its last sample.
+                let averaged = probes.averaged();
                 let cells: Vec<Option<f64>> = values
                     .iter()
                     .zip(&due)
                     .zip(probes.reads_pressure())
-                    .map(|((v, &d), pressure)| (d && (solved || !pressure)).then_some(*v))
+                    .enumerate()
+                    .map(|(c, ((v, &d), pressure))| match (d, averaged[c]) {
+                        (false, _) => None,
+                        (true, true) => average.take(c),
+                        (true, false) => (solved || !pressure).then_some(*v),
+                    })
                     .collect();
                 csv.row(sim.time(), &cells)?;
             }
@@ -622,6 +636,19 @@ impl Outputs {
             render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
         }
         Ok(render_ms)
+    }
+
+    /// After every step: the averaged probe columns read the new state into their means
+    /// ([`Average`]), weighted by the step's `dt`. Nothing where no column averages.
+    fn add_step(&mut self, sim: &Solver, dt: f64) -> Result<(), CliError> {
+        let Some((probes, _, _, average)) = self.probes.as_mut().filter(|(p, ..)| p.averaged().iter().any(|&a| a)) else {
+            return Ok(());
+        };
+        let f = sim.live_fields()?.0;
+        let boundary_p = sim.boundary_pressures()?;
+        let values = probes.sample_averaged(&State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
+        average.add(&values, dt);
+        Ok(())
     }
 
     /// The stats.csv row of a frame: written now, or held while a mesh is running (after
@@ -686,7 +713,9 @@ fn run_frames(sim: &mut Solver, outputs: &mut Outputs, summary: &mut Summary, sn
             let mut fs = FrameStats { frame, ..Default::default() };
             while let Some(t_end) = frame_step(sim, frame) {
                 faults.before_step(sim)?;
+                let t0 = sim.time();
                 let s = sim.step_until(t_end)?;
+                outputs.add_step(sim, sim.time() - t0)?;
                 if s.lost > summary.lost_particles {
                     bar.println(format!(
                         "iisph: step {}: {} fluid particle(s) fell past the floor outside the walls and were removed ({} in all)",

@@ -256,7 +256,8 @@ fn bad_bodies_are_refused() {
 /// disc (2D, radius 0.1 m = 10 spacings) under 0.2 m of water reads rho0 g pi r^2 per metre
 /// upward within 3 %, the mean over 1.5-3 s at rest. (The step-to-step force scatters by
 /// more than the buoyancy itself, so only a long mean is the buoyancy. In 3D, a sphere of
-/// 5 spacings' radius at 0.02 m reads 3.9 % under; that case is not asserted here.)
+/// 5 spacings' radius at 0.02 m reads 3.9 % under, one of 8 spacings 2.6 % under (VALIDATION.md
+/// section 7); neither is asserted here: a 3D run takes minutes.)
 #[test]
 fn a_fixed_submerged_disc_carries_its_buoyancy() {
     let (spacing, r) = (0.01f32, 0.1f32);

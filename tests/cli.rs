@@ -681,3 +681,51 @@ fn print_scene_round_trips_and_runs_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert!(error_line(&o).contains("solver.eta"), "{}", stderr(&o));
 }
+
+/// A force probe's sample is the mean over the steps since its last one (`average`, on by
+/// default for force probes). A fixed disc under water on adaptive steps as long as the
+/// frame: the step controller splits some frames in two and the frame-end step alone reads
+/// the disc's buoyancy 19 % low (0.81, measured; `average = false`), while the mean over
+/// each frame's steps, sampled every frame over 1-2 s, is rho0 g pi r^2 within 3 %.
+/// `average` on a level gauge is refused with one line.
+#[test]
+fn force_probes_average_over_their_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("disc.toml");
+    let probe = |name: &str, extra: &str| format!("[[probe]]\nname = \"{name}\"\nkind = \"force\"\ntarget = \"obstacle.0\"\n{extra}\n");
+    let text = format!(
+        "[simulation]\ndimensions = 2\nspacing = 0.01\ntime_step = 0.004\nadaptive_time_step = true\nend_time = 2.0\nartificial_viscosity = 0.001\n\
+         [domain]\nmin = [0.0, 0.0]\nmax = [0.6, 0.8]\n[[fluid]]\nmin = [0.0, 0.0]\nmax = [0.6, 0.5]\n\
+         [[obstacle]]\nshape = \"sphere\"\nmin = [0.2, 0.1]\nmax = [0.4, 0.3]\n{}{}",
+        probe("mean", ""),
+        probe("end", "average = false")
+    );
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.path().join("run");
+    let o = iisph(&["run", scene.to_str().unwrap(), "--backend", "rayon", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let (mean_p, mean_f, end_p, end_f) = (col("mean_pressure_y"), col("mean_friction_y"), col("end_pressure_y"), col("end_friction_y"));
+    let (mut mean, mut end, mut n) = (0.0, 0.0, 0.0);
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if v[0] > 1.0 {
+            mean += v[mean_p] + v[mean_f];
+            end += v[end_p] + v[end_f];
+            n += 1.0;
+        }
+    }
+    let buoyancy = 1000.0 * 9.81 * std::f64::consts::PI * 0.1f64.powi(2);
+    let (mean, end) = (mean / n / buoyancy, end / n / buoyancy);
+    println!("{n} samples: the mean over each frame's steps {mean:.4} of the buoyancy, the frame-end step alone {end:.4}");
+    assert!((mean - 1.0).abs() < 0.03, "averaged force probe reads {mean:.4} of the buoyancy");
+    let bad = dir.path().join("bad.toml");
+    let level = "[[probe]]\nname = \"l\"\nkind = \"level\"\nposition = [0.3, 0.0]\naverage = true\n";
+    std::fs::write(&bad, std::fs::read_to_string(&scene).unwrap() + level).unwrap();
+    let o = iisph(&["run", bad.to_str().unwrap(), "--out", dir.path().join("bad").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(error_line(&o).contains("average does not apply to this kind of probe"), "{}", stderr(&o));
+}

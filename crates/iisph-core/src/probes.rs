@@ -127,7 +127,11 @@ pub struct Probes {
     interval: Vec<Option<f64>>,
     /// Whether each column reads the pressure ([`Probes::reads_pressure`]).
     pressure_columns: Vec<bool>,
+    /// Whether each column is a mean over its interval ([`Probes::averaged`]).
+    averaged_columns: Vec<bool>,
     gauges: Vec<Gauge>,
+    /// Each gauge's column count and whether it averages.
+    gauge_columns: Vec<(usize, bool)>,
     kernel: CubicSpline,
     /// The solver's constants (the pair forces are its terms' reactions).
     params: Params,
@@ -207,18 +211,23 @@ impl Probes {
                 }
             })
             .collect();
-        let (mut names, mut interval, mut pressure_columns) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut names, mut interval, mut pressure_columns, mut averaged_columns) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut gauge_columns = Vec::new();
         for p in &scene.probes {
             let columns = scene.probe_columns(p);
             interval.extend(columns.iter().map(|_| p.interval));
             pressure_columns.extend(columns.iter().map(|_| matches!(p.kind, ProbeKind::Pressure | ProbeKind::Force)));
+            averaged_columns.extend(columns.iter().map(|_| p.averages()));
+            gauge_columns.push((columns.len(), p.averages()));
             names.extend(columns);
         }
         Probes {
             names,
             interval,
             pressure_columns,
+            averaged_columns,
             gauges,
+            gauge_columns,
             kernel: scene.kernel(),
             volume: scene.particle_mass() / sim.rest_density,
             mass: scene.particle_mass(),
@@ -248,11 +257,31 @@ impl Probes {
         self.pressure_columns.clone()
     }
 
+    /// Which columns are means over their interval (`average`, [`ProbeSpec::averages`]):
+    /// these take [`Probes::sample_averaged`] after every step, into an [`Average`].
+    pub fn averaged(&self) -> &[bool] {
+        &self.averaged_columns
+    }
+
     /// Every column's value for `state`: metres for level and front, Pa for pressure, N
     /// and N m for force (2D: per metre of depth).
     pub fn sample(&self, state: &State) -> Vec<f64> {
+        self.sample_gauges(state, false)
+    }
+
+    /// The averaged columns' values for `state`, NaN in the others (which are not
+    /// computed: a front probe sorts the particles).
+    pub fn sample_averaged(&self, state: &State) -> Vec<f64> {
+        self.sample_gauges(state, true)
+    }
+
+    fn sample_gauges(&self, state: &State, averaged_only: bool) -> Vec<f64> {
         let mut out = Vec::with_capacity(self.names.len());
-        for g in &self.gauges {
+        for (g, &(columns, averages)) in self.gauges.iter().zip(&self.gauge_columns) {
+            if averaged_only && !averages {
+                out.extend(std::iter::repeat_n(f64::NAN, columns));
+                continue;
+            }
             match g {
                 Gauge::Level { x: gx, z: gz } => out.push(self.level(state.x, *gx, *gz)),
                 Gauge::Front { axis } => out.push(self.front(state.x, *axis)),
@@ -412,6 +441,37 @@ pub const FRONT_LOCAL: usize = 4;
 /// when it holds at least [`FRONT_SLUG`] of the particles.
 pub const FRONT_GAP: f32 = 4.0;
 pub const FRONT_SLUG: f64 = 0.01;
+
+/// The averaged columns' step-length-weighted sums since each one's last sample
+/// ([`Probes::averaged`]): `add` after every step, `take` a column when it is sampled.
+#[derive(Clone, Debug)]
+pub struct Average {
+    sum: Vec<f64>,
+    time: Vec<f64>,
+}
+
+impl Average {
+    pub fn new(probes: &Probes) -> Self {
+        Average { sum: vec![0.0; probes.names.len()], time: vec![0.0; probes.names.len()] }
+    }
+
+    /// Adds a step of `dt` seconds whose end state read `values` (NaN columns are skipped).
+    pub fn add(&mut self, values: &[f64], dt: f64) {
+        for ((s, t), v) in self.sum.iter_mut().zip(&mut self.time).zip(values) {
+            if !v.is_nan() {
+                *s += v * dt;
+                *t += dt;
+            }
+        }
+    }
+
+    /// Column `c`'s mean since its last `take`, and starts the next interval; None where
+    /// no step was added.
+    pub fn take(&mut self, c: usize) -> Option<f64> {
+        let (s, t) = (std::mem::take(&mut self.sum[c]), std::mem::take(&mut self.time[c]));
+        (t > 0.0).then(|| s / t)
+    }
+}
 
 /// When the probes sample: at frame ends, each probe when its interval has passed since
 /// its last sample (every frame without one). The CSV holds every probe's value at each

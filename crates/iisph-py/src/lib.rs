@@ -246,8 +246,9 @@ impl Simulation {
 
     /// The scene's probes (its ``[[probe]]`` sections) read off the current state, by
     /// column: metres for ``level`` and ``front``, Pa for ``pressure``, N and N m for the
-    /// components of ``force`` (``NAME_pressure_x``, ...; as ``iisph run`` writes them to
-    /// probes.csv). Empty for a scene without probes.
+    /// components of ``force`` (``NAME_pressure_x``, ...; the columns of ``iisph run``'s
+    /// probes.csv, whose force probes are means over the steps between samples: these are
+    /// the current step's values). Empty for a scene without probes.
     fn probes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         if self.probes.is_empty() {

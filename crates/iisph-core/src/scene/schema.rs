@@ -418,9 +418,22 @@ pub struct ProbeSpec {
     /// Seconds between samples (default: every frame); samples fall on frame ends.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interval: Option<f64>,
+    /// `pressure` and `force`: whether a sample is the mean over the steps since the
+    /// probe's previous sample, weighted by each step's length (the impulse over the
+    /// interval, as a sensor with a finite response reads it), rather than the value at
+    /// the sample's step alone. Default: true for `force`, false for `pressure` (whose
+    /// impact peaks the validation reads raw). [`ProbeSpec::averages`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub average: Option<bool>,
 }
 
 impl ProbeSpec {
+    /// Whether the probe's samples are means over its interval (`average`, by default
+    /// for force probes only).
+    pub fn averages(&self) -> bool {
+        self.average.unwrap_or(self.kind == ProbeKind::Force)
+    }
+
     /// The axis of a front probe, 0 (x) by default.
     pub fn axis_index(&self) -> usize {
         match self.axis.as_deref() {

@@ -333,10 +333,20 @@ impl Scene {
             ProbeKind::Force => &["target"],
             ProbeKind::Kinetic => &[],
         };
-        let given =
-            [("position", p.position.is_some()), ("size", p.size.is_some()), ("axis", p.axis.is_some()), ("target", p.target.is_some())];
+        let given = [
+            ("position", p.position.is_some()),
+            ("size", p.size.is_some()),
+            ("axis", p.axis.is_some()),
+            ("target", p.target.is_some()),
+            ("average", p.average.is_some()),
+        ];
         for (key, given) in given {
-            let wants = wanted.contains(&key) || (key == "axis" && p.kind == ProbeKind::Front);
+            let optional = match key {
+                "axis" => p.kind == ProbeKind::Front,
+                "average" => matches!(p.kind, ProbeKind::Pressure | ProbeKind::Force),
+                _ => false,
+            };
+            let wants = wanted.contains(&key) || optional;
             if given && !wants {
                 return Err(format!("{key} does not apply to this kind of probe"));
             }

@@ -85,7 +85,9 @@ class Simulation:
         level and front, Pa for pressure, N and N m for the components of a force probe
         (NAME_pressure_x, ..., NAME_friction_x, ..., NAME_torque_pressure_x, ...; 2D: per
         metre, x and y, torques about z), J for kinetic (2D: J/m), as probes.csv has them;
-        empty without probes."""
+        empty without probes. These are the current step's values: probes.csv's force
+        probes (and pressure probes with average = true) are means over the steps between
+        samples, so average over steps here for a load (a single step scatters)."""
     def bodies(self) -> Dict[str, float]:
         """The rigid bodies ([obstacle.body]) now, by column as bodies.csv has them:
         obstacle.N.x ... the centre of mass (m), the rotation (2D angle in degrees, 3D the
