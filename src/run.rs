@@ -89,6 +89,13 @@ pub struct RunArgs {
     /// Surface mesh: the iso value, a fraction of the rest density (default 0.6).
     #[arg(long, value_name = "FRACTION", allow_negative_numbers = true)]
     pub mesh_iso: Option<f32>,
+    /// Surface mesh: iterations of the weighted Laplacian smoothing of the vertices
+    /// (default 25; 0 writes the raw marching-cubes surface without normals).
+    #[arg(long, value_name = "N")]
+    pub mesh_smoothing: Option<u32>,
+    /// Surface mesh: iterations of the smoothing of the vertex normals (default 10).
+    #[arg(long, value_name = "N")]
+    pub mesh_normal_smoothing: Option<u32>,
     /// Write the whole state to DIR/checkpoint.iisph every K frames, atomically.
     #[arg(long, value_name = "K", value_parser = every)]
     pub checkpoint_every: Option<u32>,
@@ -515,13 +522,20 @@ impl Outputs {
         // an earlier run's results as they were.
         let mesh = match args.mesh_every {
             Some(k) => {
-                let s =
-                    MeshSettings::for_scene(sim.scene())?.overridden(args.mesh_radius, args.mesh_support, args.mesh_cube, args.mesh_iso)?;
+                let s = MeshSettings::for_scene(sim.scene())?.overridden(
+                    [args.mesh_radius, args.mesh_support, args.mesh_cube],
+                    args.mesh_iso,
+                    [args.mesh_smoothing, args.mesh_normal_smoothing],
+                )?;
                 s.check_memory(sim.fluid_count())?;
                 Some((k, s))
             }
-            None if args.mesh_cube.or(args.mesh_support).or(args.mesh_radius).or(args.mesh_iso).is_some() => {
-                return Err(CliError::Input("--mesh-cube, --mesh-support, --mesh-radius and --mesh-iso need --mesh-every".into()));
+            None if args.mesh_cube.or(args.mesh_support).or(args.mesh_radius).or(args.mesh_iso).is_some()
+                || args.mesh_smoothing.or(args.mesh_normal_smoothing).is_some() =>
+            {
+                return Err(CliError::Input(
+                    "--mesh-cube, --mesh-support, --mesh-radius, --mesh-iso, --mesh-smoothing and --mesh-normal-smoothing need --mesh-every".into(),
+                ));
             }
             None => None,
         };

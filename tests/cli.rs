@@ -649,6 +649,8 @@ fn mesh_every_writes_obj_meshes_and_their_time() {
         (vec!["run", "hydrostatic_2d", "--mesh-every", "1"], "is 2D"),
         (vec!["run", "hydrostatic", "--mesh-every", "1", "--mesh-iso", "1.5"], "iso value"),
         (vec!["run", "hydrostatic", "--mesh-cube", "0.01"], "need --mesh-every"),
+        (vec!["run", "hydrostatic", "--mesh-smoothing", "3"], "need --mesh-every"),
+        (vec!["run", "hydrostatic", "--mesh-every", "1", "--mesh-smoothing", "5000"], "more than 1000"),
     ] {
         let o = iisph(&[&args[..], &["--frames", "1", "--out", dir.path().join("bad").to_str().unwrap()]].concat());
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));

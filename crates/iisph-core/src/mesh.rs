@@ -7,6 +7,15 @@
 //! particle radius half a spacing, the kernel's compact support the solver's support
 //! radius (two spacings), marching cubes of 0.75 particle radii, iso value 0.6 of the rest
 //! density (splashsurf's default). Each can be overridden.
+//!
+//! The raw marching-cubes surface is bumpy at the particles' scale (one blob per particle
+//! on a flat face). It is post-processed with splashsurf_lib's own tools, as its
+//! `reconstruction_pipeline` does: the marching-cubes cleanup (Moore and Warren's vertex
+//! snapping), then weighted Laplacian smoothing of the vertices (Löschner, Böttcher,
+//! Jeske and Bender 2023: each vertex moves by a weight from the particles' distance-
+//! weighted neighbour count around it, so the bulk is smoothed and isolated particles and
+//! thin sheets keep their volume), then Laplacian smoothing of the vertex normals, which
+//! the OBJ carries (`vn`).
 
 use crate::{Error, Scene};
 use glam::Vec3;
@@ -26,7 +35,22 @@ pub struct MeshSettings {
     /// The surface: where the interpolated density is this fraction of the rest density.
     pub iso: f32,
     pub rest_density: f32,
+    /// Iterations of the weighted Laplacian smoothing of the vertices (0: the raw
+    /// marching-cubes surface, no cleanup, no normals).
+    pub smoothing_iters: u32,
+    /// Iterations of the Laplacian smoothing of the vertex normals.
+    pub normal_smoothing_iters: u32,
 }
+
+/// The distance-weighted neighbour count at which a vertex is smoothed in full
+/// (splashsurf's default normalisation); below it the weight falls by a smooth step.
+const SMOOTHING_WEIGHT_NORMALIZATION: f32 = 13.0;
+/// Taubin's lambda and mu (mu < -lambda: the pass band's edge at k = 1/lambda + 1/mu = 0.11).
+const TAUBIN: (f32, f32) = (0.5, -0.53);
+/// Defaults of [`MeshSettings::smoothing_iters`] and [`MeshSettings::normal_smoothing_iters`]
+/// (splashsurf's recommended 25 and 10).
+pub const SMOOTHING_ITERS: u32 = 25;
+pub const NORMAL_SMOOTHING_ITERS: u32 = 10;
 
 impl MeshSettings {
     /// The defaults for `scene` (module docs); refuses a 2D scene.
@@ -44,23 +68,22 @@ impl MeshSettings {
             cube_size: 0.75 * r,
             iso: 0.6,
             rest_density: scene.simulation.rest_density,
+            smoothing_iters: SMOOTHING_ITERS,
+            normal_smoothing_iters: NORMAL_SMOOTHING_ITERS,
         })
     }
 
     /// These settings with the values given replacing theirs, checked ([`Self::validate`]):
     /// what `iisph run --mesh-*` and `Simulation.surface_mesh(...)` ask for.
-    pub fn overridden(
-        self,
-        particle_radius: Option<f32>,
-        support_radius: Option<f32>,
-        cube_size: Option<f32>,
-        iso: Option<f32>,
-    ) -> Result<Self, Error> {
+    pub fn overridden(self, lengths: [Option<f32>; 3], iso: Option<f32>, smoothing: [Option<u32>; 2]) -> Result<Self, Error> {
+        let [particle_radius, support_radius, cube_size] = lengths;
         let s = Self {
             particle_radius: particle_radius.unwrap_or(self.particle_radius),
             support_radius: support_radius.unwrap_or(self.support_radius),
             cube_size: cube_size.unwrap_or(self.cube_size),
             iso: iso.unwrap_or(self.iso),
+            smoothing_iters: smoothing[0].unwrap_or(self.smoothing_iters),
+            normal_smoothing_iters: smoothing[1].unwrap_or(self.normal_smoothing_iters),
             ..self
         };
         s.validate()?;
@@ -87,6 +110,11 @@ impl MeshSettings {
                 self.support_radius,
                 2.0 * self.particle_radius
             )));
+        }
+        for (what, n) in [("smoothing", self.smoothing_iters), ("normal smoothing", self.normal_smoothing_iters)] {
+            if n > 1000 {
+                return Err(Error::Scene(format!("surface mesh: {n} {what} iterations are more than 1000 (the default is tens)")));
+            }
         }
         if self.cube_size > self.support_radius {
             return Err(Error::Scene(format!(
@@ -127,11 +155,13 @@ impl MeshSettings {
 /// The most memory a surface reconstruction may need ([`MeshSettings::check_memory`]).
 pub const MESH_MEMORY_LIMIT: u64 = 8 << 30;
 
-/// A triangle mesh: vertex positions and counter-clockwise (outward) triangles.
+/// A triangle mesh: vertex positions, counter-clockwise (outward) triangles, and unit
+/// vertex normals (empty for the raw surface).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SurfaceMesh {
     pub vertices: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
+    pub normals: Vec<[f32; 3]>,
 }
 
 impl SurfaceMesh {
@@ -149,7 +179,8 @@ impl SurfaceMesh {
         edges.chunk_by(|a, b| a == b).filter(|run| run.len() != 2).count()
     }
 
-    /// Writes the mesh as Wavefront OBJ (`v x y z` lines, then `f a b c`, 1-based).
+    /// Writes the mesh as Wavefront OBJ (`v x y z` lines, `vn` normals if it has them, then
+    /// `f a b c` or `f a//a b//b c//c`, 1-based).
     pub fn write_obj(&self, path: &Path) -> Result<(), Error> {
         let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
         let mut w = std::io::BufWriter::new(file);
@@ -158,8 +189,17 @@ impl SurfaceMesh {
             for v in &self.vertices {
                 writeln!(w, "v {} {} {}", v[0], v[1], v[2])?;
             }
+            for n in &self.normals {
+                writeln!(w, "vn {} {} {}", n[0], n[1], n[2])?;
+            }
+            let normals = !self.normals.is_empty();
             for t in &self.triangles {
-                writeln!(w, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1)?;
+                let [a, b, c] = t.map(|i| i + 1);
+                if normals {
+                    writeln!(w, "f {a}//{a} {b}//{b} {c}//{c}")?;
+                } else {
+                    writeln!(w, "f {a} {b} {c}")?;
+                }
             }
             w.flush()
         };
@@ -178,8 +218,12 @@ pub fn reconstruct(x: &[Vec3], settings: &MeshSettings) -> Result<SurfaceMesh, E
     let mut params = splashsurf_lib::Parameters::new(settings.particle_radius, settings.support_radius, settings.cube_size);
     params.rest_density = settings.rest_density;
     params.iso_surface_threshold = settings.iso;
-    let surface = splashsurf_lib::reconstruct_surface::<i64, f32>(&positions, &params)
+    let smooth = settings.smoothing_iters > 0;
+    // The smoothing weights need every particle's neighbours.
+    params.global_neighborhood_list = smooth;
+    let mut surface = splashsurf_lib::reconstruct_surface::<i64, f32>(&positions, &params)
         .map_err(|e| Error::Scene(format!("surface mesh: the reconstruction failed: {e}")))?;
+    let normals = if smooth { smooth_surface(&mut surface, &positions, settings)? } else { Vec::new() };
     let mesh = &surface.mesh;
     let too_many = mesh.vertices.len() > u32::MAX as usize;
     if too_many {
@@ -188,35 +232,170 @@ pub fn reconstruct(x: &[Vec3], settings: &MeshSettings) -> Result<SurfaceMesh, E
     Ok(SurfaceMesh {
         vertices: mesh.vertices.iter().map(|v| [v.x, v.y, v.z]).collect(),
         triangles: mesh.triangles.iter().map(|t| t.map(|i| i as u32)).collect(),
+        normals: normals.iter().map(|n| [n.x, n.y, n.z]).collect(),
     })
+}
+
+/// The post-processing of the module docs, in place on `surface`'s mesh; returns its
+/// smoothed unit vertex normals.
+fn smooth_surface(
+    surface: &mut splashsurf_lib::SurfaceReconstruction<i64, f32>,
+    x: &[Vector3<f32>],
+    settings: &MeshSettings,
+) -> Result<Vec<Vector3<f32>>, Error> {
+    use splashsurf_lib::postprocessing as post;
+    let missing = || Error::Scene("surface mesh: the reconstruction returned no particle densities or neighbours".into());
+    let (densities, neighbours) =
+        (surface.particle_densities.as_ref().ok_or_else(missing)?, surface.particle_neighbors.as_ref().ok_or_else(missing)?);
+    // Each particle's distance-weighted neighbour count, interpolated to the vertices.
+    let r2 = settings.support_radius * settings.support_radius;
+    let count: Vec<f32> =
+        neighbours.iter().enumerate().map(|(i, nl)| nl.iter().map(|&j| 1.0 - ((x[i] - x[j]).norm_squared() / r2).min(1.0)).sum()).collect();
+    let mass = settings.rest_density * 4.0 / 3.0 * std::f32::consts::PI * settings.particle_radius.powi(3);
+    let interpolator = splashsurf_lib::sph_interpolation::SphInterpolator::new(x, densities, mass, settings.support_radius);
+    let connectivity = post::marching_cubes_cleanup(&mut surface.mesh, &surface.grid, None, 5, false);
+    let weights: Vec<f32> = interpolator
+        .interpolate_scalar_quantity(&count, &surface.mesh.vertices, true)
+        .iter()
+        .map(|n| (n.max(0.0) / SMOOTHING_WEIGHT_NORMALIZATION).min(1.0))
+        .map(|s| s * s * s * (s * (6.0 * s - 15.0) + 10.0))
+        .collect();
+    // Taubin's lambda|mu smoothing (1995): each iteration a shrinking Laplacian step and an
+    // inflating one, a low-pass filter that keeps the volume (plain Laplacian steps shrank
+    // a block by 4 % in 25 iterations).
+    for _ in 0..settings.smoothing_iters {
+        post::par_laplacian_smoothing_inplace(&mut surface.mesh, &connectivity, 1, TAUBIN.0, &weights);
+        post::par_laplacian_smoothing_inplace(&mut surface.mesh, &connectivity, 1, TAUBIN.1, &weights);
+    }
+    let mut normals: Vec<Vector3<f32>> = surface.mesh.par_vertex_normals().iter().map(|n| n.into_inner()).collect();
+    post::par_laplacian_smoothing_normals_inplace(&mut normals, &connectivity, settings.normal_smoothing_iters as usize);
+    Ok(normals)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A block of fluid at rest, free in space (20 x 10 x 15 particles on the lattice): its
-    /// mesh is closed (every edge shared by two triangles) and encloses the block's volume
-    /// (N spacing^3) within 5 %; its triangles face outwards (positive volume).
+    /// A block of 20 x 10 x 15 particles on the lattice, spacing `s`, from the origin, each
+    /// moved by up to `jitter` spacings along each axis (a fixed pseudo-random pattern: the
+    /// disorder of a settled fluid, which the perfect lattice lacks).
+    fn block(s: f32, jitter: f32) -> Vec<Vec3> {
+        let noise = |n: u32| {
+            let h = n.wrapping_mul(0x9E37_79B9).rotate_left(13).wrapping_mul(0x85EB_CA6B);
+            (h >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0
+        };
+        (0..15)
+            .flat_map(|k| (0..10).flat_map(move |j| (0..20).map(move |i| (i, j, k))))
+            .enumerate()
+            .map(|(n, (i, j, k))| {
+                let d = Vec3::new(noise(3 * n as u32), noise(3 * n as u32 + 1), noise(3 * n as u32 + 2)) * jitter;
+                (Vec3::new(i as f32, j as f32, k as f32) + 0.5 + d) * s
+            })
+            .collect()
+    }
+
+    /// The jitter of the smoothness test's block, spacings.
+    const JITTER: f32 = 0.15;
+
+    fn settings(s: f32, smoothing_iters: u32) -> MeshSettings {
+        MeshSettings {
+            particle_radius: 0.5 * s,
+            support_radius: 2.0 * s,
+            cube_size: 0.375 * s,
+            iso: 0.6,
+            rest_density: 1000.0,
+            smoothing_iters,
+            normal_smoothing_iters: NORMAL_SMOOTHING_ITERS,
+        }
+    }
+
+    /// A block of fluid at rest, free in space: its mesh, raw and smoothed, is closed
+    /// (every edge shared by two triangles) and encloses the block's volume (N spacing^3)
+    /// within 5 % raw and 2 % smoothed; its triangles face outwards (positive volume).
     #[test]
     fn a_block_at_rest_is_closed_and_holds_its_volume() {
         let s = 0.05f32;
-        let x: Vec<Vec3> = (0..15)
-            .flat_map(|k| (0..10).flat_map(move |j| (0..20).map(move |i| (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s)))
+        let x = block(s, 0.0);
+        let block_volume = x.len() as f64 * (s as f64).powi(3);
+        for (iters, tolerance) in [(0, 0.05), (SMOOTHING_ITERS, 0.02)] {
+            let mesh = reconstruct(&x, &settings(s, iters)).unwrap();
+            eprintln!(
+                "{iters} smoothing iterations: {} vertices, {} triangles, volume {:.5} m^3 (block {block_volume:.5}, {:+.2} %)",
+                mesh.vertices.len(),
+                mesh.triangles.len(),
+                mesh.volume(),
+                100.0 * (mesh.volume() / block_volume - 1.0)
+            );
+            assert!(!mesh.triangles.is_empty());
+            assert_eq!(mesh.open_edges(), 0, "the mesh has open edges");
+            assert!(
+                (mesh.volume() / block_volume - 1.0).abs() < tolerance,
+                "volume {} m^3 against the block's {block_volume}",
+                mesh.volume()
+            );
+            assert_eq!(mesh.normals.len(), if iters > 0 { mesh.vertices.len() } else { 0 });
+        }
+    }
+
+    /// The same block with its particles jittered, on its faces away from the edges (more
+    /// than two spacings in from every edge of the face): the smoothed mesh's vertex
+    /// normals lie within 5 degrees of the face's normal at the 99th percentile and within
+    /// 2 on average, and its triangles lean less than the raw surface's, whose blobs, one
+    /// per particle, lean by 6.7 degrees on average (the output has the numbers). Would fail
+    /// if the smoothing were not applied or the normals were not the surface's.
+    #[test]
+    fn a_block_at_rest_has_flat_faces_once_smoothed() {
+        let s = 0.05f32;
+        let x = block(s, JITTER);
+        let size = Vec3::new(20.0, 10.0, 15.0) * s;
+        // The face a point lies on, away from the edges: its outward normal.
+        let face = |p: Vec3| -> Option<Vec3> {
+            let inner = |p: Vec3, axis: usize| (0..3).filter(|&a| a != axis).all(|a| p[a] > 2.0 * s && p[a] < size[a] - 2.0 * s);
+            (0..3).find_map(|a| {
+                let n = Vec3::AXES[a];
+                if (p[a] - size[a]).abs() < 0.5 * s && inner(p, a) {
+                    Some(n)
+                } else if p[a].abs() < 0.5 * s && inner(p, a) {
+                    Some(-n)
+                } else {
+                    None
+                }
+            })
+        };
+        let degrees = |a: Vec3, b: Vec3| a.normalize().dot(b).clamp(-1.0, 1.0).acos().to_degrees();
+        let triangle_tilt = |mesh: &SurfaceMesh| {
+            let tilts: Vec<f32> = mesh
+                .triangles
+                .iter()
+                .filter_map(|t| {
+                    let [a, b, c] = t.map(|i| Vec3::from(mesh.vertices[i as usize]));
+                    face((a + b + c) / 3.0).map(|n| degrees((b - a).cross(c - a), n))
+                })
+                .collect();
+            tilts.iter().sum::<f32>() / tilts.len() as f32
+        };
+        let raw = reconstruct(&x, &settings(s, 0)).unwrap();
+        let smooth = reconstruct(&x, &settings(s, SMOOTHING_ITERS)).unwrap();
+        let mut vertex_tilt: Vec<f32> = smooth
+            .vertices
+            .iter()
+            .zip(&smooth.normals)
+            .filter_map(|(&v, &n)| face(Vec3::from(v)).map(|f| degrees(Vec3::from(n), f)))
             .collect();
-        let settings =
-            MeshSettings { particle_radius: 0.5 * s, support_radius: 2.0 * s, cube_size: 0.375 * s, iso: 0.6, rest_density: 1000.0 };
-        let mesh = reconstruct(&x, &settings).unwrap();
-        let block = x.len() as f64 * (s as f64).powi(3);
+        vertex_tilt.sort_by(f32::total_cmp);
+        let p99 = vertex_tilt[vertex_tilt.len() * 99 / 100];
+        let mean = vertex_tilt.iter().sum::<f32>() / vertex_tilt.len() as f32;
+        let (raw_tilt, smooth_tilt) = (triangle_tilt(&raw), triangle_tilt(&smooth));
         eprintln!(
-            "{} vertices, {} triangles, volume {:.5} m^3 (block {block:.5})",
-            mesh.vertices.len(),
-            mesh.triangles.len(),
-            mesh.volume()
+            "face triangles' mean tilt: raw {raw_tilt:.2} degrees, smoothed {smooth_tilt:.2}; smoothed vertex normals: mean {mean:.2}, 99th percentile {p99:.2} degrees over {} vertices",
+            vertex_tilt.len()
         );
-        assert!(!mesh.triangles.is_empty());
-        assert_eq!(mesh.open_edges(), 0, "the mesh has open edges");
-        assert!((mesh.volume() / block - 1.0).abs() < 0.05, "volume {} m^3 against the block's {block}", mesh.volume());
+        assert!(vertex_tilt.len() > 100, "too few face vertices: {}", vertex_tilt.len());
+        assert!(
+            p99 < 5.0 && mean < 2.0,
+            "smoothed vertex normals {mean:.2} on average, {p99:.2} at the 99th percentile, degrees off the faces"
+        );
+        assert!(smooth_tilt < raw_tilt, "smoothing made the faces no flatter: {smooth_tilt:.2} against {raw_tilt:.2} degrees");
     }
 
     #[test]

@@ -285,8 +285,11 @@ impl Simulation {
     /// --mesh-every`` writes it): ``(vertices, triangles)``, float32 (V, 3) in metres and
     /// uint32 (T, 3) vertex indices, outward. The settings default from the scene (particle
     /// radius half a spacing, support radius two spacings, cubes of 0.75 particle radii,
-    /// iso 0.6); a 2D scene raises ValueError.
-    #[pyo3(signature = (cube_size = None, support_radius = None, particle_radius = None, iso = None))]
+    /// iso 0.6, 25 smoothing iterations of the vertices and 10 of the normals, which the
+    /// OBJ files carry and this leaves out; ``smoothing_iters=0`` gives the raw
+    /// marching-cubes surface); a 2D scene raises ValueError.
+    #[pyo3(signature = (cube_size = None, support_radius = None, particle_radius = None, iso = None, smoothing_iters = None, normal_smoothing_iters = None))]
+    #[allow(clippy::too_many_arguments)]
     fn surface_mesh<'py>(
         &self,
         py: Python<'py>,
@@ -294,10 +297,12 @@ impl Simulation {
         support_radius: Option<f32>,
         particle_radius: Option<f32>,
         iso: Option<f32>,
+        smoothing_iters: Option<u32>,
+        normal_smoothing_iters: Option<u32>,
     ) -> PyResult<Mesh<'py>> {
         let core = |e: iisph_core::Error| py_err(e.into());
         let settings = iisph_core::mesh::MeshSettings::for_scene(self.solver.scene())
-            .and_then(|d| d.overridden(particle_radius, support_radius, cube_size, iso))
+            .and_then(|d| d.overridden([particle_radius, support_radius, cube_size], iso, [smoothing_iters, normal_smoothing_iters]))
             .map_err(core)?;
         let x = self.fields(Wanted::X)?.x;
         let mesh = py.detach(|| iisph_core::mesh::reconstruct(&x, &settings)).map_err(core)?;

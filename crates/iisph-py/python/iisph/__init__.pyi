@@ -74,12 +74,15 @@ class Simulation:
     def pressures(self) -> npt.NDArray[np.float32]:
         """Fluid pressures, (N,) float32, Pa."""
     def surface_mesh(self, cube_size: Optional[float] = None, support_radius: Optional[float] = None,
-                     particle_radius: Optional[float] = None, iso: Optional[float] = None
+                     particle_radius: Optional[float] = None, iso: Optional[float] = None,
+                     smoothing_iters: Optional[int] = None, normal_smoothing_iters: Optional[int] = None
                      ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
-        """The fluid's surface mesh now (splashsurf_lib's marching cubes, as `iisph run
-        --mesh-every` writes it): (vertices float32 (V, 3), triangles uint32 (T, 3)), outward.
-        Defaults from the scene: particle radius half a spacing, support two spacings, cubes of
-        0.75 particle radii, iso 0.6. A 2D scene raises ValueError."""
+        """The fluid's surface mesh now (splashsurf_lib's marching cubes, cleaned up and
+        smoothed as `iisph run --mesh-every` writes it): (vertices float32 (V, 3), triangles
+        uint32 (T, 3)), outward. Defaults from the scene: particle radius half a spacing,
+        support two spacings, cubes of 0.75 particle radii, iso 0.6, 25 smoothing iterations
+        (0: the raw surface); the normals the OBJ carries are left out here. A 2D scene
+        raises ValueError."""
     def probes(self) -> Dict[str, float]:
         """The scene's probes ([[probe]]) read off the current state, by column: metres for
         level and front, Pa for pressure, N and N m for the components of a force probe
