@@ -48,6 +48,54 @@ fn register_font() {
     });
 }
 
+/// Draws a colour bar into the right edge of a rendered frame: the ramp of
+/// shaders/billboard.wgsl from `range.0` (bottom) to `range.1` (top), its ends and middle
+/// labelled, and the field's name and unit above it.
+pub fn colour_bar(image: &mut image::RgbaImage, (name, unit): (&str, &str), range: (f32, f32)) -> Result<(), CliError> {
+    register_font();
+    let (w, h) = image.dimensions();
+    let mut rgb: Vec<u8> = image.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let font = (h / 36).clamp(10, 22);
+    let (bar_w, bar_h) = ((h / 40).max(8), (h as f32 * 0.45) as u32);
+    let label_w = 6 * font;
+    let x0 = w.saturating_sub(label_w + bar_w + 12) as i32;
+    let y0 = ((h - bar_h) / 2) as i32;
+    let fmt = |v: f32| {
+        if v.abs() >= 100.0 || v == 0.0 {
+            format!("{v:.0}")
+        } else if v.abs() >= 1.0 {
+            format!("{v:.2}")
+        } else {
+            format!("{v:.3}")
+        }
+    };
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        let draw_err = |e: DrawingAreaErrorKind<_>| CliError::Input(format!("colour bar: {e}"));
+        for row in 0..bar_h as i32 {
+            let t = 1.0 - row as f32 / (bar_h - 1).max(1) as f32;
+            let c = iisph_gpu::ramp(t).map(|v| (v * 255.0).round() as u8);
+            root.draw(&Rectangle::new([(x0, y0 + row), (x0 + bar_w as i32, y0 + row + 1)], RGBColor(c[0], c[1], c[2]).filled()))
+                .map_err(draw_err)?;
+        }
+        let style = ("sans-serif", font as f64).into_font().color(&RGBColor(230, 230, 235));
+        let tx = x0 + bar_w as i32 + 6;
+        for (t, v) in [(0.0, range.1), (0.5, 0.5 * (range.0 + range.1)), (1.0, range.0)] {
+            let y = y0 + (t * bar_h as f32) as i32 - font as i32 / 2;
+            root.draw(&Text::new(fmt(v), (tx, y), style.clone())).map_err(draw_err)?;
+        }
+        let title = format!("{name} ({unit})");
+        let title_x = (x0 - (title.len() as i32 * font as i32 / 2 - bar_w as i32 - label_w as i32) / 2)
+            .min(w as i32 - title.len() as i32 * font as i32 * 6 / 10);
+        root.draw(&Text::new(title, (title_x.max(0), y0 - 2 * font as i32), style)).map_err(draw_err)?;
+        root.present().map_err(draw_err)?;
+    }
+    for (p, c) in image.pixels_mut().zip(rgb.chunks_exact(3)) {
+        p.0 = [c[0], c[1], c[2], p[3]];
+    }
+    Ok(())
+}
+
 fn io_err(path: &Path, e: impl std::fmt::Display) -> CliError {
     CliError::Core(iisph_core::Error::io(path, std::io::Error::other(e.to_string())))
 }

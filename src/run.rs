@@ -56,10 +56,15 @@ pub struct RunArgs {
     /// water (a smoothed, shaded free surface; --color does not apply).
     #[arg(long, default_value = "spheres", value_parser = |s: &str| s.parse::<Style>())]
     pub style: Style,
-    /// Colour of the rendered fluid: speed (blue 0 to red sqrt(2 g H), H the domain
-    /// height) or pressure (blue 0 to red rho0 g H).
+    /// Colour of the rendered fluid, blue to red: speed (0 to sqrt(2 g H), H the domain
+    /// height), pressure (0 to rho0 g H), density-error (0 to 1 % compression) or
+    /// vorticity (|curl v|, 0 to 10 sqrt(2 g / H)); the last two are computed on the CPU.
+    /// A colour bar with the range is drawn at the right of the spheres style's PNGs.
     #[arg(long, default_value = "speed", value_parser = |s: &str| s.parse::<ColorBy>())]
     pub color: ColorBy,
+    /// Leave the colour bar out of the spheres style's PNGs.
+    #[arg(long)]
+    pub no_color_bar: bool,
     /// Draw the boundary particles too (hidden by default).
     #[arg(long)]
     pub show_boundary: bool,
@@ -442,7 +447,8 @@ struct Outputs {
     png_every: Option<u32>,
     checkpoint_every: Option<u32>,
     vtk_series: Vec<(f64, String)>,
-    renderer: Option<FrameRenderer>,
+    /// The PNG frames' renderer, and whether they get a colour bar.
+    renderer: Option<(FrameRenderer, bool)>,
     /// The scene's probes and probes.csv (None: the scene has none), with the running
     /// means of the averaged columns.
     probes: Option<(Probes, Schedule, ProbesCsv, Average)>,
@@ -514,7 +520,7 @@ impl Outputs {
                     show_container: !args.hide_container,
                     ..Default::default()
                 };
-                Some(FrameRenderer::new(sim, settings)?)
+                Some((FrameRenderer::new(sim, settings)?, args.style == Style::Spheres && !args.no_color_bar))
             }
             None => None,
         };
@@ -646,8 +652,15 @@ impl Outputs {
             self.vtk_series.push((sim.time(), name));
             iisph_core::io::write_pvd(&self.dir.join("series.pvd"), &self.vtk_series)?;
         }
-        if let Some(r) = self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
-            render_ms = Some(r.save_png(sim, &self.dir.join(format!("frame_{frame:05}.png")))?);
+        if let Some((r, bar)) = self.renderer.as_mut().filter(|_| due(self.png_every, frame)) {
+            let path = self.dir.join(format!("frame_{frame:05}.png"));
+            render_ms = Some(r.render(sim)?);
+            let mut image = r.image(sim)?;
+            if *bar {
+                let settings = r.renderer().settings();
+                crate::chart::colour_bar(&mut image, settings.color_by.label(), r.renderer().color_range(sim.scene()))?;
+            }
+            image.save_with_format(&path, image::ImageFormat::Png).map_err(|e| iisph_core::Error::io(&path, std::io::Error::other(e)))?;
         }
         Ok(render_ms)
     }

@@ -2,7 +2,7 @@
 //! backend) or from the CPU arrays uploaded each frame.
 //!
 //! Mouse: drag to orbit, wheel to zoom. Keys: space pause/run, S or the right arrow one
-//! step, R reset, C speed/pressure colour, B boundary, W container, V spheres/water style,
+//! step, R reset, C the colour's field (speed, pressure, density error, vorticity), B boundary, W container, V spheres/water style,
 //! Esc quit. The title shows FPS,
 //! particles, iterations and the measured density error.
 
@@ -11,7 +11,7 @@ use clap::Args;
 use glam::Vec3;
 use iisph_core::scene::{parse_override, DEFAULT_SCENE};
 use iisph_core::Scene;
-use iisph_gpu::{ColorBy, GpuContext, Particles, RenderSettings, Renderer, Style};
+use iisph_gpu::{ColorBy, GpuContext, RenderSettings, Renderer, Style};
 use iisph_solver::{render_device, Backend, Solver, SolverError};
 use std::sync::Arc;
 use std::time::Instant;
@@ -136,14 +136,7 @@ impl App {
         live.renderer.set_camera(Some((eye, target)));
         live.renderer.set_time(live.sim.time());
         live.renderer.set_bodies(live.sim.body_poses());
-        match &live.sim {
-            Solver::Gpu(s) => live.renderer.render_into(ctx, s.scene(), Particles::Gpu(s), Some(&view)),
-            Solver::Cpu(s) => {
-                let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
-                live.renderer.render_into(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary: s.boundary().0 }, Some(&view))
-            }
-        }
-        .map_err(SolverError::from)?;
+        iisph_solver::draw(&mut live.renderer, ctx, &live.sim, Some(&view))?;
         ctx.queue.present(texture);
         self.frames += 1;
         let (since, count, fps) = &mut self.fps;
@@ -201,9 +194,14 @@ impl App {
                     self.live = Some(Live { sim, ctx_cpu, ..live });
                 }
             }
-            Key::Character("c") => {
-                self.recolour(|s| s.color_by = if s.color_by == ColorBy::Speed { ColorBy::Pressure } else { ColorBy::Speed })?
-            }
+            Key::Character("c") => self.recolour(|s| {
+                s.color_by = match s.color_by {
+                    ColorBy::Speed => ColorBy::Pressure,
+                    ColorBy::Pressure => ColorBy::DensityError,
+                    ColorBy::DensityError => ColorBy::Vorticity,
+                    ColorBy::Vorticity => ColorBy::Speed,
+                }
+            })?,
             Key::Character("b") => self.recolour(|s| s.show_boundary = !s.show_boundary)?,
             Key::Character("w") => self.recolour(|s| s.show_container = !s.show_container)?,
             Key::Character("v") => self.recolour(|s| s.style = if s.style == Style::Spheres { Style::Water } else { Style::Spheres })?,

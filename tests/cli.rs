@@ -731,3 +731,54 @@ fn force_probes_average_over_their_steps() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(error_line(&o).contains("average does not apply to this kind of probe"), "{}", stderr(&o));
 }
+
+/// `--color vorticity` and `--color density-error` colour the spheres by fields computed
+/// on the CPU (on the GPU backend too, which copies its fields down), and the PNG gets a
+/// colour bar at its right edge: the ramp's red end above its blue end in one column,
+/// where `--no-color-bar` leaves the background. A tank at rest at frame 0 has no
+/// vorticity, so no red comes from the water. An unknown field is refused with one line.
+#[test]
+fn field_colours_come_with_a_colour_bar() {
+    let dir = tempfile::tempdir().unwrap();
+    let red = [230u8, 38, 25];
+    let blue = [25u8, 64, 217];
+    let near = |p: &image::Rgba<u8>, c: [u8; 3]| (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= 12);
+    let bar_columns = |img: &image::RgbaImage| {
+        (img.width() * 3 / 4..img.width())
+            .filter(|&x| {
+                let col: Vec<_> = (0..img.height()).map(|y| img.get_pixel(x, y)).collect();
+                let top = col.iter().position(|p| near(p, red));
+                let bottom = col.iter().rposition(|p| near(p, blue));
+                matches!((top, bottom), (Some(t), Some(b)) if b > t + img.height() as usize / 4)
+            })
+            .count()
+    };
+    for (color, backend, bar) in [("vorticity", "rayon", true), ("density-error", "gpu", true), ("vorticity", "rayon", false)] {
+        let out = dir.path().join(format!("{color}_{backend}_{bar}"));
+        let mut args = vec!["run", "hydrostatic_2d", "--backend", backend, "--frames", "1", "--png-every", "1", "--color", color];
+        args.extend(["--image-size", "320x180", "--out", out.to_str().unwrap()]);
+        if !bar {
+            args.push("--no-color-bar");
+        }
+        let o = iisph(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let img = image::open(out.join("frame_00000.png")).unwrap().to_rgba8();
+        let columns = bar_columns(&img);
+        println!("{color} on {backend}, bar {bar}: {columns} columns of the ramp");
+        assert_eq!(columns > 3, bar, "{color} on {backend}: {columns} columns hold the ramp (colour bar asked: {bar})");
+    }
+    let o = iisph(&[
+        "run",
+        "hydrostatic_2d",
+        "--frames",
+        "1",
+        "--png-every",
+        "1",
+        "--color",
+        "curl",
+        "--out",
+        dir.path().join("bad").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("density-error or vorticity"), "{}", stderr(&o));
+}

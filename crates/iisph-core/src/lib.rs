@@ -8,6 +8,7 @@
 
 pub mod bodies;
 pub mod checkpoint;
+pub mod derived;
 pub mod error;
 pub mod exec;
 pub mod grid;

@@ -28,10 +28,12 @@ pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, S
 pub use pass::{size_problems, Access, Binding, Kind, Pass, PassDecl, Pipeline, PipelineDecl, Slot, COMMON, NEIGHBOURS};
 pub use passes::{PASSES, PIPELINES};
 pub use render::water::{EyeDepth, WaterUniform, SMOOTHING_ITERATIONS};
-pub use render::{view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
+pub use render::{ramp, view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
 pub use sim::{bytes_per_fluid_particle, cpu_only, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers};
 pub use sort::{CellRangesGpu, RadixSort, SortScratch};
 pub use timer::Timer;
+/// The wgpu this crate is built on, for callers that pass its types (a render target).
+pub use wgpu;
 pub use wgsl::{shader_source, SHADERS};
 
 /// The GPU crate's errors; each displays as one line.

@@ -387,7 +387,8 @@ impl Simulation {
 
     /// Renders the image of the CLI's ``--png-every`` to a PNG file and returns the render
     /// time in ms. ``style`` is ``"spheres"`` (billboards coloured by ``color``,
-    /// ``"speed"`` or ``"pressure"``) or ``"water"`` (the shaded free surface); the
+    /// ``"speed"``, ``"pressure"``, ``"density-error"`` or ``"vorticity"``; no colour bar)
+    /// or ``"water"`` (the shaded free surface); the
     /// container (floor, walls, obstacles) is drawn unless ``show_container=False``.
     #[pyo3(signature = (path, color = "speed", show_boundary = false, width = 960, height = 540, show_container = true, style = "spheres"))]
     #[allow(clippy::too_many_arguments)] // the Python keyword arguments, one each

@@ -450,6 +450,46 @@ pub fn render_device<'a>(own: Option<&'a GpuContext>, sim: &'a Solver) -> &'a Gp
     }
 }
 
+/// Draws `sim`'s state with `renderer` on `ctx` into `target` (None: the renderer's
+/// offscreen frame); returns the render time in ms (for a derived colouring, with the
+/// read-back and the field's computation). The GPU solver's buffers are drawn in
+/// place and a CPU solver's arrays uploaded; a colouring derived on the CPU
+/// ([`ColorBy::derived`]: density error, vorticity) reads the live particles back on
+/// either backend, computes its field (`iisph_core::derived`) and uploads them with it
+/// (the GPU solver's boundary particles are then not drawn).
+#[cfg(feature = "gpu")]
+pub fn draw(
+    renderer: &mut Renderer,
+    ctx: &GpuContext,
+    sim: &Solver,
+    target: Option<&iisph_gpu::wgpu::TextureView>,
+) -> Result<f64, SolverError> {
+    let scene = sim.scene();
+    let color = renderer.settings().color_by;
+    if color.derived() && renderer.settings().style == Style::Spheres {
+        let started = std::time::Instant::now();
+        let (f, _) = sim.live_fields()?;
+        let field = match color {
+            ColorBy::DensityError => iisph_core::derived::density_error(scene, &f.rho),
+            _ => iisph_core::derived::vorticity(scene, &f.x, &f.v)?,
+        };
+        let boundary = match sim {
+            Solver::Cpu(s) => s.boundary().0,
+            Solver::Gpu(_) => &[],
+        };
+        renderer.render_into(ctx, scene, Particles::Cpu { x: &f.x, v: &f.v, p: &field, boundary }, target)?;
+        return Ok(started.elapsed().as_secs_f64() * 1e3);
+    }
+    match sim {
+        Solver::Gpu(s) => renderer.render_into(ctx, scene, Particles::Gpu(s), target),
+        Solver::Cpu(s) => {
+            let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
+            renderer.render_into(ctx, scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: s.boundary().0 }, target)
+        }
+    }
+    .map_err(SolverError::from)
+}
+
 /// Renders a [`Solver`]'s frames: in place from the GPU solver's buffers on its own
 /// device, or from the CPU arrays uploaded to a GPU adapter of its own (lavapipe will do).
 #[cfg(feature = "gpu")]
@@ -484,15 +524,12 @@ impl FrameRenderer {
         let ctx = render_device(self.ctx.as_ref(), sim);
         self.renderer.set_time(sim.time());
         self.renderer.set_bodies(sim.body_poses());
-        match sim {
-            Solver::Gpu(s) => self.renderer.render(ctx, s.scene(), Particles::Gpu(s)),
-            Solver::Cpu(s) => {
-                let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
-                let boundary = s.boundary().0;
-                self.renderer.render(ctx, s.scene(), Particles::Cpu { x: &x, v: &v, p: &p, boundary })
-            }
-        }
-        .map_err(SolverError::from)
+        draw(&mut self.renderer, ctx, sim, None)
+    }
+
+    /// The renderer (its settings and colour range, for a colour bar).
+    pub fn renderer(&self) -> &Renderer {
+        &self.renderer
     }
 
     /// The last frame as an image.

@@ -26,6 +26,30 @@ pub enum ColorBy {
     Speed,
     /// p, from 0 to rho0 g H.
     Pressure,
+    /// The density error `100 (rho / rho0 - 1)`, percent, from 0 to 1 %
+    /// (`iisph_core::derived::density_error`).
+    DensityError,
+    /// |curl v|, 1/s, from 0 to 10 sqrt(2 g / H) (`iisph_core::derived::vorticity`).
+    Vorticity,
+}
+
+impl ColorBy {
+    /// Whether the colour is a field derived on the CPU from the state
+    /// (`iisph_core::derived`), handed to the renderer in the pressure's place
+    /// ([`Particles::Cpu`]'s `p`).
+    pub fn derived(self) -> bool {
+        matches!(self, Self::DensityError | Self::Vorticity)
+    }
+
+    /// Its name and unit, for a colour bar's label.
+    pub fn label(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Speed => ("speed", "m/s"),
+            Self::Pressure => ("pressure", "Pa"),
+            Self::DensityError => ("density error", "%"),
+            Self::Vorticity => ("vorticity", "1/s"),
+        }
+    }
 }
 
 impl std::str::FromStr for ColorBy {
@@ -34,9 +58,21 @@ impl std::str::FromStr for ColorBy {
         match s {
             "speed" => Ok(Self::Speed),
             "pressure" => Ok(Self::Pressure),
-            _ => Err(format!("unknown colouring `{s}` (expected speed or pressure)")),
+            "density-error" => Ok(Self::DensityError),
+            "vorticity" => Ok(Self::Vorticity),
+            _ => Err(format!("unknown colouring `{s}` (expected speed, pressure, density-error or vorticity)")),
         }
     }
+}
+
+/// The colour ramp of shaders/billboard.wgsl's `ramp` (blue, cyan, yellow, red over
+/// [0, 1]), for a colour bar drawn beside the frame.
+pub fn ramp(t: f32) -> [f32; 3] {
+    let s = t.clamp(0.0, 1.0);
+    let stops = [[0.10, 0.25, 0.85], [0.15, 0.80, 0.95], [0.98, 0.90, 0.20], [0.90, 0.15, 0.10]];
+    let k = ((3.0 * s) as usize).min(2);
+    let f = 3.0 * s - k as f32;
+    std::array::from_fn(|c| stops[k][c] + (stops[k + 1][c] - stops[k][c]) * f)
 }
 
 /// How the fluid is drawn.
@@ -69,7 +105,8 @@ pub struct RenderSettings {
     pub height: u32,
     pub style: Style,
     pub color_by: ColorBy,
-    /// Colour range (speed in m/s or pressure in Pa); None: from the scene (see [`ColorBy`]).
+    /// Colour range in the field's unit ([`ColorBy::label`]); None: from the scene (see
+    /// [`ColorBy`]).
     pub range: Option<(f32, f32)>,
     /// Draw the boundary particles too (grey); they are hidden by default.
     pub show_boundary: bool,
@@ -393,22 +430,31 @@ impl Renderer {
     }
 
     /// The uniform for `scene`'s camera and colouring.
+    /// The colour range: the settings' own, else the scene's default for the field
+    /// ([`ColorBy`], H the domain height).
+    pub fn color_range(&self, scene: &Scene) -> (f32, f32) {
+        let g = Vec3::from(scene.simulation.gravity).length();
+        let depth = scene.domain_height();
+        self.settings.range.unwrap_or(match self.settings.color_by {
+            ColorBy::Speed => (0.0, (2.0 * g * depth).sqrt().max(1e-3)),
+            ColorBy::Pressure => (0.0, (scene.simulation.rest_density * g * depth).max(1e-3)),
+            ColorBy::DensityError => (0.0, 1.0),
+            ColorBy::Vorticity => (0.0, 10.0 * (2.0 * g / depth.max(1e-6)).sqrt().max(1e-3)),
+        })
+    }
+
     pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
         let s = &self.settings;
         let (view, proj) = self.view_proj(scene);
-        let g = Vec3::from(scene.simulation.gravity).length();
-        let depth = scene.domain_height();
-        let (lo, hi) = s.range.unwrap_or(match s.color_by {
-            ColorBy::Speed => (0.0, (2.0 * g * depth).sqrt().max(1e-3)),
-            ColorBy::Pressure => (0.0, (scene.simulation.rest_density * g * depth).max(1e-3)),
-        });
+        let (lo, hi) = self.color_range(scene);
         let light = Vec3::new(0.35, 0.6, 0.72).normalize();
         CameraUniform {
             view: view.to_cols_array_2d(),
             proj: proj.to_cols_array_2d(),
             light: [light.x, light.y, light.z, 0.0],
             radius: 0.5 * scene.simulation.spacing,
-            color_by: (s.color_by == ColorBy::Pressure) as u32,
+            // The third vertex attribute: the pressure, or the derived field in its place.
+            color_by: (s.color_by == ColorBy::Pressure || s.color_by.derived()) as u32,
             lo,
             hi,
             hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),

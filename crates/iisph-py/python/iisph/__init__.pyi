@@ -143,7 +143,7 @@ class Simulation:
     def render(
         self,
         path: Union[str, "os.PathLike[str]"],
-        color: Literal["speed", "pressure"] = "speed",
+        color: Literal["speed", "pressure", "density-error", "vorticity"] = "speed",
         show_boundary: bool = False,
         width: int = 960,
         height: int = 540,
@@ -151,7 +151,8 @@ class Simulation:
         style: Literal["spheres", "water"] = "spheres",
     ) -> float:
         """Renders the image of iisph run --png-every (spheres coloured by ``color``, or
-        the water style) to a PNG; returns the render time in ms."""
+        the water style) to a PNG, without the CLI's colour bar; returns the render time in
+        ms. density-error and vorticity are computed on the CPU (iisph_core::derived)."""
 
 class SweepError(Exception):
     """A sweep that cannot run (a bad sweep file or argument, a missing package or the
