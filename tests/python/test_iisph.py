@@ -157,8 +157,16 @@ def test_render_writes_a_png(tmp_path):
     sim.render(tmp_path / "water.png", width=64, height=48, style="water")
     water = (tmp_path / "water.png").read_bytes()
     assert struct.unpack(">II", water[16:24]) == (64, 48) and water != data
+    # The fields derived on the CPU colour the spheres too (once the block moves, each
+    # field its own picture); an unknown one is refused.
+    sim.step(20)
+    pictures = []
+    for color in ("speed", "density-error", "vorticity"):
+        sim.render(tmp_path / f"{color}.png", width=64, height=48, color=color)
+        pictures.append((tmp_path / f"{color}.png").read_bytes())
+    assert len(set(pictures)) == 3
     with pytest.raises(ValueError, match="unknown colouring"):
-        sim.render(tmp_path / "x.png", color="vorticity")
+        sim.render(tmp_path / "x.png", color="curl")
     with pytest.raises(ValueError, match="unknown style `glass`"):
         sim.render(tmp_path / "x.png", style="glass")
 
