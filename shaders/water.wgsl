@@ -23,12 +23,22 @@
 //    absorption over the thickness (behind: the opaque scene, or the sky along the
 //    refracted ray where there is none), plus a Blinn-Phong highlight of the light; the
 //    smoothed surface's depth goes to the depth buffer for the translucent walls.
+//
+// A 2D scene (water.up.w > 0) is one layer of particles in a plane facing the camera: a
+// sheet of water, not a surface in depth. Its composite takes the thickness of step 1 as
+// a field (the splats' sum: one spacing deep inside the water, half that at its edge,
+// by the kernel's symmetry) and draws the iso-line at FIELD_EDGE of it, blended over
+// FIELD_BLEND of the field, instead of the spheres' depth: a smooth outline, no hole where a
+// particle is missing, an isolated particle as a drop of its own size. Inside, the sheet
+// is flat and evenly tinted; the field's gradient, clamped at FIELD_RIM, tilts the normal
+// near the outline only, which gives the edge a rounded rim in the Fresnel reflection.
 
 // Rust twin: iisph_gpu::water::WaterUniform.
 struct Water {
     // 1 / proj[0][0], 1 / proj[1][1], image width and height (pixels).
     screen: vec4<f32>,
-    // The world's up direction in view space (w unused).
+    // The world's up direction in view space; w: a 2D scene's particle plane's eye distance
+    // (0 in 3D).
     up: vec4<f32>,
     // Filter sigma (m), pixels per metre at unit distance, narrow range (m), absorption
     // per metre of thickness.
@@ -46,14 +56,21 @@ struct Water {
 // nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
-// Step 1: a sphere of radius THICKNESS_SPREAD r per particle, whose chords along the rays
-// are scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the
-// particle, so touching particles give an even thickness, not one dot each).
+// Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.5
+// in 2D, whose field must be even across one layer), whose chords along the rays are
+// scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the particle,
+// so touching particles give an even thickness, not one dot each). On a 2D square
+// lattice the field is then 0.75-1.13 of a spacing inside and 0.27-0.30 half a spacing
+// out from the edge (a spread of 2 r: 0.48-1.35 inside, which drew the lattice).
 const THICKNESS_SPREAD: f32 = 2.0;
+
+fn thickness_spread() -> f32 {
+    return THICKNESS_SPREAD * cam.depth_splat * cam.radius;
+}
 
 @vertex
 fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
-    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), THICKNESS_SPREAD * cam.radius), x);
+    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), thickness_spread()), x);
 }
 
 @fragment
@@ -62,8 +79,8 @@ fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
     if r2 > 1.0 {
         discard;
     }
-    // The sphere of radius R = THICKNESS_SPREAD r holds 4/3 pi R^3 of chord volume.
-    let spread = THICKNESS_SPREAD * cam.radius;
+    // The sphere of radius R = thickness_spread() holds 4/3 pi R^3 of chord volume.
+    let spread = thickness_spread();
     let volume = 8.0 * cam.radius * cam.radius * cam.radius;
     let chord = 2.0 * spread * sqrt(1.0 - r2);
     return vec4<f32>(chord * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread), 0.0, 0.0, 0.0);
@@ -193,23 +210,36 @@ struct CompositeOut {
     @builtin(frag_depth) depth: f32,
 };
 
-// Step 4: the water's colour and its smoothed surface's depth (which the translucent walls
-// drawn next are tested against) where there is fluid; elsewhere nothing (the frame keeps
-// the opaque scene drawn into it first).
-@fragment
-fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
-    let p = vec2<i32>(pos.xy);
-    let z = depth_at(p);
-    if z <= 0.0 {
-        discard;
+// The 2D field's outline, the width of its blend, and where the rim's slope ends, as
+// fractions of the full field (one spacing, 2 r). The outline lies about 0.7 spacings out
+// from the water's edge (0.2 beyond the spheres' outline); an isolated particle's field
+// peaks at 0.21, so it shows as a drop of about its own radius. The rim ends below the
+// field's least value inside (0.75).
+const FIELD_EDGE: f32 = 0.2;
+const FIELD_BLEND: f32 = 0.05;
+const FIELD_RIM: f32 = 0.5;
+
+// The 2D field at `p`, a fraction of the full (0 outside the image).
+fn field_at(p: vec2<i32>) -> f32 {
+    let size = vec2<i32>(textureDimensions(thickness_in));
+    if any(p < vec2<i32>(0)) || any(p >= size) {
+        return 0.0;
     }
-    let c = view_point(p, z);
-    var n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
+    return textureLoad(thickness_in, p, 0).r / (2.0 * cam.radius);
+}
+
+fn rim_at(p: vec2<i32>) -> f32 {
+    return min(field_at(p), FIELD_RIM);
+}
+
+// What the water shows at view point `c` with normal `n` through `thickness` metres, over
+// `scene` (the opaque scene behind, alpha 0 where nothing is) seen displaced at pixel `p`.
+fn shade(p: vec2<i32>, c: vec3<f32>, n_in: vec3<f32>, thickness: f32) -> vec3<f32> {
+    var n = n_in;
     let v = normalize(-c);
     if dot(n, v) < 0.0 {
         n = -n;
     }
-    let thickness = textureLoad(thickness_in, p, 0).r;
     // The scene behind, shifted along the normal by the thickness, tinted by absorption.
     let size = vec2<i32>(textureDimensions(scene_in));
     let shift = vec2<i32>(vec2<f32>(n.x, -n.y) * thickness * water.limits.y);
@@ -224,8 +254,56 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     let reflected = sky(reflect(-v, n));
     let l = normalize(cam.light.xyz);
     let highlight = 0.9 * pow(max(dot(n, normalize(l + v)), 0.0), 160.0);
+    return mix(refracted, reflected, fresnel) + vec3<f32>(highlight);
+}
+
+// The 2D composite (see the top): the sheet at the particles' plane, water.up.w from the
+// eye.
+fn composite_planar(p: vec2<i32>) -> CompositeOut {
+    let f = field_at(p);
+    if f < FIELD_EDGE {
+        discard;
+    }
+    let z = water.up.w;
+    let c = view_point(p, z);
+    // The rim's slope per pixel, scaled so that it tilts the normal by about 60 degrees
+    // (tan 1.7) where the field rises from FIELD_EDGE to FIELD_RIM, over about 0.7
+    // spacings (`width` pixels a spacing).
+    let width = 2.0 * cam.radius * water.smoothing.y / z;
+    let g = 0.5 * vec2<f32>(rim_at(p + vec2<i32>(1, 0)) - rim_at(p - vec2<i32>(1, 0)), rim_at(p + vec2<i32>(0, 1)) - rim_at(p - vec2<i32>(0, 1)));
+    let k = 1.7 * 0.7 * width / (FIELD_RIM - FIELD_EDGE);
+    let n = normalize(vec3<f32>(-k * g.x, k * g.y, 1.0));
+    let color = shade(p, c, n, 2.0 * cam.radius);
+    // The outline blended over the scene behind it, across FIELD_BLEND of the field.
+    let behind = textureLoad(scene_in, p, 0);
+    let a = smoothstep(FIELD_EDGE, FIELD_EDGE + FIELD_BLEND, f);
     var out: CompositeOut;
-    out.color = vec4<f32>(mix(refracted, reflected, fresnel) + vec3<f32>(highlight), 1.0);
+    out.color = vec4<f32>(mix(select(vec3<f32>(0.0), behind.rgb, behind.a > 0.0), color, a), 1.0);
+    if behind.a <= 0.0 && a < 1.0 {
+        // Over the open background the frame's clear colour is what lies behind.
+        out.color = vec4<f32>(mix(vec3<f32>(26.0, 28.0, 33.0) / 255.0, color, a), 1.0);
+    }
+    out.depth = (water.limits.w - water.limits.z * z) / z;
+    return out;
+}
+
+// Step 4: the water's colour and its smoothed surface's depth (which the translucent walls
+// drawn next are tested against) where there is fluid; elsewhere nothing (the frame keeps
+// the opaque scene drawn into it first).
+@fragment
+fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
+    let p = vec2<i32>(pos.xy);
+    if water.up.w > 0.0 {
+        return composite_planar(p);
+    }
+    let z = depth_at(p);
+    if z <= 0.0 {
+        discard;
+    }
+    let c = view_point(p, z);
+    let n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
+    var out: CompositeOut;
+    out.color = vec4<f32>(shade(p, c, n, textureLoad(thickness_in, p, 0).r), 1.0);
     out.depth = (water.limits.w - water.limits.z * z) / z;
     return out;
 }

@@ -285,3 +285,84 @@ fn water_style_of_a_block_at_rest_is_a_continuous_smooth_surface() {
     assert!(raw90 > 1e-3, "test geometry: the spheres' surface is not bumpy at this size ({raw90} m)");
     assert!(smooth50 < 0.25 * raw50 && smooth90 < 0.25 * raw90, "the water surface keeps the spheres' bumps");
 }
+
+/// The 2D water style draws a block at rest as one sheet (shaders/water.wgsl, the planar
+/// composite): jittered by up to 0.2 spacings (a settled fluid's disorder), the 2D tank's
+/// water shows no background pixel inside its outline; its colour is even inside (the
+/// mean step between horizontal neighbours a fraction of the spheres' disc texture); and
+/// its top edge is smooth: the first water pixel of each column of the middle 80 % wanders
+/// over at most 0.6 spacings (the jittered top row itself spans 0.4), less than the
+/// spheres' outline does.
+#[test]
+fn water_style_of_a_2d_block_at_rest_is_an_unbroken_even_sheet() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("hydrostatic_2d", &[]).unwrap();
+    let s = scene.simulation.spacing;
+    let x: Vec<Vec3> = scene
+        .build()
+        .fluid_x
+        .iter()
+        .enumerate()
+        .map(|(n, p)| {
+            let h = |k: u32| {
+                ((n as u32 * 2 + k).wrapping_mul(0x9E37_79B9).rotate_left(11).wrapping_mul(0x85EB_CA6B) >> 8) as f32 / 16_777_216.0 - 0.5
+            };
+            *p + Vec3::new(h(0), h(1), 0.0) * 0.4 * s
+        })
+        .collect();
+    let (v, p) = (vec![Vec3::ZERO; x.len()], vec![0.0; x.len()]);
+    let (w, h) = (400u32, 300u32);
+    let draw = |style| {
+        let settings = RenderSettings { width: w, height: h, style, show_container: false, ..Default::default() };
+        let mut r = Renderer::new(&ctx, settings).unwrap();
+        r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
+        r.read_image(&ctx).unwrap()
+    };
+    let (spheres, water) = (draw(Style::Spheres), draw(Style::Water));
+    let covered = |img: &image::RgbaImage, i: u32, j: u32| img.get_pixel(i, j).0 != BACKGROUND;
+    // The water's outline from the spheres' own: its bounding box, 3 pixels in.
+    let (mut lo, mut hi) = ((w, h), (0, 0));
+    for j in 0..h {
+        for i in 0..w {
+            if covered(&spheres, i, j) {
+                lo = (lo.0.min(i), lo.1.min(j));
+                hi = (hi.0.max(i), hi.1.max(j));
+            }
+        }
+    }
+    assert!(hi.0 > lo.0 + 50 && hi.1 > lo.1 + 50, "test geometry: the block spans {lo:?} to {hi:?}");
+    let inner = |img: &image::RgbaImage| -> (usize, usize, f64) {
+        let (mut n, mut holes, mut steps) = (0, 0, 0.0);
+        for j in lo.1 + 3..hi.1 - 3 {
+            for i in lo.0 + 3..hi.0 - 3 {
+                n += 1;
+                holes += !covered(img, i, j) as usize;
+                let (a, b) = (img.get_pixel(i, j).0, img.get_pixel(i + 1, j).0);
+                steps += (0..3).map(|c| (a[c] as f64 - b[c] as f64).abs()).sum::<f64>() / 3.0;
+            }
+        }
+        (n, holes, steps / n as f64)
+    };
+    let (n, holes, water_step) = inner(&water);
+    let (_, _, sphere_step) = inner(&spheres);
+    let top_spread = |img: &image::RgbaImage| {
+        let tops: Vec<u32> =
+            (lo.0 + (hi.0 - lo.0) / 10..hi.0 - (hi.0 - lo.0) / 10).map(|i| (0..h).find(|&j| covered(img, i, j)).unwrap_or(h)).collect();
+        tops.iter().max().unwrap() - tops.iter().min().unwrap()
+    };
+    let (spread, sphere_spread) = (top_spread(&water), top_spread(&spheres));
+    // The jittered top row itself wanders by 0.4 spacings.
+    let spacing_px = (hi.0 - lo.0) as f32 / (scene.fluids[0].max[0] - scene.fluids[0].min[0]) * s;
+    eprintln!(
+        "2D water: {holes} holes in {n} pixels; mean colour step {water_step:.2} levels (spheres {sphere_step:.2}); top edge within {spread} px (spheres {sphere_spread}, a spacing {spacing_px:.1} px)"
+    );
+    assert_eq!(holes, 0, "{holes} of {n} pixels inside the 2D block show no water");
+    assert!(
+        water_step < 0.25 * sphere_step,
+        "the sheet's colour steps {water_step:.2} levels between neighbours (spheres {sphere_step:.2})"
+    );
+    assert!(
+        spread as f32 <= 0.6 * spacing_px && spread < sphere_spread,
+        "the top edge wanders over {spread} pixels (spheres {sphere_spread})"
+    );
+}

@@ -26,6 +26,8 @@ const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R16Float;
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct WaterUniform {
     pub screen: [f32; 4],
+    /// The world's up direction in view space; w: a 2D scene's particle plane's eye
+    /// distance (0 in 3D: the planar composite's flag).
     pub up: [f32; 4],
     pub smoothing: [f32; 4],
     pub limits: [f32; 4],
@@ -40,9 +42,13 @@ impl WaterUniform {
         let length = if scene.is_planar() { 2.0 * s } else { scene.domain_height().max(s) };
         let up = view.transform_vector3(Vec3::from(scene.camera.up).normalize_or(Vec3::Y));
         let (w, h) = (width as f32, height as f32);
+        // A 2D scene's particle plane (z = 0) at the camera's target, from the eye: the
+        // planar composite's depth (and its flag, > 0).
+        let target = Vec3::from(scene.camera.target);
+        let plane = if scene.is_planar() { (-view.transform_point3(Vec3::new(target.x, target.y, 0.0)).z).max(1e-6) } else { 0.0 };
         Self {
             screen: [1.0 / proj.x_axis.x, 1.0 / proj.y_axis.y, w, h],
-            up: [up.x, up.y, up.z, 0.0],
+            up: [up.x, up.y, up.z, plane],
             smoothing: [SIGMA_SPACINGS * s, 0.5 * proj.y_axis.y * h, RANGE_SPACINGS * s, 4.0 / length],
             limits: [MAX_FILTER_RADIUS_PX, 0.03 * h / length, proj.z_axis.z, proj.w_axis.z],
         }
