@@ -56,8 +56,8 @@ struct Water {
 // nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
-// Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.5
-// in 2D, whose field must be even across one layer), whose chords along the rays are
+// Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.25
+// in 3D, 1.5 in 2D, whose field must be even across one layer), whose chords along the rays are
 // scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the particle,
 // so touching particles give an even thickness, not one dot each). On a 2D square
 // lattice the field is then 0.75-1.13 of a spacing inside and 0.27-0.30 half a spacing
@@ -92,7 +92,8 @@ struct DepthOut {
 };
 
 // Step 2: the eye distance (-z in view space) of the front surface of a sphere of
-// cam.depth_splat radii (1 in 3D; 1.5 in 2D, to close the gaps of one layer).
+// cam.depth_splat radii (1.25 in 3D, the surface mesh's outline; 1.5 in 2D, to close the
+// gaps of one layer).
 @vertex
 fn vs_depth(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
     return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);

@@ -146,9 +146,11 @@ pub struct CameraUniform {
     /// Fluid particles below this height are not drawn: the lost ones, parked below the
     /// bottom of the neighbour grid (`iisph_core::sim`).
     pub hide_below: f32,
-    /// The water style's depth splats, in particle radii: 1 in 3D; 1.5 in a 2D scene,
-    /// whose one layer of particles on a square lattice leaves gaps between discs of
-    /// radius r (the diagonal half-gap is 0.71 spacings = 1.41 r).
+    /// The water style's depth splats, in particle radii: 1.25 in 3D, where the outline then
+    /// matches the surface mesh's (intersection over union 0.95-0.99 on the README frames
+    /// against 0.87-0.97 at 1, `scripts/silhouette_iou.py`); 1.5 in a 2D scene, whose one
+    /// layer of particles on a square lattice leaves gaps between discs of radius r (the
+    /// diagonal half-gap is 0.71 spacings = 1.41 r).
     pub depth_splat: f32,
     pub pad: [f32; 2],
 }
@@ -458,7 +460,7 @@ impl Renderer {
             lo,
             hi,
             hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),
-            depth_splat: if scene.is_planar() { 1.5 } else { 1.0 },
+            depth_splat: if scene.is_planar() { 1.5 } else { 1.25 },
             pad: [0.0; 2],
         }
     }
