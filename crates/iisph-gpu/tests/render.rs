@@ -366,3 +366,63 @@ fn water_style_of_a_2d_block_at_rest_is_an_unbroken_even_sheet() {
         "the top edge wanders over {spread} pixels (spheres {sphere_spread})"
     );
 }
+
+/// The water style's thickness, which the Beer-Lambert absorption acts over, is the water's
+/// path length along each ray: for a 3D tank of water at rest (the lattice, 20 x 20 x 20),
+/// over the rays that enter and leave the block through faces, at least two spacings from
+/// the faces' edges, the mean thickness is within 10 % of the mean path length through the
+/// block, and the mean absorption of the blue channel (the least absorbed) within 10 % of
+/// the Beer-Lambert value for those lengths. Would fail if the splats lost or doubled
+/// volume, or the absorption read another thickness.
+#[test]
+fn water_style_thickness_is_the_path_length_through_the_water() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("hydrostatic", &[]).unwrap();
+    let x = scene.build().fluid_x;
+    let (v, p) = (vec![Vec3::ZERO; x.len()], vec![0.0; x.len()]);
+    let (w, h) = (320u32, 240u32);
+    let settings = RenderSettings { width: w, height: h, style: Style::Water, show_container: false, ..Default::default() };
+    let mut r = Renderer::new(&ctx, settings).unwrap();
+    r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
+    let thickness = r.read_thickness(&ctx).unwrap().unwrap();
+    let s = scene.simulation.spacing;
+    let (lo, hi) = (Vec3::from(scene.fluids[0].min), Vec3::from(scene.fluids[0].max));
+    let (view, proj) = iisph_gpu::view_projection(&scene, w as f32 / h as f32);
+    let inverse = (proj * view).inverse();
+    // Where the ray of pixel (i, j) enters and leaves the block (slabs), if it does.
+    let crossing = |i: u32, j: u32| -> Option<(Vec3, Vec3)> {
+        let ndc = glam::Vec2::new((i as f32 + 0.5) / w as f32 * 2.0 - 1.0, 1.0 - (j as f32 + 0.5) / h as f32 * 2.0);
+        let a = inverse.project_point3(ndc.extend(0.0));
+        let d = (inverse.project_point3(ndc.extend(0.5)) - a).normalize();
+        let (t1, t2) = ((lo - a) / d, (hi - a) / d);
+        let (near, far) = (t1.min(t2).max_element(), t1.max(t2).min_element());
+        (far > near && near > 0.0).then(|| (a + d * near, a + d * far))
+    };
+    // A point on the block's surface at least `m` from every edge of its face.
+    let clear = |q: Vec3, m: f32| (0..3).filter(|&k| (q[k] - lo[k]).min(hi[k] - q[k]) > 1e-4).all(|k| q[k] - lo[k] > m && hi[k] - q[k] > m);
+    let absorb = 4.0 / scene.domain_height() * 0.24;
+    let (mut n, mut sum_t, mut sum_l, mut sum_a, mut sum_al) = (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for j in 0..h {
+        for i in 0..w {
+            let Some((enter, leave)) = crossing(i, j) else { continue };
+            if !(clear(enter, 2.0 * s) && clear(leave, 2.0 * s)) {
+                continue;
+            }
+            let (t, l) = (thickness[(j * w + i) as usize] as f64, (leave - enter).length() as f64);
+            n += 1;
+            sum_t += t;
+            sum_l += l;
+            sum_a += 1.0 - (-absorb as f64 * t).exp();
+            sum_al += 1.0 - (-absorb as f64 * l).exp();
+        }
+    }
+    assert!(n > 2000, "test geometry: only {n} rays cross the block cleanly");
+    let (ratio, absorption) = (sum_t / sum_l, sum_a / sum_al);
+    eprintln!(
+        "{n} rays: mean thickness {:.4} m against a path of {:.4} m ({ratio:.4}); absorption {absorption:.4} of Beer-Lambert's",
+        sum_t / n as f64,
+        sum_l / n as f64
+    );
+    assert!((ratio - 1.0).abs() < 0.1, "the thickness is {ratio:.3} of the path length");
+    assert!((absorption - 1.0).abs() < 0.1, "the absorption is {absorption:.3} of Beer-Lambert's");
+}

@@ -304,9 +304,9 @@ pub struct Renderer {
     bodies: Vec<(usize, Pose)>,
 }
 
-/// Bytes per row of the readback, padded to wgpu's copy alignment.
-fn padded_row(width: u32) -> u32 {
-    (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+/// A texture row of `bytes`, padded to the copy alignment.
+fn padded_row(bytes: u32) -> u32 {
+    bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
 }
 
 /// The scene camera's view and projection for an image of `aspect` = width / height
@@ -641,7 +641,7 @@ impl Renderer {
     /// The last offscreen frame, copied back from the GPU (RGBA8 settings only).
     pub fn read_image(&self, ctx: &GpuContext) -> Result<image::RgbaImage, Error> {
         let (w, h) = (self.settings.width, self.settings.height);
-        let pixels = read_texture(ctx, &self.color, (w, h))?;
+        let pixels = read_texture(ctx, &self.color, (w, h), 4)?;
         Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w x h RGBA pixels"))
     }
 
@@ -649,8 +649,17 @@ impl Renderer {
     /// row by row from the top; None in the spheres style.
     pub fn read_eye_depth(&self, ctx: &GpuContext, which: EyeDepth) -> Result<Option<Vec<f32>>, Error> {
         let Some(water) = &self.water else { return Ok(None) };
-        let bytes = read_texture(ctx, water.eye_depth(which), (self.settings.width, self.settings.height))?;
+        let bytes = read_texture(ctx, water.eye_depth(which), (self.settings.width, self.settings.height), 4)?;
         Ok(Some(bytemuck::pod_collect_to_vec(&bytes)))
+    }
+
+    /// The water style's thickness of the last frame (step 1 of shaders/water.wgsl: metres
+    /// of water along each pixel's ray, what the absorption acts over), row by row; None
+    /// in the spheres style.
+    pub fn read_thickness(&self, ctx: &GpuContext) -> Result<Option<Vec<f32>>, Error> {
+        let Some(water) = &self.water else { return Ok(None) };
+        let bytes = read_texture(ctx, water.thickness(), (self.settings.width, self.settings.height), 2)?;
+        Ok(Some(bytes.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect()))
     }
 }
 
@@ -669,8 +678,8 @@ fn camera_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
 }
 
 /// A `width` x `height` texture of 4-byte texels copied back, rows unpadded.
-fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32)) -> Result<Vec<u8>, Error> {
-    let row = padded_row(w);
+fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32), texel: u32) -> Result<Vec<u8>, Error> {
+    let row = padded_row(texel * w);
     let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("texture readback"),
         size: row as u64 * h as u64,
@@ -688,10 +697,10 @@ fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32)) -
     );
     ctx.queue.submit([encoder.finish()]);
     let bytes = ctx.map_read(&staging)?;
-    let mut out = Vec::with_capacity((4 * w * h) as usize);
+    let mut out = Vec::with_capacity((texel * w * h) as usize);
     for y in 0..h as usize {
         let start = y * row as usize;
-        out.extend_from_slice(&bytes[start..start + 4 * w as usize]);
+        out.extend_from_slice(&bytes[start..start + (texel * w) as usize]);
     }
     Ok(out)
 }

@@ -75,7 +75,7 @@ pub enum EyeDepth {
 pub(crate) struct Water {
     uniform: wgpu::Buffer,
     scene: wgpu::TextureView,
-    thickness: wgpu::TextureView,
+    thickness: (wgpu::Texture, wgpu::TextureView),
     raw: (wgpu::Texture, wgpu::TextureView),
     temp: wgpu::TextureView,
     smooth: (wgpu::Texture, wgpu::TextureView),
@@ -116,7 +116,7 @@ impl Water {
             mapped_at_creation: false,
         });
         let (_, scene) = target(dev, "water scene", format, size);
-        let (_, thickness) = target(dev, "water thickness", THICKNESS_FORMAT, size);
+        let thickness = target(dev, "water thickness", THICKNESS_FORMAT, size);
         let raw = target(dev, "water depth", EYE_DEPTH_FORMAT, size);
         let (_, temp) = target(dev, "water depth (x smoothed)", EYE_DEPTH_FORMAT, size);
         let smooth = target(dev, "water depth (smoothed)", EYE_DEPTH_FORMAT, size);
@@ -127,7 +127,7 @@ impl Water {
                 entries: &[
                     wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
                     wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(depth) },
-                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness) },
+                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness.1) },
                     wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
                 ],
             })
@@ -169,6 +169,11 @@ impl Water {
         &self.scene
     }
 
+    /// The thickness target (step 1: metres of water along each pixel's ray), R16Float.
+    pub(crate) fn thickness(&self) -> &wgpu::Texture {
+        &self.thickness.0
+    }
+
     pub(crate) fn eye_depth(&self, which: EyeDepth) -> &wgpu::Texture {
         match which {
             EyeDepth::Spheres => &self.raw.0,
@@ -196,7 +201,7 @@ impl Water {
     ) {
         let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
         for (label, view, fluid_pipeline) in
-            [("water thickness", &self.thickness, &self.thickness_pipeline), ("water depth", &self.raw.1, &self.depth_pipeline)]
+            [("water thickness", &self.thickness.1, &self.thickness_pipeline), ("water depth", &self.raw.1, &self.depth_pipeline)]
         {
             let mut pass = begin(encoder, label, view, clear_zero, Some((depth, wgpu::LoadOp::Load)));
             pass.set_bind_group(0, camera, &[]);
