@@ -211,6 +211,11 @@ struct CompositeOut {
     @builtin(frag_depth) depth: f32,
 };
 
+// The thickness (in spacings) below which a 3D pixel is drawn as spray in full, and above
+// which not at all (a sheet one particle thick is about one spacing).
+const SPRAY_FULL: f32 = 0.35;
+const SPRAY_NONE: f32 = 0.75;
+
 // The 2D field's outline, the width of its blend, and where the rim's slope ends, as
 // fractions of the full field (one spacing, 2 r). The outline lies about 0.7 spacings out
 // from the water's edge (0.2 beyond the spheres' outline); an isolated particle's field
@@ -303,8 +308,14 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     }
     let c = view_point(p, z);
     let n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
+    let thickness = textureLoad(thickness_in, p, 0).r;
+    // Spray: where the water along the ray is thinner than SPRAY_FULL spacings (an
+    // isolated particle's own splat peaks at 0.31), it is drawn as white spray, not as a
+    // tiny, dark ball of deep water; fully below SPRAY_FULL, none above SPRAY_NONE.
+    let spacing = 2.0 * cam.radius;
+    let spray = 1.0 - smoothstep(SPRAY_FULL * spacing, SPRAY_NONE * spacing, thickness);
     var out: CompositeOut;
-    out.color = vec4<f32>(shade(p, c, n, textureLoad(thickness_in, p, 0).r), 1.0);
+    out.color = vec4<f32>(mix(shade(p, c, n, thickness), vec3<f32>(0.88, 0.92, 0.96), 0.85 * spray), 1.0);
     out.depth = (water.limits.w - water.limits.z * z) / z;
     return out;
 }

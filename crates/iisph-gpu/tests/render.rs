@@ -400,7 +400,8 @@ fn water_style_thickness_is_the_path_length_through_the_water() {
     };
     // A point on the block's surface at least `m` from every edge of its face.
     let clear = |q: Vec3, m: f32| (0..3).filter(|&k| (q[k] - lo[k]).min(hi[k] - q[k]) > 1e-4).all(|k| q[k] - lo[k] > m && hi[k] - q[k] > m);
-    let absorb = 4.0 / scene.domain_height() * 0.24;
+    // The blue channel's absorption per metre (shaders/water.wgsl's `transmitted`).
+    let absorb = iisph_gpu::ABSORPTION / scene.domain_height() * 0.24;
     let (mut n, mut sum_t, mut sum_l, mut sum_a, mut sum_al) = (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for j in 0..h {
         for i in 0..w {

@@ -16,6 +16,12 @@ const RANGE_SPACINGS: f32 = 2.0;
 /// The largest filter radius in pixels (close-ups are smoothed less than SIGMA_SPACINGS
 /// says, for a bounded cost per pixel).
 const MAX_FILTER_RADIUS_PX: f32 = 24.0;
+/// The absorption per metre times the tint's length scale (the domain height in 3D, two
+/// spacings in 2D), before the channels' factors (1, 0.42, 0.24: red first). 3D: 16 (4
+/// until 2026-12-24, when a full tank at rest read as half empty, its floor showing
+/// through); 2D: 4 (the sheet is one spacing thick).
+pub const ABSORPTION: f32 = 16.0;
+const ABSORPTION_2D: f32 = 4.0;
 
 const EYE_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 /// Blendable everywhere (R32Float blending is an optional feature).
@@ -40,6 +46,7 @@ impl WaterUniform {
     pub fn new(scene: &Scene, view: Mat4, proj: Mat4, width: u32, height: u32) -> Self {
         let s = scene.simulation.spacing;
         let length = if scene.is_planar() { 2.0 * s } else { scene.domain_height().max(s) };
+        let absorption = if scene.is_planar() { ABSORPTION_2D } else { ABSORPTION };
         let up = view.transform_vector3(Vec3::from(scene.camera.up).normalize_or(Vec3::Y));
         let (w, h) = (width as f32, height as f32);
         // A 2D scene's particle plane (z = 0) at the camera's target, from the eye: the
@@ -49,7 +56,7 @@ impl WaterUniform {
         Self {
             screen: [1.0 / proj.x_axis.x, 1.0 / proj.y_axis.y, w, h],
             up: [up.x, up.y, up.z, plane],
-            smoothing: [SIGMA_SPACINGS * s, 0.5 * proj.y_axis.y * h, RANGE_SPACINGS * s, 4.0 / length],
+            smoothing: [SIGMA_SPACINGS * s, 0.5 * proj.y_axis.y * h, RANGE_SPACINGS * s, absorption / length],
             limits: [MAX_FILTER_RADIUS_PX, 0.03 * h / length, proj.z_axis.z, proj.w_axis.z],
         }
     }
