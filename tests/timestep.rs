@@ -238,3 +238,35 @@ fn a_sliver_step_asked_for_from_outside_holds() {
         }
     }
 }
+
+/// A 3D tank at rest on adaptive steps, stepped frame by frame as `iisph run` steps it,
+/// with frames as long as its largest step (3 ms): it settles as on its fixed step. Its rms
+/// speed over 2-3 s stays under 0.07 m/s (0.053 measured; 0.045 over 2-4 s, the fixed
+/// step's 0.045), and no
+/// step needs 30 iterations. A frame the controller splits in two halves removes all the
+/// compression in each (`FULL_STEP` in iisph_core::timestep). Before, each half removed
+/// half of it, and the step after them needed 41 iterations: a limit cycle at 0.134 m/s.
+#[test]
+fn a_tank_at_rest_settles_on_adaptive_steps_as_long_as_its_frames() {
+    let scene = load("hydrostatic", &[("simulation.adaptive_time_step", "true")]);
+    let mut sim = solver(Backend::Rayon, &scene, "hydrostatic").expect("a CPU backend");
+    let (mut frame, mut rms, mut samples, mut most) = (1, 0.0, 0, 0);
+    while sim.time() < 3.0 - 1e-9 {
+        let st = sim.step_until(scene.frame_end_time(frame)).unwrap_or_else(|e| panic!("{e}"));
+        if sim.time() >= scene.frame_end_time(frame) - 1e-9 {
+            frame += 1;
+        }
+        if sim.time() > 2.0 {
+            most = most.max(st.iterations);
+            if frame % 10 == 0 {
+                let v = sim.fields().unwrap().v;
+                rms += (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
+                samples += 1;
+            }
+        }
+    }
+    let rms = rms / samples as f64;
+    println!("adaptive tank: rms speed {rms:.4} m/s over 2-3 s ({samples} samples), at most {most} iterations a step");
+    assert!(rms < 0.07, "the tank stays restless on adaptive steps: {rms:.4} m/s rms");
+    assert!(most < 30, "a step needed {most} iterations");
+}

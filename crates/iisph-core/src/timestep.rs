@@ -108,8 +108,16 @@ pub struct StepStats {
 }
 
 /// A step at least this fraction of the wanted one removes all the existing compression
-/// ([`Planned::relax`] = 1).
-const FULL_STEP: f32 = 0.999;
+/// ([`Planned::relax`] = 1): every step [`plan_step`] makes to end a frame (at least half
+/// the wanted step, which may grow by 1.1 before the frame's last one: 0.5 / 1.1). Only a
+/// sliver is relaxed: the last step of an end time off the step grid, or a retake's
+/// halves of one. Until 2026-12-24 this was 0.999, and a frame split in two halves
+/// removed only half its compression each. The full step after them then needed 40-100
+/// iterations, shrank the wanted step and split the next frame again: a limit cycle that
+/// kept a 3D tank at rest at 0.134 m/s rms on adaptive steps with frames as long as the
+/// largest step (0.044 on its fixed step, and now on the adaptive one;
+/// `examples/settle`, VALIDATION.md section 2b).
+const FULL_STEP: f32 = 0.45;
 
 /// Relative slack within which a step that would end at a frame's end is taken as it is
 /// (the clock then set to the frame's end exactly): float sums of equal steps do not add up
