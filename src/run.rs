@@ -557,6 +557,9 @@ impl Outputs {
             StatsCsv::create(&csv_path)?
         };
         let probes = Probes::new(sim.scene());
+        if let Some(name) = probes.empty_regions().first() {
+            return Err(CliError::Input(format!("probe `{name}` (force): its min and max hold none of its target's boundary particles")));
+        }
         let probes = if probes.is_empty() {
             None
         } else {

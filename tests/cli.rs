@@ -782,3 +782,14 @@ fn field_colours_come_with_a_colour_bar() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("density-error or vorticity"), "{}", stderr(&o));
 }
+
+/// A force probe whose region holds none of its target's boundary particles would read 0:
+/// `iisph run` refuses it with one line naming the probe.
+#[test]
+fn an_empty_force_region_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = r#"probe=[{name = "air", kind = "force", target = "floor", min = [0.2, 0.5], max = [0.3, 0.6]}]"#;
+    let o = iisph(&["run", "hydrostatic_2d", "--frames", "1", "--set", probe, "--out", dir.path().join("o").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(error_line(&o).contains("probe `air` (force): its min and max hold none"), "{}", stderr(&o));
+}

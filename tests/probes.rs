@@ -128,6 +128,9 @@ fn bad_probes_name_the_problem() {
         (r#"[{name = "a", kind = "level", position = [5.0, 0.0]}]"#, "outside the domain"),
         (r#"[{name = "a", kind = "gauge"}]"#, "unknown variant `gauge`"),
         (r#"[{name = "a", kind = "kinetic", position = [0.5, 0.5]}]"#, "probe `a` (kinetic): position does not apply"),
+        (r#"[{name = "a", kind = "force", target = "floor", min = [0.0, -1.0]}]"#, "give both min and max"),
+        (r#"[{name = "a", kind = "force", target = "floor", min = [0.5, -1.0], max = [0.2, 1.0]}]"#, "must be below max"),
+        (r#"[{name = "a", kind = "level", position = [0.5, 0.0], min = [0.0, 0.0], max = [1.0, 1.0]}]"#, "min does not apply"),
     ];
     for (p, want) in cases {
         let e = err(p);
@@ -208,4 +211,38 @@ fn kinetic_energy_of_a_falling_block() {
     let free_fall = 0.5 * mass * (9.81 * t).powi(2);
     eprintln!("falling block at {t} s: kinetic energy {energy:.3} J, free fall {free_fall:.3} J");
     assert!((energy / free_fall - 1.0).abs() < 0.01, "{energy} J against {free_fall} J");
+}
+
+/// A force probe's region (`min`, `max`) sums the target's boundary particles inside it:
+/// a tank floor's two halves add up to the whole floor's force (to rounding), the half
+/// beside a wall carries more than its share of the horizontal load (the corner pushes it
+/// toward the wall, the other half's mirror image), and a region off every particle of
+/// the target is refused by `iisph run` with one line (tests/cli.rs has the CLI).
+#[test]
+fn force_regions_split_a_wall_and_add_up() {
+    let probes = r#"[{name = "floor", kind = "force", target = "floor"},
+        {name = "left", kind = "force", target = "floor", min = [-1.0, -1.0], max = [0.5, 1.0]},
+        {name = "right", kind = "force", target = "floor", min = [0.5, -1.0], max = [2.0, 1.0]},
+        {name = "none", kind = "force", target = "floor", min = [0.2, 0.5], max = [0.3, 0.6]}]"#;
+    let scene = scene("hydrostatic_2d", &[("probe", probes)]);
+    let probes = Probes::new(&scene);
+    assert_eq!(probes.empty_regions(), ["none".to_string()]);
+    let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+    for _ in 0..50 {
+        sim.step().unwrap();
+    }
+    let v = sim.sample_probes(&probes);
+    let col = |name: &str| probes.names().iter().position(|c| c == name).unwrap_or_else(|| panic!("{name}"));
+    for axis in ["x", "y"] {
+        let (whole, left, right) = (
+            v[col(&format!("floor_pressure_{axis}"))],
+            v[col(&format!("left_pressure_{axis}"))],
+            v[col(&format!("right_pressure_{axis}"))],
+        );
+        assert!((left + right - whole).abs() <= 1e-9 * whole.abs().max(1.0), "{axis}: {left} + {right} against {whole}");
+    }
+    let (left_x, right_x) = (v[col("left_pressure_x")], v[col("right_pressure_x")]);
+    println!("floor halves: x {left_x:.2} and {right_x:.2} N/m; y {:.1} and {:.1}", v[col("left_pressure_y")], v[col("right_pressure_y")]);
+    assert!(left_x < 0.0 && right_x > 0.0, "the halves beside the walls are pushed toward them: {left_x}, {right_x}");
+    assert_eq!(v[col("none_pressure_y")], 0.0);
 }

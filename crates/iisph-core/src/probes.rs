@@ -132,6 +132,9 @@ pub struct Probes {
     gauges: Vec<Gauge>,
     /// Each gauge's column count and whether it averages.
     gauge_columns: Vec<(usize, bool)>,
+    /// The force probes whose region (`min`, `max`) holds none of their target's boundary
+    /// particles ([`Probes::empty_regions`]).
+    empty: Vec<String>,
     kernel: CubicSpline,
     /// The solver's constants (the pair forces are its terms' reactions).
     params: Params,
@@ -179,7 +182,7 @@ impl Probes {
         };
         let h = scene.support_radius();
         let patch = |keep: &dyn Fn(Vec3) -> bool| Patch::new(&boundary.as_ref().expect("built for this probe").x, h, keep);
-        let gauges = scene
+        let gauges: Vec<Gauge> = scene
             .probes
             .iter()
             .map(|p| match p.kind {
@@ -206,10 +209,21 @@ impl Probes {
                         ForceTarget::Part(BoundaryPart::Obstacle(k)) if moving_target(p) => {
                             Gauge::MovingForce { obstacle: k, centre, path: scene.path_of(k).expect("it moves") }
                         }
-                        _ => Gauge::Force { patch: patch(&|x| target.holds(scene.boundary_part(x))), centre },
+                        _ => {
+                            let (scale, planar) = (sim.scale, scene.is_planar());
+                            let keep = |x: Vec3| target.holds(scene.boundary_part(x)) && p.region_holds(x, scale, planar);
+                            Gauge::Force { patch: patch(&keep), centre }
+                        }
                     }
                 }
             })
+            .collect();
+        let empty: Vec<String> = scene
+            .probes
+            .iter()
+            .zip(&gauges)
+            .filter(|(p, g)| p.min.is_some() && matches!(g, Gauge::Force { patch, .. } if patch.members.is_empty()))
+            .map(|(p, _)| p.name.clone())
             .collect();
         let (mut names, mut interval, mut pressure_columns, mut averaged_columns) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut gauge_columns = Vec::new();
@@ -228,6 +242,7 @@ impl Probes {
             averaged_columns,
             gauges,
             gauge_columns,
+            empty,
             kernel: scene.kernel(),
             volume: scene.particle_mass() / sim.rest_density,
             mass: scene.particle_mass(),
@@ -255,6 +270,12 @@ impl Probes {
     /// (the state's pressures are all 0), so these have no value there.
     pub fn reads_pressure(&self) -> Vec<bool> {
         self.pressure_columns.clone()
+    }
+
+    /// The force probes whose region holds none of their target's boundary particles
+    /// (they would read 0): `iisph run` refuses them.
+    pub fn empty_regions(&self) -> &[String] {
+        &self.empty
     }
 
     /// Which columns are means over their interval (`average`, [`ProbeSpec::averages`]):

@@ -415,6 +415,13 @@ pub struct ProbeSpec {
     /// `"domain"` (floor and side walls together).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target: Option<String>,
+    /// `force`: only the target's boundary particles inside the box `[min, max]` (m,
+    /// scaled with the geometry; z ignored in 2D): the load on part of a wall, e.g. the
+    /// half of the floor beside one wall. Both or neither.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<[f32; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<[f32; 3]>,
     /// Seconds between samples (default: every frame); samples fall on frame ends.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interval: Option<f64>,
@@ -432,6 +439,14 @@ impl ProbeSpec {
     /// for force probes only).
     pub fn averages(&self) -> bool {
         self.average.unwrap_or(self.kind == ProbeKind::Force)
+    }
+
+    /// A force probe's region `[min, max]` (unscaled), if it has one: every point when not.
+    pub fn region_holds(&self, x: glam::Vec3, scale: f32, planar: bool) -> bool {
+        match (self.min, self.max) {
+            (Some(lo), Some(hi)) => (0..if planar { 2 } else { 3 }).all(|k| x[k] >= lo[k] * scale && x[k] <= hi[k] * scale),
+            _ => true,
+        }
     }
 
     /// The axis of a front probe, 0 (x) by default.

@@ -339,11 +339,14 @@ impl Scene {
             ("axis", p.axis.is_some()),
             ("target", p.target.is_some()),
             ("average", p.average.is_some()),
+            ("min", p.min.is_some()),
+            ("max", p.max.is_some()),
         ];
         for (key, given) in given {
             let optional = match key {
                 "axis" => p.kind == ProbeKind::Front,
                 "average" => matches!(p.kind, ProbeKind::Pressure | ProbeKind::Force),
+                "min" | "max" => p.kind == ProbeKind::Force,
                 _ => false,
             };
             let wants = wanted.contains(&key) || optional;
@@ -383,7 +386,22 @@ impl Scene {
                         return Err(format!("obstacle {k} is a body: the force on it is written to bodies.csv, not probed"));
                     }
                 }
-                self.force_target(p)?;
+                let target = self.force_target(p)?;
+                match (p.min, p.max) {
+                    (None, None) => {}
+                    (Some(lo), Some(hi)) => {
+                        let dims = if self.is_planar() { 2 } else { 3 };
+                        if (0..dims).any(|k| !(lo[k].is_finite() && hi[k].is_finite() && lo[k] < hi[k])) {
+                            return Err(format!("min {} must be below max {} on every axis", self.show(&lo), self.show(&hi)));
+                        }
+                        if let super::ForceTarget::Part(super::BoundaryPart::Obstacle(k)) = target {
+                            if self.obstacles[k].moves() {
+                                return Err(format!("obstacle {k} moves: a region of a moving obstacle is not probed yet"));
+                            }
+                        }
+                    }
+                    _ => return Err("give both min and max (the region's box), or neither".into()),
+                }
             }
             ProbeKind::Kinetic => {}
             ProbeKind::Front => {
