@@ -216,6 +216,9 @@ struct CompositeOut {
 const SPRAY_FULL: f32 = 0.35;
 const SPRAY_NONE: f32 = 0.75;
 
+// The frame's clear colour (iisph_gpu's BACKGROUND, 26, 28, 33).
+const BACKGROUND: vec3<f32> = vec3<f32>(26.0, 28.0, 33.0) / 255.0;
+
 // The 2D field's outline, the width of its blend, and where the rim's slope ends, as
 // fractions of the full field (one spacing, 2 r). The outline lies about 0.7 spacings out
 // from the water's edge (0.2 beyond the spheres' outline); an isolated particle's field
@@ -283,12 +286,9 @@ fn composite_planar(p: vec2<i32>) -> CompositeOut {
     // The outline blended over the scene behind it, across FIELD_BLEND of the field.
     let behind = textureLoad(scene_in, p, 0);
     let a = smoothstep(FIELD_EDGE, FIELD_EDGE + FIELD_BLEND, f);
+    // Over the open background (alpha 0) the frame's clear colour lies behind.
     var out: CompositeOut;
-    out.color = vec4<f32>(mix(select(vec3<f32>(0.0), behind.rgb, behind.a > 0.0), color, a), 1.0);
-    if behind.a <= 0.0 && a < 1.0 {
-        // Over the open background the frame's clear colour is what lies behind.
-        out.color = vec4<f32>(mix(vec3<f32>(26.0, 28.0, 33.0) / 255.0, color, a), 1.0);
-    }
+    out.color = vec4<f32>(mix(select(BACKGROUND, behind.rgb, behind.a > 0.0), color, a), 1.0);
     out.depth = (water.limits.w - water.limits.z * z) / z;
     return out;
 }

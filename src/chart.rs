@@ -84,10 +84,13 @@ pub fn colour_bar(image: &mut image::RgbaImage, (name, unit): (&str, &str), rang
             let y = y0 + (t * bar_h as f32) as i32 - font as i32 / 2;
             root.draw(&Text::new(fmt(v), (tx, y), style.clone())).map_err(draw_err)?;
         }
+        // The title centred over the bar and its labels, moved left where it would leave the
+        // image.
         let title = format!("{name} ({unit})");
-        let title_x = (x0 - (title.len() as i32 * font as i32 / 2 - bar_w as i32 - label_w as i32) / 2)
-            .min(w as i32 - title.len() as i32 * font as i32 * 6 / 10);
-        root.draw(&Text::new(title, (title_x.max(0), y0 - 2 * font as i32), style)).map_err(draw_err)?;
+        let width = root.estimate_text_size(&title, &style).map_err(draw_err)?.0 as i32;
+        let centre = x0 + (bar_w + 6 + label_w) as i32 / 2;
+        let title_x = (centre - width / 2).min(w as i32 - width - 4).max(0);
+        root.draw(&Text::new(title, (title_x, y0 - 2 * font as i32), style)).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     for (p, c) in image.pixels_mut().zip(rgb.chunks_exact(3)) {

@@ -94,7 +94,7 @@ pub struct RunArgs {
     /// Surface mesh: the iso value, a fraction of the rest density (default 0.6).
     #[arg(long, value_name = "FRACTION", allow_negative_numbers = true)]
     pub mesh_iso: Option<f32>,
-    /// Surface mesh: iterations of the weighted Laplacian smoothing of the vertices
+    /// Surface mesh: iterations of the weighted Taubin smoothing of the vertices
     /// (default 25; 0 writes the raw marching-cubes surface without normals).
     #[arg(long, value_name = "N")]
     pub mesh_smoothing: Option<u32>,
@@ -617,7 +617,8 @@ impl Outputs {
         if let (Some((probes, _, csv, average)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;
-                let values = probes.sample(&State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
+                let state = State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
+                let values = probes.sample_instant(&state);
                 // Before the first step no pressure is solved: a pressure probe's cell is empty.
                 let solved = sim.steps() > 0;
                 // An averaged column due now is its mean since its last sample.
@@ -663,7 +664,7 @@ impl Outputs {
                 let settings = r.renderer().settings();
                 crate::chart::colour_bar(&mut image, settings.color_by.label(), r.renderer().color_range(sim.scene()))?;
             }
-            image.save_with_format(&path, image::ImageFormat::Png).map_err(|e| iisph_core::Error::io(&path, std::io::Error::other(e)))?;
+            iisph_solver::save_png(&image, &path)?;
         }
         Ok(render_ms)
     }

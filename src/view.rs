@@ -2,8 +2,8 @@
 //! backend) or from the CPU arrays uploaded each frame.
 //!
 //! Mouse: drag to orbit, wheel to zoom. Keys: space pause/run, S or the right arrow one
-//! step, R reset, C the colour's field (speed, pressure, density error, vorticity), B boundary, W container, V spheres/water style,
-//! Esc quit. The title shows FPS,
+//! step, R reset, C the colour's field (speed, pressure, density error, vorticity), B
+//! boundary, W container, V spheres/water style, Esc quit. The title shows FPS,
 //! particles, iterations and the measured density error.
 
 use crate::CliError;

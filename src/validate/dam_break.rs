@@ -24,10 +24,7 @@ pub(super) fn dam_break(out: &Path, quick: bool, sweep: Option<&SweepWith>) -> R
     }
     let measured = match sweep {
         Some(with) => runs_by_sweep(out, &setups, with)?,
-        None => setups
-            .iter()
-            .map(|s| Ok(s.run(v::probe_run(Scene::load(s.scene, &s.overrides)?, s.until, Exec::Rayon)?)))
-            .collect::<Result<Vec<_>, CliError>>()?,
+        None => setups.iter().map(|s| s.simulate(Exec::Rayon)).collect::<Result<Vec<_>, _>>()?,
     };
     let mut runs = Vec::new();
     let mut csv = String::from("scene,friction,spacing,particles,T,Z,tau,H\n");

@@ -11,11 +11,12 @@
 //! The raw marching-cubes surface is bumpy at the particles' scale (one blob per particle
 //! on a flat face). It is post-processed with splashsurf_lib's own tools, as its
 //! `reconstruction_pipeline` does: the marching-cubes cleanup (Moore and Warren's vertex
-//! snapping), then weighted Laplacian smoothing of the vertices (Löschner, Böttcher,
+//! snapping), then weighted smoothing of the vertices (the weights of Löschner, Böttcher,
 //! Jeske and Bender 2023: each vertex moves by a weight from the particles' distance-
 //! weighted neighbour count around it, so the bulk is smoothed and isolated particles and
-//! thin sheets keep their volume), then Laplacian smoothing of the vertex normals, which
-//! the OBJ carries (`vn`).
+//! thin sheets keep their volume; Taubin's shrink-free steps where splashsurf takes plain
+//! Laplacian ones), then Laplacian smoothing of the vertex normals, which the OBJ carries
+//! (`vn`).
 
 use crate::{Error, Scene};
 use glam::Vec3;
@@ -35,7 +36,7 @@ pub struct MeshSettings {
     /// The surface: where the interpolated density is this fraction of the rest density.
     pub iso: f32,
     pub rest_density: f32,
-    /// Iterations of the weighted Laplacian smoothing of the vertices (0: the raw
+    /// Iterations of the weighted Taubin smoothing of the vertices (0: the raw
     /// marching-cubes surface, no cleanup, no normals).
     pub smoothing_iters: u32,
     /// Iterations of the Laplacian smoothing of the vertex normals.
@@ -249,8 +250,14 @@ fn smooth_surface(
         (surface.particle_densities.as_ref().ok_or_else(missing)?, surface.particle_neighbors.as_ref().ok_or_else(missing)?);
     // Each particle's distance-weighted neighbour count, interpolated to the vertices.
     let r2 = settings.support_radius * settings.support_radius;
-    let count: Vec<f32> =
-        neighbours.iter().enumerate().map(|(i, nl)| nl.iter().map(|&j| 1.0 - ((x[i] - x[j]).norm_squared() / r2).min(1.0)).sum()).collect();
+    let count: Vec<f32> = {
+        use rayon::prelude::*;
+        neighbours
+            .par_iter()
+            .enumerate()
+            .map(|(i, nl)| nl.iter().map(|&j| 1.0 - ((x[i] - x[j]).norm_squared() / r2).min(1.0)).sum())
+            .collect()
+    };
     let mass = settings.rest_density * 4.0 / 3.0 * std::f32::consts::PI * settings.particle_radius.powi(3);
     let interpolator = splashsurf_lib::sph_interpolation::SphInterpolator::new(x, densities, mass, settings.support_radius);
     let connectivity = post::marching_cubes_cleanup(&mut surface.mesh, &surface.grid, None, 5, false);

@@ -287,19 +287,26 @@ impl Probes {
     /// Every column's value for `state`: metres for level and front, Pa for pressure, N
     /// and N m for force (2D: per metre of depth).
     pub fn sample(&self, state: &State) -> Vec<f64> {
-        self.sample_gauges(state, false)
+        self.sample_gauges(state, |_| true)
     }
 
     /// The averaged columns' values for `state`, NaN in the others (which are not
     /// computed: a front probe sorts the particles).
     pub fn sample_averaged(&self, state: &State) -> Vec<f64> {
-        self.sample_gauges(state, true)
+        self.sample_gauges(state, |averages| averages)
     }
 
-    fn sample_gauges(&self, state: &State, averaged_only: bool) -> Vec<f64> {
+    /// The other columns' values for `state`, NaN in the averaged ones (whose samples are
+    /// their [`Average`]s, already summed over the step that ends the frame).
+    pub fn sample_instant(&self, state: &State) -> Vec<f64> {
+        self.sample_gauges(state, |averages| !averages)
+    }
+
+    /// The values of the gauges for which `wanted(averages)` holds, NaN for the others.
+    fn sample_gauges(&self, state: &State, wanted: impl Fn(bool) -> bool) -> Vec<f64> {
         let mut out = Vec::with_capacity(self.names.len());
         for (g, &(columns, averages)) in self.gauges.iter().zip(&self.gauge_columns) {
-            if averaged_only && !averages {
+            if !wanted(averages) {
                 out.extend(std::iter::repeat_n(f64::NAN, columns));
                 continue;
             }

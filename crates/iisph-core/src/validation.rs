@@ -140,9 +140,7 @@ pub fn dam_break_run(
     exec: Exec,
     overrides: &[(&str, String)],
 ) -> Result<DamBreakRun, Error> {
-    let setup = DamBreakSetup::new(scene, spacing, t_end, overrides)?;
-    let run = probe_run(Scene::load(scene, &setup.overrides)?, setup.until, exec)?;
-    Ok(setup.run(run))
+    DamBreakSetup::new(scene, spacing, t_end, overrides)?.simulate(exec)
 }
 
 /// What a dam-break run is, apart from running it: the scene's overrides (spacing, time
@@ -185,6 +183,11 @@ impl DamBreakSetup {
         let (t_scale, tau_scale) = ((2.0 * g / a).sqrt(), (g / a).sqrt());
         let friction = loaded.domain.friction;
         Ok(DamBreakSetup { scene, spacing, friction, overrides, until: t_end / t_scale, t_scale, tau_scale, a })
+    }
+
+    /// This setup run here on `exec`, sampled as `iisph run` samples probes.csv.
+    pub fn simulate(&self, exec: Exec) -> Result<DamBreakRun, Error> {
+        Ok(self.run(probe_run(Scene::load(self.scene, &self.overrides)?, self.until, exec)?))
     }
 
     /// The curves of a run of this setup: `samples` are its probes (front, column), as

@@ -540,9 +540,15 @@ impl FrameRenderer {
     /// Renders and saves a PNG; returns the render time in ms (not counting the PNG).
     pub fn save_png(&mut self, sim: &Solver, path: &Path) -> Result<f64, SolverError> {
         let ms = self.render(sim)?;
-        self.image(sim)?
-            .save_with_format(path, image::ImageFormat::Png)
-            .map_err(|e| SolverError::Core(iisph_core::Error::io(path, std::io::Error::other(e))))?;
+        save_png(&self.image(sim)?, path)?;
         Ok(ms)
     }
+}
+
+/// Writes a frame (from [`FrameRenderer::image`], drawn on or not) as a PNG file.
+#[cfg(feature = "gpu")]
+pub fn save_png(image: &image::RgbaImage, path: &Path) -> Result<(), SolverError> {
+    image
+        .save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| SolverError::Core(iisph_core::Error::io(path, std::io::Error::other(e))))
 }

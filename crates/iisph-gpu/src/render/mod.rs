@@ -431,7 +431,6 @@ impl Renderer {
         }
     }
 
-    /// The uniform for `scene`'s camera and colouring.
     /// The colour range: the settings' own, else the scene's default for the field
     /// ([`ColorBy`], H the domain height).
     pub fn color_range(&self, scene: &Scene) -> (f32, f32) {
@@ -445,6 +444,7 @@ impl Renderer {
         })
     }
 
+    /// The uniform for `scene`'s camera and colouring.
     pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
         let s = &self.settings;
         let (view, proj) = self.view_proj(scene);
@@ -677,7 +677,7 @@ fn camera_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
-/// A `width` x `height` texture of 4-byte texels copied back, rows unpadded.
+/// A `width` x `height` texture of `texel`-byte texels copied back, rows unpadded.
 fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32), texel: u32) -> Result<Vec<u8>, Error> {
     let row = padded_row(texel * w);
     let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
