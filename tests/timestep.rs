@@ -173,7 +173,9 @@ fn scenes_hold_on_the_gpu() {
 /// thrown at 6 m/s with a 20 ms step moves 0.12 m (1.3 spacings) in its first step, which
 /// is retaken as two of 10 ms. seq and rayon stay bitwise equal through the retake; the GPU
 /// (restored through the host, in a new particle order) stays within the GPU-CPU
-/// tolerance of the other tests (1e-3 spacings rms here).
+/// tolerance of the other tests (1e-3 spacings rms here). The retaken step removes the
+/// fraction dt / wanted of the existing compression, not all of it: four times the pressure
+/// in half the time failed the solved boundary's 3D tank at rest after four retakes.
 #[test]
 fn a_rejected_step_is_retaken_on_every_backend() {
     let o = [("simulation.scale", "0.4"), ("simulation.time_step", "0.02"), ("fluid.0.velocity", "[6.0, 0.0, 0.0]")];
@@ -184,6 +186,7 @@ fn a_rejected_step_is_retaken_on_every_backend() {
         let first = sim.step().unwrap();
         assert!(first.rejected >= 1, "{backend:?}: the 1.3-spacing step was not retaken: {first:?}");
         assert!(first.dt <= 0.01, "{backend:?}: the retaken step is {} s", first.dt);
+        assert_eq!(first.relax, first.dt / 0.02, "{backend:?}: the retaken step's relaxation");
         let mut t = first.dt as f64;
         for _ in 0..4 {
             t += sim.step().unwrap().dt as f64;

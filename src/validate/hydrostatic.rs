@@ -14,8 +14,9 @@ struct Tank {
     curves: [Vec<(f64, f64)>; 3],
     last: iisph_core::StepStats,
     /// What the walls read, each as a ratio to its hydrostatic value, with its goal (the
-    /// largest deviation from 1 allowed): (quantity, ratio, goal).
-    walls: Vec<(String, f64, f64)>,
+    /// largest deviation from 1 allowed; none for a reading shown beside a verdict's):
+    /// (quantity, ratio, goal).
+    walls: Vec<(String, f64, Option<f64>)>,
 }
 
 /// The submerged box of the buoyancy tank (2D, m): a fixed obstacle 0.2 m square, its
@@ -121,6 +122,12 @@ fn tank_scene(name: &str, spacing: f32, boundary_pressure: &str, with_box: bool)
             probes.push(format!(r#"{{name = "{wall}_{y}", kind = "pressure", position = [{x}, {y}{mid}], size = {size}}}"#));
         }
         probes.push(format!(r#"{{name = "{wall}", kind = "force", target = "{wall}"}}"#));
+        // The floor's boundary particles behind the wall's plane: the corner block under it.
+        let (lo, hi) = if x == 0.0 { (-1.0, 0.0) } else { (1.0, 2.0) };
+        let (zlo, zhi) = if mid.is_empty() { ("", "") } else { (", -1.0", ", 2.0") };
+        probes.push(format!(
+            r#"{{name = "{wall}_corner", kind = "force", target = "floor", min = [{lo}, -1.0{zlo}], max = [{hi}, 0.0{zhi}]}}"#
+        ));
     }
     let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
     if with_box {
@@ -136,27 +143,34 @@ fn tank_scene(name: &str, spacing: f32, boundary_pressure: &str, with_box: bool)
 }
 
 /// [`settle_tank`]'s wall readings from its probes' means (`value` by column) and the wall
-/// columns' sums `column`: (quantity, ratio to the hydrostatic value, goal).
-fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], with_box: bool) -> Vec<(String, f64, f64)> {
+/// columns' sums `column`: (quantity, ratio to the hydrostatic value, goal). Beside each
+/// side wall's force, without a goal, the force with the floor's corner block under the
+/// wall added (the floor's boundary particles behind the wall's plane, which the fluid in
+/// the corner pushes diagonally; the floor's by [`Scene::boundary_part`]'s convention):
+/// the two conventions differ by 1-3 % at this resolution (VALIDATION.md section 2b).
+fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], with_box: bool) -> Vec<(String, f64, Option<f64>)> {
     let (rho0, g) = (1000.0f64, 9.81f64);
     let level = value("level");
     let mut walls = Vec::new();
     for x in [0.25, 0.5, 0.75] {
-        walls.push((format!("floor sensor x = {x} m"), value(&format!("floor_{x}")) / (rho0 * g * level), 0.02));
+        walls.push((format!("floor sensor x = {x} m"), value(&format!("floor_{x}")) / (rho0 * g * level), Some(0.02)));
     }
     // The side walls are 1 m wide in 3D; in 2D forces are per metre.
     for (k, (wall, sign)) in [("x_min", -1.0), ("x_max", 1.0)].into_iter().enumerate() {
         for y in [0.2, 0.4, 0.6, 0.8] {
-            walls.push((format!("{wall} sensor y = {y} m"), value(&format!("{wall}_{y}")) / (rho0 * g * (level - y)), 0.02));
+            walls.push((format!("{wall} sensor y = {y} m"), value(&format!("{wall}_{y}")) / (rho0 * g * (level - y)), Some(0.02)));
         }
-        walls.push((format!("{wall} force"), sign * value(&format!("{wall}_pressure_x")) / (0.5 * rho0 * g * level * level), 0.01));
+        let (own, corner) = (sign * value(&format!("{wall}_pressure_x")), sign * value(&format!("{wall}_corner_pressure_x")));
+        let reference = 0.5 * rho0 * g * level * level;
+        walls.push((format!("{wall} force"), own / reference, Some(0.01)));
+        walls.push((format!("{wall} force with the corner block under it"), (own + corner) / reference, None));
         let (sum_p, n, sum_y) = column[k];
-        walls.push((format!("{wall} column"), sum_p / (rho0 * g * (n * level - sum_y)), 0.02));
+        walls.push((format!("{wall} column"), sum_p / (rho0 * g * (n * level - sum_y)), Some(0.02)));
     }
     if with_box {
         let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
         let v = ((bx1 - bx0) * (by1 - by0)) as f64;
-        walls.push(("box buoyancy".into(), value("box_pressure_y") / (rho0 * g * v), 0.02));
+        walls.push(("box buoyancy".into(), value("box_pressure_y") / (rho0 * g * v), Some(0.02)));
     }
     walls
 }
@@ -183,7 +197,8 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
         {
             let t = settle_tank(name, s, t_end, model, with_box, &mut series, &mut csv)?;
             for (q, r, goal) in &t.walls {
-                let _ = writeln!(table, "{dim},{model},{q},{r:.4},{goal},{}", (r - 1.0).abs() <= *goal);
+                let (goal, within) = goal.map_or((String::new(), String::new()), |g| (g.to_string(), ((r - 1.0).abs() <= g).to_string()));
+                let _ = writeln!(table, "{dim},{model},{q},{r:.4},{goal},{within}");
             }
             tanks.push((dim, model, t));
         }
@@ -219,12 +234,14 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
         .collect();
     let c = Chart { title: "Hydrostatic tank: settling", x_label: "time (s)", y_label: "m/s, %", log_x: false, log_y: true, hline: None };
     chart::save(&out.join("hydrostatic_time.png"), &c, &time_series)?;
-    let held = |t: &Tank| t.walls.iter().filter(|(_, r, goal)| (r - 1.0).abs() <= *goal).count();
-    let pass = tanks.iter().filter(|t| t.1 == default).all(|(d, _, t)| {
-        held(t) == t.walls.len() && (*d == "2D box" || ((t.gain - 1.0).abs() < 0.05 && t.last.avg_density_error <= 0.001))
-    });
+    let held = |t: &Tank| t.walls.iter().filter(|(_, r, goal)| goal.is_some_and(|g| (r - 1.0).abs() <= g)).count();
+    let judged = |t: &Tank| t.walls.iter().filter(|w| w.2.is_some()).count();
+    let pass = tanks
+        .iter()
+        .filter(|t| t.1 == default)
+        .all(|(d, _, t)| held(t) == judged(t) && (*d == "2D box" || ((t.gain - 1.0).abs() < 0.05 && t.last.avg_density_error <= 0.001)));
     let worst = |t: &Tank| {
-        let w = t.walls.iter().max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
+        let w = t.walls.iter().filter(|w| w.2.is_some()).max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
         w.map(|(q, r, _)| format!("worst: {q} {r:.3}")).unwrap_or_default()
     };
     let line: Vec<String> = tanks
@@ -240,7 +257,7 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
                     t.last.max_speed
                 )
             };
-            format!("{d} {m}: {fit}walls {} of {} within goal ({})", held(t), t.walls.len(), worst(t))
+            format!("{d} {m}: {fit}walls {} of {} within goal ({})", held(t), judged(t), worst(t))
         })
         .collect();
     Ok(Verdict { case: "hydrostatic", pass, line: format!("verdict on {default}; {}", line.join("; ")) })

@@ -109,9 +109,12 @@ pub struct StepStats {
 
 /// A step at least this fraction of the wanted one removes all the existing compression
 /// ([`Planned::relax`] = 1): every step [`plan_step`] makes to end a frame (at least half
-/// the wanted step, which may grow by 1.1 before the frame's last one: 0.5 / 1.1), and a
-/// step retaken once at half its length. Only a sliver is relaxed: the last step of an end
-/// time off the step grid, or a step retaken twice. Until 2026-12-24 this was 0.999, and a frame split in two halves
+/// the wanted step, which may grow by 1.1 before the frame's last one: 0.5 / 1.1). A
+/// sliver (the last step of an end time off the step grid) and a retaken step are
+/// relaxed, `dt / wanted`: a step retaken at half its length that had to remove all the
+/// compression, four times the pressure in half the time, failed the 3D tank of
+/// `iisph validate --cases hydrostatic` with the solved boundary at its 25th step after
+/// four retakes (it ran with 0.999). Until 2026-12-24 this was 0.999, and a frame split in two halves
 /// removed only half its compression each. The full step after them then needed 40-100
 /// iterations, shrank the wanted step and split the next frame again: a limit cycle that
 /// kept a 3D tank at rest at 0.134 m/s rms on adaptive steps with frames as long as the
@@ -376,8 +379,9 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
     let mut rejected = 0;
     loop {
         let (dt, ends_at) = plan_step(wanted, before.time, t_end, limits.min_dt);
-        // A step of at least FULL_STEP of the wanted one removes all the compression.
-        let relax = if dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
+        // A step of at least FULL_STEP of the wanted one removes all the compression, unless
+        // it is a retake.
+        let relax = if rejected == 0 && dt >= FULL_STEP * before.dt_next { 1.0 } else { (dt / before.dt_next).min(1.0) };
         let warm = warm_start(s.scene(), before.last.dt, before.last.relax, dt);
         let attempt = match s.attempt(Planned { dt, ends_at, relax, warm }) {
             Ok(a) => a,
