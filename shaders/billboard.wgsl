@@ -22,8 +22,9 @@ struct Camera {
     hide_below: f32,
     // The water style's depth splats, in radii (crates/iisph-gpu's CameraUniform).
     depth_splat: f32,
+    // kg/m^3, for the water style's spray.
+    rest_density: f32,
     pad0: f32,
-    pad1: f32,
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;

@@ -4,8 +4,9 @@
 // water.rs runs the passes):
 //
 // 1. thickness: every particle adds the chord along the view ray of a sphere twice its
-//    radius, scaled to the particle's volume, into an R16Float target (additive
-//    blending), behind the opaque container's depth: metres of water along the ray;
+//    radius, scaled to the particle's volume, into an Rg16Float target (additive
+//    blending), behind the opaque container's depth: metres of water along the ray, and
+//    in g the part of them from spray particles (by density, spray_of);
 // 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
 //    fluid), with the depth test, so the front surface wins (spheres of 1.5 radii in a 2D
 //    scene, whose one layer of discs would leave gaps);
@@ -68,9 +69,26 @@ fn thickness_spread() -> f32 {
     return THICKNESS_SPREAD * cam.depth_splat * cam.radius;
 }
 
+// A particle's density below SPRAY_DENSITY_FULL of the rest density makes it spray in
+// full, above SPRAY_DENSITY_NONE not at all. The density is a kernel-weighted count of
+// its neighbours (fluid and boundary): Ihmsen et al. 2012 classify by the neighbour count
+// (spray under 6 within the support), and the density reads the same without a count of
+// its own. At h = 2 spacings in 3D an isolated particle reads 0.32 of the rest density, a
+// chain of them 0.48, a single-layer sheet about 0.7, a block's face 0.85, its edge 0.72,
+// its corner 0.6, the water against a wall or the floor 1 (the boundary counts). So a lone
+// drop or a thread of them is spray and any water body's outline is not, however thin it
+// looks along a grazing ray.
+const SPRAY_DENSITY_FULL: f32 = 0.45;
+const SPRAY_DENSITY_NONE: f32 = 0.6;
+
+// How much of particle density `rho` (kg/m^3; 0 for a flying particle) is spray.
+fn spray_of(rho: f32) -> f32 {
+    return 1.0 - smoothstep(SPRAY_DENSITY_FULL, SPRAY_DENSITY_NONE, rho / cam.rest_density);
+}
+
 @vertex
-fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
-    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), thickness_spread()), x);
+fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(2) rho: f32) -> VsOut {
+    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(spray_of(rho), 0.0, 0.0), thickness_spread()), x);
 }
 
 @fragment
@@ -83,7 +101,9 @@ fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
     let spread = thickness_spread();
     let volume = 8.0 * cam.radius * cam.radius * cam.radius;
     let chord = 2.0 * spread * sqrt(1.0 - r2);
-    return vec4<f32>(chord * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread), 0.0, 0.0, 0.0);
+    let thickness = chord * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread);
+    // The thickness, and the part of it that is spray (the composite's spray fraction).
+    return vec4<f32>(thickness, thickness * in.color.x, 0.0, 0.0);
 }
 
 struct DepthOut {
@@ -211,11 +231,6 @@ struct CompositeOut {
     @builtin(frag_depth) depth: f32,
 };
 
-// The thickness (in spacings) below which a 3D pixel is drawn as spray in full, and above
-// which not at all (a sheet one particle thick is about one spacing).
-const SPRAY_FULL: f32 = 0.35;
-const SPRAY_NONE: f32 = 0.75;
-
 // The frame's clear colour (iisph_gpu's BACKGROUND, 26, 28, 33).
 const BACKGROUND: vec3<f32> = vec3<f32>(26.0, 28.0, 33.0) / 255.0;
 
@@ -308,12 +323,13 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     }
     let c = view_point(p, z);
     let n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
-    let thickness = textureLoad(thickness_in, p, 0).r;
-    // Spray: where the water along the ray is thinner than SPRAY_FULL spacings (an
-    // isolated particle's own splat peaks at 0.31), it is drawn as white spray, not as a
-    // tiny, dark ball of deep water; fully below SPRAY_FULL, none above SPRAY_NONE.
-    let spacing = 2.0 * cam.radius;
-    let spray = 1.0 - smoothstep(SPRAY_FULL * spacing, SPRAY_NONE * spacing, thickness);
+    let splats = textureLoad(thickness_in, p, 0);
+    let thickness = splats.r;
+    // Spray: the part of the water along the ray that spray particles (spray_of) put
+    // there is drawn white, not as tiny, dark balls of deep water. Until 2026-12-24 this
+    // was where the water was thinner than 0.35-0.75 spacings, which also whitened every
+    // grazing outline: the water's contact with the floor and the top of a tank.
+    let spray = clamp(splats.g / max(thickness, 1e-12), 0.0, 1.0);
     var out: CompositeOut;
     out.color = vec4<f32>(mix(shade(p, c, n, thickness), vec3<f32>(0.88, 0.92, 0.96), 0.85 * spray), 1.0);
     out.depth = (water.limits.w - water.limits.z * z) / z;

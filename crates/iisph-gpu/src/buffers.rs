@@ -281,8 +281,8 @@ arrays! {
     p: [F32; Fluid] + VERTEX;
     /// Each particle's index in the scene's order.
     id: [U32; Fluid];
-    /// Densities, kg/m^3 (0 outside the grid).
-    rho: [F32; Fluid];
+    /// Densities, kg/m^3 (0 outside the grid). Drawn by the water style (its spray).
+    rho: [F32; Fluid] + VERTEX;
     /// The displacement factor d_ii.
     d_ii: [Vec3; Fluid];
     /// t_i = sum_j d_ij p_j + d_ii p_i (compute_sum_dij_pj; the CPU keeps sum_j d_ij p_j).

@@ -43,6 +43,7 @@ pub struct RenderBuffers<'a> {
     pub x: &'a wgpu::Buffer,
     pub v: &'a wgpu::Buffer,
     pub p: &'a wgpu::Buffer,
+    pub rho: &'a wgpu::Buffer,
     pub n: u32,
     pub boundary: &'a wgpu::Buffer,
     pub n_boundary: u32,
@@ -913,7 +914,7 @@ impl GpuSimulation {
     /// The particle buffers, for drawing in place.
     pub fn render_buffers(&self) -> RenderBuffers<'_> {
         let b = &self.buffers;
-        RenderBuffers { x: &b.x, v: &b.v, p: &b.p, n: self.n, boundary: &b.boundary, n_boundary: self.n_boundary }
+        RenderBuffers { x: &b.x, v: &b.v, p: &b.p, rho: &b.rho, n: self.n, boundary: &b.boundary, n_boundary: self.n_boundary }
     }
 
     /// The boundary particles' positions as the GPU holds them (the still ones key-sorted,

@@ -29,8 +29,8 @@ fn camera_uniform_matches_the_wgsl_layout() {
             ("hi", offset_of!(C, hi)),
             ("hide_below", offset_of!(C, hide_below)),
             ("depth_splat", offset_of!(C, depth_splat)),
+            ("rest_density", offset_of!(C, rest_density)),
             ("pad0", offset_of!(C, pad)),
-            ("pad1", offset_of!(C, pad) + 4),
         ],
     );
 }
@@ -147,7 +147,7 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
     for _ in 0..5 {
         sim.step().unwrap();
     }
-    let iisph_core::io::Fields { x, v, p, .. } = sim.fields().unwrap();
+    let iisph_core::io::Fields { x, v, p, rho, .. } = sim.fields().unwrap();
     let boundary = scene.build().boundary_x;
     for (style, show_boundary) in [(Style::Spheres, false), (Style::Spheres, true), (Style::Water, false), (Style::Water, true)] {
         let settings = RenderSettings { width: 200, height: 120, style, show_boundary, ..Default::default() };
@@ -155,7 +155,9 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
         let mut r = Renderer::new(ctx, settings).unwrap();
         let ms = r.render(ctx, &scene, Particles::Gpu(&sim)).unwrap();
         let in_place = r.read_image(ctx).unwrap();
-        r.render(ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &boundary }).unwrap();
+        // The water style draws the densities from the pressure's slot (its spray).
+        let field = if style == Style::Water { &rho } else { &p };
+        r.render(ctx, &scene, Particles::Cpu { x: &x, v: &v, p: field, boundary: &boundary }).unwrap();
         let uploaded = r.read_image(ctx).unwrap();
         let drawn = in_place.pixels().filter(|p| p.0 != BACKGROUND).count();
         eprintln!("{style:?}, boundary shown: {show_boundary}: {drawn} pixels drawn, render {ms:.2} ms");
@@ -215,7 +217,7 @@ fn the_container_is_drawn_where_it_projects() {
         }
         let setup = scene.build();
         let (x, v) = (setup.fluid_x, setup.fluid_v);
-        let p = vec![0.0; x.len()];
+        let p = vec![scene.simulation.rest_density; x.len()];
         let mut drawn = Vec::new();
         for (style, show_container) in [(Style::Spheres, true), (Style::Spheres, false), (Style::Water, true), (Style::Water, false)] {
             let settings = RenderSettings { width: 320, height: 200, style, show_container, ..Default::default() };
@@ -243,7 +245,8 @@ fn water_style_of_a_block_at_rest_is_a_continuous_smooth_surface() {
     let scene = scene();
     let setup = scene.build();
     let (x, v) = (setup.fluid_x, setup.fluid_v);
-    let p = vec![0.0; x.len()];
+    // The field in the pressure's slot: the density in the water style, a block at rest.
+    let p = vec![scene.simulation.rest_density; x.len()];
     let (w, h) = (320usize, 200usize);
     let draw = |style| {
         let settings = RenderSettings { width: w as u32, height: h as u32, style, show_container: false, ..Default::default() };
@@ -389,12 +392,13 @@ fn water_style_thickness_is_the_path_length_through_the_water() {
     let Some(ctx) = context() else { return };
     let scene = Scene::load("hydrostatic", &[]).unwrap();
     let x = scene.build().fluid_x;
-    let (v, p) = (vec![Vec3::ZERO; x.len()], vec![0.0; x.len()]);
+    // The water style reads densities in the pressure's slot: a block at rest.
+    let (v, p) = (vec![Vec3::ZERO; x.len()], vec![scene.simulation.rest_density; x.len()]);
     let (w, h) = (320u32, 240u32);
     let settings = RenderSettings { width: w, height: h, style: Style::Water, show_container: false, ..Default::default() };
     let mut r = Renderer::new(&ctx, settings).unwrap();
     r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: &[] }).unwrap();
-    let thickness = r.read_thickness(&ctx).unwrap().unwrap();
+    let thickness: Vec<f32> = r.read_thickness(&ctx).unwrap().unwrap().iter().map(|t| t[0]).collect();
     let s = scene.simulation.spacing;
     let (lo, hi) = (Vec3::from(scene.fluids[0].min), Vec3::from(scene.fluids[0].max));
     let (view, proj) = iisph_gpu::view_projection(&scene, w as f32 / h as f32);
@@ -436,4 +440,54 @@ fn water_style_thickness_is_the_path_length_through_the_water() {
     );
     assert!((ratio - 1.0).abs() < 0.1, "the thickness is {ratio:.3} of the path length");
     assert!((absorption - 1.0).abs() < 0.1, "the absorption is {absorption:.3} of Beer-Lambert's");
+}
+
+/// The water style's spray is by each particle's density (shaders/water.wgsl, `spray_of`),
+/// not by how thin the water looks along a ray: `simple`'s block in mid-air, with the
+/// densities the CPU solver gives it after one step (0.6 of the rest density at its
+/// corners, 0.72 along its edges, 0.85 on its faces), has no spray in any pixel, its
+/// grazing outline included; a lone particle beside it (its own kernel sum, W(0) m = 0.32
+/// of the rest density) is spray through and through. The rule it replaced, water
+/// thinner than 0.35-0.75 spacings along the ray, whitened the block's outline: the
+/// count of such outline pixels is printed and must be there for the test to mean it.
+#[test]
+fn water_style_spray_is_the_isolated_particles_not_the_thin_outline() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("simple", &[]).unwrap();
+    let mut sim = iisph_core::Simulation::new(scene.clone(), iisph_core::Exec::Rayon).unwrap();
+    sim.step().unwrap();
+    let (mut x, mut rho) = (sim.positions(), sim.densities());
+    let lone = Vec3::new(5.3, 2.4, 1.5);
+    x.push(lone);
+    rho.push(scene.kernel().w_zero() * scene.particle_mass());
+    let v = vec![Vec3::ZERO; x.len()];
+    let (w, h) = (320u32, 200u32);
+    let settings = RenderSettings { width: w, height: h, style: Style::Water, show_container: false, ..Default::default() };
+    let mut r = Renderer::new(&ctx, settings).unwrap();
+    r.render(&ctx, &scene, Particles::Cpu { x: &x, v: &v, p: &rho, boundary: &[] }).unwrap();
+    let splats = r.read_thickness(&ctx).unwrap().unwrap();
+    let (px, py, radius) = project(&scene, &settings, lone, 0.5 * scene.simulation.spacing);
+    assert!(px > 0.0 && px < w as f32 && py > 0.0 && py < h as f32, "test geometry: the lone particle projects outside the image");
+    let near_lone = |i: u32, j: u32| (i as f32 + 0.5 - px).hypot(j as f32 + 0.5 - py) < 4.0 * radius + 2.0;
+    let s = scene.simulation.spacing;
+    let (mut block, mut thin, mut worst) = (0usize, 0usize, 0.0f32);
+    for j in 0..h {
+        for i in 0..w {
+            let [t, spray] = splats[(j * w + i) as usize];
+            if t <= 0.0 || near_lone(i, j) {
+                continue;
+            }
+            block += 1;
+            thin += (t < 0.75 * s) as usize;
+            worst = worst.max(spray / t);
+        }
+    }
+    let [t, spray] = splats[(py as u32 * w + px as u32) as usize];
+    eprintln!(
+        "block: {block} pixels, {thin} of them thinner than 0.75 spacings, largest spray fraction {worst:.3}; the lone particle {:.3}",
+        spray / t
+    );
+    assert!(block > 3000 && thin > 20, "test geometry: {block} block pixels, {thin} thin ones");
+    assert!(worst < 0.05, "the block's water is drawn as spray: fraction {worst:.3}");
+    assert!(t > 0.0 && spray / t > 0.99, "the lone particle is not spray: thickness {t}, spray {spray}");
 }

@@ -483,8 +483,10 @@ pub fn draw(
     match sim {
         Solver::Gpu(s) => renderer.render_into(ctx, scene, Particles::Gpu(s), target),
         Solver::Cpu(s) => {
-            let (x, v, p) = (s.positions(), s.velocities(), s.pressures());
-            renderer.render_into(ctx, scene, Particles::Cpu { x: &x, v: &v, p: &p, boundary: s.boundary().0 }, target)
+            // The water style reads the densities in the pressure's slot (its spray).
+            let field = if renderer.settings().style == Style::Water { s.densities() } else { s.pressures() };
+            let (x, v) = (s.positions(), s.velocities());
+            renderer.render_into(ctx, scene, Particles::Cpu { x: &x, v: &v, p: &field, boundary: s.boundary().0 }, target)
         }
     }
     .map_err(SolverError::from)

@@ -152,14 +152,20 @@ pub struct CameraUniform {
     /// layer of particles on a square lattice leaves gaps between discs of radius r (the
     /// diagonal half-gap is 0.71 spacings = 1.41 r).
     pub depth_splat: f32,
-    pub pad: [f32; 2],
+    /// kg/m^3: the water style's spray is where a particle's density is a small fraction
+    /// of it (shaders/water.wgsl, SPRAY_DENSITY).
+    pub rest_density: f32,
+    pub pad: f32,
 }
 
 /// Where the particles to draw are.
 pub enum Particles<'a> {
     /// The GPU solver's buffers, drawn in place.
     Gpu(&'a GpuSimulation),
-    /// CPU arrays (any order): fluid positions, velocities, pressures, and the boundary.
+    /// CPU arrays (any order): fluid positions, velocities, the field drawn in the
+    /// pressure's slot, and the boundary. That field is the pressure, or a derived colour
+    /// ([`ColorBy::derived`]) in the spheres style, and the density in the water style
+    /// (its spray), as the GPU solver's buffers give them in place.
     Cpu { x: &'a [Vec3], v: &'a [Vec3], p: &'a [f32], boundary: &'a [Vec3] },
 }
 
@@ -461,7 +467,8 @@ impl Renderer {
             hi,
             hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),
             depth_splat: if scene.is_planar() { 1.5 } else { 1.25 },
-            pad: [0.0; 2],
+            rest_density: scene.simulation.rest_density,
+            pad: 0.0,
         }
     }
 
@@ -486,7 +493,8 @@ impl Renderer {
         let (fluid, boundary) = match particles {
             Particles::Gpu(sim) => {
                 let b = sim.render_buffers();
-                ((b.x, b.v, b.p, b.n), Some((b.boundary, b.n_boundary)))
+                let field = if self.water.is_some() { b.rho } else { b.p };
+                ((b.x, b.v, field, b.n), Some((b.boundary, b.n_boundary)))
             }
             Particles::Cpu { x, .. } => {
                 let u = self.uploads.as_ref().expect("uploaded");
@@ -653,13 +661,14 @@ impl Renderer {
         Ok(Some(bytemuck::pod_collect_to_vec(&bytes)))
     }
 
-    /// The water style's thickness of the last frame (step 1 of shaders/water.wgsl: metres
-    /// of water along each pixel's ray, what the absorption acts over), row by row; None
-    /// in the spheres style.
-    pub fn read_thickness(&self, ctx: &GpuContext) -> Result<Option<Vec<f32>>, Error> {
+    /// The water style's thickness of the last frame (step 1 of shaders/water.wgsl) row by
+    /// row, each pixel's [metres of water along its ray (what the absorption acts over),
+    /// the part of them from spray particles]; None in the spheres style.
+    pub fn read_thickness(&self, ctx: &GpuContext) -> Result<Option<Vec<[f32; 2]>>, Error> {
         let Some(water) = &self.water else { return Ok(None) };
-        let bytes = read_texture(ctx, water.thickness(), (self.settings.width, self.settings.height), 2)?;
-        Ok(Some(bytes.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect()))
+        let bytes = read_texture(ctx, water.thickness(), (self.settings.width, self.settings.height), 4)?;
+        let half = |b: &[u8]| half::f16::from_le_bytes([b[0], b[1]]).to_f32();
+        Ok(Some(bytes.chunks_exact(4).map(|b| [half(&b[..2]), half(&b[2..])]).collect()))
     }
 }
 

@@ -24,8 +24,9 @@ pub const ABSORPTION: f32 = 16.0;
 const ABSORPTION_2D: f32 = 4.0;
 
 const EYE_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
-/// Blendable everywhere (R32Float blending is an optional feature).
-const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R16Float;
+/// Blendable everywhere (R32Float blending is an optional feature): the thickness, and
+/// its part from spray particles (shaders/water.wgsl, step 1).
+const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Float;
 
 /// The Rust twin of `Water` in shaders/water.wgsl (64 bytes).
 #[repr(C)]
@@ -176,7 +177,8 @@ impl Water {
         &self.scene
     }
 
-    /// The thickness target (step 1: metres of water along each pixel's ray), R16Float.
+    /// The thickness target (step 1: metres of water along each pixel's ray, then the
+    /// spray's part of them), Rg16Float.
     pub(crate) fn thickness(&self) -> &wgpu::Texture {
         &self.thickness.0
     }
