@@ -31,6 +31,12 @@ fn boundary_neighbour(s: ptr<function, Sums>, b: u32, r: vec3<f32>) {}
 fn extrapolate_boundary(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
     let threads = groups.x * groups.y * WORKGROUP_SIZE;
     for (var b = invocation(gid); b < params.n_boundary; b = b + threads) {
+        // A moving obstacle's or body's samples (after the still ones) keep p_b = 0: the
+        // mirrored p_i term alone, as on the CPU (sim.rs find_walls).
+        if moving[0] > 0u && b >= moving[1] {
+            boundary_p[b] = 0.0;
+            continue;
+        }
         var s = Sums(0.0, 0.0);
         walk_fluid(boundary[b].xyz, &s);
         boundary_p[b] = select(0.0, max(s.p / s.w, 0.0), s.w > 0.0);

@@ -232,7 +232,10 @@ fn bad_motions_are_refused_with_one_line() {
         assert!(line.contains(want) && line.lines().count() == 1, "{motion}: {line}");
     }
     let solved = Scene::from_toml("bad", &text(PUSH), &[("solver.boundary_pressure".into(), "solved".into())]).map(|_| ());
-    assert!(solved.unwrap_err().to_string().contains("need solver.boundary_pressure = \"mirrored\""));
+    assert!(solved.unwrap_err().to_string().contains("need solver.boundary_pressure = \"mirrored\" or \"extrapolated\""));
+    // The extrapolated still walls with a mirrored piston (its samples keep p_b = 0).
+    let extrapolated = Scene::from_toml("ok", &text(PUSH), &[("solver.boundary_pressure".into(), "extrapolated".into())]);
+    assert!(extrapolated.is_ok(), "{:?}", extrapolated.err());
     // A sine whose phase puts the piston onto the water at t = 0.
     let onto = Scene::from_toml("bad", &text("type = \"sine\"\nfrequency = 1.0\namplitude = [0.02, 0.0]\nphase = 90.0"), &[]).unwrap();
     let line = Simulation::new(onto, Exec::Seq).err().expect("refused").to_string();

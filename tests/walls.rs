@@ -137,3 +137,96 @@ fn bad_force_probes_name_the_problem() {
     let e = Scene::load("hydrostatic_2d", &[("solver.boundary_pressure".into(), "copied".into())]).unwrap_err().to_string();
     assert!(e.contains("unknown variant `copied`"), "{e}");
 }
+
+/// `domain.wall_sampling` keeps a wall what it is to the water: at the lattice start of the
+/// tanks (the densities of the first step, computed before anything moves), the water beside
+/// the floor and beside a side wall reads the interior's density within 0.3 %, with the walls
+/// sampled 1, 2 and 3 times a spacing, in 2D and 3D. Would fail if the finer walls were
+/// thinner or thicker than `wall_layers` spacings, off the water's plane in 2D, or their
+/// volumes calibrated on the wrong lattice.
+#[test]
+fn finer_walls_give_the_water_beside_them_its_rest_density() {
+    for (name, s) in [("hydrostatic_2d", "0.05"), ("hydrostatic", "0.1")] {
+        for r in ["1", "2", "3"] {
+            let scene = scene(name, &[("domain.wall_sampling", r), ("simulation.spacing", s)]);
+            let sp = scene.simulation.spacing;
+            let mut sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+            sim.step().unwrap();
+            let (x, rho) = (scene.build().fluid_x, sim.densities());
+            let planar = scene.is_planar();
+            let mean = |pick: &dyn Fn(glam::Vec3) -> bool| {
+                let v: Vec<f64> = x.iter().zip(&rho).filter(|(q, _)| pick(**q)).map(|(_, r)| *r as f64).collect();
+                assert!(!v.is_empty());
+                v.iter().sum::<f64>() / v.len() as f64
+            };
+            let away = |c: f32| c > 2.5 * sp && c < 1.0 - 2.5 * sp;
+            let z_away = |q: glam::Vec3| planar || away(q.z);
+            let interior = mean(&|q| away(q.x) && q.y > 2.5 * sp && q.y < 0.5 && z_away(q));
+            let floor = mean(&|q| away(q.x) && q.y < sp && z_away(q));
+            let wall = mean(&|q| q.x < sp && q.y > 2.5 * sp && q.y < 0.5 && z_away(q));
+            eprintln!("{name}, wall_sampling {r}: interior {interior:.2}, beside the floor {floor:.2}, beside the wall {wall:.2} kg/m^3");
+            for (what, v) in [("floor", floor), ("wall", wall)] {
+                assert!((v / interior - 1.0).abs() < 0.003, "{name}, wall_sampling {r}: beside the {what} {v:.2} against {interior:.2}");
+            }
+        }
+    }
+}
+
+/// Walls that do not damp a wave: the first sloshing mode of a 2D tank (1 m long, water
+/// 0.25 m deep, its surface started at rest as 2 cm cos(pi x / L), one fluid block per
+/// column of the lattice; spacing 1 cm, 2 ms steps) keeps at least 0.83 of its height from
+/// its first period to its second (0.86 measured) with the extrapolated boundary on walls
+/// sampled twice a spacing (the wave flume's setting; linear theory: no loss). The mirrored
+/// boundary on the water's lattice, the old default, keeps under 0.78 (0.73; VALIDATION.md section
+/// 6: fitted over four periods, 0.92 and 0.74 per period, SPlisHSPlasH 0.68-0.81). The
+/// signal is the end gauges' difference, (eta(0.05 L) - eta(0.95 L)) / (2 cos(0.05 pi)),
+/// and the height per period its rms over the period.
+#[test]
+fn a_standing_wave_keeps_its_height_on_fine_extrapolated_walls() {
+    let (s, length, depth, a, dt) = (0.01f64, 1.0f64, 0.25f64, 0.02f64, 0.002f64);
+    let kd = std::f64::consts::PI / length * depth;
+    let period = 2.0 * std::f64::consts::PI / (9.81 * std::f64::consts::PI / length * kd.tanh()).sqrt();
+    let columns = (length / s).round() as usize;
+    let mut text = format!(
+        "[simulation]\ndimensions = 2\nspacing = {s}\ntime_step = {dt}\nartificial_viscosity = 0.0001\n[domain]\nmin = [0.0, 0.0]\n\
+         max = [{length}, 0.5]\n"
+    );
+    for i in 0..columns {
+        let xc = (i as f64 + 0.5) * s;
+        let top = ((depth + a * (std::f64::consts::PI * xc / length).cos()) / s).round() * s;
+        text += &format!("[[fluid]]\nmin = [{}, 0.0]\nmax = [{}, {top}]\n", i as f64 * s, (i + 1) as f64 * s);
+    }
+    for (n, x) in [("left", 0.05 * length), ("right", 0.95 * length)] {
+        text += &format!("[[probe]]\nname = \"{n}\"\nkind = \"level\"\nposition = [{x}, 0.0]\n");
+    }
+    let kept = |model: &str, sampling: &str| {
+        let o = [("solver.boundary_pressure".to_string(), model.to_string()), ("domain.wall_sampling".to_string(), sampling.to_string())];
+        let scene = Scene::from_toml("standing wave", &text, &o).unwrap();
+        let probes = Probes::new(&scene);
+        let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
+        let scale = 2.0 * (0.05 * std::f64::consts::PI).cos();
+        let mut signal = Vec::new();
+        while sim.time() < 2.1 * period {
+            sim.step().unwrap();
+            let v = sim.sample_probes(&probes);
+            signal.push((v[0] - v[1]) / scale);
+        }
+        // The height over each of the first two periods: the rms of the signal over the
+        // period (robust to the other modes the stepped lattice start excites; a damped
+        // cosine's rms over a period is its mid-period height over sqrt 2).
+        let steps = (period / dt).round() as usize;
+        let rms = |n: usize| (signal[n * steps..(n + 1) * steps].iter().map(|v| v * v).sum::<f64>() / steps as f64).sqrt();
+        let (first, second) = (rms(0), rms(1));
+        let per_period = second / first;
+        eprintln!(
+            "{model}, wall_sampling {sampling}: rms height {:.1} mm over the first period, {:.1} mm over the second: {per_period:.3}",
+            1e3 * first,
+            1e3 * second
+        );
+        per_period
+    };
+    let fine = kept("extrapolated", "2");
+    let old = kept("mirrored", "1");
+    assert!(fine >= 0.83, "the wave keeps {fine:.3} of its height per period on fine extrapolated walls");
+    assert!(old < 0.78, "test contrast: the mirrored walls on the water's lattice keep {old:.3} per period");
+}

@@ -1071,10 +1071,60 @@ impl Boundary {
     }
 }
 
-/// [`wall_calibration`] for `scene`'s spacing, wall layers and dimensions.
+/// [`wall_calibration`] for `scene`'s boundary lattice (`Scene::boundary_spacing`), wall
+/// layers and dimensions; on a wall finer than the water's lattice (`domain.wall_sampling`
+/// over 1) times [`fine_wall_factor`].
 fn scene_calibration(scene: &Scene, kernel: &CubicSpline) -> f32 {
-    let sim = &scene.simulation;
-    wall_calibration(kernel, sim.spacing, scene.domain.wall_layers, sim.dimensions)
+    let (b, r) = scene.boundary_spacing();
+    let (s, layers, d) = (scene.simulation.spacing, scene.domain.wall_layers, scene.simulation.dimensions);
+    let fine = if r > 1 { fine_wall_factor(kernel, s, r, layers, d) } else { 1.0 };
+    wall_calibration(kernel, b, layers * r, d) * fine
+}
+
+/// What a flat wall `layers` spacings thick gives the water beside it, `sum_b W_ib V_b`
+/// for a particle half a spacing `s` off it on the water's lattice, with the volumes
+/// [`compute_boundary_volume`] gives its layers: on the water's lattice (r = 1) over on
+/// the wall's own lattice of `s / r`. A wall sampled at `s / r` is closer to the
+/// continuum's integral, which is not what the water's own lattice sum is: at h = 2 s in
+/// 2D the finer wall (r = 2) gave the first layer 17 % more, which made a tank at rest
+/// 2.7 % too dense beside its walls at the start and its first step fail. Scaled by this,
+/// the finer wall gives the water beside it the density it has inside, as the water's
+/// lattice does (`finer_walls_give_the_water_beside_them_its_rest_density`).
+pub fn fine_wall_factor(kernel: &CubicSpline, s: f32, r: u32, layers: u32, dimensions: u32) -> f32 {
+    let w = |d: [f64; 3]| kernel.w((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() as f32) as f64;
+    let given = |b: f64, n: i64| {
+        let reach = (kernel.h as f64 / b).ceil() as i64 + 1;
+        let depth = if dimensions == 2 { 0 } else { reach };
+        let lattice = |f: &mut dyn FnMut(i64, i64, i64)| {
+            for k in 0..n {
+                for j in -depth..=depth {
+                    for i in -reach..=reach {
+                        f(i, j, k);
+                    }
+                }
+            }
+        };
+        // Each layer's own sum sum_k W_bk (Akinci's), from its point at the origin.
+        let own: Vec<f64> = (0..n)
+            .map(|l| {
+                let mut t = 0.0;
+                lattice(&mut |i, j, k| t += w([i as f64 * b, (k - l) as f64 * b, j as f64 * b]));
+                t
+            })
+            .collect();
+        let c = own[0] * b.powi(dimensions as i32);
+        // The water particle at (s / 2, s / 2[, s / 2]) above the wall's plane, the wall's
+        // points at ((i + 1/2) b, -(k + 1/2) b[, (j + 1/2) b]).
+        let half = 0.5 * s as f64;
+        let mut total = 0.0;
+        lattice(&mut |i, j, k| {
+            let dz = if dimensions == 2 { 0.0 } else { (j as f64 + 0.5) * b - half };
+            total += c / own[k as usize] * w([(i as f64 + 0.5) * b - half, half + (k as f64 + 0.5) * b, dz]);
+        });
+        total
+    };
+    let layers = layers as i64;
+    (given(s as f64, layers) / given(s as f64 / r as f64, layers * r as i64)) as f32
 }
 
 /// A moving boundary particle at a time ([`MovingBoundary::at`]).

@@ -454,7 +454,10 @@ impl Simulation {
         }
         let a = &mut w.samples;
         a.index.clear();
-        a.index.extend((0..b.x.len() as u32).filter(|&j| w.near[j as usize]));
+        // Still samples only: a moving obstacle's or body's keep p_b = 0, and so push with
+        // the mirrored p_i term alone (an extrapolated p_b would need the wall's
+        // acceleration in its head, Adami et al. 2012, not followed yet).
+        a.index.extend((0..b.still() as u32).filter(|&j| w.near[j as usize]));
         // (An extrapolated boundary has no densities: those stay empty.)
         let gather = |to: &mut Vec<f32>, from: &[f32], index: &[u32]| {
             to.clear();

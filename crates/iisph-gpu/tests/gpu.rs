@@ -639,6 +639,22 @@ fn moving_obstacle_gpu_run_is_within_rounding_of_the_cpu_run() {
     assert_eq!(bits(&boundary), bits(cpu.boundary().0), "the GPU's piston is not where the CPU's is");
 }
 
+/// The piston tank as the wave flume runs it: the still walls extrapolated and sampled twice
+/// a spacing (`domain.wall_sampling = 2`), the moving piston mirrored (its samples keep
+/// p_b = 0, on the GPU as in sim.rs's find_walls): within rounding of the CPU run over 100
+/// steps, and every moving sample's p_b 0 on the GPU.
+#[test]
+fn a_piston_on_fine_extrapolated_walls_gpu_run_is_within_rounding_of_the_cpu_run() {
+    let Some(ctx) = context() else { return };
+    let o = [("solver.boundary_pressure".to_string(), "extrapolated".to_string()), ("domain.wall_sampling".to_string(), "2".to_string())];
+    let scene = Scene::from_toml("piston_tank", &piston_tank().to_toml(), &o).unwrap();
+    let m = scene.build().moving_x.len();
+    let (gpu, _, _) = assert_within_rounding(ctx, scene, 100);
+    let p_b = gpu.boundary_pressures().unwrap();
+    assert!(p_b[..p_b.len() - m].iter().any(|p| *p > 0.0), "no still sample has a pressure of its own");
+    assert!(p_b[p_b.len() - m..].iter().all(|p| *p == 0.0), "a moving sample has an extrapolated pressure");
+}
+
 /// A 2D tank 1 m wide and 0.6 m tall at 0.02 m, water up to `water` m, a 2 ms step for
 /// `frames` frames, and `rest` (obstacles, emitters, drains) appended.
 fn tank_2d(name: &str, water: f32, frames: u32, rest: &str) -> Scene {

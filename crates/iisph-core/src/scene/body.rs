@@ -91,10 +91,10 @@ impl Scene {
         if o.shape == Shape::Mesh && self.solid(o).mesh.is_none() {
             return Err(format!("{what}: its mesh could not be read"));
         }
-        if self.solver.boundary_pressure != crate::BoundaryPressure::Mirrored {
+        if self.solver.boundary_pressure == crate::BoundaryPressure::Solved {
             return Err(format!(
-                "obstacle {k} is a body: bodies need solver.boundary_pressure = \"mirrored\" (the solved and extrapolated \
-                 boundary pressures do not follow a moving wall yet)"
+                "obstacle {k} is a body: bodies need solver.boundary_pressure = \"mirrored\" or \"extrapolated\" (the \
+                 solved boundary pressure does not follow a moving wall yet)"
             ));
         }
         Ok(())

@@ -37,17 +37,22 @@ impl Scene {
             fluid_v.extend(std::iter::repeat_n(Vec3::ZERO, unborn));
         }
         let (dmin, dmax, dn) = self.snapped_domain();
-        let l = self.domain.wall_layers as i64;
-        // A 2D scene has no walls in z: its walls are the lines of the floor and the sides.
-        let lz = if self.is_planar() { 0 } else { l };
-        let dn = dn.map(|n| n as i64);
+        // The walls' lattice: `wall_sampling` points a spacing (`b` apart), as many times
+        // the layers; a 2D scene has no walls in z (its walls are the lines of the floor
+        // and the sides) and its one layer of particles at z = min + s / 2.
+        let (b, r) = self.boundary_spacing();
+        let l = (self.domain.wall_layers * r) as i64;
+        let planar = self.is_planar();
+        let lz = if planar { 0 } else { l };
+        let dn = [dn[0] as i64 * r as i64, dn[1] as i64 * r as i64, if planar { dn[2] as i64 } else { dn[2] as i64 * r as i64 }];
+        let z = |k: i64| if planar { (k as f32 + 0.5) * s } else { (k as f32 + 0.5) * b };
         let mut boundary_x = Vec::new();
         for k in -lz..dn[2] + lz {
             for j in -l..dn[1] {
                 for i in -l..dn[0] + l {
                     let inside = (0..dn[0]).contains(&i) && j >= 0 && (0..dn[2]).contains(&k);
                     if !inside {
-                        boundary_x.push(dmin + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        boundary_x.push(dmin + Vec3::new((i as f32 + 0.5) * b, (j as f32 + 0.5) * b, z(k)));
                     }
                 }
             }
@@ -69,21 +74,28 @@ impl Scene {
     /// lattice inside a box's faces, or a curved solid's surface samples.
     fn obstacle_samples(&self, o: &super::Obstacle) -> Vec<Vec3> {
         let s = self.simulation.spacing;
-        let l = self.domain.wall_layers as i64;
+        let (b, r) = self.boundary_spacing();
+        let layers = self.domain.wall_layers * r;
         if !o.shape.is_box() {
-            return self.solid(o).samples(s, self.domain.wall_layers);
+            return self.solid(o).samples(b, layers);
         }
+        let l = layers as i64;
         let (min, max) = self.extent(o.min, o.max);
-        let e = (max - min) / s;
-        let n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
-        let shell = |c: i64, n: i64| c < l || c >= n - l;
         let planar = self.is_planar();
+        let e = (max - min) / b;
+        let mut n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
+        if planar {
+            // One layer of particles in z, at the fluid's.
+            n[2] = (((max - min).z / s).round() as i64).max(1);
+        }
+        let shell = |c: i64, n: i64| c < l || c >= n - l;
+        let z = |k: i64| if planar { (k as f32 + 0.5) * s } else { (k as f32 + 0.5) * b };
         let mut out = Vec::new();
         for k in 0..n[2] {
             for j in 0..n[1] {
                 for i in 0..n[0] {
                     if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
-                        out.push(min + (Vec3::new(i as f32, j as f32, k as f32) + 0.5) * s);
+                        out.push(min + Vec3::new((i as f32 + 0.5) * b, (j as f32 + 0.5) * b, z(k)));
                     }
                 }
             }

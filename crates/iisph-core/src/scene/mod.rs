@@ -320,6 +320,12 @@ impl Scene {
     fn axes(&self) -> std::ops::Range<usize> {
         0..self.simulation.dimensions.min(3) as usize
     }
+    /// The boundary particles' spacing, m, and how many of them a fluid spacing holds
+    /// (`domain.wall_sampling`): `spacing / wall_sampling`.
+    pub fn boundary_spacing(&self) -> (f32, u32) {
+        let r = self.domain.wall_sampling.max(1);
+        (self.simulation.spacing / r as f32, r)
+    }
 
     /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
     pub(crate) fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
@@ -491,6 +497,12 @@ mod tests {
         // 120 x 60 spacings inside two layers of floor and side walls.
         assert_eq!(setup.boundary_x.len(), (120 + 4) * (60 + 2) - 120 * 60);
         assert_eq!(s.wall_estimate(), setup.boundary_x.len() as u64);
+        // Sampled twice a spacing: four lines of twice the points, still in the plane.
+        let fine = Scene::load("dam_break_mm_2d", &[("domain.wall_sampling".into(), "2".into())]).unwrap();
+        let fine_x = fine.build().boundary_x;
+        assert_eq!(fine_x.len(), (240 + 8) * (120 + 4) - 240 * 120);
+        assert_eq!(fine.wall_estimate(), fine_x.len() as u64);
+        assert!(fine_x.iter().all(|p| p.z == 0.0));
         assert_eq!(s.fluid_estimate(), 800);
         assert_eq!(s.grid_geometry().unwrap().dims[2], 1);
         assert_eq!(s.particle_mass(), 1000.0 * 0.02 * 0.02);

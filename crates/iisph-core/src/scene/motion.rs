@@ -280,10 +280,10 @@ impl Scene {
         for k in (0..self.obstacles.len()).filter(|&k| self.obstacles[k].motion.is_some()) {
             let path = self.path_of(k).expect("moves");
             path.check(self, k)?;
-            if self.solver.boundary_pressure != crate::BoundaryPressure::Mirrored {
+            if self.solver.boundary_pressure == crate::BoundaryPressure::Solved {
                 return Err(format!(
-                    "obstacle {k} moves: moving obstacles need solver.boundary_pressure = \"mirrored\" (the solved and \
-                     extrapolated boundary pressures do not follow a moving wall yet)"
+                    "obstacle {k} moves: moving obstacles need solver.boundary_pressure = \"mirrored\" or \"extrapolated\" \
+                     (the solved boundary pressure does not follow a moving wall yet)"
                 ));
             }
             let o = &self.obstacles[k];

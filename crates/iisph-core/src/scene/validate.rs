@@ -153,6 +153,9 @@ impl Scene {
         if !(1..=4).contains(&d.wall_layers) {
             return Err(format!("domain.wall_layers must be 1 to 4, got {}", d.wall_layers));
         }
+        if !(1..=4).contains(&d.wall_sampling) {
+            return Err(format!("domain.wall_sampling must be 1 to 4 boundary particles per spacing, got {}", d.wall_sampling));
+        }
         let (_, _, dn) = self.snapped_domain();
         if self.axes().any(|a| dn[a] < 2) {
             return Err(format!(
@@ -426,10 +429,11 @@ impl Scene {
             // The f32 -> u32 conversion saturated: the true count is larger still.
             return u64::MAX;
         }
-        let l = self.domain.wall_layers as u128;
-        // A 2D scene has no walls in z.
-        let lz = if self.is_planar() { 0 } else { l };
-        let n = dn.map(|n| n as u128);
+        let r = self.domain.wall_sampling as u128;
+        let l = self.domain.wall_layers as u128 * r;
+        // A 2D scene has no walls in z (and one layer of particles in it).
+        let (lz, rz) = if self.is_planar() { (0, 1) } else { (l, r) };
+        let n = [dn[0] as u128 * r, dn[1] as u128 * r, dn[2] as u128 * rz];
         let outer = (n[0] + 2 * l) * (n[2] + 2 * lz) * (n[1] + l);
         saturate(outer - n[0] * n[1] * n[2])
     }
