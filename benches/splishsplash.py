@@ -331,6 +331,20 @@ def compression(tool, scene_path, x, scale, work, tag):
 # SPlisHSPlasH worker (runs in its own process, with pysplishsplash)
 # ----------------------------------------------------------------------------------------
 
+def start_simulator(sph, scene, work, stop_at):
+    """SPlisHSPlasH started headless on the scene dict `scene` (written to WORK/scene.json):
+    its SimulatorBase, Simulation, fluid model 0, time step and TimeManager."""
+    scene_file = os.path.join(work, "scene.json")
+    with open(scene_file, "w") as f:
+        json.dump(scene, f, indent=1)
+    base = sph.Exec.SimulatorBase()
+    base.init(sceneFile=scene_file, useCache=False, outputDir=os.path.join(work, "sph_output"),
+              initialPause=False, useGui=False, stopAt=stop_at)
+    base.initSimulation()
+    sim = sph.Simulation.getCurrent()
+    return base, sim, sim.getFluidModel(0), sim.getTimeStep(), sph.TimeManager.getCurrent()
+
+
 def sph_worker(config_path):
     with open(config_path) as f:
         cfg = json.load(f)
@@ -387,18 +401,7 @@ def sph_worker(config_path):
             "scale": [1, 1, 1],
         }],
     }
-    scene_file = os.path.join(work, "scene.json")
-    with open(scene_file, "w") as f:
-        json.dump(scene, f, indent=1)
-
-    base = sph.Exec.SimulatorBase()
-    base.init(sceneFile=scene_file, useCache=False, outputDir=os.path.join(work, "sph_output"),
-              initialPause=False, useGui=False, stopAt=(steps - 0.5) * dt)
-    base.initSimulation()
-    sim = sph.Simulation.getCurrent()
-    fm = sim.getFluidModel(0)
-    ts = sim.getTimeStep()
-    tm = sph.TimeManager.getCurrent()
+    base, sim, fm, ts, tm = start_simulator(sph, scene, work, (steps - 0.5) * dt)
     n = fm.numActiveParticles()
     facts = {"fluid_particles": n}
 

@@ -39,6 +39,10 @@ ln|extremum| against time: gamma; log decrement delta = gamma T, ratio per perio
 exp(-delta)); the extremum at t = 0 is left out. A damped-cosine fit (variable projection,
 grid refined) of A1 is printed too.
 
+`--boundary-pressure` and `--wall-sampling` set ours' solver.boundary_pressure and
+domain.wall_sampling (VALIDATION.md section 6b): at s 0.01, dt 2 ms, nu 1e-4 the ratio
+per period is 0.737 (mirrored, 1), 0.853 (mirrored, 2), 0.600 (extrapolated, 1) and 0.923
+(extrapolated, 2, the wave flume's setting).
 `--reanalyse` prints the table again from the levels kept in --work (no runs);
 `--sph-boundary-volume akinci` keeps SPlisHSPlasH's own boundary volumes (1 / sum W, 1.19
 times ours at a flat wall); `--time-steps` sets dt per spacing (default 0.2 s/m x s).
@@ -65,8 +69,9 @@ import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SYSTEM_GLDISPATCH = "/lib/x86_64-linux-gnu/libGLdispatch.so.0"
+# The peer benchmark's helpers: its constants, the PLY types, the bgeo and box writers.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from splishsplash import PLY_TYPES, ROOT, SYSTEM_GLDISPATCH, start_simulator, write_bgeo, write_box_obj  # noqa: E402
 G = 9.81
 f32 = np.float32
 
@@ -247,11 +252,6 @@ def theory(L, depth):
 # Files
 # ----------------------------------------------------------------------------------------
 
-PLY_TYPES = {"float": "<f4", "float32": "<f4", "double": "<f8", "uint": "<u4", "uint32": "<u4",
-             "int": "<i4", "int32": "<i4", "uchar": "u1", "uint8": "u1", "char": "i1", "short": "<i2",
-             "ushort": "<u2"}
-
-
 def read_ply(path):
     with open(path, "rb") as f:
         data = f.read()
@@ -275,34 +275,6 @@ def read_ply(path):
     a = np.frombuffer(data, dtype=np.dtype(props), count=n, offset=end)
     return np.stack([a["x"], a["y"], a["z"]], 1).astype(f32), t
 
-
-def write_bgeo(path, x):
-    """Houdini bgeo v5 (the subset Partio's readBGEO reads): points only, gzip."""
-    x = np.asarray(x, f32)
-    n = len(x)
-    head = struct.pack(">4scii", b"Bgeo", b"V", 5, n) + struct.pack(">7i", 0, 0, 0, 0, 0, 0, 0)
-    pts = np.empty((n, 4), ">f4")
-    pts[:, :3] = x
-    pts[:, 3] = 1.0
-    with gzip.open(path, "wb", compresslevel=1) as f:
-        f.write(head)
-        f.write(pts.tobytes())
-        f.write(b"\x00\xff")
-
-
-def write_box_obj(path, lo, hi):
-    v = [(x, y, z) for z in (lo[2], hi[2]) for y in (lo[1], hi[1]) for x in (lo[0], hi[0])]
-    faces = [(1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6)]
-    with open(path, "w") as f:
-        for p in v:
-            f.write("v %.6f %.6f %.6f\n" % p)
-        for a, b, c, d in faces:
-            f.write(f"f {a} {b} {c}\nf {a} {c} {d}\n")
-
-
-# ----------------------------------------------------------------------------------------
-# SPlisHSPlasH worker (own process, pysplishsplash)
-# ----------------------------------------------------------------------------------------
 
 
 def sph_worker(config_path):
@@ -337,18 +309,7 @@ def sph_worker(config_path):
         }],
         "FluidModels": [{"id": "Fluid", "particleFile": "fluid.bgeo", "translation": [0, 0, 0], "scale": [1, 1, 1]}],
     }
-    scene_file = os.path.join(work, "scene.json")
-    with open(scene_file, "w") as f:
-        json.dump(scene, f, indent=1)
-
-    base = sph.Exec.SimulatorBase()
-    base.init(sceneFile=scene_file, useCache=False, outputDir=os.path.join(work, "sph_output"),
-              initialPause=False, useGui=False, stopAt=(steps - 0.5) * dt)
-    base.initSimulation()
-    sim = sph.Simulation.getCurrent()
-    fm = sim.getFluidModel(0)
-    ts = sim.getTimeStep()
-    tm = sph.TimeManager.getCurrent()
+    base, sim, fm, ts, tm = start_simulator(sph, scene, work, (steps - 0.5) * dt)
     n = fm.numActiveParticles()
     # the JSON's maxError / iteration bounds do not reach the time step here (it reads back
     # its default 0.01 %): set them through the API and read them back
