@@ -276,7 +276,6 @@ def read_ply(path):
     return np.stack([a["x"], a["y"], a["z"]], 1).astype(f32), t
 
 
-
 def sph_worker(config_path):
     with open(config_path) as f:
         cfg = json.load(f)
