@@ -175,6 +175,11 @@ fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], wit
     walls
 }
 
+/// Whether a wall reading's ratio `r` is within its goal; None for a reading without one.
+fn within(r: f64, goal: Option<f64>) -> Option<bool> {
+    goal.map(|g| (r - 1.0).abs() <= g)
+}
+
 /// The hydrostatic tank in 3D and in 2D with each boundary model
 /// (`solver.boundary_pressure`), and the 2D tank with a submerged box: the settled pressure
 /// against rho0 g depth, the settling in time, and what the walls read ([`settle_tank`],
@@ -197,8 +202,9 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
         {
             let t = settle_tank(name, s, t_end, model, with_box, &mut series, &mut csv)?;
             for (q, r, goal) in &t.walls {
-                let (goal, within) = goal.map_or((String::new(), String::new()), |g| (g.to_string(), ((r - 1.0).abs() <= g).to_string()));
-                let _ = writeln!(table, "{dim},{model},{q},{r:.4},{goal},{within}");
+                let show = |v: Option<String>| v.unwrap_or_default();
+                let (g, w) = (show(goal.map(|g| g.to_string())), show(within(*r, *goal).map(|w| w.to_string())));
+                let _ = writeln!(table, "{dim},{model},{q},{r:.4},{g},{w}");
             }
             tanks.push((dim, model, t));
         }
@@ -234,7 +240,7 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
         .collect();
     let c = Chart { title: "Hydrostatic tank: settling", x_label: "time (s)", y_label: "m/s, %", log_x: false, log_y: true, hline: None };
     chart::save(&out.join("hydrostatic_time.png"), &c, &time_series)?;
-    let held = |t: &Tank| t.walls.iter().filter(|(_, r, goal)| goal.is_some_and(|g| (r - 1.0).abs() <= g)).count();
+    let held = |t: &Tank| t.walls.iter().filter(|(_, r, goal)| within(*r, *goal) == Some(true)).count();
     let judged = |t: &Tank| t.walls.iter().filter(|w| w.2.is_some()).count();
     let pass = tanks
         .iter()

@@ -381,7 +381,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         let (dt, ends_at) = plan_step(wanted, before.time, t_end, limits.min_dt);
         // A step of at least FULL_STEP of the wanted one removes all the compression, unless
         // it is a retake.
-        let relax = if rejected == 0 && dt >= FULL_STEP * before.dt_next { 1.0 } else { (dt / before.dt_next).min(1.0) };
+        let relax = if rejected == 0 && dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
         let warm = warm_start(s.scene(), before.last.dt, before.last.relax, dt);
         let attempt = match s.attempt(Planned { dt, ends_at, relax, warm }) {
             Ok(a) => a,

@@ -484,7 +484,7 @@ pub fn draw(
         Solver::Gpu(s) => renderer.render_into(ctx, scene, Particles::Gpu(s), target),
         Solver::Cpu(s) => {
             // The water style reads the densities in the pressure's slot (its spray).
-            let field = if renderer.settings().style == Style::Water { s.densities() } else { s.pressures() };
+            let field = if renderer.draws_densities() { s.densities() } else { s.pressures() };
             let (x, v) = (s.positions(), s.velocities());
             renderer.render_into(ctx, scene, Particles::Cpu { x: &x, v: &v, p: &field, boundary: s.boundary().0 }, target)
         }

@@ -36,15 +36,14 @@ impl Scene {
             fluid_x.extend(std::iter::repeat_n(super::parking(self, bottom), unborn));
             fluid_v.extend(std::iter::repeat_n(Vec3::ZERO, unborn));
         }
-        let (dmin, dmax, dn) = self.snapped_domain();
+        let (dmin, dmax, _) = self.snapped_domain();
         // The walls' lattice: `wall_sampling` points a spacing (`b` apart), as many times
         // the layers; a 2D scene has no walls in z (its walls are the lines of the floor
         // and the sides) and its one layer of particles at z = min + s / 2.
-        let (b, r) = self.boundary_spacing();
-        let l = (self.domain.wall_layers * r) as i64;
+        let (b, _) = self.boundary_spacing();
+        let (dn, l, lz) = self.wall_lattice();
+        let (dn, l, lz) = (dn.map(|n| n as i64), l as i64, lz as i64);
         let planar = self.is_planar();
-        let lz = if planar { 0 } else { l };
-        let dn = [dn[0] as i64 * r as i64, dn[1] as i64 * r as i64, if planar { dn[2] as i64 } else { dn[2] as i64 * r as i64 }];
         let z = |k: i64| if planar { (k as f32 + 0.5) * s } else { (k as f32 + 0.5) * b };
         let mut boundary_x = Vec::new();
         for k in -lz..dn[2] + lz {

@@ -327,6 +327,19 @@ impl Scene {
         (self.simulation.spacing / r as f32, r)
     }
 
+    /// The walls' lattice, in boundary spacings ([`Self::boundary_spacing`]): the domain's
+    /// cells per axis, the walls' layers in x and y, and in z (none in 2D, whose one layer
+    /// of particles in z is not refined). [`Self::build`] places the walls on it and
+    /// [`Self::wall_estimate`] counts them from it.
+    pub(crate) fn wall_lattice(&self) -> ([u64; 3], u64, u64) {
+        let (_, _, dn) = self.snapped_domain();
+        let r = self.domain.wall_sampling.max(1) as u64;
+        let l = self.domain.wall_layers as u64 * r;
+        let planar = self.is_planar();
+        let rz = if planar { 1 } else { r };
+        ([dn[0] as u64 * r, dn[1] as u64 * r, dn[2] as u64 * rz], l, if planar { 0 } else { l })
+    }
+
     /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
     pub(crate) fn snapped_domain(&self) -> (Vec3, Vec3, [u32; 3]) {
         let s = self.simulation.spacing;

@@ -429,11 +429,8 @@ impl Scene {
             // The f32 -> u32 conversion saturated: the true count is larger still.
             return u64::MAX;
         }
-        let r = self.domain.wall_sampling as u128;
-        let l = self.domain.wall_layers as u128 * r;
-        // A 2D scene has no walls in z (and one layer of particles in it).
-        let (lz, rz) = if self.is_planar() { (0, 1) } else { (l, r) };
-        let n = [dn[0] as u128 * r, dn[1] as u128 * r, dn[2] as u128 * rz];
+        let (n, l, lz) = self.wall_lattice();
+        let (n, l, lz) = (n.map(|n| n as u128), l as u128, lz as u128);
         let outer = (n[0] + 2 * l) * (n[2] + 2 * lz) * (n[1] + l);
         saturate(outer - n[0] * n[1] * n[2])
     }

@@ -153,7 +153,7 @@ pub struct CameraUniform {
     /// diagonal half-gap is 0.71 spacings = 1.41 r).
     pub depth_splat: f32,
     /// kg/m^3: the water style's spray is where a particle's density is a small fraction
-    /// of it (shaders/water.wgsl, SPRAY_DENSITY).
+    /// of it (shaders/water.wgsl, `spray_of`).
     pub rest_density: f32,
     pub pad: f32,
 }
@@ -450,6 +450,13 @@ impl Renderer {
         })
     }
 
+    /// Whether the field in the pressure's slot is the density (the water style's spray,
+    /// [`Particles::Cpu`]): the GPU solver's buffer drawn in place, or what a CPU solver
+    /// must hand over.
+    pub fn draws_densities(&self) -> bool {
+        self.water.is_some()
+    }
+
     /// The uniform for `scene`'s camera and colouring.
     pub fn camera_uniform(&self, scene: &Scene) -> CameraUniform {
         let s = &self.settings;
@@ -493,7 +500,7 @@ impl Renderer {
         let (fluid, boundary) = match particles {
             Particles::Gpu(sim) => {
                 let b = sim.render_buffers();
-                let field = if self.water.is_some() { b.rho } else { b.p };
+                let field = if self.draws_densities() { b.rho } else { b.p };
                 ((b.x, b.v, field, b.n), Some((b.boundary, b.n_boundary)))
             }
             Particles::Cpu { x, .. } => {
