@@ -52,6 +52,9 @@ struct Params {
     n_drains: u32,
     _pad2: u32,
     drains: array<vec4<f32>, 16>,
+    // The walls' back halves (iisph_core::scene::BreachZone): inner min, inner max, outer
+    // min, outer max.
+    breach: array<vec4<f32>, 4>,
 }
 
 // Bindings 0 and 1 of every solver pass (iisph_gpu's pass table declares them first).

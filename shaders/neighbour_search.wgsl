@@ -30,6 +30,13 @@ fn in_drain(q: vec3<f32>) -> bool {
     return false;
 }
 
+// In the walls' back halves (iisph_core::scene::BreachZone::holds).
+fn in_breach(q: vec3<f32>) -> bool {
+    let inner = all(q >= params.breach[0].xyz) && all(q <= params.breach[1].xyz);
+    let outer = all(q >= params.breach[2].xyz) && all(q <= params.breach[3].xyz);
+    return outer && !inner;
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = invocation(gid);
@@ -55,6 +62,9 @@ fn compute_keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     if (key < DRAINED_KEY && !(all(q >= params.box_min) && all(q <= params.box_max))) {
         atomicAdd(&stats[STAT_OUTSIDE], 1u);
+    }
+    if (key < DRAINED_KEY && in_breach(q)) {
+        atomicAdd(&stats[STAT_BREACHED], 1u);
     }
     keys[i] = key;
     values[i] = i;

@@ -27,6 +27,7 @@ struct SolveStats {
     lost: u32,
     outside: u32,
     drained: u32,
+    breached: u32,
 }
 
 @group(0) @binding(2) var<storage, read_write> stats: SolveStats;

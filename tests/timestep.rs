@@ -273,3 +273,34 @@ fn a_tank_at_rest_settles_on_adaptive_steps_as_long_as_its_frames() {
     assert!(rms < 0.07, "the tank stays restless on adaptive steps: {rms:.4} m/s rms");
     assert!(most < 30, "a step needed {most} iterations");
 }
+
+/// The walls' back halves (`Scene::breach_zone`, where a step is retaken) are counted alike
+/// on every backend: the 2D tank's water with its first column set into its left wall, at
+/// rest (the counts come from the search that follows `set_state`), row by row 0.4
+/// spacings into the wall (its front half), 1.4 (its back half: counted) and as far but
+/// above the wall top (water splashing over it).
+#[test]
+fn water_in_a_walls_back_half_is_counted_on_every_backend() {
+    let scene = load("hydrostatic_2d", &[]);
+    let s = scene.simulation.spacing;
+    let zone = scene.breach_zone();
+    let mut counts = Vec::new();
+    for backend in [Backend::Seq, Backend::Rayon, Backend::Gpu] {
+        let Some(mut sim) = solver(backend, &scene, &format!("{backend:?}")) else { continue };
+        let f = sim.fields().unwrap();
+        let (mut x, v) = (f.x, f.v);
+        for p in x.iter_mut().filter(|p| p.x < s) {
+            let row = (p.y / s) as u32;
+            p.x -= if row.is_multiple_of(3) { 0.9 * s } else { 1.9 * s };
+            if row % 3 == 2 {
+                p.y += scene.domain.max[1];
+            }
+        }
+        let expected = x.iter().filter(|&&p| zone.holds(p)).count() as u32;
+        assert_eq!(expected, 7, "the back half holds every third row of the first column");
+        sim.set_state(&x, &v).unwrap();
+        counts.push((backend, sim.last_stats().breached));
+        assert_eq!(sim.last_stats().breached, expected, "{backend:?}");
+    }
+    eprintln!("breached: {counts:?}");
+}

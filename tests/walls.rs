@@ -230,3 +230,25 @@ fn a_standing_wave_keeps_its_height_on_fine_extrapolated_walls() {
     assert!(fine >= 0.83, "the wave keeps {fine:.3} of its height per period on fine extrapolated walls");
     assert!(old < 0.78, "test contrast: the mirrored walls on the water's lattice keep {old:.3} per period");
 }
+
+/// Finer walls hold an impact as the water's lattice does: `simple` to 0.8 s (the block
+/// lands at 4.9 m/s and throws sheets up the walls at 20-35 m/s) with the walls sampled
+/// twice a spacing loses no water and leaves none in a wall. With the finer wall's first
+/// layer at a quarter spacing under its face (until 2026-12-24) it was as soft as the
+/// continuum: 2 533 particles went through the walls and the floor and the run exited 0;
+/// now every such step is retaken (`StepStats::breached`), so the run would fail instead.
+#[test]
+fn finer_walls_hold_the_simple_impact() {
+    let scene = scene("simple", &[("domain.wall_sampling", "2"), ("simulation.end_time", "0.8")]);
+    let mut sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+    let zone = scene.breach_zone();
+    while sim.time() < 0.8 - 1e-9 {
+        let st = sim.step_until(0.8).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((st.lost, st.breached), (0, 0), "at {:.3} s", sim.time());
+    }
+    let x = sim.positions();
+    let (lo, hi) = scene.domain_box();
+    let past = x.iter().filter(|p| p.y < hi.y && !(p.cmpge(lo).all() && p.cmple(hi).all())).count();
+    eprintln!("simple on walls sampled twice a spacing: {past} particles outside the box below the wall tops, none in a wall");
+    assert_eq!(x.iter().filter(|&&p| zone.holds(p)).count(), 0);
+}

@@ -1078,13 +1078,14 @@ fn scene_calibration(scene: &Scene, kernel: &CubicSpline) -> f32 {
     let (b, r) = scene.boundary_spacing();
     let (s, layers, d) = (scene.simulation.spacing, scene.domain.wall_layers, scene.simulation.dimensions);
     let fine = if r > 1 { fine_wall_factor(kernel, s, r, layers, d) } else { 1.0 };
-    wall_calibration(kernel, b, layers * r, d) * fine
+    wall_calibration(kernel, b, scene.lattice_layers(), d) * fine
 }
 
 /// What a flat wall `layers` spacings thick gives the water beside it, `sum_b W_ib V_b`
 /// for a particle half a spacing `s` off it on the water's lattice, with the volumes
 /// [`compute_boundary_volume`] gives its layers: on the water's lattice (r = 1) over on
-/// the wall's own lattice of `s / r`. A wall sampled at `s / r` is closer to the
+/// the wall's own lattice of `s / r` (`(layers - 1) r + 1` layers, the first half a
+/// spacing under the face: `scene::WallLattice`). A wall sampled at `s / r` is closer to the
 /// continuum's integral, which is not what the water's own lattice sum is: at h = 2 s in
 /// 2D the finer wall (r = 2) gave the first layer 17 % more, which made a tank at rest
 /// 2.7 % too dense beside its walls at the start and its first step fail. Scaled by this,
@@ -1113,18 +1114,19 @@ pub fn fine_wall_factor(kernel: &CubicSpline, s: f32, r: u32, layers: u32, dimen
             })
             .collect();
         let c = own[0] * b.powi(dimensions as i32);
-        // The water particle at (s / 2, s / 2[, s / 2]) above the wall's plane, the wall's
-        // points at ((i + 1/2) b, -(k + 1/2) b[, (j + 1/2) b]).
-        let half = 0.5 * s as f64;
+        // The water particle half a spacing above the wall's plane, the wall's points on
+        // the water's lattice refined (`scene::WallLattice`): i b and j b across, its first
+        // layer half a spacing under the plane, where the water's lattice puts its own.
+        let s = s as f64;
         let mut total = 0.0;
         lattice(&mut |i, j, k| {
-            let dz = if dimensions == 2 { 0.0 } else { (j as f64 + 0.5) * b - half };
-            total += c / own[k as usize] * w([(i as f64 + 0.5) * b - half, half + (k as f64 + 0.5) * b, dz]);
+            let dz = if dimensions == 2 { 0.0 } else { j as f64 * b };
+            total += c / own[k as usize] * w([i as f64 * b, s + k as f64 * b, dz]);
         });
         total
     };
     let layers = layers as i64;
-    (given(s as f64, layers) / given(s as f64 / r as f64, layers * r as i64)) as f32
+    (given(s as f64, layers) / given(s as f64 / r as f64, (layers - 1) * r as i64 + 1)) as f32
 }
 
 /// A moving boundary particle at a time ([`MovingBoundary::at`]).

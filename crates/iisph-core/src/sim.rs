@@ -222,6 +222,8 @@ pub struct Simulation {
     flow: Flow,
     /// Particles outside the box (flying or above the walls) after the last search.
     outside: u32,
+    /// Particles in the walls' back halves after the last search (`StepStats::breached`).
+    breached: u32,
     /// Steps, time, the wanted step, the solver target and the last step's statistics
     /// (`params.dt` is the step actually taken).
     clock: Clock,
@@ -306,6 +308,7 @@ impl Simulation {
             born: flow.initial as usize,
             flow,
             outside: 0,
+            breached: 0,
             clock,
             good: Good::default(),
             walls: Walls::default(),
@@ -428,8 +431,13 @@ impl Simulation {
         self.drained = keys.partition_point(|k| k[0] < LOST_KEY);
         f.v[self.moving..].fill(Vec3::ZERO);
         let (lo, hi, x) = (self.world.box_min, self.world.box_max, &f.x);
-        let outside = exec.map_chunks(self.moving, |r| x[r].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count());
-        self.outside = outside.iter().sum::<usize>() as u32;
+        let breach = self.world.breach;
+        let counts = exec.map_chunks(self.moving, |r| {
+            let outside = x[r.clone()].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count();
+            (outside, x[r].iter().filter(|&&p| breach.holds(p)).count())
+        });
+        self.outside = counts.iter().map(|c| c.0).sum::<usize>() as u32;
+        self.breached = counts.iter().map(|c| c.1).sum::<usize>() as u32;
         self.fluid_ranges.build(exec, n, |i| keys[i][0]);
         self.timer.lap("neighbour_sort");
         let (w, x) = (&self.world, &self.f.x[..self.active]);
@@ -553,6 +561,7 @@ impl Simulation {
             max_density_error: err.max,
             max_speed: motion.max_speed.max(wall_speed),
             escaped: self.outside,
+            breached: self.breached,
             lost: self.lost(),
             drained: self.drained(),
             hit_max_iterations: hit_max,
@@ -859,6 +868,7 @@ impl Simulation {
         last.avg_density_error = err.mean();
         last.max_density_error = err.max;
         last.escaped = self.outside;
+        last.breached = self.breached;
         last.lost = lost;
         last.drained = drained;
     }

@@ -16,8 +16,10 @@
 //!   SPlisHSPlasH's iteration feedback, in `[min_time_step, max_time_step]`.
 //! - **The check** ([`Limits::judge`]): an IISPH step whose *measured* mean compression is
 //!   above [`REJECT_DENSITY`] times eta, or any step that moved its fastest particle more
-//!   than [`MAX_MOVE`] spacings, or whose largest speed is above the scene's speed limit
-//!   ([`Scene::speed_limit`], a net for garbage velocities), is rejected: the state before it is restored and the step retaken with half
+//!   than [`MAX_MOVE`] spacings (half the walls' thickness where that is less), or that put fluid past the middle of a wall or the floor
+//!   ([`crate::scene::BreachZone`]: it would leak through), or whose largest speed is above
+//!   the scene's speed limit ([`Scene::speed_limit`], a net for garbage velocities), is
+//!   rejected: the state before it is restored and the step retaken with half
 //!   the time step, up to `simulation.max_retakes` ([`MAX_RETAKES`]) times and not below
 //!   [`Limits::min_dt`]; then the
 //!   run fails ([`SimulationFailure::Rejected`]) with the last good state kept. A
@@ -90,6 +92,11 @@ pub struct StepStats {
     pub escaped: u32,
     /// Fluid particles removed for good so far: fallen below the floor outside the walls.
     pub lost: u32,
+    /// Fluid particles past the middle of a wall or the floor after the step
+    /// ([`crate::scene::BreachZone`]): through it, or on their way. A step that raises it
+    /// is retaken, so an accepted step has none (unless `simulation.check_steps` is off or
+    /// a state set from outside put them there).
+    pub breached: u32,
     /// Fluid particles removed by the drains so far (`[[drain]]`).
     pub drained: u32,
     /// The pressure solve stopped at max_iterations without reaching eta.
@@ -226,17 +233,29 @@ pub struct Planned {
 /// The warm start of a step of `dt` after an accepted one of `last` s that removed the
 /// fraction `relax` of the compression (0: no step yet). A step's pressure is `relax C /
 /// last^2` for the compression `C` it removes, so the one this step needs is that times
-/// `last^2 / (relax dt^2)`. A sliver's (a step of 1e-8 s asked for by `step_until`, or a
+/// `f = last^2 / (relax dt^2)`. A sliver's (a step of 1e-8 s asked for by `step_until`, or a
 /// step retaken twice) is thousands of times a full step's, and started from as it is it
 /// threw the next step's particles at 40-80 m/s on every scene tried: after a step with
 /// `relax` under 1/2, shorter than any the planner makes for a frame's end
-/// ([`plan_step`]), `solver.warm_start` is scaled by that factor (at most 1). Every other
-/// step keeps the warm start as it is, as SPlisHSPlasH's do, so a run without slivers
-/// computes what it did before the rule.
+/// ([`plan_step`]), `solver.warm_start` is scaled by `f` (at most 1).
+///
+/// After a step under 3/4 of this one (a frame split in two halves, each of which removed
+/// all the compression; a retake) it is scaled by `sqrt(f)`: the pressure is in part the
+/// hydrostatic one, which does not depend on the step, and in part the removal's, which
+/// goes with `1 / dt^2`, and the half step's, started from as it is, was twice what the
+/// full step after it needed. On adaptive steps (frames split now and then) that kept a 2D
+/// tank at rest on fine extrapolated walls restless, 0.45 m/s rms over 2-3 s (0.041 now),
+/// and the default 2D tank at 0.081 (0.059); scaled by `f` itself the 3D tank settled
+/// worse, 0.055 m/s rms over 2-4 s against 0.0445 unscaled and 0.0455 now
+/// (`examples/settle`). Every other step keeps the warm start as it is, as SPlisHSPlasH's
+/// do, so fixed steps without retakes compute what they did before the rules.
 pub fn warm_start(scene: &Scene, last: f32, relax: f32, dt: f32) -> f32 {
     let w = scene.solver.warm_start;
+    let f = (last * last / (relax * dt * dt)).min(1.0);
     if relax > 0.0 && relax < 0.5 {
-        w * (last * last / (relax * dt * dt)).min(1.0)
+        w * f
+    } else if relax > 0.0 && last < 0.75 * dt {
+        w * f.sqrt()
     } else {
         w
     }
@@ -288,8 +307,10 @@ pub enum Rejection {
     Density { measured: f32, limit: f32 },
     /// The largest speed above the scene's speed limit.
     Speed { speed: f32, limit: f32 },
-    /// The fastest particle moved more than [`MAX_MOVE`] spacings.
-    Move { speed: f32, spacings: f32 },
+    /// The fastest particle moved more than `limit` spacings ([`Limits::max_move`]).
+    Move { speed: f32, spacings: f32, limit: f32 },
+    /// Fluid particles reached the back half of a wall ([`crate::scene::BreachZone`]).
+    Breach { count: u32, speed: f32 },
     /// A particle moved more than the support radius.
     Motion(SimulationFailure),
 }
@@ -307,9 +328,13 @@ impl Rejection {
                      (simulation.speed_limit)"
                 )
             }
-            Rejection::Move { speed, spacings } => {
+            Rejection::Move { speed, spacings, limit } => {
+                format!("the fastest particle or moving wall ({speed:.2} m/s) moved {spacings:.2} spacings in the step, more than {limit}")
+            }
+            Rejection::Breach { count, speed } => {
                 format!(
-                    "the fastest particle or moving wall ({speed:.2} m/s) moved {spacings:.2} spacings in the step, more than {MAX_MOVE}"
+                    "{count} fluid particle(s) passed the middle of a wall or the floor (the fastest particle at {speed:.2} m/s): \
+                     the wall does not hold this flow (a shorter time step, or thicker walls, domain.wall_layers)"
                 )
             }
             Rejection::Motion(SimulationFailure::BlowUp { distance, support, speed, .. }) => {
@@ -328,13 +353,20 @@ pub struct Limits {
     pub density: Option<f32>,
     /// Largest speed, m/s ([`Scene::speed_limit`]).
     pub speed: f32,
-    /// The particle spacing, m ([`MAX_MOVE`]).
+    /// The particle spacing, m.
     pub spacing: f32,
+    /// The most spacings a step may move the fastest particle: [`MAX_MOVE`], or half the
+    /// walls' thickness (`domain.wall_layers` spacings) where that is less, so that no
+    /// particle crosses the walls' back halves ([`crate::scene::BreachZone`], half the
+    /// thickness deep) within one step, unseen.
+    pub max_move: f32,
     /// No step, planned or retaken, is shorter (`min_time_step`, and at most a
     /// sixteenth of a fixed `time_step`).
     pub min_dt: f32,
     /// Retakes of a step before the run fails (`simulation.max_retakes`).
     pub retakes: u32,
+    /// A step that puts more fluid into the walls' back halves than there was is rejected.
+    pub breach: bool,
 }
 
 impl Limits {
@@ -343,21 +375,34 @@ impl Limits {
         let min_dt = if sim.adaptive_time_step { sim.min_time_step } else { sim.min_time_step.min(sim.time_step / 16.0) };
         if !sim.check_steps {
             // Only the failures no step survives, and no retake.
-            return Self { density: None, speed: f32::INFINITY, spacing: f32::INFINITY, min_dt, retakes: 0 };
+            return Self {
+                density: None,
+                speed: f32::INFINITY,
+                spacing: f32::INFINITY,
+                max_move: MAX_MOVE,
+                min_dt,
+                retakes: 0,
+                breach: false,
+            };
         }
         let density = (scene.solver.method == Method::Iisph).then_some(REJECT_DENSITY * scene.solver.eta);
-        Self { density, speed: scene.speed_limit(), spacing: sim.spacing, min_dt, retakes: sim.max_retakes }
+        let max_move = MAX_MOVE.min(0.5 * scene.domain.wall_layers as f32);
+        Self { density, speed: scene.speed_limit(), spacing: sim.spacing, max_move, min_dt, retakes: sim.max_retakes, breach: true }
     }
 
-    /// Why the step with statistics `st` must be retaken, or None.
-    pub fn judge(&self, st: &StepStats) -> Option<Rejection> {
+    /// Why the step with statistics `st`, taken from a state with `breached` particles in
+    /// the walls' back halves, must be retaken, or None.
+    pub fn judge(&self, st: &StepStats, breached: u32) -> Option<Rejection> {
         // NaN fails too (a NaN speed is caught before, as a non-finite state).
         if st.max_speed > self.speed || st.max_speed.is_nan() {
             return Some(Rejection::Speed { speed: st.max_speed, limit: self.speed });
         }
         let spacings = st.max_speed * st.dt / self.spacing;
-        if spacings > MAX_MOVE {
-            return Some(Rejection::Move { speed: st.max_speed, spacings });
+        if spacings > self.max_move {
+            return Some(Rejection::Move { speed: st.max_speed, spacings, limit: self.max_move });
+        }
+        if self.breach && st.breached > breached {
+            return Some(Rejection::Breach { count: st.breached, speed: st.max_speed });
         }
         match self.density {
             Some(limit) if st.avg_density_error > limit || st.avg_density_error.is_nan() => {
@@ -397,7 +442,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
                 return Ok(Err(failure));
             }
             Err(failure) => Rejection::Motion(failure),
-            Ok(st) => match limits.judge(&st) {
+            Ok(st) => match limits.judge(&st, before.last.breached) {
                 None => {
                     s.accept()?;
                     let warn = !before.cfl_warned && fixed_step_too_large(s.scene(), &st);
@@ -416,7 +461,7 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         if rejected > limits.retakes || retake < limits.min_dt {
             let particle = match &rejection {
                 Rejection::Density { .. } => s.densest_particle()?,
-                Rejection::Speed { .. } | Rejection::Move { .. } => s.fastest_particle()?,
+                Rejection::Speed { .. } | Rejection::Move { .. } | Rejection::Breach { .. } => s.fastest_particle()?,
                 Rejection::Motion(SimulationFailure::BlowUp { particle, .. }) => *particle,
                 Rejection::Motion(_) => s.fastest_particle()?,
             };
@@ -522,6 +567,27 @@ mod tests {
         scene.solver.min_iterations = 12;
         assert!((after(&scene, 12) - 1.1).abs() < 1e-6, "at a floor above 10 the step grows, not shrinks");
         assert!((after(&scene, 13) - 0.9).abs() < 1e-6);
+    }
+
+    /// A step that puts water into the walls' back halves is rejected, one that leaves
+    /// what a state set from outside had there is not; a step may move the fastest
+    /// particle no more than half the walls' thickness where that is under a spacing.
+    #[test]
+    fn a_step_into_a_walls_back_half_is_rejected() {
+        let scene = Scene::load("hydrostatic_2d", &[]).unwrap();
+        let limits = Limits::of(&scene);
+        let st = StepStats { breached: 3, dt: 1e-3, ..Default::default() };
+        assert!(matches!(limits.judge(&st, 2), Some(Rejection::Breach { count: 3, .. })));
+        assert_eq!(limits.judge(&st, 3), None);
+        let thin = Scene::load("hydrostatic_2d", &[("domain.wall_layers".into(), "1".into())]).unwrap();
+        let fast = StepStats { max_speed: 0.6 * scene.simulation.spacing / 1e-3, dt: 1e-3, ..Default::default() };
+        assert_eq!(limits.judge(&fast, 0), None, "0.6 spacings through two-layer walls");
+        assert!(matches!(Limits::of(&thin).judge(&fast, 0), Some(Rejection::Move { limit: 0.5, .. })));
+        // The zone: past the middle of the left wall or the floor, below the wall tops.
+        let (z, s) = (scene.breach_zone(), scene.simulation.spacing);
+        let at = |x: f32, y: f32| z.holds(glam::Vec3::new(x, y, 0.0));
+        assert!(at(-1.2 * s, 0.5) && at(0.5, -1.2 * s) && at(1.0 + 1.2 * s, 0.5));
+        assert!(!at(-0.8 * s, 0.5) && !at(0.5, -0.8 * s) && !at(-1.2 * s, 1.5) && !at(-2.2 * s, 0.5));
     }
 
     /// Two steps that would share what is left below min_dt become one.

@@ -19,6 +19,8 @@ pub struct World {
     /// The box of [`crate::StepStats::escaped`].
     pub box_min: Vec3,
     pub box_max: Vec3,
+    /// The walls' back halves ([`crate::StepStats::breached`]).
+    pub breach: crate::scene::BreachZone,
 }
 
 /// A scene's world, its solver constants, its fluid in scene order and the clock before
@@ -46,7 +48,14 @@ impl Start {
         check_moving_start(scene, &grid, &boundary, &setup.fluid_x)?;
         let (box_min, box_max) = scene.domain_box();
         let clock = Clock { dt_next: params.dt, solver_target: ETA_SAFETY * scene.solver.eta, ..Default::default() };
-        Ok(Self { world: World { grid, boundary, box_min, box_max }, params, fluid_x: setup.fluid_x, fluid_v: setup.fluid_v, clock })
+        let breach = scene.breach_zone();
+        Ok(Self {
+            world: World { grid, boundary, box_min, box_max, breach },
+            params,
+            fluid_x: setup.fluid_x,
+            fluid_v: setup.fluid_v,
+            clock,
+        })
     }
 }
 

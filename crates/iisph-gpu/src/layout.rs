@@ -101,6 +101,9 @@ pub struct GpuParams {
     pub n_drains: u32,
     pub _pad2: u32,
     pub drains: [[f32; 4]; 2 * iisph_core::scene::MAX_DRAINS],
+    /// The walls' back halves (`Scene::breach_zone`): inner min, inner max, outer min,
+    /// outer max (w unused).
+    pub breach: [[f32; 4]; 4],
 }
 
 /// The Rust twin of `SolveStats` in shaders/solve.wgsl.
@@ -122,6 +125,8 @@ pub struct SolveStats {
     pub lost: u32,
     pub outside: u32,
     pub drained: u32,
+    /// Fluid in the walls' back halves (`iisph_core::StepStats::breached`).
+    pub breached: u32,
 }
 
 /// The uniform of radix_sort.wgsl (`SortParams`; layout checked against naga's by a test).
@@ -193,6 +198,10 @@ impl GpuParams {
                     boxes[2 * k + 1] = hi.extend(0.0).to_array();
                 }
                 boxes
+            },
+            breach: {
+                let z = scene.breach_zone();
+                [z.inner.0, z.inner.1, z.outer.0, z.outer.1].map(|c| c.extend(0.0).to_array())
             },
         }
     }

@@ -413,6 +413,7 @@ impl GpuSimulation {
             max_density_error: st.max_density_error,
             max_speed: st.max_speed.max(self.moving.as_ref().map_or(0.0, |m| m.speed)).max(self.inflow_speed),
             escaped: st.outside,
+            breached: st.breached,
             lost: st.lost,
             drained: st.drained,
             hit_max_iterations: st.done == 2,
@@ -887,6 +888,7 @@ impl GpuSimulation {
         last.escaped = st.outside;
         last.lost = st.lost;
         last.drained = st.drained;
+        last.breached = st.breached;
         Ok(())
     }
 

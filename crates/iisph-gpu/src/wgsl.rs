@@ -55,6 +55,7 @@ pub fn prelude() -> String {
         ("STAT_LOST", word(offset_of!(SolveStats, lost))),
         ("STAT_OUTSIDE", word(offset_of!(SolveStats, outside))),
         ("STAT_DRAINED", word(offset_of!(SolveStats, drained))),
+        ("STAT_BREACHED", word(offset_of!(SolveStats, breached))),
     ];
     for (name, value) in u32s.iter().chain(stats) {
         writeln!(s, "const {name}: u32 = {value}u;").unwrap();

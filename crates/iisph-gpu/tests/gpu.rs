@@ -139,11 +139,12 @@ fn layout_structs_match_their_wgsl_twins() {
     check_layout("radix_sort.wgsl", "SortParams", size_of::<SortParams>(), SortParams::FIELDS);
     check_layout("prefix_scan.wgsl", "ScanParams", size_of::<ScanParams>(), ScanParams::FIELDS);
     check_layout("cell_ranges.wgsl", "RangeParams", size_of::<RangeParams>(), RangeParams::FIELDS);
-    assert_eq!(GpuParams::FIELDS.len(), 31, "the generated list holds every field");
+    assert_eq!(GpuParams::FIELDS.len(), 32, "the generated list holds every field");
     // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
     let prelude = iisph_gpu::wgsl::prelude();
     assert!(prelude.contains(&format!("const STAT_MAX_SPEED: u32 = {}u;", offset_of!(SolveStats, max_speed) / 4)), "{prelude}");
     assert!(prelude.contains(&format!("const STAT_OUTSIDE: u32 = {}u;", offset_of!(SolveStats, outside) / 4)), "{prelude}");
+    assert!(prelude.contains(&format!("const STAT_BREACHED: u32 = {}u;", offset_of!(SolveStats, breached) / 4)), "{prelude}");
 }
 
 /// The layout check fails where the two sides disagree: a field missing, two fields

@@ -220,7 +220,8 @@ impl Simulation {
 
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
     /// estimate), avg_density_error and max_density_error (measured), max_speed,
-    /// escaped (outside the box now), lost (removed so far), hit_max_iterations,
+    /// escaped (outside the box now), breached (in the back half of a wall: 0 after an
+    /// accepted step while the steps are checked), lost (removed so far), hit_max_iterations,
     /// physics_ms, time_step (the step's own), rejected (attempts of the step rejected by
     /// the step checks and retaken with half the step).
     #[getter]
@@ -235,6 +236,7 @@ impl Simulation {
         d.set_item("max_density_error", s.max_density_error)?;
         d.set_item("max_speed", s.max_speed)?;
         d.set_item("escaped", s.escaped)?;
+        d.set_item("breached", s.breached)?;
         d.set_item("lost", s.lost)?;
         d.set_item("drained", s.drained)?;
         d.set_item("hit_max_iterations", s.hit_max_iterations)?;

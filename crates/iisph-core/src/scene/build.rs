@@ -37,21 +37,22 @@ impl Scene {
             fluid_v.extend(std::iter::repeat_n(Vec3::ZERO, unborn));
         }
         let (dmin, dmax, _) = self.snapped_domain();
-        // The walls' lattice: `wall_sampling` points a spacing (`b` apart), as many times
-        // the layers; a 2D scene has no walls in z (its walls are the lines of the floor
+        // The walls on their lattice (`WallLattice`: `wall_sampling` points a spacing,
+        // `b` apart); a 2D scene has no walls in z (its walls are the lines of the floor
         // and the sides) and its one layer of particles at z = min + s / 2.
-        let (b, _) = self.boundary_spacing();
-        let (dn, l, lz) = self.wall_lattice();
-        let (dn, l, lz) = (dn.map(|n| n as i64), l as i64, lz as i64);
+        let (b, r) = self.boundary_spacing();
+        let w = self.wall_lattice();
         let planar = self.is_planar();
-        let z = |k: i64| if planar { (k as f32 + 0.5) * s } else { (k as f32 + 0.5) * b };
         let mut boundary_x = Vec::new();
-        for k in -lz..dn[2] + lz {
-            for j in -l..dn[1] {
-                for i in -l..dn[0] + l {
-                    let inside = (0..dn[0]).contains(&i) && j >= 0 && (0..dn[2]).contains(&k);
+        for k in w.lo[2]..=w.hi[2] {
+            for j in w.lo[1]..=w.hi[1] {
+                for i in w.lo[0]..=w.hi[0] {
+                    let inside = [i, j, k].iter().enumerate().all(|(a, c)| (w.inner_lo[a]..=w.inner_hi[a]).contains(c));
                     if !inside {
-                        boundary_x.push(dmin + Vec3::new((i as f32 + 0.5) * b, (j as f32 + 0.5) * b, z(k)));
+                        // (k + r / 2) b: the water's lattice's (k + 1/2) s, to the bit, at r = 1.
+                        let c = |k: i64| (k as f32 + 0.5 * r as f32) * b;
+                        let z = if planar { 0.5 * s } else { c(k) };
+                        boundary_x.push(dmin + Vec3::new(c(i), c(j), z));
                     }
                 }
             }
@@ -69,32 +70,35 @@ impl Scene {
         Setup { fluid_x, fluid_v, boundary_x, moving_x, moving_part, domain_min: dmin, domain_max: dmax }
     }
 
-    /// The boundary particles of obstacle `o` where it was built: `wall_layers` on the
-    /// lattice inside a box's faces, or a curved solid's surface samples.
+    /// The boundary particles of obstacle `o` where it was built: a box's
+    /// [`Scene::lattice_layers`] inside its faces, its first half a spacing inside them as
+    /// the walls' are ([`super::WallLattice`]), or a curved solid's surface samples.
     fn obstacle_samples(&self, o: &super::Obstacle) -> Vec<Vec3> {
         let s = self.simulation.spacing;
         let (b, r) = self.boundary_spacing();
-        let layers = self.domain.wall_layers * r;
         if !o.shape.is_box() {
-            return self.solid(o).samples(b, layers);
+            return self.solid(o).samples(b, self.domain.wall_layers * r);
         }
-        let l = layers as i64;
+        let l = self.lattice_layers() as usize;
         let (min, max) = self.extent(o.min, o.max);
         let planar = self.is_planar();
-        let e = (max - min) / b;
-        let mut n = [e.x, e.y, e.z].map(|v| (v.round() as i64).max(1));
-        if planar {
-            // One layer of particles in z, at the fluid's.
-            n[2] = (((max - min).z / s).round() as i64).max(1);
-        }
-        let shell = |c: i64, n: i64| c < l || c >= n - l;
-        let z = |k: i64| if planar { (k as f32 + 0.5) * s } else { (k as f32 + 0.5) * b };
+        // Each axis's points from half a spacing inside the lower face, `b` apart, to about
+        // half a spacing inside the upper one (at least one point); in 2D z the fluid's
+        // one layer.
+        let axis = |a: usize| -> Vec<f32> {
+            let (e, step, r) = if planar && a == 2 { ((max - min)[a], s, 1) } else { ((max - min)[a], b, r) };
+            let n = ((e - s) / step).round().max(0.0) as usize;
+            // (k + r / 2) b: the water's lattice's (k + 1/2) s, to the bit, at r = 1.
+            (0..=n).map(|k| min[a] + (k as f32 + 0.5 * r as f32) * step).collect()
+        };
+        let (xs, ys, zs) = (axis(0), axis(1), axis(2));
+        let shell = |c: usize, n: usize| c < l || c + l >= n;
         let mut out = Vec::new();
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    if shell(i, n[0]) || shell(j, n[1]) || (!planar && shell(k, n[2])) {
-                        out.push(min + Vec3::new((i as f32 + 0.5) * b, (j as f32 + 0.5) * b, z(k)));
+        for (k, &z) in zs.iter().enumerate() {
+            for (j, &y) in ys.iter().enumerate() {
+                for (i, &x) in xs.iter().enumerate() {
+                    if shell(i, xs.len()) || shell(j, ys.len()) || (!planar && shell(k, zs.len())) {
+                        out.push(Vec3::new(x, y, z));
                     }
                 }
             }

@@ -327,17 +327,31 @@ impl Scene {
         (self.simulation.spacing / r as f32, r)
     }
 
-    /// The walls' lattice, in boundary spacings ([`Self::boundary_spacing`]): the domain's
-    /// cells per axis, the walls' layers in x and y, and in z (none in 2D, whose one layer
-    /// of particles in z is not refined). [`Self::build`] places the walls on it and
+    /// The walls' lattice ([`WallLattice`]). [`Self::build`] places the walls on it and
     /// [`Self::wall_estimate`] counts them from it.
-    pub(crate) fn wall_lattice(&self) -> ([u64; 3], u64, u64) {
+    pub(crate) fn wall_lattice(&self) -> WallLattice {
         let (_, _, dn) = self.snapped_domain();
-        let r = self.domain.wall_sampling.max(1) as u64;
-        let l = self.domain.wall_layers as u64 * r;
-        let planar = self.is_planar();
-        let rz = if planar { 1 } else { r };
-        ([dn[0] as u64 * r, dn[1] as u64 * r, dn[2] as u64 * rz], l, if planar { 0 } else { l })
+        let r = self.domain.wall_sampling.max(1) as i64;
+        let out = self.domain.wall_layers as i64 * r;
+        let dn = dn.map(|n| n as i64);
+        let mut w = WallLattice {
+            lo: [-out; 3],
+            hi: [(dn[0] + self.domain.wall_layers as i64 - 1) * r, (dn[1] - 1) * r, (dn[2] + self.domain.wall_layers as i64 - 1) * r],
+            inner_lo: [1 - r; 3],
+            inner_hi: [dn[0] * r - 1, (dn[1] - 1) * r, dn[2] * r - 1],
+        };
+        if self.is_planar() {
+            // No walls in z: the one layer of particles at z = s / 2.
+            (w.lo[2], w.hi[2], w.inner_lo[2], w.inner_hi[2]) = (0, 0, 0, 0);
+        }
+        w
+    }
+
+    /// The boundary layers a wall or a box obstacle has on its lattice: `wall_layers` on
+    /// the water's, `(wall_layers - 1) wall_sampling + 1` on a finer one (the water's
+    /// layers and the points between them).
+    pub fn lattice_layers(&self) -> u32 {
+        (self.domain.wall_layers - 1) * self.domain.wall_sampling.max(1) + 1
     }
 
     /// The domain after growing it to a whole number of spacings: (min, max, spacings per axis).
@@ -387,6 +401,24 @@ impl Scene {
         let (dmin, dmax, _) = self.snapped_domain();
         let half = 0.5 * self.simulation.spacing;
         (dmin - Vec3::splat(half), dmax + Vec3::new(half, 0.0, half))
+    }
+
+    /// The back halves of the box's walls and floor ([`BreachZone`]): a fluid particle
+    /// there has passed the middle of a wall (`domain.wall_layers` spacings thick), whose
+    /// pressure then pushes it on out through the back.
+    pub fn breach_zone(&self) -> BreachZone {
+        let (dmin, dmax, _) = self.snapped_domain();
+        let t = self.domain.wall_layers as f32 * self.simulation.spacing;
+        let open = BreachZone::OPEN;
+        let (mut inner, mut outer) =
+            ((dmin - Vec3::splat(0.5 * t), dmax + Vec3::splat(0.5 * t)), (dmin - Vec3::splat(t), dmax + Vec3::splat(t)));
+        // Open above the inner box; the outer one ends at the wall tops.
+        (inner.1.y, outer.1.y) = (open, dmax.y);
+        if self.is_planar() {
+            // No walls in z.
+            (inner.0.z, inner.1.z, outer.0.z, outer.1.z) = (-open, open, -open, open);
+        }
+        BreachZone { inner, outer }
     }
 
     /// Simulated seconds per frame: `steps_per_frame * time_step`.
@@ -510,10 +542,15 @@ mod tests {
         // 120 x 60 spacings inside two layers of floor and side walls.
         assert_eq!(setup.boundary_x.len(), (120 + 4) * (60 + 2) - 120 * 60);
         assert_eq!(s.wall_estimate(), setup.boundary_x.len() as u64);
-        // Sampled twice a spacing: four lines of twice the points, still in the plane.
+        // Sampled twice a spacing: three lines (the water's lattice's two and one between
+        // them) of twice the points, the first half a spacing past the faces (241 points
+        // across the box from there, 120 up), still in the plane.
         let fine = Scene::load("dam_break_mm_2d", &[("domain.wall_sampling".into(), "2".into())]).unwrap();
         let fine_x = fine.build().boundary_x;
-        assert_eq!(fine_x.len(), (240 + 8) * (120 + 4) - 240 * 120);
+        assert_eq!(fine_x.len(), (241 + 6) * (120 + 3) - 241 * 120);
+        let lowest = fine_x.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+        let first = fine_x.iter().filter(|p| p.x > 0.1 && p.x < 0.2).map(|p| p.y).fold(f32::NEG_INFINITY, f32::max);
+        assert!((first + 0.01).abs() < 1e-6 && (lowest + 0.03).abs() < 1e-6, "floor lines from {first} down to {lowest}");
         assert_eq!(fine.wall_estimate(), fine_x.len() as u64);
         assert!(fine_x.iter().all(|p| p.z == 0.0));
         assert_eq!(s.fluid_estimate(), 800);
@@ -690,5 +727,44 @@ mod tests {
         let n1 = Scene::load("breaking_dam", &o("1")).unwrap().build().fluid_x.len() as f64;
         let n2 = Scene::load("breaking_dam", &o("2")).unwrap().build().fluid_x.len() as f64;
         assert!((n2 / n1 - 8.0).abs() < 0.8, "{n1} -> {n2}");
+    }
+}
+
+/// The walls' lattice: the water's lattice `domain.min + s / 2 + k s` refined
+/// `domain.wall_sampling` (r) times, its point k of each axis at `domain.min + s / 2 + k b`
+/// (`b = s / r`; in 2D z is the one point at s / 2). It runs from the outermost wall
+/// layer (`wall_layers` spacings out, where the water's lattice would put it) to the
+/// opposite one and up to the water's top layer (`lo..=hi`); a point is wall unless it is
+/// inside `inner_lo..=inner_hi` on every axis, which holds the points closer than half a
+/// spacing past the faces. So a wall's first layer is half a spacing past its face, where
+/// the water's lattice puts its first particle, whatever the sampling: a wall whose first
+/// layer sat at b / 2 was as soft as the continuum, and fast water went through it in 3D.
+pub(crate) struct WallLattice {
+    pub lo: [i64; 3],
+    pub hi: [i64; 3],
+    pub inner_lo: [i64; 3],
+    pub inner_hi: [i64; 3],
+}
+
+/// Where a fluid particle has broken through a wall ([`Scene::breach_zone`]): inside
+/// `outer` (the walls' outer faces, up to their tops) and outside `inner` (half the walls'
+/// thickness past the domain's faces, open above). Such a step is retaken
+/// ([`crate::StepStats::breached`], `timestep.rs`); particles that splash over the walls
+/// and fall outside them are beyond `outer`. Obstacles have no such zone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BreachZone {
+    pub inner: (Vec3, Vec3),
+    pub outer: (Vec3, Vec3),
+}
+
+impl BreachZone {
+    /// The bound of an open side (finite, for the shaders).
+    pub const OPEN: f32 = 1e30;
+
+    /// Whether `p` is in the zone.
+    #[inline]
+    pub fn holds(&self, p: Vec3) -> bool {
+        let within = |(lo, hi): (Vec3, Vec3)| p.cmpge(lo).all() && p.cmple(hi).all();
+        within(self.outer) && !within(self.inner)
     }
 }

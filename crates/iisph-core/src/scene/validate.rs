@@ -429,10 +429,9 @@ impl Scene {
             // The f32 -> u32 conversion saturated: the true count is larger still.
             return u64::MAX;
         }
-        let (n, l, lz) = self.wall_lattice();
-        let (n, l, lz) = (n.map(|n| n as u128), l as u128, lz as u128);
-        let outer = (n[0] + 2 * l) * (n[2] + 2 * lz) * (n[1] + l);
-        saturate(outer - n[0] * n[1] * n[2])
+        let w = self.wall_lattice();
+        let count = |lo: [i64; 3], hi: [i64; 3]| (0..3).map(|a| (hi[a] - lo[a] + 1).max(0) as u128).product::<u128>();
+        saturate(count(w.lo, w.hi) - count(w.inner_lo, w.inner_hi))
     }
 
     /// The fluid and wall particles the scene makes, without building them (saturating;
