@@ -196,7 +196,10 @@ fn every_bundled_scene_runs_50_frames() {
 /// WCSPH on the same kernels: at a step well under its acoustic limit breaking_dam runs
 /// with bounded compression; at the thesis's IISPH step it blows up by itself and says so
 /// (the retakes of rejected steps off, `simulation.max_retakes = 0`, to see the method
-/// fail), and with the retakes on it is carried through by retaken steps.
+/// fail), and with the retakes on it is carried by retaken steps, every accepted one with
+/// no fluid in a wall. Until 2026-12-24 it was carried through all 300 steps, with
+/// particles at 30 m/s going through a wall unseen; now, at step 25, a step that puts one
+/// past a wall's middle cannot be cured by halving and the run fails, naming it.
 #[test]
 fn wcsph_is_stable_only_at_small_steps() {
     let mut stable = Simulation::new(
@@ -218,8 +221,24 @@ fn wcsph_is_stable_only_at_small_steps() {
     let msg = failure.to_string();
     assert!(msg.contains("step") && msg.contains("particle"), "{msg}");
     let mut carried = wcsph("5");
-    let retaken: u32 = (0..300).map(|_| carried.step().unwrap_or_else(|e| panic!("with retakes: {e}")).rejected).sum();
+    let (mut retaken, mut end) = (0, None);
+    for _ in 0..300 {
+        match carried.step() {
+            Ok(st) => {
+                assert_eq!(st.breached, 0, "step {}: an accepted step left fluid in a wall", st.step);
+                retaken += st.rejected;
+            }
+            Err(e) => {
+                end = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    eprintln!("WCSPH at 3.5 ms with retakes: {retaken} retakes, then {end:?}");
     assert!(retaken > 0, "WCSPH at dt = 3.5 ms held without a retaken step");
+    if let Some(msg) = end {
+        assert!(msg.contains("passed the middle of a wall") || msg.contains("compression"), "{msg}");
+    }
 }
 
 /// Pressures set in scene order come back in scene order after the internal sort, and
