@@ -249,6 +249,8 @@ fn a_sliver_step_asked_for_from_outside_holds() {
 /// step needs 30 iterations. A frame the controller splits in two halves removes all the
 /// compression in each (`FULL_STEP` in iisph_core::timestep). Before, each half removed
 /// half of it, and the step after them needed 41 iterations: a limit cycle at 0.134 m/s.
+/// (A frame end within 15 % of the wanted step is now reached in one step,
+/// `timestep::stretched`: see the next test.)
 #[test]
 fn a_tank_at_rest_settles_on_adaptive_steps_as_long_as_its_frames() {
     let scene = load("hydrostatic", &[("simulation.adaptive_time_step", "true")]);
@@ -303,4 +305,33 @@ fn water_in_a_walls_back_half_is_counted_on_every_backend() {
         assert_eq!(sim.last_stats().breached, expected, "{backend:?}");
     }
     eprintln!("breached: {counts:?}");
+}
+
+/// The 2D tank at rest on adaptive steps with the extrapolated boundary on walls sampled
+/// twice a spacing settles: rms speed under 0.1 m/s over 2-3 s (0.042 measured). When a
+/// frame the iteration feedback's 0.9 left a little short of was split into two halves,
+/// each removing all the compression, the full step after them started from four times
+/// the pressure it needed, and the tank stayed restless at 0.45 m/s; its frame ends within
+/// 15 % of the wanted step are now reached in one step (`timestep::stretched`).
+#[test]
+fn a_2d_tank_on_fine_extrapolated_walls_settles_on_adaptive_steps() {
+    let o = [("simulation.adaptive_time_step", "true"), ("solver.boundary_pressure", "extrapolated"), ("domain.wall_sampling", "2")];
+    let scene = load("hydrostatic_2d", &o);
+    let mut sim = solver(Backend::Rayon, &scene, "hydrostatic_2d").expect("a CPU backend");
+    let (mut frame, mut rms, mut samples, mut split) = (1, 0.0, 0, 0);
+    while sim.time() < 3.0 - 1e-9 {
+        let st = sim.step_until(scene.frame_end_time(frame)).unwrap_or_else(|e| panic!("{e}"));
+        split += (st.dt < 0.75 * scene.simulation.time_step) as u32;
+        if sim.time() >= scene.frame_end_time(frame) - 1e-9 {
+            frame += 1;
+            if sim.time() > 2.0 {
+                let v = sim.fields().unwrap().v;
+                rms += (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
+                samples += 1;
+            }
+        }
+    }
+    let rms = rms / samples as f64;
+    eprintln!("2D tank, fine extrapolated walls, adaptive: rms {rms:.4} m/s over 2-3 s; {split} steps under 3/4 of a frame");
+    assert!(rms < 0.1, "the tank stays restless: {rms:.4} m/s rms");
 }

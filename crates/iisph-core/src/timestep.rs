@@ -11,7 +11,8 @@
 //!   over the last two steps in equal parts. No step is
 //!   shorter than half the wanted one (a frame end is never reached by a sliver: a step of
 //!   1e-7 s removes the existing compression within it, and the particles fly), and the
-//!   clock lands on the frame end exactly.
+//!   clock lands on the frame end exactly. An adaptive step reaches a frame end within 15 %
+//!   of the wanted step in one step instead ([`stretched`]).
 //! - **The controller** ([`adapt_time_step`]): CFL on the largest speed plus
 //!   SPlisHSPlasH's iteration feedback, in `[min_time_step, max_time_step]`.
 //! - **The check** ([`Limits::judge`]): an IISPH step whose *measured* mean compression is
@@ -162,6 +163,29 @@ pub fn plan_step(dt: f32, time: f64, t_end: f64, min_dt: f32) -> (f32, Option<f6
     (half as f32, None)
 }
 
+/// An adaptive step may grow by up to this factor (and to `max_time_step`) to reach the
+/// end of a frame in one step ([`stretched`]).
+pub const STRETCH: f32 = 1.15;
+
+/// On adaptive steps, the one step to `t_end` from `time` where what is left is more
+/// than the wanted step `dt` but at most [`STRETCH`] times it (and `max_time_step`):
+/// `(left, Some(t_end))`. [`plan_step`] would split it into two halves, and on frames as
+/// long as the largest step every iteration feedback's 0.9 did: two half steps, each
+/// removing all the compression (four times the pressure), then a full one started from
+/// their pressure. That kept a 2D tank at rest on fine extrapolated walls restless at
+/// 0.45 m/s rms over 2-3 s (0.041 now), the default 2D tank at 0.081 (0.051) and the 3D
+/// one at 0.0445 over 2-4 s (0.042; `examples/settle`). The CFL bound is the controller's
+/// choice, not a limit: a stretched step moves the fastest particle at most 0.23 spacings
+/// at the default cfl, and the step checks judge it as any other.
+pub fn stretched(scene: &Scene, dt: f32, time: f64, t_end: f64) -> Option<(f32, Option<f64>)> {
+    if !scene.simulation.adaptive_time_step {
+        return None;
+    }
+    let left = t_end - time;
+    let most = (STRETCH * dt).min(scene.max_time_step()) as f64 * (1.0 + SNAP);
+    (left > dt as f64 * (1.0 + SNAP) && left <= most).then_some((left as f32, Some(t_end)))
+}
+
 /// The adaptive time step (`simulation.adaptive_time_step`), after SPlisHSPlasH: the CFL
 /// bound `cfl * spacing / v` on the last step's largest speed (plus, for WCSPH, the speed
 /// of sound), and the pressure solver's iteration feedback: the previous step times 0.9
@@ -238,24 +262,12 @@ pub struct Planned {
 /// threw the next step's particles at 40-80 m/s on every scene tried: after a step with
 /// `relax` under 1/2, shorter than any the planner makes for a frame's end
 /// ([`plan_step`]), `solver.warm_start` is scaled by `f` (at most 1).
-///
-/// After a step under 3/4 of this one (a frame split in two halves, each of which removed
-/// all the compression; a retake) it is scaled by `sqrt(f)`: the pressure is in part the
-/// hydrostatic one, which does not depend on the step, and in part the removal's, which
-/// goes with `1 / dt^2`, and the half step's, started from as it is, was twice what the
-/// full step after it needed. On adaptive steps (frames split now and then) that kept a 2D
-/// tank at rest on fine extrapolated walls restless, 0.45 m/s rms over 2-3 s (0.041 now),
-/// and the default 2D tank at 0.081 (0.059); scaled by `f` itself the 3D tank settled
-/// worse, 0.055 m/s rms over 2-4 s against 0.0445 unscaled and 0.0455 now
-/// (`examples/settle`). Every other step keeps the warm start as it is, as SPlisHSPlasH's
-/// do, so fixed steps without retakes compute what they did before the rules.
+/// Every other step keeps the warm start as it is, as SPlisHSPlasH's do, so a run without
+/// slivers computes what it did before the rule.
 pub fn warm_start(scene: &Scene, last: f32, relax: f32, dt: f32) -> f32 {
     let w = scene.solver.warm_start;
-    let f = (last * last / (relax * dt * dt)).min(1.0);
     if relax > 0.0 && relax < 0.5 {
-        w * f
-    } else if relax > 0.0 && last < 0.75 * dt {
-        w * f.sqrt()
+        w * (last * last / (relax * dt * dt)).min(1.0)
     } else {
         w
     }
@@ -423,7 +435,10 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
     let mut wanted = before.dt_next;
     let mut rejected = 0;
     loop {
-        let (dt, ends_at) = plan_step(wanted, before.time, t_end, limits.min_dt);
+        let (dt, ends_at) = match stretched(s.scene(), wanted, before.time, t_end) {
+            Some(step) if rejected == 0 => step,
+            _ => plan_step(wanted, before.time, t_end, limits.min_dt),
+        };
         // A step of at least FULL_STEP of the wanted one removes all the compression, unless
         // it is a retake.
         let relax = if rejected == 0 && dt >= FULL_STEP * before.dt_next { 1.0 } else { dt / before.dt_next };
@@ -588,6 +603,20 @@ mod tests {
         let at = |x: f32, y: f32| z.holds(glam::Vec3::new(x, y, 0.0));
         assert!(at(-1.2 * s, 0.5) && at(0.5, -1.2 * s) && at(1.0 + 1.2 * s, 0.5));
         assert!(!at(-0.8 * s, 0.5) && !at(0.5, -0.8 * s) && !at(-1.2 * s, 1.5) && !at(-2.2 * s, 0.5));
+    }
+
+    /// An adaptive step stretches by up to 15 % (and to max_time_step) to end a frame in
+    /// one step; a fixed one never does.
+    #[test]
+    fn an_adaptive_step_stretches_to_a_near_frame_end() {
+        let mut scene = Scene::load("hydrostatic_2d", &[]).unwrap();
+        assert_eq!(stretched(&scene, 2.7e-3, 0.0, 3e-3), None, "fixed steps");
+        scene.simulation.adaptive_time_step = true;
+        assert_eq!(stretched(&scene, 2.7e-3, 0.0, 3e-3), Some((3e-3, Some(3e-3))));
+        assert_eq!(stretched(&scene, 2.5e-3, 0.0, 3e-3), None, "20 % is too far");
+        assert_eq!(stretched(&scene, 3e-3, 0.0, 3e-3), None, "the wanted step ends it: plan_step's");
+        scene.simulation.max_time_step = Some(2.9e-3);
+        assert_eq!(stretched(&scene, 2.7e-3, 0.0, 3e-3), None, "past max_time_step");
     }
 
     /// Two steps that would share what is left below min_dt become one.
