@@ -238,14 +238,25 @@ fn mass_below(sim: &Simulation, y: f32) -> Result<f64, Error> {
 
 /// The mass per second that crosses the plane `y` downward over `from..to` (kg/s; 2D: per
 /// metre): the growth of the mass below it, which the water that crossed stays in (a jet
-/// falling into a pool far under the plane). Against an emitter's rho0 A v it shows the
-/// layers neither lost nor piled up nor pushed back.
+/// falling into a pool far under the plane), as the slope of a least-squares line through
+/// the mass below sampled every 5 ms. Against an emitter's rho0 A v it shows the layers
+/// neither lost nor piled up nor pushed back. The difference of the two end samples alone
+/// (until 2026-12-24) moved by a whole layer, 5 % of a 0.4 s window at 1 m/s, with the
+/// phase at which the layers cross the plane at its two ends: the adaptive step's
+/// stretched frame ends (`timestep::stretched`) moved the 3D disc's reading to 29.6 kg/s
+/// (nominal 31.4; the fit reads 31.3 on the same run).
 pub fn mass_flux(scene: Scene, y: f32, from: f64, to: f64, exec: Exec) -> Result<f64, Error> {
     let mut sim = Simulation::new(scene, exec)?;
-    run_to(&mut sim, from)?;
-    let m0 = mass_below(&sim, y)?;
-    run_to(&mut sim, to)?;
-    Ok((mass_below(&sim, y)? - m0) / (to - from))
+    let n = ((to - from) / 0.005).round().max(1.0) as usize;
+    let (mut sum_t, mut sum_m, mut sum_tt, mut sum_tm) = (0.0, 0.0, 0.0, 0.0);
+    for k in 0..=n {
+        let t = from + (to - from) * k as f64 / n as f64;
+        run_to(&mut sim, t)?;
+        let m = mass_below(&sim, y)?;
+        (sum_t, sum_m, sum_tt, sum_tm) = (sum_t + t, sum_m + m, sum_tt + t * t, sum_tm + t * m);
+    }
+    let c = (n + 1) as f64;
+    Ok((c * sum_tm - sum_t * sum_m) / (c * sum_tt - sum_t * sum_t))
 }
 
 /// What [`weir_run`] measured: the level probe every 10 ms, the mean levels over the two
