@@ -254,26 +254,43 @@ fn a_sliver_step_asked_for_from_outside_holds() {
 #[test]
 fn a_tank_at_rest_settles_on_adaptive_steps_as_long_as_its_frames() {
     let scene = load("hydrostatic", &[("simulation.adaptive_time_step", "true")]);
-    let mut sim = solver(Backend::Rayon, &scene, "hydrostatic").expect("a CPU backend");
-    let (mut frame, mut rms, mut samples, mut most) = (1, 0.0, 0, 0);
+    let s = settle_by_frames(&scene, 10);
+    println!("adaptive tank: rms speed {:.4} m/s over 2-3 s, at most {} iterations a step", s.rms, s.most_iterations);
+    assert!(s.rms < 0.07, "the tank stays restless on adaptive steps: {:.4} m/s rms", s.rms);
+    assert!(s.most_iterations < 30, "a step needed {} iterations", s.most_iterations);
+}
+
+/// What [`settle_by_frames`] measured over 2-3 s.
+struct Settled {
+    /// The mean of the rms speed sampled at frame ends, m/s.
+    rms: f64,
+    most_iterations: u32,
+    /// Steps under 3/4 of `simulation.time_step` over the whole run.
+    short_steps: u32,
+}
+
+/// `scene` on rayon stepped frame by frame to 3 s, as `iisph run` steps it, its rms speed
+/// sampled at every `every`-th frame end after 2 s.
+fn settle_by_frames(scene: &Scene, every: u32) -> Settled {
+    let mut sim = solver(Backend::Rayon, scene, &scene.name).expect("a CPU backend");
+    let (mut frame, mut rms, mut samples) = (1, 0.0, 0);
+    let (mut most_iterations, mut short_steps) = (0, 0);
     while sim.time() < 3.0 - 1e-9 {
         let st = sim.step_until(scene.frame_end_time(frame)).unwrap_or_else(|e| panic!("{e}"));
+        short_steps += (st.dt < 0.75 * scene.simulation.time_step) as u32;
         if sim.time() >= scene.frame_end_time(frame) - 1e-9 {
             frame += 1;
         }
         if sim.time() > 2.0 {
-            most = most.max(st.iterations);
-            if frame % 10 == 0 {
+            most_iterations = most_iterations.max(st.iterations);
+            if frame % every == 0 {
                 let v = sim.fields().unwrap().v;
                 rms += (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
                 samples += 1;
             }
         }
     }
-    let rms = rms / samples as f64;
-    println!("adaptive tank: rms speed {rms:.4} m/s over 2-3 s ({samples} samples), at most {most} iterations a step");
-    assert!(rms < 0.07, "the tank stays restless on adaptive steps: {rms:.4} m/s rms");
-    assert!(most < 30, "a step needed {most} iterations");
+    Settled { rms: rms / samples as f64, most_iterations, short_steps }
 }
 
 /// The walls' back halves (`Scene::breach_zone`, where a step is retaken) are counted alike
@@ -316,22 +333,7 @@ fn water_in_a_walls_back_half_is_counted_on_every_backend() {
 #[test]
 fn a_2d_tank_on_fine_extrapolated_walls_settles_on_adaptive_steps() {
     let o = [("simulation.adaptive_time_step", "true"), ("solver.boundary_pressure", "extrapolated"), ("domain.wall_sampling", "2")];
-    let scene = load("hydrostatic_2d", &o);
-    let mut sim = solver(Backend::Rayon, &scene, "hydrostatic_2d").expect("a CPU backend");
-    let (mut frame, mut rms, mut samples, mut split) = (1, 0.0, 0, 0);
-    while sim.time() < 3.0 - 1e-9 {
-        let st = sim.step_until(scene.frame_end_time(frame)).unwrap_or_else(|e| panic!("{e}"));
-        split += (st.dt < 0.75 * scene.simulation.time_step) as u32;
-        if sim.time() >= scene.frame_end_time(frame) - 1e-9 {
-            frame += 1;
-            if sim.time() > 2.0 {
-                let v = sim.fields().unwrap().v;
-                rms += (v.iter().map(|v| v.length_squared() as f64).sum::<f64>() / v.len() as f64).sqrt();
-                samples += 1;
-            }
-        }
-    }
-    let rms = rms / samples as f64;
-    eprintln!("2D tank, fine extrapolated walls, adaptive: rms {rms:.4} m/s over 2-3 s; {split} steps under 3/4 of a frame");
-    assert!(rms < 0.1, "the tank stays restless: {rms:.4} m/s rms");
+    let s = settle_by_frames(&load("hydrostatic_2d", &o), 1);
+    eprintln!("2D tank, fine extrapolated walls, adaptive: rms {:.4} m/s over 2-3 s; {} steps under 3/4 of a frame", s.rms, s.short_steps);
+    assert!(s.rms < 0.1, "the tank stays restless: {:.4} m/s rms", s.rms);
 }
