@@ -1033,6 +1033,11 @@ impl Stepper for Simulation {
         Ok(self.f.id.get(k).copied().unwrap_or(0))
     }
 
+    fn breached_particle(&self) -> Result<u32, Self::Error> {
+        let k = self.f.x.iter().position(|&p| self.world.breach.holds(p)).unwrap_or(0);
+        Ok(self.f.id.get(k).copied().unwrap_or(0))
+    }
+
     fn first_emitted(&self) -> Option<u32> {
         (!self.flow.emitters.is_empty()).then_some(self.flow.initial as u32)
     }

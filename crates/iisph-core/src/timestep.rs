@@ -305,6 +305,10 @@ pub trait Stepper {
     /// The fluid particle (scene order) with the largest density in the current state.
     fn densest_particle(&self) -> Result<u32, Self::Error>;
 
+    /// A fluid particle (scene order) in the walls' back halves in the current state
+    /// ([`crate::scene::BreachZone`]), 0 if none.
+    fn breached_particle(&self) -> Result<u32, Self::Error>;
+
     /// The first id the emitters give (`scene::Flow::initial`), None without emitters: a
     /// failure at a particle from it on names the emitter as the likely cause.
     fn first_emitted(&self) -> Option<u32> {
@@ -345,8 +349,8 @@ impl Rejection {
             }
             Rejection::Breach { count, speed } => {
                 format!(
-                    "{count} fluid particle(s) passed the middle of a wall or the floor (the fastest particle at {speed:.2} m/s): \
-                     the wall does not hold this flow (a shorter time step, or thicker walls, domain.wall_layers)"
+                    "{count} fluid particle(s) passed the middle of a wall or the floor (the fastest of all the fluid at {speed:.2} \
+                     m/s): the wall does not hold this flow (a shorter time step, or thicker walls, domain.wall_layers)"
                 )
             }
             Rejection::Motion(SimulationFailure::BlowUp { distance, support, speed, .. }) => {
@@ -476,7 +480,8 @@ pub fn take_step<S: Stepper>(s: &mut S, t_end: f64) -> Result<Result<StepStats, 
         if rejected > limits.retakes || retake < limits.min_dt {
             let particle = match &rejection {
                 Rejection::Density { .. } => s.densest_particle()?,
-                Rejection::Speed { .. } | Rejection::Move { .. } | Rejection::Breach { .. } => s.fastest_particle()?,
+                Rejection::Speed { .. } | Rejection::Move { .. } => s.fastest_particle()?,
+                Rejection::Breach { .. } => s.breached_particle()?,
                 Rejection::Motion(SimulationFailure::BlowUp { particle, .. }) => *particle,
                 Rejection::Motion(_) => s.fastest_particle()?,
             };
@@ -603,6 +608,8 @@ mod tests {
         let at = |x: f32, y: f32| z.holds(glam::Vec3::new(x, y, 0.0));
         assert!(at(-1.2 * s, 0.5) && at(0.5, -1.2 * s) && at(1.0 + 1.2 * s, 0.5));
         assert!(!at(-0.8 * s, 0.5) && !at(0.5, -0.8 * s) && !at(-1.2 * s, 1.5) && !at(-2.2 * s, 0.5));
+        // Water on a wall's top may press in as deep as into its side.
+        assert!(!at(-1.5 * s, 1.4 - 0.8 * s) && at(-1.5 * s, 1.4 - 1.2 * s));
     }
 
     /// An adaptive step stretches by up to 15 % (and to max_time_step) to end a frame in

@@ -1048,6 +1048,11 @@ impl Stepper for GpuSimulation {
         self.largest("rho", |r| r[0])
     }
 
+    fn breached_particle(&self) -> Result<u32, Error> {
+        let zone = self.scene.breach_zone();
+        self.largest("x", |x| zone.holds(Vec3::new(x[0], x[1], x[2])) as u32 as f32)
+    }
+
     fn first_emitted(&self) -> Option<u32> {
         (!self.flow.emitters.is_empty()).then_some(self.flow.initial as u32)
     }

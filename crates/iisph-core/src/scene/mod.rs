@@ -412,8 +412,10 @@ impl Scene {
         let open = BreachZone::OPEN;
         let (mut inner, mut outer) =
             ((dmin - Vec3::splat(0.5 * t), dmax + Vec3::splat(0.5 * t)), (dmin - Vec3::splat(t), dmax + Vec3::splat(t)));
-        // Open above the inner box; the outer one ends at the wall tops.
-        (inner.1.y, outer.1.y) = (open, dmax.y);
+        // Open above the inner box; the outer one ends half the thickness under the wall
+        // tops, as deep as the sides let water in: water that lands on a wall's top
+        // (splashed over it) presses in there as it does into a side.
+        (inner.1.y, outer.1.y) = (open, dmax.y - 0.5 * t);
         if self.is_planar() {
             // No walls in z.
             (inner.0.z, inner.1.z, outer.0.z, outer.1.z) = (-open, open, -open, open);
@@ -747,8 +749,8 @@ pub(crate) struct WallLattice {
 }
 
 /// Where a fluid particle has broken through a wall ([`Scene::breach_zone`]): inside
-/// `outer` (the walls' outer faces, up to their tops) and outside `inner` (half the walls'
-/// thickness past the domain's faces, open above). Such a step is retaken
+/// `outer` (the walls' outer faces, up to half the thickness under their tops) and outside
+/// `inner` (half the walls' thickness past the domain's faces, open above). Such a step is retaken
 /// ([`crate::StepStats::breached`], `timestep.rs`); particles that splash over the walls
 /// and fall outside them are beyond `outer`. Obstacles have no such zone.
 #[derive(Clone, Copy, Debug, PartialEq)]
