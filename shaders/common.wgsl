@@ -52,7 +52,7 @@ struct Params {
     n_drains: u32,
     _pad2: u32,
     drains: array<vec4<f32>, 16>,
-    // The walls' back halves (iisph_core::scene::BreachZone): inner min, inner max, outer
+    // The walls' cores (iisph_core::scene::BreachZone): inner min, inner max, outer
     // min, outer max.
     breach: array<vec4<f32>, 4>,
 }

@@ -30,7 +30,7 @@ fn in_drain(q: vec3<f32>) -> bool {
     return false;
 }
 
-// In the walls' back halves (iisph_core::scene::BreachZone::holds).
+// In the walls' cores (iisph_core::scene::BreachZone::holds).
 fn in_breach(q: vec3<f32>) -> bool {
     let inner = all(q >= params.breach[0].xyz) && all(q <= params.breach[1].xyz);
     let outer = all(q >= params.breach[2].xyz) && all(q <= params.breach[3].xyz);

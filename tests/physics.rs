@@ -237,7 +237,7 @@ fn wcsph_is_stable_only_at_small_steps() {
     eprintln!("WCSPH at 3.5 ms with retakes: {retaken} retakes, then {end:?}");
     assert!(retaken > 0, "WCSPH at dt = 3.5 ms held without a retaken step");
     if let Some(msg) = end {
-        assert!(msg.contains("passed the middle of a wall") || msg.contains("compression"), "{msg}");
+        assert!(msg.contains("into the core of a wall") || msg.contains("compression"), "{msg}");
     }
 }
 

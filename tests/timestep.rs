@@ -293,13 +293,13 @@ fn settle_by_frames(scene: &Scene, every: u32) -> Settled {
     Settled { rms: rms / samples as f64, most_iterations, short_steps }
 }
 
-/// The walls' back halves (`Scene::breach_zone`, where a step is retaken) are counted alike
-/// on every backend: the 2D tank's water with its first column set into its left wall, at
-/// rest (the counts come from the search that follows `set_state`), row by row 0.4
-/// spacings into the wall (its front half), 1.4 (its back half: counted) and as far but
-/// above the wall top (water splashing over it).
+/// The walls' cores (`Scene::breach_zone`, where a step is retaken) are counted alike on
+/// every backend: the 2D tank's water with its first column set into its left wall (two
+/// spacings thick), at rest (the counts come from the search that follows `set_state`),
+/// row by row 0.4 spacings into the wall (pressed against it: not counted), 1.4 (its
+/// core: counted) and as far but above the wall top (water splashing over it).
 #[test]
-fn water_in_a_walls_back_half_is_counted_on_every_backend() {
+fn water_in_a_walls_core_is_counted_on_every_backend() {
     let scene = load("hydrostatic_2d", &[]);
     let s = scene.simulation.spacing;
     let zone = scene.breach_zone();
@@ -316,7 +316,7 @@ fn water_in_a_walls_back_half_is_counted_on_every_backend() {
             }
         }
         let expected = x.iter().filter(|&&p| zone.holds(p)).count() as u32;
-        assert_eq!(expected, 7, "the back half holds every third row of the first column");
+        assert_eq!(expected, 7, "the core holds every third row of the first column");
         sim.set_state(&x, &v).unwrap();
         counts.push((backend, sim.last_stats().breached));
         assert_eq!(sim.last_stats().breached, expected, "{backend:?}");

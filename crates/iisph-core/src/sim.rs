@@ -222,7 +222,7 @@ pub struct Simulation {
     flow: Flow,
     /// Particles outside the box (flying or above the walls) after the last search.
     outside: u32,
-    /// Particles in the walls' back halves after the last search (`StepStats::breached`).
+    /// Particles in the walls' cores after the last search (`StepStats::breached`).
     breached: u32,
     /// Steps, time, the wanted step, the solver target and the last step's statistics
     /// (`params.dt` is the step actually taken).

@@ -305,7 +305,7 @@ pub trait Stepper {
     /// The fluid particle (scene order) with the largest density in the current state.
     fn densest_particle(&self) -> Result<u32, Self::Error>;
 
-    /// A fluid particle (scene order) in the walls' back halves in the current state
+    /// A fluid particle (scene order) in the walls' cores in the current state
     /// ([`crate::scene::BreachZone`]), 0 if none.
     fn breached_particle(&self) -> Result<u32, Self::Error>;
 
@@ -325,7 +325,7 @@ pub enum Rejection {
     Speed { speed: f32, limit: f32 },
     /// The fastest particle moved more than `limit` spacings ([`Limits::max_move`]).
     Move { speed: f32, spacings: f32, limit: f32 },
-    /// Fluid particles reached the back half of a wall ([`crate::scene::BreachZone`]).
+    /// Fluid particles reached the core of a wall ([`crate::scene::BreachZone`]).
     Breach { count: u32, speed: f32 },
     /// A particle moved more than the support radius.
     Motion(SimulationFailure),
@@ -349,8 +349,9 @@ impl Rejection {
             }
             Rejection::Breach { count, speed } => {
                 format!(
-                    "{count} fluid particle(s) passed the middle of a wall or the floor (the fastest of all the fluid at {speed:.2} \
-                     m/s): the wall does not hold this flow (a shorter time step, or thicker walls, domain.wall_layers)"
+                    "{count} fluid particle(s) went into the core of a wall or the floor, a quarter of its thickness from every \
+                     face (the fastest of all the fluid at {speed:.2} m/s): the wall does not hold this flow (a shorter time \
+                     step, or thicker walls, domain.wall_layers)"
                 )
             }
             Rejection::Motion(SimulationFailure::BlowUp { distance, support, speed, .. }) => {
@@ -373,15 +374,15 @@ pub struct Limits {
     pub spacing: f32,
     /// The most spacings a step may move the fastest particle: [`MAX_MOVE`], or half the
     /// walls' thickness (`domain.wall_layers` spacings) where that is less, so that no
-    /// particle crosses the walls' back halves ([`crate::scene::BreachZone`], half the
-    /// thickness deep) within one step, unseen.
+    /// particle crosses the walls' cores ([`crate::scene::BreachZone`], half the thickness
+    /// wide) within one step, unseen.
     pub max_move: f32,
     /// No step, planned or retaken, is shorter (`min_time_step`, and at most a
     /// sixteenth of a fixed `time_step`).
     pub min_dt: f32,
     /// Retakes of a step before the run fails (`simulation.max_retakes`).
     pub retakes: u32,
-    /// A step that puts more fluid into the walls' back halves than there was is rejected.
+    /// A step that puts more fluid into the walls' cores than there was is rejected.
     pub breach: bool,
 }
 
@@ -407,7 +408,7 @@ impl Limits {
     }
 
     /// Why the step with statistics `st`, taken from a state with `breached` particles in
-    /// the walls' back halves, must be retaken, or None.
+    /// the walls' cores, must be retaken, or None.
     pub fn judge(&self, st: &StepStats, breached: u32) -> Option<Rejection> {
         // NaN fails too (a NaN speed is caught before, as a non-finite state).
         if st.max_speed > self.speed || st.max_speed.is_nan() {
@@ -589,7 +590,7 @@ mod tests {
         assert!((after(&scene, 13) - 0.9).abs() < 1e-6);
     }
 
-    /// A step that puts water into the walls' back halves is rejected, one that leaves
+    /// A step that puts water into the walls' cores is rejected, one that leaves
     /// what a state set from outside had there is not; a step may move the fastest
     /// particle no more than half the walls' thickness where that is under a spacing.
     #[test]
@@ -603,13 +604,13 @@ mod tests {
         let fast = StepStats { max_speed: 0.6 * scene.simulation.spacing / 1e-3, dt: 1e-3, ..Default::default() };
         assert_eq!(limits.judge(&fast, 0), None, "0.6 spacings through two-layer walls");
         assert!(matches!(Limits::of(&thin).judge(&fast, 0), Some(Rejection::Move { limit: 0.5, .. })));
-        // The zone: past the middle of the left wall or the floor, below the wall tops.
+        // The zone: the core of the left and right walls and the floor (two spacings thick:
+        // half a spacing in from each face and the top).
         let (z, s) = (scene.breach_zone(), scene.simulation.spacing);
         let at = |x: f32, y: f32| z.holds(glam::Vec3::new(x, y, 0.0));
-        assert!(at(-1.2 * s, 0.5) && at(0.5, -1.2 * s) && at(1.0 + 1.2 * s, 0.5));
-        assert!(!at(-0.8 * s, 0.5) && !at(0.5, -0.8 * s) && !at(-1.2 * s, 1.5) && !at(-2.2 * s, 0.5));
-        // Water on a wall's top may press in as deep as into its side.
-        assert!(!at(-1.5 * s, 1.4 - 0.8 * s) && at(-1.5 * s, 1.4 - 1.2 * s));
+        assert!(at(-0.6 * s, 0.5) && at(-1.4 * s, 0.5) && at(0.5, -0.6 * s) && at(1.0 + 1.4 * s, 0.5));
+        assert!(!at(-0.4 * s, 0.5) && !at(0.5, -0.4 * s) && !at(-1.6 * s, 0.5) && !at(-1.0 * s, 1.5));
+        assert!(!at(-1.0 * s, 1.4 - 0.4 * s) && at(-1.0 * s, 1.4 - 0.6 * s), "under the wall top");
     }
 
     /// An adaptive step stretches by up to 15 % (and to max_time_step) to end a frame in

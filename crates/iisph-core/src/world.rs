@@ -19,7 +19,7 @@ pub struct World {
     /// The box of [`crate::StepStats::escaped`].
     pub box_min: Vec3,
     pub box_max: Vec3,
-    /// The walls' back halves ([`crate::StepStats::breached`]).
+    /// The walls' cores ([`crate::StepStats::breached`]).
     pub breach: crate::scene::BreachZone,
 }
 

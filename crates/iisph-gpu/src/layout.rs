@@ -101,7 +101,7 @@ pub struct GpuParams {
     pub n_drains: u32,
     pub _pad2: u32,
     pub drains: [[f32; 4]; 2 * iisph_core::scene::MAX_DRAINS],
-    /// The walls' back halves (`Scene::breach_zone`): inner min, inner max, outer min,
+    /// The walls' cores (`Scene::breach_zone`): inner min, inner max, outer min,
     /// outer max (w unused).
     pub breach: [[f32; 4]; 4],
 }
@@ -125,7 +125,7 @@ pub struct SolveStats {
     pub lost: u32,
     pub outside: u32,
     pub drained: u32,
-    /// Fluid in the walls' back halves (`iisph_core::StepStats::breached`).
+    /// Fluid in the walls' cores (`iisph_core::StepStats::breached`).
     pub breached: u32,
 }
 

@@ -220,7 +220,7 @@ impl Simulation {
 
     /// The last step's statistics: step, time, iterations, solver_error (the solver's
     /// estimate), avg_density_error and max_density_error (measured), max_speed,
-    /// escaped (outside the box now), breached (in the back half of a wall: 0 after an
+    /// escaped (outside the box now), breached (in a wall's core: 0 after an
     /// accepted step while the steps are checked), lost (removed so far), hit_max_iterations,
     /// physics_ms, time_step (the step's own), rejected (attempts of the step rejected by
     /// the step checks and retaken with half the step).

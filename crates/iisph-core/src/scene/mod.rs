@@ -403,19 +403,21 @@ impl Scene {
         (dmin - Vec3::splat(half), dmax + Vec3::new(half, 0.0, half))
     }
 
-    /// The back halves of the box's walls and floor ([`BreachZone`]): a fluid particle
-    /// there has passed the middle of a wall (`domain.wall_layers` spacings thick), whose
-    /// pressure then pushes it on out through the back.
+    /// The cores of the box's walls and floor ([`BreachZone`]): a fluid particle there is
+    /// more than a quarter of the walls' thickness (`domain.wall_layers` spacings) inside
+    /// a wall from each of its faces, the one to the water, the one to the outside and the
+    /// top. Water pressed against a face goes in by about a fifth of a spacing (impacts of
+    /// `simple`); water through the wall crosses the core.
     pub fn breach_zone(&self) -> BreachZone {
         let (dmin, dmax, _) = self.snapped_domain();
         let t = self.domain.wall_layers as f32 * self.simulation.spacing;
-        let open = BreachZone::OPEN;
+        let (q, open) = (0.25 * t, BreachZone::OPEN);
         let (mut inner, mut outer) =
-            ((dmin - Vec3::splat(0.5 * t), dmax + Vec3::splat(0.5 * t)), (dmin - Vec3::splat(t), dmax + Vec3::splat(t)));
-        // Open above the inner box; the outer one ends half the thickness under the wall
-        // tops, as deep as the sides let water in: water that lands on a wall's top
-        // (splashed over it) presses in there as it does into a side.
-        (inner.1.y, outer.1.y) = (open, dmax.y - 0.5 * t);
+            ((dmin - Vec3::splat(q), dmax + Vec3::splat(q)), (dmin - Vec3::splat(t - q), dmax + Vec3::splat(t - q)));
+        // Open above the inner box; the outer one ends a quarter thickness under the wall
+        // tops: water that lands on a top (splashed over it) presses in as into a side,
+        // and water that flies over a top edge and falls outside grazes the outer face.
+        (inner.1.y, outer.1.y) = (open, dmax.y - q);
         if self.is_planar() {
             // No walls in z.
             (inner.0.z, inner.1.z, outer.0.z, outer.1.z) = (-open, open, -open, open);
@@ -748,9 +750,9 @@ pub(crate) struct WallLattice {
     pub inner_hi: [i64; 3],
 }
 
-/// Where a fluid particle has broken through a wall ([`Scene::breach_zone`]): inside
-/// `outer` (the walls' outer faces, up to half the thickness under their tops) and outside
-/// `inner` (half the walls' thickness past the domain's faces, open above). Such a step is retaken
+/// Where a fluid particle has broken into a wall's core ([`Scene::breach_zone`]): inside
+/// `outer` (a quarter of the walls' thickness inside their outer faces, up to as far
+/// under their tops) and outside `inner` (as far past the domain's faces, open above). Such a step is retaken
 /// ([`crate::StepStats::breached`], `timestep.rs`); particles that splash over the walls
 /// and fall outside them are beyond `outer`. Obstacles have no such zone.
 #[derive(Clone, Copy, Debug, PartialEq)]
