@@ -609,8 +609,8 @@ mod tests {
         let (z, s) = (scene.breach_zone(), scene.simulation.spacing);
         let at = |x: f32, y: f32| z.holds(glam::Vec3::new(x, y, 0.0));
         assert!(at(-0.6 * s, 0.5) && at(-1.4 * s, 0.5) && at(0.5, -0.6 * s) && at(1.0 + 1.4 * s, 0.5));
-        assert!(!at(-0.4 * s, 0.5) && !at(0.5, -0.4 * s) && !at(-1.6 * s, 0.5) && !at(-1.0 * s, 1.5));
-        assert!(!at(-1.0 * s, 1.4 - 0.4 * s) && at(-1.0 * s, 1.4 - 0.6 * s), "under the wall top");
+        assert!(!at(-0.4 * s, 0.5) && !at(0.5, -0.4 * s) && !at(-1.6 * s, 0.5) && !at(-s, 1.5));
+        assert!(!at(-s, 1.4 - 0.4 * s) && at(-s, 1.4 - 0.6 * s), "under the wall top");
     }
 
     /// An adaptive step stretches by up to 15 % (and to max_time_step) to end a frame in
