@@ -594,7 +594,7 @@ mod tests {
     /// what a state set from outside had there is not; a step may move the fastest
     /// particle no more than half the walls' thickness where that is under a spacing.
     #[test]
-    fn a_step_into_a_walls_back_half_is_rejected() {
+    fn a_step_into_a_walls_core_is_rejected() {
         let scene = Scene::load("hydrostatic_2d", &[]).unwrap();
         let limits = Limits::of(&scene);
         let st = StepStats { breached: 3, dt: 1e-3, ..Default::default() };
