@@ -433,8 +433,9 @@ impl Simulation {
         let (lo, hi, x) = (self.world.box_min, self.world.box_max, &f.x);
         let breach = self.world.breach;
         let counts = exec.map_chunks(self.moving, |r| {
-            let outside = x[r.clone()].iter().filter(|p| !(p.cmpge(lo).all() && p.cmple(hi).all())).count();
-            (outside, x[r].iter().filter(|&&p| breach.holds(p)).count())
+            x[r].iter().fold((0, 0), |(outside, breached), &p| {
+                (outside + !(p.cmpge(lo).all() && p.cmple(hi).all()) as usize, breached + breach.holds(p) as usize)
+            })
         });
         self.outside = counts.iter().map(|c| c.0).sum::<usize>() as u32;
         self.breached = counts.iter().map(|c| c.1).sum::<usize>() as u32;

@@ -17,8 +17,9 @@
 //!   SPlisHSPlasH's iteration feedback, in `[min_time_step, max_time_step]`.
 //! - **The check** ([`Limits::judge`]): an IISPH step whose *measured* mean compression is
 //!   above [`REJECT_DENSITY`] times eta, or any step that moved its fastest particle more
-//!   than [`MAX_MOVE`] spacings (half the walls' thickness where that is less), or that put fluid past the middle of a wall or the floor
-//!   ([`crate::scene::BreachZone`]: it would leak through), or whose largest speed is above
+//!   than [`MAX_MOVE`] spacings (half the walls' thickness where that is less), or that put
+//!   fluid into the core of a wall or the floor ([`crate::scene::BreachZone`]: it would
+//!   leak through), or whose largest speed is above
 //!   the scene's speed limit ([`Scene::speed_limit`], a net for garbage velocities), is
 //!   rejected: the state before it is restored and the step retaken with half
 //!   the time step, up to `simulation.max_retakes` ([`MAX_RETAKES`]) times and not below
@@ -93,7 +94,7 @@ pub struct StepStats {
     pub escaped: u32,
     /// Fluid particles removed for good so far: fallen below the floor outside the walls.
     pub lost: u32,
-    /// Fluid particles past the middle of a wall or the floor after the step
+    /// Fluid particles in the core of a wall or the floor after the step
     /// ([`crate::scene::BreachZone`]): through it, or on their way. A step that raises it
     /// is retaken, so an accepted step has none (unless `simulation.check_steps` is off or
     /// a state set from outside put them there).
@@ -173,8 +174,8 @@ pub const STRETCH: f32 = 1.15;
 /// long as the largest step every iteration feedback's 0.9 did: two half steps, each
 /// removing all the compression (four times the pressure), then a full one started from
 /// their pressure. That kept a 2D tank at rest on fine extrapolated walls restless at
-/// 0.45 m/s rms over 2-3 s (0.041 now), the default 2D tank at 0.081 (0.051) and the 3D
-/// one at 0.0445 over 2-4 s (0.042; `examples/settle`). The CFL bound is the controller's
+/// 0.45 m/s rms over 2-3 s (0.042 now), the default 2D tank at 0.081 (0.062) and the 3D
+/// one at 0.0445 over 2-4 s (0.0434; `examples/settle`). The CFL bound is the controller's
 /// choice, not a limit: a stretched step moves the fastest particle at most 0.23 spacings
 /// at the default cfl, and the step checks judge it as any other.
 pub fn stretched(scene: &Scene, dt: f32, time: f64, t_end: f64) -> Option<(f32, Option<f64>)> {

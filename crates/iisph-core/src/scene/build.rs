@@ -43,15 +43,15 @@ impl Scene {
         let (b, r) = self.boundary_spacing();
         let w = self.wall_lattice();
         let planar = self.is_planar();
+        // (k + r / 2) b: the water's lattice's (k + 1/2) s, to the bit, at r = 1.
+        let c = |k: i64| (k as f32 + 0.5 * r as f32) * b;
         let mut boundary_x = Vec::new();
         for k in w.lo[2]..=w.hi[2] {
+            let z = if planar { 0.5 * s } else { c(k) };
             for j in w.lo[1]..=w.hi[1] {
                 for i in w.lo[0]..=w.hi[0] {
                     let inside = [i, j, k].iter().enumerate().all(|(a, c)| (w.inner_lo[a]..=w.inner_hi[a]).contains(c));
                     if !inside {
-                        // (k + r / 2) b: the water's lattice's (k + 1/2) s, to the bit, at r = 1.
-                        let c = |k: i64| (k as f32 + 0.5 * r as f32) * b;
-                        let z = if planar { 0.5 * s } else { c(k) };
                         boundary_x.push(dmin + Vec3::new(c(i), c(j), z));
                     }
                 }

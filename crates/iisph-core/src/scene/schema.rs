@@ -279,12 +279,12 @@ pub struct Domain {
     /// Layers of boundary particles in each wall (1 to 4).
     #[serde(default = "default_wall_layers")]
     pub wall_layers: u32,
-    /// Boundary particles per fluid spacing, along and across every wall and obstacle (1
-    /// to 4; default 1): a wall of `wall_layers` layers a spacing apart becomes
-    /// `wall_layers * wall_sampling` layers `spacing / wall_sampling` apart, as thick as
-    /// before. A finer wall is smoother to the fluid sliding along it: its kernel sums
-    /// vary less from one place on the wall to the next, which damps waves less
-    /// (VALIDATION.md section 6), at `wall_sampling^d` times the wall particles.
+    /// Boundary particles per fluid spacing, along and across every wall and box obstacle
+    /// (1 to 4; default 1): the walls' lattice is the water's refined `wall_sampling`
+    /// times (`scene::WallLattice`), its first layer half a spacing past the face and
+    /// `(wall_layers - 1) wall_sampling + 1` layers `spacing / wall_sampling` apart, as
+    /// deep as before. A finer wall is smoother to the fluid sliding along it, which damps
+    /// waves less with the extrapolated boundary (VALIDATION.md section 6b).
     #[serde(default = "one")]
     pub wall_sampling: u32,
     /// Wall friction of the floor and walls: the kinematic viscosity nu_b (m^2/s) of the
