@@ -219,23 +219,10 @@ def run_sph(args, number):
         "max_error_percent": args.max_error, "kernel": "cubic", "boundary_volume": args.sph_boundary_volume,
         "snapshot_steps": [], "check_density": False, "steps_per_interval": k_out,
     }
-    cfg_path = os.path.join(wdir, "config.json")
-    with open(cfg_path, "w") as f:
-        json.dump(cfg, f)
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    if os.path.exists(ss.SYSTEM_GLDISPATCH):
-        env["LD_PRELOAD"] = (ss.SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
     print(f"# run {number}: SPlisHSPlasH, spacing {spacing:g} m, dt {1000 * dt:g} ms, {len(geo['fluid'])} fluid, "
           f"{len(geo['boundary'])} boundary particles, {cfg['steps']} steps (log: {wdir}/worker.log)", flush=True)
-    start = time.time()
-    with open(os.path.join(wdir, "worker.log"), "w") as log:
-        p = subprocess.run([args.sph_python, os.path.abspath(__file__), "_worker", cfg_path], env=env,
-                           stdout=log, stderr=subprocess.STDOUT)
-    wall = time.time() - start
-    if p.returncode != 0:
-        sys.exit(f"SPlisHSPlasH worker failed (exit {p.returncode}); see {wdir}/worker.log")
-    with open(os.path.join(wdir, "result.json")) as f:
-        facts = json.load(f)["facts"]
+    result, wall = ss.run_worker(args.sph_python, __file__, "_worker", cfg, wdir, 1)
+    facts = result["facts"]
     with open(os.path.join(wdir, "rows.json")) as f:
         rows = json.load(f)
     keep = ("fluid_particles", "boundary_particles", "boundary_volume_max_rel_diff", "volume", "mass",

@@ -345,6 +345,27 @@ def start_simulator(sph, scene, work, stop_at):
     return base, sim, sim.getFluidModel(0), sim.getTimeStep(), sph.TimeManager.getCurrent()
 
 
+def run_worker(python, script, verb, cfg, wdir, threads, preload=True):
+    """Runs `python script verb wdir/config.json` (a driver's SPlisHSPlasH worker, in its
+    own process) on `threads` OpenMP threads, with the system libGLdispatch preloaded where
+    there is one and `preload` is set, its output in wdir/worker.log; exits with one line
+    if it fails. Returns the worker's wdir/result.json and the run's wall time, s."""
+    cfg_path = os.path.join(wdir, "config.json")
+    with open(cfg_path, "w") as f:
+        json.dump(cfg, f)
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR", "/tmp"))
+    if preload and os.path.exists(SYSTEM_GLDISPATCH):
+        env["LD_PRELOAD"] = (SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
+    start = time.time()
+    with open(os.path.join(wdir, "worker.log"), "w") as log:
+        p = subprocess.run([python, os.path.abspath(script), verb, cfg_path], env=env, stdout=log, stderr=subprocess.STDOUT)
+    wall = time.time() - start
+    if p.returncode != 0:
+        sys.exit(f"SPlisHSPlasH worker failed (exit {p.returncode}); see {wdir}/worker.log")
+    with open(os.path.join(wdir, "result.json")) as f:
+        return json.load(f), wall
+
+
 def sph_worker(config_path):
     with open(config_path) as f:
         cfg = json.load(f)
@@ -563,7 +584,7 @@ def run_ours(args, scene_path, scale, geo, work, tag, eta=None):
     cmd = [args.iisph, "run", scene_path, "--backend", "rayon", "--threads", str(args.threads),
            "--frames", str(args.steps), "--set", f"simulation.scale={scale}",
            "--set", f"simulation.artificial_viscosity={args.viscosity}", "--set", "simulation.steps_per_frame=1",
-           "--out", out, "--ply-every", str(args.measure_every)]
+           "--out", out, "--overwrite", "--ply-every", str(args.measure_every)]
     if eta is not None:
         cmd += ["--set", f"solver.eta={eta}"]
     subprocess.run(cmd, check=True, capture_output=True)
@@ -613,19 +634,7 @@ def run_sph(args, scene_path, scale, geo, scene, work, tag, max_error, check_den
         "max_error_percent": max_error, "kernel": args.sph_kernel, "boundary_volume": args.sph_boundary_volume,
         "snapshot_steps": measure_steps(args), "check_density": check_density,
     }
-    cfg_path = os.path.join(wdir, "config.json")
-    with open(cfg_path, "w") as f:
-        json.dump(cfg, f)
-    env = dict(os.environ, OMP_NUM_THREADS=str(args.threads))
-    if not args.no_preload and os.path.exists(SYSTEM_GLDISPATCH):
-        env["LD_PRELOAD"] = (SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
-    with open(os.path.join(wdir, "worker.log"), "w") as log:
-        p = subprocess.run([args.sph_python, os.path.abspath(__file__), "_sph_worker", cfg_path], env=env,
-                           stdout=log, stderr=subprocess.STDOUT)
-    if p.returncode != 0:
-        sys.exit(f"SPlisHSPlasH worker failed (exit {p.returncode}); see {wdir}/worker.log")
-    with open(os.path.join(wdir, "result.json")) as f:
-        out = json.load(f)
+    out, _ = run_worker(args.sph_python, __file__, "_sph_worker", cfg, wdir, args.threads, preload=not args.no_preload)
     facts = out["facts"]
     first = args.warmup  # ms[k-1] is step k
     res = {

@@ -58,11 +58,9 @@ Hidden subcommand: `standing_wave.py _sph_worker CONFIG.json` (one SPlisHSPlasH 
 """
 
 import argparse
-import gzip
 import json
 import math
 import os
-import struct
 import subprocess
 import sys
 import time
@@ -71,7 +69,7 @@ import numpy as np
 
 # The peer benchmark's helpers: its constants, the PLY types, the bgeo and box writers.
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from splishsplash import PLY_TYPES, ROOT, SYSTEM_GLDISPATCH, start_simulator, write_bgeo, write_box_obj  # noqa: E402
+from splishsplash import PLY_TYPES, ROOT, run_worker, start_simulator, write_bgeo, write_box_obj  # noqa: E402
 G = 9.81
 f32 = np.float32
 
@@ -497,21 +495,8 @@ def run_sph(args, s, dt, nu, work, x0):
     every = int(round(args.sample / dt))
     cfg = {"work": work, "spacing": s, "time_step": dt, "steps": steps, "sample_every": every, "viscosity": nu,
            "max_error_percent": args.sph_max_error, "boundary_volume": args.sph_boundary_volume}
-    cfg_path = os.path.join(work, "config.json")
-    with open(cfg_path, "w") as f:
-        json.dump(cfg, f)
-    env = dict(os.environ, OMP_NUM_THREADS=str(args.sph_threads), XDG_RUNTIME_DIR="/tmp")
-    if os.path.exists(SYSTEM_GLDISPATCH):
-        env["LD_PRELOAD"] = (SYSTEM_GLDISPATCH + " " + env.get("LD_PRELOAD", "")).strip()
-    t0 = time.time()
-    with open(os.path.join(work, "worker.log"), "w") as log:
-        p = subprocess.run([args.sph_python, os.path.abspath(__file__), "_sph_worker", cfg_path], env=env,
-                           stdout=log, stderr=subprocess.STDOUT)
-    wall = time.time() - t0
-    if p.returncode != 0:
-        sys.exit(f"SPlisHSPlasH worker failed (exit {p.returncode}); see {work}/worker.log")
-    with open(os.path.join(work, "result.json")) as f:
-        facts = json.load(f)["facts"]
+    result, wall = run_worker(args.sph_python, __file__, "_sph_worker", cfg, work, args.sph_threads)
+    facts = result["facts"]
     pos = np.load(os.path.join(work, "positions.npy"))
     times = np.load(os.path.join(work, "times.npy"))
     gauges = gauges_for(args.length)
@@ -605,7 +590,7 @@ def print_table(rows):
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     nan = float("nan")
     for r in rows:
-        m, pt, fit = r["mode"], r["point"], r["fit"]
+        m, fit = r["mode"], r["fit"]
         m4, p4 = r.get("mode4"), r.get("point4")
         name = "ours IISPH" if r["solver"] == "ours" else "SPlisHSPlasH IISPH"
         fmt = lambda d: f"{d['ratio']:.3f} ({d['delta']:.3f})" if d else "-"
