@@ -175,8 +175,9 @@ fn finer_walls_give_the_water_beside_them_its_rest_density() {
 /// Walls that do not damp a wave: the first sloshing mode of a 2D tank (1 m long, water
 /// 0.25 m deep, its surface started at rest as 2 cm cos(pi x / L), one fluid block per
 /// column of the lattice; spacing 1 cm, 2 ms steps) keeps at least 0.83 of its height from
-/// its first period to its second (0.86 measured) with the extrapolated boundary on walls
-/// sampled twice a spacing (the wave flume's setting; linear theory: no loss). The mirrored
+/// its first period to its second (0.908 measured; 0.86 on the finer walls' first layout,
+/// a quarter spacing under the face) with the extrapolated boundary on walls sampled twice
+/// a spacing (the wave flume's setting; linear theory: no loss). The mirrored
 /// boundary on the water's lattice, the old default, keeps under 0.78 (0.73; VALIDATION.md section
 /// 6: fitted over four periods, 0.92 and 0.74 per period, SPlisHSPlasH 0.68-0.81). The
 /// signal is the end gauges' difference, (eta(0.05 L) - eta(0.95 L)) / (2 cos(0.05 pi)),
