@@ -3,7 +3,8 @@
 //! worst_avg_density_error, gpu_memory_bytes, mean_render_ms and mean_water_render_ms
 //! (10 frames of 1920x1080 in each style, spheres and water, interleaved, drawn from the
 //! solver's buffers after the steps; each is the wall time of one submitted frame up to
-//! the GPU's end of it), and the GPU time of each pass in the last step (timestamp queries).
+//! the GPU's end of it), and the GPU time of each pass in the last step (timestamp queries);
+//! on stderr, one more frame of each style timed pass by pass.
 use iisph_core::Scene;
 use iisph_gpu::{GpuContext, GpuSimulation, Particles, RenderSettings, Renderer, Style};
 
@@ -59,6 +60,14 @@ fn main() {
         }
     }
     let [render_ms, water_ms] = style_ms;
+    // One more frame of each style with timestamps around its passes (GPU ms per pass).
+    for (r, style) in renderers.iter_mut().zip(["spheres", "water"]) {
+        if r.profile(sim.context()) {
+            r.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
+            let passes: Vec<String> = r.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.3}")).collect();
+            eprintln!("render passes ({style}, GPU ms): {}", passes.join(" "));
+        }
+    }
     let passes: Vec<String> = sim.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.4}")).collect();
     println!("adapter,scene,fluid_particles,steps,loop_chunk,mean_step_ms,mean_iterations,worst_avg_density_error,gpu_memory_bytes,mean_render_ms,mean_water_render_ms,last_step_pass_ms");
     println!(

@@ -1,5 +1,6 @@
-//! GPU timestamps around each compute pass (when the adapter has TIMESTAMP_QUERY), summed
-//! per pass name over one step: the per-pass breakdown of the thesis's Figure 7.5.
+//! GPU timestamps around each compute or render pass (when the adapter has
+//! TIMESTAMP_QUERY), summed per pass name over one step or frame: the per-pass breakdown of
+//! the thesis's Figure 7.5, and of a rendered frame ([`crate::Renderer::profile`]).
 
 use crate::{Error, GpuContext};
 use std::sync::Mutex;
@@ -34,15 +35,28 @@ impl Timer {
         Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: Mutex::new(Vec::new()) })
     }
 
-    /// Timestamp writes for the next compute pass, labelled `name`.
-    pub fn writes(&self, name: &'static str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+    /// The next free pair of timestamps, now labelled `name` (None once all are taken).
+    fn take(&self, name: &'static str) -> Option<u32> {
         let mut labels = self.labels.lock().expect("timer labels");
         let k = labels.len() as u32;
-        if k >= PAIRS {
-            return None;
-        }
-        labels.push(name);
-        Some(wgpu::ComputePassTimestampWrites {
+        (k < PAIRS).then(|| {
+            labels.push(name);
+            k
+        })
+    }
+
+    /// Timestamp writes for the next compute pass, labelled `name`.
+    pub fn writes(&self, name: &'static str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
+        self.take(name).map(|k| wgpu::ComputePassTimestampWrites {
+            query_set: &self.set,
+            beginning_of_pass_write_index: Some(2 * k),
+            end_of_pass_write_index: Some(2 * k + 1),
+        })
+    }
+
+    /// Timestamp writes for the next render pass, labelled `name`.
+    pub fn render_writes(&self, name: &'static str) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        self.take(name).map(|k| wgpu::RenderPassTimestampWrites {
             query_set: &self.set,
             beginning_of_pass_write_index: Some(2 * k),
             end_of_pass_write_index: Some(2 * k + 1),

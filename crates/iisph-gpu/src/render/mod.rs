@@ -9,6 +9,7 @@
 mod shared;
 pub(crate) mod water;
 
+use crate::timer::Timer;
 use crate::{Error, GpuContext, GpuSimulation};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
@@ -308,6 +309,10 @@ pub struct Renderer {
     /// ([`Renderer::set_time`]), and the rigid bodies' poses ([`Renderer::set_bodies`]).
     time: f64,
     bodies: Vec<(usize, Pose)>,
+    /// Timestamps around each pass, once [`Renderer::profile`] asked for them, and the
+    /// last frame's GPU ms per pass.
+    timer: Option<Timer>,
+    pass_ms: Vec<(&'static str, f64)>,
 }
 
 /// A texture row of `bytes`, padded to the copy alignment.
@@ -406,7 +411,23 @@ impl Renderer {
             camera_override: None,
             time: 0.0,
             bodies: Vec::new(),
+            timer: None,
+            pass_ms: Vec::new(),
         })
+    }
+
+    /// Times every later frame's passes on the GPU (where the adapter has timestamp
+    /// queries; false where it has none). Each frame then also waits for the timestamps'
+    /// readback, so profiled frames' wall times are not the renderer's.
+    pub fn profile(&mut self, ctx: &GpuContext) -> bool {
+        self.timer = Timer::new(ctx);
+        self.timer.is_some()
+    }
+
+    /// The last profiled frame's GPU time per pass, ms, in drawing order (the water's
+    /// smoothing passes summed into one entry); empty unless [`Renderer::profile`].
+    pub fn pass_ms(&self) -> &[(&'static str, f64)] {
+        &self.pass_ms
     }
 
     /// Draws the next frames' moving obstacles where their paths put them at `t` (s).
@@ -551,8 +572,13 @@ impl Renderer {
                 None => (frame, background),
                 Some(w) => (w.scene_view(), wgpu::Color { a: 0.0, ..background }),
             };
-            let mut pass =
-                begin(&mut encoder, "opaque", opaque, wgpu::LoadOp::Clear(clear), Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))));
+            let mut pass = begin(
+                (&mut encoder, self.timer.as_ref()),
+                "opaque",
+                opaque,
+                wgpu::LoadOp::Clear(clear),
+                Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))),
+            );
             pass.set_bind_group(0, &self.group, &[]);
             draw_opaque(&mut pass);
             if self.water.is_none() {
@@ -561,11 +587,25 @@ impl Renderer {
             }
         }
         if let Some(water) = &self.water {
-            water.encode(&mut encoder, &self.group, (&self.depth_view, frame, background), draw_fluid, draw_opaque, draw_glass);
+            water.encode(
+                (&mut encoder, self.timer.as_ref()),
+                &self.group,
+                (&self.depth_view, frame, background),
+                draw_fluid,
+                draw_opaque,
+                draw_glass,
+            );
+        }
+        if let Some(timer) = &self.timer {
+            timer.resolve(&mut encoder);
         }
         ctx.queue.submit([encoder.finish()]);
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
-        Ok(start.elapsed().as_secs_f64() * 1e3)
+        let ms = start.elapsed().as_secs_f64() * 1e3;
+        if let Some(timer) = &self.timer {
+            self.pass_ms = timer.read(ctx)?;
+        }
+        Ok(ms)
     }
 
     /// Everything a frame needs before it is drawn: the camera, a CPU solver's particles

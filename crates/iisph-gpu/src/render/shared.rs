@@ -2,6 +2,8 @@
 //! how a pipeline meets the depth buffer, and the pipeline, texture and render-pass
 //! builders.
 
+use crate::timer::Timer;
+
 pub(crate) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
@@ -75,10 +77,10 @@ pub(crate) fn texture(
 }
 
 /// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
-/// and kept) if given.
+/// and kept) if given, timed as `label` where the renderer profiles.
 pub(crate) fn begin<'e>(
-    encoder: &'e mut wgpu::CommandEncoder,
-    label: &str,
+    (encoder, timer): (&'e mut wgpu::CommandEncoder, Option<&Timer>),
+    label: &'static str,
     color: &wgpu::TextureView,
     load: wgpu::LoadOp<wgpu::Color>,
     depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>)>,
@@ -96,7 +98,7 @@ pub(crate) fn begin<'e>(
             depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
             stencil_ops: None,
         }),
-        timestamp_writes: None,
+        timestamp_writes: timer.and_then(|t| t.render_writes(label)),
         occlusion_query_set: None,
         multiview_mask: None,
     })

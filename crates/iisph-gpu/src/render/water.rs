@@ -4,6 +4,7 @@
 //! (into [`Water::scene_view`], not the frame) and its translucent one.
 
 use super::shared::{begin, pipeline, texture, Depth};
+use crate::timer::Timer;
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use iisph_core::Scene;
@@ -201,7 +202,7 @@ impl Water {
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn encode(
         &self,
-        encoder: &mut wgpu::CommandEncoder,
+        (encoder, timer): (&mut wgpu::CommandEncoder, Option<&Timer>),
         camera: &wgpu::BindGroup,
         (depth, frame, background): (&wgpu::TextureView, &wgpu::TextureView, wgpu::Color),
         draw_fluid: impl Fn(&mut wgpu::RenderPass, &wgpu::RenderPipeline),
@@ -212,7 +213,7 @@ impl Water {
         for (label, view, fluid_pipeline) in
             [("water thickness", &self.thickness.1, &self.thickness_pipeline), ("water depth", &self.raw.1, &self.depth_pipeline)]
         {
-            let mut pass = begin(encoder, label, view, clear_zero, Some((depth, wgpu::LoadOp::Load)));
+            let mut pass = begin((&mut *encoder, timer), label, view, clear_zero, Some((depth, wgpu::LoadOp::Load)));
             pass.set_bind_group(0, camera, &[]);
             draw_fluid(&mut pass, fluid_pipeline);
         }
@@ -221,7 +222,7 @@ impl Water {
             for (pipeline, output, next) in
                 [(&self.smooth_x, &self.temp, &self.from_temp), (&self.smooth_y, &self.smooth.1, &self.from_smooth)]
             {
-                let mut pass = begin(encoder, "water smoothing", output, clear_zero, None);
+                let mut pass = begin((&mut *encoder, timer), "water smoothing", output, clear_zero, None);
                 pass.set_bind_group(0, camera, &[]);
                 pass.set_bind_group(1, input, &[]);
                 pass.set_pipeline(pipeline);
@@ -229,7 +230,13 @@ impl Water {
                 input = next;
             }
         }
-        let mut pass = begin(encoder, "water composite", frame, wgpu::LoadOp::Clear(background), Some((depth, wgpu::LoadOp::Clear(1.0))));
+        let mut pass = begin(
+            (&mut *encoder, timer),
+            "water composite",
+            frame,
+            wgpu::LoadOp::Clear(background),
+            Some((depth, wgpu::LoadOp::Clear(1.0))),
+        );
         pass.set_bind_group(0, camera, &[]);
         draw_opaque(&mut pass);
         pass.set_bind_group(1, &self.from_smooth, &[]);
