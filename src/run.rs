@@ -617,7 +617,15 @@ impl Outputs {
         if let (Some((probes, _, csv, average)), Some(due), Some(f)) = (self.probes.as_mut(), probes_due, &fields) {
             if sample {
                 let boundary_p = sim.boundary_pressures()?;
-                let state = State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
+                let state = State {
+                    time: sim.time(),
+                    x: &f.x,
+                    v: &f.v,
+                    rho: &f.rho,
+                    p: &f.p,
+                    boundary_p: &boundary_p,
+                    integrated: sim.integrated(),
+                };
                 let values = probes.sample_instant(&state);
                 // Before the first step no pressure is solved: a pressure probe's cell is empty.
                 let solved = sim.steps() > 0;
@@ -677,7 +685,9 @@ impl Outputs {
         };
         let f = sim.live_fields()?.0;
         let boundary_p = sim.boundary_pressures()?;
-        let values = probes.sample_averaged(&State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p });
+        let state =
+            State { time: sim.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p, integrated: sim.integrated() };
+        let values = probes.sample_averaged(&state);
         average.add(&values, dt);
         Ok(())
     }

@@ -13,7 +13,7 @@ fn scene(name: &str, overrides: &[(&str, &str)]) -> Scene {
 /// positions.
 fn sample_at_rest(probes: &Probes, x: &[glam::Vec3]) -> Vec<f64> {
     let (v, rho, p) = (vec![glam::Vec3::ZERO; x.len()], vec![1000.0; x.len()], vec![0.0; x.len()]);
-    probes.sample(&State { time: 0.0, x, v: &v, rho: &rho, p: &p, boundary_p: &[] })
+    probes.sample(&State { time: 0.0, x, v: &v, rho: &rho, p: &p, boundary_p: &[], integrated: None })
 }
 
 /// Steps `sim` for `seconds` and returns the probes' mean over the last `average` seconds

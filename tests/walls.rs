@@ -34,11 +34,14 @@ fn box_tank(boundary_pressure: &str) -> Scene {
     )
 }
 
-/// Steps the box tank for `seconds` and returns its probes by column name, averaged over the
-/// last second (single steps scatter around the equilibrium, and the settling water still
-/// breathes at 4.5 s).
-fn settle(boundary_pressure: &str, seconds: f64) -> impl Fn(&str) -> f64 {
-    let scene = box_tank(boundary_pressure);
+/// Steps the box tank for `seconds`, its gravity moved by `ulps` units in the last place
+/// (a member of an ensemble, below), and returns its probes by column name, averaged over
+/// the last second (single steps scatter around the equilibrium, and the settling water
+/// still breathes at 4.5 s).
+fn settle(boundary_pressure: &str, seconds: f64, ulps: i32) -> impl Fn(&str) -> f64 {
+    let mut scene = box_tank(boundary_pressure);
+    let g = &mut scene.simulation.gravity[1];
+    *g = f32::from_bits(g.to_bits().wrapping_add_signed(ulps));
     let probes = Probes::new(&scene);
     let names = probes.names().to_vec();
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
@@ -55,38 +58,55 @@ fn settle(boundary_pressure: &str, seconds: f64) -> impl Fn(&str) -> f64 {
 
 /// Newton's third law through the force probes, every boundary model: at rest the fluid's
 /// weight rests on the boundary, so the vertical force on the domain and the box together
-/// is the weight of the water (within 1 %; the sideways force on the box, 4 % of its
-/// buoyancy with every model at 4.5 s, and the side walls' vertical force, 0.2 %
-/// (extrapolated) to 1.7 % (mirrored) of the weight, are printed, not judged: neither is
-/// zero yet). Then the buoyancy on the box is rho0 g V within 3 % with the solved boundary
-/// (measured 0.98) and within 2 % with the extrapolated one (0.99), where the mirrored
-/// boundary's is 5-8 % low (measured 0.92-0.95): a boundary pressure that the probes or the
-/// fluid rows did not see would read as mirrored.
+/// is the weight of the water, within 0.3 % in every run (measured within 0.08 %). The
+/// probes read the fluid as the step's forces found it (`Simulation::integrated`); read
+/// after the step, with the particles moved, the solved boundary's forces came out up to
+/// 1.1 % short (0.3 % bound: they would fail). The sideways force on the box and the side
+/// walls' vertical force are printed, not judged: neither is zero yet.
+///
+/// Then the buoyancy on the box, which is noisy: the box is four spacings across, and the
+/// water settles around it into one of several arrangements. Gravity moved by a few units
+/// in the last place (1e-6 of it) moves one run's buoyancy by up to 4 % (the eight runs
+/// here, 2026-12-24: solved 0.955-1.015, extrapolated 0.943-1.018, mirrored 0.886-0.985;
+/// standard deviations 0.02-0.03). So the test judges the mean of the eight, whose own
+/// scatter is about 0.01: with the solved and the extrapolated boundary within 3 % of
+/// rho0 g V (measured 0.983 and 0.993), and with the mirrored one more than 5 % low
+/// (0.921), since a boundary pressure that the probes or the fluid rows did not see would
+/// read as mirrored.
 #[test]
 fn force_probes_read_the_weight_and_the_buoyancy() {
     let (rho_g, area, water) = (1000.0 * 9.81, 0.04, 1.0 - 0.04);
+    let members: Vec<i32> = (-4..4).map(|k| 2 * k).collect();
     let mut buoyancy = Vec::new();
     for model in ["mirrored", "solved", "extrapolated"] {
-        let v = settle(model, 4.5);
-        let weight = rho_g * water;
-        let down = -(v("all_pressure_y") + v("box_pressure_y"));
-        eprintln!(
-            "{model}: domain + box {:.1} N/m (weight {weight:.1}), box {:.1} N/m up, {:.2} N/m across (rho0 g V = {:.1}), floor {:.1}, level {:.4}",
-            down,
-            v("box_pressure_y"),
-            v("box_pressure_x"),
-            rho_g * area,
-            -v("floor_pressure_y"),
-            v("level")
-        );
-        eprintln!("{model}: left wall {:.1} N/m up (slip: 0 in a fluid at rest)", v("left_pressure_y"));
-        assert!((down / weight - 1.0).abs() < 0.01, "{model}: the boundary carries {down} N/m of {weight} N/m of water");
-        assert_eq!(v("box_friction_y"), 0.0, "slip walls have no friction force");
-        buoyancy.push(v("box_pressure_y") / (rho_g * area));
+        let mut each = Vec::new();
+        for &ulps in &members {
+            let v = settle(model, 4.5, ulps);
+            let weight = rho_g * water;
+            let down = -(v("all_pressure_y") + v("box_pressure_y"));
+            eprintln!(
+                "{model} ({ulps:+} ulps): domain + box {down:.1} N/m (weight {weight:.1}), box {:.1} N/m up, {:.2} N/m across \
+                 (rho0 g V = {:.1}), left wall {:.1} N/m up, level {:.4}",
+                v("box_pressure_y"),
+                v("box_pressure_x"),
+                rho_g * area,
+                v("left_pressure_y"),
+                v("level")
+            );
+            assert!(
+                (down / weight - 1.0).abs() < 0.003,
+                "{model} ({ulps:+} ulps): the boundary carries {down} N/m of {weight} N/m of water"
+            );
+            assert_eq!(v("box_friction_y"), 0.0, "slip walls have no friction force");
+            each.push(v("box_pressure_y") / (rho_g * area));
+        }
+        let mean = each.iter().sum::<f64>() / each.len() as f64;
+        eprintln!("{model}: buoyancy {mean:.4} rho0 g V, the mean of {each:.3?}");
+        buoyancy.push(mean);
     }
     assert!((buoyancy[1] - 1.0).abs() < 0.03, "solved: buoyancy {} rho0 g V", buoyancy[1]);
-    assert!((buoyancy[2] - 1.0).abs() < 0.02, "extrapolated: buoyancy {} rho0 g V", buoyancy[2]);
-    assert!(buoyancy[0] < 0.97, "mirrored: buoyancy {} rho0 g V (it was measured 5-8 % low)", buoyancy[0]);
+    assert!((buoyancy[2] - 1.0).abs() < 0.03, "extrapolated: buoyancy {} rho0 g V", buoyancy[2]);
+    assert!(buoyancy[0] < 0.95, "mirrored: buoyancy {} rho0 g V (it was measured 8 % low)", buoyancy[0]);
 }
 
 /// A force probe's columns: pressure and friction force, then their torques, in 2D (x, y;

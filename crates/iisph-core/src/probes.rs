@@ -53,6 +53,21 @@ pub struct State<'a> {
     pub rho: &'a [f32],
     pub p: &'a [f32],
     pub boundary_p: &'a [f32],
+    /// Where the force and pressure probes read the fluid, if the backend kept it:
+    /// [`crate::Simulation::integrated`]. None: they read `x`, `v`, `rho` and `p`.
+    pub integrated: Option<Integrated<'a>>,
+}
+
+/// The fluid as a step computed its forces on the boundary (positions, velocities and
+/// densities before its integration, and its pressures; one order, any), and the step's
+/// start, where its moving obstacles stood.
+#[derive(Clone, Copy, Debug)]
+pub struct Integrated<'a> {
+    pub time: f64,
+    pub x: &'a [Vec3],
+    pub v: &'a [Vec3],
+    pub rho: &'a [f32],
+    pub p: &'a [f32],
 }
 
 /// A probe ready to sample.
@@ -166,7 +181,7 @@ impl Probes {
     pub fn new(scene: &Scene) -> Self {
         let sim = &scene.simulation;
         let (min, _) = scene.domain_box();
-        let needs_boundary = scene.probes.iter().any(|p| matches!(p.kind, ProbeKind::Pressure | ProbeKind::Force));
+        let needs_boundary = scene.probes.iter().any(|p| p.kind.reads_boundary());
         let moving_target = |p: &crate::scene::ProbeSpec| {
             p.kind == ProbeKind::Force
                 && matches!(scene.force_target(p), Ok(ForceTarget::Part(BoundaryPart::Obstacle(k))) if scene.obstacles[k].motion.is_some())
@@ -322,7 +337,8 @@ impl Probes {
                 Gauge::Force { patch, centre } => self.force(state, patch, &self.still(state), *centre, &mut out),
                 Gauge::MovingForce { obstacle, centre, path } => {
                     let mv = self.moving.as_ref().expect("built for this probe");
-                    let own: Vec<_> = mv.at(state.time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
+                    let time = state.integrated.map_or(state.time, |k| k.time);
+                    let own: Vec<_> = mv.at(time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
                     let x: Vec<Vec3> = own.iter().map(|m| m.x).collect();
                     let (psi, friction): (Vec<f32>, Vec<f32>) = own.iter().map(|m| (m.psi, m.friction)).unzip();
                     let v: Vec<Vec3> = own.iter().map(|m| m.v).collect();
@@ -369,6 +385,7 @@ impl Probes {
         let k = &self.kernel;
         let inv_rho0_2 = 1.0 / (self.rest_density * self.rest_density);
         let mut forces = vec![(DVec3::ZERO, DVec3::ZERO); patch.members.len()];
+        let st = st.integrated.unwrap_or(Integrated { time: st.time, x: st.x, v: st.v, rho: st.rho, p: st.p });
         for i in 0..st.x.len() {
             let (xi, rho) = (st.x[i], st.rho[i]);
             if rho.is_nan() || rho <= 0.0 || !(xi.cmpge(patch.lo).all() && xi.cmple(patch.hi).all()) {

@@ -230,7 +230,22 @@ pub struct Simulation {
     /// The state after the last accepted step, which a rejected step goes back to.
     good: Good,
     walls: Walls,
+    /// The fluid in the grid as the last step's forces found it, kept where the scene has
+    /// force or pressure probes (`None` before the first step, after a state is set, and
+    /// without such probes): [`Simulation::integrated`].
+    integrated: Option<Integrated>,
     timer: PassClock,
+}
+
+/// Positions, velocities and densities before a step's integration, with that step's
+/// pressures (the solver's order of the time).
+#[derive(Clone, Debug, Default)]
+struct Integrated {
+    time: f64,
+    x: Vec<Vec3>,
+    v: Vec<Vec3>,
+    rho: Vec<f32>,
+    p: Vec<f32>,
 }
 
 /// The persistent fields of the last accepted state, in its order
@@ -312,6 +327,7 @@ impl Simulation {
             clock,
             good: Good::default(),
             walls: Walls::default(),
+            integrated: None,
             timer: PassClock::new(),
         };
         if s.params.own_boundary_pressure() {
@@ -697,6 +713,18 @@ impl Simulation {
             self.world.boundary.advance_bodies(self.params.dt, &forces);
             self.timer.lap("moving_forces");
         }
+        if self.scene.probes.iter().any(|p| p.kind.reads_boundary()) {
+            let kept = self.integrated.get_or_insert_with(Integrated::default);
+            kept.time = self.clock.time;
+            for (to, from) in [(&mut kept.x, &f.x[..n]), (&mut kept.v, &f.v[..n])] {
+                to.clear();
+                to.extend_from_slice(from);
+            }
+            for (to, from) in [(&mut kept.rho, &f.rho[..n]), (&mut kept.p, &f.p[..n])] {
+                to.clear();
+                to.extend_from_slice(from);
+            }
+        }
         let nb = self.world.with(&self.lists, &self.walls.p);
         let (x, rho, p_rho2) = (&f.x[..n], &f.rho[..n], &f.p_next[..n]);
         let (x_new, v_new) = (&mut f.s[..m], &mut f.d_ii[..m]);
@@ -774,6 +802,7 @@ impl Simulation {
     /// Sets the fluid pressures (scene order, Pa): the warm start of the next step's
     /// pressure solve. Fails on a length mismatch or a negative or non-finite value.
     pub fn set_pressures(&mut self, p: &[f32]) -> Result<(), Error> {
+        self.integrated = None;
         if p.len() != self.f.p.len() {
             return Err(Error::Scene(format!("expected {} pressures, got {}", self.f.p.len(), p.len())));
         }
@@ -832,6 +861,7 @@ impl Simulation {
     /// pressures stay as the warm start. Fails on a length mismatch or a non-finite value.
     /// The rows of the emitters' unborn (ids from [`Self::born_count`] on) are not read.
     pub fn set_state(&mut self, x: &[Vec3], v: &[Vec3]) -> Result<(), Error> {
+        self.integrated = None;
         let n = self.f.x.len();
         check_state(&self.world.grid, n, self.born, x, v)?;
         let f = &mut self.f;
@@ -850,6 +880,7 @@ impl Simulation {
     /// sorted or recomputed; the next step starts from them. Fails on a length mismatch or
     /// a non-finite value.
     pub fn set_velocities(&mut self, v: &[Vec3]) -> Result<(), Error> {
+        self.integrated = None;
         check_velocities(self.f.v.len(), v)?;
         let f = &mut self.f;
         for (k, &id) in f.id.iter().enumerate() {
@@ -888,7 +919,26 @@ impl Simulation {
         let mut f = self.fields_of(crate::io::Wanted::ALL);
         // The particles in the simulation (born, neither lost nor drained), as the CLI's.
         f.keep(&self.flow.live(self.born, self.world.grid.origin.y, &f.x));
-        probes.sample(&crate::probes::State { time: self.clock.time, x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &self.walls.p })
+        let (x, v, rho, p) = (&f.x[..], &f.v[..], &f.rho[..], &f.p[..]);
+        probes.sample(&crate::probes::State {
+            time: self.clock.time,
+            x,
+            v,
+            rho,
+            p,
+            boundary_p: &self.walls.p,
+            integrated: self.integrated(),
+        })
+    }
+
+    /// The fluid in the grid as the last step computed its forces: positions, velocities
+    /// and densities before that step's integration, with the pressures it integrated
+    /// (kept only where the scene has force or pressure probes, which read these:
+    /// after the step the particles have moved, and with a solved boundary pressure the
+    /// forces at the new positions were 1.1 % short of the weight the step's own forces
+    /// carried, `tests/walls.rs`). None before the first step and after a state is set.
+    pub fn integrated(&self) -> Option<crate::probes::Integrated<'_>> {
+        self.integrated.as_ref().map(|k| crate::probes::Integrated { time: k.time, x: &k.x, v: &k.v, rho: &k.rho, p: &k.p })
     }
 
     /// Each boundary particle's own pressure (Pa, in the order of [`Self::boundary`]);

@@ -259,7 +259,15 @@ impl Simulation {
         // The particles in the simulation (as iisph run samples them).
         let (f, _) = self.solver.live_fields().map_err(py_err)?;
         let boundary_p = self.solver.boundary_pressures().map_err(py_err)?;
-        let state = iisph_core::probes::State { time: self.solver.time(), x: &f.x, v: &f.v, rho: &f.rho, p: &f.p, boundary_p: &boundary_p };
+        let state = iisph_core::probes::State {
+            time: self.solver.time(),
+            x: &f.x,
+            v: &f.v,
+            rho: &f.rho,
+            p: &f.p,
+            boundary_p: &boundary_p,
+            integrated: self.solver.integrated(),
+        };
         for (name, v) in self.probes.names().iter().zip(self.probes.sample(&state)) {
             d.set_item(name, v)?;
         }

@@ -356,6 +356,18 @@ impl Solver {
 
     /// Each boundary particle's solved pressure, Pa, in the boundary's key-sorted order
     /// (`passes::Boundary`); empty for a mirrored boundary.
+    /// Where the force and pressure probes read the fluid (`Simulation::integrated`):
+    /// kept on the CPU; the GPU keeps none, and its probes read the state after the step
+    /// (its boundary models, mirrored and extrapolated, read the same there within 1e-4
+    /// of the weight on the 2D tank at rest; the solved one, 1.1 % off, is CPU-only).
+    pub fn integrated(&self) -> Option<iisph_core::probes::Integrated<'_>> {
+        match self {
+            Solver::Cpu(s) => s.integrated(),
+            #[cfg(feature = "gpu")]
+            Solver::Gpu(_) => None,
+        }
+    }
+
     pub fn boundary_pressures(&self) -> Result<Vec<f32>, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.boundary_pressures().to_vec()),

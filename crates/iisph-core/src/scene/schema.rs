@@ -398,6 +398,11 @@ impl ProbeKind {
             ProbeKind::Kinetic => "kinetic",
         }
     }
+
+    /// Whether the probe sums the fluid's forces on boundary particles (pressure, force).
+    pub fn reads_boundary(self) -> bool {
+        matches!(self, ProbeKind::Pressure | ProbeKind::Force)
+    }
 }
 
 /// `[[probe]]`: a gauge sampled at frame ends into `probes.csv` ([`crate::probes`]).
