@@ -53,18 +53,35 @@ fn ramp(t: f32) -> vec3<f32> {
 
 // The square of half-side `radius` around `x`, facing the camera.
 fn billboard_of(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsOut {
+    return billboard_at(corner, x, color, radius, 0.0);
+}
+
+// The same square moved `forward` towards the camera (view space +z).
+fn billboard_at(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32, forward: f32) -> VsOut {
     let uv = vec2<f32>(f32(corner & 1u) * 2.0 - 1.0, f32(corner >> 1u) * 2.0 - 1.0);
     let centre = (cam.view * vec4<f32>(x, 1.0)).xyz;
     var out: VsOut;
-    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * radius, 0.0), 1.0);
+    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * radius, forward), 1.0);
     out.uv = uv;
     out.centre = centre;
     out.color = color;
     return out;
 }
 
+// A sphere impostor whose fragments write the depth of the sphere's surface: its square
+// at the sphere's front, so that no fragment writes a depth nearer than the one the
+// rasteriser gave it. The fragment stages say so (`@early_depth_test(greater_equal)`,
+// conservative depth: stripped where the device lacks it), and the depth test can then
+// drop the fragments behind what is already drawn before they run, as it does for
+// surfaces that write no depth of their own. Without it every covered fragment of every
+// sphere ran (1M particles: the spheres style's 8.3 ms on the H200, the water depth pass
+// the same again).
+fn sphere_billboard(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsOut {
+    return billboard_at(corner, x, color, radius, radius);
+}
+
 fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
-    return billboard_of(corner, x, color, cam.radius);
+    return sphere_billboard(corner, x, color, cam.radius);
 }
 
 // Fluid particles below `hide_below` (the lost) or marked removed (x.w = 2) are placed
@@ -97,6 +114,7 @@ struct FsOut {
 };
 
 @fragment
+@early_depth_test(greater_equal)
 fn fs_sphere(in: VsOut) -> FsOut {
     let r2 = dot(in.uv, in.uv);
     if r2 > 1.0 {

@@ -116,10 +116,11 @@ struct DepthOut {
 // gaps of one layer).
 @vertex
 fn vs_depth(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
-    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);
+    return hide_lost(sphere_billboard(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);
 }
 
 @fragment
+@early_depth_test(greater_equal)
 fn fs_depth(in: VsOut) -> DepthOut {
     let r2 = dot(in.uv, in.uv);
     if r2 > 1.0 {

@@ -64,8 +64,8 @@ fn main() {
     for (r, style) in renderers.iter_mut().zip(["spheres", "water"]) {
         if r.profile(sim.context()) {
             r.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
-            let passes: Vec<String> = r.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.3}")).collect();
-            eprintln!("render passes ({style}, GPU ms): {}", passes.join(" "));
+            let passes: Vec<String> = r.pass_ms().iter().map(|(n, ms, f)| format!("{n}={ms:.3} ms/{:.2}M", *f as f64 * 1e-6)).collect();
+            eprintln!("render passes ({style}, GPU time / fragment-shader invocations): {}", passes.join(" "));
         }
     }
     let passes: Vec<String> = sim.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.4}")).collect();

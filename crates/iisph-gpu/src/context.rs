@@ -27,6 +27,9 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     /// The device writes timestamps around compute passes (TIMESTAMP_QUERY).
     pub timestamps: bool,
+    /// Fragment stages may promise conservative depth (SHADER_EARLY_DEPTH_TEST, every
+    /// Vulkan device): the sphere impostors' `@early_depth_test`, stripped where not.
+    pub early_depth: bool,
     pub adapter: wgpu::Adapter,
     /// The first device loss or uncaptured error, recorded by wgpu's callbacks (which
     /// would otherwise panic) and turned into [`Error::DeviceLost`] by [`Self::check`].
@@ -75,10 +78,13 @@ impl GpuContext {
         .map_err(|e| Error::NoAdapter(e.to_string()))?;
         let info = adapter.get_info();
         let limits = adapter.limits();
-        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let wanted = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_EARLY_DEPTH_TEST | wgpu::Features::PIPELINE_STATISTICS_QUERY;
+        let features = adapter.features() & wanted;
+        let timestamps = features.contains(wgpu::Features::TIMESTAMP_QUERY);
+        let early_depth = features.contains(wgpu::Features::SHADER_EARLY_DEPTH_TEST);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("iisph"),
-            required_features: if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -106,7 +112,7 @@ impl GpuContext {
             let line: Vec<&str> = text.split_whitespace().collect();
             uncaptured(line.join(" ").chars().take(300).collect())
         }));
-        Ok(Self { device, queue, info, limits, timestamps, adapter, fault, modules: Arc::default() })
+        Ok(Self { device, queue, info, limits, timestamps, early_depth, adapter, fault, modules: Arc::default() })
     }
 
     /// The shader module `name`, made by `make` the first time it is asked for.

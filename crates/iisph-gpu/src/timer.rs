@@ -13,6 +13,10 @@ pub struct Timer {
     resolve: wgpu::Buffer,
     period_ns: f64,
     labels: Mutex<Vec<&'static str>>,
+    /// Fragment-shader invocations of each render pass, where the device counts them
+    /// (PIPELINE_STATISTICS_QUERY: lavapipe, NVIDIA): the hardware-independent part of
+    /// a frame's cost. A set and its resolve buffer.
+    fragments: Option<(wgpu::QuerySet, wgpu::Buffer)>,
 }
 
 impl Timer {
@@ -32,7 +36,21 @@ impl Timer {
             usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: Mutex::new(Vec::new()) })
+        let fragments = ctx.device.features().contains(wgpu::Features::PIPELINE_STATISTICS_QUERY).then(|| {
+            let set = ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("pass fragment counts"),
+                ty: wgpu::QueryType::PipelineStatistics(wgpu::PipelineStatisticsTypes::FRAGMENT_SHADER_INVOCATIONS),
+                count: PAIRS,
+            });
+            let resolve = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("pass fragment counts (resolved)"),
+                size: PAIRS as u64 * 8,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            (set, resolve)
+        });
+        Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: Mutex::new(Vec::new()), fragments })
     }
 
     /// The next free pair of timestamps, now labelled `name` (None once all are taken).
@@ -54,13 +72,16 @@ impl Timer {
         })
     }
 
-    /// Timestamp writes for the next render pass, labelled `name`.
-    pub fn render_writes(&self, name: &'static str) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
-        self.take(name).map(|k| wgpu::RenderPassTimestampWrites {
+    /// Timestamp writes for the next render pass, labelled `name`, and where its fragment
+    /// count goes (the pass begins and ends that query around its draws).
+    pub fn render_writes(&self, name: &'static str) -> (Option<wgpu::RenderPassTimestampWrites<'_>>, Option<(&wgpu::QuerySet, u32)>) {
+        let Some(k) = self.take(name) else { return (None, None) };
+        let writes = wgpu::RenderPassTimestampWrites {
             query_set: &self.set,
             beginning_of_pass_write_index: Some(2 * k),
             end_of_pass_write_index: Some(2 * k + 1),
-        })
+        };
+        (Some(writes), self.fragments.as_ref().map(|(set, _)| (set, k)))
     }
 
     /// Records the resolve of this step's timestamps.
@@ -68,24 +89,41 @@ impl Timer {
         let k = self.labels.lock().expect("timer labels").len() as u32;
         if k > 0 {
             encoder.resolve_query_set(&self.set, 0..2 * k, &self.resolve, 0);
+            if let Some((set, resolve)) = &self.fragments {
+                encoder.resolve_query_set(set, 0..k, resolve, 0);
+            }
         }
     }
 
     /// Reads the step's timings back (ms per pass name, in first-use order) and starts
     /// the next step's.
     pub fn read(&self, ctx: &GpuContext) -> Result<Vec<(&'static str, f64)>, Error> {
+        Ok(self.read_counted(ctx, false)?.into_iter().map(|(name, ms, _)| (name, ms)).collect())
+    }
+
+    /// As [`Timer::read`], with each name's fragment-shader invocations (summed as the
+    /// times are) where `fragments` asks for them and the device counts them (else 0):
+    /// only for frames whose every pass was a render pass.
+    pub fn read_counted(&self, ctx: &GpuContext, fragments: bool) -> Result<Vec<(&'static str, f64, u64)>, Error> {
         let labels = std::mem::take(&mut *self.labels.lock().expect("timer labels"));
         if labels.is_empty() {
             return Ok(Vec::new());
         }
         let bytes = ctx.read_buffer(&self.resolve, labels.len() as u64 * 16)?;
         let ticks: &[u64] = bytemuck::cast_slice(&bytes);
-        let mut out: Vec<(&'static str, f64)> = Vec::new();
+        let counts = match (&self.fragments, fragments) {
+            (Some((_, resolve)), true) => bytemuck::cast_slice(&ctx.read_buffer(resolve, labels.len() as u64 * 8)?).to_vec(),
+            _ => vec![0u64; labels.len()],
+        };
+        let mut out: Vec<(&'static str, f64, u64)> = Vec::new();
         for (k, name) in labels.iter().enumerate() {
             let ms = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * self.period_ns * 1e-6;
-            match out.iter_mut().find(|(n, _)| n == name) {
-                Some((_, total)) => *total += ms,
-                None => out.push((name, ms)),
+            match out.iter_mut().find(|(n, ..)| n == name) {
+                Some((_, total, count)) => {
+                    *total += ms;
+                    *count += counts[k];
+                }
+                None => out.push((name, ms, counts[k])),
             }
         }
         Ok(out)

@@ -94,15 +94,20 @@ fn append(name: &str, out: &mut String, done: &mut Vec<String>) {
     out.push_str(&format!("// ---- {name}\n{text}\n"));
 }
 
-/// The composed shader `name` as a module, compiled once per device (`GpuContext::module`).
+/// The composed shader `name` as a module, compiled once per device (`GpuContext::module`);
+/// without the device's conservative depth, its fragment stages' promises of it left out.
 pub(crate) fn pass_module(ctx: &GpuContext, name: &str) -> wgpu::ShaderModule {
     ctx.module(name, || {
-        ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(name),
-            source: wgpu::ShaderSource::Wgsl(shader_source(name).into()),
-        })
+        let mut source = shader_source(name);
+        if !ctx.early_depth {
+            source = source.replace(EARLY_DEPTH, "");
+        }
+        ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(source.into()) })
     })
 }
+
+/// The sphere impostors' promise that they write no depth nearer than the rasteriser's.
+const EARLY_DEPTH: &str = "@early_depth_test(greater_equal)";
 
 pub(crate) fn shader(name: &str) -> &'static str {
     SHADERS.iter().find(|(n, _)| *n == name).map(|(_, s)| *s).unwrap_or_else(|| panic!("no bundled shader {name}"))

@@ -312,7 +312,7 @@ pub struct Renderer {
     /// Timestamps around each pass, once [`Renderer::profile`] asked for them, and the
     /// last frame's GPU ms per pass.
     timer: Option<Timer>,
-    pass_ms: Vec<(&'static str, f64)>,
+    pass_ms: Vec<(&'static str, f64, u64)>,
 }
 
 /// A texture row of `bytes`, padded to the copy alignment.
@@ -424,9 +424,10 @@ impl Renderer {
         self.timer.is_some()
     }
 
-    /// The last profiled frame's GPU time per pass, ms, in drawing order (the water's
-    /// smoothing passes summed into one entry); empty unless [`Renderer::profile`].
-    pub fn pass_ms(&self) -> &[(&'static str, f64)] {
+    /// The last profiled frame's GPU time per pass, ms, and its fragment-shader
+    /// invocations (0 where the device does not count them), in drawing order (the
+    /// water's smoothing passes summed into one entry); empty unless [`Renderer::profile`].
+    pub fn pass_ms(&self) -> &[(&'static str, f64, u64)] {
         &self.pass_ms
     }
 
@@ -603,7 +604,7 @@ impl Renderer {
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Readback(e.to_string()))?;
         let ms = start.elapsed().as_secs_f64() * 1e3;
         if let Some(timer) = &self.timer {
-            self.pass_ms = timer.read(ctx)?;
+            self.pass_ms = timer.read_counted(ctx, true)?;
         }
         Ok(ms)
     }

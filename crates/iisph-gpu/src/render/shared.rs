@@ -77,15 +77,17 @@ pub(crate) fn texture(
 }
 
 /// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
-/// and kept) if given, timed as `label` where the renderer profiles.
+/// and kept) if given, timed as `label` (and its fragments counted) where the renderer
+/// profiles.
 pub(crate) fn begin<'e>(
     (encoder, timer): (&'e mut wgpu::CommandEncoder, Option<&Timer>),
     label: &'static str,
     color: &wgpu::TextureView,
     load: wgpu::LoadOp<wgpu::Color>,
     depth: Option<(&wgpu::TextureView, wgpu::LoadOp<f32>)>,
-) -> wgpu::RenderPass<'e> {
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+) -> Pass<'e> {
+    let (timestamp_writes, count) = timer.map_or((None, None), |t| t.render_writes(label));
+    let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some(label),
         color_attachments: &[Some(wgpu::RenderPassColorAttachment {
             view: color,
@@ -98,8 +100,39 @@ pub(crate) fn begin<'e>(
             depth_ops: Some(wgpu::Operations { load, store: wgpu::StoreOp::Store }),
             stencil_ops: None,
         }),
-        timestamp_writes: timer.and_then(|t| t.render_writes(label)),
+        timestamp_writes,
         occlusion_query_set: None,
         multiview_mask: None,
-    })
+    });
+    if let Some((set, k)) = count {
+        pass.begin_pipeline_statistics_query(set, k);
+    }
+    Pass { pass, counting: count.is_some() }
+}
+
+/// A render pass that ends its fragment count, if it has one, when it ends.
+pub(crate) struct Pass<'e> {
+    pass: wgpu::RenderPass<'e>,
+    counting: bool,
+}
+
+impl<'e> std::ops::Deref for Pass<'e> {
+    type Target = wgpu::RenderPass<'e>;
+    fn deref(&self) -> &Self::Target {
+        &self.pass
+    }
+}
+
+impl std::ops::DerefMut for Pass<'_> {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.pass
+    }
+}
+
+impl Drop for Pass<'_> {
+    fn drop(&mut self) {
+        if self.counting {
+            self.pass.end_pipeline_statistics_query();
+        }
+    }
 }
