@@ -1,7 +1,7 @@
 // Billboard sphere impostors drawn straight from the solver's particle buffers.
 //
-// One instance per particle, four vertices per instance (a triangle strip): the vertex
-// stage places a camera-facing square of the particle's radius around its centre in view
+// One instance per particle, three vertices per instance (one triangle): the vertex
+// stage places a camera-facing triangle around the disc of the particle's radius in view
 // space; the fragment stage cuts the disc, writes the depth of the sphere's front surface
 // (so overlapping spheres intersect correctly under the depth test) and shades it with one
 // directional light. Fluid particles are coloured by speed or pressure through a blue -
@@ -51,14 +51,18 @@ fn ramp(t: f32) -> vec3<f32> {
     return mix(yellow, red, 3.0 * s - 2.0);
 }
 
-// The square of half-side `radius` around `x`, facing the camera.
+// The triangle around the disc of `radius` about `x`, facing the camera: corners 0-2 of
+// the triangle whose inscribed circle is the disc (uv = (-sqrt 3, -1), (sqrt 3, -1), (0, 2)).
+// It has 30 % more area than the disc's square and half its triangles. On the H200 at 1M
+// particles it took the spheres pass from 7.65 to 5.83 ms and the water frame from 28.8 to
+// 23.7 ms (BENCHMARKS.md, "Where the water style's time goes").
 fn billboard_of(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsOut {
     return billboard_at(corner, x, color, radius, 0.0);
 }
 
-// The same square moved `forward` towards the camera (view space +z).
+// The same triangle moved `forward` towards the camera (view space +z).
 fn billboard_at(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32, forward: f32) -> VsOut {
-    let uv = vec2<f32>(f32(corner & 1u) * 2.0 - 1.0, f32(corner >> 1u) * 2.0 - 1.0);
+    let uv = select(select(vec2<f32>(0.0, 2.0), vec2<f32>(1.7320508, -1.0), corner == 1u), vec2<f32>(-1.7320508, -1.0), corner == 0u);
     let centre = (cam.view * vec4<f32>(x, 1.0)).xyz;
     var out: VsOut;
     out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * radius, forward), 1.0);
@@ -68,14 +72,14 @@ fn billboard_at(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32, forwar
     return out;
 }
 
-// A sphere impostor whose fragments write the depth of the sphere's surface: its square
+// A sphere impostor whose fragments write the depth of the sphere's surface: its triangle
 // at the sphere's front, so that no fragment writes a depth nearer than the one the
 // rasteriser gave it. The fragment stages say so (`@early_depth_test(greater_equal)`,
 // conservative depth: stripped where the device lacks it), and the depth test can then
 // drop the fragments behind what is already drawn before they run, as it does for
-// surfaces that write no depth of their own. Without it every covered fragment of every
-// sphere ran (1M particles: the spheres style's 8.3 ms on the H200, the water depth pass
-// the same again).
+// surfaces that write no depth of their own. On the H200 at 1M particles the spheres pass
+// then shades 15.5 M of the 70.7 M fragments it covers; its time did not move (8.3 ms),
+// so shading was not what it waited on.
 fn sphere_billboard(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsOut {
     return billboard_at(corner, x, color, radius, radius);
 }

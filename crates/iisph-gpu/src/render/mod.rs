@@ -537,7 +537,7 @@ impl Renderer {
                 pass.set_vertex_buffer(0, x.slice(..16 * n as u64));
                 pass.set_vertex_buffer(1, v.slice(..12 * n as u64));
                 pass.set_vertex_buffer(2, p.slice(..4 * n as u64));
-                pass.draw(0..4, 0..n);
+                pass.draw(0..3, 0..n);
             }
         };
         let draw_glass = |pass: &mut wgpu::RenderPass| {
@@ -557,7 +557,7 @@ impl Renderer {
                 if nb > 0 {
                     pass.set_pipeline(&self.boundary);
                     pass.set_vertex_buffer(0, b.slice(..16 * nb as u64));
-                    pass.draw(0..4, 0..nb);
+                    pass.draw(0..3, 0..nb);
                 }
             }
         };
