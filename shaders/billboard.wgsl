@@ -24,7 +24,9 @@ struct Camera {
     depth_splat: f32,
     // kg/m^3, for the water style's spray.
     rest_density: f32,
-    pad0: f32,
+    // The water style's thickness is drawn this many times coarser than the frame (2 in
+    // 3D, 1 in 2D; crates/iisph-gpu's CameraUniform).
+    thickness_down: f32,
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;

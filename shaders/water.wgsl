@@ -6,7 +6,8 @@
 // 1. thickness: every particle adds the chord along the view ray of a sphere twice its
 //    radius, scaled to the particle's volume, into an Rg16Float target (additive
 //    blending), behind the opaque container's depth: metres of water along the ray, and
-//    in g the part of them from spray particles (by density, spray_of);
+//    in g the part of them from spray particles (by density, spray_of). In 3D at half the
+//    frame's resolution (a quarter of the blended fragments), read back bilinearly;
 // 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
 //    fluid), with the depth test, so the front surface wins (spheres of 1.5 radii in a 2D
 //    scene, whose one layer of discs would leave gaps);
@@ -91,10 +92,18 @@ fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @
     return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(spray_of(rho), 0.0, 0.0), thickness_spread()), x);
 }
 
+// The opaque scene's depth buffer, which the thickness splats test themselves: they are
+// drawn cam.thickness_down times coarser than the frame, into their target's top-left.
+@group(1) @binding(4) var opaque_depth: texture_depth_2d;
+
 @fragment
 fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
     let r2 = dot(in.uv, in.uv);
     if r2 > 1.0 {
+        discard;
+    }
+    // Behind the opaque scene at the frame's pixel under this one: no water seen there.
+    if in.clip.z >= textureLoad(opaque_depth, vec2<i32>(in.clip.xy * cam.thickness_down), 0) {
         discard;
     }
     // The sphere of radius R = thickness_spread() holds 4/3 pi R^3 of chord volume.
@@ -244,6 +253,24 @@ const FIELD_EDGE: f32 = 0.2;
 const FIELD_BLEND: f32 = 0.05;
 const FIELD_RIM: f32 = 0.5;
 
+// The thickness splats (step 1) at frame pixel `p`: drawn cam.thickness_down times coarser
+// into their target's top-left, read between its four nearest texels there (bilinear).
+fn splats_at(p: vec2<i32>) -> vec4<f32> {
+    let down = cam.thickness_down;
+    if down <= 1.0 {
+        return textureLoad(thickness_in, p, 0);
+    }
+    let last = vec2<i32>(ceil(vec2<f32>(textureDimensions(thickness_in)) / down)) - 1;
+    let q = (vec2<f32>(p) + 0.5) / down - 0.5;
+    let q0 = vec2<i32>(floor(q));
+    let f = q - floor(q);
+    let t00 = textureLoad(thickness_in, clamp(q0, vec2<i32>(0), last), 0);
+    let t10 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(1, 0), vec2<i32>(0), last), 0);
+    let t01 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(0, 1), vec2<i32>(0), last), 0);
+    let t11 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(1, 1), vec2<i32>(0), last), 0);
+    return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);
+}
+
 // The 2D field at `p`, a fraction of the full (0 outside the image).
 fn field_at(p: vec2<i32>) -> f32 {
     let size = vec2<i32>(textureDimensions(thickness_in));
@@ -324,7 +351,7 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     }
     let c = view_point(p, z);
     let n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
-    let splats = textureLoad(thickness_in, p, 0);
+    let splats = splats_at(p);
     let thickness = splats.r;
     // Spray: the part of the water along the ray that spray particles (spray_of) put
     // there is drawn white, not as tiny, dark balls of deep water. Until 2026-12-24 this

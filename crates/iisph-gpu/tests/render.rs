@@ -30,7 +30,7 @@ fn camera_uniform_matches_the_wgsl_layout() {
             ("hide_below", offset_of!(C, hide_below)),
             ("depth_splat", offset_of!(C, depth_splat)),
             ("rest_density", offset_of!(C, rest_density)),
-            ("pad0", offset_of!(C, pad)),
+            ("thickness_down", offset_of!(C, thickness_down)),
         ],
     );
 }

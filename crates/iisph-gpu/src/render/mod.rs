@@ -156,7 +156,9 @@ pub struct CameraUniform {
     /// kg/m^3: the water style's spray is where a particle's density is a small fraction
     /// of it (shaders/water.wgsl, `spray_of`).
     pub rest_density: f32,
-    pub pad: f32,
+    /// The water style's thickness splats are drawn at 1 / this of the frame's resolution,
+    /// into the top-left of their target ([`water::thickness_down`]).
+    pub thickness_down: f32,
 }
 
 /// Where the particles to draw are.
@@ -313,6 +315,8 @@ pub struct Renderer {
     /// last frame's GPU ms per pass.
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64, u64)>,
+    /// The last frame's [`water::thickness_down`].
+    thickness_down: u32,
 }
 
 /// A texture row of `bytes`, padded to the copy alignment.
@@ -388,10 +392,13 @@ impl Renderer {
         });
         let size = (settings.width, settings.height);
         let color = texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        let depth = texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        // Also read by the water's thickness splats (their occlusion by the opaque scene).
+        let depth =
+            texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING);
+        let depth_view = depth.create_view(&Default::default());
         let water = (settings.style == Style::Water).then(|| {
             let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
-            Water::new(dev, &water_module, &layout, &pipeline_layout, &fluid_buffers, settings.format, size)
+            Water::new(dev, &water_module, (&layout, &pipeline_layout), &fluid_buffers, (settings.format, &depth_view), size)
         });
         Ok(Self {
             settings,
@@ -403,7 +410,7 @@ impl Renderer {
             camera,
             group,
             color_view: color.create_view(&Default::default()),
-            depth_view: depth.create_view(&Default::default()),
+            depth_view,
             color,
             uploads: None,
             cpu_boundary: None,
@@ -413,6 +420,7 @@ impl Renderer {
             bodies: Vec::new(),
             timer: None,
             pass_ms: Vec::new(),
+            thickness_down: 1,
         })
     }
 
@@ -497,7 +505,7 @@ impl Renderer {
             hide_below: scene.grid_geometry().map(|g| g.origin.y).unwrap_or(f32::NEG_INFINITY),
             depth_splat: if scene.is_planar() { 1.5 } else { 1.25 },
             rest_density: scene.simulation.rest_density,
-            pad: 0.0,
+            thickness_down: water::thickness_down(scene) as f32,
         }
     }
 
@@ -590,6 +598,7 @@ impl Renderer {
         if let Some(water) = &self.water {
             water.encode(
                 (&mut encoder, self.timer.as_ref()),
+                water::thickness_down(scene),
                 &self.group,
                 (&self.depth_view, frame, background),
                 draw_fluid,
@@ -614,6 +623,7 @@ impl Renderer {
     /// water's uniform.
     fn prepare(&mut self, ctx: &GpuContext, scene: &Scene, particles: &Particles) -> Result<(), Error> {
         ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
+        self.thickness_down = water::thickness_down(scene);
         if let Particles::Cpu { x, v, p, boundary } = *particles {
             if x.len() != v.len() || x.len() != p.len() {
                 return Err(Error::Input(iisph_core::Error::Scene(format!(
@@ -711,12 +721,18 @@ impl Renderer {
 
     /// The water style's thickness of the last frame (step 1 of shaders/water.wgsl) row by
     /// row, each pixel's [metres of water along its ray (what the absorption acts over),
-    /// the part of them from spray particles]; None in the spheres style.
+    /// the part of them from spray particles]: in 3D, where the splats are drawn twice as
+    /// coarse ([`water::thickness_down`]), the texel nearest the pixel (the composite
+    /// interpolates between four); None in the spheres style.
     pub fn read_thickness(&self, ctx: &GpuContext) -> Result<Option<Vec<[f32; 2]>>, Error> {
         let Some(water) = &self.water else { return Ok(None) };
-        let bytes = read_texture(ctx, water.thickness(), (self.settings.width, self.settings.height), 4)?;
+        let (w, h) = (self.settings.width, self.settings.height);
+        let bytes = read_texture(ctx, water.thickness(), (w, h), 4)?;
         let half = |b: &[u8]| half::f16::from_le_bytes([b[0], b[1]]).to_f32();
-        Ok(Some(bytes.chunks_exact(4).map(|b| [half(&b[..2]), half(&b[2..])]).collect()))
+        let texels: Vec<[f32; 2]> = bytes.chunks_exact(4).map(|b| [half(&b[..2]), half(&b[2..])]).collect();
+        // Drawn `down` times coarser into the top-left: each pixel's nearest texel there.
+        let down = self.thickness_down as usize;
+        Ok(Some((0..(w * h) as usize).map(|k| texels[(k / w as usize / down) * w as usize + (k % w as usize) / down]).collect()))
     }
 }
 

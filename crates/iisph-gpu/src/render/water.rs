@@ -64,6 +64,18 @@ impl WaterUniform {
     }
 }
 
+/// How many times coarser than the frame the thickness splats are drawn: 2 in 3D, where the
+/// thickness only tints the water (Beer-Lambert) and the splats were 81 M blended fragments
+/// at 1M particles, 16 ms of the H200's 28.8 ms frame (BENCHMARKS.md); 1 in 2D, whose
+/// outline is the thickness field's iso-line.
+pub(crate) fn thickness_down(scene: &Scene) -> u32 {
+    if scene.is_planar() {
+        1
+    } else {
+        2
+    }
+}
+
 /// One offscreen target of the settings' size, drawn into and read by later passes.
 fn target(dev: &wgpu::Device, label: &str, format: wgpu::TextureFormat, size: (u32, u32)) -> (wgpu::Texture, wgpu::TextureView) {
     let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC;
@@ -93,6 +105,11 @@ pub(crate) struct Water {
     from_temp: wgpu::BindGroup,
     from_smooth: wgpu::BindGroup,
     thickness_pipeline: wgpu::RenderPipeline,
+    /// The thickness splats' group 1: the opaque scene's depth, which they test
+    /// themselves (drawn coarser than the frame, they cannot use it as their attachment).
+    occlusion: wgpu::BindGroup,
+    /// The frame's size, pixels.
+    size: (u32, u32),
     depth_pipeline: wgpu::RenderPipeline,
     smooth_x: wgpu::RenderPipeline,
     smooth_y: wgpu::RenderPipeline,
@@ -101,18 +118,42 @@ pub(crate) struct Water {
 
 impl Water {
     /// `camera_layout` is group 0 (the billboard camera) and `splat_layout` the pipeline
-    /// layout of that group alone (the splats bind no texture: they draw into two of
-    /// them); `fluid_buffers` the billboards' instance layout; `format` the frame's.
+    /// layout of that group alone (the depth splats bind no texture: they draw into one);
+    /// `fluid_buffers` the billboards' instance layout; `format` the frame's and
+    /// `opaque_depth` the renderer's depth buffer, which the thickness splats read (at
+    /// their coarser resolution they cannot use it as their own).
     pub(crate) fn new(
         dev: &wgpu::Device,
         module: &wgpu::ShaderModule,
-        camera_layout: &wgpu::BindGroupLayout,
-        splat_layout: &wgpu::PipelineLayout,
+        (camera_layout, splat_layout): (&wgpu::BindGroupLayout, &wgpu::PipelineLayout),
         fluid_buffers: &[Option<wgpu::VertexBufferLayout>],
-        format: wgpu::TextureFormat,
+        (format, opaque_depth): (wgpu::TextureFormat, &wgpu::TextureView),
         size: (u32, u32),
     ) -> Self {
         let layout = bind_group_layout(dev);
+        let occlusion_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("water thickness occlusion"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 4,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let occlusion = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("water thickness occlusion"),
+            layout: &occlusion_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(opaque_depth) }],
+        });
+        let thickness_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("water thickness"),
+            bind_group_layouts: &[Some(camera_layout), Some(&occlusion_layout)],
+            immediate_size: 0,
+        });
         let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("water"),
             bind_group_layouts: &[Some(camera_layout), Some(&layout)],
@@ -153,11 +194,13 @@ impl Water {
             alpha: wgpu::BlendComponent::REPLACE,
         };
         let splat =
-            |vs, fs, depth, format, blend| pipeline(dev, splat_layout, module, (vs, fluid_buffers), fs, strip, depth, (format, blend));
+            |layout, vs, fs, depth, format, blend| pipeline(dev, layout, module, (vs, fluid_buffers), fs, strip, depth, (format, blend));
         let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
         Self {
-            thickness_pipeline: splat("vs_thickness", "fs_thickness", Depth::Test, THICKNESS_FORMAT, Some(additive)),
-            depth_pipeline: splat("vs_depth", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
+            thickness_pipeline: splat(&thickness_layout, "vs_thickness", "fs_thickness", Depth::None, THICKNESS_FORMAT, Some(additive)),
+            depth_pipeline: splat(splat_layout, "vs_depth", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
+            occlusion,
+            size,
             smooth_x: screen("fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
             smooth_y: screen("fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
             composite: screen("fs_composite", Depth::Always, format),
@@ -196,13 +239,15 @@ impl Water {
     }
 
     /// Steps 1 to 3 after the opaque pass (which drew into [`Water::scene_view`] and left
-    /// its depth in `depth`), then the frame: cleared to `background`, the opaque scene
+    /// its depth in `depth`), the thickness `down` times coarser than the frame
+    /// ([`thickness_down`]), then the frame: cleared to `background`, the opaque scene
     /// drawn again (`draw_opaque`), the composite over it (writing the smoothed surface's
     /// depth), and the translucent walls tested against that (`draw_glass`).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn encode(
         &self,
         (encoder, timer): (&mut wgpu::CommandEncoder, Option<&Timer>),
+        down: u32,
         camera: &wgpu::BindGroup,
         (depth, frame, background): (&wgpu::TextureView, &wgpu::TextureView, wgpu::Color),
         draw_fluid: impl Fn(&mut wgpu::RenderPass, &wgpu::RenderPipeline),
@@ -210,12 +255,19 @@ impl Water {
         draw_glass: impl FnOnce(&mut wgpu::RenderPass),
     ) {
         let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-        for (label, view, fluid_pipeline) in
-            [("water thickness", &self.thickness.1, &self.thickness_pipeline), ("water depth", &self.raw.1, &self.depth_pipeline)]
         {
-            let mut pass = begin((&mut *encoder, timer), label, view, clear_zero, Some((depth, wgpu::LoadOp::Load)));
+            // Into the target's top-left 1 / down of each side (the composite reads it there).
+            let mut pass = begin((&mut *encoder, timer), "water thickness", &self.thickness.1, clear_zero, None);
+            let (w, h) = (self.size.0 as f32 / down as f32, self.size.1 as f32 / down as f32);
+            pass.set_viewport(0.0, 0.0, w, h, 0.0, 1.0);
             pass.set_bind_group(0, camera, &[]);
-            draw_fluid(&mut pass, fluid_pipeline);
+            pass.set_bind_group(1, &self.occlusion, &[]);
+            draw_fluid(&mut pass, &self.thickness_pipeline);
+        }
+        {
+            let mut pass = begin((&mut *encoder, timer), "water depth", &self.raw.1, clear_zero, Some((depth, wgpu::LoadOp::Load)));
+            pass.set_bind_group(0, camera, &[]);
+            draw_fluid(&mut pass, &self.depth_pipeline);
         }
         let mut input = &self.from_raw;
         for _ in 0..SMOOTHING_ITERATIONS {
