@@ -62,12 +62,17 @@ fn billboard_of(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) -> VsO
     return billboard_at(corner, x, color, radius, 0.0);
 }
 
-// The same triangle moved `forward` towards the camera (view space +z).
+// The same triangle moved `forward` towards the camera (view space +z), scaled about the
+// eye so that it covers the same pixels (each pixel keeps its uv); at most half way to the
+// eye.
 fn billboard_at(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32, forward: f32) -> VsOut {
     let uv = select(select(vec2<f32>(0.0, 2.0), vec2<f32>(1.7320508, -1.0), corner == 1u), vec2<f32>(-1.7320508, -1.0), corner == 0u);
     let centre = (cam.view * vec4<f32>(x, 1.0)).xyz;
+    let distance = max(-centre.z, 1e-6);
+    let shift = min(forward, 0.5 * distance);
+    let corner_at = vec3<f32>((centre.xy + uv * radius) * (1.0 - shift / distance), centre.z + shift);
     var out: VsOut;
-    out.clip = cam.proj * vec4<f32>(centre + vec3<f32>(uv * radius, forward), 1.0);
+    out.clip = cam.proj * vec4<f32>(corner_at, 1.0);
     out.uv = uv;
     out.centre = centre;
     out.color = color;

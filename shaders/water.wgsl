@@ -9,8 +9,8 @@
 //    in g the part of them from spray particles (by density, spray_of). In 3D at half the
 //    frame's resolution (a quarter of the blended fragments), read back bilinearly;
 // 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
-//    fluid), with the depth test, so the front surface wins (spheres of 1.5 radii in a 2D
-//    scene, whose one layer of discs would leave gaps);
+//    fluid), with the depth test on the spheres' front planes, so the front surface wins
+//    (spheres of 1.5 radii in a 2D scene, whose one layer of discs would leave gaps);
 // 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
 //    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
 //    the centre by more than the range are left out (another surface) and those in front
@@ -117,29 +117,31 @@ fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
 
 struct DepthOut {
     @location(0) eye_depth: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
 };
 
 // Step 2: the eye distance (-z in view space) of the front surface of a sphere of
 // cam.depth_splat radii (1.25 in 3D, the surface mesh's outline; 1.5 in 2D, to close the
-// gaps of one layer).
+// gaps of one layer). The depth test sees the sphere's front plane (its triangle's own
+// depth), not the surface: where two spheres overlap, the one whose front is nearer wins
+// the whole pixel, a difference the smoothing removes. A shader that writes no depth
+// keeps the GPU's fast depth path: on the H200 at 1M particles this pass took 5.25 ms
+// against 5.79 with the surface's depth written, and 2.17 against 5.41 at a field of
+// view of 120 degrees; the README frames' outlines against their meshes did not move
+// (`scripts/silhouette_iou.py`).
 @vertex
 fn vs_depth(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
     return hide_lost(sphere_billboard(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);
 }
 
 @fragment
-@early_depth_test(greater_equal)
 fn fs_depth(in: VsOut) -> DepthOut {
     let r2 = dot(in.uv, in.uv);
     if r2 > 1.0 {
         discard;
     }
     let surface = in.centre + vec3<f32>(in.uv, sqrt(1.0 - r2)) * cam.depth_splat * cam.radius;
-    let clip = cam.proj * vec4<f32>(surface, 1.0);
     var out: DepthOut;
     out.eye_depth = vec4<f32>(-surface.z, 0.0, 0.0, 0.0);
-    out.depth = clip.z / clip.w;
     return out;
 }
 

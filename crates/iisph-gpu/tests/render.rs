@@ -81,7 +81,9 @@ fn pixel(img: &image::RgbaImage, x: f32, y: f32) -> [u8; 4] {
     img.get_pixel(x as u32, y as u32).0
 }
 
-/// Five spheres at known places: each shows at its projected centre, the image is
+/// Five spheres at known places: each shows at its projected centre (the centroid of its
+/// pixels within half a pixel of it: a sphere impostor moved towards the camera without
+/// being scaled back drew 1-2 pixels outward, away from the image centre), the image is
 /// background two radii outside each, and the covered area is the projected discs' area.
 #[test]
 fn particles_appear_where_the_camera_projects_them() {
@@ -104,6 +106,17 @@ fn particles_appear_where_the_camera_projects_them() {
         for (dx, dy) in [(2.0, 0.0), (-2.0, 0.0), (0.0, 2.0), (0.0, -2.0)] {
             assert_eq!(pixel(&img, px + dx * pr, py + dy * pr), BACKGROUND, "drawn two radii away from {q}");
         }
+        let (mut n, mut sx, mut sy) = (0.0f32, 0.0f32, 0.0f32);
+        for j in (py - 2.0 * pr) as u32..=(py + 2.0 * pr) as u32 {
+            for i in (px - 2.0 * pr) as u32..=(px + 2.0 * pr) as u32 {
+                if img.get_pixel(i, j).0 != BACKGROUND {
+                    (n, sx, sy) = (n + 1.0, sx + i as f32 + 0.5, sy + j as f32 + 0.5);
+                }
+            }
+        }
+        let off = (sx / n - px).hypot(sy / n - py);
+        eprintln!("{q}: its pixels' centroid {off:.3} px from its projection (radius {pr:.1} px)");
+        assert!(off < 0.5, "{q} is drawn {off} px from where the camera projects it");
         expected_area += std::f32::consts::PI * pr * pr;
     }
     let covered = img.pixels().filter(|p| p.0 != BACKGROUND).count() as f32;
