@@ -142,6 +142,36 @@ fn tank_scene(name: &str, spacing: f32, boundary_pressure: &str, with_box: bool)
     load(name, &o)
 }
 
+/// Units in the last place that gravity is moved by in the box tank's other runs: its
+/// buoyancy is the mean over these and the unmoved one. The box is four spacings across
+/// and the water settles around it into one of several arrangements, so a few ulps move
+/// one run's buoyancy by up to 4 % (VALIDATION.md section 2b; `tests/walls.rs` judges the
+/// same mean).
+const BUOYANCY_MEMBERS: [i32; 7] = [-8, -6, -4, -2, 2, 4, 6];
+
+/// The box tank with `boundary_pressure`, its gravity moved by `ulps`, settled for `t_end`
+/// seconds: the box's buoyancy over the last 0.3 s against rho0 g V, as [`settle_tank`]
+/// reads it.
+fn box_buoyancy(t_end: f64, boundary_pressure: &str, ulps: i32) -> Result<f64, CliError> {
+    let mut scene = tank_scene("hydrostatic_2d", 0.05, boundary_pressure, true)?;
+    let g = &mut scene.simulation.gravity[1];
+    *g = f32::from_bits(g.to_bits().wrapping_add_signed(ulps));
+    let probes = iisph_core::probes::Probes::new(&scene);
+    let column = probes.names().iter().position(|c| c == "box_pressure_y").expect("the box's force probe");
+    let dt = scene.simulation.time_step as f64;
+    let mut sim = Simulation::new(scene, Exec::Rayon)?;
+    let (steps, average) = ((t_end / dt).round() as u64, (0.3 / dt).round() as u64);
+    let mut push = 0.0;
+    for k in 1..=steps {
+        sim.step()?;
+        if k > steps - average {
+            push += sim.sample_probes(&probes)[column] / average as f64;
+        }
+    }
+    let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
+    Ok(push / (1000.0 * 9.81 * ((bx1 - bx0) * (by1 - by0)) as f64))
+}
+
 /// [`settle_tank`]'s wall readings from its probes' means (`value` by column) and the wall
 /// columns' sums `column`: (quantity, ratio to the hydrostatic value, goal). Beside each
 /// side wall's force, without a goal, the force with the floor's corner block under the
@@ -170,7 +200,7 @@ fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], wit
     if with_box {
         let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
         let v = ((bx1 - bx0) * (by1 - by0)) as f64;
-        walls.push(("box buoyancy".into(), value("box_pressure_y") / (rho0 * g * v), Some(0.02)));
+        walls.push(("box buoyancy in this run (the mean is judged)".into(), value("box_pressure_y") / (rho0 * g * v), None));
     }
     walls
 }
@@ -186,7 +216,8 @@ fn within(r: f64, goal: Option<f64>) -> Option<bool> {
 /// `hydrostatic_walls.csv`). The verdict, on the default boundary model: both tanks'
 /// interior pressure within 5 % of rho0 g depth and their density error under eta at the
 /// end, and every wall reading within its goal (sensors, columns and buoyancy 2 %, wall
-/// forces 1 %).
+/// forces 1 %). The buoyancy judged is the mean of eight runs of the box tank
+/// ([`BUOYANCY_MEMBERS`]); the first run's own value is shown beside it.
 pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let (spacing, t_end) = if quick { (0.1f32, 1.5f64) } else { (0.05, 4.5) };
     let mut series = String::from("tank,time_s,avg_density_error,max_density_error,max_speed,rms_speed\n");
@@ -200,7 +231,20 @@ pub(super) fn hydrostatic(out: &Path, quick: bool) -> Result<Verdict, CliError> 
         for (dim, name, s, with_box) in
             [("3D", "hydrostatic", spacing, false), ("2D", "hydrostatic_2d", 0.05, false), ("2D box", "hydrostatic_2d", 0.05, true)]
         {
-            let t = settle_tank(name, s, t_end, model, with_box, &mut series, &mut csv)?;
+            let mut t = settle_tank(name, s, t_end, model, with_box, &mut series, &mut csv)?;
+            if with_box {
+                let one = t.walls.last().map(|w| w.1).expect("the box's reading");
+                let mut runs = vec![one];
+                for ulps in BUOYANCY_MEMBERS {
+                    runs.push(box_buoyancy(t_end, model, ulps)?);
+                }
+                let mean = runs.iter().sum::<f64>() / runs.len() as f64;
+                let (lo, hi) = (runs.iter().copied().fold(f64::INFINITY, f64::min), runs.iter().copied().fold(0.0, f64::max));
+                let n = runs.len();
+                t.walls.push((format!("box buoyancy: mean of {n} runs (gravity moved by 0 to 8 ulps)"), mean, Some(0.02)));
+                t.walls.push((format!("box buoyancy: lowest of the {n}"), lo, None));
+                t.walls.push((format!("box buoyancy: highest of the {n}"), hi, None));
+            }
             for (q, r, goal) in &t.walls {
                 let show = |v: Option<String>| v.unwrap_or_default();
                 let (g, w) = (show(goal.map(|g| g.to_string())), show(within(*r, *goal).map(|w| w.to_string())));
