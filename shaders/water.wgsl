@@ -103,7 +103,8 @@ fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
         discard;
     }
     // Behind the opaque scene at the frame's pixel under this one: no water seen there.
-    if in.clip.z >= textureLoad(opaque_depth, vec2<i32>(in.clip.xy * cam.thickness_down), 0) {
+    let frame_pixel = min(vec2<i32>(in.clip.xy * cam.thickness_down), vec2<i32>(textureDimensions(opaque_depth)) - 1);
+    if in.clip.z >= textureLoad(opaque_depth, frame_pixel, 0) {
         discard;
     }
     // The sphere of radius R = thickness_spread() holds 4/3 pi R^3 of chord volume.
