@@ -40,8 +40,7 @@ fn box_tank(boundary_pressure: &str) -> Scene {
 /// still breathes at 4.5 s).
 fn settle(boundary_pressure: &str, seconds: f64, ulps: i32) -> impl Fn(&str) -> f64 {
     let mut scene = box_tank(boundary_pressure);
-    let g = &mut scene.simulation.gravity[1];
-    *g = f32::from_bits(g.to_bits().wrapping_add_signed(ulps));
+    iisph_core::validation::nudge_gravity(&mut scene, ulps);
     let probes = Probes::new(&scene);
     let names = probes.names().to_vec();
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();

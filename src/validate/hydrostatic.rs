@@ -154,8 +154,7 @@ const BUOYANCY_MEMBERS: [i32; 7] = [-8, -6, -4, -2, 2, 4, 6];
 /// reads it.
 fn box_buoyancy(t_end: f64, boundary_pressure: &str, ulps: i32) -> Result<f64, CliError> {
     let mut scene = tank_scene("hydrostatic_2d", 0.05, boundary_pressure, true)?;
-    let g = &mut scene.simulation.gravity[1];
-    *g = f32::from_bits(g.to_bits().wrapping_add_signed(ulps));
+    iisph_core::validation::nudge_gravity(&mut scene, ulps);
     let probes = iisph_core::probes::Probes::new(&scene);
     let column = probes.names().iter().position(|c| c == "box_pressure_y").expect("the box's force probe");
     let dt = scene.simulation.time_step as f64;
@@ -168,8 +167,13 @@ fn box_buoyancy(t_end: f64, boundary_pressure: &str, ulps: i32) -> Result<f64, C
             push += sim.sample_probes(&probes)[column] / average as f64;
         }
     }
+    Ok(buoyancy_ratio(push))
+}
+
+/// The box's upward push (N/m) over rho0 g V, V its area.
+fn buoyancy_ratio(push: f64) -> f64 {
     let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
-    Ok(push / (1000.0 * 9.81 * ((bx1 - bx0) * (by1 - by0)) as f64))
+    push / (1000.0 * 9.81 * ((bx1 - bx0) * (by1 - by0)) as f64)
 }
 
 /// [`settle_tank`]'s wall readings from its probes' means (`value` by column) and the wall
@@ -198,9 +202,7 @@ fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], wit
         walls.push((format!("{wall} column"), sum_p / (rho0 * g * (n * level - sum_y)), Some(0.02)));
     }
     if with_box {
-        let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
-        let v = ((bx1 - bx0) * (by1 - by0)) as f64;
-        walls.push(("box buoyancy in this run (the mean is judged)".into(), value("box_pressure_y") / (rho0 * g * v), None));
+        walls.push(("box buoyancy in this run (the mean is judged)".into(), buoyancy_ratio(value("box_pressure_y")), None));
     }
     walls
 }

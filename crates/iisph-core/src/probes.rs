@@ -58,6 +58,14 @@ pub struct State<'a> {
     pub integrated: Option<Integrated<'a>>,
 }
 
+impl<'a> State<'a> {
+    /// The fluid the force and pressure probes read: [`State::integrated`] where the
+    /// backend kept it, else the state itself.
+    fn forces(&self) -> Integrated<'a> {
+        self.integrated.unwrap_or(Integrated { time: self.time, x: self.x, v: self.v, rho: self.rho, p: self.p })
+    }
+}
+
 /// The fluid as a step computed its forces on the boundary (positions, velocities and
 /// densities before its integration, and its pressures; one order, any), and the step's
 /// start, where its moving obstacles stood.
@@ -337,8 +345,7 @@ impl Probes {
                 Gauge::Force { patch, centre } => self.force(state, patch, &self.still(state), *centre, &mut out),
                 Gauge::MovingForce { obstacle, centre, path } => {
                     let mv = self.moving.as_ref().expect("built for this probe");
-                    let time = state.integrated.map_or(state.time, |k| k.time);
-                    let own: Vec<_> = mv.at(time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
+                    let own: Vec<_> = mv.at(state.forces().time).into_iter().filter(|m| m.obstacle == *obstacle).collect();
                     let x: Vec<Vec3> = own.iter().map(|m| m.x).collect();
                     let (psi, friction): (Vec<f32>, Vec<f32>) = own.iter().map(|m| (m.psi, m.friction)).unzip();
                     let v: Vec<Vec3> = own.iter().map(|m| m.v).collect();
@@ -385,7 +392,7 @@ impl Probes {
         let k = &self.kernel;
         let inv_rho0_2 = 1.0 / (self.rest_density * self.rest_density);
         let mut forces = vec![(DVec3::ZERO, DVec3::ZERO); patch.members.len()];
-        let st = st.integrated.unwrap_or(Integrated { time: st.time, x: st.x, v: st.v, rho: st.rho, p: st.p });
+        let st = st.forces();
         for i in 0..st.x.len() {
             let (xi, rho) = (st.x[i], st.rho[i]);
             if rho.is_nan() || rho <= 0.0 || !(xi.cmpge(patch.lo).all() && xi.cmple(patch.hi).all()) {

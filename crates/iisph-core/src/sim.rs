@@ -102,6 +102,12 @@ pub fn check_positions(grid: &GridGeometry, n: usize, born: usize, x: &[Vec3]) -
     Ok(())
 }
 
+/// `to` made a copy of `from`, in its own allocation once that is large enough.
+fn refill<T: Copy>(to: &mut Vec<T>, from: &[T]) {
+    to.clear();
+    to.extend_from_slice(from);
+}
+
 /// `to[index[a]] = from[a]` (the active samples' values into the whole boundary's).
 fn scatter(index: &[u32], from: &[f32], to: &mut [f32]) {
     for (&j, &v) in index.iter().zip(from) {
@@ -716,14 +722,10 @@ impl Simulation {
         if self.scene.probes.iter().any(|p| p.kind.reads_boundary()) {
             let kept = self.integrated.get_or_insert_with(Integrated::default);
             kept.time = self.clock.time;
-            for (to, from) in [(&mut kept.x, &f.x[..n]), (&mut kept.v, &f.v[..n])] {
-                to.clear();
-                to.extend_from_slice(from);
-            }
-            for (to, from) in [(&mut kept.rho, &f.rho[..n]), (&mut kept.p, &f.p[..n])] {
-                to.clear();
-                to.extend_from_slice(from);
-            }
+            refill(&mut kept.x, &f.x[..n]);
+            refill(&mut kept.v, &f.v[..n]);
+            refill(&mut kept.rho, &f.rho[..n]);
+            refill(&mut kept.p, &f.p[..n]);
         }
         let nb = self.world.with(&self.lists, &self.walls.p);
         let (x, rho, p_rho2) = (&f.x[..n], &f.rho[..n], &f.p_next[..n]);
@@ -919,13 +921,12 @@ impl Simulation {
         let mut f = self.fields_of(crate::io::Wanted::ALL);
         // The particles in the simulation (born, neither lost nor drained), as the CLI's.
         f.keep(&self.flow.live(self.born, self.world.grid.origin.y, &f.x));
-        let (x, v, rho, p) = (&f.x[..], &f.v[..], &f.rho[..], &f.p[..]);
         probes.sample(&crate::probes::State {
             time: self.clock.time,
-            x,
-            v,
-            rho,
-            p,
+            x: &f.x,
+            v: &f.v,
+            rho: &f.rho,
+            p: &f.p,
             boundary_p: &self.walls.p,
             integrated: self.integrated(),
         })

@@ -60,6 +60,15 @@ pub fn probe_run(scene: Scene, t_end: f64, exec: Exec) -> Result<ProbeRun, Error
     Ok(ProbeRun { particles: sim.fluid_count(), samples, wall_s: started.elapsed().as_secs_f64() })
 }
 
+/// `scene` with its gravity's vertical component moved by `ulps` units in the last place:
+/// one member of an ensemble of runs that differ by no more than rounding, for a reading
+/// whose single runs settle into different arrangements (the submerged box's buoyancy,
+/// VALIDATION.md section 2b).
+pub fn nudge_gravity(scene: &mut Scene, ulps: i32) {
+    let g = &mut scene.simulation.gravity[1];
+    *g = f32::from_bits(g.to_bits().wrapping_add_signed(ulps));
+}
+
 /// The (x, y) rows of a two-column CSV with `#` comments and one header line.
 pub fn parse_xy(csv: &str) -> Vec<(f64, f64)> {
     csv.lines()

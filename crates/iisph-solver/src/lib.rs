@@ -354,8 +354,6 @@ impl Solver {
         }
     }
 
-    /// Each boundary particle's solved pressure, Pa, in the boundary's key-sorted order
-    /// (`passes::Boundary`); empty for a mirrored boundary.
     /// Where the force and pressure probes read the fluid (`Simulation::integrated`):
     /// kept on the CPU; the GPU keeps none, and its probes read the state after the step
     /// (its boundary models, mirrored and extrapolated, read the same there within 1e-4
@@ -368,6 +366,8 @@ impl Solver {
         }
     }
 
+    /// Each boundary particle's solved pressure, Pa, in the boundary's key-sorted order
+    /// (`passes::Boundary`); empty for a mirrored boundary.
     pub fn boundary_pressures(&self) -> Result<Vec<f32>, SolverError> {
         match self {
             Solver::Cpu(s) => Ok(s.boundary_pressures().to_vec()),

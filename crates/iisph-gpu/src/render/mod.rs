@@ -598,7 +598,7 @@ impl Renderer {
         if let Some(water) = &self.water {
             water.encode(
                 (&mut encoder, self.timer.as_ref()),
-                water::thickness_down(scene),
+                self.thickness_down,
                 &self.group,
                 (&self.depth_view, frame, background),
                 draw_fluid,
