@@ -31,6 +31,20 @@ struct Camera {
 
 @group(0) @binding(0) var<uniform> cam: Camera;
 
+// The water style's splat buffers (water_splat.wgsl fills them, water.wgsl reads them):
+// thickness in fixed point, THICKNESS_UNITS per particle radius (a ray may cross 2^20
+// radii of water before the word overflows), and the nearest surface's eye distance as a
+// key that grows as the distance shrinks (0: no fluid), for atomicMax.
+const THICKNESS_UNITS: f32 = 4096.0;
+
+fn depth_key(eye_distance: f32) -> u32 {
+    return 0xffffffffu - bitcast<u32>(eye_distance);
+}
+
+fn eye_distance_of(key: u32) -> f32 {
+    return select(bitcast<f32>(0xffffffffu - key), 0.0, key == 0u);
+}
+
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) uv: vec2<f32>,

@@ -1,16 +1,15 @@
 // requires: billboard.wgsl
-// The water style: screen-space fluid rendering (van der Laan, Green and Sainz 2009) on the
-// billboards of billboard.wgsl, drawn from the same instance buffers (crates/iisph-gpu's
-// water.rs runs the passes):
+// The water style: screen-space fluid rendering (van der Laan, Green and Sainz 2009) from
+// the solver's particle buffers (crates/iisph-gpu's water.rs runs the passes):
 //
 // 1. thickness: every particle adds the chord along the view ray of a sphere twice its
-//    radius, scaled to the particle's volume, into an Rg16Float target (additive
-//    blending), behind the opaque container's depth: metres of water along the ray, and
-//    in g the part of them from spray particles (by density, spray_of). In 3D at half the
-//    frame's resolution (a quarter of the blended fragments), read back bilinearly;
-// 2. depth: the nearest sphere surface's eye distance into an R32Float target (0: no
-//    fluid), with the depth test on the spheres' front planes, so the front surface wins
-//    (spheres of 1.5 radii in a 2D scene, whose one layer of discs would leave gaps);
+//    radius, scaled to the particle's volume, behind the opaque container's depth: metres
+//    of water along the ray, and in g the part of them from spray particles (by density,
+//    spray_of). In 3D at half the frame's resolution, read back bilinearly;
+// 2. depth: the nearest sphere surface's eye distance (0: no fluid; spheres of 1.5 radii
+//    in a 2D scene, whose one layer of discs would leave gaps). Steps 1 and 2 are one
+//    compute pass (water_splat.wgsl) into storage buffers, turned into an Rg16Float and
+//    an R32Float target here (fs_resolve_*);
 // 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
 //    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
 //    the centre by more than the range are left out (another surface) and those in front
@@ -58,92 +57,26 @@ struct Water {
 // nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
-// Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.25
-// in 3D, 1.5 in 2D, whose field must be even across one layer), whose chords along the rays are
-// scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the particle,
-// so touching particles give an even thickness, not one dot each). On a 2D square
-// lattice the field is then 0.75-1.13 of a spacing inside and 0.27-0.30 half a spacing
-// out from the edge (a spread of 2 r: 0.48-1.35 inside, which drew the lattice).
-const THICKNESS_SPREAD: f32 = 2.0;
+// Steps 1 and 2 are splatted by water_splat.wgsl into storage buffers; these two
+// full-screen passes turn them into the targets the smoothing and the composite read.
+@group(1) @binding(5) var<storage, read> depth_keys: array<u32>;
+@group(1) @binding(6) var<storage, read> thickness_sum: array<u32>;
 
-fn thickness_spread() -> f32 {
-    return THICKNESS_SPREAD * cam.depth_splat * cam.radius;
-}
-
-// A particle's density below SPRAY_DENSITY_FULL of the rest density makes it spray in
-// full, above SPRAY_DENSITY_NONE not at all. The density is a kernel-weighted count of
-// its neighbours (fluid and boundary): Ihmsen et al. 2012 classify by the neighbour count
-// (spray under 6 within the support), and the density reads the same without a count of
-// its own. At h = 2 spacings in 3D an isolated particle reads 0.32 of the rest density, a
-// chain of them 0.48, a single-layer sheet about 0.7, a block's face 0.85, its edge 0.72,
-// its corner 0.6, the water against a wall or the floor 1 (the boundary counts). So a lone
-// drop or a thread of them is spray and any water body's outline is not, however thin it
-// looks along a grazing ray.
-const SPRAY_DENSITY_FULL: f32 = 0.45;
-const SPRAY_DENSITY_NONE: f32 = 0.6;
-
-// How much of particle density `rho` (kg/m^3; 0 for a flying particle) is spray.
-fn spray_of(rho: f32) -> f32 {
-    return 1.0 - smoothstep(SPRAY_DENSITY_FULL, SPRAY_DENSITY_NONE, rho / cam.rest_density);
-}
-
-@vertex
-fn vs_thickness(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(2) rho: f32) -> VsOut {
-    return hide_lost(billboard_of(corner, x.xyz, vec3<f32>(spray_of(rho), 0.0, 0.0), thickness_spread()), x);
-}
-
-// The opaque scene's depth buffer, which the thickness splats test themselves: they are
-// drawn cam.thickness_down times coarser than the frame, into their target's top-left.
-@group(1) @binding(4) var opaque_depth: texture_depth_2d;
-
+// The thickness target's texel at `pos` (its top-left 1 / cam.thickness_down of each
+// side): metres of water, and of spray.
 @fragment
-fn fs_thickness(in: VsOut) -> @location(0) vec4<f32> {
-    let r2 = dot(in.uv, in.uv);
-    if r2 > 1.0 {
-        discard;
-    }
-    // Behind the opaque scene at the frame's pixel under this one: no water seen there.
-    let frame_pixel = min(vec2<i32>(in.clip.xy * cam.thickness_down), vec2<i32>(textureDimensions(opaque_depth)) - 1);
-    if in.clip.z >= textureLoad(opaque_depth, frame_pixel, 0) {
-        discard;
-    }
-    // The sphere of radius R = thickness_spread() holds 4/3 pi R^3 of chord volume.
-    let spread = thickness_spread();
-    let volume = 8.0 * cam.radius * cam.radius * cam.radius;
-    let chord = 2.0 * spread * sqrt(1.0 - r2);
-    let thickness = chord * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread);
-    // The thickness, and the part of it that is spray (the composite's spray fraction).
-    return vec4<f32>(thickness, thickness * in.color.x, 0.0, 0.0);
+fn fs_resolve_thickness(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let p = vec2<u32>(pos.xy);
+    let k = 2u * (p.y * u32(ceil(water.screen.z / cam.thickness_down)) + p.x);
+    let metres = cam.radius / THICKNESS_UNITS;
+    return vec4<f32>(f32(thickness_sum[k]) * metres, f32(thickness_sum[k + 1u]) * metres, 0.0, 0.0);
 }
 
-struct DepthOut {
-    @location(0) eye_depth: vec4<f32>,
-};
-
-// Step 2: the eye distance (-z in view space) of the front surface of a sphere of
-// cam.depth_splat radii (1.25 in 3D, the surface mesh's outline; 1.5 in 2D, to close the
-// gaps of one layer). The depth test sees the sphere's front plane (its triangle's own
-// depth), not the surface: where two spheres overlap, the one whose front is nearer wins
-// the whole pixel, a difference the smoothing removes. A shader that writes no depth
-// keeps the GPU's fast depth path: on the H200 at 1M particles this pass took 5.25 ms
-// against 5.79 with the surface's depth written, and 2.17 against 5.41 at a field of
-// view of 120 degrees; the README frames' outlines against their meshes did not move
-// (`scripts/silhouette_iou.py`).
-@vertex
-fn vs_depth(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>) -> VsOut {
-    return hide_lost(sphere_billboard(corner, x.xyz, vec3<f32>(0.0), cam.depth_splat * cam.radius), x);
-}
-
+// The nearest sphere surface's eye distance (0: no fluid).
 @fragment
-fn fs_depth(in: VsOut) -> DepthOut {
-    let r2 = dot(in.uv, in.uv);
-    if r2 > 1.0 {
-        discard;
-    }
-    let surface = in.centre + vec3<f32>(in.uv, sqrt(1.0 - r2)) * cam.depth_splat * cam.radius;
-    var out: DepthOut;
-    out.eye_depth = vec4<f32>(-surface.z, 0.0, 0.0, 0.0);
-    return out;
+fn fs_resolve_depth(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let p = vec2<u32>(pos.xy);
+    return vec4<f32>(eye_distance_of(depth_keys[p.y * u32(water.screen.z) + p.x]), 0.0, 0.0, 0.0);
 }
 
 // A triangle covering the screen (steps 3 and 4).

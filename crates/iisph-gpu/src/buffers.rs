@@ -3,7 +3,9 @@
 //! declaration, as data ([`ARRAYS`]), sizes the allocation, the memory estimate made
 //! before anything is allocated, and the type each pass-table binding is checked against.
 
-use crate::layout::{sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, MOVING_HEADER, WORKGROUP_SIZE};
+use crate::layout::{
+    sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, SplatParams, MOVING_HEADER, WORKGROUP_SIZE,
+};
 use crate::GpuContext;
 use iisph_core::grid::GridGeometry;
 
@@ -28,6 +30,10 @@ pub enum Elem {
     ScanParams,
     /// The cell ranges' uniform `RangeParams`.
     RangeParams,
+    /// The renderer's uniform `Camera` ([`crate::CameraUniform`], billboard.wgsl).
+    Camera,
+    /// The water splat's uniform `SplatParams`.
+    SplatParams,
 }
 
 impl Elem {
@@ -41,6 +47,8 @@ impl Elem {
             Elem::SortParams => std::mem::size_of::<SortParams>() as u64,
             Elem::ScanParams => std::mem::size_of::<ScanParams>() as u64,
             Elem::RangeParams => std::mem::size_of::<RangeParams>() as u64,
+            Elem::Camera => std::mem::size_of::<crate::CameraUniform>() as u64,
+            Elem::SplatParams => std::mem::size_of::<SplatParams>() as u64,
         }
     }
 }

@@ -152,6 +152,22 @@ pub struct RangeParams {
     pub groups_x: u32,
     pub _pad: u32,
 }
+
+/// The uniform of water_splat.wgsl (`SplatParams`): the water style's splat pass.
+pub struct SplatParams {
+    /// Fluid particles, and workgroups along x of the 2D dispatch.
+    pub n: u32,
+    pub groups_x: u32,
+    /// The frame's size, pixels, and the thickness target's (the frame's over
+    /// `thickness_down`, rounded up).
+    pub width: u32,
+    pub height: u32,
+    pub thickness_width: u32,
+    pub thickness_height: u32,
+    /// f32s per row of the opaque scene's depth copy (rows padded to 256 bytes).
+    pub opaque_row: u32,
+    pub _pad: u32,
+}
 }
 
 impl GpuParams {

@@ -84,6 +84,18 @@ impl Timer {
         (Some(writes), self.fragments.as_ref().map(|(set, _)| (set, k)))
     }
 
+    /// As [`Timer::render_writes`], for a compute pass within a rendered frame (its count,
+    /// 0 fragments, keeps every query of the frame written).
+    pub fn counted_writes(&self, name: &'static str) -> (Option<wgpu::ComputePassTimestampWrites<'_>>, Option<(&wgpu::QuerySet, u32)>) {
+        let Some(k) = self.take(name) else { return (None, None) };
+        let writes = wgpu::ComputePassTimestampWrites {
+            query_set: &self.set,
+            beginning_of_pass_write_index: Some(2 * k),
+            end_of_pass_write_index: Some(2 * k + 1),
+        };
+        (Some(writes), self.fragments.as_ref().map(|(set, _)| (set, k)))
+    }
+
     /// Records the resolve of this step's timestamps.
     pub fn resolve(&self, encoder: &mut wgpu::CommandEncoder) {
         let k = self.labels.lock().expect("timer labels").len() as u32;
@@ -103,7 +115,8 @@ impl Timer {
 
     /// As [`Timer::read`], with each name's fragment-shader invocations (summed as the
     /// times are) where `fragments` asks for them and the device counts them (else 0):
-    /// only for frames whose every pass was a render pass.
+    /// only for frames whose every pass counted (render passes, and compute passes begun
+    /// with [`Timer::counted_writes`]).
     pub fn read_counted(&self, ctx: &GpuContext, fragments: bool) -> Result<Vec<(&'static str, f64, u64)>, Error> {
         let labels = std::mem::take(&mut *self.labels.lock().expect("timer labels"));
         if labels.is_empty() {

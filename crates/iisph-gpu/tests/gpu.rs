@@ -132,13 +132,14 @@ fn cell_ranges_equal_cpu() {
 /// the prelude's STAT_* words are SolveStats' fields.
 #[test]
 fn layout_structs_match_their_wgsl_twins() {
-    use iisph_gpu::layout::{GpuParams, RangeParams, ScanParams, SolveStats, SortParams};
+    use iisph_gpu::layout::{GpuParams, RangeParams, ScanParams, SolveStats, SortParams, SplatParams};
     use std::mem::size_of;
     check_layout("common.wgsl", "Params", size_of::<GpuParams>(), GpuParams::FIELDS);
     check_layout("solve.wgsl", "SolveStats", size_of::<SolveStats>(), SolveStats::FIELDS);
     check_layout("radix_sort.wgsl", "SortParams", size_of::<SortParams>(), SortParams::FIELDS);
     check_layout("prefix_scan.wgsl", "ScanParams", size_of::<ScanParams>(), ScanParams::FIELDS);
     check_layout("cell_ranges.wgsl", "RangeParams", size_of::<RangeParams>(), RangeParams::FIELDS);
+    check_layout("water_splat.wgsl", "SplatParams", size_of::<SplatParams>(), SplatParams::FIELDS);
     assert_eq!(GpuParams::FIELDS.len(), 32, "the generated list holds every field");
     // The atomic words the particle passes update (the prelude's STAT_*) are these fields.
     let prelude = iisph_gpu::wgsl::prelude();

@@ -19,6 +19,8 @@ fn fits(elem: Elem, module: &naga::Module, ty: naga::Handle<naga::Type>) -> bool
         (TypeInner::Struct { .. }, Elem::SortParams) => named("SortParams"),
         (TypeInner::Struct { .. }, Elem::ScanParams) => named("ScanParams"),
         (TypeInner::Struct { .. }, Elem::RangeParams) => named("RangeParams"),
+        (TypeInner::Struct { .. }, Elem::Camera) => named("Camera"),
+        (TypeInner::Struct { .. }, Elem::SplatParams) => named("SplatParams"),
         (TypeInner::Array { base, .. }, _) => {
             let bt = &module.types[*base];
             let b = &bt.inner;

@@ -300,6 +300,7 @@ pub struct Renderer {
     group: wgpu::BindGroup,
     color: wgpu::Texture,
     depth_view: wgpu::TextureView,
+    depth: wgpu::Texture,
     color_view: wgpu::TextureView,
     uploads: Option<Uploads>,
     cpu_boundary: Option<(wgpu::Buffer, u32)>,
@@ -392,13 +393,12 @@ impl Renderer {
         });
         let size = (settings.width, settings.height);
         let color = texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        // Also read by the water's thickness splats (their occlusion by the opaque scene).
-        let depth =
-            texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING);
+        // Also copied for the water's splats (their occlusion by the opaque scene).
+        let depth = texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let depth_view = depth.create_view(&Default::default());
         let water = (settings.style == Style::Water).then(|| {
             let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
-            Water::new(dev, &water_module, (&layout, &pipeline_layout), &fluid_buffers, (settings.format, &depth_view), size)
+            Water::new(ctx, &water_module, &layout, settings.format, size)
         });
         Ok(Self {
             settings,
@@ -411,6 +411,7 @@ impl Renderer {
             group,
             color_view: color.create_view(&Default::default()),
             depth_view,
+            depth,
             color,
             uploads: None,
             cpu_boundary: None,
@@ -597,11 +598,11 @@ impl Renderer {
         }
         if let Some(water) = &self.water {
             water.encode(
-                (&mut encoder, self.timer.as_ref()),
+                (ctx, &mut encoder, self.timer.as_ref()),
                 self.thickness_down,
-                &self.group,
-                (&self.depth_view, frame, background),
-                draw_fluid,
+                (&self.camera, &self.group),
+                ((&self.depth, &self.depth_view), frame, background),
+                (fluid.0, fluid.2, fluid.3),
                 draw_opaque,
                 draw_glass,
             );
@@ -649,7 +650,12 @@ impl Renderer {
         }
         if let Some(water) = &self.water {
             let (view, proj) = self.view_proj(scene);
-            water.write_uniform(&ctx.queue, &WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height));
+            let n = match particles {
+                Particles::Gpu(sim) => sim.render_buffers().n,
+                Particles::Cpu { x, .. } => x.len() as u32,
+            };
+            let uniform = WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height);
+            water.write_uniforms(ctx, &uniform, n, self.thickness_down);
         }
         Ok(())
     }
@@ -675,7 +681,8 @@ impl Renderer {
                 ctx.device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(label),
                     size: bytes,
-                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    // STORAGE: the water style's splat reads them.
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 })
             };

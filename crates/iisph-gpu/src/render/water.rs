@@ -4,7 +4,9 @@
 //! (into [`Water::scene_view`], not the frame) and its translucent one.
 
 use super::shared::{begin, pipeline, texture, Depth};
+use crate::layout::{SplatParams, WORKGROUP_SIZE};
 use crate::timer::Timer;
+use crate::{GpuContext, Pipeline};
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use iisph_core::Scene;
@@ -64,8 +66,8 @@ impl WaterUniform {
     }
 }
 
-/// How many times coarser than the frame the thickness splats are drawn: 2 in 3D, where the
-/// thickness only tints the water (Beer-Lambert) and the splats were 81 M blended fragments
+/// How many times coarser than the frame the thickness is splatted: 2 in 3D, where the
+/// thickness only tints the water (Beer-Lambert) and its draw was 81 M blended fragments
 /// at 1M particles, 16 ms of the H200's 28.8 ms frame (BENCHMARKS.md); 1 in 2D, whose
 /// outline is the thickness field's iso-line.
 pub(crate) fn thickness_down(scene: &Scene) -> u32 {
@@ -104,56 +106,41 @@ pub(crate) struct Water {
     from_raw: wgpu::BindGroup,
     from_temp: wgpu::BindGroup,
     from_smooth: wgpu::BindGroup,
-    thickness_pipeline: wgpu::RenderPipeline,
-    /// The thickness splats' group 1: the opaque scene's depth, which they test
-    /// themselves (drawn coarser than the frame, they cannot use it as their attachment).
-    occlusion: wgpu::BindGroup,
+    /// Steps 1 and 2 (shaders/water_splat.wgsl): the pass, its uniform, the opaque scene's
+    /// depth copied for it (rows of `opaque_row` f32s), and the buffers it adds into (the
+    /// thickness sized for a target as large as the frame: 2D draws it at full size).
+    splat: Pipeline,
+    splat_params: wgpu::Buffer,
+    opaque: wgpu::Buffer,
+    opaque_row: u32,
+    depth_keys: wgpu::Buffer,
+    thickness_sum: wgpu::Buffer,
+    /// Group 1 of the resolves (the uniform and both splat buffers) and their pipelines.
+    resolve_group: wgpu::BindGroup,
+    resolve_thickness: wgpu::RenderPipeline,
+    resolve_depth: wgpu::RenderPipeline,
     /// The frame's size, pixels.
     size: (u32, u32),
-    depth_pipeline: wgpu::RenderPipeline,
     smooth_x: wgpu::RenderPipeline,
     smooth_y: wgpu::RenderPipeline,
     composite: wgpu::RenderPipeline,
 }
 
+/// Where [`Water::encode`] finds the fluid: positions, densities (the spray) and count.
+pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, u32);
+
 impl Water {
-    /// `camera_layout` is group 0 (the billboard camera) and `splat_layout` the pipeline
-    /// layout of that group alone (the depth splats bind no texture: they draw into one);
-    /// `fluid_buffers` the billboards' instance layout; `format` the frame's and
-    /// `opaque_depth` the renderer's depth buffer, which the thickness splats read (at
-    /// their coarser resolution they cannot use it as their own).
+    /// `camera_layout` is group 0 (the billboard camera), `format` the frame's, `size` its
+    /// pixels.
     pub(crate) fn new(
-        dev: &wgpu::Device,
+        ctx: &GpuContext,
         module: &wgpu::ShaderModule,
-        (camera_layout, splat_layout): (&wgpu::BindGroupLayout, &wgpu::PipelineLayout),
-        fluid_buffers: &[Option<wgpu::VertexBufferLayout>],
-        (format, opaque_depth): (wgpu::TextureFormat, &wgpu::TextureView),
+        camera_layout: &wgpu::BindGroupLayout,
+        format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Self {
+        let dev = &ctx.device;
         let layout = bind_group_layout(dev);
-        let occlusion_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("water thickness occlusion"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 4,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    sample_type: wgpu::TextureSampleType::Depth,
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            }],
-        });
-        let occlusion = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("water thickness occlusion"),
-            layout: &occlusion_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::TextureView(opaque_depth) }],
-        });
-        let thickness_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("water thickness"),
-            bind_group_layouts: &[Some(camera_layout), Some(&occlusion_layout)],
-            immediate_size: 0,
-        });
         let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("water"),
             bind_group_layouts: &[Some(camera_layout), Some(&layout)],
@@ -183,27 +170,48 @@ impl Water {
             })
         };
         let (from_raw, from_temp, from_smooth) = (group(&raw.1), group(&temp), group(&smooth.1));
-        let strip = wgpu::PrimitiveTopology::TriangleStrip;
-        let list = wgpu::PrimitiveTopology::TriangleList;
-        let additive = wgpu::BlendState {
-            color: wgpu::BlendComponent {
-                src_factor: wgpu::BlendFactor::One,
-                dst_factor: wgpu::BlendFactor::One,
-                operation: wgpu::BlendOperation::Add,
-            },
-            alpha: wgpu::BlendComponent::REPLACE,
+        let storage = |label, bytes: u64, usage| {
+            dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
-        let splat =
-            |layout, vs, fs, depth, format, blend| pipeline(dev, layout, module, (vs, fluid_buffers), fs, strip, depth, (format, blend));
-        let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
+        let pixels = size.0 as u64 * size.1 as u64;
+        let opaque_row = super::padded_row(4 * size.0) / 4;
+        let written = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let opaque = storage("water opaque depth", 4 * opaque_row as u64 * size.1 as u64, written);
+        let depth_keys = storage("water depth keys", 4 * pixels, written);
+        let thickness_sum = storage("water thickness sums", 8 * pixels, written);
+        let splat_params =
+            storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
+        let resolve_layout = resolve_group_layout(dev);
+        let resolve_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("water resolve"),
+            layout: &resolve_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 5, resource: depth_keys.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 6, resource: thickness_sum.as_entire_binding() },
+            ],
+        });
+        let resolve_pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("water resolve"),
+            bind_group_layouts: &[Some(camera_layout), Some(&resolve_layout)],
+            immediate_size: 0,
+        });
+        let list = wgpu::PrimitiveTopology::TriangleList;
+        let screen = |layout, fs, depth, format| pipeline(dev, layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
         Self {
-            thickness_pipeline: splat(&thickness_layout, "vs_thickness", "fs_thickness", Depth::None, THICKNESS_FORMAT, Some(additive)),
-            depth_pipeline: splat(splat_layout, "vs_depth", "fs_depth", Depth::Write, EYE_DEPTH_FORMAT, None),
-            occlusion,
+            splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
+            splat_params,
+            opaque,
+            opaque_row,
+            depth_keys,
+            thickness_sum,
+            resolve_group,
+            resolve_thickness: screen(&resolve_pipeline_layout, "fs_resolve_thickness", Depth::None, THICKNESS_FORMAT),
+            resolve_depth: screen(&resolve_pipeline_layout, "fs_resolve_depth", Depth::None, EYE_DEPTH_FORMAT),
             size,
-            smooth_x: screen("fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
-            smooth_y: screen("fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
-            composite: screen("fs_composite", Depth::Always, format),
+            smooth_x: screen(&pipeline_layout, "fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
+            smooth_y: screen(&pipeline_layout, "fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
+            composite: screen(&pipeline_layout, "fs_composite", Depth::Always, format),
             uniform,
             scene,
             thickness,
@@ -234,40 +242,98 @@ impl Water {
         }
     }
 
-    pub(crate) fn write_uniform(&self, queue: &wgpu::Queue, uniform: &WaterUniform) {
-        queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
+    /// The thickness target's size for `down` ([`thickness_down`]).
+    fn thickness_size(&self, down: u32) -> (u32, u32) {
+        (self.size.0.div_ceil(down), self.size.1.div_ceil(down))
+    }
+
+    /// The next frame's uniforms: `uniform`, and the splat's for `n` fluid particles with
+    /// the thickness `down` times coarser than the frame.
+    pub(crate) fn write_uniforms(&self, ctx: &GpuContext, uniform: &WaterUniform, n: u32, down: u32) {
+        ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
+        let blocks = n.div_ceil(WORKGROUP_SIZE).max(1);
+        let groups_x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+        let (thickness_width, thickness_height) = self.thickness_size(down);
+        let params = SplatParams {
+            n,
+            groups_x,
+            width: self.size.0,
+            height: self.size.1,
+            thickness_width,
+            thickness_height,
+            opaque_row: self.opaque_row,
+            _pad: 0,
+        };
+        ctx.queue.write_buffer(&self.splat_params, 0, bytemuck::bytes_of(&params));
     }
 
     /// Steps 1 to 3 after the opaque pass (which drew into [`Water::scene_view`] and left
-    /// its depth in `depth`), the thickness `down` times coarser than the frame
-    /// ([`thickness_down`]), then the frame: cleared to `background`, the opaque scene
-    /// drawn again (`draw_opaque`), the composite over it (writing the smoothed surface's
-    /// depth), and the translucent walls tested against that (`draw_glass`).
+    /// its depth in `depth`): the opaque depth copied for the splat, the splat over `fluid`
+    /// (its thickness `down` times coarser than the frame, [`thickness_down`]), the two
+    /// resolves and the smoothing; then the frame: cleared to `background`, the opaque
+    /// scene drawn again (`draw_opaque`), the composite over it (writing the smoothed
+    /// surface's depth), and the translucent walls tested against that (`draw_glass`).
+    /// `camera` is the camera uniform, `camera_group` group 0 of the render passes.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn encode(
         &self,
-        (encoder, timer): (&mut wgpu::CommandEncoder, Option<&Timer>),
+        (ctx, encoder, timer): (&GpuContext, &mut wgpu::CommandEncoder, Option<&Timer>),
         down: u32,
-        camera: &wgpu::BindGroup,
-        (depth, frame, background): (&wgpu::TextureView, &wgpu::TextureView, wgpu::Color),
-        draw_fluid: impl Fn(&mut wgpu::RenderPass, &wgpu::RenderPipeline),
+        (camera, camera_group): (&wgpu::Buffer, &wgpu::BindGroup),
+        (depth, frame, background): ((&wgpu::Texture, &wgpu::TextureView), &wgpu::TextureView, wgpu::Color),
+        fluid: Fluid,
         draw_opaque: impl FnOnce(&mut wgpu::RenderPass),
         draw_glass: impl FnOnce(&mut wgpu::RenderPass),
     ) {
-        let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-        {
-            // Into the target's top-left 1 / down of each side (the composite reads it there).
-            let mut pass = begin((&mut *encoder, timer), "water thickness", &self.thickness.1, clear_zero, None);
-            let (w, h) = (self.size.0 as f32 / down as f32, self.size.1 as f32 / down as f32);
-            pass.set_viewport(0.0, 0.0, w, h, 0.0, 1.0);
-            pass.set_bind_group(0, camera, &[]);
-            pass.set_bind_group(1, &self.occlusion, &[]);
-            draw_fluid(&mut pass, &self.thickness_pipeline);
+        let (w, h) = self.size;
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: depth.0,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::DepthOnly,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.opaque,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(4 * self.opaque_row), rows_per_image: Some(h) },
+            },
+            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        );
+        encoder.clear_buffer(&self.depth_keys, 0, None);
+        encoder.clear_buffer(&self.thickness_sum, 0, None);
+        let (x, rho, n) = fluid;
+        if n > 0 {
+            let (tw, th) = self.thickness_size(down);
+            let elements = [1, 1, n as u64, n as u64, self.opaque_row as u64 * h as u64, w as u64 * h as u64, 2 * tw as u64 * th as u64];
+            let group =
+                self.splat.bind(ctx, &[camera, &self.splat_params, x, rho, &self.opaque, &self.depth_keys, &self.thickness_sum], &elements);
+            let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes("water splats"));
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("water splats"), timestamp_writes });
+            if let Some((set, k)) = count {
+                cp.begin_pipeline_statistics_query(set, k);
+            }
+            let blocks = n.div_ceil(WORKGROUP_SIZE);
+            let groups_x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+            cp.set_pipeline(&self.splat.pipeline);
+            cp.set_bind_group(0, &group, &[]);
+            cp.dispatch_workgroups(groups_x, blocks.div_ceil(groups_x), 1);
+            if count.is_some() {
+                cp.end_pipeline_statistics_query();
+            }
         }
-        {
-            let mut pass = begin((&mut *encoder, timer), "water depth", &self.raw.1, clear_zero, Some((depth, wgpu::LoadOp::Load)));
-            pass.set_bind_group(0, camera, &[]);
-            draw_fluid(&mut pass, &self.depth_pipeline);
+        let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+        for (label, output, pipeline, texels) in [
+            ("water thickness", &self.thickness.1, &self.resolve_thickness, self.thickness_size(down)),
+            ("water depth", &self.raw.1, &self.resolve_depth, self.size),
+        ] {
+            // The thickness into the target's top-left 1 / down of each side (the composite
+            // reads it there).
+            let mut pass = begin((&mut *encoder, timer), label, output, clear_zero, None);
+            pass.set_viewport(0.0, 0.0, texels.0 as f32, texels.1 as f32, 0.0, 1.0);
+            pass.set_bind_group(0, camera_group, &[]);
+            pass.set_bind_group(1, &self.resolve_group, &[]);
+            pass.set_pipeline(pipeline);
+            pass.draw(0..3, 0..1);
         }
         let mut input = &self.from_raw;
         for _ in 0..SMOOTHING_ITERATIONS {
@@ -275,7 +341,7 @@ impl Water {
                 [(&self.smooth_x, &self.temp, &self.from_temp), (&self.smooth_y, &self.smooth.1, &self.from_smooth)]
             {
                 let mut pass = begin((&mut *encoder, timer), "water smoothing", output, clear_zero, None);
-                pass.set_bind_group(0, camera, &[]);
+                pass.set_bind_group(0, camera_group, &[]);
                 pass.set_bind_group(1, input, &[]);
                 pass.set_pipeline(pipeline);
                 pass.draw(0..3, 0..1);
@@ -287,15 +353,31 @@ impl Water {
             "water composite",
             frame,
             wgpu::LoadOp::Clear(background),
-            Some((depth, wgpu::LoadOp::Clear(1.0))),
+            Some((depth.1, wgpu::LoadOp::Clear(1.0))),
         );
-        pass.set_bind_group(0, camera, &[]);
+        pass.set_bind_group(0, camera_group, &[]);
         draw_opaque(&mut pass);
         pass.set_bind_group(1, &self.from_smooth, &[]);
         pass.set_pipeline(&self.composite);
         pass.draw(0..3, 0..1);
         draw_glass(&mut pass);
     }
+}
+
+/// The layout of the resolves' group 1: the water uniform, and the splat's depth keys and
+/// thickness sums read by the fragment stage.
+fn resolve_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    };
+    let read = wgpu::BufferBindingType::Storage { read_only: true };
+    dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("water resolve"),
+        entries: &[entry(0, wgpu::BufferBindingType::Uniform), entry(5, read), entry(6, read)],
+    })
 }
 
 /// The layout of the water's group 1: its uniform, then the eye depth, the thickness and

@@ -1,0 +1,183 @@
+// requires: billboard.wgsl
+// Steps 1 and 2 of the water style (shaders/water.wgsl) as one compute pass: each thread
+// takes one fluid particle, walks the pixels its spheres cover and adds its thickness and
+// its nearest surface with atomics, in place of two instanced draws.
+//
+// Why compute: on the H200 at 1M particles the two draws took 6.8 and 5.25 ms of a 16.7 ms
+// frame, and at a field of view of 120 degrees (17 times fewer fragments) still 2.7 and
+// 2.2 ms. They waited on the rasteriser and the few graphics-capable units a GH100 chip has,
+// not on the shading; a compute pass runs on every unit (BENCHMARKS.md, "Where the water
+// style's time goes").
+//
+// What each pixel gets is what the draws gave it, with one difference: the depth is the
+// nearest sphere surface itself (atomicMax of an inverted key), where the draws let the
+// sphere with the nearest front plane win the whole pixel.
+//
+// 1. thickness: the chord along the pixel's ray of a sphere of radius thickness_spread()
+//    about the particle, scaled to the particle's volume, summed in fixed point
+//    (THICKNESS_UNITS per radius, billboard.wgsl) at the thickness target's resolution (cam.thickness_down
+//    times coarser than the frame); the spray's part of it (spray_of) in the second word.
+//    A particle whose centre plane is behind the opaque scene at the frame pixel under the
+//    texel adds nothing there;
+// 2. depth: the eye distance of the sphere of cam.depth_splat radii's front surface, where
+//    it is in front of the opaque scene, kept if nearer than what the pixel holds.
+//
+// A pixel's uv on a sphere is where its ray meets the plane through the sphere's centre
+// facing the camera, in radii, as the billboards' interpolation gives it (billboard_at).
+
+// Rust twin: iisph_gpu::layout::SplatParams.
+struct SplatParams {
+    // Fluid particles, and workgroups along x of the 2D dispatch.
+    n: u32,
+    groups_x: u32,
+    // The frame's size, and the thickness target's (ceil of the frame's / thickness_down).
+    width: u32,
+    height: u32,
+    thickness_width: u32,
+    thickness_height: u32,
+    // f32s per row of the opaque scene's depth copy (rows padded to 256 bytes).
+    opaque_row: u32,
+    _pad: u32,
+};
+
+@group(0) @binding(1) var<uniform> splat: SplatParams;
+@group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
+// The density (the water style draws it in the pressure's slot), for the spray.
+@group(0) @binding(3) var<storage, read> rho: array<f32>;
+// The opaque scene's depth buffer after the opaque pass, row by row.
+@group(0) @binding(4) var<storage, read> opaque: array<f32>;
+// Per frame pixel: 0 (no fluid) or depth_key of the nearest surface's eye distance.
+@group(0) @binding(5) var<storage, read_write> depth_keys: array<atomic<u32>>;
+// Per thickness texel: the thickness, then its spray part, in THICKNESS_UNITS per radius.
+@group(0) @binding(6) var<storage, read_write> thickness_sum: array<atomic<u32>>;
+
+// Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.25
+// in 3D, 1.5 in 2D, whose field must be even across one layer), whose chords along the rays are
+// scaled to add up to the particle's volume, (2 r)^3 (a spread wider than the particle,
+// so touching particles give an even thickness, not one dot each). On a 2D square
+// lattice the field is then 0.75-1.13 of a spacing inside and 0.27-0.30 half a spacing
+// out from the edge (a spread of 2 r: 0.48-1.35 inside, which drew the lattice).
+const THICKNESS_SPREAD: f32 = 2.0;
+
+fn thickness_spread() -> f32 {
+    return THICKNESS_SPREAD * cam.depth_splat * cam.radius;
+}
+
+// A particle's density below SPRAY_DENSITY_FULL of the rest density makes it spray in
+// full, above SPRAY_DENSITY_NONE not at all. The density is a kernel-weighted count of
+// its neighbours (fluid and boundary): Ihmsen et al. 2012 classify by the neighbour count
+// (spray under 6 within the support), and the density reads the same without a count of
+// its own. At h = 2 spacings in 3D an isolated particle reads 0.32 of the rest density, a
+// chain of them 0.48, a single-layer sheet about 0.7, a block's face 0.85, its edge 0.72,
+// its corner 0.6, the water against a wall or the floor 1 (the boundary counts). So a lone
+// drop or a thread of them is spray and any water body's outline is not, however thin it
+// looks along a grazing ray.
+const SPRAY_DENSITY_FULL: f32 = 0.45;
+const SPRAY_DENSITY_NONE: f32 = 0.6;
+
+// How much of particle density `density` (kg/m^3; 0 for a flying particle) is spray.
+fn spray_of(density: f32) -> f32 {
+    return 1.0 - smoothstep(SPRAY_DENSITY_FULL, SPRAY_DENSITY_NONE, density / cam.rest_density);
+}
+
+// The depth buffer's value (0 near, 1 far) of the view-space point at depth z (< 0).
+fn ndc_depth(z: f32) -> f32 {
+    return (cam.proj[2][2] * z + cam.proj[3][2]) / -z;
+}
+
+// The opaque scene's depth at frame pixel `p` (clamped to the frame).
+fn opaque_at(p: vec2<i32>) -> f32 {
+    let q = clamp(p, vec2<i32>(0), vec2<i32>(i32(splat.width), i32(splat.height)) - 1);
+    return opaque[u32(q.y) * splat.opaque_row + u32(q.x)];
+}
+
+// The pixels of an image of `size` whose centres (in frame pixels: (i + 0.5) * scale)
+// fall within the disc of `radius` about view point `c` seen from the eye: [lo, hi]
+// inclusive, empty where hi < lo. `distance` is -c.z.
+fn pixel_box(c: vec3<f32>, distance: f32, radius: f32, size: vec2<u32>, scale: f32) -> vec4<i32> {
+    let focal = vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
+    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
+    // Normalised device coordinates of the disc's extent, then frame pixels (y down).
+    let ndc_lo = (c.xy - radius) / distance * focal;
+    let ndc_hi = (c.xy + radius) / distance * focal;
+    let fx = vec2<f32>(ndc_lo.x + 1.0, ndc_hi.x + 1.0) * 0.5 * frame.x;
+    let fy = vec2<f32>(1.0 - ndc_hi.y, 1.0 - ndc_lo.y) * 0.5 * frame.y;
+    // Pixel i's centre lies at (i + 0.5) * scale.
+    let lo = vec2<i32>(ceil(vec2<f32>(fx.x, fy.x) / scale - 0.5));
+    let hi = vec2<i32>(floor(vec2<f32>(fx.y, fy.y) / scale - 0.5));
+    let last = vec2<i32>(size) - 1;
+    return vec4<i32>(max(lo, vec2<i32>(0)), min(hi, last));
+}
+
+// The uv (in radii) on the sphere of `radius` about view point `c` of the ray through
+// frame position `f` (pixels), `distance` = -c.z.
+fn uv_at(f: vec2<f32>, c: vec3<f32>, distance: f32, radius: f32) -> vec2<f32> {
+    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
+    let ndc = vec2<f32>(f.x / frame.x * 2.0 - 1.0, 1.0 - f.y / frame.y * 2.0);
+    let ray = ndc / vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
+    return (ray * distance - c.xy) / radius;
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x + gid.y * splat.groups_x * WORKGROUP_SIZE;
+    if i >= splat.n {
+        return;
+    }
+    let xi = x[i];
+    // The lost (below the grid) and the drained (w = 2) are not drawn (hide_lost).
+    if xi.y < cam.hide_below || xi.w == 2.0 {
+        return;
+    }
+    let c = (cam.view * vec4<f32>(xi.xyz, 1.0)).xyz;
+    let distance = -c.z;
+    // The depth of the plane through the centre facing the camera (the thickness splat's
+    // billboard); behind the eye's near plane or past the far one it is clipped, as the
+    // draws clipped it.
+    let centre_depth = ndc_depth(c.z);
+    if distance <= 0.0 || centre_depth < 0.0 || centre_depth > 1.0 {
+        return;
+    }
+
+    // Step 1, at the thickness target's resolution.
+    let spread = thickness_spread();
+    let volume = 8.0 * cam.radius * cam.radius * cam.radius;
+    let per_chord = volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread);
+    let units = THICKNESS_UNITS / cam.radius;
+    let spray = spray_of(rho[i]);
+    let down = cam.thickness_down;
+    let tbox = pixel_box(c, distance, spread, vec2<u32>(splat.thickness_width, splat.thickness_height), down);
+    for (var ty = tbox.y; ty <= tbox.w; ty++) {
+        for (var tx = tbox.x; tx <= tbox.z; tx++) {
+            let f = (vec2<f32>(f32(tx), f32(ty)) + 0.5) * down;
+            let uv = uv_at(f, c, distance, spread);
+            let r2 = dot(uv, uv);
+            // Behind the opaque scene at the frame pixel under this texel: no water there.
+            if r2 > 1.0 || centre_depth >= opaque_at(vec2<i32>(f)) {
+                continue;
+            }
+            let thickness = 2.0 * spread * sqrt(1.0 - r2) * per_chord;
+            let k = 2u * (u32(ty) * splat.thickness_width + u32(tx));
+            atomicAdd(&thickness_sum[k], u32(thickness * units + 0.5));
+            atomicAdd(&thickness_sum[k + 1u], u32(thickness * spray * units + 0.5));
+        }
+    }
+
+    // Step 2, at the frame's resolution.
+    let radius = cam.depth_splat * cam.radius;
+    let dbox = pixel_box(c, distance, radius, vec2<u32>(splat.width, splat.height), 1.0);
+    for (var py = dbox.y; py <= dbox.w; py++) {
+        for (var px = dbox.x; px <= dbox.z; px++) {
+            let uv = uv_at(vec2<f32>(f32(px), f32(py)) + 0.5, c, distance, radius);
+            let r2 = dot(uv, uv);
+            if r2 > 1.0 {
+                continue;
+            }
+            let z = c.z + sqrt(1.0 - r2) * radius;
+            if ndc_depth(z) >= opaque[u32(py) * splat.opaque_row + u32(px)] {
+                continue;
+            }
+            atomicMax(&depth_keys[u32(py) * splat.width + u32(px)], depth_key(-z));
+        }
+    }
+}
