@@ -31,6 +31,22 @@ struct Camera {
 
 @group(0) @binding(0) var<uniform> cam: Camera;
 
+// The water style's uniform (water.wgsl, water_smooth.wgsl). Rust twin:
+// iisph_gpu::water::WaterUniform.
+struct Water {
+    // 1 / proj[0][0], 1 / proj[1][1], image width and height (pixels).
+    screen: vec4<f32>,
+    // The world's up direction in view space; w: a 2D scene's particle plane's eye distance
+    // (0 in 3D).
+    up: vec4<f32>,
+    // Filter sigma (m), pixels per metre at unit distance, narrow range (m), absorption
+    // per metre of thickness.
+    smoothing: vec4<f32>,
+    // Largest filter radius (pixels), refraction shift (pixels per metre of thickness),
+    // and proj[2][2], proj[3][2] (the depth buffer's value of an eye distance).
+    limits: vec4<f32>,
+};
+
 // The water style's splat buffers (water_splat.wgsl fills them, water.wgsl reads them):
 // thickness in fixed point, THICKNESS_UNITS per particle radius (a ray may cross 2^20
 // radii of water before the word overflows), and the nearest surface's eye distance as a

@@ -8,15 +8,16 @@
 //    spray_of). In 3D at half the frame's resolution, read back bilinearly;
 // 2. depth: the nearest sphere surface's eye distance (0: no fluid; spheres of 1.5 radii
 //    in a 2D scene, whose one layer of discs would leave gaps). Steps 1 and 2 are one
-//    compute pass (water_splat.wgsl) into storage buffers, turned into an Rg16Float and
-//    an R32Float target here (fs_resolve_*);
+//    compute pass (water_splat.wgsl) into storage buffers; the thickness is turned into
+//    an Rg16Float target here (fs_resolve_thickness);
 // 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
 //    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
 //    the centre by more than the range are left out (another surface) and those in front
 //    of it by more are clamped to the range (a near edge does not pull a far surface
 //    forward), so silhouettes stay sharp while the bumps of the spheres go. The range is
 //    taken about the plane of the local depth slope (ours, not the paper's: a surface at
-//    a grazing angle would otherwise come out in terraces);
+//    a grazing angle would otherwise come out in terraces). In compute
+//    (water_smooth.wgsl), into a buffer of eye distances;
 // 4. composite: normals from the smoothed depth (the one-sided difference of smaller
 //    depth change, so edges do not average two surfaces), then Fresnel (Schlick, F0 =
 //    0.02) between a sky reflected in the surface and what is behind, seen through the
@@ -34,32 +35,16 @@
 // is flat and evenly tinted; the field's gradient, clamped at FIELD_RIM, tilts the normal
 // near the outline only, which gives the edge a rounded rim in the Fresnel reflection.
 
-// Rust twin: iisph_gpu::water::WaterUniform.
-struct Water {
-    // 1 / proj[0][0], 1 / proj[1][1], image width and height (pixels).
-    screen: vec4<f32>,
-    // The world's up direction in view space; w: a 2D scene's particle plane's eye distance
-    // (0 in 3D).
-    up: vec4<f32>,
-    // Filter sigma (m), pixels per metre at unit distance, narrow range (m), absorption
-    // per metre of thickness.
-    smoothing: vec4<f32>,
-    // Largest filter radius (pixels), refraction shift (pixels per metre of thickness),
-    // and proj[2][2], proj[3][2] (the depth buffer's value of an eye distance).
-    limits: vec4<f32>,
-};
-
 @group(1) @binding(0) var<uniform> water: Water;
-// The input depth of a smoothing pass, or the smoothed depth for the composite.
-@group(1) @binding(1) var depth_in: texture_2d<f32>;
+// The smoothed eye depth (water_smooth.wgsl), row by row.
+@group(1) @binding(1) var<storage, read> depth_in: array<f32>;
 @group(1) @binding(2) var thickness_in: texture_2d<f32>;
 // The opaque scene (container, boundary particles) drawn before the water; alpha 0 where
 // nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
-// Steps 1 and 2 are splatted by water_splat.wgsl into storage buffers; these two
-// full-screen passes turn them into the targets the smoothing and the composite read.
-@group(1) @binding(5) var<storage, read> depth_keys: array<u32>;
+// Step 1 is splatted by water_splat.wgsl into a storage buffer, which this full-screen
+// pass turns into the target the composite reads (filtered between texels).
 @group(1) @binding(6) var<storage, read> thickness_sum: array<u32>;
 
 // The thickness target's texel at `pos` (its top-left 1 / cam.thickness_down of each
@@ -72,14 +57,7 @@ fn fs_resolve_thickness(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<
     return vec4<f32>(f32(thickness_sum[k]) * metres, f32(thickness_sum[k + 1u]) * metres, 0.0, 0.0);
 }
 
-// The nearest sphere surface's eye distance (0: no fluid).
-@fragment
-fn fs_resolve_depth(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<u32>(pos.xy);
-    return vec4<f32>(eye_distance_of(depth_keys[p.y * u32(water.screen.z) + p.x]), 0.0, 0.0, 0.0);
-}
-
-// A triangle covering the screen (steps 3 and 4).
+// A triangle covering the screen (the thickness' resolve and step 4).
 @vertex
 fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
     let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
@@ -87,58 +65,11 @@ fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
 }
 
 fn depth_at(p: vec2<i32>) -> f32 {
-    let size = vec2<i32>(textureDimensions(depth_in));
+    let size = vec2<i32>(water.screen.zw);
     if any(p < vec2<i32>(0)) || any(p >= size) {
         return 0.0;
     }
-    return textureLoad(depth_in, p, 0).r;
-}
-
-// Step 3: the narrow-range filter along `dir` at pixel `p`. The range is taken about the
-// plane through the centre with the depth's slope over the filter's width (from the
-// samples at both ends, where both are fluid), not about the centre's depth: a surface
-// seen at a grazing angle changes depth by more than the range within the filter, and a
-// flat range would cut it into terraces.
-fn narrow_range(p: vec2<i32>, dir: vec2<i32>) -> f32 {
-    let z0 = depth_at(p);
-    if z0 <= 0.0 {
-        return 0.0;
-    }
-    let sigma = water.smoothing.x * water.smoothing.y / z0;
-    let radius = i32(min(ceil(2.0 * sigma), water.limits.x));
-    if radius < 1 {
-        return z0;
-    }
-    let mu = water.smoothing.z;
-    let ends = vec2<f32>(depth_at(p + radius * dir), depth_at(p - radius * dir));
-    var slope = 0.0;
-    if all(ends > vec2<f32>(0.0)) && abs(ends.x - ends.y) < 2.0 * mu * f32(radius) {
-        slope = (ends.x - ends.y) / (2.0 * f32(radius));
-    }
-    var sum = 0.0;
-    var weights = 0.0;
-    for (var k = -radius; k <= radius; k++) {
-        let expected = z0 + slope * f32(k);
-        var z = depth_at(p + k * dir);
-        if z <= 0.0 || z > expected + mu {
-            continue;
-        }
-        z = max(z, expected - mu);
-        let w = exp(-f32(k * k) / (2.0 * sigma * sigma));
-        sum += w * z;
-        weights += w;
-    }
-    return sum / weights;
-}
-
-@fragment
-fn fs_smooth_x(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(narrow_range(vec2<i32>(pos.xy), vec2<i32>(1, 0)), 0.0, 0.0, 0.0);
-}
-
-@fragment
-fn fs_smooth_y(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    return vec4<f32>(narrow_range(vec2<i32>(pos.xy), vec2<i32>(0, 1)), 0.0, 0.0, 0.0);
+    return depth_in[p.y * size.x + p.x];
 }
 
 // The view-space point seen at pixel `p` at eye distance `z`.

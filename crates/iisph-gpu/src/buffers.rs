@@ -34,6 +34,8 @@ pub enum Elem {
     Camera,
     /// The water splat's uniform `SplatParams`.
     SplatParams,
+    /// The water style's uniform `Water` ([`crate::WaterUniform`], billboard.wgsl).
+    Water,
 }
 
 impl Elem {
@@ -49,6 +51,7 @@ impl Elem {
             Elem::RangeParams => std::mem::size_of::<RangeParams>() as u64,
             Elem::Camera => std::mem::size_of::<crate::CameraUniform>() as u64,
             Elem::SplatParams => std::mem::size_of::<SplatParams>() as u64,
+            Elem::Water => std::mem::size_of::<crate::WaterUniform>() as u64,
         }
     }
 }

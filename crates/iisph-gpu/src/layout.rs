@@ -16,6 +16,8 @@ pub const MOVING_HEADER: u32 = 8;
 
 /// Threads per workgroup of every particle pass and reduction.
 pub const WORKGROUP_SIZE: u32 = 256;
+/// The side of the square workgroups of the water style's per-pixel passes.
+pub const WATER_TILE: u32 = 16;
 /// Bits of the radix sort's digit: 256 digits, counted by a 256-thread block.
 pub const RADIX_BITS: u32 = 8;
 /// Elements per block of the radix sort and the prefix scan (one per thread; the

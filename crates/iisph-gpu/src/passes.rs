@@ -129,4 +129,10 @@ pipelines! {
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read F32,
         depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
     ];
+    /// The splat's depth keys as eye distances, in place (depth_in bound, unused).
+    water_resolve_depth: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
+    /// The water's narrow-range filter along x, a thread per pixel.
+    water_smooth_x: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
+    /// The same along y.
+    water_smooth_y: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
 }

@@ -21,6 +21,7 @@ fn fits(elem: Elem, module: &naga::Module, ty: naga::Handle<naga::Type>) -> bool
         (TypeInner::Struct { .. }, Elem::RangeParams) => named("RangeParams"),
         (TypeInner::Struct { .. }, Elem::Camera) => named("Camera"),
         (TypeInner::Struct { .. }, Elem::SplatParams) => named("SplatParams"),
+        (TypeInner::Struct { .. }, Elem::Water) => named("Water"),
         (TypeInner::Array { base, .. }, _) => {
             let bt = &module.types[*base];
             let b = &bt.inner;

@@ -398,7 +398,7 @@ impl Renderer {
         let depth_view = depth.create_view(&Default::default());
         let water = (settings.style == Style::Water).then(|| {
             let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
-            Water::new(ctx, &water_module, &layout, settings.format, size)
+            Water::new(ctx, &water_module, (&layout, &camera), settings.format, size)
         });
         Ok(Self {
             settings,
@@ -722,7 +722,7 @@ impl Renderer {
     /// row by row from the top; None in the spheres style.
     pub fn read_eye_depth(&self, ctx: &GpuContext, which: EyeDepth) -> Result<Option<Vec<f32>>, Error> {
         let Some(water) = &self.water else { return Ok(None) };
-        let bytes = read_texture(ctx, water.eye_depth(which), (self.settings.width, self.settings.height), 4)?;
+        let bytes = ctx.read_buffer(water.eye_depth(which), 4 * self.settings.width as u64 * self.settings.height as u64)?;
         Ok(Some(bytemuck::pod_collect_to_vec(&bytes)))
     }
 

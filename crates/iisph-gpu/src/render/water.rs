@@ -4,7 +4,7 @@
 //! (into [`Water::scene_view`], not the frame) and its translucent one.
 
 use super::shared::{begin, pipeline, texture, Depth};
-use crate::layout::{SplatParams, WORKGROUP_SIZE};
+use crate::layout::{SplatParams, WATER_TILE, WORKGROUP_SIZE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
 use bytemuck::{Pod, Zeroable};
@@ -26,7 +26,6 @@ const MAX_FILTER_RADIUS_PX: f32 = 24.0;
 pub const ABSORPTION: f32 = 16.0;
 const ABSORPTION_2D: f32 = 4.0;
 
-const EYE_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
 /// Blendable everywhere (R32Float blending is an optional feature): the thickness, and
 /// its part from spray particles (shaders/water.wgsl, step 1).
 const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Float;
@@ -99,13 +98,13 @@ pub(crate) struct Water {
     uniform: wgpu::Buffer,
     scene: wgpu::TextureView,
     thickness: (wgpu::Texture, wgpu::TextureView),
-    raw: (wgpu::Texture, wgpu::TextureView),
-    temp: wgpu::TextureView,
-    smooth: (wgpu::Texture, wgpu::TextureView),
-    /// Group 1 with depth_in = raw, temp and smooth.
-    from_raw: wgpu::BindGroup,
-    from_temp: wgpu::BindGroup,
+    /// The smoothed eye depth, one f32 per pixel row by row (the splat's nearest surfaces
+    /// are `depth_keys`, resolved in place; the x-smoothed a buffer the bind groups hold).
+    smooth: wgpu::Buffer,
+    /// The composite's group 1 (depth_in = smooth).
     from_smooth: wgpu::BindGroup,
+    /// Step 3's passes (shaders/water_smooth.wgsl) with their bind groups, in order.
+    smoothing: Vec<(Pipeline, wgpu::BindGroup)>,
     /// Steps 1 and 2 (shaders/water_splat.wgsl): the pass, its uniform, the opaque scene's
     /// depth copied for it (rows of `opaque_row` f32s), and the buffers it adds into (the
     /// thickness sized for a target as large as the frame: 2D draws it at full size).
@@ -115,14 +114,11 @@ pub(crate) struct Water {
     opaque_row: u32,
     depth_keys: wgpu::Buffer,
     thickness_sum: wgpu::Buffer,
-    /// Group 1 of the resolves (the uniform and both splat buffers) and their pipelines.
+    /// Group 1 of the thickness' resolve (the uniform and the sums) and its pipeline.
     resolve_group: wgpu::BindGroup,
     resolve_thickness: wgpu::RenderPipeline,
-    resolve_depth: wgpu::RenderPipeline,
     /// The frame's size, pixels.
     size: (u32, u32),
-    smooth_x: wgpu::RenderPipeline,
-    smooth_y: wgpu::RenderPipeline,
     composite: wgpu::RenderPipeline,
 }
 
@@ -130,12 +126,12 @@ pub(crate) struct Water {
 pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, u32);
 
 impl Water {
-    /// `camera_layout` is group 0 (the billboard camera), `format` the frame's, `size` its
-    /// pixels.
+    /// `camera_layout` is group 0 of the render passes and `camera` its uniform (the
+    /// billboard camera), `format` the frame's, `size` its pixels.
     pub(crate) fn new(
         ctx: &GpuContext,
         module: &wgpu::ShaderModule,
-        camera_layout: &wgpu::BindGroupLayout,
+        (camera_layout, camera): (&wgpu::BindGroupLayout, &wgpu::Buffer),
         format: wgpu::TextureFormat,
         size: (u32, u32),
     ) -> Self {
@@ -154,40 +150,52 @@ impl Water {
         });
         let (_, scene) = target(dev, "water scene", format, size);
         let thickness = target(dev, "water thickness", THICKNESS_FORMAT, size);
-        let raw = target(dev, "water depth", EYE_DEPTH_FORMAT, size);
-        let (_, temp) = target(dev, "water depth (x smoothed)", EYE_DEPTH_FORMAT, size);
-        let smooth = target(dev, "water depth (smoothed)", EYE_DEPTH_FORMAT, size);
-        let group = |depth: &wgpu::TextureView| {
-            dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("water"),
-                layout: &layout,
-                entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(depth) },
-                    wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness.1) },
-                    wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
-                ],
-            })
-        };
-        let (from_raw, from_temp, from_smooth) = (group(&raw.1), group(&temp), group(&smooth.1));
         let storage = |label, bytes: u64, usage| {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
         let pixels = size.0 as u64 * size.1 as u64;
         let opaque_row = super::padded_row(4 * size.0) / 4;
         let written = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let read_back = written | wgpu::BufferUsages::COPY_SRC;
         let opaque = storage("water opaque depth", 4 * opaque_row as u64 * size.1 as u64, written);
-        let depth_keys = storage("water depth keys", 4 * pixels, written);
+        let depth_keys = storage("water depth", 4 * pixels, read_back);
+        let temp = storage("water depth (x smoothed)", 4 * pixels, read_back);
+        let smooth = storage("water depth (smoothed)", 4 * pixels, read_back);
         let thickness_sum = storage("water thickness sums", 8 * pixels, written);
         let splat_params =
             storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
+        let from_smooth = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("water"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: smooth.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness.1) },
+                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
+            ],
+        });
+        // The resolve in place (its input slot bound to a buffer it does not touch), then
+        // x and y twice, ping-ponging through temp.
+        let mut steps = vec![("water_resolve_depth", &temp, &depth_keys)];
+        let mut input = &depth_keys;
+        for _ in 0..SMOOTHING_ITERATIONS {
+            steps.extend([("water_smooth_x", input, &temp), ("water_smooth_y", &temp, &smooth)]);
+            input = &smooth;
+        }
+        let smoothing = steps
+            .into_iter()
+            .map(|(entry, depth_in, depth_out)| {
+                let pass = Pipeline::new(ctx, crate::passes::pipeline(entry));
+                let group = pass.bind(ctx, &[camera, &uniform, depth_in, depth_out], &[1, 1, pixels, pixels]);
+                (pass, group)
+            })
+            .collect();
         let resolve_layout = resolve_group_layout(dev);
         let resolve_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("water resolve"),
             layout: &resolve_layout,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 5, resource: depth_keys.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 6, resource: thickness_sum.as_entire_binding() },
             ],
         });
@@ -207,20 +215,14 @@ impl Water {
             thickness_sum,
             resolve_group,
             resolve_thickness: screen(&resolve_pipeline_layout, "fs_resolve_thickness", Depth::None, THICKNESS_FORMAT),
-            resolve_depth: screen(&resolve_pipeline_layout, "fs_resolve_depth", Depth::None, EYE_DEPTH_FORMAT),
             size,
-            smooth_x: screen(&pipeline_layout, "fs_smooth_x", Depth::None, EYE_DEPTH_FORMAT),
-            smooth_y: screen(&pipeline_layout, "fs_smooth_y", Depth::None, EYE_DEPTH_FORMAT),
             composite: screen(&pipeline_layout, "fs_composite", Depth::Always, format),
             uniform,
             scene,
             thickness,
-            raw,
-            temp,
             smooth,
-            from_raw,
-            from_temp,
             from_smooth,
+            smoothing,
         }
     }
 
@@ -235,10 +237,11 @@ impl Water {
         &self.thickness.0
     }
 
-    pub(crate) fn eye_depth(&self, which: EyeDepth) -> &wgpu::Texture {
+    /// The eye depth `which`, one f32 per pixel row by row.
+    pub(crate) fn eye_depth(&self, which: EyeDepth) -> &wgpu::Buffer {
         match which {
-            EyeDepth::Spheres => &self.raw.0,
-            EyeDepth::Smoothed => &self.smooth.0,
+            EyeDepth::Spheres => &self.depth_keys,
+            EyeDepth::Smoothed => &self.smooth,
         }
     }
 
@@ -321,31 +324,31 @@ impl Water {
                 cp.end_pipeline_statistics_query();
             }
         }
-        let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-        for (label, output, pipeline, texels) in [
-            ("water thickness", &self.thickness.1, &self.resolve_thickness, self.thickness_size(down)),
-            ("water depth", &self.raw.1, &self.resolve_depth, self.size),
-        ] {
-            // The thickness into the target's top-left 1 / down of each side (the composite
-            // reads it there).
-            let mut pass = begin((&mut *encoder, timer), label, output, clear_zero, None);
-            pass.set_viewport(0.0, 0.0, texels.0 as f32, texels.1 as f32, 0.0, 1.0);
+        {
+            // The thickness into the target's top-left 1 / down of each side (the
+            // composite reads it there).
+            let (tw, th) = self.thickness_size(down);
+            let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
+            let mut pass = begin((&mut *encoder, timer), "water thickness", &self.thickness.1, clear_zero, None);
+            pass.set_viewport(0.0, 0.0, tw as f32, th as f32, 0.0, 1.0);
             pass.set_bind_group(0, camera_group, &[]);
             pass.set_bind_group(1, &self.resolve_group, &[]);
-            pass.set_pipeline(pipeline);
+            pass.set_pipeline(&self.resolve_thickness);
             pass.draw(0..3, 0..1);
         }
-        let mut input = &self.from_raw;
-        for _ in 0..SMOOTHING_ITERATIONS {
-            for (pipeline, output, next) in
-                [(&self.smooth_x, &self.temp, &self.from_temp), (&self.smooth_y, &self.smooth.1, &self.from_smooth)]
-            {
-                let mut pass = begin((&mut *encoder, timer), "water smoothing", output, clear_zero, None);
-                pass.set_bind_group(0, camera_group, &[]);
-                pass.set_bind_group(1, input, &[]);
-                pass.set_pipeline(pipeline);
-                pass.draw(0..3, 0..1);
-                input = next;
+        {
+            let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes("water smoothing"));
+            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("water smoothing"), timestamp_writes });
+            if let Some((set, k)) = count {
+                cp.begin_pipeline_statistics_query(set, k);
+            }
+            for (pass, group) in &self.smoothing {
+                cp.set_pipeline(&pass.pipeline);
+                cp.set_bind_group(0, group, &[]);
+                cp.dispatch_workgroups(w.div_ceil(WATER_TILE), h.div_ceil(WATER_TILE), 1);
+            }
+            if count.is_some() {
+                cp.end_pipeline_statistics_query();
             }
         }
         let mut pass = begin(
@@ -364,24 +367,21 @@ impl Water {
     }
 }
 
-/// The layout of the resolves' group 1: the water uniform, and the splat's depth keys and
-/// thickness sums read by the fragment stage.
+/// The layout of the thickness resolve's group 1: the water uniform and the splat's
+/// thickness sums, read by the fragment stage.
 fn resolve_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
-    let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-        count: None,
-    };
-    let read = wgpu::BufferBindingType::Storage { read_only: true };
     dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("water resolve"),
-        entries: &[entry(0, wgpu::BufferBindingType::Uniform), entry(5, read), entry(6, read)],
+        entries: &[
+            buffer_entry(0, wgpu::BufferBindingType::Uniform),
+            buffer_entry(6, wgpu::BufferBindingType::Storage { read_only: true }),
+        ],
     })
 }
 
-/// The layout of the water's group 1: its uniform, then the eye depth, the thickness and
-/// the scene behind the water, as unfilterable textures read by the fragment stages.
+/// The layout of the composite's group 1: its uniform, the smoothed eye depth (a storage
+/// buffer), then the thickness and the scene behind the water as unfilterable textures,
+/// read by the fragment stage.
 fn bind_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
     let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
         binding,
@@ -396,15 +396,20 @@ fn bind_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
     dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("water"),
         entries: &[
-            wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-                count: None,
-            },
-            texture_entry(1),
+            buffer_entry(0, wgpu::BufferBindingType::Uniform),
+            buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
             texture_entry(2),
             texture_entry(3),
         ],
     })
+}
+
+/// A buffer at `binding` of a fragment stage's group.
+fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    }
 }
