@@ -48,10 +48,9 @@ struct Water {
 };
 
 // The water style's splat buffers (water_splat.wgsl fills them, water.wgsl reads them):
-// thickness in fixed point, THICKNESS_UNITS per particle radius (a ray may cross 2^20
-// radii of water before the word overflows), and the nearest surface's eye distance as a
-// key that grows as the distance shrinks (0: no fluid), for atomicMax.
-const THICKNESS_UNITS: f32 = 4096.0;
+// thickness in fixed point, THICKNESS_UNITS per particle radius (the prelude's), and the
+// nearest surface's eye distance as a key that grows as the distance shrinks (0: no
+// fluid), for atomicMax.
 
 fn depth_key(eye_distance: f32) -> u32 {
     return 0xffffffffu - bitcast<u32>(eye_distance);

@@ -8,8 +8,7 @@
 //    spray_of). In 3D at half the frame's resolution, read back bilinearly;
 // 2. depth: the nearest sphere surface's eye distance (0: no fluid; spheres of 1.5 radii
 //    in a 2D scene, whose one layer of discs would leave gaps). Steps 1 and 2 are one
-//    compute pass (water_splat.wgsl) into storage buffers; the thickness is turned into
-//    an Rg16Float target here (fs_resolve_thickness);
+//    compute pass (water_splat.wgsl) into storage buffers, which the later steps read;
 // 3. smoothing: the narrow-range filter of Truong and Yuksel 2018, separated into a pass
 //    along x and one along y, run twice: a Gaussian of the eye depth whose samples behind
 //    the centre by more than the range are left out (another surface) and those in front
@@ -38,26 +37,14 @@
 @group(1) @binding(0) var<uniform> water: Water;
 // The smoothed eye depth (water_smooth.wgsl), row by row.
 @group(1) @binding(1) var<storage, read> depth_in: array<f32>;
-@group(1) @binding(2) var thickness_in: texture_2d<f32>;
+// The splat's thickness sums (water_splat.wgsl), two words a texel, its rows
+// thickness_size().x texels long.
+@group(1) @binding(2) var<storage, read> thickness_sum: array<u32>;
 // The opaque scene (container, boundary particles) drawn before the water; alpha 0 where
 // nothing is.
 @group(1) @binding(3) var scene_in: texture_2d<f32>;
 
-// Step 1 is splatted by water_splat.wgsl into a storage buffer, which this full-screen
-// pass turns into the target the composite reads (filtered between texels).
-@group(1) @binding(6) var<storage, read> thickness_sum: array<u32>;
-
-// The thickness target's texel at `pos` (its top-left 1 / cam.thickness_down of each
-// side): metres of water, and of spray.
-@fragment
-fn fs_resolve_thickness(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<u32>(pos.xy);
-    let k = 2u * (p.y * u32(ceil(water.screen.z / cam.thickness_down)) + p.x);
-    let metres = cam.radius / THICKNESS_UNITS;
-    return vec4<f32>(f32(thickness_sum[k]) * metres, f32(thickness_sum[k + 1u]) * metres, 0.0, 0.0);
-}
-
-// A triangle covering the screen (the thickness' resolve and step 4).
+// A triangle covering the screen (step 4).
 @vertex
 fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
     let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
@@ -120,31 +107,44 @@ const FIELD_EDGE: f32 = 0.2;
 const FIELD_BLEND: f32 = 0.05;
 const FIELD_RIM: f32 = 0.5;
 
-// The thickness splats (step 1) at frame pixel `p`: drawn cam.thickness_down times coarser
-// into their target's top-left, read between its four nearest texels there (bilinear).
-fn splats_at(p: vec2<i32>) -> vec4<f32> {
+// The thickness texels: the frame's size over cam.thickness_down, rounded up.
+fn thickness_size() -> vec2<i32> {
+    return vec2<i32>(ceil(water.screen.zw / cam.thickness_down));
+}
+
+// Texel `q` of the thickness (clamped to the texels): metres of water along the ray, and
+// the spray's part of them.
+fn thickness_texel(q: vec2<i32>) -> vec2<f32> {
+    let size = thickness_size();
+    let c = clamp(q, vec2<i32>(0), size - 1);
+    let k = 2 * (c.y * size.x + c.x);
+    return vec2<f32>(f32(thickness_sum[k]), f32(thickness_sum[k + 1])) * (cam.radius / THICKNESS_UNITS);
+}
+
+// The thickness (step 1) at frame pixel `p`: splatted cam.thickness_down times coarser,
+// read between its four nearest texels (bilinear).
+fn splats_at(p: vec2<i32>) -> vec2<f32> {
     let down = cam.thickness_down;
     if down <= 1.0 {
-        return textureLoad(thickness_in, p, 0);
+        return thickness_texel(p);
     }
-    let last = vec2<i32>(ceil(vec2<f32>(textureDimensions(thickness_in)) / down)) - 1;
     let q = (vec2<f32>(p) + 0.5) / down - 0.5;
     let q0 = vec2<i32>(floor(q));
     let f = q - floor(q);
-    let t00 = textureLoad(thickness_in, clamp(q0, vec2<i32>(0), last), 0);
-    let t10 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(1, 0), vec2<i32>(0), last), 0);
-    let t01 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(0, 1), vec2<i32>(0), last), 0);
-    let t11 = textureLoad(thickness_in, clamp(q0 + vec2<i32>(1, 1), vec2<i32>(0), last), 0);
+    let t00 = thickness_texel(q0);
+    let t10 = thickness_texel(q0 + vec2<i32>(1, 0));
+    let t01 = thickness_texel(q0 + vec2<i32>(0, 1));
+    let t11 = thickness_texel(q0 + vec2<i32>(1, 1));
     return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);
 }
 
-// The 2D field at `p`, a fraction of the full (0 outside the image).
+// The 2D field at `p` (splatted at the frame's resolution), a fraction of the full (0
+// outside the image).
 fn field_at(p: vec2<i32>) -> f32 {
-    let size = vec2<i32>(textureDimensions(thickness_in));
-    if any(p < vec2<i32>(0)) || any(p >= size) {
+    if any(p < vec2<i32>(0)) || any(p >= thickness_size()) {
         return 0.0;
     }
-    return textureLoad(thickness_in, p, 0).r / (2.0 * cam.radius);
+    return thickness_texel(p).x / (2.0 * cam.radius);
 }
 
 fn rim_at(p: vec2<i32>) -> f32 {

@@ -15,7 +15,7 @@
 //
 // 1. thickness: the chord along the pixel's ray of a sphere of radius thickness_spread()
 //    about the particle, scaled to the particle's volume, summed in fixed point
-//    (THICKNESS_UNITS per radius, billboard.wgsl) at the thickness target's resolution (cam.thickness_down
+//    (THICKNESS_UNITS per radius, from the prelude) at the thickness target's resolution (cam.thickness_down
 //    times coarser than the frame); the spray's part of it (spray_of) in the second word.
 //    A particle whose centre plane is behind the opaque scene at the frame pixel under the
 //    texel adds nothing there;

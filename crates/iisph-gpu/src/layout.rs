@@ -18,6 +18,10 @@ pub const MOVING_HEADER: u32 = 8;
 pub const WORKGROUP_SIZE: u32 = 256;
 /// The side of the square workgroups of the water style's per-pixel passes.
 pub const WATER_TILE: u32 = 16;
+/// The water style's thickness sums are fixed point, this many units a particle radius
+/// (shaders/water_splat.wgsl): a ray may cross 2^20 radii of water before a u32 word
+/// overflows, and each particle's chord is rounded to 1/4096 of a radius.
+pub const THICKNESS_UNITS: f32 = 4096.0;
 /// Bits of the radix sort's digit: 256 digits, counted by a 256-thread block.
 pub const RADIX_BITS: u32 = 8;
 /// Elements per block of the radix sort and the prefix scan (one per thread; the

@@ -65,6 +65,7 @@ pub fn prelude() -> String {
         ("COINCIDENT", iisph_core::kernel::COINCIDENT),
         ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
         ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
+        ("THICKNESS_UNITS", crate::layout::THICKNESS_UNITS),
     ];
     for (name, value) in f32s {
         // Rust's shortest round-trip decimal, as an f32 literal: the same value.

@@ -236,6 +236,7 @@ fn prelude_constants_are_the_rust_values() {
         ("COINCIDENT", iisph_core::kernel::COINCIDENT),
         ("VISCOSITY_SOFTENING", iisph_core::passes::VISCOSITY_SOFTENING),
         ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
+        ("THICKNESS_UNITS", iisph_gpu::layout::THICKNESS_UNITS),
     ];
     for (name, rust) in f32s {
         assert_eq!(value(name), naga::Literal::F32(rust), "{name}");

@@ -316,8 +316,9 @@ pub struct Renderer {
     /// last frame's GPU ms per pass.
     timer: Option<Timer>,
     pass_ms: Vec<(&'static str, f64, u64)>,
-    /// The last frame's [`water::thickness_down`].
+    /// The last frame's [`water::thickness_down`] and particle radius (m).
     thickness_down: u32,
+    radius: f32,
 }
 
 /// A texture row of `bytes`, padded to the copy alignment.
@@ -422,6 +423,7 @@ impl Renderer {
             timer: None,
             pass_ms: Vec::new(),
             thickness_down: 1,
+            radius: 0.0,
         })
     }
 
@@ -625,6 +627,7 @@ impl Renderer {
     fn prepare(&mut self, ctx: &GpuContext, scene: &Scene, particles: &Particles) -> Result<(), Error> {
         ctx.queue.write_buffer(&self.camera, 0, bytemuck::bytes_of(&self.camera_uniform(scene)));
         self.thickness_down = water::thickness_down(scene);
+        self.radius = 0.5 * scene.simulation.spacing;
         if let Particles::Cpu { x, v, p, boundary } = *particles {
             if x.len() != v.len() || x.len() != p.len() {
                 return Err(Error::Input(iisph_core::Error::Scene(format!(
@@ -728,18 +731,19 @@ impl Renderer {
 
     /// The water style's thickness of the last frame (step 1 of shaders/water.wgsl) row by
     /// row, each pixel's [metres of water along its ray (what the absorption acts over),
-    /// the part of them from spray particles]: in 3D, where the splats are drawn twice as
-    /// coarse ([`water::thickness_down`]), the texel nearest the pixel (the composite
+    /// the part of them from spray particles]: in 3D, where the thickness is splatted twice
+    /// as coarse ([`water::thickness_down`]), the texel nearest the pixel (the composite
     /// interpolates between four); None in the spheres style.
     pub fn read_thickness(&self, ctx: &GpuContext) -> Result<Option<Vec<[f32; 2]>>, Error> {
         let Some(water) = &self.water else { return Ok(None) };
-        let (w, h) = (self.settings.width, self.settings.height);
-        let bytes = read_texture(ctx, water.thickness(), (w, h), 4)?;
-        let half = |b: &[u8]| half::f16::from_le_bytes([b[0], b[1]]).to_f32();
-        let texels: Vec<[f32; 2]> = bytes.chunks_exact(4).map(|b| [half(&b[..2]), half(&b[2..])]).collect();
-        // Drawn `down` times coarser into the top-left: each pixel's nearest texel there.
+        let (w, h) = (self.settings.width as usize, self.settings.height as usize);
         let down = self.thickness_down as usize;
-        Ok(Some((0..(w * h) as usize).map(|k| texels[(k / w as usize / down) * w as usize + (k % w as usize) / down]).collect()))
+        let (buffer, (tw, th)) = water.thickness(self.thickness_down);
+        let bytes = ctx.read_buffer(buffer, 8 * tw as u64 * th as u64)?;
+        let sums: &[u32] = bytemuck::cast_slice(&bytes);
+        let metres = self.radius / crate::layout::THICKNESS_UNITS;
+        let texel = |k: usize| [sums[2 * k] as f32 * metres, sums[2 * k + 1] as f32 * metres];
+        Ok(Some((0..w * h).map(|k| texel((k / w / down) * tw as usize + (k % w) / down)).collect()))
     }
 }
 

@@ -26,10 +26,6 @@ const MAX_FILTER_RADIUS_PX: f32 = 24.0;
 pub const ABSORPTION: f32 = 16.0;
 const ABSORPTION_2D: f32 = 4.0;
 
-/// Blendable everywhere (R32Float blending is an optional feature): the thickness, and
-/// its part from spray particles (shaders/water.wgsl, step 1).
-const THICKNESS_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Float;
-
 /// The Rust twin of `Water` in shaders/water.wgsl (64 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
@@ -97,7 +93,6 @@ pub enum EyeDepth {
 pub(crate) struct Water {
     uniform: wgpu::Buffer,
     scene: wgpu::TextureView,
-    thickness: (wgpu::Texture, wgpu::TextureView),
     /// The smoothed eye depth, one f32 per pixel row by row (the splat's nearest surfaces
     /// are `depth_keys`, resolved in place; the x-smoothed a buffer the bind groups hold).
     smooth: wgpu::Buffer,
@@ -114,9 +109,6 @@ pub(crate) struct Water {
     opaque_row: u32,
     depth_keys: wgpu::Buffer,
     thickness_sum: wgpu::Buffer,
-    /// Group 1 of the thickness' resolve (the uniform and the sums) and its pipeline.
-    resolve_group: wgpu::BindGroup,
-    resolve_thickness: wgpu::RenderPipeline,
     /// The frame's size, pixels.
     size: (u32, u32),
     composite: wgpu::RenderPipeline,
@@ -149,7 +141,6 @@ impl Water {
             mapped_at_creation: false,
         });
         let (_, scene) = target(dev, "water scene", format, size);
-        let thickness = target(dev, "water thickness", THICKNESS_FORMAT, size);
         let storage = |label, bytes: u64, usage| {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
@@ -161,7 +152,7 @@ impl Water {
         let depth_keys = storage("water depth", 4 * pixels, read_back);
         let temp = storage("water depth (x smoothed)", 4 * pixels, read_back);
         let smooth = storage("water depth (smoothed)", 4 * pixels, read_back);
-        let thickness_sum = storage("water thickness sums", 8 * pixels, written);
+        let thickness_sum = storage("water thickness sums", 8 * pixels, read_back);
         let splat_params =
             storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         let from_smooth = dev.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -170,7 +161,7 @@ impl Water {
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 1, resource: smooth.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: wgpu::BindingResource::TextureView(&thickness.1) },
+                wgpu::BindGroupEntry { binding: 2, resource: thickness_sum.as_entire_binding() },
                 wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
             ],
         });
@@ -190,22 +181,8 @@ impl Water {
                 (pass, group)
             })
             .collect();
-        let resolve_layout = resolve_group_layout(dev);
-        let resolve_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("water resolve"),
-            layout: &resolve_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 6, resource: thickness_sum.as_entire_binding() },
-            ],
-        });
-        let resolve_pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("water resolve"),
-            bind_group_layouts: &[Some(camera_layout), Some(&resolve_layout)],
-            immediate_size: 0,
-        });
         let list = wgpu::PrimitiveTopology::TriangleList;
-        let screen = |layout, fs, depth, format| pipeline(dev, layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
+        let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
         Self {
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
             splat_params,
@@ -213,13 +190,10 @@ impl Water {
             opaque_row,
             depth_keys,
             thickness_sum,
-            resolve_group,
-            resolve_thickness: screen(&resolve_pipeline_layout, "fs_resolve_thickness", Depth::None, THICKNESS_FORMAT),
             size,
-            composite: screen(&pipeline_layout, "fs_composite", Depth::Always, format),
+            composite: screen("fs_composite", Depth::Always, format),
             uniform,
             scene,
-            thickness,
             smooth,
             from_smooth,
             smoothing,
@@ -231,10 +205,11 @@ impl Water {
         &self.scene
     }
 
-    /// The thickness target (step 1: metres of water along each pixel's ray, then the
-    /// spray's part of them), Rg16Float.
-    pub(crate) fn thickness(&self) -> &wgpu::Texture {
-        &self.thickness.0
+    /// The thickness sums (step 1: metres of water along each texel's ray, then the
+    /// spray's part of them, in THICKNESS_UNITS per radius: billboard.wgsl) and their
+    /// texels' size for `down` ([`thickness_down`]).
+    pub(crate) fn thickness(&self, down: u32) -> (&wgpu::Buffer, (u32, u32)) {
+        (&self.thickness_sum, self.thickness_size(down))
     }
 
     /// The eye depth `which`, one f32 per pixel row by row.
@@ -325,18 +300,6 @@ impl Water {
             }
         }
         {
-            // The thickness into the target's top-left 1 / down of each side (the
-            // composite reads it there).
-            let (tw, th) = self.thickness_size(down);
-            let clear_zero = wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT);
-            let mut pass = begin((&mut *encoder, timer), "water thickness", &self.thickness.1, clear_zero, None);
-            pass.set_viewport(0.0, 0.0, tw as f32, th as f32, 0.0, 1.0);
-            pass.set_bind_group(0, camera_group, &[]);
-            pass.set_bind_group(1, &self.resolve_group, &[]);
-            pass.set_pipeline(&self.resolve_thickness);
-            pass.draw(0..3, 0..1);
-        }
-        {
             let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes("water smoothing"));
             let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("water smoothing"), timestamp_writes });
             if let Some((set, k)) = count {
@@ -367,21 +330,9 @@ impl Water {
     }
 }
 
-/// The layout of the thickness resolve's group 1: the water uniform and the splat's
-/// thickness sums, read by the fragment stage.
-fn resolve_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
-    dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("water resolve"),
-        entries: &[
-            buffer_entry(0, wgpu::BufferBindingType::Uniform),
-            buffer_entry(6, wgpu::BufferBindingType::Storage { read_only: true }),
-        ],
-    })
-}
-
-/// The layout of the composite's group 1: its uniform, the smoothed eye depth (a storage
-/// buffer), then the thickness and the scene behind the water as unfilterable textures,
-/// read by the fragment stage.
+/// The layout of the composite's group 1: its uniform, the smoothed eye depth and the
+/// thickness sums (storage buffers), and the scene behind the water (an unfilterable
+/// texture), read by the fragment stage.
 fn bind_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
     let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
         binding,
@@ -398,7 +349,7 @@ fn bind_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
         entries: &[
             buffer_entry(0, wgpu::BufferBindingType::Uniform),
             buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
-            texture_entry(2),
+            buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
             texture_entry(3),
         ],
     })
