@@ -188,8 +188,19 @@ fn vs_solid(@location(0) pos: vec3<f32>, @location(1) normal: vec3<f32>, @locati
     return o;
 }
 
-@fragment
-fn fs_solid(i: SolidOut) -> @location(0) vec4<f32> {
+fn solid_color(i: SolidOut) -> vec4<f32> {
     let shade = 0.45 + 0.55 * abs(dot(normalize(i.normal), normalize(cam.light.xyz)));
     return vec4<f32>(i.color.rgb * shade, i.color.a);
+}
+
+@fragment
+fn fs_solid(i: SolidOut) -> @location(0) vec4<f32> {
+    return solid_color(i);
+}
+
+// Rows of the renderer's images copied to and from buffers are padded to
+// COPY_ROW_ALIGNMENT bytes (the prelude's, wgpu's): the u32s or f32s a row of `width`
+// pixels takes.
+fn padded_row(width: u32) -> u32 {
+    return (4u * width + COPY_ROW_ALIGNMENT - 1u) / COPY_ROW_ALIGNMENT * (COPY_ROW_ALIGNMENT / 4u);
 }

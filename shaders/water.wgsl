@@ -22,8 +22,10 @@
 //    0.02) between a sky reflected in the surface and what is behind, seen through the
 //    water displaced by the normal (refraction-like) and tinted by Beer-Lambert
 //    absorption over the thickness (behind: the opaque scene, or the sky along the
-//    refracted ray where there is none), plus a Blinn-Phong highlight of the light; the
-//    smoothed surface's depth goes to the depth buffer for the translucent walls.
+//    refracted ray where there is none), plus a Blinn-Phong highlight of the light. In
+//    compute (water_composite) into a buffer the renderer copies into its frame, with the
+//    smoothed surface's depth, which the translucent walls are tested against
+//    (water_frame.wgsl).
 //
 // A 2D scene (water.up.w > 0) is one layer of particles in a plane facing the camera: a
 // sheet of water, not a surface in depth. Its composite takes the thickness of step 1 as
@@ -34,21 +36,29 @@
 // is flat and evenly tinted; the field's gradient, clamped at FIELD_RIM, tilts the normal
 // near the outline only, which gives the edge a rounded rim in the Fresnel reflection.
 
-@group(1) @binding(0) var<uniform> water: Water;
+// Step 4 in compute, a thread per pixel (water_composite): on the H200 the full-screen draw
+// took 1.0 ms at 1920 x 1080, half the frame once the splats and the smoothing ran in
+// compute. The images are buffers of packed RGBA8 texels in rows of padded_row(width).
+@group(0) @binding(1) var<uniform> water: Water;
 // The smoothed eye depth (water_smooth.wgsl), row by row.
-@group(1) @binding(1) var<storage, read> depth_in: array<f32>;
+@group(0) @binding(2) var<storage, read> depth_in: array<f32>;
 // The splat's thickness sums (water_splat.wgsl), two words a texel, its rows
 // thickness_size().x texels long.
-@group(1) @binding(2) var<storage, read> thickness_sum: array<u32>;
-// The opaque scene (container, boundary particles) drawn before the water; alpha 0 where
-// nothing is.
-@group(1) @binding(3) var scene_in: texture_2d<f32>;
+@group(0) @binding(3) var<storage, read> thickness_sum: array<u32>;
+// The opaque scene (container, boundary particles) drawn before the water, copied from
+// its RGBA8 target; alpha 0 where nothing is.
+@group(0) @binding(4) var<storage, read> scene: array<u32>;
+// What this pass draws: the frame, and the depth buffer's value of the water's surface at
+// each pixel (1: none), which the translucent walls drawn next are tested against
+// (water_frame.wgsl).
+@group(0) @binding(5) var<storage, read_write> composed: array<u32>;
+@group(0) @binding(6) var<storage, read_write> surface_depth: array<f32>;
 
-// A triangle covering the screen (step 4).
-@vertex
-fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    let uv = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
-    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+// The opaque scene at pixel `p` (clamped to the image).
+fn scene_at(p: vec2<i32>) -> vec4<f32> {
+    let size = vec2<i32>(water.screen.zw);
+    let q = vec2<u32>(clamp(p, vec2<i32>(0), size - 1));
+    return unpack4x8unorm(scene[q.y * padded_row(u32(size.x)) + q.x]);
 }
 
 fn depth_at(p: vec2<i32>) -> f32 {
@@ -90,9 +100,10 @@ fn sky(dir: vec3<f32>) -> vec3<f32> {
     return mix(horizon, vec3<f32>(0.28, 0.27, 0.25), min(-4.0 * s, 1.0));
 }
 
-struct CompositeOut {
-    @location(0) color: vec4<f32>,
-    @builtin(frag_depth) depth: f32,
+// A pixel's colour and the depth buffer's value of the water's surface there (1: none).
+struct Composite {
+    color: vec3<f32>,
+    depth: f32,
 };
 
 // The frame's clear colour (iisph_gpu's BACKGROUND, 26, 28, 33).
@@ -160,12 +171,11 @@ fn shade(p: vec2<i32>, c: vec3<f32>, n_in: vec3<f32>, thickness: f32) -> vec3<f3
         n = -n;
     }
     // The scene behind, shifted along the normal by the thickness, tinted by absorption.
-    let size = vec2<i32>(textureDimensions(scene_in));
     let shift = vec2<i32>(vec2<f32>(n.x, -n.y) * thickness * water.limits.y);
-    let scene = textureLoad(scene_in, clamp(p + shift, vec2<i32>(0), size - 1), 0);
+    let seen = scene_at(p + shift);
     // Where nothing opaque is behind (alpha 0: the scene image's clear value), the sky
     // along the refracted ray: water seen against the open background still shows.
-    let behind = select(sky(refract(-v, n, 1.0 / 1.33)), scene.rgb, scene.a > 0.0);
+    let behind = select(sky(refract(-v, n, 1.0 / 1.33)), seen.rgb, seen.a > 0.0);
     let transmitted = exp(-thickness * water.smoothing.w * vec3<f32>(1.0, 0.42, 0.24));
     let deep = vec3<f32>(0.05, 0.28, 0.48);
     let refracted = behind * transmitted + deep * (1.0 - transmitted);
@@ -176,12 +186,24 @@ fn shade(p: vec2<i32>, c: vec3<f32>, n_in: vec3<f32>, thickness: f32) -> vec3<f3
     return mix(refracted, reflected, fresnel) + vec3<f32>(highlight);
 }
 
+// The opaque scene at `p`, or the frame's clear colour over the open background (alpha 0),
+// with no water.
+fn no_water(p: vec2<i32>) -> Composite {
+    let behind = scene_at(p);
+    return Composite(select(BACKGROUND, behind.rgb, behind.a > 0.0), 1.0);
+}
+
+// The depth buffer's value of eye distance `z`.
+fn buffer_depth(z: f32) -> f32 {
+    return (water.limits.w - water.limits.z * z) / z;
+}
+
 // The 2D composite (see the top): the sheet at the particles' plane, water.up.w from the
 // eye.
-fn composite_planar(p: vec2<i32>) -> CompositeOut {
+fn composite_planar(p: vec2<i32>) -> Composite {
     let f = field_at(p);
     if f < FIELD_EDGE {
-        discard;
+        return no_water(p);
     }
     let z = water.up.w;
     let c = view_point(p, z);
@@ -193,28 +215,21 @@ fn composite_planar(p: vec2<i32>) -> CompositeOut {
     let k = 1.7 * 0.7 * width / (FIELD_RIM - FIELD_EDGE);
     let n = normalize(vec3<f32>(-k * g.x, k * g.y, 1.0));
     let color = shade(p, c, n, 2.0 * cam.radius);
-    // The outline blended over the scene behind it, across FIELD_BLEND of the field.
-    let behind = textureLoad(scene_in, p, 0);
+    // The outline blended over the scene behind it (or the clear colour), across
+    // FIELD_BLEND of the field.
     let a = smoothstep(FIELD_EDGE, FIELD_EDGE + FIELD_BLEND, f);
-    // Over the open background (alpha 0) the frame's clear colour lies behind.
-    var out: CompositeOut;
-    out.color = vec4<f32>(mix(select(BACKGROUND, behind.rgb, behind.a > 0.0), color, a), 1.0);
-    out.depth = (water.limits.w - water.limits.z * z) / z;
-    return out;
+    return Composite(mix(no_water(p).color, color, a), buffer_depth(z));
 }
 
-// Step 4: the water's colour and its smoothed surface's depth (which the translucent walls
-// drawn next are tested against) where there is fluid; elsewhere nothing (the frame keeps
-// the opaque scene drawn into it first).
-@fragment
-fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
-    let p = vec2<i32>(pos.xy);
+// Step 4 at pixel `p`: the water's colour and its smoothed surface's depth where there is
+// fluid; elsewhere the opaque scene.
+fn composite(p: vec2<i32>) -> Composite {
     if water.up.w > 0.0 {
         return composite_planar(p);
     }
     let z = depth_at(p);
     if z <= 0.0 {
-        discard;
+        return no_water(p);
     }
     let c = view_point(p, z);
     let n = normalize(cross(tangent(p, c, vec2<i32>(1, 0)), tangent(p, c, vec2<i32>(0, 1))));
@@ -225,8 +240,16 @@ fn fs_composite(@builtin(position) pos: vec4<f32>) -> CompositeOut {
     // was where the water was thinner than 0.35-0.75 spacings, which also whitened every
     // grazing outline: the water's contact with the floor and the top of a tank.
     let spray = clamp(splats.g / max(thickness, 1e-12), 0.0, 1.0);
-    var out: CompositeOut;
-    out.color = vec4<f32>(mix(shade(p, c, n, thickness), vec3<f32>(0.88, 0.92, 0.96), 0.85 * spray), 1.0);
-    out.depth = (water.limits.w - water.limits.z * z) / z;
-    return out;
+    return Composite(mix(shade(p, c, n, thickness), vec3<f32>(0.88, 0.92, 0.96), 0.85 * spray), buffer_depth(z));
+}
+
+@compute @workgroup_size(WATER_TILE, WATER_TILE)
+fn water_composite(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let size = vec2<u32>(water.screen.zw);
+    if any(gid.xy >= size) {
+        return;
+    }
+    let out = composite(vec2<i32>(gid.xy));
+    composed[gid.y * padded_row(size.x) + gid.x] = pack4x8unorm(vec4<f32>(out.color, 1.0));
+    surface_depth[gid.y * size.x + gid.x] = out.depth;
 }

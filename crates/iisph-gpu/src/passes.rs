@@ -135,4 +135,9 @@ pipelines! {
     water_smooth_x: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
     /// The same along y.
     water_smooth_y: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
+    /// The water's colour over the opaque scene, and its surface's depth, a thread per pixel.
+    water_composite: "water.wgsl" [
+        cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, thickness_sum: Read U32, scene: Read U32,
+        composed: ReadWrite U32, surface_depth: ReadWrite F32,
+    ];
 }

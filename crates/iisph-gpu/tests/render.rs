@@ -245,6 +245,66 @@ fn the_container_is_drawn_where_it_projects() {
     }
 }
 
+/// The water style composes its frame in compute and copies it into the renderer's own
+/// RGBA8 frame; into any other view (a window's surface, another format) it draws it, with
+/// the translucent walls over it. Both give the same picture: breaking_dam's block in its
+/// glass box, drawn into a BGRA8 texture of the caller's, against the renderer's own frame.
+#[test]
+fn water_style_draws_the_same_frame_into_another_view() {
+    let Some(ctx) = context() else { return };
+    let scene = Scene::load("breaking_dam", &[]).unwrap();
+    let setup = scene.build();
+    let (x, v) = (setup.fluid_x, setup.fluid_v);
+    let rho = vec![scene.simulation.rest_density; x.len()];
+    let (w, h) = (200u32, 120u32);
+    let particles = || Particles::Cpu { x: &x, v: &v, p: &rho, boundary: &[] };
+    let settings = RenderSettings { width: w, height: h, style: Style::Water, ..Default::default() };
+    let mut own = Renderer::new(&ctx, settings).unwrap();
+    own.render(&ctx, &scene, particles()).unwrap();
+    let own = own.read_image(&ctx).unwrap();
+    let format = wgpu::TextureFormat::Bgra8Unorm;
+    let mut other = Renderer::new(&ctx, RenderSettings { format, ..settings }).unwrap();
+    let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("caller's frame"),
+        size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    other.render_into(&ctx, &scene, particles(), Some(&texture.create_view(&Default::default()))).unwrap();
+    let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("caller's frame"),
+        size: (row * h) as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    });
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &staging,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
+        },
+        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+    );
+    ctx.queue.submit([encoder.finish()]);
+    let bytes = ctx.read_buffer(&staging, (row * h) as u64).unwrap();
+    let (mut water, mut worst) = (0, 0);
+    for (j, i) in (0..h).flat_map(|j| (0..w).map(move |i| (j, i))) {
+        let bgra = &bytes[(j * row + 4 * i) as usize..][..4];
+        let rgba = own.get_pixel(i, j).0;
+        let drawn = [bgra[2], bgra[1], bgra[0], bgra[3]];
+        worst = worst.max((0..4).map(|c| drawn[c].abs_diff(rgba[c])).max().unwrap());
+        water += (rgba != BACKGROUND) as u32;
+    }
+    assert!(water > w * h / 20, "the block covers {water} of {} pixels", w * h);
+    assert!(worst <= 1, "the frame drawn into another view differs from the own frame by up to {worst} levels");
+}
+
 /// A block of fluid at rest in the water style: every pixel inside its projection (the
 /// spheres' coverage, two pixels in from its edge) is water, none is background, and the
 /// smoothed surface has lost the spheres' bumps: the second difference of the eye depth

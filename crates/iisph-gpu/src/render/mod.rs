@@ -372,14 +372,19 @@ impl Renderer {
         let draw = |vs, buffers, fs, topology, depth, blend| {
             pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, depth, (settings.format, blend))
         };
+        // The water style draws its opaque scene into an RGBA8 target of its own.
+        let opaque_format = if settings.style == Style::Water { COLOR_FORMAT } else { settings.format };
+        let draw_opaque = |vs, buffers, fs, topology| {
+            pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, Depth::Write, (opaque_format, None))
+        };
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
         let fluid = draw("vs_fluid", &fluid_buffers, "fs_sphere", strip, Depth::Write, None);
-        let boundary = draw("vs_boundary", &boundary_buffers, "fs_sphere", strip, Depth::Write, None);
+        let boundary = draw_opaque("vs_boundary", &boundary_buffers, "fs_sphere", strip);
         let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
         let solid_buffers =
             [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
         let list = wgpu::PrimitiveTopology::TriangleList;
-        let solid = draw("vs_solid", &solid_buffers, "fs_solid", list, Depth::Write, None);
+        let solid = draw_opaque("vs_solid", &solid_buffers, "fs_solid", list);
         let glass = draw("vs_solid", &solid_buffers, "fs_solid", list, Depth::Test, Some(wgpu::BlendState::ALPHA_BLENDING));
         let camera = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
@@ -393,14 +398,13 @@ impl Renderer {
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
         });
         let size = (settings.width, settings.height);
-        let color = texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        // COPY_DST: the water style copies its composed frame in.
+        let color_usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST;
+        let color = texture(dev, "frame", settings.format, size, color_usage);
         // Also copied for the water's splats (their occlusion by the opaque scene).
         let depth = texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         let depth_view = depth.create_view(&Default::default());
-        let water = (settings.style == Style::Water).then(|| {
-            let water_module = crate::wgsl::pass_module(ctx, "water.wgsl");
-            Water::new(ctx, &water_module, (&layout, &camera), settings.format, size)
-        });
+        let water = (settings.style == Style::Water).then(|| Water::new(ctx, (&layout, &camera), (settings.format, size), &solid_buffers));
         Ok(Self {
             settings,
             fluid,
@@ -599,14 +603,17 @@ impl Renderer {
             }
         }
         if let Some(water) = &self.water {
+            let frame = match target {
+                None if self.settings.format == COLOR_FORMAT => water::Frame::Own(&self.color, &self.color_view),
+                _ => water::Frame::View(frame),
+            };
             water.encode(
                 (ctx, &mut encoder, self.timer.as_ref()),
                 self.thickness_down,
                 (&self.camera, &self.group),
-                ((&self.depth, &self.depth_view), frame, background),
+                ((&self.depth, &self.depth_view), frame),
                 (fluid.0, fluid.2, fluid.3),
-                draw_opaque,
-                draw_glass,
+                container.map(|(b, n_solid, n_glass)| (b, *n_solid, *n_glass)),
             );
         }
         if let Some(timer) = &self.timer {

@@ -12,12 +12,11 @@ pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth3
 pub(crate) enum Depth {
     /// Tested (less) and written: opaque surfaces.
     Write,
-    /// Tested, not written: translucent surfaces, the water's thickness.
+    /// Tested, not written: translucent surfaces.
     Test,
-    /// Written without a test (the water's composite writes its surface's depth).
-    Always,
-    /// No depth buffer in the pass (the water's smoothing).
-    None,
+    /// Neither tested nor written, in a pass with a depth buffer (the water's composed
+    /// frame drawn under its translucent walls).
+    Ignore,
 }
 
 /// A render pipeline of the renderer: its vertex entry and buffers, fragment entry,
@@ -38,10 +37,10 @@ pub(crate) fn pipeline(
         layout: Some(layout),
         vertex: wgpu::VertexState { module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
         primitive: wgpu::PrimitiveState { topology, ..Default::default() },
-        depth_stencil: (depth != Depth::None).then(|| wgpu::DepthStencilState {
+        depth_stencil: Some(wgpu::DepthStencilState {
             format: DEPTH_FORMAT,
-            depth_write_enabled: Some(matches!(depth, Depth::Write | Depth::Always)),
-            depth_compare: Some(if depth == Depth::Always { wgpu::CompareFunction::Always } else { wgpu::CompareFunction::Less }),
+            depth_write_enabled: Some(depth == Depth::Write),
+            depth_compare: Some(if depth == Depth::Ignore { wgpu::CompareFunction::Always } else { wgpu::CompareFunction::Less }),
             stencil: Default::default(),
             bias: Default::default(),
         }),
@@ -108,6 +107,44 @@ pub(crate) fn begin<'e>(
         pass.begin_pipeline_statistics_query(set, k);
     }
     Pass { pass, counting: count.is_some() }
+}
+
+/// A compute pass of a rendered frame, timed as `label` where the renderer profiles (its
+/// count, 0 fragments, keeps the frame's queries written).
+pub(crate) fn begin_compute<'e>((encoder, timer): (&'e mut wgpu::CommandEncoder, Option<&Timer>), label: &'static str) -> ComputePass<'e> {
+    let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes(label));
+    let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes });
+    if let Some((set, k)) = count {
+        pass.begin_pipeline_statistics_query(set, k);
+    }
+    ComputePass { pass, counting: count.is_some() }
+}
+
+/// A compute pass that ends its count, if it has one, when it ends.
+pub(crate) struct ComputePass<'e> {
+    pass: wgpu::ComputePass<'e>,
+    counting: bool,
+}
+
+impl<'e> std::ops::Deref for ComputePass<'e> {
+    type Target = wgpu::ComputePass<'e>;
+    fn deref(&self) -> &Self::Target {
+        &self.pass
+    }
+}
+
+impl std::ops::DerefMut for ComputePass<'_> {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.pass
+    }
+}
+
+impl Drop for ComputePass<'_> {
+    fn drop(&mut self) {
+        if self.counting {
+            self.pass.end_pipeline_statistics_query();
+        }
+    }
 }
 
 /// A render pass that ends its fragment count, if it has one, when it ends.

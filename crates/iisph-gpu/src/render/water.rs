@@ -1,9 +1,13 @@
-//! The water style of [`crate::Renderer`]: screen-space fluid rendering on the billboards
-//! (shaders/water.wgsl says what each pass computes). Its targets, pipelines and bind
-//! groups; the renderer records the passes in [`Water::encode`] between its opaque pass
-//! (into [`Water::scene_view`], not the frame) and its translucent one.
+//! The water style of [`crate::Renderer`]: screen-space fluid rendering from the particle
+//! buffers (shaders/water.wgsl says what each step computes). Its buffers, pipelines and
+//! bind groups; the renderer draws its opaque pass into [`Water::scene_view`], and
+//! [`Water::encode`] records the rest: three compute passes (the splats; the smoothing;
+//! the composite) and the frame. On the H200 at 1M particles and 1920 x 1080 the style
+//! took 16.7 ms as draws and full-screen passes, which wait on the few graphics-capable
+//! units of a GH100 chip, and 2.6 ms with the splats and the smoothing in compute
+//! (BENCHMARKS.md, "Where the water style's time goes").
 
-use super::shared::{begin, pipeline, texture, Depth};
+use super::shared::{begin, begin_compute, pipeline, texture, Depth, COLOR_FORMAT};
 use crate::layout::{SplatParams, WATER_TILE, WORKGROUP_SIZE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
@@ -92,79 +96,83 @@ pub enum EyeDepth {
 
 pub(crate) struct Water {
     uniform: wgpu::Buffer,
-    scene: wgpu::TextureView,
+    /// The opaque scene, drawn into an RGBA8 target and copied for the composite (rows of
+    /// `row` u32s, as the other images' copies).
+    scene: (wgpu::Texture, wgpu::TextureView),
+    scene_copy: wgpu::Buffer,
     /// The smoothed eye depth, one f32 per pixel row by row (the splat's nearest surfaces
     /// are `depth_keys`, resolved in place; the x-smoothed a buffer the bind groups hold).
     smooth: wgpu::Buffer,
-    /// The composite's group 1 (depth_in = smooth).
-    from_smooth: wgpu::BindGroup,
     /// Step 3's passes (shaders/water_smooth.wgsl) with their bind groups, in order.
     smoothing: Vec<(Pipeline, wgpu::BindGroup)>,
     /// Steps 1 and 2 (shaders/water_splat.wgsl): the pass, its uniform, the opaque scene's
-    /// depth copied for it (rows of `opaque_row` f32s), and the buffers it adds into (the
-    /// thickness sized for a target as large as the frame: 2D draws it at full size).
+    /// depth copied for it, and the buffers it adds into (the thickness sized for texels
+    /// as many as the frame's: 2D splats it at full size).
     splat: Pipeline,
     splat_params: wgpu::Buffer,
     opaque: wgpu::Buffer,
-    opaque_row: u32,
     depth_keys: wgpu::Buffer,
     thickness_sum: wgpu::Buffer,
-    /// The frame's size, pixels.
+    /// Step 4 (shaders/water.wgsl): the pass and its group, the frame it composes (packed
+    /// RGBA8) and the water surface's depth.
+    composite: (Pipeline, wgpu::BindGroup),
+    composed: wgpu::Buffer,
+    /// shaders/water_frame.wgsl: the composed frame drawn into a frame it cannot be copied
+    /// into, the translucent walls over it, and their group 1.
+    blit: wgpu::RenderPipeline,
+    glass: wgpu::RenderPipeline,
+    frame_group: wgpu::BindGroup,
+    /// The frame's size, pixels, and the u32s a copied row of it takes.
     size: (u32, u32),
-    composite: wgpu::RenderPipeline,
+    row: u32,
 }
 
 /// Where [`Water::encode`] finds the fluid: positions, densities (the spray) and count.
 pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, u32);
 
+/// Where [`Water::encode`] draws: the renderer's own RGBA8 frame (the composed image is
+/// copied into it), or another view (drawn into it).
+pub(crate) enum Frame<'a> {
+    Own(&'a wgpu::Texture, &'a wgpu::TextureView),
+    View(&'a wgpu::TextureView),
+}
+
 impl Water {
     /// `camera_layout` is group 0 of the render passes and `camera` its uniform (the
-    /// billboard camera), `format` the frame's, `size` its pixels.
+    /// billboard camera); `format` the frame's, `size` its pixels, `solid_buffers` the
+    /// container's vertex layout (the translucent walls are drawn here).
     pub(crate) fn new(
         ctx: &GpuContext,
-        module: &wgpu::ShaderModule,
         (camera_layout, camera): (&wgpu::BindGroupLayout, &wgpu::Buffer),
-        format: wgpu::TextureFormat,
-        size: (u32, u32),
+        (format, size): (wgpu::TextureFormat, (u32, u32)),
+        solid_buffers: &[Option<wgpu::VertexBufferLayout>],
     ) -> Self {
         let dev = &ctx.device;
-        let layout = bind_group_layout(dev);
-        let pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("water"),
-            bind_group_layouts: &[Some(camera_layout), Some(&layout)],
-            immediate_size: 0,
-        });
         let uniform = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("water"),
             size: std::mem::size_of::<WaterUniform>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let (_, scene) = target(dev, "water scene", format, size);
+        let scene = target(dev, "water scene", COLOR_FORMAT, size);
         let storage = |label, bytes: u64, usage| {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
         let pixels = size.0 as u64 * size.1 as u64;
-        let opaque_row = super::padded_row(4 * size.0) / 4;
+        let row = super::padded_row(4 * size.0) / 4;
+        let rows = row as u64 * size.1 as u64;
         let written = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let read_back = written | wgpu::BufferUsages::COPY_SRC;
-        let opaque = storage("water opaque depth", 4 * opaque_row as u64 * size.1 as u64, written);
+        let opaque = storage("water opaque depth", 4 * rows, written);
+        let scene_copy = storage("water scene copy", 4 * rows, written);
         let depth_keys = storage("water depth", 4 * pixels, read_back);
         let temp = storage("water depth (x smoothed)", 4 * pixels, read_back);
         let smooth = storage("water depth (smoothed)", 4 * pixels, read_back);
         let thickness_sum = storage("water thickness sums", 8 * pixels, read_back);
+        let composed = storage("water frame", 4 * rows, read_back);
+        let surface_depth = storage("water surface depth", 4 * pixels, written);
         let splat_params =
             storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
-        let from_smooth = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("water"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: smooth.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: thickness_sum.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: wgpu::BindingResource::TextureView(&scene) },
-            ],
-        });
         // The resolve in place (its input slot bound to a buffer it does not touch), then
         // x and y twice, ping-ponging through temp.
         let mut steps = vec![("water_resolve_depth", &temp, &depth_keys)];
@@ -181,28 +189,70 @@ impl Water {
                 (pass, group)
             })
             .collect();
+        let composite = Pipeline::new(ctx, crate::passes::pipeline("water_composite"));
+        let composite_group = composite.bind(
+            ctx,
+            &[camera, &uniform, &smooth, &thickness_sum, &scene_copy, &composed, &surface_depth],
+            &[1, 1, pixels, 2 * pixels, rows, rows, pixels],
+        );
+        let frame_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("water frame"),
+            entries: &[
+                buffer_entry(0, wgpu::BufferBindingType::Uniform),
+                buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
+                buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
+            ],
+        });
+        let frame_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("water frame"),
+            layout: &frame_layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: composed.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: surface_depth.as_entire_binding() },
+            ],
+        });
+        let frame_pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("water frame"),
+            bind_group_layouts: &[Some(camera_layout), Some(&frame_layout)],
+            immediate_size: 0,
+        });
+        let module = crate::wgsl::pass_module(ctx, "water_frame.wgsl");
         let list = wgpu::PrimitiveTopology::TriangleList;
-        let screen = |fs, depth, format| pipeline(dev, &pipeline_layout, module, ("vs_screen", &[]), fs, list, depth, (format, None));
+        let blending = Some(wgpu::BlendState::ALPHA_BLENDING);
         Self {
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
             splat_params,
             opaque,
-            opaque_row,
             depth_keys,
             thickness_sum,
+            composite: (composite, composite_group),
+            composed,
+            blit: pipeline(dev, &frame_pipeline_layout, &module, ("vs_screen", &[]), "fs_blit", list, Depth::Ignore, (format, None)),
+            glass: pipeline(
+                dev,
+                &frame_pipeline_layout,
+                &module,
+                ("vs_solid", solid_buffers),
+                "fs_glass",
+                list,
+                Depth::Test,
+                (format, blending),
+            ),
+            frame_group,
             size,
-            composite: screen("fs_composite", Depth::Always, format),
+            row,
             uniform,
             scene,
+            scene_copy,
             smooth,
-            from_smooth,
             smoothing,
         }
     }
 
-    /// Where the renderer draws the opaque scene in this style.
+    /// Where the renderer draws the opaque scene in this style (an RGBA8 target).
     pub(crate) fn scene_view(&self) -> &wgpu::TextureView {
-        &self.scene
+        &self.scene.1
     }
 
     /// The thickness sums (step 1: metres of water along each texel's ray, then the
@@ -229,8 +279,7 @@ impl Water {
     /// the thickness `down` times coarser than the frame.
     pub(crate) fn write_uniforms(&self, ctx: &GpuContext, uniform: &WaterUniform, n: u32, down: u32) {
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
-        let blocks = n.div_ceil(WORKGROUP_SIZE).max(1);
-        let groups_x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+        let (groups_x, _) = particle_groups(ctx, n);
         let (thickness_width, thickness_height) = self.thickness_size(down);
         let params = SplatParams {
             n,
@@ -239,120 +288,111 @@ impl Water {
             height: self.size.1,
             thickness_width,
             thickness_height,
-            opaque_row: self.opaque_row,
+            opaque_row: self.row,
             _pad: 0,
         };
         ctx.queue.write_buffer(&self.splat_params, 0, bytemuck::bytes_of(&params));
     }
 
-    /// Steps 1 to 3 after the opaque pass (which drew into [`Water::scene_view`] and left
-    /// its depth in `depth`): the opaque depth copied for the splat, the splat over `fluid`
-    /// (its thickness `down` times coarser than the frame, [`thickness_down`]), the two
-    /// resolves and the smoothing; then the frame: cleared to `background`, the opaque
-    /// scene drawn again (`draw_opaque`), the composite over it (writing the smoothed
-    /// surface's depth), and the translucent walls tested against that (`draw_glass`).
-    /// `camera` is the camera uniform, `camera_group` group 0 of the render passes.
-    #[allow(clippy::too_many_arguments)]
+    /// A copy between an image of the frame's size and a buffer of its padded rows.
+    fn image_copy<'a>(&self, texture: &'a wgpu::Texture, aspect: wgpu::TextureAspect, buffer: &'a wgpu::Buffer) -> ImageCopy<'a> {
+        let (w, h) = self.size;
+        (
+            wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
+            wgpu::TexelCopyBufferInfo {
+                buffer,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(4 * self.row), rows_per_image: Some(h) },
+            },
+            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+        )
+    }
+
+    /// Everything after the opaque pass, which drew into [`Water::scene_view`] and left its
+    /// depth in `depth`: both copied for the compute passes; the splat over `fluid` (its
+    /// thickness `down` times coarser than the frame, [`thickness_down`]); the smoothing;
+    /// the composite; then the frame (the composed image copied or drawn into it) with the
+    /// translucent walls over it (`container`: its vertices, and the first translucent
+    /// one and their count; drawn against `depth` and the water's surface). `camera` is
+    /// the camera uniform, `camera_group` group 0 of the render passes.
     pub(crate) fn encode(
         &self,
         (ctx, encoder, timer): (&GpuContext, &mut wgpu::CommandEncoder, Option<&Timer>),
         down: u32,
         (camera, camera_group): (&wgpu::Buffer, &wgpu::BindGroup),
-        (depth, frame, background): ((&wgpu::Texture, &wgpu::TextureView), &wgpu::TextureView, wgpu::Color),
+        (depth, frame): ((&wgpu::Texture, &wgpu::TextureView), Frame),
         fluid: Fluid,
-        draw_opaque: impl FnOnce(&mut wgpu::RenderPass),
-        draw_glass: impl FnOnce(&mut wgpu::RenderPass),
+        container: Option<(&wgpu::Buffer, u32, u32)>,
     ) {
         let (w, h) = self.size;
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: depth.0,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::DepthOnly,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.opaque,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(4 * self.opaque_row), rows_per_image: Some(h) },
-            },
-            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        );
+        let (texture, buffer, extent) = self.image_copy(depth.0, wgpu::TextureAspect::DepthOnly, &self.opaque);
+        encoder.copy_texture_to_buffer(texture, buffer, extent);
+        let (texture, buffer, extent) = self.image_copy(&self.scene.0, wgpu::TextureAspect::All, &self.scene_copy);
+        encoder.copy_texture_to_buffer(texture, buffer, extent);
         encoder.clear_buffer(&self.depth_keys, 0, None);
         encoder.clear_buffer(&self.thickness_sum, 0, None);
         let (x, rho, n) = fluid;
         if n > 0 {
             let (tw, th) = self.thickness_size(down);
-            let elements = [1, 1, n as u64, n as u64, self.opaque_row as u64 * h as u64, w as u64 * h as u64, 2 * tw as u64 * th as u64];
+            let rows = self.row as u64 * h as u64;
+            let elements = [1, 1, n as u64, n as u64, rows, w as u64 * h as u64, 2 * tw as u64 * th as u64];
             let group =
                 self.splat.bind(ctx, &[camera, &self.splat_params, x, rho, &self.opaque, &self.depth_keys, &self.thickness_sum], &elements);
-            let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes("water splats"));
-            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("water splats"), timestamp_writes });
-            if let Some((set, k)) = count {
-                cp.begin_pipeline_statistics_query(set, k);
-            }
-            let blocks = n.div_ceil(WORKGROUP_SIZE);
-            let groups_x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+            let mut cp = begin_compute((&mut *encoder, timer), "water splats");
+            let (groups_x, groups_y) = particle_groups(ctx, n);
             cp.set_pipeline(&self.splat.pipeline);
             cp.set_bind_group(0, &group, &[]);
-            cp.dispatch_workgroups(groups_x, blocks.div_ceil(groups_x), 1);
-            if count.is_some() {
-                cp.end_pipeline_statistics_query();
-            }
+            cp.dispatch_workgroups(groups_x, groups_y, 1);
         }
+        let tiles = (w.div_ceil(WATER_TILE), h.div_ceil(WATER_TILE));
         {
-            let (timestamp_writes, count) = timer.map_or((None, None), |t| t.counted_writes("water smoothing"));
-            let mut cp = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("water smoothing"), timestamp_writes });
-            if let Some((set, k)) = count {
-                cp.begin_pipeline_statistics_query(set, k);
-            }
+            let mut cp = begin_compute((&mut *encoder, timer), "water smoothing");
             for (pass, group) in &self.smoothing {
                 cp.set_pipeline(&pass.pipeline);
                 cp.set_bind_group(0, group, &[]);
-                cp.dispatch_workgroups(w.div_ceil(WATER_TILE), h.div_ceil(WATER_TILE), 1);
-            }
-            if count.is_some() {
-                cp.end_pipeline_statistics_query();
+                cp.dispatch_workgroups(tiles.0, tiles.1, 1);
             }
         }
-        let mut pass = begin(
-            (&mut *encoder, timer),
-            "water composite",
-            frame,
-            wgpu::LoadOp::Clear(background),
-            Some((depth.1, wgpu::LoadOp::Clear(1.0))),
-        );
+        {
+            let mut cp = begin_compute((&mut *encoder, timer), "water composite");
+            cp.set_pipeline(&self.composite.0.pipeline);
+            cp.set_bind_group(0, &self.composite.1, &[]);
+            cp.dispatch_workgroups(tiles.0, tiles.1, 1);
+        }
+        let glass = container.filter(|c| c.2 > 0);
+        let (view, blit) = match frame {
+            Frame::Own(texture, view) => {
+                let (texture, buffer, extent) = self.image_copy(texture, wgpu::TextureAspect::All, &self.composed);
+                encoder.copy_buffer_to_texture(buffer, texture, extent);
+                if glass.is_none() {
+                    return;
+                }
+                (view, false)
+            }
+            Frame::View(view) => (view, true),
+        };
+        let mut pass = begin((&mut *encoder, timer), "water frame", view, wgpu::LoadOp::Load, Some((depth.1, wgpu::LoadOp::Load)));
         pass.set_bind_group(0, camera_group, &[]);
-        draw_opaque(&mut pass);
-        pass.set_bind_group(1, &self.from_smooth, &[]);
-        pass.set_pipeline(&self.composite);
-        pass.draw(0..3, 0..1);
-        draw_glass(&mut pass);
+        pass.set_bind_group(1, &self.frame_group, &[]);
+        if blit {
+            pass.set_pipeline(&self.blit);
+            pass.draw(0..3, 0..1);
+        }
+        if let Some((buffer, first, count)) = glass {
+            pass.set_pipeline(&self.glass);
+            pass.set_vertex_buffer(0, buffer.slice(..));
+            pass.draw(first..first + count, 0..1);
+        }
     }
 }
 
-/// The layout of the composite's group 1: its uniform, the smoothed eye depth and the
-/// thickness sums (storage buffers), and the scene behind the water (an unfilterable
-/// texture), read by the fragment stage.
-fn bind_group_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
-    let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable: false },
-            view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
-        },
-        count: None,
-    };
-    dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("water"),
-        entries: &[
-            buffer_entry(0, wgpu::BufferBindingType::Uniform),
-            buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
-            buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
-            texture_entry(3),
-        ],
-    })
+/// A texture and buffer copy's two sides and extent.
+type ImageCopy<'a> = (wgpu::TexelCopyTextureInfo<'a>, wgpu::TexelCopyBufferInfo<'a>, wgpu::Extent3d);
+
+/// The 2D dispatch of one thread per fluid particle (WORKGROUP_SIZE a group) for `n`.
+fn particle_groups(ctx: &GpuContext, n: u32) -> (u32, u32) {
+    let blocks = n.div_ceil(WORKGROUP_SIZE).max(1);
+    let x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+    (x, blocks.div_ceil(x))
 }
 
 /// A buffer at `binding` of a fragment stage's group.
