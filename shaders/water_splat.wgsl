@@ -118,6 +118,19 @@ fn uv_at(f: vec2<f32>, c: vec3<f32>, distance: f32, radius: f32) -> vec2<f32> {
     return (ray * distance - c.xy) / radius;
 }
 
+// Both sums emptied before the splat, a thread per word (a dispatch in the splat's compute
+// pass costs less than two buffer clears between passes).
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn water_clear(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let k = gid.x + gid.y * groups.x * WORKGROUP_SIZE;
+    if k < splat.width * splat.height {
+        atomicStore(&depth_keys[k], 0u);
+    }
+    if k < 2u * splat.thickness_width * splat.thickness_height {
+        atomicStore(&thickness_sum[k], 0u);
+    }
+}
+
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x + gid.y * splat.groups_x * WORKGROUP_SIZE;

@@ -65,7 +65,8 @@ fn main() {
         if r.profile(sim.context()) {
             r.render(sim.context(), &scene, Particles::Gpu(&sim)).expect("render");
             let passes: Vec<String> = r.pass_ms().iter().map(|(n, ms, f)| format!("{n}={ms:.3} ms/{:.2}M", *f as f64 * 1e-6)).collect();
-            eprintln!("render passes ({style}, GPU time / fragment-shader invocations): {}", passes.join(" "));
+            let span = r.frame_span_ms().unwrap_or(f64::NAN);
+            eprintln!("render passes ({style}, GPU time / fragment-shader invocations): {} span={span:.3} ms", passes.join(" "));
         }
     }
     let passes: Vec<String> = sim.pass_ms().iter().map(|(n, ms)| format!("{n}={ms:.4}")).collect();

@@ -123,8 +123,13 @@ pipelines! {
     clear_ranges: "cell_ranges.wgsl" [params: Uniform RangeParams, sorted_keys: Read U32, cell_start: ReadWrite U32, cell_end: ReadWrite U32];
     /// Each cell's start and end from the key-sorted keys.
     find_ranges: "cell_ranges.wgsl" [params: Uniform RangeParams, sorted_keys: Read U32, cell_start: ReadWrite U32, cell_end: ReadWrite U32];
-    /// The water style's thickness and nearest surface, one thread per fluid particle
-    /// (the renderer's, not the solver's).
+    /// The water style's thickness and nearest surface emptied, one thread per word (the
+    /// renderer's, not the solver's; cam, x, rho and opaque bound, unused).
+    water_clear: "water_splat.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read F32,
+        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
+    ];
+    /// Then added into, one thread per fluid particle.
     water_splat: "water_splat.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read F32,
         depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,

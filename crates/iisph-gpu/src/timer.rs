@@ -17,6 +17,9 @@ pub struct Timer {
     /// (PIPELINE_STATISTICS_QUERY: lavapipe, NVIDIA): the hardware-independent part of
     /// a frame's cost. A set and its resolve buffer.
     fragments: Option<(wgpu::QuerySet, wgpu::Buffer)>,
+    /// The last read's span, ms: from its first pass's start to its last pass's end (the
+    /// passes and whatever the GPU did or waited for between them).
+    span_ms: Mutex<Option<f64>>,
 }
 
 impl Timer {
@@ -50,7 +53,8 @@ impl Timer {
             });
             (set, resolve)
         });
-        Some(Self { set, resolve, period_ns: ctx.queue.get_timestamp_period() as f64, labels: Mutex::new(Vec::new()), fragments })
+        let period_ns = ctx.queue.get_timestamp_period() as f64;
+        Some(Self { set, resolve, period_ns, labels: Mutex::new(Vec::new()), fragments, span_ms: Mutex::new(None) })
     }
 
     /// The next free pair of timestamps, now labelled `name` (None once all are taken).
@@ -107,6 +111,11 @@ impl Timer {
         }
     }
 
+    /// The last read's span, ms: its first pass's start to its last pass's end.
+    pub fn span_ms(&self) -> Option<f64> {
+        *self.span_ms.lock().expect("timer span")
+    }
+
     /// Reads the step's timings back (ms per pass name, in first-use order) and starts
     /// the next step's.
     pub fn read(&self, ctx: &GpuContext) -> Result<Vec<(&'static str, f64)>, Error> {
@@ -128,6 +137,9 @@ impl Timer {
             (Some((_, resolve)), true) => bytemuck::cast_slice(&ctx.read_buffer(resolve, labels.len() as u64 * 8)?).to_vec(),
             _ => vec![0u64; labels.len()],
         };
+        let first = ticks.iter().step_by(2).min().copied().unwrap_or(0);
+        let last = ticks.iter().skip(1).step_by(2).max().copied().unwrap_or(0);
+        *self.span_ms.lock().expect("timer span") = Some(last.saturating_sub(first) as f64 * self.period_ns * 1e-6);
         let mut out: Vec<(&'static str, f64, u64)> = Vec::new();
         for (k, name) in labels.iter().enumerate() {
             let ms = ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * self.period_ns * 1e-6;

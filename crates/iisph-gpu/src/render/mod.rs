@@ -446,6 +446,13 @@ impl Renderer {
         &self.pass_ms
     }
 
+    /// The last profiled frame's GPU time from its first pass's start to its last pass's
+    /// end, ms (the passes, and the copies and waits between them); None unless
+    /// [`Renderer::profile`].
+    pub fn frame_span_ms(&self) -> Option<f64> {
+        self.timer.as_ref().and_then(Timer::span_ms)
+    }
+
     /// Draws the next frames' moving obstacles where their paths put them at `t` (s).
     pub fn set_time(&mut self, t: f64) {
         self.time = t;

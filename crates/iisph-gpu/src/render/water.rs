@@ -108,6 +108,7 @@ pub(crate) struct Water {
     /// Steps 1 and 2 (shaders/water_splat.wgsl): the pass, its uniform, the opaque scene's
     /// depth copied for it, and the buffers it adds into (the thickness sized for texels
     /// as many as the frame's: 2D splats it at full size).
+    clear: Pipeline,
     splat: Pipeline,
     splat_params: wgpu::Buffer,
     opaque: wgpu::Buffer,
@@ -221,6 +222,7 @@ impl Water {
         let list = wgpu::PrimitiveTopology::TriangleList;
         let blending = Some(wgpu::BlendState::ALPHA_BLENDING);
         Self {
+            clear: Pipeline::new(ctx, crate::passes::pipeline("water_clear")),
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
             splat_params,
             opaque,
@@ -328,20 +330,23 @@ impl Water {
         encoder.copy_texture_to_buffer(texture, buffer, extent);
         let (texture, buffer, extent) = self.image_copy(&self.scene.0, wgpu::TextureAspect::All, &self.scene_copy);
         encoder.copy_texture_to_buffer(texture, buffer, extent);
-        encoder.clear_buffer(&self.depth_keys, 0, None);
-        encoder.clear_buffer(&self.thickness_sum, 0, None);
         let (x, rho, n) = fluid;
-        if n > 0 {
+        if n == 0 {
+            encoder.clear_buffer(&self.depth_keys, 0, None);
+            encoder.clear_buffer(&self.thickness_sum, 0, None);
+        } else {
             let (tw, th) = self.thickness_size(down);
-            let rows = self.row as u64 * h as u64;
-            let elements = [1, 1, n as u64, n as u64, rows, w as u64 * h as u64, 2 * tw as u64 * th as u64];
-            let group =
-                self.splat.bind(ctx, &[camera, &self.splat_params, x, rho, &self.opaque, &self.depth_keys, &self.thickness_sum], &elements);
+            let (pixels, texels) = (w as u64 * h as u64, 2 * tw as u64 * th as u64);
+            let elements = [1, 1, n as u64, n as u64, self.row as u64 * h as u64, pixels, texels];
+            let buffers = [camera, &self.splat_params, x, rho, &self.opaque, &self.depth_keys, &self.thickness_sum];
             let mut cp = begin_compute((&mut *encoder, timer), "water splats");
-            let (groups_x, groups_y) = particle_groups(ctx, n);
-            cp.set_pipeline(&self.splat.pipeline);
-            cp.set_bind_group(0, &group, &[]);
-            cp.dispatch_workgroups(groups_x, groups_y, 1);
+            for (pass, threads) in [(&self.clear, pixels.max(texels) as u32), (&self.splat, n)] {
+                let group = pass.bind(ctx, &buffers, &elements);
+                let (groups_x, groups_y) = particle_groups(ctx, threads);
+                cp.set_pipeline(&pass.pipeline);
+                cp.set_bind_group(0, &group, &[]);
+                cp.dispatch_workgroups(groups_x, groups_y, 1);
+            }
         }
         let tiles = (w.div_ceil(WATER_TILE), h.div_ceil(WATER_TILE));
         {
