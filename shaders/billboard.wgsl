@@ -197,10 +197,3 @@ fn solid_color(i: SolidOut) -> vec4<f32> {
 fn fs_solid(i: SolidOut) -> @location(0) vec4<f32> {
     return solid_color(i);
 }
-
-// Rows of the renderer's images copied to and from buffers are padded to
-// COPY_ROW_ALIGNMENT bytes (the prelude's, wgpu's): the u32s or f32s a row of `width`
-// pixels takes.
-fn padded_row(width: u32) -> u32 {
-    return (4u * width + COPY_ROW_ALIGNMENT - 1u) / COPY_ROW_ALIGNMENT * (COPY_ROW_ALIGNMENT / 4u);
-}

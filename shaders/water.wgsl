@@ -38,27 +38,26 @@
 
 // Step 4 in compute, a thread per pixel (water_composite): on the H200 the full-screen draw
 // took 1.0 ms at 1920 x 1080, half the frame once the splats and the smoothing ran in
-// compute. The images are buffers of packed RGBA8 texels in rows of padded_row(width).
+// compute.
 @group(0) @binding(1) var<uniform> water: Water;
 // The smoothed eye depth (water_smooth.wgsl), row by row.
 @group(0) @binding(2) var<storage, read> depth_in: array<f32>;
 // The splat's thickness sums (water_splat.wgsl), two words a texel, its rows
 // thickness_size().x texels long.
 @group(0) @binding(3) var<storage, read> thickness_sum: array<u32>;
-// The opaque scene (container, boundary particles) drawn before the water, copied from
-// its RGBA8 target; alpha 0 where nothing is.
-@group(0) @binding(4) var<storage, read> scene: array<u32>;
-// What this pass draws: the frame, and the depth buffer's value of the water's surface at
-// each pixel (1: none), which the translucent walls drawn next are tested against
-// (water_frame.wgsl).
-@group(0) @binding(5) var<storage, read_write> composed: array<u32>;
+// The opaque scene (container, boundary particles) drawn before the water, RGBA8; alpha 0
+// where nothing is.
+@group(0) @binding(4) var scene: texture_2d<f32>;
+// What this pass draws: the frame (the renderer's own, or an image drawn into another
+// view after), and the depth buffer's value of the water's surface at each pixel (1:
+// none), which the translucent walls drawn next are tested against (water_frame.wgsl).
+@group(0) @binding(5) var composed: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var<storage, read_write> surface_depth: array<f32>;
 
 // The opaque scene at pixel `p` (clamped to the image).
 fn scene_at(p: vec2<i32>) -> vec4<f32> {
     let size = vec2<i32>(water.screen.zw);
-    let q = vec2<u32>(clamp(p, vec2<i32>(0), size - 1));
-    return unpack4x8unorm(scene[q.y * padded_row(u32(size.x)) + q.x]);
+    return textureLoad(scene, clamp(p, vec2<i32>(0), size - 1), 0);
 }
 
 fn depth_at(p: vec2<i32>) -> f32 {
@@ -250,6 +249,6 @@ fn water_composite(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let out = composite(vec2<i32>(gid.xy));
-    composed[gid.y * padded_row(size.x) + gid.x] = pack4x8unorm(vec4<f32>(out.color, 1.0));
+    textureStore(composed, gid.xy, vec4<f32>(out.color, 1.0));
     surface_depth[gid.y * size.x + gid.x] = out.depth;
 }

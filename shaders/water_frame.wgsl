@@ -5,9 +5,9 @@
 // the opaque scene's depth buffer.
 
 @group(1) @binding(0) var<uniform> water: Water;
-// water.wgsl's composed frame (packed RGBA8, rows of padded_row(width)) and the depth
-// buffer's value of the water's surface at each pixel (1: none).
-@group(1) @binding(1) var<storage, read> composed: array<u32>;
+// water.wgsl's composed frame and the depth buffer's value of the water's surface at each
+// pixel (1: none).
+@group(1) @binding(1) var composed: texture_2d<f32>;
 @group(1) @binding(2) var<storage, read> surface_depth: array<f32>;
 
 // A triangle covering the screen.
@@ -19,8 +19,7 @@ fn vs_screen(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
 
 @fragment
 fn fs_blit(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
-    let p = vec2<u32>(pos.xy);
-    return unpack4x8unorm(composed[p.y * padded_row(u32(water.screen.z)) + p.x]);
+    return textureLoad(composed, vec2<u32>(pos.xy), 0);
 }
 
 // A translucent wall's fragment, hidden where the water's surface is nearer.

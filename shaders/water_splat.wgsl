@@ -35,17 +35,15 @@ struct SplatParams {
     height: u32,
     thickness_width: u32,
     thickness_height: u32,
-    // f32s per row of the opaque scene's depth copy (rows padded to 256 bytes).
-    opaque_row: u32,
-    _pad: u32,
+    _pad: vec2<u32>,
 };
 
 @group(0) @binding(1) var<uniform> splat: SplatParams;
 @group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
 // The density (the water style draws it in the pressure's slot), for the spray.
 @group(0) @binding(3) var<storage, read> rho: array<f32>;
-// The opaque scene's depth buffer after the opaque pass, row by row.
-@group(0) @binding(4) var<storage, read> opaque: array<f32>;
+// The opaque scene's depth buffer after the opaque pass.
+@group(0) @binding(4) var opaque: texture_depth_2d;
 // Per frame pixel: 0 (no fluid) or depth_key of the nearest surface's eye distance.
 @group(0) @binding(5) var<storage, read_write> depth_keys: array<atomic<u32>>;
 // Per thickness texel: the thickness, then its spray part, in THICKNESS_UNITS per radius.
@@ -88,7 +86,7 @@ fn ndc_depth(z: f32) -> f32 {
 // The opaque scene's depth at frame pixel `p` (clamped to the frame).
 fn opaque_at(p: vec2<i32>) -> f32 {
     let q = clamp(p, vec2<i32>(0), vec2<i32>(i32(splat.width), i32(splat.height)) - 1);
-    return opaque[u32(q.y) * splat.opaque_row + u32(q.x)];
+    return textureLoad(opaque, q, 0);
 }
 
 // The pixels of an image of `size` whose centres (in frame pixels: (i + 0.5) * scale)
@@ -187,7 +185,7 @@ fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
                 continue;
             }
             let z = c.z + sqrt(1.0 - r2) * radius;
-            if ndc_depth(z) >= opaque[u32(py) * splat.opaque_row + u32(px)] {
+            if ndc_depth(z) >= opaque_at(vec2<i32>(px, py)) {
                 continue;
             }
             atomicMax(&depth_keys[u32(py) * splat.width + u32(px)], depth_key(-z));

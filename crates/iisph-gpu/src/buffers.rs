@@ -36,6 +36,12 @@ pub enum Elem {
     SplatParams,
     /// The water style's uniform `Water` ([`crate::WaterUniform`], billboard.wgsl).
     Water,
+    /// Not an array: a `texture_depth_2d` (the renderer's depth buffer).
+    DepthTexture,
+    /// Not an array: a `texture_2d<f32>` read with textureLoad (an RGBA8 image).
+    Texture,
+    /// Not an array: a `texture_storage_2d<rgba8unorm, write>`.
+    StorageTexture,
 }
 
 impl Elem {
@@ -52,6 +58,8 @@ impl Elem {
             Elem::Camera => std::mem::size_of::<crate::CameraUniform>() as u64,
             Elem::SplatParams => std::mem::size_of::<SplatParams>() as u64,
             Elem::Water => std::mem::size_of::<crate::WaterUniform>() as u64,
+            // Textures have no size to check.
+            Elem::DepthTexture | Elem::Texture | Elem::StorageTexture => 0,
         }
     }
 }

@@ -170,9 +170,7 @@ pub struct SplatParams {
     pub height: u32,
     pub thickness_width: u32,
     pub thickness_height: u32,
-    /// f32s per row of the opaque scene's depth copy (rows padded to 256 bytes).
-    pub opaque_row: u32,
-    pub _pad: u32,
+    pub _pad: [u32; 2],
 }
 }
 

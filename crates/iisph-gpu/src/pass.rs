@@ -131,42 +131,63 @@ pub struct Pipeline {
 
 impl Pipeline {
     pub fn new(ctx: &GpuContext, decl: &'static PipelineDecl) -> Self {
-        let accesses: Vec<Access> = decl.slots.iter().map(|s| s.access).collect();
-        let (layout, pipeline) = build(ctx, decl.file, decl.entry, &accesses);
+        let types: Vec<wgpu::BindingType> = decl.slots.iter().map(|s| binding_type(s.access, Some(s.elem))).collect();
+        let (layout, pipeline) = build(ctx, decl.file, decl.entry, &types);
         Self { decl, pipeline, layout }
     }
 
     /// A bind group of `buffers` in slot order, slot k holding `elements[k]` elements.
     /// A buffer too small for its slot is a bug of the caller's: it panics, naming it.
     pub fn bind(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer], elements: &[u64]) -> wgpu::BindGroup {
-        let sizes: Vec<u64> = buffers.iter().map(|b| b.size()).collect();
+        let resources: Vec<wgpu::BindingResource> = buffers.iter().map(|b| b.as_entire_binding()).collect();
+        self.bind_resources(ctx, &resources, elements)
+    }
+
+    /// As [`Pipeline::bind`], where some slots are textures (their element counts unused).
+    pub fn bind_resources(&self, ctx: &GpuContext, resources: &[wgpu::BindingResource], elements: &[u64]) -> wgpu::BindGroup {
+        let sizes: Vec<u64> = resources
+            .iter()
+            .map(|r| match r {
+                wgpu::BindingResource::Buffer(b) => b.buffer.size(),
+                _ => u64::MAX,
+            })
+            .collect();
         let problems = size_problems(self.decl, &sizes, elements);
         assert!(problems.is_empty(), "{}", problems.join("; "));
-        bind_group(ctx, self.decl.entry, &self.layout, buffers)
+        let entries: Vec<wgpu::BindGroupEntry> =
+            resources.iter().enumerate().map(|(i, r)| wgpu::BindGroupEntry { binding: i as u32, resource: r.clone() }).collect();
+        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(self.decl.entry), layout: &self.layout, entries: &entries })
     }
 }
 
-/// The explicit layout (binding k: `accesses[k]`) and the pipeline of entry point `entry`
+/// How a binding of `access` to elements `elem` is laid out: a uniform or storage buffer,
+/// or one of the textures the renderer's passes read or write.
+fn binding_type(access: Access, elem: Option<Elem>) -> wgpu::BindingType {
+    let texture =
+        |sample_type| wgpu::BindingType::Texture { sample_type, view_dimension: wgpu::TextureViewDimension::D2, multisampled: false };
+    let buffer = |ty| wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None };
+    match (access, elem) {
+        (_, Some(Elem::DepthTexture)) => texture(wgpu::TextureSampleType::Depth),
+        (_, Some(Elem::Texture)) => texture(wgpu::TextureSampleType::Float { filterable: false }),
+        (_, Some(Elem::StorageTexture)) => wgpu::BindingType::StorageTexture {
+            access: wgpu::StorageTextureAccess::WriteOnly,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            view_dimension: wgpu::TextureViewDimension::D2,
+        },
+        (Access::Uniform, _) => buffer(wgpu::BufferBindingType::Uniform),
+        (Access::Read, _) => buffer(wgpu::BufferBindingType::Storage { read_only: true }),
+        (Access::ReadWrite, _) => buffer(wgpu::BufferBindingType::Storage { read_only: false }),
+    }
+}
+
+/// The explicit layout (binding k: `types[k]`) and the pipeline of entry point `entry`
 /// of shaders/`file`. Explicit, so a pass may leave a binding of its file unused.
-fn build(ctx: &GpuContext, file: &str, entry: &str, accesses: &[Access]) -> (wgpu::BindGroupLayout, wgpu::ComputePipeline) {
+fn build(ctx: &GpuContext, file: &str, entry: &str, types: &[wgpu::BindingType]) -> (wgpu::BindGroupLayout, wgpu::ComputePipeline) {
     let module = pass_module(ctx, file);
-    let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = accesses
+    let layout_entries: Vec<wgpu::BindGroupLayoutEntry> = types
         .iter()
         .enumerate()
-        .map(|(i, access)| wgpu::BindGroupLayoutEntry {
-            binding: i as u32,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: match access {
-                    Access::Uniform => wgpu::BufferBindingType::Uniform,
-                    Access::Read => wgpu::BufferBindingType::Storage { read_only: true },
-                    Access::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
-                },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        })
+        .map(|(i, ty)| wgpu::BindGroupLayoutEntry { binding: i as u32, visibility: wgpu::ShaderStages::COMPUTE, ty: *ty, count: None })
         .collect();
     let group_layout =
         ctx.device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(entry), entries: &layout_entries });
@@ -223,8 +244,8 @@ impl Pass {
 
     /// Entry point `name` of shaders/`file`.
     pub fn entry(ctx: &GpuContext, file: &str, name: &'static str, params: &GpuParams, bindings: &[(&wgpu::Buffer, Access)]) -> Self {
-        let accesses: Vec<Access> = bindings.iter().map(|(_, a)| *a).collect();
-        let (group_layout, pipeline) = build(ctx, file, name, &accesses);
+        let types: Vec<wgpu::BindingType> = bindings.iter().map(|(_, a)| binding_type(*a, None)).collect();
+        let (group_layout, pipeline) = build(ctx, file, name, &types);
         let buffers: Vec<&wgpu::Buffer> = bindings.iter().map(|(b, _)| *b).collect();
         let group = bind_group(ctx, name, &group_layout, &buffers);
         let blocks = params.n_fluid.div_ceil(WORKGROUP_SIZE).max(1);

@@ -126,12 +126,12 @@ pipelines! {
     /// The water style's thickness and nearest surface emptied, one thread per word (the
     /// renderer's, not the solver's; cam, x, rho and opaque bound, unused).
     water_clear: "water_splat.wgsl" [
-        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read F32,
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
     ];
     /// Then added into, one thread per fluid particle.
     water_splat: "water_splat.wgsl" [
-        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read F32,
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
     ];
     /// The splat's depth keys as eye distances, in place (depth_in bound, unused).
@@ -142,7 +142,7 @@ pipelines! {
     water_smooth_y: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
     /// The water's colour over the opaque scene, and its surface's depth, a thread per pixel.
     water_composite: "water.wgsl" [
-        cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, thickness_sum: Read U32, scene: Read U32,
-        composed: ReadWrite U32, surface_depth: ReadWrite F32,
+        cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, thickness_sum: Read U32, scene: Read Texture,
+        composed: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
     ];
 }

@@ -34,7 +34,6 @@ pub fn prelude() -> String {
     let u32s: &[(&str, u32)] = &[
         ("WORKGROUP_SIZE", WORKGROUP_SIZE),
         ("WATER_TILE", crate::layout::WATER_TILE),
-        ("COPY_ROW_ALIGNMENT", wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
         ("SORT_BLOCK", SORT_BLOCK),
         ("RADIX_BITS", RADIX_BITS),
         ("INVALID_KEY", iisph_core::grid::INVALID_KEY),

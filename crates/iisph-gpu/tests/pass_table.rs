@@ -3,7 +3,7 @@
 //! validation error at run time (or, for a wrong access or type, silently).
 
 use iisph_gpu::{alias_problems, size_problems, Access, Array, Counts, Elem, Len, PassDecl, PipelineDecl, ARRAYS, PASSES, PIPELINES};
-use naga::{AddressSpace, ScalarKind, ShaderStage, StorageAccess, TypeInner};
+use naga::{AddressSpace, ImageClass, ImageDimension, ScalarKind, ShaderStage, StorageAccess, StorageFormat, TypeInner};
 
 /// Does a WGSL type hold the declared elements? Each element type has a WGSL type of its
 /// own: `array<f32>` (F32), `array<Packed3>` (Vec3), `array<vec4<f32>>`, `array<u32>` or
@@ -22,6 +22,12 @@ fn fits(elem: Elem, module: &naga::Module, ty: naga::Handle<naga::Type>) -> bool
         (TypeInner::Struct { .. }, Elem::Camera) => named("Camera"),
         (TypeInner::Struct { .. }, Elem::SplatParams) => named("SplatParams"),
         (TypeInner::Struct { .. }, Elem::Water) => named("Water"),
+        (TypeInner::Image { dim: ImageDimension::D2, arrayed: false, class }, elem) => matches!(
+            (class, elem),
+            (ImageClass::Depth { multi: false }, Elem::DepthTexture)
+                | (ImageClass::Sampled { kind: ScalarKind::Float, multi: false }, Elem::Texture)
+                | (ImageClass::Storage { format: StorageFormat::Rgba8Unorm, .. }, Elem::StorageTexture)
+        ),
         (TypeInner::Array { base, .. }, _) => {
             let bt = &module.types[*base];
             let b = &bt.inner;
@@ -100,6 +106,14 @@ fn problems(rows: &[Row]) -> Vec<String> {
                 AddressSpace::Uniform => Some(Access::Uniform),
                 AddressSpace::Storage { access } if access.contains(StorageAccess::STORE) => Some(Access::ReadWrite),
                 AddressSpace::Storage { .. } => Some(Access::Read),
+                // Textures: read, or written where they are storage images that store.
+                AddressSpace::Handle => match module.types[g.ty].inner {
+                    TypeInner::Image { class: ImageClass::Storage { access, .. }, .. } if access.contains(StorageAccess::STORE) => {
+                        Some(Access::ReadWrite)
+                    }
+                    TypeInner::Image { .. } => Some(Access::Read),
+                    _ => None,
+                },
                 _ => None,
             };
             if access != Some(baccess) {

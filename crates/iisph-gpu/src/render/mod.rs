@@ -300,7 +300,6 @@ pub struct Renderer {
     group: wgpu::BindGroup,
     color: wgpu::Texture,
     depth_view: wgpu::TextureView,
-    depth: wgpu::Texture,
     color_view: wgpu::TextureView,
     uploads: Option<Uploads>,
     cpu_boundary: Option<(wgpu::Buffer, u32)>,
@@ -398,13 +397,20 @@ impl Renderer {
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
         });
         let size = (settings.width, settings.height);
-        // COPY_DST: the water style copies its composed frame in.
-        let color_usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST;
-        let color = texture(dev, "frame", settings.format, size, color_usage);
-        // Also copied for the water's splats (their occlusion by the opaque scene).
-        let depth = texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        // The water style's composite writes an RGBA8 frame itself.
+        let water_writes = settings.style == Style::Water && settings.format == COLOR_FORMAT;
+        let storage = if water_writes { wgpu::TextureUsages::STORAGE_BINDING } else { wgpu::TextureUsages::empty() };
+        let color =
+            texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | storage);
+        let color_view = color.create_view(&Default::default());
+        // Also read by the water's splats (their occlusion by the opaque scene).
+        let depth =
+            texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING);
         let depth_view = depth.create_view(&Default::default());
-        let water = (settings.style == Style::Water).then(|| Water::new(ctx, (&layout, &camera), (settings.format, size), &solid_buffers));
+        let water = (settings.style == Style::Water).then(|| {
+            let frame = water_writes.then_some(&color_view);
+            Water::new(ctx, (&layout, &camera), (settings.format, size, frame), &depth_view, &solid_buffers)
+        });
         Ok(Self {
             settings,
             fluid,
@@ -414,9 +420,8 @@ impl Renderer {
             container: None,
             camera,
             group,
-            color_view: color.create_view(&Default::default()),
+            color_view,
             depth_view,
-            depth,
             color,
             uploads: None,
             cpu_boundary: None,
@@ -610,15 +615,12 @@ impl Renderer {
             }
         }
         if let Some(water) = &self.water {
-            let frame = match target {
-                None if self.settings.format == COLOR_FORMAT => water::Frame::Own(&self.color, &self.color_view),
-                _ => water::Frame::View(frame),
-            };
+            let frame = if target.is_some() { water::Frame::View(frame) } else { water::Frame::Own(frame) };
             water.encode(
                 (ctx, &mut encoder, self.timer.as_ref()),
                 self.thickness_down,
                 (&self.camera, &self.group),
-                ((&self.depth, &self.depth_view), frame),
+                (&self.depth_view, frame),
                 (fluid.0, fluid.2, fluid.3),
                 container.map(|(b, n_solid, n_glass)| (b, *n_solid, *n_glass)),
             );

@@ -78,9 +78,14 @@ pub(crate) fn thickness_down(scene: &Scene) -> u32 {
 }
 
 /// One offscreen target of the settings' size, drawn into and read by later passes.
-fn target(dev: &wgpu::Device, label: &str, format: wgpu::TextureFormat, size: (u32, u32)) -> (wgpu::Texture, wgpu::TextureView) {
-    let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC;
-    let texture = texture(dev, label, format, size, usage);
+fn target(
+    dev: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    size: (u32, u32),
+    usage: wgpu::TextureUsages,
+) -> (wgpu::Texture, wgpu::TextureView) {
+    let texture = texture(dev, label, format, size, usage | wgpu::TextureUsages::TEXTURE_BINDING);
     let view = texture.create_view(&Default::default());
     (texture, view)
 }
@@ -96,56 +101,57 @@ pub enum EyeDepth {
 
 pub(crate) struct Water {
     uniform: wgpu::Buffer,
-    /// The opaque scene, drawn into an RGBA8 target and copied for the composite (rows of
-    /// `row` u32s, as the other images' copies).
-    scene: (wgpu::Texture, wgpu::TextureView),
-    scene_copy: wgpu::Buffer,
+    /// The opaque scene, drawn into an RGBA8 target the composite reads.
+    scene: wgpu::TextureView,
     /// The smoothed eye depth, one f32 per pixel row by row (the splat's nearest surfaces
     /// are `depth_keys`, resolved in place; the x-smoothed a buffer the bind groups hold).
     smooth: wgpu::Buffer,
     /// Step 3's passes (shaders/water_smooth.wgsl) with their bind groups, in order.
     smoothing: Vec<(Pipeline, wgpu::BindGroup)>,
-    /// Steps 1 and 2 (shaders/water_splat.wgsl): the pass, its uniform, the opaque scene's
-    /// depth copied for it, and the buffers it adds into (the thickness sized for texels
-    /// as many as the frame's: 2D splats it at full size).
+    /// Steps 1 and 2 (shaders/water_splat.wgsl): the clear and the pass, their uniform,
+    /// the opaque scene's depth they test against, and the buffers they add into (the
+    /// thickness sized for texels as many as the frame's: 2D splats it at full size).
     clear: Pipeline,
     splat: Pipeline,
     splat_params: wgpu::Buffer,
-    opaque: wgpu::Buffer,
+    opaque_depth: wgpu::TextureView,
     depth_keys: wgpu::Buffer,
     thickness_sum: wgpu::Buffer,
-    /// Step 4 (shaders/water.wgsl): the pass and its group, the frame it composes (packed
-    /// RGBA8) and the water surface's depth.
-    composite: (Pipeline, wgpu::BindGroup),
-    composed: wgpu::Buffer,
+    /// Step 4 (shaders/water.wgsl): the pass, and its group drawing into the renderer's
+    /// own frame (where that is RGBA8) or into `composed`, an RGBA8 image of its own.
+    composite: Pipeline,
+    into_frame: Option<wgpu::BindGroup>,
+    into_composed: wgpu::BindGroup,
     /// shaders/water_frame.wgsl: the composed frame drawn into a frame it cannot be copied
     /// into, the translucent walls over it, and their group 1.
     blit: wgpu::RenderPipeline,
     glass: wgpu::RenderPipeline,
     frame_group: wgpu::BindGroup,
-    /// The frame's size, pixels, and the u32s a copied row of it takes.
+    /// The frame's size, pixels.
     size: (u32, u32),
-    row: u32,
 }
 
 /// Where [`Water::encode`] finds the fluid: positions, densities (the spray) and count.
 pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, u32);
 
-/// Where [`Water::encode`] draws: the renderer's own RGBA8 frame (the composed image is
-/// copied into it), or another view (drawn into it).
+/// Where [`Water::encode`] draws: the renderer's own RGBA8 frame (the composite writes
+/// it), or another view (the composed image drawn into it).
 pub(crate) enum Frame<'a> {
-    Own(&'a wgpu::Texture, &'a wgpu::TextureView),
+    Own(&'a wgpu::TextureView),
     View(&'a wgpu::TextureView),
 }
 
 impl Water {
     /// `camera_layout` is group 0 of the render passes and `camera` its uniform (the
-    /// billboard camera); `format` the frame's, `size` its pixels, `solid_buffers` the
-    /// container's vertex layout (the translucent walls are drawn here).
+    /// billboard camera); `format` the frame's, `size` its pixels, and `frame` its view
+    /// where the composite can write it (RGBA8, storage); `opaque_depth` the renderer's
+    /// depth buffer; `solid_buffers` the container's vertex layout (the translucent walls
+    /// are drawn here).
     pub(crate) fn new(
         ctx: &GpuContext,
         (camera_layout, camera): (&wgpu::BindGroupLayout, &wgpu::Buffer),
-        (format, size): (wgpu::TextureFormat, (u32, u32)),
+        (format, size, frame): (wgpu::TextureFormat, (u32, u32), Option<&wgpu::TextureView>),
+        opaque_depth: &wgpu::TextureView,
         solid_buffers: &[Option<wgpu::VertexBufferLayout>],
     ) -> Self {
         let dev = &ctx.device;
@@ -155,22 +161,18 @@ impl Water {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let scene = target(dev, "water scene", COLOR_FORMAT, size);
+        let (_, scene) = target(dev, "water scene", COLOR_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let (_, composed) = target(dev, "water frame", COLOR_FORMAT, size, wgpu::TextureUsages::STORAGE_BINDING);
         let storage = |label, bytes: u64, usage| {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
         let pixels = size.0 as u64 * size.1 as u64;
-        let row = super::padded_row(4 * size.0) / 4;
-        let rows = row as u64 * size.1 as u64;
         let written = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let read_back = written | wgpu::BufferUsages::COPY_SRC;
-        let opaque = storage("water opaque depth", 4 * rows, written);
-        let scene_copy = storage("water scene copy", 4 * rows, written);
         let depth_keys = storage("water depth", 4 * pixels, read_back);
         let temp = storage("water depth (x smoothed)", 4 * pixels, read_back);
         let smooth = storage("water depth (smoothed)", 4 * pixels, read_back);
         let thickness_sum = storage("water thickness sums", 8 * pixels, read_back);
-        let composed = storage("water frame", 4 * rows, read_back);
         let surface_depth = storage("water surface depth", 4 * pixels, written);
         let splat_params =
             storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
@@ -191,16 +193,31 @@ impl Water {
             })
             .collect();
         let composite = Pipeline::new(ctx, crate::passes::pipeline("water_composite"));
-        let composite_group = composite.bind(
-            ctx,
-            &[camera, &uniform, &smooth, &thickness_sum, &scene_copy, &composed, &surface_depth],
-            &[1, 1, pixels, 2 * pixels, rows, rows, pixels],
-        );
+        let composite_into = |out: &wgpu::TextureView| {
+            let buffers = [camera, &uniform, &smooth, &thickness_sum];
+            let mut resources: Vec<wgpu::BindingResource> = buffers.iter().map(|b| b.as_entire_binding()).collect();
+            resources.extend([
+                wgpu::BindingResource::TextureView(&scene),
+                wgpu::BindingResource::TextureView(out),
+                surface_depth.as_entire_binding(),
+            ]);
+            composite.bind_resources(ctx, &resources, &[1, 1, pixels, 2 * pixels, 0, 0, pixels])
+        };
+        let (into_frame, into_composed) = (frame.map(composite_into), composite_into(&composed));
         let frame_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("water frame"),
             entries: &[
                 buffer_entry(0, wgpu::BufferBindingType::Uniform),
-                buffer_entry(1, wgpu::BufferBindingType::Storage { read_only: true }),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
                 buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
             ],
         });
@@ -209,7 +226,7 @@ impl Water {
             layout: &frame_layout,
             entries: &[
                 wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: composed.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&composed) },
                 wgpu::BindGroupEntry { binding: 2, resource: surface_depth.as_entire_binding() },
             ],
         });
@@ -225,11 +242,12 @@ impl Water {
             clear: Pipeline::new(ctx, crate::passes::pipeline("water_clear")),
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
             splat_params,
-            opaque,
+            opaque_depth: opaque_depth.clone(),
             depth_keys,
             thickness_sum,
-            composite: (composite, composite_group),
-            composed,
+            composite,
+            into_frame,
+            into_composed,
             blit: pipeline(dev, &frame_pipeline_layout, &module, ("vs_screen", &[]), "fs_blit", list, Depth::Ignore, (format, None)),
             glass: pipeline(
                 dev,
@@ -243,10 +261,8 @@ impl Water {
             ),
             frame_group,
             size,
-            row,
             uniform,
             scene,
-            scene_copy,
             smooth,
             smoothing,
         }
@@ -254,7 +270,7 @@ impl Water {
 
     /// Where the renderer draws the opaque scene in this style (an RGBA8 target).
     pub(crate) fn scene_view(&self) -> &wgpu::TextureView {
-        &self.scene.1
+        &self.scene
     }
 
     /// The thickness sums (step 1: metres of water along each texel's ray, then the
@@ -283,53 +299,27 @@ impl Water {
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
         let (groups_x, _) = particle_groups(ctx, n);
         let (thickness_width, thickness_height) = self.thickness_size(down);
-        let params = SplatParams {
-            n,
-            groups_x,
-            width: self.size.0,
-            height: self.size.1,
-            thickness_width,
-            thickness_height,
-            opaque_row: self.row,
-            _pad: 0,
-        };
+        let params = SplatParams { n, groups_x, width: self.size.0, height: self.size.1, thickness_width, thickness_height, _pad: [0; 2] };
         ctx.queue.write_buffer(&self.splat_params, 0, bytemuck::bytes_of(&params));
     }
 
-    /// A copy between an image of the frame's size and a buffer of its padded rows.
-    fn image_copy<'a>(&self, texture: &'a wgpu::Texture, aspect: wgpu::TextureAspect, buffer: &'a wgpu::Buffer) -> ImageCopy<'a> {
-        let (w, h) = self.size;
-        (
-            wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect },
-            wgpu::TexelCopyBufferInfo {
-                buffer,
-                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(4 * self.row), rows_per_image: Some(h) },
-            },
-            wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-        )
-    }
-
     /// Everything after the opaque pass, which drew into [`Water::scene_view`] and left its
-    /// depth in `depth`: both copied for the compute passes; the splat over `fluid` (its
-    /// thickness `down` times coarser than the frame, [`thickness_down`]); the smoothing;
-    /// the composite; then the frame (the composed image copied or drawn into it) with the
-    /// translucent walls over it (`container`: its vertices, and the first translucent
-    /// one and their count; drawn against `depth` and the water's surface). `camera` is
-    /// the camera uniform, `camera_group` group 0 of the render passes.
+    /// depth in `depth`: the splat over `fluid` (its thickness `down` times coarser than
+    /// the frame, [`thickness_down`]); the smoothing; the composite, into `frame` or into
+    /// an image then drawn into it; and the translucent walls over it (`container`: its
+    /// vertices, and the first translucent one and their count; drawn against `depth` and
+    /// the water's surface). `camera` is the camera uniform, `camera_group` group 0 of the
+    /// render passes.
     pub(crate) fn encode(
         &self,
         (ctx, encoder, timer): (&GpuContext, &mut wgpu::CommandEncoder, Option<&Timer>),
         down: u32,
         (camera, camera_group): (&wgpu::Buffer, &wgpu::BindGroup),
-        (depth, frame): ((&wgpu::Texture, &wgpu::TextureView), Frame),
+        (depth, frame): (&wgpu::TextureView, Frame),
         fluid: Fluid,
         container: Option<(&wgpu::Buffer, u32, u32)>,
     ) {
         let (w, h) = self.size;
-        let (texture, buffer, extent) = self.image_copy(depth.0, wgpu::TextureAspect::DepthOnly, &self.opaque);
-        encoder.copy_texture_to_buffer(texture, buffer, extent);
-        let (texture, buffer, extent) = self.image_copy(&self.scene.0, wgpu::TextureAspect::All, &self.scene_copy);
-        encoder.copy_texture_to_buffer(texture, buffer, extent);
         let (x, rho, n) = fluid;
         if n == 0 {
             encoder.clear_buffer(&self.depth_keys, 0, None);
@@ -337,11 +327,19 @@ impl Water {
         } else {
             let (tw, th) = self.thickness_size(down);
             let (pixels, texels) = (w as u64 * h as u64, 2 * tw as u64 * th as u64);
-            let elements = [1, 1, n as u64, n as u64, self.row as u64 * h as u64, pixels, texels];
-            let buffers = [camera, &self.splat_params, x, rho, &self.opaque, &self.depth_keys, &self.thickness_sum];
+            let elements = [1, 1, n as u64, n as u64, 0, pixels, texels];
+            let resources = [
+                camera.as_entire_binding(),
+                self.splat_params.as_entire_binding(),
+                x.as_entire_binding(),
+                rho.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&self.opaque_depth),
+                self.depth_keys.as_entire_binding(),
+                self.thickness_sum.as_entire_binding(),
+            ];
             let mut cp = begin_compute((&mut *encoder, timer), "water splats");
             for (pass, threads) in [(&self.clear, pixels.max(texels) as u32), (&self.splat, n)] {
-                let group = pass.bind(ctx, &buffers, &elements);
+                let group = pass.bind_resources(ctx, &resources, &elements);
                 let (groups_x, groups_y) = particle_groups(ctx, threads);
                 cp.set_pipeline(&pass.pipeline);
                 cp.set_bind_group(0, &group, &[]);
@@ -357,25 +355,22 @@ impl Water {
                 cp.dispatch_workgroups(tiles.0, tiles.1, 1);
             }
         }
+        let (view, blit) = match (frame, &self.into_frame) {
+            (Frame::Own(view), Some(group)) => ((view, group), false),
+            (Frame::Own(view) | Frame::View(view), _) => ((view, &self.into_composed), true),
+        };
         {
             let mut cp = begin_compute((&mut *encoder, timer), "water composite");
-            cp.set_pipeline(&self.composite.0.pipeline);
-            cp.set_bind_group(0, &self.composite.1, &[]);
+            cp.set_pipeline(&self.composite.pipeline);
+            cp.set_bind_group(0, view.1, &[]);
             cp.dispatch_workgroups(tiles.0, tiles.1, 1);
         }
         let glass = container.filter(|c| c.2 > 0);
-        let (view, blit) = match frame {
-            Frame::Own(texture, view) => {
-                let (texture, buffer, extent) = self.image_copy(texture, wgpu::TextureAspect::All, &self.composed);
-                encoder.copy_buffer_to_texture(buffer, texture, extent);
-                if glass.is_none() {
-                    return;
-                }
-                (view, false)
-            }
-            Frame::View(view) => (view, true),
-        };
-        let mut pass = begin((&mut *encoder, timer), "water frame", view, wgpu::LoadOp::Load, Some((depth.1, wgpu::LoadOp::Load)));
+        if !blit && glass.is_none() {
+            return;
+        }
+        let view = view.0;
+        let mut pass = begin((&mut *encoder, timer), "water frame", view, wgpu::LoadOp::Load, Some((depth, wgpu::LoadOp::Load)));
         pass.set_bind_group(0, camera_group, &[]);
         pass.set_bind_group(1, &self.frame_group, &[]);
         if blit {
@@ -389,9 +384,6 @@ impl Water {
         }
     }
 }
-
-/// A texture and buffer copy's two sides and extent.
-type ImageCopy<'a> = (wgpu::TexelCopyTextureInfo<'a>, wgpu::TexelCopyBufferInfo<'a>, wgpu::Extent3d);
 
 /// The 2D dispatch of one thread per fluid particle (WORKGROUP_SIZE a group) for `n`.
 fn particle_groups(ctx: &GpuContext, n: u32) -> (u32, u32) {
