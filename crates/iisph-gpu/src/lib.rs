@@ -28,7 +28,7 @@ pub use layout::{spread_table, GpuParams, RangeParams, ScanParams, SolveStats, S
 pub use pass::{size_problems, Access, Binding, Kind, Pass, PassDecl, Pipeline, PipelineDecl, Slot, COMMON, NEIGHBOURS};
 pub use passes::{PASSES, PIPELINES};
 pub use render::water::{EyeDepth, WaterUniform, ABSORPTION, SMOOTHING_ITERATIONS};
-pub use render::{ramp, view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
+pub use render::{ramp, read_texture, view_projection, CameraUniform, ColorBy, Particles, RenderSettings, Renderer, Style, BACKGROUND};
 pub use sim::{bytes_per_fluid_particle, cpu_only, estimated_memory, GpuSimulation, LoopChunk, RenderBuffers};
 pub use sort::{CellRangesGpu, RadixSort, SortScratch};
 pub use timer::Timer;

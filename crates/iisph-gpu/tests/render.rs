@@ -275,27 +275,10 @@ fn water_style_draws_the_same_frame_into_another_view() {
         view_formats: &[],
     });
     other.render_into(&ctx, &scene, particles(), Some(&texture.create_view(&Default::default()))).unwrap();
-    let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("caller's frame"),
-        size: (row * h) as u64,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &staging,
-            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
-        },
-        wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
-    );
-    ctx.queue.submit([encoder.finish()]);
-    let bytes = ctx.read_buffer(&staging, (row * h) as u64).unwrap();
+    let bytes = iisph_gpu::read_texture(&ctx, &texture, (w, h), 4).unwrap();
     let (mut water, mut worst) = (0, 0);
     for (j, i) in (0..h).flat_map(|j| (0..w).map(move |i| (j, i))) {
-        let bgra = &bytes[(j * row + 4 * i) as usize..][..4];
+        let bgra = &bytes[4 * (j * w + i) as usize..][..4];
         let rgba = own.get_pixel(i, j).0;
         let drawn = [bgra[2], bgra[1], bgra[0], bgra[3]];
         worst = worst.max((0..4).map(|c| drawn[c].abs_diff(rgba[c])).max().unwrap());

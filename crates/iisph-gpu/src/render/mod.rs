@@ -777,8 +777,9 @@ fn camera_layout(dev: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
-/// A `width` x `height` texture of `texel`-byte texels copied back, rows unpadded.
-fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32), texel: u32) -> Result<Vec<u8>, Error> {
+/// A `width` x `height` texture of `texel`-byte texels copied back, rows unpadded (the
+/// texture needs COPY_SRC).
+pub fn read_texture(ctx: &GpuContext, texture: &wgpu::Texture, (w, h): (u32, u32), texel: u32) -> Result<Vec<u8>, Error> {
     let row = padded_row(texel * w);
     let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("texture readback"),

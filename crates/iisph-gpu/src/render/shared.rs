@@ -106,7 +106,7 @@ pub(crate) fn begin<'e>(
     if let Some((set, k)) = count {
         pass.begin_pipeline_statistics_query(set, k);
     }
-    Pass { pass, counting: count.is_some() }
+    Counted { pass, counting: count.is_some() }
 }
 
 /// A compute pass of a rendered frame, timed as `label` where the renderer profiles (its
@@ -117,59 +117,52 @@ pub(crate) fn begin_compute<'e>((encoder, timer): (&'e mut wgpu::CommandEncoder,
     if let Some((set, k)) = count {
         pass.begin_pipeline_statistics_query(set, k);
     }
-    ComputePass { pass, counting: count.is_some() }
+    Counted { pass, counting: count.is_some() }
 }
 
-/// A compute pass that ends its count, if it has one, when it ends.
-pub(crate) struct ComputePass<'e> {
-    pass: wgpu::ComputePass<'e>,
+/// A pass whose pipeline-statistics query the renderer ends when the pass ends.
+pub(crate) trait CountedPass {
+    fn end_count(&mut self);
+}
+
+impl CountedPass for wgpu::RenderPass<'_> {
+    fn end_count(&mut self) {
+        self.end_pipeline_statistics_query();
+    }
+}
+
+impl CountedPass for wgpu::ComputePass<'_> {
+    fn end_count(&mut self) {
+        self.end_pipeline_statistics_query();
+    }
+}
+
+/// A render or compute pass that ends its count, if it has one, when it ends.
+pub(crate) struct Counted<P: CountedPass> {
+    pass: P,
     counting: bool,
 }
 
-impl<'e> std::ops::Deref for ComputePass<'e> {
-    type Target = wgpu::ComputePass<'e>;
-    fn deref(&self) -> &Self::Target {
+pub(crate) type Pass<'e> = Counted<wgpu::RenderPass<'e>>;
+pub(crate) type ComputePass<'e> = Counted<wgpu::ComputePass<'e>>;
+
+impl<P: CountedPass> std::ops::Deref for Counted<P> {
+    type Target = P;
+    fn deref(&self) -> &P {
         &self.pass
     }
 }
 
-impl std::ops::DerefMut for ComputePass<'_> {
-    fn deref_mut(&mut self) -> &mut Self::Target {
+impl<P: CountedPass> std::ops::DerefMut for Counted<P> {
+    fn deref_mut(&mut self) -> &mut P {
         &mut self.pass
     }
 }
 
-impl Drop for ComputePass<'_> {
+impl<P: CountedPass> Drop for Counted<P> {
     fn drop(&mut self) {
         if self.counting {
-            self.pass.end_pipeline_statistics_query();
-        }
-    }
-}
-
-/// A render pass that ends its fragment count, if it has one, when it ends.
-pub(crate) struct Pass<'e> {
-    pass: wgpu::RenderPass<'e>,
-    counting: bool,
-}
-
-impl<'e> std::ops::Deref for Pass<'e> {
-    type Target = wgpu::RenderPass<'e>;
-    fn deref(&self) -> &Self::Target {
-        &self.pass
-    }
-}
-
-impl std::ops::DerefMut for Pass<'_> {
-    fn deref_mut(&mut self) -> &mut Self::Target {
-        &mut self.pass
-    }
-}
-
-impl Drop for Pass<'_> {
-    fn drop(&mut self) {
-        if self.counting {
-            self.pass.end_pipeline_statistics_query();
+            self.pass.end_count();
         }
     }
 }
