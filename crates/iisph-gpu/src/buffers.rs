@@ -4,7 +4,8 @@
 //! before anything is allocated, and the type each pass-table binding is checked against.
 
 use crate::layout::{
-    sort_counts_words, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, SplatParams, MOVING_HEADER, WORKGROUP_SIZE,
+    sort_counts_words, CameraUniform, GpuParams, RangeParams, ScanParams, SolveStats, SortParams, SplatParams, WaterUniform, MOVING_HEADER,
+    WORKGROUP_SIZE,
 };
 use crate::GpuContext;
 use iisph_core::grid::GridGeometry;
@@ -30,11 +31,11 @@ pub enum Elem {
     ScanParams,
     /// The cell ranges' uniform `RangeParams`.
     RangeParams,
-    /// The renderer's uniform `Camera` ([`crate::CameraUniform`], billboard.wgsl).
+    /// The renderer's uniform `Camera` ([`CameraUniform`], billboard.wgsl).
     Camera,
     /// The water splat's uniform `SplatParams`.
     SplatParams,
-    /// The water style's uniform `Water` ([`crate::WaterUniform`], billboard.wgsl).
+    /// The water style's uniform `Water` ([`WaterUniform`], billboard.wgsl).
     Water,
     /// Not an array: a `texture_depth_2d` (the renderer's depth buffer).
     DepthTexture,
@@ -55,9 +56,9 @@ impl Elem {
             Elem::SortParams => std::mem::size_of::<SortParams>() as u64,
             Elem::ScanParams => std::mem::size_of::<ScanParams>() as u64,
             Elem::RangeParams => std::mem::size_of::<RangeParams>() as u64,
-            Elem::Camera => std::mem::size_of::<crate::CameraUniform>() as u64,
+            Elem::Camera => std::mem::size_of::<CameraUniform>() as u64,
             Elem::SplatParams => std::mem::size_of::<SplatParams>() as u64,
-            Elem::Water => std::mem::size_of::<crate::WaterUniform>() as u64,
+            Elem::Water => std::mem::size_of::<WaterUniform>() as u64,
             // Textures have no size to check.
             Elem::DepthTexture | Elem::Texture | Elem::StorageTexture => 0,
         }

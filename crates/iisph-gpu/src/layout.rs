@@ -159,6 +159,42 @@ pub struct RangeParams {
     pub _pad: u32,
 }
 
+/// The Rust twin of `Camera` in shaders/billboard.wgsl (176 bytes).
+pub struct CameraUniform {
+    pub view: [[f32; 4]; 4],
+    pub proj: [[f32; 4]; 4],
+    pub light: [f32; 4],
+    pub radius: f32,
+    pub color_by: u32,
+    pub lo: f32,
+    pub hi: f32,
+    /// Fluid particles below this height are not drawn: the lost ones, parked below the
+    /// bottom of the neighbour grid (`iisph_core::sim`).
+    pub hide_below: f32,
+    /// The water style's depth splats, in particle radii: 1.25 in 3D, where the outline then
+    /// matches the surface mesh's (intersection over union 0.95-0.99 on the README frames
+    /// against 0.87-0.97 at 1, `scripts/silhouette_iou.py`); 1.5 in a 2D scene, whose one
+    /// layer of particles on a square lattice leaves gaps between discs of radius r (the
+    /// diagonal half-gap is 0.71 spacings = 1.41 r).
+    pub depth_splat: f32,
+    /// kg/m^3: the water style's spray is where a particle's density is a small fraction
+    /// of it (shaders/water.wgsl, `spray_of`).
+    pub rest_density: f32,
+    /// The water style's thickness splats are drawn at 1 / this of the frame's resolution,
+    /// into the top-left of their target (the renderer's `water::thickness_down`).
+    pub thickness_down: f32,
+}
+
+/// The Rust twin of `Water` in shaders/billboard.wgsl (64 bytes), the water style's uniform.
+pub struct WaterUniform {
+    pub screen: [f32; 4],
+    /// The world's up direction in view space; w: a 2D scene's particle plane's eye
+    /// distance (0 in 3D: the planar composite's flag).
+    pub up: [f32; 4],
+    pub smoothing: [f32; 4],
+    pub limits: [f32; 4],
+}
+
 /// The uniform of water_splat.wgsl (`SplatParams`): the water style's splat pass.
 pub struct SplatParams {
     /// Fluid particles, and workgroups along x of the 2D dispatch.

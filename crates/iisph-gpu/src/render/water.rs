@@ -11,7 +11,6 @@ use super::shared::{begin, begin_compute, pipeline, texture, Depth, COLOR_FORMAT
 use crate::layout::{SplatParams, WATER_TILE, WORKGROUP_SIZE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
-use bytemuck::{Pod, Zeroable};
 use glam::{Mat4, Vec3};
 use iisph_core::Scene;
 
@@ -30,17 +29,7 @@ const MAX_FILTER_RADIUS_PX: f32 = 24.0;
 pub const ABSORPTION: f32 = 16.0;
 const ABSORPTION_2D: f32 = 4.0;
 
-/// The Rust twin of `Water` in shaders/water.wgsl (64 bytes).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
-pub struct WaterUniform {
-    pub screen: [f32; 4],
-    /// The world's up direction in view space; w: a 2D scene's particle plane's eye
-    /// distance (0 in 3D: the planar composite's flag).
-    pub up: [f32; 4],
-    pub smoothing: [f32; 4],
-    pub limits: [f32; 4],
-}
+pub use crate::layout::WaterUniform;
 
 impl WaterUniform {
     /// For `scene` seen through `view` and `proj` in a `width` x `height` image. The
