@@ -1,11 +1,14 @@
-// Billboard sphere impostors drawn straight from the solver's particle buffers.
+// The renderer's shared WGSL: the camera, the billboard sphere impostors the opaque scene
+// draws (the boundary particles, grey, when asked) and its container, and what the styles'
+// compute passes share (spheres.wgsl, water_splat.wgsl: the splat geometry; the colour
+// ramp the fluid is coloured by, speed or pressure over [lo, hi], blue - cyan - yellow -
+// red).
 //
-// One instance per particle, three vertices per instance (one triangle): the vertex
-// stage places a camera-facing triangle around the disc of the particle's radius in view
-// space; the fragment stage cuts the disc, writes the depth of the sphere's front surface
-// (so overlapping spheres intersect correctly under the depth test) and shades it with one
-// directional light. Fluid particles are coloured by speed or pressure through a blue -
-// cyan - yellow - red ramp over [lo, hi]; boundary particles (drawn only when asked) are grey.
+// A billboard is one instance per particle, three vertices per instance (one triangle):
+// the vertex stage places a camera-facing triangle around the disc of the particle's
+// radius in view space; the fragment stage cuts the disc, writes the depth of the sphere's
+// front surface (so overlapping spheres intersect correctly under the depth test) and
+// shades it with one directional light.
 
 struct Camera {
     view: mat4x4<f32>,
@@ -46,6 +49,65 @@ struct Water {
     // and proj[2][2], proj[3][2] (the depth buffer's value of an eye distance).
     limits: vec4<f32>,
 };
+
+// The compute passes that splat particles (water_splat.wgsl, spheres.wgsl). Rust twin:
+// iisph_gpu::layout::SplatParams.
+struct SplatParams {
+    // Fluid particles, and workgroups along x of the 2D dispatch.
+    n: u32,
+    groups_x: u32,
+    // The frame's size, and the water's thickness texels (the frame's over
+    // thickness_down, rounded up).
+    width: u32,
+    height: u32,
+    thickness_width: u32,
+    thickness_height: u32,
+    _pad: vec2<u32>,
+};
+
+// The depth buffer's value (0 near, 1 far) of the view-space point at depth z (< 0).
+fn ndc_depth(z: f32) -> f32 {
+    return (cam.proj[2][2] * z + cam.proj[3][2]) / -z;
+}
+
+// The view-space centre of a fluid particle at `x` for a splat, w = 1; w = 0 where it is
+// not drawn: lost (below cam.hide_below, the grid's bottom), drained (x.w = 2, iisph-gpu's
+// mark), or its centre behind the eye's near plane or past the far one.
+fn splat_centre(x: vec4<f32>) -> vec4<f32> {
+    if x.y < cam.hide_below || x.w == 2.0 {
+        return vec4<f32>(0.0);
+    }
+    let c = (cam.view * vec4<f32>(x.xyz, 1.0)).xyz;
+    let depth = ndc_depth(c.z);
+    if -c.z <= 0.0 || depth < 0.0 || depth > 1.0 {
+        return vec4<f32>(0.0);
+    }
+    return vec4<f32>(c, 1.0);
+}
+
+// The pixels of an image of `size` whose centres (in frame pixels, the frame `frame`
+// pixels large: (i + 0.5) * scale) fall within the disc of `radius` about view point `c`
+// seen from the eye: [lo, hi] inclusive, empty where hi < lo.
+fn pixel_box(c: vec3<f32>, radius: f32, size: vec2<u32>, scale: f32, frame: vec2<f32>) -> vec4<i32> {
+    let focal = vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
+    // Normalised device coordinates of the disc's extent, then frame pixels (y down).
+    let ndc_lo = (c.xy - radius) / -c.z * focal;
+    let ndc_hi = (c.xy + radius) / -c.z * focal;
+    let fx = vec2<f32>(ndc_lo.x + 1.0, ndc_hi.x + 1.0) * 0.5 * frame.x;
+    let fy = vec2<f32>(1.0 - ndc_hi.y, 1.0 - ndc_lo.y) * 0.5 * frame.y;
+    let lo = vec2<i32>(ceil(vec2<f32>(fx.x, fy.x) / scale - 0.5));
+    let hi = vec2<i32>(floor(vec2<f32>(fx.y, fy.y) / scale - 0.5));
+    return vec4<i32>(max(lo, vec2<i32>(0)), min(hi, vec2<i32>(size) - 1));
+}
+
+// The uv (in radii) on the sphere of `radius` about view point `c` of the ray through
+// frame position `f` (pixels of a frame `frame` large): where the ray meets the plane
+// through the centre facing the camera, as the billboards' interpolation gives it.
+fn uv_at(f: vec2<f32>, c: vec3<f32>, radius: f32, frame: vec2<f32>) -> vec2<f32> {
+    let ndc = vec2<f32>(f.x / frame.x * 2.0 - 1.0, 1.0 - f.y / frame.y * 2.0);
+    let ray = ndc / vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
+    return (ray * -c.z - c.xy) / radius;
+}
 
 // The water style's splat buffers (water_splat.wgsl fills them, water.wgsl reads them):
 // thickness in fixed point, THICKNESS_UNITS per particle radius (the prelude's), and the
@@ -122,25 +184,6 @@ fn sphere_billboard(corner: u32, x: vec3<f32>, color: vec3<f32>, radius: f32) ->
 
 fn billboard(corner: u32, x: vec3<f32>, color: vec3<f32>) -> VsOut {
     return sphere_billboard(corner, x, color, cam.radius);
-}
-
-// Fluid particles below `hide_below` (the lost) or marked removed (x.w = 2) are placed
-// outside the clip volume at every corner: no fragment.
-fn hide_lost(out: VsOut, x: vec4<f32>) -> VsOut {
-    var o = out;
-    if x.y < cam.hide_below || x.w == 2.0 {
-        o.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
-    }
-    return o;
-}
-
-@vertex
-fn vs_fluid(@builtin(vertex_index) corner: u32, @location(0) x: vec4<f32>, @location(1) v: vec3<f32>, @location(2) p: f32) -> VsOut {
-    var value = length(v);
-    if cam.color_by == 1u {
-        value = p;
-    }
-    return hide_lost(billboard(corner, x.xyz, ramp((value - cam.lo) / max(cam.hi - cam.lo, 1e-20))), x);
 }
 
 @vertex

@@ -25,7 +25,7 @@
 //    refracted ray where there is none), plus a Blinn-Phong highlight of the light. In
 //    compute (water_composite) into a buffer the renderer copies into its frame, with the
 //    smoothed surface's depth, which the translucent walls are tested against
-//    (water_frame.wgsl).
+//    (frame.wgsl).
 //
 // A 2D scene (water.up.w > 0) is one layer of particles in a plane facing the camera: a
 // sheet of water, not a surface in depth. Its composite takes the thickness of step 1 as
@@ -50,7 +50,7 @@
 @group(0) @binding(4) var scene: texture_2d<f32>;
 // What this pass draws: the frame (the renderer's own, or an image drawn into another
 // view after), and the depth buffer's value of the water's surface at each pixel (1:
-// none), which the translucent walls drawn next are tested against (water_frame.wgsl).
+// none), which the translucent walls drawn next are tested against (frame.wgsl).
 @group(0) @binding(5) var composed: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(6) var<storage, read_write> surface_depth: array<f32>;
 
@@ -105,8 +105,6 @@ struct Composite {
     depth: f32,
 };
 
-// The frame's clear colour (iisph_gpu's BACKGROUND, 26, 28, 33).
-const BACKGROUND: vec3<f32> = vec3<f32>(26.0, 28.0, 33.0) / 255.0;
 
 // The 2D field's outline, the width of its blend, and where the rim's slope ends, as
 // fractions of the full field (one spacing, 2 r). The outline lies about 0.7 spacings out

@@ -25,19 +25,6 @@
 // A pixel's uv on a sphere is where its ray meets the plane through the sphere's centre
 // facing the camera, in radii, as the billboards' interpolation gives it (billboard_at).
 
-// Rust twin: iisph_gpu::layout::SplatParams.
-struct SplatParams {
-    // Fluid particles, and workgroups along x of the 2D dispatch.
-    n: u32,
-    groups_x: u32,
-    // The frame's size, and the thickness target's (ceil of the frame's / thickness_down).
-    width: u32,
-    height: u32,
-    thickness_width: u32,
-    thickness_height: u32,
-    _pad: vec2<u32>,
-};
-
 @group(0) @binding(1) var<uniform> splat: SplatParams;
 @group(0) @binding(2) var<storage, read> x: array<vec4<f32>>;
 // The density (the water style draws it in the pressure's slot), for the spray.
@@ -78,42 +65,10 @@ fn spray_of(density: f32) -> f32 {
     return 1.0 - smoothstep(SPRAY_DENSITY_FULL, SPRAY_DENSITY_NONE, density / cam.rest_density);
 }
 
-// The depth buffer's value (0 near, 1 far) of the view-space point at depth z (< 0).
-fn ndc_depth(z: f32) -> f32 {
-    return (cam.proj[2][2] * z + cam.proj[3][2]) / -z;
-}
-
 // The opaque scene's depth at frame pixel `p` (clamped to the frame).
 fn opaque_at(p: vec2<i32>) -> f32 {
     let q = clamp(p, vec2<i32>(0), vec2<i32>(i32(splat.width), i32(splat.height)) - 1);
     return textureLoad(opaque, q, 0);
-}
-
-// The pixels of an image of `size` whose centres (in frame pixels: (i + 0.5) * scale)
-// fall within the disc of `radius` about view point `c` seen from the eye: [lo, hi]
-// inclusive, empty where hi < lo. `distance` is -c.z.
-fn pixel_box(c: vec3<f32>, distance: f32, radius: f32, size: vec2<u32>, scale: f32) -> vec4<i32> {
-    let focal = vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
-    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
-    // Normalised device coordinates of the disc's extent, then frame pixels (y down).
-    let ndc_lo = (c.xy - radius) / distance * focal;
-    let ndc_hi = (c.xy + radius) / distance * focal;
-    let fx = vec2<f32>(ndc_lo.x + 1.0, ndc_hi.x + 1.0) * 0.5 * frame.x;
-    let fy = vec2<f32>(1.0 - ndc_hi.y, 1.0 - ndc_lo.y) * 0.5 * frame.y;
-    // Pixel i's centre lies at (i + 0.5) * scale.
-    let lo = vec2<i32>(ceil(vec2<f32>(fx.x, fy.x) / scale - 0.5));
-    let hi = vec2<i32>(floor(vec2<f32>(fx.y, fy.y) / scale - 0.5));
-    let last = vec2<i32>(size) - 1;
-    return vec4<i32>(max(lo, vec2<i32>(0)), min(hi, last));
-}
-
-// The uv (in radii) on the sphere of `radius` about view point `c` of the ray through
-// frame position `f` (pixels), `distance` = -c.z.
-fn uv_at(f: vec2<f32>, c: vec3<f32>, distance: f32, radius: f32) -> vec2<f32> {
-    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
-    let ndc = vec2<f32>(f.x / frame.x * 2.0 - 1.0, 1.0 - f.y / frame.y * 2.0);
-    let ray = ndc / vec2<f32>(cam.proj[0][0], cam.proj[1][1]);
-    return (ray * distance - c.xy) / radius;
 }
 
 // Both sums emptied before the splat, a thread per word (a dispatch in the splat's compute
@@ -135,20 +90,15 @@ fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
     if i >= splat.n {
         return;
     }
-    let xi = x[i];
-    // The lost (below the grid) and the drained (w = 2) are not drawn (hide_lost).
-    if xi.y < cam.hide_below || xi.w == 2.0 {
+    let centre = splat_centre(x[i]);
+    if centre.w == 0.0 {
         return;
     }
-    let c = (cam.view * vec4<f32>(xi.xyz, 1.0)).xyz;
-    let distance = -c.z;
-    // The depth of the plane through the centre facing the camera (the thickness splat's
-    // billboard); behind the eye's near plane or past the far one it is clipped, as the
-    // draws clipped it.
+    let c = centre.xyz;
+    // The depth of the plane through the centre facing the camera: the thickness splat's
+    // billboard.
     let centre_depth = ndc_depth(c.z);
-    if distance <= 0.0 || centre_depth < 0.0 || centre_depth > 1.0 {
-        return;
-    }
+    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
 
     // Step 1, at the thickness target's resolution.
     let spread = thickness_spread();
@@ -157,11 +107,11 @@ fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
     let units = THICKNESS_UNITS / cam.radius;
     let spray = spray_of(rho[i]);
     let down = cam.thickness_down;
-    let tbox = pixel_box(c, distance, spread, vec2<u32>(splat.thickness_width, splat.thickness_height), down);
+    let tbox = pixel_box(c, spread, vec2<u32>(splat.thickness_width, splat.thickness_height), down, frame);
     for (var ty = tbox.y; ty <= tbox.w; ty++) {
         for (var tx = tbox.x; tx <= tbox.z; tx++) {
             let f = (vec2<f32>(f32(tx), f32(ty)) + 0.5) * down;
-            let uv = uv_at(f, c, distance, spread);
+            let uv = uv_at(f, c, spread, frame);
             let r2 = dot(uv, uv);
             // Behind the opaque scene at the frame pixel under this texel: no water there.
             if r2 > 1.0 || centre_depth >= opaque_at(vec2<i32>(f)) {
@@ -176,10 +126,10 @@ fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
 
     // Step 2, at the frame's resolution.
     let radius = cam.depth_splat * cam.radius;
-    let dbox = pixel_box(c, distance, radius, vec2<u32>(splat.width, splat.height), 1.0);
+    let dbox = pixel_box(c, radius, vec2<u32>(splat.width, splat.height), 1.0, frame);
     for (var py = dbox.y; py <= dbox.w; py++) {
         for (var px = dbox.x; px <= dbox.z; px++) {
-            let uv = uv_at(vec2<f32>(f32(px), f32(py)) + 0.5, c, distance, radius);
+            let uv = uv_at(vec2<f32>(f32(px), f32(py)) + 0.5, c, radius, frame);
             let r2 = dot(uv, uv);
             if r2 > 1.0 {
                 continue;

@@ -16,6 +16,10 @@ pub const MOVING_HEADER: u32 = 8;
 
 /// Threads per workgroup of every particle pass and reduction.
 pub const WORKGROUP_SIZE: u32 = 256;
+/// The renderer's clear colour, also what tests take for "no particle here" (the shaders'
+/// BACKGROUND, from the prelude).
+pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
+
 /// The side of the square workgroups of the water style's per-pixel passes.
 pub const WATER_TILE: u32 = 16;
 /// The water style's thickness sums are fixed point, this many units a particle radius

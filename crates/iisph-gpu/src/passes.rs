@@ -140,6 +140,27 @@ pipelines! {
     water_smooth_x: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
     /// The same along y.
     water_smooth_y: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
+    /// The spheres style's visibility buffer emptied, a thread per pixel (the renderer's;
+    /// each of its four entry points binds the same list and uses part of it).
+    spheres_clear: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+    ];
+    /// Each pixel's nearest sphere surface, a thread per fluid particle.
+    spheres_depth: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+    ];
+    /// The particle whose surface that is, a thread per fluid particle.
+    spheres_id: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+    ];
+    /// Its shading over the opaque scene, and the surface's depth, a thread per pixel.
+    spheres_shade: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+    ];
     /// The water's colour over the opaque scene, and its surface's depth, a thread per pixel.
     water_composite: "water.wgsl" [
         cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, thickness_sum: Read U32, scene: Read Texture,

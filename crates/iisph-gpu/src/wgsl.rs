@@ -67,6 +67,8 @@ pub fn prelude() -> String {
         ("A_II_LIMIT", iisph_core::passes::A_II_LIMIT),
         ("THICKNESS_UNITS", crate::layout::THICKNESS_UNITS),
     ];
+    let [r, g, b, _] = crate::layout::BACKGROUND;
+    writeln!(s, "const BACKGROUND: vec3<f32> = vec3<f32>({r}.0, {g}.0, {b}.0) / 255.0;").unwrap();
     for (name, value) in f32s {
         // Rust's shortest round-trip decimal, as an f32 literal: the same value.
         writeln!(s, "const {name}: f32 = {value:?}f;").unwrap();

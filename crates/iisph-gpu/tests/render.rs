@@ -52,11 +52,11 @@ fn water_uniform_matches_the_wgsl_layout() {
     );
 }
 
-/// The water shader's clear colour over the open background is the renderer's.
+/// The shaders' clear colour over the open background (the prelude's) is the renderer's.
 #[test]
 fn water_background_matches_the_renderers() {
-    let wgsl = include_str!("../../../shaders/water.wgsl");
-    let line = wgsl.lines().find(|l| l.starts_with("const BACKGROUND")).expect("water.wgsl declares BACKGROUND");
+    let wgsl = iisph_gpu::shader_source("water.wgsl");
+    let line = wgsl.lines().find(|l| l.starts_with("const BACKGROUND")).expect("the prelude declares BACKGROUND");
     let inside = &line[line.find("vec3<f32>(").expect("a vec3") + 10..];
     let rgb: Vec<u8> = inside[..inside.find(')').unwrap()].split(',').map(|v| v.trim().parse::<f32>().unwrap() as u8).collect();
     assert_eq!(rgb, BACKGROUND[..3], "{line}");

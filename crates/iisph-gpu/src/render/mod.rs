@@ -6,16 +6,20 @@
 //! backends upload their arrays first. Each frame is drawn into an RGBA8 texture with a
 //! 32-bit depth buffer, and [`Renderer::read_image`] copies it back for a PNG.
 
+mod frame;
 mod shared;
+mod spheres;
 pub(crate) mod water;
 
 use crate::timer::Timer;
 use crate::{Error, GpuContext, GpuSimulation};
 use bytemuck::{Pod, Zeroable};
+use frame::Frame;
 use glam::{Mat4, Vec3};
 use iisph_core::scene::Pose;
 use iisph_core::Scene;
 use shared::{begin, pipeline, texture, Depth, COLOR_FORMAT, DEPTH_FORMAT};
+use spheres::Spheres;
 use std::time::Instant;
 use water::{EyeDepth, Water, WaterUniform};
 
@@ -146,8 +150,7 @@ pub enum Particles<'a> {
     Cpu { x: &'a [Vec3], v: &'a [Vec3], p: &'a [f32], boundary: &'a [Vec3] },
 }
 
-/// The clear colour, also what tests take for "no particle here".
-pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
+pub use crate::layout::BACKGROUND;
 
 /// A vertex of the container's triangles (`vs_solid` in shaders/billboard.wgsl).
 #[repr(C)]
@@ -262,11 +265,10 @@ struct Uploads {
 /// An offscreen billboard renderer on one device.
 pub struct Renderer {
     settings: RenderSettings,
-    fluid: wgpu::RenderPipeline,
+    /// The opaque scene's pipelines: the boundary particles and the container's opaque
+    /// triangles (the translucent ones are drawn by the style's frame, render/frame.rs).
     boundary: wgpu::RenderPipeline,
-    /// The container's opaque and translucent triangles.
     solid: wgpu::RenderPipeline,
-    glass: wgpu::RenderPipeline,
     /// The container's vertices (built from the scene at the first render) and how many of
     /// them are solid, then translucent.
     container: Option<(wgpu::Buffer, u32, u32)>,
@@ -277,8 +279,9 @@ pub struct Renderer {
     color_view: wgpu::TextureView,
     uploads: Option<Uploads>,
     cpu_boundary: Option<(wgpu::Buffer, u32)>,
-    /// The water style's targets and pipelines (None in the spheres style).
+    /// The style's passes: the water's, or the spheres' (one of the two).
     water: Option<Water>,
+    spheres: Option<Spheres>,
     /// Eye and target replacing the scene camera's (the viewer's orbit camera).
     camera_override: Option<(Vec3, Vec3)>,
     /// The simulated time of the next frame, s, where the moving obstacles are drawn
@@ -336,29 +339,20 @@ impl Renderer {
         let instance = |stride, attributes| {
             Some(wgpu::VertexBufferLayout { array_stride: stride, step_mode: wgpu::VertexStepMode::Instance, attributes })
         };
-        // x is vec4 (w: the flying/lost mark), v a packed vec3 (crates/iisph-gpu/src/buffers.rs).
+        // x is vec4 (w: the flying/lost mark; crates/iisph-gpu/src/buffers.rs).
         let a0 = [vec4(0)];
-        let a1 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32x3, offset: 0, shader_location: 1 }];
-        let a2 = [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32, offset: 0, shader_location: 2 }];
-        let fluid_buffers = [instance(16, &a0[..]), instance(12, &a1[..]), instance(4, &a2[..])];
         let boundary_buffers = [instance(16, &a0[..])];
-        let draw = |vs, buffers, fs, topology, depth, blend| {
-            pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, depth, (settings.format, blend))
-        };
-        // The water style draws its opaque scene into an RGBA8 target of its own.
-        let opaque_format = if settings.style == Style::Water { COLOR_FORMAT } else { settings.format };
+        // Both styles draw the opaque scene into an RGBA8 target of their own.
         let draw_opaque = |vs, buffers, fs, topology| {
-            pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, Depth::Write, (opaque_format, None))
+            pipeline(dev, &pipeline_layout, &module, (vs, buffers), fs, topology, Depth::Write, (COLOR_FORMAT, None))
         };
         let strip = wgpu::PrimitiveTopology::TriangleStrip;
-        let fluid = draw("vs_fluid", &fluid_buffers, "fs_sphere", strip, Depth::Write, None);
         let boundary = draw_opaque("vs_boundary", &boundary_buffers, "fs_sphere", strip);
         let solid_attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
         let solid_buffers =
             [Some(wgpu::VertexBufferLayout { array_stride: 40, step_mode: wgpu::VertexStepMode::Vertex, attributes: &solid_attributes })];
         let list = wgpu::PrimitiveTopology::TriangleList;
         let solid = draw_opaque("vs_solid", &solid_buffers, "fs_solid", list);
-        let glass = draw("vs_solid", &solid_buffers, "fs_solid", list, Depth::Test, Some(wgpu::BlendState::ALPHA_BLENDING));
         let camera = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("camera"),
             size: std::mem::size_of::<CameraUniform>() as u64,
@@ -371,26 +365,23 @@ impl Renderer {
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera.as_entire_binding() }],
         });
         let size = (settings.width, settings.height);
-        // The water style's composite writes an RGBA8 frame itself.
-        let water_writes = settings.style == Style::Water && settings.format == COLOR_FORMAT;
-        let storage = if water_writes { wgpu::TextureUsages::STORAGE_BINDING } else { wgpu::TextureUsages::empty() };
+        // The styles' last compute pass writes an RGBA8 frame itself.
+        let writes = settings.format == COLOR_FORMAT;
+        let storage = if writes { wgpu::TextureUsages::STORAGE_BINDING } else { wgpu::TextureUsages::empty() };
         let color =
             texture(dev, "frame", settings.format, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | storage);
         let color_view = color.create_view(&Default::default());
-        // Also read by the water's splats (their occlusion by the opaque scene).
+        // Also read by the styles' splats (their occlusion by the opaque scene).
         let depth =
             texture(dev, "depth", DEPTH_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING);
         let depth_view = depth.create_view(&Default::default());
-        let water = (settings.style == Style::Water).then(|| {
-            let frame = water_writes.then_some(&color_view);
-            Water::new(ctx, (&layout, &camera), (settings.format, size, frame), &depth_view, &solid_buffers)
-        });
+        let frame = (settings.format, size, writes.then_some(&color_view));
+        let water = (settings.style == Style::Water).then(|| Water::new(ctx, (&layout, &camera), frame, &depth_view, &solid_buffers));
+        let spheres = (settings.style == Style::Spheres).then(|| Spheres::new(ctx, &layout, frame, &depth_view, &solid_buffers));
         Ok(Self {
             settings,
-            fluid,
             boundary,
             solid,
-            glass,
             container: None,
             camera,
             group,
@@ -400,6 +391,7 @@ impl Renderer {
             uploads: None,
             cpu_boundary: None,
             water,
+            spheres,
             camera_override: None,
             time: 0.0,
             bodies: Vec::new(),
@@ -531,23 +523,6 @@ impl Renderer {
                 ((&u.x, &u.v, &u.p, x.len() as u32), self.cpu_boundary.as_ref().map(|(b, n)| (b, *n)))
             }
         };
-        let draw_fluid = |pass: &mut wgpu::RenderPass, pipeline: &wgpu::RenderPipeline| {
-            let (x, v, p, n) = fluid;
-            if n > 0 {
-                pass.set_pipeline(pipeline);
-                pass.set_vertex_buffer(0, x.slice(..16 * n as u64));
-                pass.set_vertex_buffer(1, v.slice(..12 * n as u64));
-                pass.set_vertex_buffer(2, p.slice(..4 * n as u64));
-                pass.draw(0..3, 0..n);
-            }
-        };
-        let draw_glass = |pass: &mut wgpu::RenderPass| {
-            if let Some((buffer, n_solid, n_glass)) = container.filter(|c| c.2 > 0) {
-                pass.set_pipeline(&self.glass);
-                pass.set_vertex_buffer(0, buffer.slice(..));
-                pass.draw(*n_solid..n_solid + n_glass, 0..1);
-            }
-        };
         let draw_opaque = |pass: &mut wgpu::RenderPass| {
             if let Some((buffer, n_solid, _)) = container.filter(|c| c.1 > 0) {
                 pass.set_pipeline(&self.solid);
@@ -562,42 +537,37 @@ impl Renderer {
                 }
             }
         };
-        let frame = target.unwrap_or(&self.color_view);
-        let background =
-            wgpu::Color { r: BACKGROUND[0] as f64 / 255.0, g: BACKGROUND[1] as f64 / 255.0, b: BACKGROUND[2] as f64 / 255.0, a: 1.0 };
+        let view = target.unwrap_or(&self.color_view);
+        let frame = if target.is_some() { Frame::View(view) } else { Frame::Own(view) };
+        // The opaque scene's target is cleared with alpha 0, which marks "nothing" (the
+        // frame's clear colour lies behind).
+        let [r, g, b, _] = BACKGROUND.map(|c| c as f64 / 255.0);
+        let clear = wgpu::Color { r, g, b, a: 0.0 };
+        let scene_view = match (&self.water, &self.spheres) {
+            (Some(w), _) => w.scene_view(),
+            (_, Some(s)) => s.scene_view(),
+            (None, None) => unreachable!("a renderer has one style"),
+        };
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
         {
-            // The opaque scene with the spheres and the walls, into the frame; for water,
-            // the opaque scene alone, into what is seen through the water.
-            // (The water's scene image is cleared with alpha 0, which marks "nothing".)
-            let (opaque, clear) = match &self.water {
-                None => (frame, background),
-                Some(w) => (w.scene_view(), wgpu::Color { a: 0.0, ..background }),
-            };
+            let target = (scene_view, wgpu::LoadOp::Clear(clear));
             let mut pass = begin(
                 (&mut encoder, self.timer.as_ref()),
                 "opaque",
-                opaque,
-                wgpu::LoadOp::Clear(clear),
+                target.0,
+                target.1,
                 Some((&self.depth_view, wgpu::LoadOp::Clear(1.0))),
             );
             pass.set_bind_group(0, &self.group, &[]);
             draw_opaque(&mut pass);
-            if self.water.is_none() {
-                draw_fluid(&mut pass, &self.fluid);
-                draw_glass(&mut pass);
-            }
         }
+        let container = container.map(|(b, n_solid, n_glass)| (b, *n_solid, *n_glass));
+        let passes = (ctx, &mut encoder, self.timer.as_ref());
+        let camera = (&self.camera, &self.group);
         if let Some(water) = &self.water {
-            let frame = if target.is_some() { water::Frame::View(frame) } else { water::Frame::Own(frame) };
-            water.encode(
-                (ctx, &mut encoder, self.timer.as_ref()),
-                self.thickness_down,
-                (&self.camera, &self.group),
-                (&self.depth_view, frame),
-                (fluid.0, fluid.2, fluid.3),
-                container.map(|(b, n_solid, n_glass)| (b, *n_solid, *n_glass)),
-            );
+            water.encode(passes, self.thickness_down, camera, (&self.depth_view, frame), (fluid.0, fluid.2, fluid.3), container);
+        } else if let Some(spheres) = &self.spheres {
+            spheres.encode(passes, camera, (&self.depth_view, frame), fluid, container);
         }
         if let Some(timer) = &self.timer {
             timer.resolve(&mut encoder);
@@ -643,12 +613,11 @@ impl Renderer {
         }
         if let Some(water) = &self.water {
             let (view, proj) = self.view_proj(scene);
-            let n = match particles {
-                Particles::Gpu(sim) => sim.render_buffers().n,
-                Particles::Cpu { x, .. } => x.len() as u32,
-            };
             let uniform = WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height);
-            water.write_uniforms(ctx, &uniform, n, self.thickness_down);
+            water.write_uniforms(ctx, &uniform, fluid_count(particles), self.thickness_down);
+        }
+        if let Some(spheres) = &self.spheres {
+            spheres.write_uniform(ctx, fluid_count(particles));
         }
         Ok(())
     }
@@ -734,6 +703,14 @@ impl Renderer {
         let metres = self.radius / crate::layout::THICKNESS_UNITS;
         let texel = |k: usize| [sums[2 * k] as f32 * metres, sums[2 * k + 1] as f32 * metres];
         Ok(Some((0..w * h).map(|k| texel((k / w / down) * tw as usize + (k % w) / down)).collect()))
+    }
+}
+
+/// How many fluid particles `particles` draws.
+fn fluid_count(particles: &Particles) -> u32 {
+    match particles {
+        Particles::Gpu(sim) => sim.render_buffers().n,
+        Particles::Cpu { x, .. } => x.len() as u32,
     }
 }
 

@@ -2,7 +2,9 @@
 //! how a pipeline meets the depth buffer, and the pipeline, texture and render-pass
 //! builders.
 
+use crate::layout::WORKGROUP_SIZE;
 use crate::timer::Timer;
+use crate::GpuContext;
 
 pub(crate) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -73,6 +75,29 @@ pub(crate) fn texture(
         usage,
         view_formats: &[],
     })
+}
+
+/// One offscreen target of the settings' size, drawn into and read by later passes.
+pub(crate) fn target(
+    dev: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    size: (u32, u32),
+    usage: wgpu::TextureUsages,
+) -> (wgpu::Texture, wgpu::TextureView) {
+    let texture = texture(dev, label, format, size, usage | wgpu::TextureUsages::TEXTURE_BINDING);
+    let view = texture.create_view(&Default::default());
+    (texture, view)
+}
+
+/// A buffer at `binding` of a fragment stage's group.
+pub(crate) fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    }
 }
 
 /// A render pass into `color` (loaded or cleared), with a depth buffer (loaded or cleared,
@@ -165,4 +190,11 @@ impl<P: CountedPass> Drop for Counted<P> {
             self.pass.end_count();
         }
     }
+}
+
+/// The 2D dispatch of one thread per fluid particle (WORKGROUP_SIZE a group) for `n`.
+pub(crate) fn particle_groups(ctx: &GpuContext, n: u32) -> (u32, u32) {
+    let blocks = n.div_ceil(WORKGROUP_SIZE).max(1);
+    let x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
+    (x, blocks.div_ceil(x))
 }

@@ -7,8 +7,9 @@
 //! units of a GH100 chip, and 2.6 ms with the splats and the smoothing in compute
 //! (BENCHMARKS.md, "Where the water style's time goes").
 
-use super::shared::{begin, begin_compute, pipeline, texture, Depth, COLOR_FORMAT};
-use crate::layout::{SplatParams, WATER_TILE, WORKGROUP_SIZE};
+use super::frame::{ComputeFrame, Frame};
+use super::shared::{begin_compute, particle_groups};
+use crate::layout::{SplatParams, WATER_TILE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
 use glam::{Mat4, Vec3};
@@ -66,19 +67,6 @@ pub(crate) fn thickness_down(scene: &Scene) -> u32 {
     }
 }
 
-/// One offscreen target of the settings' size, drawn into and read by later passes.
-fn target(
-    dev: &wgpu::Device,
-    label: &str,
-    format: wgpu::TextureFormat,
-    size: (u32, u32),
-    usage: wgpu::TextureUsages,
-) -> (wgpu::Texture, wgpu::TextureView) {
-    let texture = texture(dev, label, format, size, usage | wgpu::TextureUsages::TEXTURE_BINDING);
-    let view = texture.create_view(&Default::default());
-    (texture, view)
-}
-
 /// Which eye-depth image [`crate::Renderer::read_eye_depth`] copies back.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EyeDepth {
@@ -90,8 +78,8 @@ pub enum EyeDepth {
 
 pub(crate) struct Water {
     uniform: wgpu::Buffer,
-    /// The opaque scene, drawn into an RGBA8 target the composite reads.
-    scene: wgpu::TextureView,
+    /// The opaque scene's target, the frame the composite writes, the translucent walls.
+    frame: ComputeFrame,
     /// The smoothed eye depth, one f32 per pixel row by row (the splat's nearest surfaces
     /// are `depth_keys`, resolved in place; the x-smoothed a buffer the bind groups hold).
     smooth: wgpu::Buffer,
@@ -111,24 +99,12 @@ pub(crate) struct Water {
     composite: Pipeline,
     into_frame: Option<wgpu::BindGroup>,
     into_composed: wgpu::BindGroup,
-    /// shaders/water_frame.wgsl: the composed frame drawn into a frame it cannot be copied
-    /// into, the translucent walls over it, and their group 1.
-    blit: wgpu::RenderPipeline,
-    glass: wgpu::RenderPipeline,
-    frame_group: wgpu::BindGroup,
     /// The frame's size, pixels.
     size: (u32, u32),
 }
 
 /// Where [`Water::encode`] finds the fluid: positions, densities (the spray) and count.
 pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, u32);
-
-/// Where [`Water::encode`] draws: the renderer's own RGBA8 frame (the composite writes
-/// it), or another view (the composed image drawn into it).
-pub(crate) enum Frame<'a> {
-    Own(&'a wgpu::TextureView),
-    View(&'a wgpu::TextureView),
-}
 
 impl Water {
     /// `camera_layout` is group 0 of the render passes and `camera` its uniform (the
@@ -150,8 +126,7 @@ impl Water {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let (_, scene) = target(dev, "water scene", COLOR_FORMAT, size, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let (_, composed) = target(dev, "water frame", COLOR_FORMAT, size, wgpu::TextureUsages::STORAGE_BINDING);
+        let compute_frame = ComputeFrame::new(ctx, camera_layout, (format, size, frame), solid_buffers);
         let storage = |label, bytes: u64, usage| {
             dev.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: bytes.max(4), usage, mapped_at_creation: false })
         };
@@ -162,7 +137,6 @@ impl Water {
         let temp = storage("water depth (x smoothed)", 4 * pixels, read_back);
         let smooth = storage("water depth (smoothed)", 4 * pixels, read_back);
         let thickness_sum = storage("water thickness sums", 8 * pixels, read_back);
-        let surface_depth = storage("water surface depth", 4 * pixels, written);
         let splat_params =
             storage("water splat", std::mem::size_of::<SplatParams>() as u64, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         // The resolve in place (its input slot bound to a buffer it does not touch), then
@@ -186,47 +160,14 @@ impl Water {
             let buffers = [camera, &uniform, &smooth, &thickness_sum];
             let mut resources: Vec<wgpu::BindingResource> = buffers.iter().map(|b| b.as_entire_binding()).collect();
             resources.extend([
-                wgpu::BindingResource::TextureView(&scene),
+                wgpu::BindingResource::TextureView(compute_frame.scene_view()),
                 wgpu::BindingResource::TextureView(out),
-                surface_depth.as_entire_binding(),
+                compute_frame.surface_depth().as_entire_binding(),
             ]);
             composite.bind_resources(ctx, &resources, &[1, 1, pixels, 2 * pixels, 0, 0, pixels])
         };
-        let (into_frame, into_composed) = (frame.map(composite_into), composite_into(&composed));
-        let frame_layout = dev.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("water frame"),
-            entries: &[
-                buffer_entry(0, wgpu::BufferBindingType::Uniform),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                buffer_entry(2, wgpu::BufferBindingType::Storage { read_only: true }),
-            ],
-        });
-        let frame_group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("water frame"),
-            layout: &frame_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: wgpu::BindingResource::TextureView(&composed) },
-                wgpu::BindGroupEntry { binding: 2, resource: surface_depth.as_entire_binding() },
-            ],
-        });
-        let frame_pipeline_layout = dev.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("water frame"),
-            bind_group_layouts: &[Some(camera_layout), Some(&frame_layout)],
-            immediate_size: 0,
-        });
-        let module = crate::wgsl::pass_module(ctx, "water_frame.wgsl");
-        let list = wgpu::PrimitiveTopology::TriangleList;
-        let blending = Some(wgpu::BlendState::ALPHA_BLENDING);
+        let (own, composed) = compute_frame.outputs();
+        let (into_frame, into_composed) = (own.map(composite_into), composite_into(composed));
         Self {
             clear: Pipeline::new(ctx, crate::passes::pipeline("water_clear")),
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
@@ -237,21 +178,9 @@ impl Water {
             composite,
             into_frame,
             into_composed,
-            blit: pipeline(dev, &frame_pipeline_layout, &module, ("vs_screen", &[]), "fs_blit", list, Depth::Ignore, (format, None)),
-            glass: pipeline(
-                dev,
-                &frame_pipeline_layout,
-                &module,
-                ("vs_solid", solid_buffers),
-                "fs_glass",
-                list,
-                Depth::Test,
-                (format, blending),
-            ),
-            frame_group,
+            frame: compute_frame,
             size,
             uniform,
-            scene,
             smooth,
             smoothing,
         }
@@ -259,7 +188,7 @@ impl Water {
 
     /// Where the renderer draws the opaque scene in this style (an RGBA8 target).
     pub(crate) fn scene_view(&self) -> &wgpu::TextureView {
-        &self.scene
+        self.frame.scene_view()
     }
 
     /// The thickness sums (step 1: metres of water along each texel's ray, then the
@@ -344,49 +273,16 @@ impl Water {
                 cp.dispatch_workgroups(tiles.0, tiles.1, 1);
             }
         }
-        let (view, blit) = match (frame, &self.into_frame) {
-            (Frame::Own(view), Some(group)) => ((view, group), false),
-            (Frame::Own(view) | Frame::View(view), _) => ((view, &self.into_composed), true),
+        let group = match (&self.into_frame, self.frame.composes(&frame)) {
+            (Some(group), false) => group,
+            _ => &self.into_composed,
         };
         {
             let mut cp = begin_compute((&mut *encoder, timer), "water composite");
             cp.set_pipeline(&self.composite.pipeline);
-            cp.set_bind_group(0, view.1, &[]);
+            cp.set_bind_group(0, group, &[]);
             cp.dispatch_workgroups(tiles.0, tiles.1, 1);
         }
-        let glass = container.filter(|c| c.2 > 0);
-        if !blit && glass.is_none() {
-            return;
-        }
-        let view = view.0;
-        let mut pass = begin((&mut *encoder, timer), "water frame", view, wgpu::LoadOp::Load, Some((depth, wgpu::LoadOp::Load)));
-        pass.set_bind_group(0, camera_group, &[]);
-        pass.set_bind_group(1, &self.frame_group, &[]);
-        if blit {
-            pass.set_pipeline(&self.blit);
-            pass.draw(0..3, 0..1);
-        }
-        if let Some((buffer, first, count)) = glass {
-            pass.set_pipeline(&self.glass);
-            pass.set_vertex_buffer(0, buffer.slice(..));
-            pass.draw(first..first + count, 0..1);
-        }
-    }
-}
-
-/// The 2D dispatch of one thread per fluid particle (WORKGROUP_SIZE a group) for `n`.
-fn particle_groups(ctx: &GpuContext, n: u32) -> (u32, u32) {
-    let blocks = n.div_ceil(WORKGROUP_SIZE).max(1);
-    let x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
-    (x, blocks.div_ceil(x))
-}
-
-/// A buffer at `binding` of a fragment stage's group.
-fn buffer_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::FRAGMENT,
-        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset: false, min_binding_size: None },
-        count: None,
+        self.frame.finish((encoder, timer), (camera_group, depth), frame, container);
     }
 }
