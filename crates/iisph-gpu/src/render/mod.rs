@@ -1,10 +1,15 @@
-//! Offscreen rendering of the particles: billboard spheres (shaders/billboard.wgsl) or
-//! screen-space water built on them (shaders/water.wgsl, crates/iisph-gpu/src/water.rs).
+//! Offscreen rendering of the particles: shaded spheres (shaders/spheres.wgsl,
+//! render/spheres.rs) or screen-space water (shaders/water.wgsl, render/water.rs).
 //!
-//! The GPU backend is drawn from the solver's own position, velocity and pressure buffers
-//! (bound as instance vertex buffers: no copy, no CPU round trip), in both styles; the CPU
-//! backends upload their arrays first. Each frame is drawn into an RGBA8 texture with a
-//! 32-bit depth buffer, and [`Renderer::read_image`] copies it back for a PNG.
+//! A frame is an opaque pass (the container and, when asked, the boundary particles, drawn
+//! as billboards by shaders/billboard.wgsl into an RGBA8 target with a 32-bit depth buffer),
+//! then the style's compute passes, which read the fluid from the GPU solver's own position,
+//! velocity and pressure (or density) buffers in place (no copy, no CPU round trip; the CPU
+//! backends upload their arrays first) and write the frame, then the translucent walls
+//! (render/frame.rs). [`Renderer::read_image`] copies the frame back for a PNG. The fluid
+//! is not drawn by the rasteriser: on a GH100 chip (H100, H200), whose graphics-capable
+//! units are few, the instanced draws took 5.8 ms (spheres) and 17 ms (water) at 1M
+//! particles and 1920 x 1080, the compute passes 0.9 and 1.4 ms (BENCHMARKS.md).
 
 mod frame;
 mod shared;
