@@ -182,10 +182,10 @@ pub struct CameraUniform {
     /// diagonal half-gap is 0.71 spacings = 1.41 r).
     pub depth_splat: f32,
     /// kg/m^3: the water style's spray is where a particle's density is a small fraction
-    /// of it (shaders/water.wgsl, `spray_of`).
+    /// of it (shaders/water_splat.wgsl, `spray_of`).
     pub rest_density: f32,
-    /// The water style's thickness splats are drawn at 1 / this of the frame's resolution,
-    /// into the top-left of their target (the renderer's `water::thickness_down`).
+    /// The water style's thickness is splatted at 1 / this of the frame's resolution (the
+    /// renderer's `water::thickness_down`).
     pub thickness_down: f32,
 }
 

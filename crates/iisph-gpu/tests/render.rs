@@ -150,8 +150,7 @@ fn the_depth_test_decides_overlaps() {
 }
 
 /// The GPU solver drawn from its own buffers equals its state read back and uploaded,
-/// pixel for pixel in the spheres style and to the last bit of colour in the water style,
-/// with and without the boundary.
+/// pixel for pixel in both styles, with and without the boundary.
 #[test]
 fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
     let Some(ctx) = context() else { return };
@@ -175,17 +174,13 @@ fn gpu_buffers_drawn_in_place_equal_the_uploaded_state() {
         let drawn = in_place.pixels().filter(|p| p.0 != BACKGROUND).count();
         eprintln!("{style:?}, boundary shown: {show_boundary}: {drawn} pixels drawn, render {ms:.2} ms");
         assert!(drawn > 1000, "only {drawn} pixels drawn");
-        // The uploaded state is in scene order, the GPU's buffers in sorted order: the
-        // spheres' depth test makes the order irrelevant, the water's thickness is an
-        // additive sum of half floats whose rounding depends on it, so a pixel of water
-        // may differ in its last colour bit (at most one level of 255), never more.
+        // The uploaded state is in scene order, the GPU's buffers in sorted order: each
+        // pixel's nearest surface (an atomic max), its particle (the lowest index of equal
+        // surfaces, which on this lattice are none) and the water's fixed-point thickness
+        // sums (integer adds) do not depend on the order, so the frames are the same.
         let differing = in_place.pixels().zip(uploaded.pixels()).filter(|(a, b)| a != b).count();
-        let worst = in_place.pixels().zip(uploaded.pixels()).flat_map(|(a, b)| (0..4).map(move |c| a.0[c].abs_diff(b.0[c]))).max();
-        eprintln!("  {differing} pixels differ, by at most {worst:?} levels");
-        match style {
-            Style::Spheres => assert_eq!(differing, 0, "{differing} pixels differ between in-place and uploaded draws"),
-            Style::Water => assert!(worst <= Some(1), "in-place and uploaded water differ by {worst:?} levels"),
-        }
+        eprintln!("  {differing} pixels differ");
+        assert_eq!(differing, 0, "{style:?}: {differing} pixels differ between in-place and uploaded frames");
     }
 }
 
