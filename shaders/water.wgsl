@@ -23,9 +23,9 @@
 //    water displaced by the normal (refraction-like) and tinted by Beer-Lambert
 //    absorption over the thickness (behind: the opaque scene, or the sky along the
 //    refracted ray where there is none), plus a Blinn-Phong highlight of the light. In
-//    compute (water_composite) into a buffer the renderer copies into its frame, with the
-//    smoothed surface's depth, which the translucent walls are tested against
-//    (frame.wgsl).
+//    compute (water_composite), into the renderer's frame (or an image then drawn into
+//    another view), with the smoothed surface's depth, which the translucent walls are
+//    tested against (frame.wgsl).
 //
 // A 2D scene (water.up.w > 0) is one layer of particles in a plane facing the camera: a
 // sheet of water, not a surface in depth. Its composite takes the thickness of step 1 as
