@@ -12,6 +12,12 @@
 //    ramp of its speed or pressure, one directional light) over the opaque scene, and
 //    writes its surface's depth for the translucent walls (frame.wgsl).
 //
+// A thread walks all of its particle's pixels. On lavapipe (llvmpipe) a shader invocation's
+// loops stop after 65 535 iterations in all, so a particle covering more than that (a
+// close-up: the camera inside the water) is drawn only in its top rows there; NVIDIA's
+// driver draws it whole (H200, 2026-12-24). Handing such particles to whole workgroups
+// would lift that and even out the threads' work; not done yet.
+//
 // Why: on an H100 at 1M particles the instanced draw took 5.83 ms at 1920 x 1080, and 5.1
 // at a field of view of 120 degrees with 17 times fewer fragments: it waited on the
 // graphics-capable units, few on a GH100 chip, as the water style's draws did

@@ -22,6 +22,10 @@
 // 2. depth: the eye distance of the sphere of cam.depth_splat radii's front surface, where
 //    it is in front of the opaque scene, kept if nearer than what the pixel holds.
 //
+// A thread walks all of its particle's pixels: on lavapipe, whose loops stop after 65 535
+// iterations in all, a particle covering more pixels than that is splatted only in part
+// (see spheres.wgsl).
+//
 // A pixel's uv on a sphere is where its ray meets the plane through the sphere's centre
 // facing the camera, in radii, as the billboards' interpolation gives it (billboard_at).
 
