@@ -109,6 +109,22 @@ fn uv_at(f: vec2<f32>, c: vec3<f32>, radius: f32, frame: vec2<f32>) -> vec2<f32>
     return (ray * -c.z - c.xy) / radius;
 }
 
+// A particle whose pixel box holds more than BIG_PIXELS is walked by a whole workgroup,
+// not by one thread (spheres.wgsl, water_splat.wgsl): that evens out the threads' work,
+// and lavapipe (llvmpipe) ends an invocation's loops after 65 535 iterations in all.
+const BIG_PIXELS: i32 = 4096;
+
+// The pixels of box `b` (inclusive), at most 0.
+fn box_pixels(b: vec4<i32>) -> i32 {
+    return max(b.z - b.x + 1, 0) * max(b.w - b.y + 1, 0);
+}
+
+// Pixel `k` of box `b`, row by row.
+fn box_pixel(b: vec4<i32>, k: i32) -> vec2<i32> {
+    let w = b.z - b.x + 1;
+    return vec2<i32>(b.x + k % w, b.y + k / w);
+}
+
 // The water style's splat buffers (water_splat.wgsl fills them, water.wgsl reads them):
 // thickness in fixed point, THICKNESS_UNITS per particle radius (the prelude's), and the
 // nearest surface's eye distance as a key that grows as the distance shrinks (0: no

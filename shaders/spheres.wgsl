@@ -5,18 +5,19 @@
 // 1. spheres_clear: every pixel empty;
 // 2. spheres_depth: a thread per particle walks the pixels its sphere covers and keeps the
 //    nearest surface in front of the opaque scene (atomicMax of depth_key);
-// 3. spheres_id: the same walk again; where its surface is the pixel's nearest, the
+// 3. spheres_id: the same walk again (the big particles': spheres_depth_big and
+//    spheres_id_big after each); where its surface is the pixel's nearest, the
 //    particle writes its index (the lowest of equal ones, as the draws' depth test kept
 //    the first drawn);
 // 4. spheres_shade: a thread per pixel shades its particle as fs_sphere did (the colour
 //    ramp of its speed or pressure, one directional light) over the opaque scene, and
 //    writes its surface's depth for the translucent walls (frame.wgsl).
 //
-// A thread walks all of its particle's pixels. On lavapipe (llvmpipe) a shader invocation's
-// loops stop after 65 535 iterations in all, so a particle covering more than that (a
-// close-up: the camera inside the water) is drawn only in its top rows there; NVIDIA's
-// driver draws it whole (H200, 2026-12-24). Handing such particles to whole workgroups
-// would lift that and even out the threads' work; not done yet.
+// A thread walks its particle's pixels, where they are at most BIG_PIXELS; a larger one (a
+// close-up) goes to a list that BIG_GROUPS whole workgroups take one particle at a time
+// (spheres_depth_big, spheres_id_big). Besides evening out the threads' work, that keeps
+// every invocation's loops short: lavapipe (llvmpipe) ends them after 65 535 iterations in
+// all, and drew such particles only in their top rows (NVIDIA's driver drew them whole).
 //
 // Why: on an H100 at 1M particles the instanced draw took 5.83 ms at 1920 x 1080, and 5.1
 // at a field of view of 120 degrees with 17 times fewer fragments: it waited on the
@@ -38,6 +39,9 @@
 @group(0) @binding(8) var scene: texture_2d<f32>;
 @group(0) @binding(9) var frame: texture_storage_2d<rgba8unorm, write>;
 @group(0) @binding(10) var<storage, read_write> surface_depth: array<f32>;
+// The particles covering more than BIG_PIXELS: their count, then their indices.
+@group(0) @binding(11) var<storage, read_write> big: array<atomic<u32>>;
+
 
 const NO_PARTICLE: u32 = 0xffffffffu;
 
@@ -76,6 +80,30 @@ fn spheres_clear(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_wor
         atomicStore(&depth_keys[k], 0u);
         atomicStore(&ids[k], NO_PARTICLE);
     }
+    if k == 0u {
+        atomicStore(&big[0], 0u);
+    }
+}
+
+fn sphere_box(c: vec3<f32>) -> vec4<i32> {
+    return pixel_box(c, cam.radius, vec2<u32>(splat.width, splat.height), 1.0, frame_size());
+}
+
+// The nearest surface at pixel `q` from the sphere about `c`.
+fn keep_nearest(c: vec3<f32>, q: vec2<i32>) {
+    let key = sphere_key(c, q);
+    if key != 0u {
+        atomicMax(&depth_keys[u32(q.y) * splat.width + u32(q.x)], key);
+    }
+}
+
+// Particle `i` at pixel `q`, if its surface about `c` is the nearest there.
+fn claim(i: u32, c: vec3<f32>, q: vec2<i32>) {
+    let k = u32(q.y) * splat.width + u32(q.x);
+    let key = sphere_key(c, q);
+    if key != 0u && key == atomicLoad(&depth_keys[k]) {
+        atomicMin(&ids[k], i);
+    }
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -84,13 +112,27 @@ fn spheres_depth(@builtin(global_invocation_id) gid: vec3<u32>) {
     if c.w == 0.0 {
         return;
     }
-    let b = pixel_box(c.xyz, cam.radius, vec2<u32>(splat.width, splat.height), 1.0, frame_size());
+    let b = sphere_box(c.xyz);
+    if box_pixels(b) > BIG_PIXELS {
+        let slot = atomicAdd(&big[0], 1u);
+        atomicStore(&big[1u + slot], gid.x + gid.y * splat.groups_x * WORKGROUP_SIZE);
+        return;
+    }
     for (var qy = b.y; qy <= b.w; qy++) {
         for (var qx = b.x; qx <= b.z; qx++) {
-            let key = sphere_key(c.xyz, vec2<i32>(qx, qy));
-            if key != 0u {
-                atomicMax(&depth_keys[u32(qy) * splat.width + u32(qx)], key);
-            }
+            keep_nearest(c.xyz, vec2<i32>(qx, qy));
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn spheres_depth_big(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocation_index) lane: u32) {
+    let count = atomicLoad(&big[0]);
+    for (var e = group.x; e < count; e += BIG_GROUPS) {
+        let c = splat_centre(x[atomicLoad(&big[1u + e])]).xyz;
+        let b = sphere_box(c);
+        for (var k = i32(lane); k < box_pixels(b); k += i32(WORKGROUP_SIZE)) {
+            keep_nearest(c, box_pixel(b, k));
         }
     }
 }
@@ -102,14 +144,26 @@ fn spheres_id(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let i = gid.x + gid.y * splat.groups_x * WORKGROUP_SIZE;
-    let b = pixel_box(c.xyz, cam.radius, vec2<u32>(splat.width, splat.height), 1.0, frame_size());
+    let b = sphere_box(c.xyz);
+    if box_pixels(b) > BIG_PIXELS {
+        return;
+    }
     for (var qy = b.y; qy <= b.w; qy++) {
         for (var qx = b.x; qx <= b.z; qx++) {
-            let k = u32(qy) * splat.width + u32(qx);
-            let key = sphere_key(c.xyz, vec2<i32>(qx, qy));
-            if key != 0u && key == atomicLoad(&depth_keys[k]) {
-                atomicMin(&ids[k], i);
-            }
+            claim(i, c.xyz, vec2<i32>(qx, qy));
+        }
+    }
+}
+
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn spheres_id_big(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocation_index) lane: u32) {
+    let count = atomicLoad(&big[0]);
+    for (var e = group.x; e < count; e += BIG_GROUPS) {
+        let i = atomicLoad(&big[1u + e]);
+        let c = splat_centre(x[i]).xyz;
+        let b = sphere_box(c);
+        for (var k = i32(lane); k < box_pixels(b); k += i32(WORKGROUP_SIZE)) {
+            claim(i, c, box_pixel(b, k));
         }
     }
 }

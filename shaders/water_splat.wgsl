@@ -22,9 +22,8 @@
 // 2. depth: the eye distance of the sphere of cam.depth_splat radii's front surface, where
 //    it is in front of the opaque scene, kept if nearer than what the pixel holds.
 //
-// A thread walks all of its particle's pixels: on lavapipe, whose loops stop after 65 535
-// iterations in all, a particle covering more pixels than that is splatted only in part
-// (see spheres.wgsl).
+// A thread walks its particle's pixels, where they are at most BIG_PIXELS (billboard.wgsl);
+// a larger one goes to a list that whole workgroups take (water_splat_big).
 //
 // A pixel's uv on a sphere is where its ray meets the plane through the sphere's centre
 // facing the camera, in radii, as the billboards' interpolation gives it (billboard_at).
@@ -39,6 +38,8 @@
 @group(0) @binding(5) var<storage, read_write> depth_keys: array<atomic<u32>>;
 // Per thickness texel: the thickness, then its spray part, in THICKNESS_UNITS per radius.
 @group(0) @binding(6) var<storage, read_write> thickness_sum: array<atomic<u32>>;
+// The particles covering more than BIG_PIXELS: their count, then their indices.
+@group(0) @binding(7) var<storage, read_write> big: array<atomic<u32>>;
 
 // Step 1: a sphere of radius THICKNESS_SPREAD r per particle (times cam.depth_splat: 1.25
 // in 3D, 1.5 in 2D, whose field must be even across one layer), whose chords along the rays are
@@ -75,6 +76,55 @@ fn opaque_at(p: vec2<i32>) -> f32 {
     return textureLoad(opaque, q, 0);
 }
 
+fn frame_size() -> vec2<f32> {
+    return vec2<f32>(f32(splat.width), f32(splat.height));
+}
+
+// Step 1's texels of the particle about view point `c`, and step 2's pixels.
+fn thickness_box(c: vec3<f32>) -> vec4<i32> {
+    let size = vec2<u32>(splat.thickness_width, splat.thickness_height);
+    return pixel_box(c, thickness_spread(), size, cam.thickness_down, frame_size());
+}
+
+fn depth_box(c: vec3<f32>) -> vec4<i32> {
+    return pixel_box(c, cam.depth_splat * cam.radius, vec2<u32>(splat.width, splat.height), 1.0, frame_size());
+}
+
+// Step 1 at texel `t` for particle `i` about view point `c`: the chord of its spread
+// sphere there, behind the opaque scene at the frame pixel under the texel nothing.
+fn add_thickness(i: u32, c: vec3<f32>, t: vec2<i32>) {
+    let spread = thickness_spread();
+    let f = (vec2<f32>(t) + 0.5) * cam.thickness_down;
+    let uv = uv_at(f, c, spread, frame_size());
+    let r2 = dot(uv, uv);
+    // The depth of the plane through the centre facing the camera: the billboard's.
+    if r2 > 1.0 || ndc_depth(c.z) >= opaque_at(vec2<i32>(f)) {
+        return;
+    }
+    let volume = 8.0 * cam.radius * cam.radius * cam.radius;
+    let thickness = 2.0 * spread * sqrt(1.0 - r2) * volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread);
+    let units = THICKNESS_UNITS / cam.radius;
+    let k = 2u * (u32(t.y) * splat.thickness_width + u32(t.x));
+    atomicAdd(&thickness_sum[k], u32(thickness * units + 0.5));
+    atomicAdd(&thickness_sum[k + 1u], u32(thickness * spray_of(rho[i]) * units + 0.5));
+}
+
+// Step 2 at pixel `q` for the particle about `c`: its sphere's front surface, kept if
+// nearer than what the pixel holds and in front of the opaque scene.
+fn keep_surface(c: vec3<f32>, q: vec2<i32>) {
+    let radius = cam.depth_splat * cam.radius;
+    let uv = uv_at(vec2<f32>(q) + 0.5, c, radius, frame_size());
+    let r2 = dot(uv, uv);
+    if r2 > 1.0 {
+        return;
+    }
+    let z = c.z + sqrt(1.0 - r2) * radius;
+    if ndc_depth(z) >= opaque_at(q) {
+        return;
+    }
+    atomicMax(&depth_keys[u32(q.y) * splat.width + u32(q.x)], depth_key(-z));
+}
+
 // Both sums emptied before the splat, a thread per word (a dispatch in the splat's compute
 // pass costs less than two buffer clears between passes).
 @compute @workgroup_size(WORKGROUP_SIZE)
@@ -85,6 +135,9 @@ fn water_clear(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     }
     if k < 2u * splat.thickness_width * splat.thickness_height {
         atomicStore(&thickness_sum[k], 0u);
+    }
+    if k == 0u {
+        atomicStore(&big[0], 0u);
     }
 }
 
@@ -99,50 +152,40 @@ fn water_splat(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let c = centre.xyz;
-    // The depth of the plane through the centre facing the camera: the thickness splat's
-    // billboard.
-    let centre_depth = ndc_depth(c.z);
-    let frame = vec2<f32>(f32(splat.width), f32(splat.height));
-
-    // Step 1, at the thickness target's resolution.
-    let spread = thickness_spread();
-    let volume = 8.0 * cam.radius * cam.radius * cam.radius;
-    let per_chord = volume / (4.0 / 3.0 * 3.14159265 * spread * spread * spread);
-    let units = THICKNESS_UNITS / cam.radius;
-    let spray = spray_of(rho[i]);
-    let down = cam.thickness_down;
-    let tbox = pixel_box(c, spread, vec2<u32>(splat.thickness_width, splat.thickness_height), down, frame);
+    let tbox = thickness_box(c);
+    let dbox = depth_box(c);
+    if max(box_pixels(tbox), box_pixels(dbox)) > BIG_PIXELS {
+        let slot = atomicAdd(&big[0], 1u);
+        atomicStore(&big[1u + slot], i);
+        return;
+    }
     for (var ty = tbox.y; ty <= tbox.w; ty++) {
         for (var tx = tbox.x; tx <= tbox.z; tx++) {
-            let f = (vec2<f32>(f32(tx), f32(ty)) + 0.5) * down;
-            let uv = uv_at(f, c, spread, frame);
-            let r2 = dot(uv, uv);
-            // Behind the opaque scene at the frame pixel under this texel: no water there.
-            if r2 > 1.0 || centre_depth >= opaque_at(vec2<i32>(f)) {
-                continue;
-            }
-            let thickness = 2.0 * spread * sqrt(1.0 - r2) * per_chord;
-            let k = 2u * (u32(ty) * splat.thickness_width + u32(tx));
-            atomicAdd(&thickness_sum[k], u32(thickness * units + 0.5));
-            atomicAdd(&thickness_sum[k + 1u], u32(thickness * spray * units + 0.5));
+            add_thickness(i, c, vec2<i32>(tx, ty));
         }
     }
-
-    // Step 2, at the frame's resolution.
-    let radius = cam.depth_splat * cam.radius;
-    let dbox = pixel_box(c, radius, vec2<u32>(splat.width, splat.height), 1.0, frame);
     for (var py = dbox.y; py <= dbox.w; py++) {
         for (var px = dbox.x; px <= dbox.z; px++) {
-            let uv = uv_at(vec2<f32>(f32(px), f32(py)) + 0.5, c, radius, frame);
-            let r2 = dot(uv, uv);
-            if r2 > 1.0 {
-                continue;
-            }
-            let z = c.z + sqrt(1.0 - r2) * radius;
-            if ndc_depth(z) >= opaque_at(vec2<i32>(px, py)) {
-                continue;
-            }
-            atomicMax(&depth_keys[u32(py) * splat.width + u32(px)], depth_key(-z));
+            keep_surface(c, vec2<i32>(px, py));
+        }
+    }
+}
+
+// The particles covering more than BIG_PIXELS, a workgroup each (BIG_GROUPS of them take
+// every BIG_GROUPS-th of the list).
+@compute @workgroup_size(WORKGROUP_SIZE)
+fn water_splat_big(@builtin(workgroup_id) group: vec3<u32>, @builtin(local_invocation_index) lane: u32) {
+    let count = atomicLoad(&big[0]);
+    for (var e = group.x; e < count; e += BIG_GROUPS) {
+        let i = atomicLoad(&big[1u + e]);
+        let c = splat_centre(x[i]).xyz;
+        let tbox = thickness_box(c);
+    let dbox = depth_box(c);
+        for (var k = i32(lane); k < box_pixels(tbox); k += i32(WORKGROUP_SIZE)) {
+            add_thickness(i, c, box_pixel(tbox, k));
+        }
+        for (var k = i32(lane); k < box_pixels(dbox); k += i32(WORKGROUP_SIZE)) {
+            keep_surface(c, box_pixel(dbox, k));
         }
     }
 }

@@ -20,6 +20,10 @@ pub const WORKGROUP_SIZE: u32 = 256;
 /// BACKGROUND, from the prelude).
 pub const BACKGROUND: [u8; 4] = [26, 28, 33, 255];
 
+/// Workgroups of the spheres style's passes over its particles that cover many pixels
+/// (shaders/spheres.wgsl: each takes every BIG_GROUPS-th of their list).
+pub const BIG_GROUPS: u32 = 64;
+
 /// The side of the square workgroups of the water style's per-pixel passes.
 pub const WATER_TILE: u32 = 16;
 /// The water style's thickness sums are fixed point, this many units a particle radius

@@ -127,12 +127,17 @@ pipelines! {
     /// renderer's, not the solver's; cam, x, rho and opaque bound, unused).
     water_clear: "water_splat.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read DepthTexture,
-        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
+        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32, big: ReadWrite U32,
     ];
     /// Then added into, one thread per fluid particle.
     water_splat: "water_splat.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read DepthTexture,
-        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32,
+        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32, big: ReadWrite U32,
+    ];
+    /// The same for the particles covering many pixels, a workgroup each.
+    water_splat_big: "water_splat.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, rho: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, thickness_sum: ReadWrite U32, big: ReadWrite U32,
     ];
     /// The splat's depth keys as eye distances, in place (depth_in bound, unused).
     water_resolve_depth: "water_smooth.wgsl" [cam: Uniform Camera, water: Uniform Water, depth_in: Read F32, depth_out: ReadWrite U32];
@@ -145,21 +150,37 @@ pipelines! {
     spheres_clear: "spheres.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
     ];
     /// Each pixel's nearest sphere surface, a thread per fluid particle.
     spheres_depth: "spheres.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
+    ];
+    /// The same for the particles covering many pixels, a workgroup per particle.
+    spheres_depth_big: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
     ];
     /// The particle whose surface that is, a thread per fluid particle.
     spheres_id: "spheres.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
+    ];
+    /// The same for the particles covering many pixels, a workgroup per particle.
+    spheres_id_big: "spheres.wgsl" [
+        cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
+        depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
     ];
     /// Its shading over the opaque scene, and the surface's depth, a thread per pixel.
     spheres_shade: "spheres.wgsl" [
         cam: Uniform Camera, splat: Uniform SplatParams, x: Read Vec4, v: Read F32, p: Read F32, opaque: Read DepthTexture,
         depth_keys: ReadWrite U32, ids: ReadWrite U32, scene: Read Texture, frame: ReadWrite StorageTexture, surface_depth: ReadWrite F32,
+        big: ReadWrite U32,
     ];
     /// The water's colour over the opaque scene, and its surface's depth, a thread per pixel.
     water_composite: "water.wgsl" [

@@ -34,6 +34,7 @@ pub fn prelude() -> String {
     let u32s: &[(&str, u32)] = &[
         ("WORKGROUP_SIZE", WORKGROUP_SIZE),
         ("WATER_TILE", crate::layout::WATER_TILE),
+        ("BIG_GROUPS", crate::layout::BIG_GROUPS),
         ("SORT_BLOCK", SORT_BLOCK),
         ("RADIX_BITS", RADIX_BITS),
         ("INVALID_KEY", iisph_core::grid::INVALID_KEY),

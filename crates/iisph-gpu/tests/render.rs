@@ -124,6 +124,40 @@ fn particles_appear_where_the_camera_projects_them() {
     assert!((covered / expected_area - 1.0).abs() < 0.15, "covered {covered} pixels, discs {expected_area}");
 }
 
+/// A particle close to the camera, covering 125 000 pixels, is drawn whole in both styles:
+/// every pixel of its projected disc (but its rim) is fluid. Its pixels go to a whole
+/// workgroup (billboard.wgsl's BIG_PIXELS); walked by one thread, lavapipe stopped the walk
+/// after 65 535 pixels and drew only the disc's top rows.
+#[test]
+fn a_particle_filling_the_view_is_drawn_whole() {
+    let Some(ctx) = context() else { return };
+    let scene = scene();
+    let (w, h) = (480u32, 300u32);
+    let q = Vec3::new(0.5, 0.5, 0.5);
+    let radius = 0.5 * scene.simulation.spacing;
+    // The distance at which the particle's disc is 200 pixels in radius.
+    let focal = 0.5 * h as f32 / (0.5 * scene.camera.fov_deg.to_radians()).tan();
+    let distance = radius * focal / 200.0;
+    for style in [Style::Spheres, Style::Water] {
+        let settings = RenderSettings { width: w, height: h, style, show_container: false, ..Default::default() };
+        let mut r = Renderer::new(&ctx, settings).unwrap();
+        r.set_camera(Some((q + Vec3::new(0.0, 0.0, distance), q)));
+        let p = [scene.simulation.rest_density];
+        r.render(&ctx, &scene, Particles::Cpu { x: &[q], v: &[Vec3::ZERO], p: &p, boundary: &[] }).unwrap();
+        let img = r.read_image(&ctx).unwrap();
+        let (cx, cy) = (0.5 * w as f32, 0.5 * h as f32);
+        let (mut inside, mut drawn) = (0, 0);
+        for (j, i) in (0..h).flat_map(|j| (0..w).map(move |i| (j, i))) {
+            if (i as f32 + 0.5 - cx).hypot(j as f32 + 0.5 - cy) < 195.0 {
+                inside += 1;
+                drawn += (img.get_pixel(i, j).0 != BACKGROUND) as u32;
+            }
+        }
+        assert!(inside > 100_000, "test geometry: {inside} pixels inside");
+        assert_eq!(drawn, inside, "{style:?}: {drawn} of the disc's {inside} pixels drawn");
+    }
+}
+
 /// A fast (red) sphere in front of one at rest (blue), on the same line of sight: the
 /// near one shows whichever is drawn first.
 #[test]

@@ -616,12 +616,12 @@ impl Renderer {
             });
             self.container = Some((buffer, n_solid, n_glass));
         }
-        if let Some(water) = &self.water {
-            let (view, proj) = self.view_proj(scene);
+        let (view, proj) = self.view_proj(scene);
+        if let Some(water) = &mut self.water {
             let uniform = WaterUniform::new(scene, view, proj, self.settings.width, self.settings.height);
             water.write_uniforms(ctx, &uniform, fluid_count(particles), self.thickness_down);
         }
-        if let Some(spheres) = &self.spheres {
+        if let Some(spheres) = &mut self.spheres {
             spheres.write_uniform(ctx, fluid_count(particles));
         }
         Ok(())

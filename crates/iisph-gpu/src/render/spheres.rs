@@ -4,7 +4,7 @@
 
 use super::frame::{ComputeFrame, Frame};
 use super::shared::{begin_compute, particle_groups};
-use crate::layout::{SplatParams, WATER_TILE};
+use crate::layout::{SplatParams, BIG_GROUPS, WATER_TILE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
 
@@ -14,13 +14,16 @@ pub(crate) type Fluid<'a> = (&'a wgpu::Buffer, &'a wgpu::Buffer, &'a wgpu::Buffe
 
 pub(crate) struct Spheres {
     frame: ComputeFrame,
-    /// spheres_clear, spheres_depth, spheres_id and spheres_shade, and their uniform.
-    passes: [Pipeline; 4],
+    /// spheres_clear, spheres_depth, spheres_depth_big, spheres_id, spheres_id_big and
+    /// spheres_shade, and their uniform.
+    passes: [Pipeline; 6],
     params: wgpu::Buffer,
     opaque_depth: wgpu::TextureView,
     /// Per pixel: the nearest surface's depth key, and its particle.
     depth_keys: wgpu::Buffer,
     ids: wgpu::Buffer,
+    /// The particles covering many pixels: their count and indices (room for every one).
+    big: wgpu::Buffer,
     size: (u32, u32),
 }
 
@@ -44,7 +47,7 @@ impl Spheres {
         let pass = |entry| Pipeline::new(ctx, crate::passes::pipeline(entry));
         Self {
             frame: ComputeFrame::new(ctx, camera_layout, (format, size, own), solid_buffers),
-            passes: ["spheres_clear", "spheres_depth", "spheres_id", "spheres_shade"].map(pass),
+            passes: ["spheres_clear", "spheres_depth", "spheres_depth_big", "spheres_id", "spheres_id_big", "spheres_shade"].map(pass),
             params: buffer(
                 "spheres",
                 std::mem::size_of::<SplatParams>() as u64,
@@ -53,6 +56,7 @@ impl Spheres {
             opaque_depth: opaque_depth.clone(),
             depth_keys: buffer("spheres depth", 4 * pixels, wgpu::BufferUsages::STORAGE),
             ids: buffer("spheres particles", 4 * pixels, wgpu::BufferUsages::STORAGE),
+            big: buffer("spheres big particles", 8, wgpu::BufferUsages::STORAGE),
             size,
         }
     }
@@ -62,8 +66,18 @@ impl Spheres {
         self.frame.scene_view()
     }
 
-    /// The next frame's uniform, for `n` fluid particles.
-    pub(crate) fn write_uniform(&self, ctx: &GpuContext, n: u32) {
+    /// The next frame's uniform, for `n` fluid particles (the list of big ones grown to
+    /// hold them all).
+    pub(crate) fn write_uniform(&mut self, ctx: &GpuContext, n: u32) {
+        let words = n as u64 + 1;
+        if self.big.size() < 4 * words {
+            self.big = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("spheres big particles"),
+                size: 4 * words,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            });
+        }
         let (width, height) = self.size;
         let params = SplatParams { n, groups_x: particle_groups(ctx, n).0, width, height, ..Default::default() };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
@@ -102,20 +116,24 @@ impl Spheres {
             tv(self.frame.scene_view()),
             tv(out),
             self.frame.surface_depth().as_entire_binding(),
+            self.big.as_entire_binding(),
         ];
-        let elements = [1, 1, n64, 3 * n64, n64, 0, pixels, pixels, 0, 0, pixels];
+        let elements = [1, 1, n64, 3 * n64, n64, 0, pixels, pixels, 0, 0, pixels, n64 + 1];
         let groups = self.passes.each_ref().map(|pass| pass.bind_resources(ctx, &resources, &elements));
         {
             let mut cp = begin_compute((&mut *encoder, timer), "spheres");
+            let big = (BIG_GROUPS, 1);
             let dispatches = [
                 particle_groups(ctx, (w * h).max(1)),
                 particle_groups(ctx, n),
+                big,
                 particle_groups(ctx, n),
+                big,
                 (w.div_ceil(WATER_TILE), h.div_ceil(WATER_TILE)),
             ];
             for (k, (pass, group)) in self.passes.iter().zip(&groups).enumerate() {
                 // No particle: nothing to splat, only the clear and the opaque scene.
-                if n == 0 && (k == 1 || k == 2) {
+                if n == 0 && (1..=4).contains(&k) {
                     continue;
                 }
                 cp.set_pipeline(&pass.pipeline);

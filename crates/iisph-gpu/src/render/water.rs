@@ -9,7 +9,7 @@
 
 use super::frame::{ComputeFrame, Frame};
 use super::shared::{begin_compute, particle_groups};
-use crate::layout::{SplatParams, WATER_TILE};
+use crate::layout::{SplatParams, BIG_GROUPS, WATER_TILE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
 use glam::{Mat4, Vec3};
@@ -90,6 +90,9 @@ pub(crate) struct Water {
     /// thickness sized for texels as many as the frame's: 2D splats it at full size).
     clear: Pipeline,
     splat: Pipeline,
+    splat_big: Pipeline,
+    /// The particles covering many pixels: their count and indices (room for every one).
+    big: wgpu::Buffer,
     splat_params: wgpu::Buffer,
     opaque_depth: wgpu::TextureView,
     depth_keys: wgpu::Buffer,
@@ -171,6 +174,8 @@ impl Water {
         Self {
             clear: Pipeline::new(ctx, crate::passes::pipeline("water_clear")),
             splat: Pipeline::new(ctx, crate::passes::pipeline("water_splat")),
+            splat_big: Pipeline::new(ctx, crate::passes::pipeline("water_splat_big")),
+            big: storage("water big particles", 8, wgpu::BufferUsages::STORAGE),
             splat_params,
             opaque_depth: opaque_depth.clone(),
             depth_keys,
@@ -213,7 +218,16 @@ impl Water {
 
     /// The next frame's uniforms: `uniform`, and the splat's for `n` fluid particles with
     /// the thickness `down` times coarser than the frame.
-    pub(crate) fn write_uniforms(&self, ctx: &GpuContext, uniform: &WaterUniform, n: u32, down: u32) {
+    pub(crate) fn write_uniforms(&mut self, ctx: &GpuContext, uniform: &WaterUniform, n: u32, down: u32) {
+        let words = n as u64 + 1;
+        if self.big.size() < 4 * words {
+            self.big = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("water big particles"),
+                size: 4 * words,
+                usage: wgpu::BufferUsages::STORAGE,
+                mapped_at_creation: false,
+            });
+        }
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
         let (groups_x, _) = particle_groups(ctx, n);
         let (thickness_width, thickness_height) = self.thickness_size(down);
@@ -245,7 +259,7 @@ impl Water {
         } else {
             let (tw, th) = self.thickness_size(down);
             let (pixels, texels) = (w as u64 * h as u64, 2 * tw as u64 * th as u64);
-            let elements = [1, 1, n as u64, n as u64, 0, pixels, texels];
+            let elements = [1, 1, n as u64, n as u64, 0, pixels, texels, n as u64 + 1];
             let resources = [
                 camera.as_entire_binding(),
                 self.splat_params.as_entire_binding(),
@@ -254,11 +268,14 @@ impl Water {
                 wgpu::BindingResource::TextureView(&self.opaque_depth),
                 self.depth_keys.as_entire_binding(),
                 self.thickness_sum.as_entire_binding(),
+                self.big.as_entire_binding(),
             ];
             let mut cp = begin_compute((&mut *encoder, timer), "water splats");
-            for (pass, threads) in [(&self.clear, pixels.max(texels) as u32), (&self.splat, n)] {
+            let each = |threads| particle_groups(ctx, threads);
+            for (pass, (groups_x, groups_y)) in
+                [(&self.clear, each(pixels.max(texels) as u32)), (&self.splat, each(n)), (&self.splat_big, (BIG_GROUPS, 1))]
+            {
                 let group = pass.bind_resources(ctx, &resources, &elements);
-                let (groups_x, groups_y) = particle_groups(ctx, threads);
                 cp.set_pipeline(&pass.pipeline);
                 cp.set_bind_group(0, &group, &[]);
                 cp.dispatch_workgroups(groups_x, groups_y, 1);
