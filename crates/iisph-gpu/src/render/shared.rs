@@ -198,3 +198,17 @@ pub(crate) fn particle_groups(ctx: &GpuContext, n: u32) -> (u32, u32) {
     let x = blocks.min(ctx.limits.max_compute_workgroups_per_dimension);
     (x, blocks.div_ceil(x))
 }
+
+/// `list` made to hold the count and indices of `n` particles (the styles' list of
+/// particles covering many pixels, billboard.wgsl's BIG_PIXELS), replaced where smaller.
+pub(crate) fn grow_big_list(ctx: &GpuContext, list: &mut wgpu::Buffer, n: u32) {
+    let bytes = 4 * (n as u64 + 1);
+    if list.size() < bytes {
+        *list = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("big particles"),
+            size: bytes,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+    }
+}

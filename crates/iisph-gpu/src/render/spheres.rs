@@ -3,7 +3,7 @@
 //! instanced draw, which on a GH100 chip waits on its few graphics-capable units.
 
 use super::frame::{ComputeFrame, Frame};
-use super::shared::{begin_compute, particle_groups};
+use super::shared::{begin_compute, grow_big_list, particle_groups};
 use crate::layout::{SplatParams, BIG_GROUPS, WATER_TILE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
@@ -69,15 +69,7 @@ impl Spheres {
     /// The next frame's uniform, for `n` fluid particles (the list of big ones grown to
     /// hold them all).
     pub(crate) fn write_uniform(&mut self, ctx: &GpuContext, n: u32) {
-        let words = n as u64 + 1;
-        if self.big.size() < 4 * words {
-            self.big = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("spheres big particles"),
-                size: 4 * words,
-                usage: wgpu::BufferUsages::STORAGE,
-                mapped_at_creation: false,
-            });
-        }
+        grow_big_list(ctx, &mut self.big, n);
         let (width, height) = self.size;
         let params = SplatParams { n, groups_x: particle_groups(ctx, n).0, width, height, ..Default::default() };
         ctx.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&params));

@@ -8,7 +8,7 @@
 //! (BENCHMARKS.md, "Where the water style's time goes").
 
 use super::frame::{ComputeFrame, Frame};
-use super::shared::{begin_compute, particle_groups};
+use super::shared::{begin_compute, grow_big_list, particle_groups};
 use crate::layout::{SplatParams, BIG_GROUPS, WATER_TILE};
 use crate::timer::Timer;
 use crate::{GpuContext, Pipeline};
@@ -219,15 +219,7 @@ impl Water {
     /// The next frame's uniforms: `uniform`, and the splat's for `n` fluid particles with
     /// the thickness `down` times coarser than the frame.
     pub(crate) fn write_uniforms(&mut self, ctx: &GpuContext, uniform: &WaterUniform, n: u32, down: u32) {
-        let words = n as u64 + 1;
-        if self.big.size() < 4 * words {
-            self.big = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("water big particles"),
-                size: 4 * words,
-                usage: wgpu::BufferUsages::STORAGE,
-                mapped_at_creation: false,
-            });
-        }
+        grow_big_list(ctx, &mut self.big, n);
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
         let (groups_x, _) = particle_groups(ctx, n);
         let (thickness_width, thickness_height) = self.thickness_size(down);
