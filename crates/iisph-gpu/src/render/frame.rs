@@ -109,6 +109,14 @@ impl ComputeFrame {
         matches!(frame, Frame::View(_)) || self.own.is_none()
     }
 
+    /// The image the last pass writes for `frame`: one of [`ComputeFrame::outputs`].
+    pub(crate) fn output(&self, frame: &Frame) -> &wgpu::TextureView {
+        match &self.own {
+            Some(own) if !self.composes(frame) => own,
+            _ => &self.composed,
+        }
+    }
+
     /// After the last pass: its image drawn into `frame` where it did not write it, and the
     /// translucent walls over it (`container`: its vertices, and the first translucent one
     /// and their count), tested against `depth` (the opaque scene's) and the fluid's surface.

@@ -89,11 +89,7 @@ impl Spheres {
         container: Option<(&wgpu::Buffer, u32, u32)>,
     ) {
         let (w, h) = self.size;
-        let (own, composed) = self.frame.outputs();
-        let out = match own {
-            Some(own) if !self.frame.composes(&frame) => own,
-            _ => composed,
-        };
+        let out = self.frame.output(&frame);
         let pixels = w as u64 * h as u64;
         let (n64, tv) = (n as u64, wgpu::BindingResource::TextureView);
         let resources = [

@@ -282,6 +282,7 @@ impl Water {
                 cp.dispatch_workgroups(tiles.0, tiles.1, 1);
             }
         }
+        // The group bound to the image ComputeFrame::output gives for this frame.
         let group = match (&self.into_frame, self.frame.composes(&frame)) {
             (Some(group), false) => group,
             _ => &self.into_composed,
