@@ -67,8 +67,11 @@ fn run_to(sim: &mut Simulation, t: f64) {
 fn an_emitter_delivers_rho0_a_v_2d() {
     let scene = load(validation::JET_2D, &[]);
     let sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+    // Its particles' mass per second: rho0 A v over the kernel's lattice sum, as every
+    // particle's mass is (`Scene::particle_mass`: the jet's layers are at rest density).
     let rate = sim.flow().emitters[0].mass_rate(sim.scene());
-    assert!((rate - 100.0).abs() < 1e-3, "the emitter's own rate {rate}");
+    let lattice = scene.kernel().lattice_sum(scene.simulation.spacing, 2) as f64;
+    assert!((rate - 100.0 / lattice).abs() < 1e-3, "the emitter's own rate {rate}");
     let flux = validation::mass_flux(scene, 0.48, 0.3, 0.8, Exec::Rayon).unwrap();
     println!("2D jet: {flux:.2} kg/s/m through the plane, rho0 A v = 100");
     assert!((flux / 100.0 - 1.0).abs() < 0.02, "{flux:.2} kg/s/m, not 100 within 2 %");

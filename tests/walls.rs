@@ -191,6 +191,36 @@ fn finer_walls_give_the_water_beside_them_its_rest_density() {
     }
 }
 
+/// Water on the lattice starts at its rest density, in its interior and beside the floor and
+/// a wall, in 2D and 3D (within 0.002 %): the particle mass is rho0 s^d over the kernel's
+/// lattice sum and the walls' volumes are scaled alike (`Scene::particle_mass`). With mass
+/// rho0 s^2 every 2D block started 0.086 % compressed, so that an eta under 0.045 % could
+/// not pass the first step of the wave flume (measured 0.083 % after it, over 2 eta).
+#[test]
+fn water_on_the_lattice_starts_at_its_rest_density() {
+    for (name, s) in [("hydrostatic_2d", "0.05"), ("hydrostatic", "0.1")] {
+        for r in ["1", "2"] {
+            let scene = scene(name, &[("domain.wall_sampling", r), ("simulation.spacing", s)]);
+            let (sp, rho0) = (scene.simulation.spacing, scene.simulation.rest_density as f64);
+            let sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
+            let (x, rho) = (scene.build().fluid_x, sim.densities());
+            let away = |c: f32| c > 2.5 * sp && c < 1.0 - 2.5 * sp;
+            let z_away = |q: glam::Vec3| scene.is_planar() || away(q.z);
+            let picks: [(&str, &dyn Fn(glam::Vec3) -> bool); 3] = [
+                ("interior", &|q| away(q.x) && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
+                ("beside the floor", &|q| away(q.x) && q.y < sp && z_away(q)),
+                ("beside the wall", &|q| q.x < sp && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
+            ];
+            for (what, pick) in picks {
+                let v: Vec<f64> = x.iter().zip(&rho).filter(|(q, _)| pick(**q)).map(|(_, r)| *r as f64 / rho0).collect();
+                assert!(!v.is_empty(), "{name}: no particle {what}");
+                let worst = v.iter().map(|d| (d - 1.0).abs()).fold(0.0, f64::max);
+                assert!(worst < 2e-5, "{name}, wall_sampling {r}: {what} up to {worst:.2e} off rho0");
+            }
+        }
+    }
+}
+
 /// Walls that do not damp a wave: the first sloshing mode of a 2D tank (1 m long, water
 /// 0.25 m deep, its surface started at rest as 2 cm cos(pi x / L), one fluid block per
 /// column of the lattice; spacing 1 cm, 2 ms steps) keeps at least 0.83 of its height from

@@ -94,6 +94,27 @@ impl CubicSpline {
         self.sigma
     }
 
+    /// `spacing^d sum_j W(x_j)` over the points x_j of the cubic (2D: square) lattice of
+    /// `spacing` around one of its points, that point included: the density of a particle
+    /// inside that lattice over `m / spacing^d` (dimensionless). At h = 2 spacings it is
+    /// 1.000862 in 2D and 0.999972 in 3D, not 1: the lattice's quadrature of the kernel's
+    /// integral.
+    pub fn lattice_sum(&self, spacing: f32, dimensions: u32) -> f32 {
+        let reach = (self.h / spacing).ceil() as i32;
+        let depth = if dimensions == 2 { 0 } else { reach };
+        let s = spacing as f64;
+        let mut sum = 0.0f64;
+        for k in -depth..=depth {
+            for j in -reach..=reach {
+                for i in -reach..=reach {
+                    let r = s * ((i * i + j * j + k * k) as f64).sqrt();
+                    sum += self.w(r as f32) as f64;
+                }
+            }
+        }
+        (sum * s.powi(dimensions as i32)) as f32
+    }
+
     /// The gradient of W with respect to x_i, for `r = x_i - x_j`, in 1/m^4.
     /// Antisymmetric: `grad_w(-r) = -grad_w(r)`; zero at r = 0 and for |r| >= h.
     #[inline]
@@ -134,6 +155,22 @@ impl CubicSpline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lattice sum at h = 2 spacings against its closed form: the point itself, the
+    /// nearest ring at q = 1/2 and the diagonals (2D: 4 of each at q = 1/2 and 1/sqrt 2; 3D:
+    /// 6 at 1/2, 12 at 1/sqrt 2, 8 at sqrt 3 / 2), the next ring at q = 1 adding nothing.
+    #[test]
+    fn lattice_sum_at_two_spacings() {
+        let far = |q: f64| 2.0 * (1.0 - q).powi(3);
+        let near = |q: f64| 6.0 * q * q * (q - 1.0) + 1.0;
+        let two = 40.0 / (7.0 * std::f64::consts::PI * 4.0) * (1.0 + 4.0 * near(0.5) + 4.0 * far(0.5f64.sqrt()));
+        let three = (1.0 + 6.0 * near(0.5) + 12.0 * far(0.5f64.sqrt()) + 8.0 * far(0.75f64.sqrt())) / std::f64::consts::PI;
+        for (d, expected) in [(2, two), (3, three)] {
+            let got = CubicSpline::with_dimensions(0.2, d).lattice_sum(0.1, d) as f64;
+            assert!((got - expected).abs() < 2e-6, "{d}D: {got} against {expected}");
+        }
+        assert!((two - 1.000862).abs() < 1e-6 && (three - 0.999972).abs() < 1e-6, "{two} {three}");
+    }
 
     /// The integral of W over the ball of radius h is 1 (radial quadrature in f64).
     #[test]
@@ -207,6 +244,7 @@ mod tests {
             }
         }
         assert!((sum - 0.99997).abs() < 1e-4, "lattice sum = {sum}");
+        assert!((k.lattice_sum(s, 3) as f64 - sum).abs() < 1e-6);
         assert!(grad.length() < 1e-5, "lattice gradient sum = {grad}");
     }
 
@@ -228,6 +266,7 @@ mod tests {
             }
         }
         assert!((sum - 1.00086).abs() < 2e-4, "lattice sum = {sum}");
+        assert!((k.lattice_sum(s, 2) as f64 - sum).abs() < 1e-6);
         assert!(grad.length() < 1e-5, "lattice gradient sum = {grad}");
     }
 }

@@ -1073,12 +1073,14 @@ impl Boundary {
 
 /// [`wall_calibration`] for `scene`'s boundary lattice (`Scene::boundary_spacing`), wall
 /// layers and dimensions; on a wall finer than the water's lattice (`domain.wall_sampling`
-/// over 1) times [`fine_wall_factor`].
+/// over 1) times [`fine_wall_factor`]; over the kernel's lattice sum, as the fluid's
+/// particle mass is (`Scene::particle_mass`), so that water beside a flat wall has its
+/// rest density as it has inside.
 fn scene_calibration(scene: &Scene, kernel: &CubicSpline) -> f32 {
     let (b, r) = scene.boundary_spacing();
     let (s, layers, d) = (scene.simulation.spacing, scene.domain.wall_layers, scene.simulation.dimensions);
     let fine = if r > 1 { fine_wall_factor(kernel, s, r, layers, d) } else { 1.0 };
-    wall_calibration(kernel, b, scene.lattice_layers(), d) * fine
+    wall_calibration(kernel, b, scene.lattice_layers(), d) * fine / kernel.lattice_sum(s, d)
 }
 
 /// What a flat wall `layers` spacings thick gives the water beside it, `sum_b W_ib V_b`

@@ -718,13 +718,14 @@ max = [1.0, 0.04]
 }
 
 /// A step the GPU retakes puts the moving obstacle back where the kept state had it: the
-/// piston tank at 0.02 m on a 10 ms step to 0.1 s (about ten of whose steps are retaken), the piston's particles
+/// piston tank at 0.02 m on a 9 ms step to 0.1 s (some of whose steps are retaken), the piston's particles
 /// where its path puts them at the simulation's time after every step (as sets, to the bit).
 #[test]
 fn a_retaken_step_puts_the_moving_obstacle_back_on_the_gpu() {
     let Some(ctx) = context() else { return };
-    // At 0.02 m, as tests/motion.rs retakes it on the CPU (a tenth of the particles).
-    let o = [("simulation.spacing".to_string(), "0.02".to_string()), ("simulation.time_step".to_string(), "0.01".to_string())];
+    // At 0.02 m and 9 ms, as tests/motion.rs retakes it on the CPU (a tenth of the
+    // particles; at 10 ms the run is refused at step 2, 0.204 % against 2 eta = 0.2 %).
+    let o = [("simulation.spacing".to_string(), "0.02".to_string()), ("simulation.time_step".to_string(), "0.009".to_string())];
     let scene = Scene::from_toml("piston_tank", &piston_tank().to_toml(), &o).unwrap();
     let built = scene.build().moving_x;
     let path = scene.path_of(0).unwrap();

@@ -257,15 +257,16 @@ impl Scene {
         crate::kernel::CubicSpline::with_dimensions(self.support_radius(), self.simulation.dimensions)
     }
 
-    /// Mass of one fluid particle, rest density times spacing cubed (kg; in 2D spacing
-    /// squared, kg per metre of depth).
+    /// Mass of one fluid particle (kg; in 2D kg per metre of depth): rest density times
+    /// spacing cubed (2D: squared), over the kernel's lattice sum
+    /// ([`crate::kernel::CubicSpline::lattice_sum`]), so that water on the lattice starts
+    /// at its rest density exactly. In 3D that sum is 0.999972 and changes nothing that
+    /// matters. In 2D it is 1.000862: with mass rho0 s^2 every 2D block started 0.086 %
+    /// compressed, and an `eta` under half that could fail the first step.
     pub fn particle_mass(&self) -> f32 {
         let s = self.simulation.spacing;
-        if self.is_planar() {
-            self.simulation.rest_density * s * s
-        } else {
-            self.simulation.rest_density * s * s * s
-        }
+        let d = self.simulation.dimensions;
+        self.simulation.rest_density * s.powi(d as i32) / self.kernel().lattice_sum(s, d)
     }
 
     /// WCSPH speed of sound, given or derived (see [`SolverSettings::speed_of_sound`]).
@@ -559,7 +560,7 @@ mod tests {
         assert!(fine_x.iter().all(|p| p.z == 0.0));
         assert_eq!(s.fluid_estimate(), 800);
         assert_eq!(s.grid_geometry().unwrap().dims[2], 1);
-        assert_eq!(s.particle_mass(), 1000.0 * 0.02 * 0.02);
+        assert_eq!(s.particle_mass(), 1000.0 * 0.02 * 0.02 / s.kernel().lattice_sum(0.02, 2));
         assert_eq!(s.kernel().sigma(), crate::kernel::CubicSpline::with_dimensions(0.04, 2).sigma());
         assert_eq!(Scene::from_toml("again", &s.to_toml(), &[]).unwrap(), s);
         let o = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
