@@ -43,7 +43,10 @@ grid refined) of A1 is printed too.
 domain.wall_sampling (VALIDATION.md section 6b): at s 0.01, dt 2 ms, nu 1e-4 the ratio
 per period is 0.737 (mirrored, 1), 0.853 (mirrored, 2), 0.600 (extrapolated, 1) and 0.923
 (extrapolated, 2, the wave flume's setting).
-`--reanalyse` prints the table again from the levels kept in --work (no runs);
+`--set KEY=VALUE` (repeatable) passes a scene override to ours' `iisph run` (VALIDATION.md
+section 6c). Since session 44 our 2D particle mass is rho0 s^2 over the kernel's lattice
+sum (1.000862), 0.086 % under SPlisHSPlasH's rho0 s^2: its water starts that much
+compressed. `--reanalyse` prints the table again from the levels kept in --work (no runs);
 `--sph-boundary-volume akinci` keeps SPlisHSPlasH's own boundary volumes (1 / sum W, 1.19
 times ours at a flat wall); `--time-steps` sets dt per spacing (default 0.2 s/m x s).
 
@@ -453,6 +456,8 @@ def run_ours(args, s, dt, nu, work):
     out = os.path.join(work, "out")
     cmd = [args.iisph, "run", scene, "--backend", "rayon", "--threads", str(args.threads), "--out", out,
            "--overwrite", "--ply-every", "1"]
+    for kv in args.set:
+        cmd += ["--set", kv]
     t0 = time.time()
     p = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, XDG_RUNTIME_DIR="/tmp"))
     wall = time.time() - t0
@@ -527,6 +532,8 @@ def main():
     p.add_argument("--boundary-pressure", choices=["mirrored", "extrapolated", "solved"], default="mirrored",
                    help="ours: solver.boundary_pressure (SPlisHSPlasH's Akinci boundary mirrors, as our default)")
     p.add_argument("--wall-sampling", type=int, default=1, help="ours: domain.wall_sampling (boundary particles per spacing)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="ours: a scene override passed to `iisph run --set` (repeatable)")
     p.add_argument("--sph-boundary-volume", choices=["ours", "akinci"], default="ours")
     p.add_argument("--iisph", default=os.path.join(ROOT, "target", "release", "iisph"))
     p.add_argument("--sph-python", default=sys.executable)
