@@ -80,8 +80,9 @@ pub struct Emitter {
 }
 
 impl Emitter {
-    /// The mass it delivers per second, kg/s (2D: per metre of depth): rho0 A v with A the
-    /// lattice's area, `points` spacings^(d-1).
+    /// The mass it delivers per second, kg/s (2D: per metre of depth): its particles' mass
+    /// times their number per second, rho0 A v over the kernel's lattice sum
+    /// (`Scene::particle_mass`), with A the lattice's area, `points` spacings^(d-1).
     pub fn mass_rate(&self, scene: &Scene) -> f64 {
         let s = scene.simulation.spacing as f64;
         scene.particle_mass() as f64 * self.points.len() as f64 * self.velocity.length() as f64 / s
