@@ -157,6 +157,26 @@ fn bad_force_probes_name_the_problem() {
     assert!(e.contains("unknown variant `copied`"), "{e}");
 }
 
+/// The densities (kg/m^3) of a tank's water as built, `rho` in scene order, in three places:
+/// its interior (more than 2.5 spacings from the walls and the floor, under 0.5 m), beside
+/// the floor and beside the x_min wall (the first row or column, 2.5 spacings from the
+/// other walls); none is empty.
+fn by_place(scene: &Scene, rho: &[f32]) -> [(&'static str, Vec<f64>); 3] {
+    let (x, sp) = (scene.build().fluid_x, scene.simulation.spacing);
+    let away = |c: f32| c > 2.5 * sp && c < 1.0 - 2.5 * sp;
+    let z_away = |q: glam::Vec3| scene.is_planar() || away(q.z);
+    let picks: [(&'static str, &dyn Fn(glam::Vec3) -> bool); 3] = [
+        ("interior", &|q| away(q.x) && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
+        ("beside the floor", &|q| away(q.x) && q.y < sp && z_away(q)),
+        ("beside the wall", &|q| q.x < sp && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
+    ];
+    picks.map(|(what, pick)| {
+        let v: Vec<f64> = x.iter().zip(rho).filter(|(q, _)| pick(**q)).map(|(_, r)| *r as f64).collect();
+        assert!(!v.is_empty(), "{}: no particle {what}", scene.name);
+        (what, v)
+    })
+}
+
 /// `domain.wall_sampling` keeps a wall what it is to the water: at the lattice start of the
 /// tanks (the densities of the first step, computed before anything moves), the water beside
 /// the floor and beside a side wall reads the interior's density within 0.3 %, with the walls
@@ -168,21 +188,9 @@ fn finer_walls_give_the_water_beside_them_its_rest_density() {
     for (name, s) in [("hydrostatic_2d", "0.05"), ("hydrostatic", "0.1")] {
         for r in ["1", "2", "3"] {
             let scene = scene(name, &[("domain.wall_sampling", r), ("simulation.spacing", s)]);
-            let sp = scene.simulation.spacing;
             let mut sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
             sim.step().unwrap();
-            let (x, rho) = (scene.build().fluid_x, sim.densities());
-            let planar = scene.is_planar();
-            let mean = |pick: &dyn Fn(glam::Vec3) -> bool| {
-                let v: Vec<f64> = x.iter().zip(&rho).filter(|(q, _)| pick(**q)).map(|(_, r)| *r as f64).collect();
-                assert!(!v.is_empty());
-                v.iter().sum::<f64>() / v.len() as f64
-            };
-            let away = |c: f32| c > 2.5 * sp && c < 1.0 - 2.5 * sp;
-            let z_away = |q: glam::Vec3| planar || away(q.z);
-            let interior = mean(&|q| away(q.x) && q.y > 2.5 * sp && q.y < 0.5 && z_away(q));
-            let floor = mean(&|q| away(q.x) && q.y < sp && z_away(q));
-            let wall = mean(&|q| q.x < sp && q.y > 2.5 * sp && q.y < 0.5 && z_away(q));
+            let [interior, floor, wall] = by_place(&scene, &sim.densities()).map(|(_, v)| v.iter().sum::<f64>() / v.len() as f64);
             eprintln!("{name}, wall_sampling {r}: interior {interior:.2}, beside the floor {floor:.2}, beside the wall {wall:.2} kg/m^3");
             for (what, v) in [("floor", floor), ("wall", wall)] {
                 assert!((v / interior - 1.0).abs() < 0.003, "{name}, wall_sampling {r}: beside the {what} {v:.2} against {interior:.2}");
@@ -201,20 +209,10 @@ fn water_on_the_lattice_starts_at_its_rest_density() {
     for (name, s) in [("hydrostatic_2d", "0.05"), ("hydrostatic", "0.1")] {
         for r in ["1", "2"] {
             let scene = scene(name, &[("domain.wall_sampling", r), ("simulation.spacing", s)]);
-            let (sp, rho0) = (scene.simulation.spacing, scene.simulation.rest_density as f64);
+            let rho0 = scene.simulation.rest_density as f64;
             let sim = Simulation::new(scene.clone(), Exec::Rayon).unwrap();
-            let (x, rho) = (scene.build().fluid_x, sim.densities());
-            let away = |c: f32| c > 2.5 * sp && c < 1.0 - 2.5 * sp;
-            let z_away = |q: glam::Vec3| scene.is_planar() || away(q.z);
-            let picks: [(&str, &dyn Fn(glam::Vec3) -> bool); 3] = [
-                ("interior", &|q| away(q.x) && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
-                ("beside the floor", &|q| away(q.x) && q.y < sp && z_away(q)),
-                ("beside the wall", &|q| q.x < sp && q.y > 2.5 * sp && q.y < 0.5 && z_away(q)),
-            ];
-            for (what, pick) in picks {
-                let v: Vec<f64> = x.iter().zip(&rho).filter(|(q, _)| pick(**q)).map(|(_, r)| *r as f64 / rho0).collect();
-                assert!(!v.is_empty(), "{name}: no particle {what}");
-                let worst = v.iter().map(|d| (d - 1.0).abs()).fold(0.0, f64::max);
+            for (what, v) in by_place(&scene, &sim.densities()) {
+                let worst = v.iter().map(|d| (d / rho0 - 1.0).abs()).fold(0.0, f64::max);
                 assert!(worst < 2e-5, "{name}, wall_sampling {r}: {what} up to {worst:.2e} off rho0");
             }
         }

@@ -101,18 +101,27 @@ impl CubicSpline {
     /// integral.
     pub fn lattice_sum(&self, spacing: f32, dimensions: u32) -> f32 {
         let reach = (self.h / spacing).ceil() as i32;
+        self.slab_sum(spacing, dimensions, -reach..=reach)
+    }
+
+    /// `spacing^d sum_j W(x_j)` over the points `(i, k)` (3D: `(i, j, k)`) times `spacing` of
+    /// the lattice with `k` in `layers` and the other offsets across the support: a slab of
+    /// the lattice, parallel to a wall, seen from its origin. [`Self::lattice_sum`] is the
+    /// whole lattice; `passes::wall_calibration` a wall's first layers, `0..=layers - 1`.
+    pub fn slab_sum(&self, spacing: f32, dimensions: u32, layers: std::ops::RangeInclusive<i32>) -> f32 {
+        let reach = (self.h / spacing).ceil() as i32;
         let depth = if dimensions == 2 { 0 } else { reach };
-        let s = spacing as f64;
         let mut sum = 0.0f64;
-        for k in -depth..=depth {
-            for j in -reach..=reach {
+        for k in layers {
+            for j in -depth..=depth {
                 for i in -reach..=reach {
-                    let r = s * ((i * i + j * j + k * k) as f64).sqrt();
-                    sum += self.w(r as f32) as f64;
+                    // In 2D j = 0: (i, 0, k) is as far from the origin as the plane's (i, k).
+                    let r = Vec3::new(i as f32, j as f32, k as f32) * spacing;
+                    sum += self.w(r.length()) as f64;
                 }
             }
         }
-        (sum * s.powi(dimensions as i32)) as f32
+        (sum * (spacing as f64).powi(dimensions as i32)) as f32
     }
 
     /// The gradient of W with respect to x_i, for `r = x_i - x_j`, in 1/m^4.

@@ -741,19 +741,7 @@ pub fn compute_boundary_volume(
 /// for two layers at h = 2 spacings in 3D, 0.84 in 2D, where the wall is a line of
 /// particles per layer).
 pub fn wall_calibration(kernel: &CubicSpline, spacing: f32, layers: u32, dimensions: u32) -> f32 {
-    let reach = (kernel.h / spacing).ceil() as i32;
-    let depth = if dimensions == 2 { 0 } else { reach };
-    let mut sum = 0.0f64;
-    for k in 0..layers as i32 {
-        for j in -depth..=depth {
-            for i in -reach..=reach {
-                // In 2D j = 0: (i, 0, k) is as far from the origin as the plane's (i, k).
-                let r = Vec3::new(i as f32, j as f32, k as f32) * spacing;
-                sum += kernel.w(r.length()) as f64;
-            }
-        }
-    }
-    (sum * (spacing as f64).powi(dimensions as i32)) as f32
+    kernel.slab_sum(spacing, dimensions, 0..=layers as i32 - 1)
 }
 
 /// The boundary of a scene: its still particles key-sorted once, their cell ranges and
