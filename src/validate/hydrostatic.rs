@@ -26,7 +26,7 @@ const BUOYANCY_BOX: [[f32; 2]; 2] = [[0.4, 0.3], [0.6, 0.5]];
 /// `name` (the 3D or the 2D tank) with `boundary_pressure` and, `with_box`, the submerged
 /// [`BUOYANCY_BOX`], at `spacing`, settled for `t_end` seconds; appends its rows to the time
 /// series `series` and the pressure table `csv`. Its walls are read over the last 0.3 s
-/// against the water's level L (a gauge at x = 0.25 m), by probes: the floor at x = 0.25,
+/// against the water's volume level L ([`Weight`]), by probes: the floor at x = 0.25,
 /// 0.5, 0.75 m and both side walls at y = 0.2, 0.4, 0.6, 0.8 m (sensors two spacings
 /// across) against rho0 g depth, the force on each side wall against rho0 g L^2 / 2 per
 /// metre of wall, the mean pressure of the fluid in each wall's column (the particles
@@ -44,6 +44,7 @@ fn settle_tank(
     let planar = scene.is_planar();
     let probes = iisph_core::probes::Probes::new(&scene);
     let (rho0, g, dt) = (scene.simulation.rest_density as f64, 9.81f64, scene.simulation.time_step as f64);
+    let mass = scene.particle_mass() as f64;
     let mut sim = Simulation::new(scene, Exec::Rayon)?;
     let steps = (t_end / dt).round() as u64;
     let average = (0.3 / dt).round() as u64;
@@ -90,9 +91,18 @@ fn settle_tank(
         }
     }
     let value = |n: &str| probes.names().iter().position(|c| c == n).map_or(f64::NAN, |k| probe_mean[k]);
-    let level = value("level");
-    let walls = wall_readings(&value, &column, with_box);
     let x = sim.positions();
+    // The tank's floor is 1 m across (2D: 1 m wide, per metre): the level is the water's
+    // volume at rest density over it, plus the submerged box's.
+    let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
+    let displaced = if with_box { ((bx1 - bx0) * (by1 - by0)) as f64 } else { 0.0 };
+    let weight = Weight {
+        level: mass * x.len() as f64 / rho0 + displaced,
+        gauge: value("level"),
+        moment: (!with_box).then(|| g * mass * x.iter().map(|q| q.y as f64).sum::<f64>()),
+    };
+    let level = weight.level;
+    let walls = wall_readings(&value, &column, &weight);
     let (mut pressure, mut num, mut den) = (Vec::new(), 0.0f64, 0.0f64);
     let inside = |c: f32| c > 2.0 * spacing && c < 1.0 - 2.0 * spacing;
     for (q, p) in x.iter().zip(&p_mean) {
@@ -182,10 +192,14 @@ fn buoyancy_ratio(push: f64) -> f64 {
 /// wall added (the floor's boundary particles behind the wall's plane, which the fluid in
 /// the corner pushes diagonally; the floor's by [`Scene::boundary_part`]'s convention):
 /// the two conventions differ by 1-3 % at this resolution (VALIDATION.md section 2b).
-fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], with_box: bool) -> Vec<(String, f64, Option<f64>)> {
+///
+/// The references are the water's volume level L ([`Weight`]); beside them, without a
+/// goal, the level gauge against L and (the tank without the box) each side wall's force
+/// against the weight's moment.
+fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], weight: &Weight) -> Vec<(String, f64, Option<f64>)> {
     let (rho0, g) = (1000.0f64, 9.81f64);
-    let level = value("level");
-    let mut walls = Vec::new();
+    let level = weight.level;
+    let mut walls = vec![("level gauge at x = 0.25 m against the volume level".to_string(), weight.gauge / level, None)];
     for x in [0.25, 0.5, 0.75] {
         walls.push((format!("floor sensor x = {x} m"), value(&format!("floor_{x}")) / (rho0 * g * level), Some(0.02)));
     }
@@ -198,13 +212,32 @@ fn wall_readings(value: &dyn Fn(&str) -> f64, column: &[(f64, f64, f64); 2], wit
         let reference = 0.5 * rho0 * g * level * level;
         walls.push((format!("{wall} force"), own / reference, Some(0.01)));
         walls.push((format!("{wall} force with the corner block under it"), (own + corner) / reference, None));
+        if let Some(moment) = weight.moment {
+            walls.push((format!("{wall} force against the weight's moment g sum m y"), own / moment, None));
+            walls.push((format!("{wall} force with the corner block against the moment"), (own + corner) / moment, None));
+        }
         let (sum_p, n, sum_y) = column[k];
         walls.push((format!("{wall} column"), sum_p / (rho0 * g * (n * level - sum_y)), Some(0.02)));
     }
-    if with_box {
+    if weight.moment.is_none() {
         walls.push(("box buoyancy in this run (the mean is judged)".into(), buoyancy_ratio(value("box_pressure_y")), None));
     }
     walls
+}
+
+/// A tank's references by its water's mass M, which do not depend on how the particles
+/// pack. The level gauge reads the local column, and a 2D tank at rest packs its top rows
+/// more closely than the square lattice it started on (26 particles across the top row
+/// for 20): there the gauge at x = 0.25 m read 0.992 of the volume level (VALIDATION.md
+/// section 2b), which moved every depth-based reference by that much.
+struct Weight {
+    /// The volume level `M / (rho0 A) + V_box / A`, m (A the 1 m^2 floor; 2D: 1 m).
+    level: f64,
+    /// The `level` gauge's mean, m.
+    gauge: f64,
+    /// Without the box: the weight's moment about the floor `g sum m y`, N (2D: N/m),
+    /// what a side wall carries in hydrostatic equilibrium.
+    moment: Option<f64>,
 }
 
 /// Whether a wall reading's ratio `r` is within its goal; None for a reading without one.
