@@ -63,9 +63,17 @@ struct BuchnerRun {
     curves: Vec<(&'static str, Vec<(f64, f64)>)>,
 }
 
-/// `dam_break_pressure_2d` at `spacing` (time step spacing / 20) with `model`, to T = 6.45;
-/// appends its samples to `csv` (P of every sensor and the far wall's force, N/m).
-fn buchner_run(model: &str, spacing: f32, csv: &mut String) -> Result<BuchnerRun, CliError> {
+/// The gravity nudges (units in the last place, [`iisph_core::validation::nudge_gravity`])
+/// of the default model's runs at the finest resolution, whose mean the verdict reads. A
+/// single run is not a measurement: at H/160, 2 ulps (two parts in ten million) move B1's
+/// impact by 0.05 T (mirrored) and 0.07 T (extrapolated), against a goal of 0.12 T
+/// (VALIDATION.md section 1b).
+const MEMBERS: [i32; 3] = [0, 2, -2];
+
+/// `dam_break_pressure_2d` at `spacing` (time step spacing / 20) with `model` and gravity
+/// nudged by `ulps`, to T = 6.45; appends its samples to `csv` (P of every sensor and the
+/// far wall's force, N/m).
+fn buchner_run(model: &str, spacing: f32, ulps: i32, csv: &mut String) -> Result<BuchnerRun, CliError> {
     let (h, g) = (0.6f64, 9.81f64);
     let (t_scale, p_scale) = ((g / h).sqrt(), 1000.0 * g * h);
     let o = [
@@ -73,7 +81,8 @@ fn buchner_run(model: &str, spacing: f32, csv: &mut String) -> Result<BuchnerRun
         ("simulation.time_step", (spacing / 20.0).to_string()),
         ("solver.boundary_pressure", model.to_string()),
     ];
-    let scene = load("dam_break_pressure_2d", &o)?;
+    let mut scene = load("dam_break_pressure_2d", &o)?;
+    v::nudge_gravity(&mut scene, ulps);
     let names: Vec<String> = iisph_core::probes::Probes::new(&scene).names().to_vec();
     let column = |n: &str| names.iter().position(|c| c == n).expect("a probe of dam_break_pressure_2d");
     let v::ProbeRun { particles, samples, wall_s } = v::probe_run(scene, 6.45 / t_scale, Exec::Rayon)?;
@@ -119,7 +128,8 @@ fn save_wall_charts(out: &Path, charts: &[Vec<Series>]) -> Result<(), CliError> 
 /// setup placed it (said, not judged: the references there read a third less than the
 /// experiment). The verdict, on the default model at the finest resolution: B1's impact
 /// within 5 % of the experiment's, its filtered first peak within 25 % and its plateau
-/// within 10 %; the plateau of P1, P2 and P4 each within 10 % of the references' mean.
+/// within 10 %; the plateau of P1, P2 and P4 each within 10 % of the references' mean;
+/// each the mean of the [`MEMBERS`] runs (the first is the one charted and in the CSV).
 pub(super) fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError> {
     let default = iisph_core::BoundaryPressure::default().name();
     let experiment = parse_xy(v::WALL_PRESSURE_P1);
@@ -156,8 +166,8 @@ pub(super) fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError
             (false, true) => &[0.015, 0.0075, 0.00375],
             (false, false) => &[0.015, 0.0075],
         };
-        for &s in spacings {
-            let BuchnerRun { particles: n, wall_s: wall, curves } = buchner_run(model, s, &mut csv)?;
+        for (k, &s) in spacings.iter().enumerate() {
+            let BuchnerRun { particles: n, wall_s: wall, curves } = buchner_run(model, s, 0, &mut csv)?;
             let curve = |c: &str| curves.iter().find(|k| k.0 == c).map(|k| k.1.clone()).expect("a sensor of dam_break_pressure_2d");
             let series = format!("IISPH 2D {model}, H/{:.0}", 0.6 / s);
             let measured: Vec<(&str, Loads)> = BUCHNER_SENSORS.iter().map(|c| (c.0, loads(&curve(c.0)))).collect();
@@ -179,19 +189,47 @@ pub(super) fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError
             for (chart, sensor) in charts.iter_mut().zip(["B1", "P1", "P4"]) {
                 chart.push(Series::line(format!("{series}, {sensor}"), smoothed(&curve(sensor))));
             }
-            if model == default {
-                finest = Some((b1, p1, p2, p4));
+            if model == default && k + 1 == spacings.len() {
+                let mut runs = vec![[b1.impact, b1.filtered_peak, b1.plateau, p1, p2, p4]];
+                for &ulps in &MEMBERS[1..] {
+                    let BuchnerRun { curves, .. } = buchner_run(model, s, ulps, &mut String::new())?;
+                    let l = |c: &str| loads(&curves.iter().find(|k| k.0 == c).expect("a sensor of dam_break_pressure_2d").1);
+                    for c in ["B1", "P1", "P2", "P4"] {
+                        row(&format!("{series}, gravity {ulps:+} ulps"), c, l(c));
+                    }
+                    let b1 = l("B1");
+                    runs.push([b1.impact, b1.filtered_peak, b1.plateau, l("P1").plateau, l("P2").plateau, l("P4").plateau]);
+                }
+                let mean: Vec<f64> = (0..6).map(|q| runs.iter().map(|r| r[q]).sum::<f64>() / runs.len() as f64).collect();
+                let range = |q: usize| {
+                    let (lo, hi) = runs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(r[q]), hi.max(r[q])));
+                    format!("{:.2} ({lo:.2}-{hi:.2})", mean[q])
+                };
+                lines.push(format!(
+                    "{model} H/{:.0}, mean of {} runs (gravity {MEMBERS:?} ulps): B1 impact T {}, filtered peak {}, plateau {}; \
+                     plateau P1 {}, P2 {}, P4 {}",
+                    0.6 / s,
+                    runs.len(),
+                    range(0),
+                    range(1),
+                    range(2),
+                    range(3),
+                    range(4),
+                    range(5)
+                ));
+                finest = Some(mean);
             }
         }
     }
     write_file(&out.join("wall_pressure.csv"), &csv)?;
     write_file(&out.join("wall_pressure_loads.csv"), &table)?;
     save_wall_charts(out, &charts)?;
-    let (b1, p1, p2, p4) = finest.expect("the default model ran");
+    let m = finest.expect("the default model ran");
+    let (p1, p2, p4) = (m[3], m[4], m[5]);
     let within = |a: f64, b: f64, tol: f64| (a / b - 1.0).abs() <= tol;
-    let pass = within(b1.impact, exp.impact, 0.05)
-        && within(b1.filtered_peak, exp.filtered_peak, 0.25)
-        && within(b1.plateau, exp.plateau, 0.10)
+    let pass = within(m[0], exp.impact, 0.05)
+        && within(m[1], exp.filtered_peak, 0.25)
+        && within(m[2], exp.plateau, 0.10)
         && within(p1, reference_plateau("P1"), 0.10)
         && within(p2, reference_plateau("P2"), 0.10)
         && within(p4, reference_plateau("P4"), 0.10);
