@@ -300,3 +300,39 @@ fn finer_walls_hold_the_simple_impact() {
     eprintln!("simple on walls sampled twice a spacing: {past} particles outside the box below the wall tops, none in a wall");
     assert_eq!(x.iter().filter(|&&p| zone.holds(p)).count(), 0);
 }
+
+/// A pressure probe reads the same pressure whatever the walls' sampling: the 2D tank at
+/// rest (20 layers, extrapolated walls, 2 s), its floor read at x = 0.5 m by a sensor two
+/// spacings across, on walls sampled once, twice and three times a spacing, against the
+/// water's weight over the floor `rho0 g L` (L the volume level, 1 m). The sensor divides
+/// the push on the particles behind it by the face their first layer stands for. It used
+/// to count a spacing of face per particle, so on walls sampled twice it read half the
+/// pressure or a quarter (when the second layer, a spacing deep, fell inside its "first
+/// layer" by rounding); both would fail here. Measured within 0.5 % at every sampling.
+#[test]
+fn pressure_probes_read_the_same_on_finer_walls() {
+    for sampling in ["1", "2", "3"] {
+        let s = scene(
+            "hydrostatic_2d",
+            &[
+                ("solver.boundary_pressure", "extrapolated"),
+                ("domain.wall_sampling", sampling),
+                ("probe", r#"[{name = "floor", kind = "pressure", position = [0.5, 0.0], size = 0.1}]"#),
+            ],
+        );
+        let (mass, probes) = (s.particle_mass() as f64, Probes::new(&s));
+        let mut sim = Simulation::new(s, Exec::Rayon).unwrap();
+        let weight = mass * sim.fluid_count() as f64 * 9.81;
+        let (mut sum, mut n) = (0.0, 0);
+        while sim.time() < 2.0 - 1e-9 {
+            sim.step_until(2.0).unwrap();
+            if sim.time() > 1.5 {
+                sum += sim.sample_probes(&probes)[0];
+                n += 1;
+            }
+        }
+        let ratio = sum / n as f64 / weight;
+        println!("wall_sampling {sampling}: floor pressure {ratio:.4} of rho0 g L");
+        assert!((ratio - 1.0).abs() < 0.02, "wall_sampling {sampling}: the floor sensor reads {ratio:.4} of rho0 g L");
+    }
+}

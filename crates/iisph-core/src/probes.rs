@@ -218,11 +218,11 @@ impl Probes {
                 ProbeKind::Pressure => {
                     let face = scene.probe_face(p).expect("a validated pressure probe lies on a face");
                     let patch = patch(&|x| face.covers(x));
-                    // The face the patch stands for: a spacing (2D, per metre of depth) or
-                    // a spacing squared per particle of its first layer.
+                    // The face the patch stands for: what each particle of its first layer
+                    // stands for, times their count.
                     let b = boundary.as_ref().expect("built for this probe");
                     let columns = patch.members.iter().filter(|&&k| face.first_layer(b.x[k as usize])).count();
-                    let area = columns as f32 * sim.spacing.powi(sim.dimensions as i32 - 1);
+                    let area = columns as f32 * face.face_per_particle();
                     Gauge::Pressure { normal: face.normal, area, patch }
                 }
                 ProbeKind::Force => {

@@ -244,7 +244,7 @@ impl Scene {
                 let origin = q - (q - o).dot(n) * n;
                 let t0 = if n.x != 0.0 { Vec3::Y } else { Vec3::X };
                 let t1 = if planar { Vec3::Z } else { n.cross(t0) };
-                Ok(Face { origin, normal: n, tangents: [t0, t1], half, depth, spacing: s, planar })
+                Ok(Face { origin, normal: n, tangents: [t0, t1], half, depth, spacing: s, pitch: self.boundary_spacing().0, planar })
             }
             Some((d, _, _)) => Err(format!("its position is {d:.3} m from the nearest wall or obstacle face (at most one spacing, {s} m)")),
             None => Err("its position is on no wall or obstacle face".into()),

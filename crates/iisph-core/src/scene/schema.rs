@@ -510,6 +510,8 @@ pub struct Face {
     pub(super) half: f32,
     pub(super) depth: f32,
     pub(super) spacing: f32,
+    /// The boundary particles' spacing along the face: `spacing / domain.wall_sampling`.
+    pub(super) pitch: f32,
     pub(super) planar: bool,
 }
 
@@ -523,10 +525,21 @@ impl Face {
         behind > 0.0 && behind < self.depth + tol && along(self.tangents[0]) && (self.planar || along(self.tangents[1]))
     }
 
-    /// Whether boundary particle `x` (behind the patch) is in the wall's first layer,
-    /// the one whose particles each stand for a spacing (2D) or a spacing squared of face.
+    /// Whether boundary particle `x` (behind the patch) is in the wall's first layer, half
+    /// a spacing behind the face; the next is a pitch further ([`Self::face_per_particle`]).
     pub fn first_layer(&self, x: Vec3) -> bool {
-        -(x - self.origin).dot(self.normal) < self.spacing
+        -(x - self.origin).dot(self.normal) < 0.5 * (self.spacing + self.pitch)
+    }
+
+    /// The face one particle of the first layer stands for: a pitch (2D, per metre of
+    /// depth) or a pitch squared. On walls sampled `wall_sampling` times a spacing the
+    /// pitch is that much finer, and so is what each particle stands for.
+    pub fn face_per_particle(&self) -> f32 {
+        if self.planar {
+            self.pitch
+        } else {
+            self.pitch * self.pitch
+        }
     }
 }
 
