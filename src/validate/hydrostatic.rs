@@ -235,8 +235,9 @@ struct Weight {
     level: f64,
     /// The `level` gauge's mean, m.
     gauge: f64,
-    /// Without the box: the weight's moment about the floor `g sum m y`, N (2D: N/m),
-    /// what a side wall carries in hydrostatic equilibrium.
+    /// Without the box: the weight's moment about the floor `g sum m y`, N m (2D: N m/m),
+    /// over the tank's 1 m width the force a side wall carries in hydrostatic equilibrium
+    /// (taken from the last step's positions; the forces are means over 0.3 s).
     moment: Option<f64>,
 }
 

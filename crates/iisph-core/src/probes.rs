@@ -219,9 +219,14 @@ impl Probes {
                     let face = scene.probe_face(p).expect("a validated pressure probe lies on a face");
                     let patch = patch(&|x| face.covers(x));
                     // The face the patch stands for: what each particle of its first layer
-                    // stands for, times their count.
+                    // stands for, times their count. The first layer is the shallowest
+                    // one behind the face and the next lies a pitch deeper: half a spacing
+                    // behind a wall's face, but a box whose size is not a whole number of
+                    // spacings has its far face's layer up to a spacing deep.
                     let b = boundary.as_ref().expect("built for this probe");
-                    let columns = patch.members.iter().filter(|&&k| face.first_layer(b.x[k as usize])).count();
+                    let depths: Vec<f32> = patch.members.iter().map(|&k| face.behind(b.x[k as usize])).collect();
+                    let first = depths.iter().copied().fold(f32::INFINITY, f32::min);
+                    let columns = depths.iter().filter(|&&d| d < first + 0.5 * face.pitch()).count();
                     let area = columns as f32 * face.face_per_particle();
                     Gauge::Pressure { normal: face.normal, area, patch }
                 }

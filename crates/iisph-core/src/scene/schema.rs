@@ -525,10 +525,14 @@ impl Face {
         behind > 0.0 && behind < self.depth + tol && along(self.tangents[0]) && (self.planar || along(self.tangents[1]))
     }
 
-    /// Whether boundary particle `x` (behind the patch) is in the wall's first layer, half
-    /// a spacing behind the face; the next is a pitch further ([`Self::face_per_particle`]).
-    pub fn first_layer(&self, x: Vec3) -> bool {
-        -(x - self.origin).dot(self.normal) < 0.5 * (self.spacing + self.pitch)
+    /// How far boundary particle `x` lies behind the face, m.
+    pub fn behind(&self, x: Vec3) -> f32 {
+        -(x - self.origin).dot(self.normal)
+    }
+
+    /// The boundary's pitch along and across the face: `spacing / domain.wall_sampling`.
+    pub fn pitch(&self) -> f32 {
+        self.pitch
     }
 
     /// The face one particle of the first layer stands for: a pitch (2D, per metre of
