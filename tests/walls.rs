@@ -336,3 +336,43 @@ fn pressure_probes_read_the_same_on_finer_walls() {
         assert!((ratio - 1.0).abs() < 0.02, "wall_sampling {sampling}: the floor sensor reads {ratio:.4} of rho0 g L");
     }
 }
+
+/// A pressure probe on a box's far face, the box's height not a whole number of spacings,
+/// on walls sampled twice: the box is built 0.25 m tall for its 0.23 (a spacing is 0.05 m),
+/// the probe's face rounds to the spacing and the box's shell to the finer pitch, so the
+/// shell's top layer lies a whole spacing under the face. The probe took its first layer
+/// to end three quarters of a spacing deep, found none and read inf; its first layer is
+/// now the shallowest behind the face. The 2D tank at rest around the box, 4.5 s, the
+/// box's top read against rho0 g (L - 0.55 m), L the volume level with the box's area
+/// over the 1 m floor. Measured 1.050 (extrapolated, 3.5-4.5 s).
+#[test]
+fn a_pressure_probe_reads_a_boxs_rounded_face() {
+    let s = scene(
+        "hydrostatic_2d",
+        &[
+            ("solver.boundary_pressure", "extrapolated"),
+            ("domain.wall_sampling", "2"),
+            ("obstacle", "[{min = [0.2, 0.3], max = [0.8, 0.53]}]"),
+            (
+                "fluid",
+                "[{min = [0, 0], max = [1, 0.3]}, {min = [0, 0.3], max = [0.2, 0.55]}, {min = [0.8, 0.3], max = [1, 0.55]}, \
+                 {min = [0, 0.55], max = [1, 1]}]",
+            ),
+            ("probe", r#"[{name = "top", kind = "pressure", position = [0.5, 0.55], size = 0.1}]"#),
+        ],
+    );
+    let (mass, probes) = (s.particle_mass() as f64, Probes::new(&s));
+    let mut sim = Simulation::new(s, Exec::Rayon).unwrap();
+    let level = mass * sim.fluid_count() as f64 / 1000.0 + 0.6 * 0.25;
+    let (mut sum, mut n) = (0.0, 0);
+    while sim.time() < 4.5 - 1e-9 {
+        sim.step_until(4.5).unwrap();
+        if sim.time() > 3.5 {
+            sum += sim.sample_probes(&probes)[0];
+            n += 1;
+        }
+    }
+    let ratio = sum / n as f64 / (1000.0 * 9.81 * (level - 0.55));
+    println!("the box's top reads {ratio:.4} of rho0 g (L - 0.55 m), L = {level:.4} m");
+    assert!(ratio.is_finite() && (ratio - 1.0).abs() < 0.1, "the box's top reads {ratio:.4} of rho0 g (L - 0.55 m)");
+}
