@@ -44,15 +44,22 @@ fn settle(boundary_pressure: &str, seconds: f64, ulps: i32) -> impl Fn(&str) -> 
     let probes = Probes::new(&scene);
     let names = probes.names().to_vec();
     let mut sim = Simulation::new(scene, Exec::Rayon).unwrap();
-    let (mut sums, mut n) = (vec![0.0; names.len()], 0);
-    while sim.time() < seconds - 1e-9 {
-        sim.step_until(seconds).unwrap();
-        if sim.time() > seconds - 1.0 {
-            sums.iter_mut().zip(sim.sample_probes(&probes)).for_each(|(s, v)| *s += v);
+    let means = probe_means(&mut sim, &probes, seconds - 1.0, seconds);
+    move |c: &str| means[names.iter().position(|x| x == c).unwrap_or_else(|| panic!("no column {c}"))]
+}
+
+/// Steps `sim` to `until` seconds and returns each of `probes`' columns averaged over the
+/// steps that end after `from`.
+fn probe_means(sim: &mut Simulation, probes: &Probes, from: f64, until: f64) -> Vec<f64> {
+    let (mut sums, mut n) = (vec![0.0; probes.names().len()], 0);
+    while sim.time() < until - 1e-9 {
+        sim.step_until(until).unwrap();
+        if sim.time() > from {
+            sums.iter_mut().zip(sim.sample_probes(probes)).for_each(|(s, v)| *s += v);
             n += 1;
         }
     }
-    move |c: &str| sums[names.iter().position(|x| x == c).unwrap_or_else(|| panic!("no column {c}"))] / n as f64
+    sums.iter().map(|s| s / n as f64).collect()
 }
 
 /// Newton's third law through the force probes, every boundary model: at rest the fluid's
@@ -323,15 +330,7 @@ fn pressure_probes_read_the_same_on_finer_walls() {
         let (mass, probes) = (s.particle_mass() as f64, Probes::new(&s));
         let mut sim = Simulation::new(s, Exec::Rayon).unwrap();
         let weight = mass * sim.fluid_count() as f64 * 9.81;
-        let (mut sum, mut n) = (0.0, 0);
-        while sim.time() < 2.0 - 1e-9 {
-            sim.step_until(2.0).unwrap();
-            if sim.time() > 1.5 {
-                sum += sim.sample_probes(&probes)[0];
-                n += 1;
-            }
-        }
-        let ratio = sum / n as f64 / weight;
+        let ratio = probe_means(&mut sim, &probes, 1.5, 2.0)[0] / weight;
         println!("wall_sampling {sampling}: floor pressure {ratio:.4} of rho0 g L");
         assert!((ratio - 1.0).abs() < 0.02, "wall_sampling {sampling}: the floor sensor reads {ratio:.4} of rho0 g L");
     }
@@ -364,15 +363,7 @@ fn a_pressure_probe_reads_a_boxs_rounded_face() {
     let (mass, probes) = (s.particle_mass() as f64, Probes::new(&s));
     let mut sim = Simulation::new(s, Exec::Rayon).unwrap();
     let level = mass * sim.fluid_count() as f64 / 1000.0 + 0.6 * 0.25;
-    let (mut sum, mut n) = (0.0, 0);
-    while sim.time() < 4.5 - 1e-9 {
-        sim.step_until(4.5).unwrap();
-        if sim.time() > 3.5 {
-            sum += sim.sample_probes(&probes)[0];
-            n += 1;
-        }
-    }
-    let ratio = sum / n as f64 / (1000.0 * 9.81 * (level - 0.55));
+    let ratio = probe_means(&mut sim, &probes, 3.5, 4.5)[0] / (1000.0 * 9.81 * (level - 0.55));
     println!("the box's top reads {ratio:.4} of rho0 g (L - 0.55 m), L = {level:.4} m");
     assert!(ratio.is_finite() && (ratio - 1.0).abs() < 0.1, "the box's top reads {ratio:.4} of rho0 g (L - 0.55 m)");
 }

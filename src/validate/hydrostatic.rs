@@ -94,8 +94,7 @@ fn settle_tank(
     let x = sim.positions();
     // The tank's floor is 1 m across (2D: 1 m wide, per metre): the level is the water's
     // volume at rest density over it, plus the submerged box's.
-    let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
-    let displaced = if with_box { ((bx1 - bx0) * (by1 - by0)) as f64 } else { 0.0 };
+    let displaced = if with_box { box_area() } else { 0.0 };
     let weight = Weight {
         level: mass * x.len() as f64 / rho0 + displaced,
         gauge: value("level"),
@@ -180,10 +179,15 @@ fn box_buoyancy(t_end: f64, boundary_pressure: &str, ulps: i32) -> Result<f64, C
     Ok(buoyancy_ratio(push))
 }
 
+/// The area of [`BUOYANCY_BOX`], m^2 (its volume per metre).
+fn box_area() -> f64 {
+    let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
+    ((bx1 - bx0) * (by1 - by0)) as f64
+}
+
 /// The box's upward push (N/m) over rho0 g V, V its area.
 fn buoyancy_ratio(push: f64) -> f64 {
-    let [[bx0, by0], [bx1, by1]] = BUOYANCY_BOX;
-    push / (1000.0 * 9.81 * ((bx1 - bx0) * (by1 - by0)) as f64)
+    push / (1000.0 * 9.81 * box_area())
 }
 
 /// [`settle_tank`]'s wall readings from its probes' means (`value` by column) and the wall

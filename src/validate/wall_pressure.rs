@@ -53,6 +53,23 @@ fn loads(c: &[(f64, f64)]) -> Loads {
     Loads { impact, peak, filtered_peak, impulse: integral(c, impact, impact + 0.5).0, plateau: plateau / width.max(1e-12) }
 }
 
+/// Each sensor's loads from a run's curves, in the order of [`BUCHNER_SENSORS`].
+fn measure(curves: &[(&'static str, Vec<(f64, f64)>)]) -> Vec<(&'static str, Loads)> {
+    curves.iter().map(|(c, curve)| (*c, loads(curve))).collect()
+}
+
+/// The loads of sensor `c` among `measured`.
+fn loads_of(measured: &[(&str, Loads)], c: &str) -> Loads {
+    measured.iter().find(|m| m.0 == c).map(|m| m.1).expect("a sensor of dam_break_pressure_2d")
+}
+
+/// What the verdict judges of one run: B1's impact, filtered peak and plateau, and the
+/// plateaus of P1, P2 and P4.
+fn judged(measured: &[(&str, Loads)]) -> [f64; 6] {
+    let (b1, plateau) = (loads_of(measured, "B1"), |c: &str| loads_of(measured, c).plateau);
+    [b1.impact, b1.filtered_peak, b1.plateau, plateau("P1"), plateau("P2"), plateau("P4")]
+}
+
 /// The wall sensors of `dam_break_pressure_2d` and the heights of their centres, m.
 const BUCHNER_SENSORS: [(&str, f64); 5] = [("P1", 0.006), ("P2", 0.03), ("P3", 0.06), ("P4", 0.16), ("B1", 0.12)];
 
@@ -170,13 +187,12 @@ pub(super) fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError
             let BuchnerRun { particles: n, wall_s: wall, curves } = buchner_run(model, s, 0, &mut csv)?;
             let curve = |c: &str| curves.iter().find(|k| k.0 == c).map(|k| k.1.clone()).expect("a sensor of dam_break_pressure_2d");
             let series = format!("IISPH 2D {model}, H/{:.0}", 0.6 / s);
-            let measured: Vec<(&str, Loads)> = BUCHNER_SENSORS.iter().map(|c| (c.0, loads(&curve(c.0)))).collect();
+            let measured = measure(&curves);
             for (c, l) in &measured {
                 row(&series, c, *l);
             }
-            let get = |c: &str| measured.iter().find(|m| m.0 == c).map(|m| m.1).expect("measured");
-            let b1 = get("B1");
-            let (p1, p2, p4) = (get("P1").plateau, get("P2").plateau, get("P4").plateau);
+            let b1 = loads_of(&measured, "B1");
+            let [.., p1, p2, p4] = judged(&measured);
             lines.push(format!(
                 "{model} H/{:.0} ({n} particles, {wall:.0} s): B1 impact T {:.2}, filtered peak {:.2} (raw {:.2}), plateau {:.2}; \
                  plateau P1 {p1:.2}, P2 {p2:.2}, P4 {p4:.2}",
@@ -190,15 +206,13 @@ pub(super) fn wall_pressure(out: &Path, quick: bool) -> Result<Verdict, CliError
                 chart.push(Series::line(format!("{series}, {sensor}"), smoothed(&curve(sensor))));
             }
             if model == default && k + 1 == spacings.len() {
-                let mut runs = vec![[b1.impact, b1.filtered_peak, b1.plateau, p1, p2, p4]];
+                let mut runs = vec![judged(&measured)];
                 for &ulps in &MEMBERS[1..] {
-                    let BuchnerRun { curves, .. } = buchner_run(model, s, ulps, &mut String::new())?;
-                    let l = |c: &str| loads(&curves.iter().find(|k| k.0 == c).expect("a sensor of dam_break_pressure_2d").1);
+                    let member = measure(&buchner_run(model, s, ulps, &mut String::new())?.curves);
                     for c in ["B1", "P1", "P2", "P4"] {
-                        row(&format!("{series}, gravity {ulps:+} ulps"), c, l(c));
+                        row(&format!("{series}, gravity {ulps:+} ulps"), c, loads_of(&member, c));
                     }
-                    let b1 = l("B1");
-                    runs.push([b1.impact, b1.filtered_peak, b1.plateau, l("P1").plateau, l("P2").plateau, l("P4").plateau]);
+                    runs.push(judged(&member));
                 }
                 let mean: Vec<f64> = (0..6).map(|q| runs.iter().map(|r| r[q]).sum::<f64>() / runs.len() as f64).collect();
                 let range = |q: usize| {
